@@ -1,0 +1,44 @@
+# interseg — make targets. `make demo` runs the main job, `make test` the tests (fresh machine OK).
+SHELL := /bin/bash
+VENV ?= .venv
+PY := $(VENV)/bin/python
+INTERSEG := $(VENV)/bin/interseg
+export MUJOCO_GL ?= egl
+export PYOPENGL_PLATFORM ?= egl
+OUT ?= out
+
+.PHONY: setup test test-fast demo bench fixtures train experiment experiment-small clean
+
+setup: $(VENV)/.installed
+
+$(VENV)/.installed: pyproject.toml scripts/setup.sh
+	bash scripts/setup.sh $(VENV)
+	touch $@
+
+test: setup
+	$(PY) -m pytest -n 2 -q
+
+test-fast: setup
+	$(PY) -m pytest -n 2 -q -m "not slow"
+
+demo: setup
+	bash scripts/demo.sh $(OUT)/demo
+
+bench: setup
+	$(PY) -m bench.run --out $(OUT)/bench
+
+fixtures: setup
+	$(INTERSEG) drive-robot --help >/dev/null
+	bash scripts/make_fixtures.sh fixtures/bags
+
+train: setup
+	bash scripts/train.sh $(OUT)/train
+
+experiment: setup
+	$(INTERSEG) evaluate --episodes 60 --policies static,random,heuristic,svm,maxent,maxent-fg --out docs/results --jobs 2
+
+experiment-small: setup
+	$(INTERSEG) evaluate --episodes 2 --policies static,random,heuristic,maxent,maxent-fg --out $(OUT)/experiment-small --jobs 2
+
+clean:
+	rm -rf $(OUT) .pytest_cache

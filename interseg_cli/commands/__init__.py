@@ -1,0 +1,1 @@
+"""interseg_cli.commands"""

@@ -1,0 +1,108 @@
+"""Pipeline configuration: TOML files under ``pipelines/`` loaded into frozen dataclasses.
+
+Each layer defines its own frozen dataclass (``perception.config.PerceptionConfig`` ...) and loads
+its TOML table with :func:`section`; unknown keys and wrong types are reported with the TOML key.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import tomllib
+import types
+import typing
+from pathlib import Path
+from typing import Any, TypeVar
+
+from interseg_cli.errors import ConfigError
+
+T = TypeVar("T")
+
+PIPELINES_DIR = Path(__file__).resolve().parent.parent / "pipelines"
+DEFAULT_PIPELINE = PIPELINES_DIR / "default.toml"
+
+
+def load_toml(path: str | Path | None = None) -> dict[str, Any]:
+    """Read a pipeline TOML (the shipped ``pipelines/default.toml`` when ``path`` is None)."""
+    p = Path(path) if path is not None else DEFAULT_PIPELINE
+    if not p.exists():
+        raise ConfigError(f"{p}: config file does not exist")
+    try:
+        with p.open("rb") as fh:
+            return tomllib.load(fh)
+    except tomllib.TOMLDecodeError as err:
+        raise ConfigError(f"{p}: not valid TOML: {err}") from err
+
+
+def _coerce(value: Any, annotation: Any, key: str) -> Any:
+    origin = typing.get_origin(annotation)
+    if annotation is float and isinstance(value, int) and not isinstance(value, bool):
+        return float(value)
+    if origin is tuple:
+        args = typing.get_args(annotation)
+        if not isinstance(value, (list, tuple)):
+            raise ConfigError(f"config key {key!r}: expected a list, got {value!r}")
+        if len(args) == 2 and args[1] is Ellipsis:
+            return tuple(_coerce(v, args[0], key) for v in value)
+        if len(args) != len(value):
+            raise ConfigError(f"config key {key!r}: expected {len(args)} values, got {value!r}")
+        return tuple(_coerce(v, a, key) for v, a in zip(value, args))
+    if dataclasses.is_dataclass(annotation) and isinstance(value, dict):
+        return from_dict(annotation, value, prefix=key)  # type: ignore[arg-type]
+    if origin in (typing.Union, types.UnionType):
+        args = [a for a in typing.get_args(annotation) if a is not type(None)]
+        if value is None:
+            return None
+        for a in args:
+            try:
+                return _coerce(value, a, key)
+            except ConfigError:
+                continue
+        raise ConfigError(f"config key {key!r}: value {value!r} does not fit {annotation}")
+    if isinstance(annotation, type) and issubclass(annotation, __import__("enum").Enum):
+        try:
+            return annotation(value)
+        except ValueError as err:
+            choices = ", ".join(str(m.value) for m in annotation)
+            raise ConfigError(f"config key {key!r}: {value!r} is not one of {choices}") from err
+    if annotation in (int, float, str, bool):
+        if annotation is int and isinstance(value, bool) or not isinstance(value, annotation):
+            raise ConfigError(
+                f"config key {key!r}: expected {annotation.__name__}, got {value!r}"
+            )
+    return value
+
+
+def from_dict(cls: type[T], data: dict[str, Any], prefix: str = "") -> T:
+    """Build dataclass ``cls`` from a TOML table, naming the offending key on error."""
+    hints = typing.get_type_hints(cls)
+    names = {f.name for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
+    unknown = sorted(set(data) - names)
+    if unknown:
+        where = f"[{prefix}] " if prefix else ""
+        raise ConfigError(
+            f"config {where}has unknown key(s) {', '.join(unknown)}; known: {', '.join(sorted(names))}"
+        )
+    kwargs = {
+        k: _coerce(v, hints[k], f"{prefix}.{k}" if prefix else k) for k, v in data.items()
+    }
+    try:
+        return cls(**kwargs)
+    except (TypeError, ValueError) as err:
+        raise ConfigError(f"config [{prefix}]: {err}") from err
+
+
+def section(cls: type[T], name: str, path: str | Path | None = None) -> T:
+    """Load TOML table ``name`` (dotted for nested tables) of a pipeline file into ``cls``."""
+    data: Any = load_toml(path)
+    for part in name.split("."):
+        data = data.get(part, {}) if isinstance(data, dict) else {}
+    return from_dict(cls, data, prefix=name)
+
+
+def config_hash(obj: Any) -> str:
+    """Short stable hash of a (dataclass) config, written into artifacts."""
+    payload = dataclasses.asdict(obj) if dataclasses.is_dataclass(obj) else obj
+    blob = json.dumps(payload, sort_keys=True, default=str).encode()
+    return hashlib.sha256(blob).hexdigest()[:16]

@@ -1,0 +1,50 @@
+"""Small rigid-body helpers shared by io, sim and perception."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def quat_to_matrix(q_xyzw: np.ndarray) -> np.ndarray:
+    """(3, 3) rotation matrix of a unit quaternion given as (x, y, z, w)."""
+    x, y, z, w = np.asarray(q_xyzw, dtype=np.float64) / np.linalg.norm(q_xyzw)
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+def matrix_to_quat(R: np.ndarray) -> np.ndarray:
+    """Unit quaternion (x, y, z, w) of a (3, 3) rotation matrix, w >= 0."""
+    from scipy.spatial.transform import Rotation
+
+    q = Rotation.from_matrix(np.asarray(R, dtype=np.float64)).as_quat()
+    return q if q[3] >= 0 else -q
+
+
+def unproject_depth(depth: np.ndarray, K: np.ndarray) -> np.ndarray:
+    """(H, W, 3) float32 points in the camera optical frame from (H, W) metres depth (NaN kept)."""
+    h, w = depth.shape
+    fx, fy, cx, cy = K[0, 0], K[1, 1], K[0, 2], K[1, 2]
+    u = np.arange(w, dtype=np.float32)[None, :]
+    v = np.arange(h, dtype=np.float32)[:, None]
+    z = depth.astype(np.float32)
+    return np.stack(((u - cx) / fx * z, (v - cy) / fy * z, z), axis=-1)
+
+
+def transform_points(T: np.ndarray, pts: np.ndarray) -> np.ndarray:
+    """Apply (4, 4) ``T`` to points of shape (..., 3); returns float32 of the same shape."""
+    flat = pts.reshape(-1, 3).astype(np.float64)
+    out = flat @ T[:3, :3].T + T[:3, 3]
+    return out.reshape(pts.shape).astype(np.float32)
+
+
+def project_points(pts_cam: np.ndarray, K: np.ndarray) -> np.ndarray:
+    """(N, 2) float pixel coordinates (u, v) of (N, 3) camera-frame points (z > 0 assumed)."""
+    z = pts_cam[:, 2]
+    u = K[0, 0] * pts_cam[:, 0] / z + K[0, 2]
+    v = K[1, 1] * pts_cam[:, 1] / z + K[1, 2]
+    return np.stack((u, v), axis=1)
