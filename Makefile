@@ -28,7 +28,6 @@ bench: setup
 	$(PY) -m bench.run --out $(OUT)/bench
 
 fixtures: setup
-	$(INTERSEG) drive-robot --help >/dev/null
 	bash scripts/make_fixtures.sh fixtures/bags
 
 train: setup
