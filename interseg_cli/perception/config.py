@@ -1,0 +1,106 @@
+"""PerceptionConfig: every parameter of plane, clusters, superpixels, graph, tracking, matching.
+
+Loaded from the ``[perception]`` table of a pipeline TOML (``load_perception_config``); values are
+validated in ``__post_init__`` with messages naming the TOML key.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from interseg_cli.config import section
+from interseg_cli.errors import ConfigError
+
+
+@dataclass(frozen=True)
+class PerceptionConfig:
+    """Parameters of static perception (Sections V-A, VI-A) and data association (Section V-B).
+
+    Distances are metres, angles degrees, sizes pixels of the full-resolution Xtion image.
+    """
+
+    # --- support plane (RANSAC, open3d) ---
+    ransac_distance: float = 0.012  # inlier band of the RANSAC plane
+    ransac_iterations: int = 200
+    ransac_seed: int = 0
+    ransac_max_points: int = 20000  # RANSAC runs on a random subsample of this many points
+    plane_refit_distance: float = 0.008  # least-squares refit on points this close to the plane
+    plane_max_planes: int = 3  # planes tried when looking for one whose normal is the base z axis
+    plane_up_max_angle: float = 20.0  # with TF: the table normal is within this of base +z
+    plane_min_support: float = 0.3  # a candidate plane needs this share of the biggest's inliers
+    min_height: float = 0.015  # object points are at least this far above the plane
+    max_height: float = 0.5  # ... and at most this far (drops walls, people)
+    hull_crop: bool = True  # keep only points whose foot lies on the plane's convex hull
+    max_range: float = 3.0  # depth beyond this is ignored (metres, along the optical axis)
+    # --- Euclidean clusters (DBSCAN, open3d, on a voxel grid) ---
+    voxel_size: float = 0.006
+    dbscan_eps: float = 0.015
+    dbscan_min_points: int = 4
+    min_cluster_points: int = 300  # clusters with fewer pixels are dropped
+    # --- superpixels (Felzenszwalb, OpenCV contrib ximgproc) ---
+    felzenszwalb_sigma: float = 0.8
+    felzenszwalb_k: float = 300.0
+    felzenszwalb_min_size: int = 40
+    superpixel_scale: float = 0.5  # run the segmentation on the image resized by this factor
+    min_superpixel_pixels: int = 120  # smaller segments are merged into a touching neighbour
+    # --- scene graph ---
+    touch_pixels: int = 2  # superpixels touch when within this many pixels in the image
+    adjacency_distance: float = 0.02  # ... and their touching pixels are this close in 3-D
+    min_touching_pairs: int = 3  # number of close touching pixel pairs that make an edge
+    hist_hue_bins: int = 16  # appearance histogram for matching: hue x saturation bins
+    hist_sat_bins: int = 4
+    # --- tracking (Farneback optical flow, OpenCV) ---
+    flow_scale: float = 0.5  # flow computed on images resized by this factor
+    farneback_pyr_scale: float = 0.5
+    farneback_levels: int = 3
+    farneback_winsize: int = 15
+    farneback_iterations: int = 3
+    farneback_poly_n: int = 5
+    farneback_poly_sigma: float = 1.2
+    # --- matching (Hungarian on Bhattacharyya, gated in 3-D) ---
+    match_bhattacharyya_max: float = 0.6
+    match_distance_max: float = 0.05
+    match_distance_weight: float = 2.0  # cost += weight * 3-D distance (metres): breaks ties
+    motion_threshold: float = 0.015  # endpoints whose 3-D motions differ by more: dynamic edge
+    motion_threshold_px: float = 6.0  # ... or whose tracked 2-D motions differ by more pixels
+    require_touching: bool = False  # also call an edge dynamic when the matched ends stop touching
+
+    def __post_init__(self) -> None:
+        positive = (
+            "ransac_distance", "plane_refit_distance", "voxel_size", "dbscan_eps",
+            "felzenszwalb_sigma", "felzenszwalb_k", "adjacency_distance", "max_height",
+            "max_range", "match_distance_max", "motion_threshold", "motion_threshold_px",
+        )
+        for key in positive:
+            if not getattr(self, key) > 0:
+                raise ConfigError(f"config key 'perception.{key}': must be > 0, got {getattr(self, key)!r}")
+        at_least_one = (
+            "ransac_iterations", "ransac_max_points", "plane_max_planes", "dbscan_min_points",
+            "min_cluster_points", "felzenszwalb_min_size", "min_superpixel_pixels",
+            "touch_pixels", "min_touching_pairs", "hist_hue_bins", "hist_sat_bins",
+            "farneback_levels", "farneback_winsize", "farneback_iterations", "farneback_poly_n",
+        )
+        for key in at_least_one:
+            if getattr(self, key) < 1:
+                raise ConfigError(f"config key 'perception.{key}': must be >= 1, got {getattr(self, key)!r}")
+        for key in ("superpixel_scale", "flow_scale"):
+            if not 0 < getattr(self, key) <= 1:
+                raise ConfigError(f"config key 'perception.{key}': must be in (0, 1], got {getattr(self, key)!r}")
+        if not 0 < self.farneback_pyr_scale < 1:
+            raise ConfigError(f"config key 'perception.farneback_pyr_scale': must be in (0, 1), got {self.farneback_pyr_scale!r}")
+        if not 0 < self.plane_up_max_angle < 90:
+            raise ConfigError(f"config key 'perception.plane_up_max_angle': must be in (0, 90), got {self.plane_up_max_angle!r}")
+        if self.min_height < 0 or self.min_height >= self.max_height:
+            raise ConfigError("config key 'perception.min_height': must be >= 0 and below max_height")
+        if not 0 < self.match_bhattacharyya_max:
+            raise ConfigError("config key 'perception.match_bhattacharyya_max': must be > 0")
+        if not 0 < self.plane_min_support <= 1:
+            raise ConfigError(f"config key 'perception.plane_min_support': must be in (0, 1], got {self.plane_min_support!r}")
+        if self.match_distance_weight < 0:
+            raise ConfigError("config key 'perception.match_distance_weight': must be >= 0")
+
+
+def load_perception_config(path: str | Path | None = None) -> PerceptionConfig:
+    """The ``[perception]`` table of a pipeline TOML (the shipped default when ``path`` is None)."""
+    return section(PerceptionConfig, "perception", path)

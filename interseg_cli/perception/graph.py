@@ -1,0 +1,178 @@
+"""Scene graphs: a vertex per superpixel, an edge between superpixels touching in the image and
+close in 3-D (paper Section V-A, Fig. 2); object hypotheses are the graphs' connected components.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from interseg_cli.perception.config import PerceptionConfig
+from interseg_cli.perception.types import PerceivedScene, SceneGraph, Vertex
+
+
+def hue_sat_image(rgb: np.ndarray, config: PerceptionConfig) -> np.ndarray:
+    """(H, W) int32 joint hue x saturation bin per pixel of an (H, W, 3) uint8 RGB image."""
+    hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV)  # H in [0, 180), S in [0, 256)
+    hb = (hsv[..., 0].astype(np.int32) * config.hist_hue_bins) // 180
+    sb = (hsv[..., 1].astype(np.int32) * config.hist_sat_bins) // 256
+    return hb * config.hist_sat_bins + sb
+
+
+def appearance_histograms(bins: np.ndarray, superpixels: np.ndarray, n_bins: int) -> np.ndarray:
+    """(S, n_bins) normalised hue-sat histograms of superpixels 0..S-1 (rows sum to 1)."""
+    valid = superpixels >= 0
+    n = int(superpixels.max()) + 1 if valid.any() else 0
+    code = superpixels[valid].astype(np.int64) * n_bins + bins[valid]
+    hist = np.bincount(code, minlength=n * n_bins).reshape(n, n_bins).astype(np.float64)
+    hist /= np.maximum(hist.sum(axis=1, keepdims=True), 1.0)
+    return hist
+
+
+def touching_pairs(
+    superpixels: np.ndarray, points: np.ndarray, config: PerceptionConfig
+) -> tuple[np.ndarray, np.ndarray]:
+    """Superpixel pairs (P, 2), a < b, touching within ``touch_pixels`` in the image, with the
+    number of their touching pixel pairs that are within ``adjacency_distance`` in 3-D (P,)."""
+    d = config.touch_pixels
+    h, w = superpixels.shape
+    los, his, close = [], [], []
+    shifts = [(0, s) for s in range(1, d + 1)] + [(s, 0) for s in range(1, d + 1)]
+    shifts += [(s, s) for s in range(1, d)] + [(s, -s) for s in range(1, d)]
+    for dy, dx in shifts:
+        ys0, ys1 = slice(0, h - dy), slice(dy, h)
+        xs0 = slice(max(0, -dx), w - max(0, dx))
+        xs1 = slice(max(0, dx), w - max(0, -dx))
+        a, b = superpixels[ys0, xs0], superpixels[ys1, xs1]
+        sel = (a != b) & (a >= 0) & (b >= 0)
+        if not sel.any():
+            continue
+        pa, pb = points[ys0, xs0][sel], points[ys1, xs1][sel]
+        with np.errstate(invalid="ignore"):
+            near = np.linalg.norm(pa - pb, axis=1) < config.adjacency_distance
+        la, lb = a[sel].astype(np.int64), b[sel].astype(np.int64)
+        los.append(np.minimum(la, lb))
+        his.append(np.maximum(la, lb))
+        close.append(near)
+    if not los:
+        return np.zeros((0, 2), dtype=np.int64), np.zeros(0, dtype=np.int64)
+    lo, hi, near = np.concatenate(los), np.concatenate(his), np.concatenate(close)
+    n = int(superpixels.max()) + 1
+    codes, inv = np.unique(lo * n + hi, return_inverse=True)
+    counts = np.bincount(inv.ravel(), weights=near.astype(np.float64), minlength=len(codes))
+    return np.stack((codes // n, codes % n), axis=1), counts.astype(np.int64)
+
+
+def build_graphs(
+    rgb: np.ndarray,
+    points: np.ndarray,
+    cluster_labels: np.ndarray,
+    superpixels: np.ndarray,
+    config: PerceptionConfig,
+) -> list[SceneGraph]:
+    """One SceneGraph per cluster (in cluster id order) from the superpixel image.
+
+    Vertices carry flat pixel indices, bbox, robust 3-D centroid (median) and extent (5-95th
+    percentile range), and the hue-sat histogram used for matching.
+    """
+    n_clusters = int(cluster_labels.max()) + 1 if (cluster_labels >= 0).any() else 0
+    graphs = [SceneGraph(cluster=c, vertices=[]) for c in range(n_clusters)]
+    valid = superpixels >= 0
+    if not valid.any():
+        return graphs
+    h, w = superpixels.shape
+    flat = superpixels.ravel()
+    order = np.argsort(flat, kind="stable")
+    sp_sorted = flat[order]
+    start = np.searchsorted(sp_sorted, 0)
+    n_sp = int(flat.max()) + 1
+    bounds = np.searchsorted(sp_sorted, np.arange(n_sp + 1))
+    hists = appearance_histograms(hue_sat_image(rgb, config), superpixels, config.hist_hue_bins * config.hist_sat_bins)
+    pts_flat = points.reshape(-1, 3)
+    cl_flat = cluster_labels.ravel()
+    pos_in_graph = np.full(n_sp, -1, dtype=np.int64)
+    del start
+    for s in range(n_sp):
+        pix = order[bounds[s]: bounds[s + 1]]
+        if len(pix) == 0:
+            continue
+        ys, xs = pix // w, pix % w
+        p = pts_flat[pix]
+        p = p[np.isfinite(p[:, 0])]
+        if len(p):
+            centroid = np.median(p, axis=0).astype(np.float64)
+            lo, hi = np.percentile(p, [5, 95], axis=0)
+            extent = (hi - lo).astype(np.float64)
+        else:
+            centroid = np.full(3, np.nan)
+            extent = np.zeros(3)
+        c = int(cl_flat[pix[0]])
+        g = graphs[c]
+        pos_in_graph[s] = len(g.vertices)
+        g.vertices.append(
+            Vertex(
+                id=s,
+                pixels=pix.astype(np.int64),
+                bbox=(int(xs.min()), int(ys.min()), int(xs.max()) + 1, int(ys.max()) + 1),
+                centroid=centroid,
+                extent=extent,
+                hist=hists[s],
+                cluster=c,
+            )
+        )
+    pairs, close = touching_pairs(superpixels, points, config)
+    keep = close >= config.min_touching_pairs
+    pairs = pairs[keep]
+    sp_cluster = np.full(n_sp, -1, dtype=np.int64)
+    vflat = valid.ravel()
+    sp_cluster[flat[vflat]] = cl_flat[vflat]
+    same = sp_cluster[pairs[:, 0]] == sp_cluster[pairs[:, 1]]
+    pairs = pairs[same]
+    for g in graphs:
+        sel = sp_cluster[pairs[:, 0]] == g.cluster
+        e = pos_in_graph[pairs[sel]]
+        e = np.sort(e, axis=1)
+        g.edges = e[np.lexsort((e[:, 1], e[:, 0]))] if len(e) else np.zeros((0, 2), dtype=np.int64)
+    return graphs
+
+
+def graph_components(graph: SceneGraph) -> np.ndarray:
+    """(V,) component index of each vertex of one graph (0..C-1)."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    n = len(graph.vertices)
+    if n == 0:
+        return np.zeros(0, dtype=np.int64)
+    e = graph.edges
+    A = coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(n, n))
+    _, comp = connected_components(A, directed=False)
+    return comp.astype(np.int64)
+
+
+def object_hypotheses(scene: PerceivedScene) -> np.ndarray:
+    """(H, W) int32 object-hypothesis labels: one per connected component of every graph,
+    numbered from 1; -1 = none. Dynamic edges are already removed from updated graphs
+    (matching.update_graphs), so the components are what the graph says now."""
+    h, w = scene.superpixels.shape
+    out = np.full(h * w, -1, dtype=np.int32)
+    next_label = 1
+    for g in scene.graphs:
+        comp = graph_components(g)
+        for v, c in zip(g.vertices, comp):
+            out[v.pixels] = next_label + int(c)
+        next_label += int(comp.max()) + 1 if len(comp) else 0
+    return out.reshape(h, w)
+
+
+def graph_stats(graph: SceneGraph) -> dict[str, float | int]:
+    """Summary of one graph: vertices, edges, spectral norm, max-degree vertex id, components."""
+    comp = graph_components(graph)
+    return {
+        "cluster": graph.cluster,
+        "vertices": len(graph.vertices),
+        "edges": int(len(graph.edges)),
+        "spectral_norm": graph.spectral_norm(),
+        "max_degree_vertex": graph.vertices[graph.max_degree_vertex()].id if graph.vertices else -1,
+        "components": int(comp.max()) + 1 if len(comp) else 0,
+    }

@@ -1,0 +1,168 @@
+"""Felzenszwalb superpixels of the colour image inside the cluster masks (OpenCV ximgproc).
+
+Paper Section V-A: "we oversegment these image patches in to superpixels using the graph based
+segmentation approach". Segments never straddle two clusters (each segment is split by cluster
+label), and segments below ``min_superpixel_pixels`` are merged into the touching superpixel of
+the same cluster with which they share the longest border.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from interseg_cli.perception.config import PerceptionConfig
+
+
+def felzenszwalb_cv(rgb: np.ndarray, sigma: float, k: float, min_size: int) -> np.ndarray:
+    """(H, W) int32 Felzenszwalb segment ids of an (H, W, 3) uint8 image (OpenCV contrib)."""
+    seg = cv2.ximgproc.segmentation.createGraphSegmentation(sigma=sigma, k=k, min_size=min_size)
+    return seg.processImage(np.ascontiguousarray(rgb)).astype(np.int32)
+
+
+def felzenszwalb_skimage(rgb: np.ndarray, sigma: float, k: float, min_size: int) -> np.ndarray:
+    """The same algorithm from scikit-image (the plain baseline of the benchmark)."""
+    from skimage.segmentation import felzenszwalb
+
+    return felzenszwalb(rgb, scale=k, sigma=sigma, min_size=min_size).astype(np.int32)
+
+
+def _bbox(mask: np.ndarray, pad: int) -> tuple[slice, slice]:
+    rows = np.flatnonzero(mask.any(axis=1))
+    cols = np.flatnonzero(mask.any(axis=0))
+    h, w = mask.shape
+    return (
+        slice(max(0, rows[0] - pad), min(h, rows[-1] + 1 + pad)),
+        slice(max(0, cols[0] - pad), min(w, cols[-1] + 1 + pad)),
+    )
+
+
+def neighbour_pairs(labels: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Unique 4-connected label pairs (P, 2) (a < b, both >= 0) and their border lengths (P,)."""
+    a = np.concatenate((labels[:, :-1].ravel(), labels[:-1, :].ravel()))
+    b = np.concatenate((labels[:, 1:].ravel(), labels[1:, :].ravel()))
+    keep = (a != b) & (a >= 0) & (b >= 0)
+    a, b = a[keep].astype(np.int64), b[keep].astype(np.int64)
+    lo, hi = np.minimum(a, b), np.maximum(a, b)
+    n = int(labels.max()) + 1 if labels.size else 1
+    codes, counts = np.unique(lo * n + hi, return_counts=True)
+    return np.stack((codes // n, codes % n), axis=1), counts
+
+
+def merge_small(labels: np.ndarray, group: np.ndarray, min_pixels: int, max_rounds: int = 8) -> np.ndarray:
+    """Merge segments smaller than ``min_pixels`` into the touching segment of the same ``group``
+    (cluster) sharing the longest border; isolated small segments are kept. Returns a copy."""
+    out = labels.copy()
+    for _ in range(max_rounds):
+        valid = out >= 0
+        if not valid.any():
+            break
+        n = int(out.max()) + 1
+        sizes = np.bincount(out[valid], minlength=n)
+        small = (sizes > 0) & (sizes < min_pixels)
+        if not small.any():
+            break
+        seg_group = np.full(n, -1, dtype=np.int64)
+        seg_group[out[valid]] = group[valid]
+        pairs, border = neighbour_pairs(out)
+        if len(pairs) == 0:
+            break
+        same = seg_group[pairs[:, 0]] == seg_group[pairs[:, 1]]
+        pairs, border = pairs[same], border[same]
+        # each small segment -> neighbour with the longest shared border (ties: larger one)
+        src = np.concatenate((pairs[:, 0], pairs[:, 1]))
+        dst = np.concatenate((pairs[:, 1], pairs[:, 0]))
+        blen = np.concatenate((border, border))
+        take = small[src]
+        src, dst, blen = src[take], dst[take], blen[take]
+        if len(src) == 0:
+            break
+        order = np.lexsort((-sizes[dst], -blen, src))
+        src, dst = src[order], dst[order]
+        first = np.r_[True, src[1:] != src[:-1]]
+        lut = np.arange(n)
+        lut[src[first]] = dst[first]
+        # resolve chains (a -> b -> c) and 2-cycles between two small segments
+        for _ in range(8):
+            nxt = lut[lut]
+            if np.array_equal(nxt, lut):
+                break
+            lut = nxt
+        cyc = lut[lut] == np.arange(n)
+        both = cyc & (lut != np.arange(n))
+        lut[both] = np.minimum(np.arange(n), lut)[both]
+        out[valid] = lut[out[valid]]
+    return out
+
+
+def compact(labels: np.ndarray) -> np.ndarray:
+    """Renumber labels >= 0 to 0..K-1 in order of first appearance (row-major)."""
+    out = np.full(labels.shape, -1, dtype=np.int32)
+    valid = labels >= 0
+    if valid.any():
+        vals = labels[valid]
+        uniq, first, inv = np.unique(vals, return_index=True, return_inverse=True)
+        rank = np.empty(len(uniq), dtype=np.int32)
+        rank[np.argsort(first, kind="stable")] = np.arange(len(uniq), dtype=np.int32)
+        out[valid] = rank[inv.ravel()]
+    return out
+
+
+def superpixels(
+    rgb: np.ndarray, cluster_labels: np.ndarray, config: PerceptionConfig, *, use_skimage: bool = False
+) -> np.ndarray:
+    """(H, W) int32 superpixel ids inside the cluster masks (-1 elsewhere).
+
+    ``rgb``: (H, W, 3) uint8; ``cluster_labels``: (H, W) int32 (-1 = no cluster). The
+    segmentation runs once on the bounding box of all clusters, resized by ``superpixel_scale``.
+    ``use_skimage`` selects scikit-image's implementation (benchmark baseline).
+    """
+    mask = cluster_labels >= 0
+    if not mask.any():
+        return np.full(cluster_labels.shape, -1, dtype=np.int32)
+    rs, cs = _bbox(mask, pad=4)
+    crop = rgb[rs, cs]
+    s = config.superpixel_scale
+    min_size = max(1, int(round(config.felzenszwalb_min_size * s * s)))
+    if s < 1.0:
+        small = cv2.resize(crop, None, fx=s, fy=s, interpolation=cv2.INTER_AREA)
+    else:
+        small = crop
+    fn = felzenszwalb_skimage if use_skimage else felzenszwalb_cv
+    seg = fn(small, config.felzenszwalb_sigma, config.felzenszwalb_k, min_size)
+    if s < 1.0:
+        seg = cv2.resize(seg, (crop.shape[1], crop.shape[0]), interpolation=cv2.INTER_NEAREST)
+    cl = cluster_labels[rs, cs].astype(np.int64)
+    n_seg = int(seg.max()) + 1
+    joint = np.where(cl >= 0, cl * n_seg + seg, -1)
+    joint = compact(joint)
+    # a cut-out piece of one segment can fall apart into pieces: split it into components
+    joint = _split_components(joint)
+    joint = merge_small(joint, np.where(cl >= 0, cl, -1), config.min_superpixel_pixels)
+    out = np.full(cluster_labels.shape, -1, dtype=np.int32)
+    out[rs, cs] = compact(joint)
+    return out
+
+
+def _split_components(labels: np.ndarray) -> np.ndarray:
+    """Give every 4-connected piece of each label its own id (labels >= 0)."""
+    # connected components of "same label as the neighbour": union over an edge graph
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    h, w = labels.shape
+    idx = np.arange(h * w).reshape(h, w)
+    rows, cols = [], []
+    for a, b, la, lb in (
+        (idx[:, :-1], idx[:, 1:], labels[:, :-1], labels[:, 1:]),
+        (idx[:-1, :], idx[1:, :], labels[:-1, :], labels[1:, :]),
+    ):
+        same = (la == lb) & (la >= 0)
+        rows.append(a[same])
+        cols.append(b[same])
+    r = np.concatenate(rows)
+    c = np.concatenate(cols)
+    g = coo_matrix((np.ones(len(r), dtype=np.int8), (r, c)), shape=(h * w, h * w))
+    _, comp = connected_components(g, directed=False)
+    comp = comp.reshape(h, w).astype(np.int64)
+    return compact(np.where(labels >= 0, comp, -1))
