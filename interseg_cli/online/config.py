@@ -1,0 +1,87 @@
+"""The ``[online]`` table of the pipeline TOML: policy, reward reading, feature-gradient step.
+
+Loaded with :func:`load_online_config`; every key is validated and named on error.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import Enum
+from pathlib import Path
+
+from interseg_cli.config import section
+from interseg_cli.errors import ConfigError
+
+
+class RewardReading(str, Enum):
+    """How the observed reward is computed from the spectral-norm change (METHOD.md)."""
+
+    GUARDED = "guarded"  # paper: beta * J_exp / (||A_t+1|| - ||A_t||), skipped when |delta| < eps
+    BOUNDED = "bounded"  # beta * J_exp * (||A_t|| - ||A_t+1||) / ||A_t||
+
+
+class PolicyMode(str, Enum):
+    """Gibbs policy: sample (paper's Gibbs sampling, seeded) or greedy (the paper's argmax)."""
+
+    SAMPLE = "sample"
+    GREEDY = "greedy"
+
+
+class Priority(str, Enum):
+    """Priority of a graph in the queue: its max vertex degree, or its number of vertices."""
+
+    MAX_DEGREE = "max_degree"
+    SIZE = "size"
+
+
+@dataclass(frozen=True)
+class OnlineConfig:
+    """Parameters of :class:`interseg_cli.online.loop.OnlineLoop` (see docs/ALGORITHM.md)."""
+
+    temperature: float = 1.0  # Gibbs temperature T of pi(a|s) ~ exp(w_a . f / T)
+    mode: PolicyMode = PolicyMode.SAMPLE
+    reward: RewardReading = RewardReading.BOUNDED
+    beta: float = 1.0  # reward scale
+    eps: float = 1e-6  # |delta spectral norm| below this = "did not change"
+    alpha: float = 0.05  # feature-gradient step size
+    ridge: float = 1.0  # ridge added to dW^T dW
+    explore_sigma: float = 0.1  # std of the perturbation of the chosen action's weights
+    buffer_size: int = 64  # rows kept in each primitive's (dW, dJ) buffer
+    weight_tol: float = 1e-6  # ||delta w|| below this = "weights did not update"
+    patience: int = 2  # stop after this many steps with no norm change and no weight update
+    max_actions: int = 10
+    max_actions_per_graph: int = 4  # a graph that resists this many actions is popped as one object
+    priority: Priority = Priority.MAX_DEGREE
+    gate_m: float = 0.05  # 3-D gate: a new graph is matched only against queue graphs this close
+    push_distance: float = 0.08  # metres, recorded with each push (the robot decides its own)
+
+    def __post_init__(self) -> None:
+        positive = {
+            "temperature": self.temperature,
+            "ridge": self.ridge,
+            "gate_m": self.gate_m,
+        }
+        for key, value in positive.items():
+            if not value > 0:
+                raise ConfigError(f"config key 'online.{key}': must be > 0, got {value!r}")
+        non_negative = {
+            "alpha": self.alpha,
+            "explore_sigma": self.explore_sigma,
+            "eps": self.eps,
+            "weight_tol": self.weight_tol,
+            "beta": abs(self.beta),
+            "push_distance": self.push_distance,
+        }
+        for key, value in non_negative.items():
+            if value < 0:
+                raise ConfigError(f"config key 'online.{key}': must be >= 0, got {value!r}")
+        for key, ivalue in {"buffer_size": self.buffer_size, "patience": self.patience,
+                            "max_actions": self.max_actions,
+                           "max_actions_per_graph": self.max_actions_per_graph}.items():
+            if ivalue < 1:
+                raise ConfigError(f"config key 'online.{key}': must be >= 1, got {ivalue!r}")
+
+
+def load_online_config(path: str | Path | None = None) -> OnlineConfig:
+    """Read ``[online]`` of a pipeline TOML (the shipped default when ``path`` is None)."""
+    return section(OnlineConfig, "online", path)

@@ -1,0 +1,318 @@
+"""The online loop (paper Sections V, VI-A): one class for the live robot and for replay.
+
+Per step: take the top graph of the priority queue, its max-degree vertex and the features there;
+choose a primitive (Gibbs policy, seeded); get it executed (robot) or take the recorded one
+(replay); track through the frames, observe, match and update the graphs; pop rigid graphs as
+object hypotheses; reward from the change of the acted graph's spectral norm; feature-gradient
+update of the executed primitive's weights. Perception, the action source and the logging are
+injected, so the loop itself is pure bookkeeping and tests can drive it with small fakes.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field, replace
+from typing import Any, Protocol
+
+import numpy as np
+
+from interseg_cli.io.types import PRIMITIVES, ActionEvent, Observation
+from interseg_cli.online.config import OnlineConfig
+from interseg_cli.online.feature_gradient import FeatureGradient
+from interseg_cli.online.policies import Chooser
+from interseg_cli.online.queue import GraphQueue, QueueEntry
+from interseg_cli.online.reward import Reward, observed_reward
+from interseg_cli.perception.types import PerceivedScene, SceneGraph
+
+
+@dataclass
+class Association:
+    """Result of following the scene through one action.
+
+    ``children``: the updated graphs of the new view, each with the key of the queue graph it
+    descends from (-1: appeared). Several children of one key = the graph split; a key without
+    children = its object left the view. ``stats``: tracking / matching statistics for the log.
+    """
+
+    children: list[tuple[int, SceneGraph]]
+    stats: dict[str, Any] = field(default_factory=dict)
+
+
+class PerceptionBackend(Protocol):
+    """Perception as the loop uses it (the real one: :mod:`interseg_cli.online.backend`)."""
+
+    def perceive(self, obs: Observation) -> PerceivedScene: ...
+
+    def features(self, scene: PerceivedScene, graph: SceneGraph, vertex: int) -> np.ndarray: ...
+
+    def associate(self, scene: PerceivedScene, keyed: dict[int, SceneGraph],
+                  frames: list[Observation], observed: PerceivedScene) -> Association: ...
+
+
+@dataclass
+class Decision:
+    """What the policy chose at one step (before execution)."""
+
+    step: int
+    graph_key: int
+    vertex: int  # position in the graph
+    vertex_id: int  # superpixel id
+    action: int  # index into PRIMITIVES
+    probabilities: np.ndarray  # (5,)
+    target: np.ndarray  # (3,) base frame
+    features: np.ndarray | None  # (D,)
+
+    @property
+    def primitive(self) -> str:
+        return PRIMITIVES[self.action]
+
+
+@dataclass
+class Outcome:
+    """What happened: the executed primitive (replay: the recorded one), tracking frames
+    (strictly during the motion) and the settled view after it."""
+
+    action: int
+    success: bool
+    frames: list[Observation]
+    after: Observation
+    event: ActionEvent | None = None
+
+
+class ActionSource(Protocol):
+    """Live robot (choose then execute) or recording (take the recorded action)."""
+
+    def initial(self) -> Observation: ...
+
+    def has_next(self, step: int) -> bool: ...
+
+    def act(self, decision: Decision) -> Outcome: ...
+
+
+class LoopObserver(Protocol):
+    """Receives everything the loop does (Rerun logging, progress output)."""
+
+    def on_view(self, step: int, obs: Observation, scene: PerceivedScene) -> None: ...
+
+    def on_step(self, record: dict[str, Any], decision: Decision) -> None: ...
+
+
+@dataclass
+class LoopResult:
+    steps: list[dict[str, Any]]
+    stopped_because: str
+    scene: PerceivedScene  # last view, graphs = the current (updated) graphs
+    first_scene: PerceivedScene
+    first_observation: Observation
+    last_observation: Observation
+    weights: Any
+    initial_weights: Any
+    hypotheses: int
+    segmentation_before: dict[str, Any] | None = None
+
+
+def weight_vector(weights: Any, action: int) -> np.ndarray:
+    return np.asarray(weights.W[action], dtype=np.float64)
+
+
+class OnlineLoop:
+    """The loop. ``weights`` may be None for policies that do not use them (heuristic)."""
+
+    def __init__(self, backend: PerceptionBackend, chooser: Chooser, weights: Any,
+                 config: OnlineConfig, *, adapt: bool = True, seed: int = 0,
+                 observers: list[LoopObserver] | None = None,
+                 evaluate: Any = None) -> None:
+        self.backend = backend
+        self.chooser = chooser
+        self.weights = weights
+        self.initial_weights = weights
+        self.config = config
+        self.adapt = adapt and weights is not None
+        self.rng = np.random.default_rng(seed)
+        self.observers = observers or []
+        self.evaluate = evaluate  # callable(scene, obs) -> dict, segmentation over time
+        self.queue = GraphQueue(config.priority)
+        dim = int(np.asarray(weights.W).shape[1]) if weights is not None else 0
+        self.fg = FeatureGradient(len(PRIMITIVES), dim, alpha=config.alpha, ridge=config.ridge,
+                                  sigma=config.explore_sigma, buffer_size=config.buffer_size)
+
+    # -- the scene as the loop knows it ------------------------------------------------------
+    def _current(self, scene: PerceivedScene) -> PerceivedScene:
+        """``scene`` with its graphs replaced by the loop's updated graphs (queue + hypotheses)."""
+        return replace(scene, graphs=[e.graph for e in self.queue.all_entries()])
+
+    def _seed_queue(self, scene: PerceivedScene) -> None:
+        for g in scene.graphs:
+            if g.vertices:
+                self.queue.push(g)
+
+    # -- one step ----------------------------------------------------------------------------
+    def _decide(self, step: int, scene: PerceivedScene, entry: QueueEntry) -> Decision:
+        graph = entry.graph
+        vpos = graph.max_degree_vertex()
+        feats = None
+        if self.chooser.needs_features or self.adapt:
+            feats = np.asarray(self.backend.features(scene, graph, vpos), dtype=np.float64)
+        action, probs = self.chooser.choose(feats, self.rng, weights=self.weights, graph=graph,
+                                            vertex=vpos)
+        vertex = graph.vertices[vpos]
+        return Decision(step, entry.key, vpos, int(vertex.id), action, probs,
+                        np.asarray(vertex.centroid, dtype=np.float64).copy(), feats)
+
+    def _apply_children(self, assoc: Association, acted: int) -> list[QueueEntry]:
+        """Replace the queue's graphs (and hypotheses) by their children in the new view;
+        returns the acted graph's children."""
+        by_parent: dict[int, list[SceneGraph]] = {}
+        for parent, g in assoc.children:
+            by_parent.setdefault(parent, []).append(g)
+        old = {e.key: e for e in self.queue.all_entries()}
+        acted_children: list[QueueEntry] = []
+        for key, entry in old.items():
+            kids = [g for g in by_parent.get(key, []) if g.vertices]
+            was_queued = self.queue.in_queue(key)
+            self.queue.discard(key)
+            for i, g in enumerate(kids):
+                # the first child keeps the lineage key; the others are new graphs split off it
+                new = self.queue.push(g, key=key if i == 0 else None,
+                                      parent=-1 if i == 0 else key,
+                                      actions=entry.actions if i == 0 else 0)
+                new.history = entry.history + new.history if i == 0 else new.history
+                if not was_queued and self.queue.in_queue(new.key) and key != acted:
+                    # a popped hypothesis stays popped unless it was split by the action
+                    if len(kids) == 1:
+                        self.queue.pop_rigid(new.key)
+                if key == acted:
+                    acted_children.append(new)
+        for g in by_parent.get(-1, []):
+            if g.vertices:
+                self.queue.push(g)
+        return acted_children
+
+    def _reward(self, decision: Decision, executed: int, dw: np.ndarray, norm_before: float,
+                norm_after: float) -> Reward:
+        cfg = self.config
+        if self.weights is None or decision.features is None:
+            expected = 0.0
+        else:
+            w = weight_vector(self.weights, executed) + dw
+            expected = float(self.weights.with_row(executed, w).scores(decision.features)[executed])
+        return observed_reward(expected, norm_before, norm_after, reading=cfg.reward,
+                               beta=cfg.beta, eps=cfg.eps)
+
+    def _update_weights(self, executed: int, dw: np.ndarray, reward: Reward) -> float:
+        """Feature-gradient step on the executed primitive's weights; returns ||delta w||."""
+        dj = reward.return_difference
+        if not self.adapt or dj is None:
+            return 0.0
+        self.fg.record(executed, dw, dj)
+        w_old = weight_vector(self.weights, executed)
+        w_new = self.fg.step(executed, w_old)
+        self.weights = self.weights.with_row(executed, w_new)
+        return float(np.linalg.norm(w_new - w_old))
+
+    # -- the episode -------------------------------------------------------------------------
+    def run(self, source: ActionSource) -> LoopResult:
+        cfg = self.config
+        first_obs = source.initial()
+        scene = self.backend.perceive(first_obs)
+        first_scene = scene
+        self._seed_queue(scene)
+        scene = self._current(scene)
+        for ob in self.observers:
+            ob.on_view(0, first_obs, scene)
+        seg0 = self.evaluate(scene, first_obs) if self.evaluate else None
+        steps: list[dict[str, Any]] = []
+        quiet = 0
+        obs = first_obs
+        stopped = "max_actions"
+        step = 0
+        while True:
+            if not self.queue:
+                stopped = "queue_empty"
+                break
+            if step >= cfg.max_actions:
+                stopped = "max_actions"
+                break
+            if not source.has_next(step):
+                stopped = "recording_ended"
+                break
+            timings: dict[str, float] = {}
+            t = time.perf_counter()
+            queue_before = self.queue.snapshot()
+            entry = self.queue.top()
+            assert entry is not None
+            decision = self._decide(step, scene, entry)
+            dw = self.fg.perturbation(self.rng) if self.weights is not None else np.zeros(0)
+            timings["choose"] = (time.perf_counter() - t) * 1e3
+            outcome = source.act(decision)
+            t = time.perf_counter()
+            observed = self.backend.perceive(outcome.after)
+            timings["perceive"] = (time.perf_counter() - t) * 1e3
+            t = time.perf_counter()
+            keyed = {e.key: e.graph for e in self.queue.all_entries()}
+            assoc = self.backend.associate(scene, keyed, outcome.frames, observed)
+            norm_before = entry.graph.spectral_norm()
+            entry.actions += 1
+            acted_actions = entry.actions
+            children = self._apply_children(assoc, entry.key)
+            # spectral norm of the block-diagonal union of the children = their max
+            norm_after = max((c.graph.spectral_norm() for c in children), default=0.0)
+            timings["associate"] = (time.perf_counter() - t) * 1e3
+            t = time.perf_counter()
+            executed = outcome.action
+            reward = self._reward(decision, executed, dw, norm_before, norm_after)
+            unchanged = (len(children) == 1 and abs(norm_after - norm_before) < cfg.eps
+                         and len(children[0].graph.edges) == len(entry.graph.edges))
+            popped: list[int] = []
+            if outcome.success:
+                dwn = self._update_weights(executed, dw, reward)
+                if unchanged and self.queue.in_queue(children[0].key):
+                    popped.append(self.queue.pop_rigid(children[0].key).key)
+            else:
+                dwn = 0.0
+            for c in children:  # a graph that resists every attempt is an object hypothesis too
+                c.actions = acted_actions if c.key == entry.key else c.actions
+                if self.queue.in_queue(c.key) and c.actions >= cfg.max_actions_per_graph:
+                    popped.append(self.queue.pop_rigid(c.key).key)
+            timings["update"] = (time.perf_counter() - t) * 1e3
+            scene = self._current(observed)
+            obs = outcome.after
+            quiet = quiet + 1 if (abs(reward.delta) < cfg.eps and dwn < cfg.weight_tol) else 0
+            record: dict[str, Any] = {
+                "step": step,
+                "queue": queue_before,
+                "graph": decision.graph_key,
+                "cluster": int(entry.graph.cluster),
+                "vertex": decision.vertex,
+                "vertex_id": decision.vertex_id,
+                "target": [float(x) for x in decision.target],
+                "probabilities": [float(p) for p in decision.probabilities],
+                "chosen": decision.primitive,
+                "executed": PRIMITIVES[executed],
+                "agree": executed == decision.action,
+                "success": bool(outcome.success),
+                "association": assoc.stats,
+                "children": [c.key for c in children],
+                "popped": popped,
+                "queue_after": len(self.queue),
+                "hypotheses": len(self.queue.hypotheses),
+                "reward": reward.as_dict(),
+                "weight_change": dwn,
+                "weight_norms": ([float(np.linalg.norm(r)) for r in np.asarray(self.weights.W)]
+                                 if self.weights is not None else []),
+                "timings_ms": {k: round(v, 3) for k, v in timings.items()},
+            }
+            if outcome.event is not None:
+                record["recorded_probabilities"] = [float(p) for p in outcome.event.probabilities]
+            if self.evaluate:
+                record["segmentation"] = self.evaluate(scene, obs)
+            steps.append(record)
+            for ob in self.observers:
+                ob.on_view(step + 1, obs, scene)
+                ob.on_step(record, decision)
+            step += 1
+            if quiet >= cfg.patience:
+                stopped = "converged"
+                break
+        return LoopResult(steps, stopped, scene, first_scene, first_obs, obs, self.weights,
+                          self.initial_weights, len(self.queue.hypotheses), seg0)

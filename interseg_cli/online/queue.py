@@ -1,0 +1,152 @@
+"""Priority queue of per-cluster scene graphs (paper Section VI-A).
+
+Each entry keeps its graph and the 3-D (base frame) locations of its vertices, so a graph of a new
+view is matched only against the queue graphs that are plausible given where their vertices are.
+Rigid graphs (structure unchanged by an action on them) leave the queue as object hypotheses.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from interseg_cli.online.config import Priority
+from interseg_cli.perception.types import SceneGraph
+
+
+def graph_locations(graph: SceneGraph) -> np.ndarray:
+    """(V, 3) float64 vertex centroids of ``graph`` in the base frame."""
+    if not graph.vertices:
+        return np.zeros((0, 3))
+    return np.stack([np.asarray(v.centroid, dtype=np.float64) for v in graph.vertices])
+
+
+def graph_priority(graph: SceneGraph, kind: Priority = Priority.MAX_DEGREE) -> tuple[int, int]:
+    """Sort key (higher first): (max degree, vertices) or (vertices, max degree)."""
+    n = len(graph.vertices)
+    deg = int(graph.degrees().max()) if n else 0
+    return (deg, n) if kind is Priority.MAX_DEGREE else (n, deg)
+
+
+@dataclass
+class QueueEntry:
+    """One graph in the queue. ``key`` is stable across updates (lineage of the graph);
+    ``actions`` counts the actions spent on it; ``parent`` is the key it split from (-1)."""
+
+    key: int
+    graph: SceneGraph
+    locations: np.ndarray
+    actions: int = 0
+    parent: int = -1
+    history: list[float] = field(default_factory=list)  # spectral norm after each update
+
+    @property
+    def spectral_norm(self) -> float:
+        return self.graph.spectral_norm()
+
+
+class GraphQueue:
+    """Graphs still to be acted on, plus the object hypotheses already popped."""
+
+    def __init__(self, priority: Priority = Priority.MAX_DEGREE) -> None:
+        self.priority = priority
+        self._entries: dict[int, QueueEntry] = {}
+        self.hypotheses: dict[int, QueueEntry] = {}
+        self._next_key = 0
+
+    def __len__(self) -> int:
+        return len(self._entries)
+
+    def __bool__(self) -> bool:
+        return bool(self._entries)
+
+    def push(self, graph: SceneGraph, *, key: int | None = None, parent: int = -1,
+             actions: int = 0) -> QueueEntry:
+        """Insert (or replace, with ``key``) a graph; a graph with fewer than two vertices cannot
+        change by an action and goes straight to the hypotheses."""
+        if key is None:
+            key = self._next_key
+            self._next_key += 1
+        else:
+            self._next_key = max(self._next_key, key + 1)
+        entry = QueueEntry(key, graph, graph_locations(graph), actions=actions, parent=parent)
+        entry.history.append(graph.spectral_norm())
+        self._entries.pop(key, None)
+        self.hypotheses.pop(key, None)
+        if len(graph.vertices) < 2 or len(graph.edges) == 0:
+            self.hypotheses[key] = entry
+        else:
+            self._entries[key] = entry
+        return entry
+
+    def new_key(self) -> int:
+        key = self._next_key
+        self._next_key += 1
+        return key
+
+    def order(self) -> list[QueueEntry]:
+        """Entries, highest priority first (ties: lower key first, so the order is stable)."""
+        return sorted(
+            self._entries.values(),
+            key=lambda e: (tuple(-p for p in graph_priority(e.graph, self.priority)), e.key),
+        )
+
+    def top(self) -> QueueEntry | None:
+        """The entry to act on next (it stays in the queue until :meth:`pop_rigid`)."""
+        order = self.order()
+        return order[0] if order else None
+
+    def get(self, key: int) -> QueueEntry | None:
+        return self._entries.get(key) or self.hypotheses.get(key)
+
+    def in_queue(self, key: int) -> bool:
+        return key in self._entries
+
+    def pop_rigid(self, key: int) -> QueueEntry:
+        """Move entry ``key`` from the queue to the object hypotheses."""
+        entry = self._entries.pop(key)
+        self.hypotheses[key] = entry
+        return entry
+
+    def discard(self, key: int) -> None:
+        """Forget a graph (its object left the scene, e.g. grasped away)."""
+        self._entries.pop(key, None)
+        self.hypotheses.pop(key, None)
+
+    def all_entries(self) -> list[QueueEntry]:
+        """Queue entries then hypotheses, each by key."""
+        return sorted(self._entries.values(), key=lambda e: e.key) + sorted(
+            self.hypotheses.values(), key=lambda e: e.key)
+
+    def plausible(self, points: np.ndarray, gate_m: float) -> list[int]:
+        """Keys of all graphs (queue and hypotheses) with a vertex within ``gate_m`` metres of
+        one of ``points`` (M, 3): the only candidates a new graph is matched against."""
+        pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        if len(pts) == 0:
+            return []
+        tree = cKDTree(pts)
+        keys = []
+        for entry in self.all_entries():
+            if len(entry.locations) == 0:
+                continue
+            d, _ = tree.query(entry.locations, k=1, distance_upper_bound=gate_m)
+            if np.any(np.isfinite(d)):
+                keys.append(entry.key)
+        return keys
+
+    def snapshot(self) -> list[dict]:
+        """JSON-able view for the per-step log: key, cluster, vertices, edges, norm, priority."""
+        out = []
+        for e in self.order():
+            out.append({
+                "key": e.key,
+                "cluster": int(e.graph.cluster),
+                "vertices": len(e.graph.vertices),
+                "edges": int(len(e.graph.edges)),
+                "spectral_norm": round(e.spectral_norm, 6),
+                "priority": list(graph_priority(e.graph, self.priority)),
+                "actions": e.actions,
+            })
+        return out

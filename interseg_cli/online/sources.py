@@ -1,0 +1,111 @@
+"""Action sources of the online loop: a live robot (choose, then execute) and a recording (take
+the recorded action; the loop still computes what its policy would have chosen).
+
+Both split the frames of an action by the same rule as :class:`~interseg_cli.io.types.Episode`
+(tracking frames strictly inside the motion, the settled view = first frame at or after its end),
+so a live run and the replay of its recording see the same views: that is what makes
+record/replay parity hold.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from interseg_cli.errors import RecordingError
+from interseg_cli.io.types import PRIMITIVES, ActionEvent, Episode, Observation
+from interseg_cli.online.loop import Decision, Outcome
+
+
+def split_frames(frames: list[Observation], start_ns: int,
+                 end_ns: int) -> tuple[list[Observation], Observation | None]:
+    """(frames strictly within (start, end), the first frame stamped at or after end)."""
+    ordered = sorted(frames, key=lambda o: o.stamp_ns)
+    during = [o for o in ordered if start_ns < o.stamp_ns < end_ns]
+    after = next((o for o in ordered if o.stamp_ns >= end_ns), None)
+    return during, after
+
+
+class RobotSource:
+    """Drive a :class:`~interseg_cli.robot.protocol.Robot`; each executed primitive becomes an
+    ActionEvent (with the policy's probabilities), written to ``recorder`` when given."""
+
+    def __init__(self, robot: Any, *, policy: str, episode: int = 0, push_distance: float = 0.08,
+                 recorder: Any = None, prepare: Any = None) -> None:
+        self.robot = robot
+        self.policy = policy
+        self.episode = episode
+        self.push_distance = push_distance
+        self.recorder = recorder
+        self.prepare = prepare or (lambda o: o)  # e.g. quantise like the recording does
+        self.events: list[ActionEvent] = []
+
+    def initial(self) -> Observation:
+        return self.prepare(self.robot.observe())
+
+    def has_next(self, step: int) -> bool:
+        return True
+
+    def act(self, decision: Decision) -> Outcome:
+        result = self.robot.execute(decision.primitive, decision.target)
+        during, after = split_frames(list(result.frames), result.start_stamp_ns,
+                                     result.end_stamp_ns)
+        if after is None:
+            after = self.robot.observe()
+        during = [self.prepare(o) for o in during]
+        after = self.prepare(after)
+        event = ActionEvent(
+            stamp_ns=int(result.start_stamp_ns),
+            end_stamp_ns=int(result.end_stamp_ns),
+            frame_id=after.base_frame,
+            primitive=decision.primitive,
+            target=np.asarray(decision.target, dtype=np.float64),
+            push_distance=0.0 if decision.primitive == "grasp" else self.push_distance,
+            policy=self.policy,
+            episode=self.episode,
+            step=decision.step,
+            probabilities=np.asarray(decision.probabilities, dtype=np.float64),
+            success=bool(result.success),
+            target_object=int(getattr(result, "removed_object", 0) or 0),
+            message=str(result.message),
+        )
+        if self.recorder is not None:
+            self.recorder.write_action(event)
+        self.events.append(event)
+        return Outcome(decision.action, bool(result.success), during, after, event)
+
+
+class RecordingSource:
+    """Replay an :class:`~interseg_cli.io.types.Episode`: the recorded actions in order."""
+
+    def __init__(self, episode: Episode) -> None:
+        if not episode.observations:
+            raise RecordingError(f"{episode.path}: the recording holds no synchronised observation")
+        self.episode = episode
+        self.actions = sorted(episode.actions, key=lambda a: a.stamp_ns)
+        for a in self.actions:
+            if a.primitive not in PRIMITIVES:
+                raise RecordingError(
+                    f"{episode.path}: action {a.step} has unknown primitive {a.primitive!r}")
+
+    def initial(self) -> Observation:
+        if self.actions:
+            before = self.episode.observation_before(self.actions[0])
+            if before is not None:
+                return before
+        return self.episode.observations[0]
+
+    def has_next(self, step: int) -> bool:
+        return step < len(self.actions) and (
+            self.episode.observation_after(self.actions[step]) is not None)
+
+    def act(self, decision: Decision) -> Outcome:
+        event = self.actions[decision.step]
+        during, after = split_frames(self.episode.observations, event.stamp_ns,
+                                     event.end_stamp_ns)
+        if after is None:
+            raise RecordingError(
+                f"{self.episode.path}: no observation after action {decision.step}")
+        return Outcome(PRIMITIVES.index(event.primitive), bool(event.success), during, after,
+                       event)

@@ -1,0 +1,118 @@
+"""The online loop on a toy world: termination, rigid popping, adaptation, record/replay parity."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from interseg_cli.io.types import PRIMITIVES, Episode
+from interseg_cli.online.config import OnlineConfig
+from interseg_cli.online.loop import OnlineLoop
+from interseg_cli.online.policies import HeuristicChooser
+from interseg_cli.online.sources import RecordingSource, RobotSource
+
+from online_fakes import (FakeBackend, FakeGibbs, FakeRobot, FakeWeights, RecordingFake,
+                          make_world)
+
+D = 6
+
+
+def weights() -> FakeWeights:
+    rng = np.random.default_rng(1)
+    return FakeWeights(rng.normal(scale=0.3, size=(len(PRIMITIVES), D)))
+
+
+def run_live(cfg: OnlineConfig, *, adapt: bool, seed: int = 5, chooser=None,
+             piles=([1, 2, 3], [4, 5])):
+    robot = FakeRobot(make_world([list(p) for p in piles]))
+    backend = FakeBackend(robot.states, D)
+    w = weights()
+    loop = OnlineLoop(backend, chooser or FakeGibbs(cfg.temperature), w, cfg, adapt=adapt,
+                      seed=seed)
+    source = RobotSource(robot, policy="maxent")
+    return loop.run(source), robot, source, w
+
+
+def test_loop_terminates_with_empty_queue_and_pops_rigid_graphs() -> None:
+    cfg = OnlineConfig(max_actions=40, patience=40)
+    res, robot, _, _ = run_live(cfg, adapt=True)
+    assert res.stopped_because == "queue_empty"
+    assert res.steps and len(res.steps) < 40
+    popped = [k for s in res.steps for k in s["popped"]]
+    assert popped, "rigid graphs leave the queue"
+    # every object still on the table ends up as its own hypothesis (one per remaining pile)
+    remaining = [o for p in robot.world.piles for o in p]
+    assert res.hypotheses == len(robot.world.piles)
+    assert all(len(p) == 1 for p in robot.world.piles) or res.hypotheses >= 1
+    assert len(remaining) + len(robot.world.removed) == 5
+    for s in res.steps:
+        assert abs(sum(s["probabilities"]) - 1) < 1e-9
+        assert s["chosen"] == s["executed"]
+
+
+def test_loop_stops_at_max_actions() -> None:
+    res, *_ = run_live(OnlineConfig(max_actions=2, patience=10), adapt=True)
+    assert res.stopped_because == "max_actions" and len(res.steps) == 2
+
+
+def test_no_adapt_keeps_weights_and_adapt_changes_them() -> None:
+    cfg = OnlineConfig(max_actions=6, patience=10, alpha=0.2)
+    fixed, *_ = run_live(cfg, adapt=False)
+    np.testing.assert_array_equal(fixed.weights.W, fixed.initial_weights.W)
+    assert all(s["weight_change"] == 0.0 for s in fixed.steps)
+    adapted, *_ = run_live(cfg, adapt=True)
+    assert not np.allclose(adapted.weights.W, adapted.initial_weights.W)
+    assert any(s["weight_change"] > 0 for s in adapted.steps)
+    # only the executed primitives' rows move
+    moved = {i for i in range(len(PRIMITIVES))
+             if not np.allclose(adapted.weights.W[i], adapted.initial_weights.W[i])}
+    assert moved <= {PRIMITIVES.index(s["executed"]) for s in adapted.steps}
+
+
+def test_converged_stop_when_norm_and_weights_stay_put() -> None:
+    # an ineffective-only policy (always pull_backward) on a pile: nothing changes, no adaptation
+    class Pull:
+        name = "pull"
+        needs_features = False
+
+        def choose(self, features, rng, *, weights, graph, vertex):
+            p = np.zeros(5)
+            p[2] = 1
+            return 2, p
+
+    cfg = OnlineConfig(max_actions=20, patience=2, max_actions_per_graph=10)
+    res, *_ = run_live(cfg, adapt=False, chooser=Pull(), piles=([1, 2, 3], [4, 5], [6, 7]))
+    assert res.stopped_because == "converged" and len(res.steps) == 2
+
+
+def test_heuristic_policy_runs_without_weights() -> None:
+    robot = FakeRobot(make_world([[1, 2, 3]]))
+    loop = OnlineLoop(FakeBackend(robot.states, D), HeuristicChooser(), None,
+                      OnlineConfig(max_actions=10, patience=10), adapt=True, seed=0)
+    res = loop.run(RobotSource(robot, policy="heuristic"))
+    assert res.stopped_because == "queue_empty"
+    assert all(s["executed"] != "grasp" for s in res.steps)
+
+
+def test_record_replay_parity_on_toy_world() -> None:
+    cfg = OnlineConfig(max_actions=8, patience=10, alpha=0.3)
+    robot = FakeRobot(make_world([[1, 2, 3], [4, 5]]))
+    recorder = RecordingFake(robot)
+    live_source = RobotSource(recorder, policy="maxent", recorder=recorder)
+    live = OnlineLoop(FakeBackend(robot.states, D), FakeGibbs(), weights(), cfg, adapt=True,
+                      seed=11).run(live_source)
+    assert len(live.steps) >= 3
+    episode = recorder.episode()
+    replay = OnlineLoop(FakeBackend(robot.states, D), FakeGibbs(), weights(), cfg, adapt=True,
+                        seed=11).run(RecordingSource(episode))
+    assert len(replay.steps) == len(live.steps)
+    for r, ev in zip(replay.steps, episode.actions):
+        assert r["chosen"] == ev.primitive == r["executed"]
+        np.testing.assert_allclose(r["probabilities"], ev.probabilities, atol=1e-12)
+        np.testing.assert_allclose(r["recorded_probabilities"], ev.probabilities)
+    np.testing.assert_allclose(replay.weights.W, live.weights.W)
+    # another seed on the same recording: same executed actions, other exploration -> other
+    # weights and probabilities (so the parity above is not trivial)
+    other = OnlineLoop(FakeBackend(robot.states, D), FakeGibbs(), weights(), cfg, adapt=True,
+                       seed=12).run(RecordingSource(episode))
+    assert [s["executed"] for s in other.steps] == [s["executed"] for s in replay.steps]
+    assert not np.allclose(other.steps[-1]["probabilities"], replay.steps[-1]["probabilities"])
