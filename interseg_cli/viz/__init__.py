@@ -1,1 +1,30 @@
-"""interseg_cli.viz"""
+"""interseg_cli.viz: Rerun logging (``rerun_log``, ``rrd``) and PNG plots (``plots``).
+
+Submodules import rerun/matplotlib, so they are loaded on first use of a name below (keeps
+``interseg --help`` fast).
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+_EXPORTS = {
+    "RerunLog": "interseg_cli.viz.rerun_log",
+    "verify_rrd": "interseg_cli.viz.rrd",
+    "rrd_entity_paths": "interseg_cli.viz.rrd",
+    "rrd_entity_timelines": "interseg_cli.viz.rrd",
+    "save_segmentation_overlay": "interseg_cli.viz.plots",
+    "save_graph_overlay": "interseg_cli.viz.plots",
+    "save_curves": "interseg_cli.viz.plots",
+    "save_contact_sheet": "interseg_cli.viz.plots",
+    "VizError": "interseg_cli.viz.errors",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str) -> Any:
+    if name in _EXPORTS:
+        return getattr(importlib.import_module(_EXPORTS[name]), name)
+    raise AttributeError(f"module 'interseg_cli.viz' has no attribute {name!r}")

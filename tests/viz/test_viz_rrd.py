@@ -1,0 +1,55 @@
+"""rrd helpers: verification through the shipped CLI, reading entity paths back, bad files."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from interseg_cli.viz.errors import VizError
+from interseg_cli.viz.rerun_log import RerunLog
+from interseg_cli.viz.rrd import rerun_executable, rrd_column, rrd_entity_paths, verify_rrd
+
+
+def _small_log(path: Path) -> Path:
+    with RerunLog(path) as log:
+        log.set_step(0)
+        log.log_scalars("reward", {"observed": 1.0, "expected": 2.0})
+        log.log_text("hello")
+    return path
+
+
+def test_the_wheel_ships_a_rerun_executable() -> None:
+    assert rerun_executable().name == "rerun"
+
+
+def test_verify_and_read_back(tmp_path: Path) -> None:
+    path = _small_log(tmp_path / "s.rrd")
+    verify_rrd(path)
+    assert rrd_entity_paths(path) == {"world", "plots/reward/observed", "plots/reward/expected", "log"}
+    assert [float(v[0]) for v in rrd_column(path, "plots/reward/expected", "Scalars:scalars")] == [2.0]
+
+
+def test_truncated_file_fails_verification(tmp_path: Path) -> None:
+    good = _small_log(tmp_path / "s.rrd")
+    cut = tmp_path / "cut.rrd"
+    cut.write_bytes(good.read_bytes()[: good.stat().st_size // 2])
+    with pytest.raises(VizError, match=r"cut\.rrd: rerun rrd verify failed \(exit 1\)"):
+        verify_rrd(cut)
+
+
+def test_junk_file_is_a_user_error(tmp_path: Path) -> None:
+    junk = tmp_path / "junk.rrd"
+    junk.write_bytes(b"this is not a rerun recording" * 20)
+    with pytest.raises(VizError, match=r"junk\.rrd: rerun rrd verify failed.*Not an RRD file"):
+        verify_rrd(junk)
+    with pytest.raises(VizError, match=r"junk\.rrd: cannot read the Rerun recording"):
+        rrd_entity_paths(junk)
+
+
+def test_missing_file_and_entity(tmp_path: Path) -> None:
+    with pytest.raises(VizError, match=r"nope\.rrd: no such \.rrd file"):
+        verify_rrd(tmp_path / "nope.rrd")
+    path = _small_log(tmp_path / "s.rrd")
+    with pytest.raises(VizError, match="no entity 'plots/absent'"):
+        rrd_column(path, "plots/absent", "Scalars:scalars")
