@@ -40,7 +40,7 @@ class PerceptionConfig:
     min_cluster_points: int = 300  # clusters with fewer pixels are dropped
     # --- superpixels (Felzenszwalb, OpenCV contrib ximgproc) ---
     felzenszwalb_sigma: float = 0.8
-    felzenszwalb_k: float = 300.0
+    felzenszwalb_k: float = 100.0
     felzenszwalb_min_size: int = 40
     superpixel_scale: float = 0.5  # run the segmentation on the image resized by this factor
     min_superpixel_pixels: int = 120  # smaller segments are merged into a touching neighbour
@@ -62,7 +62,7 @@ class PerceptionConfig:
     match_bhattacharyya_max: float = 0.6
     match_distance_max: float = 0.05
     match_distance_weight: float = 2.0  # cost += weight * 3-D distance (metres): breaks ties
-    motion_threshold: float = 0.015  # endpoints whose 3-D motions differ by more: dynamic edge
+    motion_threshold: float = 0.03  # endpoints whose 3-D motions differ by more: dynamic edge
     motion_threshold_px: float = 6.0  # ... or whose tracked 2-D motions differ by more pixels
     require_touching: bool = False  # also call an edge dynamic when the matched ends stop touching
 

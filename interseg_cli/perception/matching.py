@@ -1,0 +1,179 @@
+"""Match the predicted graph with the newly observed one and update the graphs (Section V-B).
+
+One-to-one assignment (Hungarian, scipy) on the Bhattacharyya distance ``-log sum sqrt(p q)`` of
+appearance histograms plus a small 3-D distance term, gated by ``match_bhattacharyya_max`` and
+``match_distance_max``. An old edge is *dynamic* when its matched ends moved apart (different 2-D
+or 3-D motion, different observed clusters); graphs with a dynamic edge changed, the rest are
+rigid. ``update_graphs`` removes dynamic edges and splits graphs that separated.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from interseg_cli.perception.config import PerceptionConfig
+from interseg_cli.perception.graph import graph_components
+from interseg_cli.perception.tracking import Prediction
+from interseg_cli.perception.types import PerceivedScene, SceneGraph
+
+EDGE_RIGID, EDGE_DYNAMIC, EDGE_UNKNOWN = 0, 1, 2
+"""Per old edge: both ends matched and moved together / moved apart / an end not matched."""
+
+Key = tuple[int, int]  # (graph index, vertex position)
+
+
+@dataclass
+class GraphMatch:
+    """Correspondence between the old (predicted) graphs and the observed graphs.
+
+    ``matches``: list of ((old graph, old pos), (new graph, new pos)); ``appeared``: observed
+    vertices without a partner; ``disappeared``: old vertices without one; ``edge_state[g]``
+    (E_g,) int EDGE_* per edge of old graph g; ``changed[g]`` True when graph g lost an edge;
+    ``distances``: Bhattacharyya distance of each match.
+    """
+
+    matches: list[tuple[Key, Key]]
+    appeared: list[Key]
+    disappeared: list[Key]
+    edge_state: list[np.ndarray]
+    changed: list[bool]
+    distances: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+    @property
+    def mapping(self) -> dict[Key, Key]:
+        return dict(self.matches)
+
+    @property
+    def dynamic(self) -> list[np.ndarray]:
+        """Per old graph, (E,) bool: the edge was found dynamic."""
+        return [s == EDGE_DYNAMIC for s in self.edge_state]
+
+    @property
+    def rigid(self) -> list[bool]:
+        return [not c for c in self.changed]
+
+
+def bhattacharyya(P: np.ndarray, Q: np.ndarray) -> np.ndarray:
+    """(N, M) Bhattacharyya distances ``-log sum_k sqrt(p_k q_k)`` between rows of (N, B) P and
+    (M, B) Q (each row a normalised histogram); identical histograms give 0."""
+    bc = np.sqrt(np.clip(P, 0, None)) @ np.sqrt(np.clip(Q, 0, None)).T
+    return -np.log(np.clip(bc, 1e-12, None))
+
+
+def match(prediction: Prediction, observed: PerceivedScene, config: PerceptionConfig | None = None) -> GraphMatch:
+    """One-to-one match of predicted vertices to observed vertices, then classify old edges."""
+    from scipy.optimize import linear_sum_assignment
+
+    cfg = config or PerceptionConfig()
+    new_keys = [(gi, vi) for gi, g in enumerate(observed.graphs) for vi in range(len(g.vertices))]
+    new_verts = [observed.graphs[gi].vertices[vi] for gi, vi in new_keys]
+    n, m = len(prediction.keys), len(new_keys)
+    matches: list[tuple[Key, Key]] = []
+    dists: list[float] = []
+    if n and m:
+        Q = np.stack([v.hist for v in new_verts])
+        C = np.array([v.centroid for v in new_verts], dtype=np.float64)
+        B = bhattacharyya(prediction.hists, Q)
+        D = np.linalg.norm(prediction.centroids[:, None, :] - C[None, :, :], axis=2)
+        ok = (B <= cfg.match_bhattacharyya_max) & (D <= cfg.match_distance_max)
+        ok &= np.isfinite(D)
+        cost = np.where(ok, B + cfg.match_distance_weight * np.nan_to_num(D), 1e6)
+        rows, cols = linear_sum_assignment(cost)
+        for r, c in zip(rows, cols):
+            if ok[r, c]:
+                matches.append((prediction.keys[r], new_keys[c]))
+                dists.append(float(B[r, c]))
+    matched_old = {a for a, _ in matches}
+    matched_new = {b for _, b in matches}
+    mapping = dict(matches)
+    old = prediction.scene
+    disp = {k: prediction.displacement[i] for i, k in enumerate(prediction.keys)}
+    new_vertex = {k: v for k, v in zip(new_keys, new_verts)}
+    new_adj = [_edge_set(g) for g in observed.graphs]
+    edge_state: list[np.ndarray] = []
+    changed: list[bool] = []
+    for gi, g in enumerate(old.graphs):
+        state = np.full(len(g.edges), EDGE_UNKNOWN, dtype=np.int8)
+        for ei, (a, b) in enumerate(g.edges):
+            ka, kb = (gi, int(a)), (gi, int(b))
+            if ka not in mapping or kb not in mapping:
+                continue
+            na, nb = mapping[ka], mapping[kb]
+            moved3 = (new_vertex[na].centroid - g.vertices[a].centroid) - (
+                new_vertex[nb].centroid - g.vertices[b].centroid)
+            moved2 = disp[ka] - disp[kb]
+            apart = (
+                na[0] != nb[0]
+                or bool(np.linalg.norm(moved3) > cfg.motion_threshold)
+                or bool(np.linalg.norm(moved2) > cfg.motion_threshold_px)
+                or (cfg.require_touching and (min(na[1], nb[1]), max(na[1], nb[1])) not in new_adj[na[0]])
+            )
+            state[ei] = EDGE_DYNAMIC if apart else EDGE_RIGID
+        edge_state.append(state)
+        changed.append(bool((state == EDGE_DYNAMIC).any()))
+    return GraphMatch(
+        matches=matches,
+        appeared=[k for k in new_keys if k not in matched_new],
+        disappeared=[k for k in prediction.keys if k not in matched_old],
+        edge_state=edge_state,
+        changed=changed,
+        distances=np.asarray(dists),
+    )
+
+
+def _edge_set(g: SceneGraph) -> set[tuple[int, int]]:
+    return {(int(a), int(b)) for a, b in g.edges}
+
+
+def update_graphs(old_scene: PerceivedScene, match_: GraphMatch, observed: PerceivedScene) -> list[SceneGraph]:
+    """The updated graphs G_{t+1} over the observed vertices.
+
+    Edges: the old edges that were not dynamic (carried to their matched vertices), plus the
+    observed edges touching a newly appeared vertex; then one graph per connected component,
+    so graphs that separated are split. Old knowledge wins over new contacts: two matched
+    vertices that were not connected before are not connected now.
+    """
+    new_keys = [(gi, vi) for gi, g in enumerate(observed.graphs) for vi in range(len(g.vertices))]
+    index = {k: i for i, k in enumerate(new_keys)}
+    mapping = match_.mapping
+    appeared = set(match_.appeared)
+    edges: set[tuple[int, int]] = set()
+    for gi, g in enumerate(old_scene.graphs):
+        for ei, (a, b) in enumerate(g.edges):
+            if match_.edge_state[gi][ei] == EDGE_DYNAMIC:
+                continue
+            ka, kb = (gi, int(a)), (gi, int(b))
+            if ka in mapping and kb in mapping:
+                i, j = index[mapping[ka]], index[mapping[kb]]
+                if i != j:
+                    edges.add((min(i, j), max(i, j)))
+    for gi, g in enumerate(observed.graphs):
+        for a, b in g.edges:
+            ka, kb = (gi, int(a)), (gi, int(b))
+            if ka in appeared or kb in appeared:
+                i, j = index[ka], index[kb]
+                edges.add((min(i, j), max(i, j)))
+    verts = [observed.graphs[gi].vertices[vi] for gi, vi in new_keys]
+    e = np.array(sorted(edges), dtype=np.int64).reshape(-1, 2)
+    whole = SceneGraph(cluster=-1, vertices=verts, edges=e)
+    comp = graph_components(whole)
+    out: list[SceneGraph] = []
+    for c in range(int(comp.max()) + 1 if len(comp) else 0):
+        members = np.flatnonzero(comp == c)
+        pos = -np.ones(len(verts), dtype=np.int64)
+        pos[members] = np.arange(len(members))
+        sel = (comp[e[:, 0]] == c) if len(e) else np.zeros(0, dtype=bool)
+        ge = pos[e[sel]] if len(e) else np.zeros((0, 2), dtype=np.int64)
+        vs = [verts[i] for i in members]
+        clusters = np.array([v.cluster for v in vs])
+        cluster = int(np.bincount(clusters[clusters >= 0]).argmax()) if (clusters >= 0).any() else -1
+        out.append(SceneGraph(cluster=cluster, vertices=vs, edges=ge.reshape(-1, 2)))
+    return out
+
+
+def update_scene(old_scene: PerceivedScene, match_: GraphMatch, observed: PerceivedScene) -> PerceivedScene:
+    """The observed scene carrying the updated graphs (its ``object_labels()`` are the new
+    object hypotheses)."""
+    return replace(observed, graphs=update_graphs(old_scene, match_, observed))

@@ -1,0 +1,153 @@
+"""Track scene-graph vertices through the frames of a primitive with Farneback optical flow.
+
+Paper Section V-B: "the positions of the vertices of the graph are updated using the Gunnar
+Farneback Optical Flow algorithm to obtain the predicted scene graph". Each vertex moves rigidly
+by the median flow over its (moved) pixels, frame to frame; the moved masks, 2-D displacements and
+3-D centroids form the :class:`Prediction` that matching compares with the next observation.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from interseg_cli.errors import PerceptionError
+from interseg_cli.io.geometry import transform_points, unproject_depth
+from interseg_cli.perception.config import PerceptionConfig
+from interseg_cli.perception.types import PerceivedScene
+
+
+@dataclass
+class Prediction:
+    """The predicted graph: the old scene's vertices moved by the tracked flow.
+
+    ``keys[i]`` = (graph index, vertex position) of vertex i in ``scene``; ``displacement``
+    (N, 2) total image motion (dx, dy) in pixels; ``pixels[i]`` flat indices of the moved mask
+    (clipped to the image); ``centroids`` (N, 3) predicted base-frame centroids; ``hists`` (N, B)
+    the vertices' appearance histograms; ``timings_ms`` per tracked frame.
+    """
+
+    scene: PerceivedScene
+    keys: list[tuple[int, int]]
+    displacement: np.ndarray
+    pixels: list[np.ndarray]
+    centroids: np.ndarray
+    hists: np.ndarray
+    timings_ms: list[float] = field(default_factory=list)
+
+
+def farneback(prev_grey: np.ndarray, next_grey: np.ndarray, config: PerceptionConfig) -> np.ndarray:
+    """(h, w, 2) float32 Farneback flow between two grey images (OpenCV), at their resolution."""
+    return cv2.calcOpticalFlowFarneback(
+        prev_grey, next_grey, None, config.farneback_pyr_scale, config.farneback_levels,
+        config.farneback_winsize, config.farneback_iterations, config.farneback_poly_n,
+        config.farneback_poly_sigma, 0,
+    )
+
+
+def _grey(rgb: np.ndarray, scale: float) -> np.ndarray:
+    g = cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2GRAY)
+    return cv2.resize(g, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA) if scale < 1 else g
+
+
+def group_median(values: np.ndarray, groups: np.ndarray, n: int) -> np.ndarray:
+    """(n,) median of ``values`` per group id 0..n-1 (NaN for an empty group)."""
+    out = np.full(n, np.nan)
+    if len(values) == 0:
+        return out
+    order = np.lexsort((values, groups))
+    counts = np.bincount(groups, minlength=n)
+    starts = np.concatenate(([0], np.cumsum(counts)[:-1]))
+    ok = counts > 0
+    lo = starts[ok] + (counts[ok] - 1) // 2
+    hi = starts[ok] + counts[ok] // 2
+    sv = values[order]
+    out[ok] = 0.5 * (sv[lo] + sv[hi])
+    return out
+
+
+def track(
+    scene: PerceivedScene,
+    frames: Sequence[np.ndarray],
+    config: PerceptionConfig | None = None,
+    *,
+    last_depth: np.ndarray | None = None,
+) -> Prediction:
+    """Move every vertex of ``scene`` through ``frames`` ((H, W, 3) uint8, in time order; the
+    first flow is from ``scene.rgb`` to ``frames[0]``).
+
+    ``last_depth`` ((H, W) metres, same camera pose) re-samples the 3-D centroids at the moved
+    masks; without it a centroid shifts by the image motion at its depth.
+    """
+    cfg = config or PerceptionConfig()
+    h, w = scene.superpixels.shape
+    keys = [(gi, vi) for gi, g in enumerate(scene.graphs) for vi in range(len(g.vertices))]
+    verts = [scene.graphs[gi].vertices[vi] for gi, vi in keys]
+    n = len(verts)
+    pix0 = np.concatenate([v.pixels for v in verts]) if n else np.zeros(0, dtype=np.int64)
+    owner = np.repeat(np.arange(n), [len(v.pixels) for v in verts]) if n else np.zeros(0, dtype=np.int64)
+    x0 = (pix0 % w).astype(np.float64)
+    y0 = (pix0 // w).astype(np.float64)
+    disp = np.zeros((n, 2))
+    s = cfg.flow_scale
+    prev = _grey(scene.rgb, s)
+    times: list[float] = []
+    import time
+
+    for k, frame in enumerate(frames):
+        if frame.shape[:2] != (h, w):
+            raise PerceptionError(f"tracking frame {k} is {frame.shape[:2]}, the scene is {(h, w)}")
+        t0 = time.perf_counter()
+        nxt = _grey(frame, s)
+        flow = farneback(prev, nxt, cfg)
+        if n:
+            xs = np.clip(np.round((x0 + disp[owner, 0]) * s).astype(np.int64), 0, flow.shape[1] - 1)
+            ys = np.clip(np.round((y0 + disp[owner, 1]) * s).astype(np.int64), 0, flow.shape[0] - 1)
+            f = flow[ys, xs] / s
+            step = np.stack((group_median(f[:, 0], owner, n), group_median(f[:, 1], owner, n)), 1)
+            disp += np.nan_to_num(step)
+        prev = nxt
+        times.append((time.perf_counter() - t0) * 1e3)
+    pixels: list[np.ndarray] = []
+    for i, v in enumerate(verts):
+        xs = (v.pixels % w) + int(round(disp[i, 0]))
+        ys = (v.pixels // w) + int(round(disp[i, 1]))
+        keep = (xs >= 0) & (xs < w) & (ys >= 0) & (ys < h)
+        pixels.append((ys[keep] * w + xs[keep]).astype(np.int64))
+    centroids = _predicted_centroids(scene, verts, disp, pixels, last_depth)
+    hists = np.stack([v.hist for v in verts]) if n else np.zeros((0, cfg.hist_hue_bins * cfg.hist_sat_bins))
+    return Prediction(scene, keys, disp, pixels, centroids, hists, times)
+
+
+def _predicted_centroids(
+    scene: PerceivedScene, verts: list, disp: np.ndarray, pixels: list[np.ndarray],
+    last_depth: np.ndarray | None,
+) -> np.ndarray:
+    """(N, 3) base-frame centroids at the moved masks (depth re-sampled, else shifted)."""
+    n = len(verts)
+    out = np.array([v.centroid for v in verts], dtype=np.float64).reshape(n, 3)
+    T = scene.base_T_camera
+    cam_T_base = np.linalg.inv(T)
+    K = scene.K
+    pts_last = None
+    if last_depth is not None:
+        if last_depth.shape != scene.superpixels.shape:
+            raise PerceptionError(f"last depth is {last_depth.shape}, the scene is {scene.superpixels.shape}")
+        pts_last = transform_points(T, unproject_depth(last_depth, K)).reshape(-1, 3)
+    for i in range(n):
+        if pts_last is not None and len(pixels[i]):
+            p = pts_last[pixels[i]]
+            p = p[np.isfinite(p).all(axis=1)]
+            if len(p) >= 5:
+                out[i] = np.median(p, axis=0)
+                continue
+        if not np.isfinite(out[i]).all():
+            continue
+        c = cam_T_base[:3, :3] @ out[i] + cam_T_base[:3, 3]
+        c[0] += disp[i, 0] * c[2] / K[0, 0]
+        c[1] += disp[i, 1] * c[2] / K[1, 1]
+        out[i] = T[:3, :3] @ c + T[:3, 3]
+    return out
