@@ -1,0 +1,103 @@
+"""`interseg extract-features PATH... --out FEATURES.parquet`: the 112-d features of every action."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+
+from interseg_cli.commands._common import atomic_path, user_errors
+
+
+def register(app: typer.Typer) -> None:
+    app.command("extract-features")(extract_features)
+
+
+@user_errors
+def extract_features(
+    paths: Annotated[list[Path], typer.Argument(help="Recordings (.bag, ROS2 bag folders, .mcap).")],
+    out: Annotated[Path, typer.Option("--out", help="Output features table (Parquet).")],
+    config: Annotated[Optional[Path], typer.Option("--config", help="Pipeline TOML (default: pipelines/default.toml).")] = None,
+    textons: Annotated[Optional[Path], typer.Option("--textons", help="Texton codebook JSON (default: the shipped one).")] = None,
+    fit_textons: Annotated[Optional[Path], typer.Option("--fit-textons", help="Fit a codebook on these recordings, save it here and use it.")] = None,
+    jobs: Annotated[int, typer.Option("--jobs", min=1, help="Worker processes (one recording each).")] = 1,
+    force: Annotated[bool, typer.Option("--force", help="Recompute every recording even if OUT has it.")] = False,
+    strict: Annotated[bool, typer.Option("--strict", help="Fail when a recording is skipped.")] = False,
+    recover: Annotated[bool, typer.Option("--recover", help="Read what is readable of truncated recordings.")] = False,
+) -> None:
+    """Compute the action features at the max-degree and target vertices of every ActionEvent."""
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from interseg_cli.config import load_toml
+    from interseg_cli.errors import FeatureError, RecordingError
+    from interseg_cli.features.config import FeatureConfig
+    from interseg_cli.features.job import JobSettings, fit_codebook_from_recordings, job_meta, run_pool
+    from interseg_cli.features.table import read_meta, read_rows, rows_to_table, write_table
+    from interseg_cli.features.textons import TextonCodebook
+    from interseg_cli.perception.config import load_perception_config
+
+    console = Console(stderr=True)
+    fcfg = FeatureConfig.load(config)
+    pipeline = load_toml(config)
+    pcfg = load_perception_config(config)
+    book = TextonCodebook.load(textons) if textons is not None else TextonCodebook.default()
+    names: list[str] = []
+    for p in paths:
+        if not p.exists():
+            raise RecordingError(f"{p}: recording does not exist")
+        if str(p) not in names:
+            names.append(str(p))
+    settings = JobSettings(features=fcfg, codebook=book, perception=pcfg, recover=recover)
+    if fit_textons is not None:
+        book = fit_codebook_from_recordings(names, settings, seed=0)
+        with atomic_path(fit_textons, suffix=".json") as tmp:
+            book.save(tmp)
+        console.print(f"texton codebook {book.id} ({book.fitted_on}) written to {fit_textons}")
+        settings = JobSettings(features=fcfg, codebook=book, perception=pcfg, recover=recover)
+    if book.k != fcfg.texton_k:
+        raise FeatureError(f"texton codebook {book.id} has k={book.k} but features.texton_k is {fcfg.texton_k}")
+    meta = job_meta(settings, pipeline)
+    existing: list[dict] = []
+    if out.exists() and not force:
+        old, _ = read_meta(out)
+        meta.layout.check(old.layout, what=f"{out} (use --force to recompute)")
+        if old.config_hash != meta.config_hash or old.textons.get("id") != book.id:
+            raise FeatureError(
+                f"{out}: was written with config {old.config_hash} / textons {old.textons.get('id')}, "
+                f"now {meta.config_hash} / {book.id}; use --force to recompute"
+            )
+        existing = read_rows(out)
+    done = {r["recording"] for r in existing}
+    todo = [n for n in names if n not in done]
+    if done & set(names):
+        console.print(f"resuming: {len(set(names) - set(todo))} recording(s) already in {out}")
+    skipped: list[tuple[str, str]] = []
+    new_rows: list[dict] = []
+    with Progress(TextColumn("extract-features"), BarColumn(), MofNCompleteColumn(),
+                  TimeElapsedColumn(), TextColumn("{task.description}"), console=console,
+                  transient=False, disable=not todo) as bar:
+        task = bar.add_task("", total=len(todo))
+
+        def on_done(res) -> None:  # noqa: ANN001
+            bar.advance(task)
+            bar.update(task, description=Path(res.recording).name)
+
+        results = run_pool(todo, settings, jobs, on_done)
+    for res in results:
+        if res.skipped is not None:
+            skipped.append((res.recording, res.skipped))
+            console.print(f"skipped {res.recording}: {res.skipped}")
+            continue
+        if res.notes:
+            console.print(f"{res.recording}: {len(res.notes)} action(s) without features "
+                          f"(first: {res.notes[0]})")
+        new_rows.extend(res.rows)
+    if strict and skipped:
+        raise FeatureError(f"{skipped[0][0]}: {skipped[0][1]} (--strict; {len(skipped)} skipped)")
+    table = rows_to_table(existing + new_rows, meta)
+    with atomic_path(out, suffix=".parquet") as tmp:
+        write_table(table, tmp)
+    typer.echo(f"wrote {table.num_rows} row(s) ({len(new_rows)} new, {len(todo) - len(skipped)} "
+               f"recording(s) processed, {len(skipped)} skipped) to {out}")

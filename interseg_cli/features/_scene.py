@@ -1,0 +1,136 @@
+"""Per-scene work shared by every vertex of one PerceivedScene (computed lazily, once).
+
+The online loop asks for features at many vertices of the same view; colour conversion, Gabor
+responses, texton assignments, camera-frame depth and the scene's FPFH cloud do not depend on the
+vertex, so :class:`SceneCache` computes each at most once per scene.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from interseg_cli.features.color import rgb_to_hsv
+from interseg_cli.features.config import FeatureConfig
+from interseg_cli.features.textons import TextonCodebook
+from interseg_cli.perception.types import PerceivedScene
+
+
+def plane_basis(normal: np.ndarray, x_hint: np.ndarray | None = None) -> np.ndarray:
+    """(3, 3) rows (x, y, n): an orthonormal frame with z = plane normal and x along the
+    projection of ``x_hint`` (base x when None or parallel to the normal)."""
+    n = np.asarray(normal, dtype=np.float64)
+    n = n / np.linalg.norm(n)
+    for hint in ((x_hint,) if x_hint is not None else ()) + (np.array([1.0, 0, 0]), np.array([0, 1.0, 0])):
+        x = np.asarray(hint, dtype=np.float64) - np.dot(hint, n) * n
+        if np.linalg.norm(x) > 1e-6:
+            break
+    x = x / np.linalg.norm(x)
+    return np.stack((x, np.cross(n, x), n))
+
+
+@dataclass
+class FpfhCloud:
+    """Voxel-downsampled object points of the scene with their FPFH descriptors."""
+
+    points: np.ndarray  # (M, 3) float64, base frame
+    fpfh: np.ndarray  # (M, 33) float32, each of the three 11-bin histograms sums to 1
+
+
+class SceneCache:
+    """Lazily computed per-scene arrays for :class:`~interseg_cli.features.vector.FeatureExtractor`."""
+
+    def __init__(self, scene: PerceivedScene, config: FeatureConfig, codebook: TextonCodebook) -> None:
+        self.scene = scene
+        self.config = config
+        self.codebook = codebook
+        self.h, self.w = scene.rgb.shape[:2]
+        self._hsv: np.ndarray | None = None
+        self._textons: np.ndarray | None = None
+        self._cam_z: np.ndarray | None = None
+        self._fpfh: FpfhCloud | None = None
+        self.cam_pos = np.asarray(scene.base_T_camera, dtype=np.float64)[:3, 3]
+        self.camera_T_base = np.linalg.inv(np.asarray(scene.base_T_camera, dtype=np.float64))
+
+    @property
+    def hsv_flat(self) -> np.ndarray:
+        """(H*W, 3) uint8 HSV."""
+        if self._hsv is None:
+            self._hsv = rgb_to_hsv(self.scene.rgb).reshape(-1, 3)
+        return self._hsv
+
+    @property
+    def texton_labels(self) -> np.ndarray:
+        """(H*W,) int16 nearest codeword per pixel of an object cluster, -1 elsewhere."""
+        if self._textons is None:
+            resp = self.codebook.bank.responses(self.scene.rgb).reshape(-1, self.codebook.bank.dim)
+            objects = np.flatnonzero(np.asarray(self.scene.cluster_labels).reshape(-1) >= 0)
+            labels = np.full(self.h * self.w, -1, dtype=np.int16)
+            labels[objects] = self.codebook.assign(resp[objects])
+            self._textons = labels
+        return self._textons
+
+    def texton_labels_at(self, pixels: np.ndarray) -> np.ndarray:
+        """Codeword indices at flat pixel indices (pixels outside clusters are assigned too)."""
+        lab = self.texton_labels[pixels]
+        missing = lab < 0
+        if missing.any():  # a patch pixel outside the cluster masks (bbox mode): assign it now
+            resp = self.codebook.bank.responses(self.scene.rgb).reshape(-1, self.codebook.bank.dim)
+            self._textons[pixels[missing]] = self.codebook.assign(resp[pixels[missing]])  # type: ignore[index]
+            lab = self.texton_labels[pixels]
+        return lab.astype(np.int64)
+
+    @property
+    def cam_z(self) -> np.ndarray:
+        """(H, W) float64 depth along the optical axis of each pixel's point (NaN = missing)."""
+        if self._cam_z is None:
+            pts = np.asarray(self.scene.points, dtype=np.float64).reshape(-1, 3)
+            R, t = self.camera_T_base[:3, :3], self.camera_T_base[:3, 3]
+            self._cam_z = (pts @ R[2] + t[2]).reshape(self.h, self.w)
+        return self._cam_z
+
+    @property
+    def fpfh_cloud(self) -> FpfhCloud:
+        """FPFH of the voxel-downsampled object-cluster points (once per scene)."""
+        if self._fpfh is None:
+            from interseg_cli.features.push_template import fpfh_descriptors
+
+            pts = np.asarray(self.scene.points, dtype=np.float64).reshape(-1, 3)
+            obj = (np.asarray(self.scene.cluster_labels).reshape(-1) >= 0) & np.isfinite(pts).all(1)
+            self._fpfh = FpfhCloud(*fpfh_descriptors(pts[obj], self.cam_pos, self.config))
+        return self._fpfh
+
+    def project(self, pts_base: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Pixel coordinates (N, 2) (u, v) and camera depth (N,) of (N, 3) base-frame points."""
+        p = np.asarray(pts_base, dtype=np.float64) @ self.camera_T_base[:3, :3].T + self.camera_T_base[:3, 3]
+        z = p[:, 2]
+        K = np.asarray(self.scene.K, dtype=np.float64)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            uv = np.stack((K[0, 0] * p[:, 0] / z + K[0, 2], K[1, 1] * p[:, 1] / z + K[1, 2]), axis=1)
+        return uv, z
+
+    def roi(self, centre: np.ndarray, frame: np.ndarray, radius: float,
+            heights: tuple[float, float] = (-0.02, 0.25)) -> tuple[int, int, int, int]:
+        """Pixel bbox (x0, y0, x1, y1), exclusive, of the box ``centre +- radius`` in the plane
+        axes of ``frame`` and ``heights`` along its normal: only these pixels can fall inside."""
+        corners = np.array(
+            [centre + sx * radius * frame[0] + sy * radius * frame[1] + hz * frame[2]
+             for sx in (-1, 1) for sy in (-1, 1) for hz in heights]
+        )
+        uv, z = self.project(corners)
+        if (z <= 1e-6).any() or not np.isfinite(uv).all():
+            return 0, 0, self.w, self.h
+        x0, y0 = np.floor(uv.min(axis=0)).astype(int)
+        x1, y1 = np.ceil(uv.max(axis=0)).astype(int) + 1
+        return max(0, x0), max(0, y0), min(self.w, max(0, x1)), min(self.h, max(0, y1))
+
+    def roi_points(self, bbox: tuple[int, int, int, int]) -> tuple[np.ndarray, np.ndarray]:
+        """Valid base-frame points (N, 3) float64 in a pixel bbox and their flat pixel indices."""
+        x0, y0, x1, y1 = bbox
+        if x1 <= x0 or y1 <= y0:
+            return np.zeros((0, 3)), np.zeros(0, dtype=np.int64)
+        sub = np.asarray(self.scene.points[y0:y1, x0:x1], dtype=np.float64).reshape(-1, 3)
+        ok = np.isfinite(sub).all(axis=1)
+        ys, xs = np.divmod(np.flatnonzero(ok), x1 - x0)
+        return sub[ok], (ys + y0) * self.w + (xs + x0)

@@ -1,0 +1,122 @@
+"""The action feature vector at a scene-graph vertex: the five families concatenated (112-d).
+
+:class:`FeatureExtractor` keeps the per-scene work (HSV, texton map, FPFH cloud, camera depth) of
+the last few scenes, so the online loop can ask for many vertices of one view cheaply;
+:func:`compute_features` is the one-shot form.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import OrderedDict
+
+import numpy as np
+
+from interseg_cli.errors import FeatureError
+from interseg_cli.features._scene import SceneCache
+from interseg_cli.features.color import hs_histogram
+from interseg_cli.features.config import FeatureConfig, PatchMode
+from interseg_cli.features.entropy import channel_entropy
+from interseg_cli.features.grasp_template import grasp_template
+from interseg_cli.features.layout import FeatureLayout
+from interseg_cli.features.push_template import push_template
+from interseg_cli.features.textons import TextonCodebook
+from interseg_cli.perception.types import PerceivedScene, SceneGraph, Vertex
+
+
+class FeatureExtractor:
+    """Features at vertices of scenes, with a small LRU of per-scene caches.
+
+    ``timings_ms`` accumulates the time spent per family (for the benchmark).
+    """
+
+    def __init__(self, config: FeatureConfig | None = None, codebook: TextonCodebook | None = None,
+                 *, max_scenes: int = 4) -> None:
+        self.config = config or FeatureConfig()
+        self.codebook = codebook or TextonCodebook.default()
+        if self.codebook.k != self.config.texton_k:
+            raise FeatureError(
+                f"texton codebook {self.codebook.id} has k={self.codebook.k} but "
+                f"features.texton_k is {self.config.texton_k}"
+            )
+        self.layout: FeatureLayout = self.config.layout
+        self._caches: OrderedDict[int, SceneCache] = OrderedDict()
+        self._max = max_scenes
+        self.timings_ms: dict[str, float] = {b.name: 0.0 for b in self.layout}
+
+    def cache_for(self, scene: PerceivedScene) -> SceneCache:
+        """The per-scene cache (created on first use; scenes are compared by identity)."""
+        key = id(scene)
+        c = self._caches.get(key)
+        if c is not None and c.scene is scene:
+            self._caches.move_to_end(key)
+            return c
+        c = SceneCache(scene, self.config, self.codebook)
+        self._caches[key] = c
+        while len(self._caches) > self._max:
+            self._caches.popitem(last=False)
+        return c
+
+    def patch(self, cache: SceneCache, vertex: Vertex) -> np.ndarray:
+        """(M,) flat pixel indices of the vertex's image patch (see :class:`PatchMode`)."""
+        px = np.asarray(vertex.pixels, dtype=np.int64)
+        if self.config.patch is PatchMode.BBOX:
+            x0, y0, x1, y1 = vertex.bbox
+            lab = np.asarray(cache.scene.cluster_labels)[y0:y1, x0:x1]
+            ys, xs = np.nonzero(lab >= 0)
+            px = (ys + y0) * cache.w + (xs + x0)
+        return px
+
+    def vertex_features(self, scene: PerceivedScene, vertex: Vertex) -> np.ndarray:
+        """(layout.total,) float32 features of one vertex of ``scene``."""
+        cache = self.cache_for(scene)
+        cfg = self.config
+        px = self.patch(cache, vertex)
+        if len(px) and (px.min() < 0 or px.max() >= cache.h * cache.w):
+            raise FeatureError(f"vertex {vertex.id}: pixel indices outside the {cache.w}x{cache.h} image")
+        rgb_flat = np.asarray(scene.rgb).reshape(-1, 3)
+        parts: dict[str, np.ndarray] = {}
+        t = time.perf_counter()
+        parts["color_hist"] = hs_histogram(cache.hsv_flat[px], hue_bins=cfg.hue_bins, sat_bins=cfg.sat_bins)
+        t = self._tick("color_hist", t)
+        parts["textons"] = self.codebook.histogram_of_labels(cache.texton_labels_at(px))
+        t = self._tick("textons", t)
+        parts["entropy"] = channel_entropy(rgb_flat[px], bins=cfg.entropy_bins)
+        t = self._tick("entropy", t)
+        centroid = np.asarray(vertex.centroid, dtype=np.float64)
+        if not np.isfinite(centroid).all():
+            raise FeatureError(f"vertex {vertex.id}: centroid {centroid} is not finite")
+        parts["push_template"] = push_template(cache, centroid)
+        t = self._tick("push_template", t)
+        parts["grasp_template"] = grasp_template(cache, px, centroid)
+        self._tick("grasp_template", t)
+        out = np.empty(self.layout.total, dtype=np.float32)
+        for b in self.layout:
+            out[b.slice] = parts[b.name]
+        return out
+
+    def at(self, scene: PerceivedScene, graph: SceneGraph, vertex_pos: int) -> np.ndarray:
+        """(112,) float32 features at ``graph.vertices[vertex_pos]`` of ``scene``."""
+        if not 0 <= vertex_pos < len(graph.vertices):
+            raise FeatureError(
+                f"vertex position {vertex_pos} is outside graph of cluster {graph.cluster} "
+                f"with {len(graph.vertices)} vertices"
+            )
+        return self.vertex_features(scene, graph.vertices[vertex_pos])
+
+    def _tick(self, name: str, t0: float) -> float:
+        t1 = time.perf_counter()
+        self.timings_ms[name] += (t1 - t0) * 1e3
+        return t1
+
+
+def compute_features(
+    scene: PerceivedScene,
+    graph: SceneGraph,
+    vertex_pos: int,
+    *,
+    codebook: TextonCodebook,
+    config: FeatureConfig | None = None,
+) -> np.ndarray:
+    """(112,) float32 feature vector at one vertex (no cache kept between calls)."""
+    return FeatureExtractor(config, codebook, max_scenes=1).at(scene, graph, vertex_pos)
