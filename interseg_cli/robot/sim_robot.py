@@ -1,0 +1,201 @@
+"""The simulated robot: a MuJoCo pile on a table, a head with Xtion and Bumblebee2, a floating hand.
+
+Implements :class:`interseg_cli.robot.protocol.Robot`. Stamps derive from simulated time
+(``SimConfig.start_stamp_ns`` + episode offset + sim time), never wall time, so the same seed gives
+byte-identical recordings.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from interseg_cli.errors import RobotError
+from interseg_cli.io.geometry import matrix_to_quat
+from interseg_cli.io.types import PRIMITIVES, Image, ObjectContacts, Observation, Transform
+from interseg_cli.robot.protocol import ExecutionResult
+from interseg_cli.sim.config import SimConfig, load_sim_config
+from interseg_cli.sim.groundtruth import contacts_message
+from interseg_cli.sim.primitives import Hand, run_primitive
+from interseg_cli.sim.scene import bumblebee_position, build_scene, camera_axes
+from interseg_cli.sim.sensors import Cameras, bumblebee_info, xtion_info
+
+BASE = "base_link"
+HEAD = "head_link"
+XTION = "camera_rgb_optical_frame"
+BUMBLEBEE = "bumblebee_left_optical_frame"
+HAND = "hand"
+
+
+def _optical_rotation(pos: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """(3, 3) base_R_optical: ROS optical convention, x right, y down, z along the view."""
+    right, up, fwd = camera_axes(pos, target)
+    return np.stack([right, -up, fwd], axis=1)
+
+
+class SimRobot:
+    """A seeded simulated scene exposing the Robot protocol plus ground-truth accessors.
+
+    ``objects`` overrides ``config.objects``; ``noise`` False renders ideal depth (for tests).
+    ``episode`` offsets the stamps so episodes recorded into one file do not overlap.
+    """
+
+    def __init__(
+        self,
+        seed: int,
+        *,
+        objects: tuple[int, int] = (3, 8),
+        config: SimConfig | None = None,
+        noise: bool = True,
+        episode: int = 0,
+    ) -> None:
+        cfg = config if config is not None else load_sim_config()
+        self.config = cfg.with_objects(tuple(objects))
+        self.seed = int(seed)
+        self.noise = bool(noise and self.config.noise)
+        self.scene = build_scene(self.seed, self.config)
+        self._noise_rng = np.random.default_rng(np.random.SeedSequence([self.seed, 0x5E45]))
+        self.present = np.ones(self.scene.n_objects + 1, bool)
+        self.present[0] = False
+        self.hand = Hand(self.scene, self.config, self.present)
+        self._stamp0 = self.config.start_stamp_ns + int(episode) * self.config.episode_stamp_step_s * 10**9
+        self._cameras: Cameras | None = None
+        cfg = self.config
+        head, look = np.array(cfg.head_position), np.array(cfg.look_at)
+        self._R_xtion = _optical_rotation(head, look)
+        bb = bumblebee_position(cfg)
+        self._bb_pos = bb
+        self._R_bb = _optical_rotation(bb, look)
+        right, up, fwd = camera_axes(head, look)
+        self._R_head = np.stack([fwd, -right, up], axis=1)  # x forward, y left, z up (pitched)
+        self._closed = False
+
+    # -- protocol ------------------------------------------------------------------------------
+    @property
+    def n_objects(self) -> int:
+        """Objects generated for the scene (ids 1..n_objects), including removed ones."""
+        return self.scene.n_objects
+
+    def stamp_ns(self) -> int:
+        """Current stamp: episode start + simulated time, integer nanoseconds."""
+        return self._stamp0 + int(round(self.scene.data.time * 1e9))
+
+    def object_ids(self) -> np.ndarray:
+        """Ids of the objects still in the scene (not grasped away), ascending."""
+        return np.flatnonzero(self.present)
+
+    def contacts(self) -> ObjectContacts:
+        """Ground-truth touching pairs, removed ids and poses now."""
+        self._mark_fallen()
+        return contacts_message(self.scene, self.present, self.stamp_ns(), BASE)
+
+    def cameras(self) -> Cameras:
+        if self._closed:
+            raise RobotError("SimRobot is closed")
+        if self._cameras is None:
+            self._cameras = Cameras(self.scene.model, self.config, self.scene.geom_object)
+        return self._cameras
+
+    def observe(self, *, bumblebee: bool = True) -> Observation:
+        """Render one synchronised view (Xtion rgb-d + instances, Bumblebee, contacts)."""
+        cams = self.cameras()
+        stamp = self.stamp_ns()
+        self._mark_fallen()
+        frame = cams.render_xtion(self.scene.data, self._noise_rng if self.noise else None, visible=self.present)
+        info = xtion_info(self.config, stamp)
+        obs = Observation(
+            stamp_ns=stamp,
+            rgb=frame.rgb,
+            depth=frame.depth,
+            camera_info=info,
+            base_T_camera=self.base_T_camera(),
+            base_frame=BASE,
+            instances=frame.instances,
+            contacts=contacts_message(self.scene, self.present, stamp, BASE),
+        )
+        if bumblebee:
+            obs.bumblebee = Image(stamp, BUMBLEBEE, "rgb8", cams.render_bumblebee(self.scene.data))
+            obs.bumblebee_info = bumblebee_info(self.config, stamp)
+            obs.base_T_bumblebee = self.base_T_bumblebee()
+        return obs
+
+    def execute(
+        self,
+        primitive: str,
+        target: np.ndarray,
+        *,
+        on_frame: Callable[[Observation], None] | None = None,
+        bumblebee_frames: bool = False,
+    ) -> ExecutionResult:
+        """Run a primitive; frames are captured every 1/record_rate simulated seconds."""
+        if primitive not in PRIMITIVES:
+            raise RobotError(f"unknown primitive {primitive!r}; expected one of {', '.join(PRIMITIVES)}")
+        frames: list[Observation] = []
+
+        def tick() -> None:
+            obs = self.observe(bumblebee=bumblebee_frames)
+            frames.append(obs)
+            if on_frame is not None:
+                on_frame(obs)
+
+        start = self.stamp_ns()
+        self.hand.tick = tick
+        self.hand.next_tick = self.scene.data.time + 1.0 / self.config.record_rate
+        try:
+            out = run_primitive(self.hand, primitive, np.asarray(target, float))
+        finally:
+            self.hand.tick = lambda: None
+        self._mark_fallen()
+        return ExecutionResult(out.success, start, self.stamp_ns(), frames, out.message, out.removed_object)
+
+    def close(self) -> None:
+        if self._cameras is not None:
+            self._cameras.close()
+            self._cameras = None
+        self._closed = True
+
+    # -- poses / TF ----------------------------------------------------------------------------
+    def base_T_camera(self) -> np.ndarray:
+        """(4, 4) pose of camera_rgb_optical_frame in base_link."""
+        T = np.eye(4)
+        T[:3, :3] = self._R_xtion
+        T[:3, 3] = self.config.head_position
+        return T
+
+    def base_T_bumblebee(self) -> np.ndarray:
+        """(4, 4) pose of bumblebee_left_optical_frame in base_link."""
+        T = np.eye(4)
+        T[:3, :3] = self._R_bb
+        T[:3, 3] = self._bb_pos
+        return T
+
+    def transforms(self, static: bool) -> list[Transform]:
+        """TF: static head and camera frames (``static`` True) or the moving hand (False)."""
+        stamp = self.stamp_ns()
+        if not static:
+            d = self.scene.data
+            w, x, y, z = d.mocap_quat[self.scene.hand_mocap]
+            return [Transform(stamp, BASE, HAND, d.mocap_pos[self.scene.hand_mocap].copy(),
+                              np.array([x, y, z, w]), False)]
+        head = np.array(self.config.head_position)
+        Rh = self._R_head
+        return [
+            Transform(stamp, BASE, HEAD, head.copy(), matrix_to_quat(Rh), True),
+            Transform(stamp, HEAD, XTION, np.zeros(3), matrix_to_quat(Rh.T @ self._R_xtion), True),
+            Transform(stamp, HEAD, BUMBLEBEE, Rh.T @ (self._bb_pos - head),
+                      matrix_to_quat(Rh.T @ self._R_bb), True),
+        ]
+
+    def _mark_fallen(self) -> None:
+        """Objects that fell off the table left the scene, like grasped ones."""
+        tz = self.config.table_center[2]
+        for k in np.flatnonzero(self.present):
+            if self.scene.data.xpos[self.scene.body_ids[k]][2] < tz - 0.05:
+                self.present[k] = False
+
+    def __enter__(self) -> SimRobot:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
