@@ -147,8 +147,11 @@ def graph_drawing(scene: PerceivedScene, dynamic_edges: DynamicEdges | None = No
     )
 
 
-def plane_patch(plane: Plane, points: np.ndarray, valid: np.ndarray | None = None) -> np.ndarray:
-    """(4, 3) corners of a square patch of the support plane under the observed points.
+def plane_patch(
+    plane: Plane, points: np.ndarray, valid: np.ndarray | None = None, *, max_points: int = 20000
+) -> np.ndarray:
+    """(4, 3) corners of a square patch of the support plane under the observed points
+    ((..., 3) base frame, NaN = missing; at most ``max_points`` of them are used).
 
     The patch is centred on the projection of the points' median onto the plane and spans their
     2nd-98th percentile extent in the plane (at least 0.2 m, at most 4 m), so it shows where the
@@ -159,11 +162,13 @@ def plane_patch(plane: Plane, points: np.ndarray, valid: np.ndarray | None = Non
     if not np.isfinite(norm) or norm < 1e-9:
         raise VizError(f"support plane normal {n.tolist()} is not a direction")
     n = n / norm
-    pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    pts = np.asarray(points).reshape(-1, 3)
     keep = np.isfinite(pts).all(axis=1)
     if valid is not None:
         keep &= np.asarray(valid, dtype=bool).reshape(-1)
-    pts = pts[keep]
+    idx = np.flatnonzero(keep)
+    # A regular subsample is plenty for percentiles, and keeps this cheap at 640x480.
+    pts = pts[idx[:: max(1, len(idx) // max_points)]].astype(np.float64)
     # Two in-plane axes: the one closest to base x first, so the patch looks aligned.
     ref = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
     a = ref - (ref @ n) * n

@@ -36,22 +36,34 @@ def _png_target(path: str | Path) -> Path:
 
 
 def _save(fig: Figure, path: str | Path) -> None:
+    """Render with Agg and encode with OpenCV (several times faster than matplotlib's PNG
+    writer at the same pixels)."""
+    import cv2
+
     target = _png_target(path)
-    FigureCanvasAgg(fig)
+    canvas = FigureCanvasAgg(fig)
+    canvas.draw()
+    rgba = np.asarray(canvas.buffer_rgba())
+    bgr = np.ascontiguousarray(rgba[:, :, 2::-1])
     try:
         with atomic_path(target, suffix=".png") as tmp:
-            fig.savefig(tmp, format="png", dpi=DPI)
+            if not cv2.imwrite(str(tmp), bgr, [cv2.IMWRITE_PNG_COMPRESSION, 3]):
+                raise OSError("the PNG encoder failed")
     except OSError as err:
         raise VizError(f"{target}: cannot write the plot: {err}") from err
 
 
 def _as_rgb(image: np.ndarray, what: str) -> np.ndarray:
-    """(H, W, 3) uint8 from uint8 RGB/grey, or a float image (e.g. depth) mapped to viridis."""
+    """(H, W, 3) uint8 for display: uint8 RGB/grey as is; signed-integer label images (-1 =
+    none) in the label colours; float or unsigned maps (depth in m or mm) through viridis,
+    NaN black."""
     img = np.asarray(image)
     if img.ndim == 3 and img.shape[2] == 3 and img.dtype == np.uint8:
         return img
     if img.ndim == 2 and img.dtype == np.uint8:
         return np.repeat(img[:, :, None], 3, axis=2)
+    if img.ndim == 2 and np.issubdtype(img.dtype, np.signedinteger) and img.size and img.min() >= -1:
+        return palette.colorize_labels(img, none_label=-1)[0]
     if img.ndim == 2 and (np.issubdtype(img.dtype, np.floating) or np.issubdtype(img.dtype, np.integer)):
         from matplotlib import colormaps
 
@@ -192,7 +204,9 @@ def save_contact_sheet(
     cell_width: int = 320,
 ) -> None:
     """Write images in a grid of ``min(cols, n)`` columns, each scaled into a ``cell_width``
-    wide cell (aspect kept, cell height from the tallest image) under its title.
+    wide cell (aspect kept, cell height from the tallest image) under its title. Images:
+    (H, W, 3) uint8 RGB, (H, W) uint8 grey, (H, W) signed-int labels (-1 = none, label colours),
+    (H, W) float/unsigned maps such as depth (viridis, NaN black).
 
     PNG size: ``cols * cell_width`` x ``rows * (cell_height + 28)`` pixels.
     """

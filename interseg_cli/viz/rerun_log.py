@@ -12,6 +12,7 @@ the content of a log depends on its inputs only.
 
 from __future__ import annotations
 
+import functools
 import re
 from contextlib import ExitStack
 from pathlib import Path
@@ -66,18 +67,23 @@ def _class_image(labels: np.ndarray, offset: int, what: str) -> np.ndarray:
     return ids.astype(np.uint16)
 
 
-def _annotation_context(class_ids: np.ndarray, offset: int, prefix: str) -> rr.AnnotationContext:
-    """Names and colours of the class ids present: class 0 is "none" (transparent); class ``c``
-    is label ``c - offset`` in the colour :func:`palette.label_color` gives it in the plots."""
+@functools.lru_cache(maxsize=64)
+def _annotation_context_cached(present: tuple[int, ...], offset: int, prefix: str) -> rr.AnnotationContext:
     infos = [rr.AnnotationInfo(id=0, label="none", color=(0, 0, 0, 0))]
-    for cid in np.unique(class_ids):
-        if cid == 0:
-            continue
-        label = int(cid) - offset
+    for cid in present:
+        label = cid - offset
         infos.append(
-            rr.AnnotationInfo(id=int(cid), label=f"{prefix} {label}", color=palette.label_color(label))
+            rr.AnnotationInfo(id=cid, label=f"{prefix} {label}", color=palette.label_color(label))
         )
     return rr.AnnotationContext(infos)
+
+
+def _annotation_context(class_ids: np.ndarray, offset: int, prefix: str) -> rr.AnnotationContext:
+    """Names and colours of the class ids present: class 0 is "none" (transparent); class ``c``
+    is label ``c - offset`` in the colour :func:`palette.label_color` gives it in the plots.
+    Cached: the same label set (e.g. superpixels of a static scene) is converted once."""
+    present = np.flatnonzero(np.bincount(np.asarray(class_ids, dtype=np.int64).reshape(-1)))
+    return _annotation_context_cached(tuple(int(c) for c in present if c != 0), offset, prefix)
 
 
 class RerunLog:

@@ -81,10 +81,14 @@ def test_curves_and_contact_sheet_sizes(tmp_path: Path, scene) -> None:
     save_curves(tmp_path / "c2.png", {"x": list(range(100))}, "i", "x", "t", size=(640, 360))
     assert _read(tmp_path / "c2.png").shape == (360, 640, 3)
     depth = scene.points[:, :, 2].copy()
-    images = [scene.rgb, scene.cluster_labels.astype(np.float32), depth, np.zeros((96, 64), np.uint8), scene.rgb]
+    images = [scene.rgb, scene.cluster_labels, depth, np.zeros((96, 64), np.uint8), scene.rgb]
     save_contact_sheet(tmp_path / "sheet.png", images, ["rgb", "clusters", "height", "tall", "again"], cols=2, cell_width=160)
     # tallest image 96x64 -> cell height 240; 3 rows of (240 + title band)
-    assert _read(tmp_path / "sheet.png").shape == (3 * (240 + TITLE_PX), 2 * 160, 3)
+    sheet = _read(tmp_path / "sheet.png")
+    assert sheet.shape == (3 * (240 + TITLE_PX), 2 * 160, 3)
+    # the cluster cell (row 0, col 1) shows cluster 0 in its label colour (image scaled x2.5)
+    cell = sheet[TITLE_PX : TITLE_PX + 240, 160:320].reshape(-1, 3).astype(int)
+    assert (np.abs(cell - np.array(palette.label_color(0))).max(axis=1) <= 3).sum() > 500
 
 
 def test_plot_user_errors(tmp_path: Path, scene) -> None:
