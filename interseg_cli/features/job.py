@@ -50,8 +50,8 @@ class JobSettings:
     codebook: TextonCodebook
     perception: Any = None  # PerceptionConfig or None for its defaults
     recover: bool = False
-    loader: Loader = _default_loader
-    perceiver: Perceiver = _default_perceiver
+    loader: Loader | None = None  # None: interseg_cli.io.episode.load_episode
+    perceiver: Perceiver | None = None  # None: interseg_cli.perception.pipeline.perceive
 
 
 @dataclass
@@ -116,7 +116,7 @@ class _Scenes:
     def get(self, obs: Observation) -> PerceivedScene:
         key = id(obs)
         if key not in self.cache:
-            self.cache[key] = self.settings.perceiver(obs, self.settings.perception)
+            self.cache[key] = (self.settings.perceiver or _default_perceiver)(obs, self.settings.perception)
             while len(self.cache) > self.size:
                 self.cache.popitem(last=False)
         return self.cache[key]
@@ -177,7 +177,7 @@ def extract_recording(path: str, settings: JobSettings) -> RecordingResult:
     """
     res = RecordingResult(path)
     try:
-        episode = settings.loader(path, recover=settings.recover)
+        episode = (settings.loader or _default_loader)(path, recover=settings.recover)
     except MissingTopicError as err:
         res.skipped = f"missing stream: {err}"
         return res
@@ -267,7 +267,7 @@ def fit_codebook_from_recordings(
     candidates: list[tuple[str, Observation]] = []
     for p in paths:
         try:
-            ep = settings.loader(p, recover=settings.recover)
+            ep = (settings.loader or _default_loader)(p, recover=settings.recover)
         except MissingTopicError:
             continue
         seen: set[int] = set()
@@ -283,7 +283,7 @@ def fit_codebook_from_recordings(
     for i in pick:
         obs = candidates[i][1]
         try:
-            scene = settings.perceiver(obs, settings.perception)
+            scene = (settings.perceiver or _default_perceiver)(obs, settings.perception)
             mask = np.asarray(scene.cluster_labels) >= 0
         except PerceptionError:
             continue

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from interseg_cli.perception.synthetic import look_at
 from interseg_cli.perception.types import PerceivedScene, Plane, SceneGraph, Vertex
 
 FLOOR_Z = -0.7
@@ -31,19 +32,6 @@ class Box:
     color: tuple[int, int, int] = (200, 40, 40)
     stripes: int = 0
     pile: int = 0
-
-
-def look_at(eye: np.ndarray, target: np.ndarray) -> np.ndarray:
-    """(4, 4) base_T_camera of an optical frame (z forward, x right, y down) at ``eye``."""
-    z = np.asarray(target, float) - np.asarray(eye, float)
-    z /= np.linalg.norm(z)
-    x = np.cross(z, [0.0, 0.0, 1.0])
-    x /= np.linalg.norm(x)
-    y = np.cross(z, x)
-    T = np.eye(4)
-    T[:3, :3] = np.stack((x, y, z), axis=1)
-    T[:3, 3] = eye
-    return T
 
 
 def intrinsics(width: int = 640, height: int = 480, fov_x_deg: float = 58.0) -> np.ndarray:
