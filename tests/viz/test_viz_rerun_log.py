@@ -164,3 +164,20 @@ def test_user_errors_name_the_problem(tmp_path: Path, observation, scene) -> Non
             log.log_observation(replace(observation, depth=observation.depth[:10]))
     with pytest.raises(VizError, match="already closed"):
         log.log_text("late")
+
+
+def test_a_scene_without_objects_logs_empty_graphs(tmp_path: Path, scene) -> None:
+    """All objects gone (grasped into the bin): empty graphs and label images still log."""
+    empty = replace(
+        scene,
+        graphs=[],
+        cluster_labels=np.full_like(scene.cluster_labels, -1),
+        superpixels=np.full_like(scene.superpixels, -1),
+    )
+    path = tmp_path / "empty.rrd"
+    with RerunLog(path) as log:
+        log.set_frame(0, STAMP0)
+        log.log_scene(empty)
+    verify_rrd(path)
+    assert rrd_column(path, "plots/scene/vertices", "Scalars:scalars")[0].tolist() == [0.0]
+    assert "world/graph/edges" in rrd_entity_paths(path)
