@@ -32,10 +32,16 @@ class Association:
     ``children``: the updated graphs of the new view, each with the key of the queue graph it
     descends from (-1: appeared). Several children of one key = the graph split; a key without
     children = its object left the view. ``stats``: tracking / matching statistics for the log.
+    ``changed`` / ``norm_after`` (optional, per old key): whether the graph lost an edge and the
+    spectral norm of its adjacency after the action on its own vertex set; when absent the loop
+    compares the children's structure with the old graph instead.
     """
 
     children: list[tuple[int, SceneGraph]]
     stats: dict[str, Any] = field(default_factory=dict)
+    changed: dict[int, bool] = field(default_factory=dict)  # per old key: lost an edge
+    norm_after: dict[int, float] = field(default_factory=dict)  # per old key: ||A_t+1||
+    dynamic: dict[int, np.ndarray] = field(default_factory=dict)  # per old key: (E,) bool
 
 
 class PerceptionBackend(Protocol):
@@ -46,7 +52,8 @@ class PerceptionBackend(Protocol):
     def features(self, scene: PerceivedScene, graph: SceneGraph, vertex: int) -> np.ndarray: ...
 
     def associate(self, scene: PerceivedScene, keyed: dict[int, SceneGraph],
-                  frames: list[Observation], observed: PerceivedScene) -> Association: ...
+                  frames: list[Observation], after: Observation,
+                  observed: PerceivedScene) -> Association: ...
 
 
 @dataclass
@@ -61,6 +68,7 @@ class Decision:
     probabilities: np.ndarray  # (5,)
     target: np.ndarray  # (3,) base frame
     features: np.ndarray | None  # (D,)
+    graph_index: int = 0  # position of the graph in the scene's ``graphs`` (for drawing)
 
     @property
     def primitive(self) -> str:
@@ -94,7 +102,7 @@ class LoopObserver(Protocol):
 
     def on_view(self, step: int, obs: Observation, scene: PerceivedScene) -> None: ...
 
-    def on_step(self, record: dict[str, Any], decision: Decision) -> None: ...
+    def on_step(self, record: dict[str, Any], decision: Decision, outcome: Outcome) -> None: ...
 
 
 @dataclass
@@ -156,8 +164,9 @@ class OnlineLoop:
         action, probs = self.chooser.choose(feats, self.rng, weights=self.weights, graph=graph,
                                             vertex=vpos)
         vertex = graph.vertices[vpos]
+        index = next((i for i, g in enumerate(scene.graphs) if g is graph), 0)
         return Decision(step, entry.key, vpos, int(vertex.id), action, probs,
-                        np.asarray(vertex.centroid, dtype=np.float64).copy(), feats)
+                        np.asarray(vertex.centroid, dtype=np.float64).copy(), feats, index)
 
     def _apply_children(self, assoc: Association, acted: int) -> list[QueueEntry]:
         """Replace the queue's graphs (and hypotheses) by their children in the new view;
@@ -239,6 +248,7 @@ class OnlineLoop:
             timings: dict[str, float] = {}
             t = time.perf_counter()
             queue_before = self.queue.snapshot()
+            hyp_before = set(self.queue.hypotheses)
             entry = self.queue.top()
             assert entry is not None
             decision = self._decide(step, scene, entry)
@@ -250,30 +260,37 @@ class OnlineLoop:
             timings["perceive"] = (time.perf_counter() - t) * 1e3
             t = time.perf_counter()
             keyed = {e.key: e.graph for e in self.queue.all_entries()}
-            assoc = self.backend.associate(scene, keyed, outcome.frames, observed)
+            assoc = self.backend.associate(scene, keyed, outcome.frames, outcome.after, observed)
             norm_before = entry.graph.spectral_norm()
+            n_edges = len(entry.graph.edges)
             entry.actions += 1
             acted_actions = entry.actions
             children = self._apply_children(assoc, entry.key)
-            # spectral norm of the block-diagonal union of the children = their max
-            norm_after = max((c.graph.spectral_norm() for c in children), default=0.0)
+            if entry.key in assoc.norm_after:
+                norm_after = assoc.norm_after[entry.key]
+            else:  # the block-diagonal union of the children: its norm is their max
+                norm_after = max((c.graph.spectral_norm() for c in children), default=0.0)
             timings["associate"] = (time.perf_counter() - t) * 1e3
             t = time.perf_counter()
             executed = outcome.action
             reward = self._reward(decision, executed, dw, norm_before, norm_after)
-            unchanged = (len(children) == 1 and abs(norm_after - norm_before) < cfg.eps
-                         and len(children[0].graph.edges) == len(entry.graph.edges))
-            popped: list[int] = []
+            if entry.key in assoc.changed:
+                unchanged = len(children) == 1 and not assoc.changed[entry.key]
+            else:
+                unchanged = (len(children) == 1 and abs(norm_after - norm_before) < cfg.eps
+                             and len(children[0].graph.edges) == n_edges)
             if outcome.success:
                 dwn = self._update_weights(executed, dw, reward)
                 if unchanged and self.queue.in_queue(children[0].key):
-                    popped.append(self.queue.pop_rigid(children[0].key).key)
+                    self.queue.pop_rigid(children[0].key)
             else:
                 dwn = 0.0
             for c in children:  # a graph that resists every attempt is an object hypothesis too
                 c.actions = acted_actions if c.key == entry.key else c.actions
                 if self.queue.in_queue(c.key) and c.actions >= cfg.max_actions_per_graph:
-                    popped.append(self.queue.pop_rigid(c.key).key)
+                    self.queue.pop_rigid(c.key)
+            # popped: new hypotheses (rigid graphs, and split-off parts too small to act on)
+            popped = sorted(set(self.queue.hypotheses) - hyp_before)
             timings["update"] = (time.perf_counter() - t) * 1e3
             scene = self._current(observed)
             obs = outcome.after
@@ -308,8 +325,8 @@ class OnlineLoop:
                 record["segmentation"] = self.evaluate(scene, obs)
             steps.append(record)
             for ob in self.observers:
+                ob.on_step(record, decision, outcome)
                 ob.on_view(step + 1, obs, scene)
-                ob.on_step(record, decision)
             step += 1
             if quiet >= cfg.patience:
                 stopped = "converged"

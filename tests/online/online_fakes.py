@@ -161,7 +161,7 @@ class FakeBackend:
         f[3:] = np.resize(v.centroid, self.dim - 3)
         return f
 
-    def associate(self, scene, keyed, frames, observed) -> Association:
+    def associate(self, scene, keyed, frames, after, observed) -> Association:
         owner = {}
         for key, g in keyed.items():
             for v in g.vertices:

@@ -1,0 +1,67 @@
+"""``interseg replay-online RECORDING --weights W.json [--rrd OUT.rrd] [--report OUT.json]
+[--no-adapt] [--seed S]``: the online loop over a recorded episode (actions from the recording),
+reporting what the policy would have chosen next to what was executed."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Any, Optional
+
+import typer
+
+from interseg_cli.commands._common import user_errors
+
+
+def summary_lines(report: dict[str, Any]) -> list[str]:
+    """One line per step plus a parity and a segmentation line, for the terminal."""
+    lines = []
+    for s in report["steps"]:
+        r = s["reward"]
+        obs = "-" if r["observed"] is None else f"{r['observed']:+.3f}"
+        lines.append(
+            f"step {s['step']}: graph {s['graph']} vertex {s['vertex']} chose {s['chosen']} "
+            f"(p={max(s['probabilities']):.2f}) executed {s['executed']} "
+            f"| norm {r['norm_before']:.3f} -> {r['norm_after']:.3f} reward {obs} "
+            f"| dw {s['weight_change']:.2e} | popped {s['popped']}")
+    par = report.get("parity", {})
+    lines.append(f"{par.get('same_action', 0)}/{par.get('steps', 0)} decisions equal the recorded "
+                 f"ones; stopped: {report['stopped_because']}")
+    seg = report.get("segmentation")
+    if seg and seg.get("before") and seg.get("after"):
+        b, a = seg["before"], seg["after"]
+        lines.append("segmentation overlap F {:.3f} -> {:.3f}, boundary F {:.3f} -> {:.3f}".format(
+            b.get("overlap_f") or 0.0, a.get("overlap_f") or 0.0,
+            b.get("boundary_f") or 0.0, a.get("boundary_f") or 0.0))
+    return lines
+
+
+@user_errors
+def replay_cmd(
+    recording: Annotated[Path, typer.Argument(help="Recording (.bag, ROS2 bag dir, .mcap) with ActionEvents.")],
+    weights: Annotated[Path, typer.Option("--weights", help="Weights JSON (interseg train-maxent).")],
+    rrd: Annotated[Optional[Path], typer.Option("--rrd", help="Write a Rerun log here (.rrd).")] = None,
+    report: Annotated[Optional[Path], typer.Option("--report", help="Write the JSON report here.")] = None,
+    no_adapt: Annotated[bool, typer.Option("--no-adapt", help="Keep the weights fixed (no feature-gradient update).")] = False,
+    seed: Annotated[int, typer.Option("--seed", help="Seed of the policy's sampling and exploration.")] = 0,
+    config: Annotated[Optional[Path], typer.Option(
+        "--config", help="Pipeline TOML (default pipelines/default.toml).")] = None,
+) -> None:
+    """Replay a recorded episode through the online loop and report its decisions."""
+    from interseg_cli.errors import RecordingError
+    from interseg_cli.online.replay import replay_online
+    from interseg_cli.online.report import write_report
+
+    if not recording.exists():
+        raise RecordingError(f"{recording}: recording does not exist")
+    if rrd is not None and rrd.suffix != ".rrd":
+        raise RecordingError(f"--rrd {rrd}: the Rerun log's name must end in .rrd")
+    out = replay_online(recording, weights=weights, adapt=not no_adapt, seed=seed, rrd=rrd,
+                        pipeline=config)
+    if report is not None:
+        write_report(out, report)
+    for line in summary_lines(out):
+        typer.echo(line)
+
+
+def register(app: typer.Typer) -> None:
+    app.command("replay-online", help="Run the online loop over a recorded episode.")(replay_cmd)

@@ -1,0 +1,112 @@
+"""The real perception behind the online loop: perceive, features, track -> match -> update.
+
+Association of the queue's graphs with a new view (paper Sections V-B, VI-A): the graphs are
+tracked through the frames of the motion (Farneback), matched one-to-one with the observed
+vertices (Bhattacharyya, gated in 3-D), and updated (dynamic edges removed, separated graphs
+split). Each updated graph inherits the queue key of the old graph most of its matched vertices
+came from: the 3-D gate of matching is what restricts a new graph to the plausible queue graphs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from typing import Any
+
+import numpy as np
+
+from interseg_cli.io.types import Observation
+from interseg_cli.online.loop import Association
+from interseg_cli.online.reward import spectral_norm
+from interseg_cli.perception.types import PerceivedScene, SceneGraph
+
+
+def adjacency_without(graph: SceneGraph, removed: np.ndarray) -> np.ndarray:
+    """(V, V) adjacency of ``graph`` with the edges flagged in ``removed`` (E,) bool dropped:
+    the acted graph's A_t+1 on its own vertex set, so the spectral-norm change measures the
+    edges the action broke and not superpixel churn between views."""
+    keep = graph.edges[~np.asarray(removed, dtype=bool)] if len(graph.edges) else graph.edges
+    return SceneGraph(graph.cluster, graph.vertices, keep.reshape(-1, 2)).adjacency()
+
+
+class PerceptionBackend:
+    """``perceive`` / ``features`` / ``associate`` over interseg_cli.perception and features."""
+
+    def __init__(self, perception_config: Any = None, feature_config: Any = None,
+                 codebook: Any = None, *, with_features: bool = True) -> None:
+        from interseg_cli.perception.config import PerceptionConfig
+
+        self.pconfig = perception_config or PerceptionConfig()
+        self.extractor = None
+        if with_features:
+            from interseg_cli.features.vector import FeatureExtractor
+
+            self.extractor = FeatureExtractor(feature_config, codebook)
+        self.last_timings: dict[str, float] = {}
+
+    @property
+    def layout(self) -> list[dict[str, Any]] | None:
+        """The feature layout (JSON form) weights must match, None without features."""
+        if self.extractor is None:
+            return None
+        return self.extractor.layout.to_list()
+
+    def perceive(self, obs: Observation) -> PerceivedScene:
+        from interseg_cli.perception.pipeline import perceive
+
+        return perceive(obs, self.pconfig)
+
+    def features(self, scene: PerceivedScene, graph: SceneGraph, vertex: int) -> np.ndarray:
+        if self.extractor is None:
+            raise RuntimeError("this backend was built without features")
+        return self.extractor.at(scene, graph, vertex)
+
+    def associate(self, scene: PerceivedScene, keyed: dict[int, SceneGraph],
+                  frames: list[Observation], after: Observation,
+                  observed: PerceivedScene) -> Association:
+        import time
+
+        from interseg_cli.perception.matching import match, update_graphs
+        from interseg_cli.perception.tracking import track
+
+        keys = list(keyed)
+        old = replace(scene, graphs=[keyed[k] for k in keys])
+        t0 = time.perf_counter()
+        images = [np.asarray(f.rgb) for f in frames] + [np.asarray(after.rgb)]
+        pred = track(old, images, self.pconfig, last_depth=np.asarray(after.depth))
+        t1 = time.perf_counter()
+        m = match(pred, observed, self.pconfig)
+        updated = update_graphs(old, m, observed)
+        t2 = time.perf_counter()
+        # lineage: observed vertex -> the queue key of the old vertex matched to it
+        by_obj = {id(observed.graphs[nk[0]].vertices[nk[1]]): keys[ok[0]] for ok, nk in m.matches}
+        children: list[tuple[int, SceneGraph]] = []
+        for g in updated:
+            votes = [by_obj[id(v)] for v in g.vertices if id(v) in by_obj]
+            if votes:
+                vals, counts = np.unique(votes, return_counts=True)
+                children.append((int(vals[np.argmax(counts)]), g))
+            else:
+                children.append((-1, g))
+        changed = {keys[i]: bool(c) for i, c in enumerate(m.changed)}
+        dynamic = {keys[i]: s for i, s in enumerate(m.dynamic)}
+        norm_after = {keys[i]: spectral_norm(adjacency_without(keyed[keys[i]], dynamic[keys[i]]))
+                      for i in range(len(keys))}
+        n_dyn = int(sum(int(d.sum()) for d in m.dynamic))
+        stats = {
+            "tracked_vertices": len(pred.keys),
+            "tracking_frames": len(images),
+            "median_displacement_px": float(np.median(np.linalg.norm(pred.displacement, axis=1)))
+            if len(pred.displacement) else 0.0,
+            "matched": len(m.matches),
+            "appeared": len(m.appeared),
+            "disappeared": len(m.disappeared),
+            "mean_bhattacharyya": float(np.mean(m.distances)) if len(m.distances) else None,
+            "dynamic_edges": n_dyn,
+            "rigid_edges": int(sum(int((s == 0).sum()) for s in m.edge_state)),
+            "observed_graphs": len(observed.graphs),
+            "updated_graphs": len(updated),
+            "track_ms": round((t1 - t0) * 1e3, 3),
+            "match_ms": round((t2 - t1) * 1e3, 3),
+        }
+        return Association(children, stats, changed=changed, norm_after=norm_after,
+                           dynamic=dynamic)

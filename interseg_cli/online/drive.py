@@ -1,0 +1,116 @@
+"""``drive-robot --policy maxent|heuristic``: the online loop live on a robot.
+
+:func:`drive_online` is what the drive-robot command (and the evaluation) calls: one episode on
+one robot through the :class:`~interseg_cli.robot.protocol.Robot` protocol, optionally recorded
+(every view plus an ActionEvent per primitive with the policy's probabilities) and logged to
+Rerun; returns the report dict.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+from interseg_cli.errors import ConfigError
+from interseg_cli.io.types import Image, Observation
+from interseg_cli.online.config import OnlineConfig, load_online_config
+from interseg_cli.online.loop import OnlineLoop
+from interseg_cli.online.policies import Chooser, HeuristicChooser, MaxEntChooser
+from interseg_cli.online.report import build_report, segmentation_against_truth
+from interseg_cli.online.sources import RobotSource
+
+POLICIES = ("maxent", "heuristic")
+
+
+def as_recorded(obs: Observation) -> Observation:
+    """``obs`` with its depth quantised to the recording's 16UC1 millimetres (through the same
+    functions the writer and the reader use), so a live run sees exactly what its replay will."""
+    from interseg_cli.io.images import depth_to_metres
+    from interseg_cli.io.writer import depth_to_mm
+
+    mm = depth_to_mm(obs.depth)
+    return replace(obs, depth=depth_to_metres(Image(obs.stamp_ns, "", "16UC1", mm)))
+
+
+def make_chooser(policy: str, config: OnlineConfig) -> Chooser:
+    """The chooser of ``policy`` (one of :data:`POLICIES`)."""
+    if policy == "maxent":
+        return MaxEntChooser(config.temperature, config.mode.value)
+    if policy == "heuristic":
+        return HeuristicChooser()
+    raise ConfigError(f"--policy {policy!r}: the online loop runs one of {', '.join(POLICIES)}")
+
+
+def policy_label(policy: str, adapt: bool) -> str:
+    """Name written into ActionEvents and reports: maxent-fg when the weights adapt online."""
+    return "maxent-fg" if policy == "maxent" and adapt else policy
+
+
+def drive_online(
+    robot: Any,
+    *,
+    policy: str,
+    weights: Path | None,
+    adapt: bool,
+    max_actions: int,
+    seed: int,
+    episode: int,
+    recorder: Any = None,
+    rrd: Path | None = None,
+    config: OnlineConfig | None = None,
+    pipeline: Path | None = None,
+    backend: Any = None,
+) -> dict[str, Any]:
+    """Run the online loop on ``robot`` for one episode and return the report dict.
+
+    ``recorder`` (a RecordingRobot wrapping ``robot``) is driven instead of ``robot`` so every
+    view is recorded, and receives one ActionEvent per primitive. ``weights`` is required for
+    ``maxent``. ``config``/``pipeline``: the ``[online]`` table (``max_actions`` overrides it).
+    """
+    from interseg_cli.learning.weights import load_weights
+
+    cfg = config or load_online_config(pipeline)
+    cfg = replace(cfg, max_actions=int(max_actions))
+    chooser = make_chooser(policy, cfg)
+    if policy == "maxent" and weights is None:
+        raise ConfigError("--policy maxent needs --weights W.json (from `interseg train-maxent`)")
+    if backend is None:
+        backend = _default_backend(pipeline, with_features=policy == "maxent")
+    w = None
+    if policy == "maxent":
+        w = load_weights(weights, layout=getattr(backend, "layout", None))
+    adapt = bool(adapt and w is not None)
+    label = policy_label(policy, adapt)
+    actor = recorder if recorder is not None else robot
+    source = RobotSource(actor, policy=label, episode=episode, push_distance=cfg.push_distance,
+                         recorder=recorder, prepare=as_recorded)
+    observers: list[Any] = []
+    viz = None
+    if rrd is not None:
+        from interseg_cli.online.rerun_observer import RerunObserver
+
+        viz = RerunObserver(rrd, recording_id=f"{label}-{seed}-{episode}")
+        observers.append(viz)
+    loop = OnlineLoop(backend, chooser, w, cfg, adapt=adapt, seed=seed, observers=observers,
+                      evaluate=segmentation_against_truth)
+    try:
+        result = loop.run(source)
+    except BaseException as err:
+        if viz is not None:
+            viz.__exit__(type(err), err, err.__traceback__)
+        raise
+    if viz is not None:
+        viz.close()
+    extra = {"episode": int(episode), "weights_path": None if weights is None else str(weights),
+             "rrd": None if rrd is None else str(rrd)}
+    return build_report(result, policy=label, adapt=adapt, seed=seed, config=cfg, extra=extra)
+
+
+def _default_backend(pipeline: Path | None, *, with_features: bool) -> Any:
+    from interseg_cli.features.config import FeatureConfig
+    from interseg_cli.online.backend import PerceptionBackend
+    from interseg_cli.perception.config import load_perception_config
+
+    return PerceptionBackend(load_perception_config(pipeline), FeatureConfig.load(pipeline),
+                             with_features=with_features)

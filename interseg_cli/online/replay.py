@@ -1,0 +1,109 @@
+"""``replay-online``: the online loop over a recorded episode.
+
+Actions come from the recording; at every step the loop still computes what its policy would
+have chosen (with the same weights, seed and feature-gradient updates), so the report shows the
+decisions next to what was executed, the rewards, the weight updates and the segmentation over
+time. On a recording made by ``drive-robot --policy maxent`` with the same weights and seed the
+decisions equal the recorded ones (parity): ``report["parity"]`` says whether they did.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from interseg_cli.errors import RecordingError
+from interseg_cli.io.types import Episode
+from interseg_cli.online.config import OnlineConfig, load_online_config
+from interseg_cli.online.drive import _default_backend, policy_label
+from interseg_cli.online.loop import OnlineLoop
+from interseg_cli.online.policies import MaxEntChooser
+from interseg_cli.online.report import build_report, segmentation_against_truth
+from interseg_cli.online.sources import RecordingSource
+
+
+def parity_summary(steps: list[dict[str, Any]], atol: float = 1e-6) -> dict[str, Any]:
+    """Agreement of the replayed decisions with the recorded ones: chosen == executed, and the
+    recomputed probabilities equal the recorded ones (where the recording carries them)."""
+    agree = [bool(s["agree"]) for s in steps]
+    comparable = [s for s in steps if s.get("recorded_probabilities")]
+    max_dp = max((float(np.max(np.abs(np.subtract(s["probabilities"],
+                                                  s["recorded_probabilities"]))))
+                  for s in comparable if len(s["recorded_probabilities"]) == len(s["probabilities"])),
+                 default=None)
+    return {
+        "steps": len(steps),
+        "same_action": int(sum(agree)),
+        "with_recorded_probabilities": len(comparable),
+        "max_probability_difference": max_dp,
+        "equal": bool(steps) and all(agree) and (max_dp is None or max_dp <= atol),
+    }
+
+
+def replay_episode(
+    episode: Episode,
+    *,
+    weights: Path,
+    adapt: bool = True,
+    seed: int = 0,
+    rrd: Path | None = None,
+    config: OnlineConfig | None = None,
+    pipeline: Path | None = None,
+    backend: Any = None,
+) -> dict[str, Any]:
+    """Run the loop over ``episode`` (actions from the recording) and return the report dict."""
+    from interseg_cli.learning.weights import load_weights
+
+    cfg = config or load_online_config(pipeline)
+    # a replay runs as long as the recording does (its recorded run had its own limit)
+    cfg = replace(cfg, max_actions=max(cfg.max_actions, len(episode.actions)),
+                  max_actions_per_graph=max(cfg.max_actions_per_graph, len(episode.actions) + 1),
+                  patience=max(cfg.patience, len(episode.actions) + 1))
+    if backend is None:
+        backend = _default_backend(pipeline, with_features=True)
+    w = load_weights(weights, layout=getattr(backend, "layout", None))
+    source = RecordingSource(episode)
+    observers: list[Any] = []
+    viz = None
+    if rrd is not None:
+        from interseg_cli.online.rerun_observer import RerunObserver
+
+        viz = RerunObserver(rrd, recording_id=f"replay-{Path(episode.path).name}-{seed}")
+        observers.append(viz)
+    loop = OnlineLoop(backend, MaxEntChooser(cfg.temperature, cfg.mode.value), w, cfg,
+                      adapt=adapt, seed=seed, observers=observers,
+                      evaluate=segmentation_against_truth)
+    try:
+        result = loop.run(source)
+    except BaseException as err:
+        if viz is not None:
+            viz.__exit__(type(err), err, err.__traceback__)
+        raise
+    if viz is not None:
+        viz.close()
+    recorded_policy = sorted({a.policy for a in episode.actions})
+    extra = {
+        "recording": str(episode.path),
+        "recorded_actions": len(episode.actions),
+        "recorded_policy": recorded_policy,
+        "weights_path": str(weights),
+        "rrd": None if rrd is None else str(rrd),
+        "parity": parity_summary(result.steps),
+    }
+    return build_report(result, policy=policy_label("maxent", adapt), adapt=adapt, seed=seed,
+                        config=cfg, extra=extra)
+
+
+def replay_online(path: str | Path, *, weights: Path, adapt: bool = True, seed: int = 0,
+                  rrd: Path | None = None, pipeline: Path | None = None) -> dict[str, Any]:
+    """Load the recording at ``path`` and replay it (see :func:`replay_episode`)."""
+    from interseg_cli.io.episode import load_episode
+
+    ep = load_episode(path)
+    if not ep.actions:
+        raise RecordingError(f"{path}: the recording holds no ActionEvent to replay")
+    return replay_episode(ep, weights=weights, adapt=adapt, seed=seed, rrd=rrd,
+                          pipeline=pipeline)

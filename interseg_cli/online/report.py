@@ -1,0 +1,109 @@
+"""The JSON report of an online run, and segmentation against ground truth over time.
+
+Report keys: ``policy``, ``adapt``, ``seed``, ``config`` (+ hash), ``reward_reading``,
+``steps`` (the per-step log of :class:`~interseg_cli.online.loop.OnlineLoop`),
+``stopped_because``, ``actions``, ``hypotheses``, ``weights`` (initial/final row norms, total
+change), and when ground truth is present ``segmentation: {before: {...}, after: {...}}`` with
+``overlap_f``, ``boundary_f``, ``f75``, ``singulated`` (+ the metrics' other fields).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from interseg_cli import __version__
+from interseg_cli.commands._common import atomic_path
+from interseg_cli.config import config_hash
+from interseg_cli.io.types import Observation
+from interseg_cli.online.config import OnlineConfig
+from interseg_cli.online.loop import LoopResult
+from interseg_cli.perception.types import PerceivedScene
+
+SEGMENTATION_KEYS = ("overlap_f", "boundary_f", "f75", "singulated")
+
+
+def _plain(obj: Any) -> Any:
+    """JSON-safe copy (numpy scalars/arrays -> Python; NaN -> None)."""
+    if isinstance(obj, dict):
+        return {str(k): _plain(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_plain(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return _plain(obj.tolist())
+    if isinstance(obj, (bool, np.bool_)):
+        return bool(obj)
+    if isinstance(obj, (np.integer,)):
+        return int(obj)
+    if isinstance(obj, (float, np.floating)):
+        f = float(obj)
+        return f if np.isfinite(f) else None
+    return obj
+
+
+def segmentation_against_truth(scene: PerceivedScene, obs: Observation) -> dict[str, Any] | None:
+    """Metrics of the object hypotheses of ``scene`` (its current graphs' connected components)
+    against ``obs.instances``; None when the observation carries no ground truth."""
+    if obs.instances is None:
+        return None
+    from interseg_cli.eval.metrics import segmentation_metrics, singulation
+    from interseg_cli.perception.graph import object_hypotheses
+
+    pred = object_hypotheses(scene)
+    m = dict(segmentation_metrics(pred, np.asarray(obs.instances)))
+    out: dict[str, Any] = {k: m[k] for k in ("overlap_f", "boundary_f", "f75") if k in m}
+    out.update({k: v for k, v in m.items() if k not in out and np.isscalar(v)})
+    if obs.contacts is not None:
+        s = singulation(obs.contacts)
+        if isinstance(s, dict):
+            out["singulated"] = s.get("singulated", s.get("fraction"))
+            out.update({f"singulation_{k}": v for k, v in s.items()
+                        if k != "singulated" and np.isscalar(v)})
+        else:
+            out["singulated"] = s
+    return _plain(out)
+
+
+def build_report(result: LoopResult, *, policy: str, adapt: bool, seed: int,
+                 config: OnlineConfig, extra: dict[str, Any] | None = None) -> dict[str, Any]:
+    """The report dict of one run (see module docstring)."""
+    report: dict[str, Any] = {
+        "interseg_version": __version__,
+        "policy": policy,
+        "adapt": bool(adapt),
+        "seed": int(seed),
+        "config": dataclasses.asdict(config),
+        "config_hash": config_hash(config),
+        "reward_reading": config.reward.value,
+        "actions": len(result.steps),
+        "stopped_because": result.stopped_because,
+        "hypotheses": result.hypotheses,
+        "steps": result.steps,
+    }
+    if result.weights is not None:
+        W0 = np.asarray(result.initial_weights.W)
+        W1 = np.asarray(result.weights.W)
+        report["weights"] = {
+            "initial_row_norms": np.linalg.norm(W0, axis=1),
+            "final_row_norms": np.linalg.norm(W1, axis=1),
+            "total_change": float(np.linalg.norm(W1 - W0)),
+        }
+    before = result.segmentation_before
+    after = result.steps[-1].get("segmentation") if result.steps else before
+    if before is not None:
+        report["segmentation"] = {"before": before, "after": after}
+    if extra:
+        report.update(extra)
+    return _plain(report)
+
+
+def write_report(report: dict[str, Any], path: str | Path) -> Path:
+    """Write the report JSON atomically."""
+    path = Path(path)
+    with atomic_path(path, suffix=".json") as tmp:
+        tmp.write_text(json.dumps(_plain(report), indent=1) + "\n")
+    return path
