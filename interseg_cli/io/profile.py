@@ -37,6 +37,13 @@ ROLES: tuple[str, ...] = (
 REQUIRED_ROLES: tuple[str, ...] = ("xtion_rgb", "xtion_depth", "xtion_info")
 """Roles an episode needs (``xtion_depth`` may be replaced by an organised ``xtion_cloud``)."""
 
+TYPE_FALLBACK: dict[str, str] = {
+    "xtion_cloud": "sensor_msgs/msg/PointCloud2",
+    "actions": "interseg_msgs/msg/ActionEvent",
+    "gt_contacts": "interseg_msgs/msg/ObjectContacts",
+}
+"""Roles that fall back to the recording's only topic of this type when no candidate matches."""
+
 PROFILES_DIR = PIPELINES_DIR / "profiles"
 DEFAULT_PROFILE = "xtion_openni2"
 
@@ -57,12 +64,23 @@ class TopicProfile:
         return self.candidates[role][0]
 
     def resolve(self, recording: Recording) -> dict[str, str | None]:
-        """Role -> the first candidate topic present in ``recording`` (None when absent)."""
+        """Role -> the first candidate topic present in ``recording`` (None when absent).
+
+        A role whose type is unambiguous (:data:`TYPE_FALLBACK`) and has no candidate present
+        takes the recording's only topic of that type, so e.g. a lone PointCloud2 on a custom
+        topic still serves ``xtion_cloud``."""
         present = recording.topics
-        return {
+        out = {
             role: next((t for t in self.candidates.get(role, ()) if t in present), None)
             for role in ROLES
         }
+        used = {t for t in out.values() if t}
+        for role, msgtype in TYPE_FALLBACK.items():
+            if out.get(role) is None:
+                of_type = [t for t, (ty, _) in present.items() if ty == msgtype and t not in used]
+                if len(of_type) == 1:
+                    out[role] = of_type[0]
+        return out
 
 
 def load_profile(name_or_path: str | Path | None = None) -> TopicProfile:

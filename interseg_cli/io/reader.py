@@ -121,7 +121,8 @@ def _anyreader_recording(p: Path, fmt: str) -> Recording:
         with _anyreader(p) as r:
             topics = {name: (ros2_name(info.msgtype or "unknown"), int(info.msgcount))
                       for name, info in r.topics.items()}
-            start, end = (r.start_time, r.end_time) if r.message_count else (0, 0)
+            # rosbags' end_time is one past the last message (ROS1 and ROS2 alike)
+            start, end = (r.start_time, r.end_time - 1) if r.message_count else (0, 0)
     except Exception as err:  # rosbags raises a variety of errors on bad input
         raise RecordingError(f"{p}: cannot read {fmt} recording: {err}") from err
 
