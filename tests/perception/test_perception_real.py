@@ -1,0 +1,54 @@
+"""Static perception on the real RGB-D frames of ../shared/real-rgbd (no ground truth)."""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+import pytest
+
+from interseg_cli.errors import RecordingError
+from interseg_cli.perception.pipeline import perceive
+from interseg_cli.perception.realrgbd import load_rgbd_folder
+
+
+def eye_counts(readme: str) -> dict[str, int]:
+    return {m.group(1): int(m.group(2)) for m in re.finditer(r"\|\s*(scene_\d+)\s*\|\s*(\d+)\s*\|", readme)}
+
+
+def test_every_real_frame_finds_the_table_and_sane_clusters(real_rgbd):
+    counts = eye_counts((real_rgbd / "README.md").read_text())
+    assert counts, "README lists no eye counts"
+    for name, eye in sorted(counts.items()):
+        obs = load_rgbd_folder(real_rgbd / name)
+        assert obs.rgb.shape == (480, 640, 3) and obs.depth.dtype == np.float32
+        scene = perceive(obs)
+        n = scene.plane.normal
+        # no TF: the base is the camera frame; the table normal points to the camera (-z side)
+        assert np.isclose(np.linalg.norm(n), 1.0) and n[2] < -0.5, name
+        assert scene.plane.offset > 0.2, name  # camera well above the table
+        # a big share of valid pixels lie on the table plane
+        d = np.abs(scene.plane.signed_distance(scene.points[scene.valid]))
+        assert (d < 0.015).mean() > 0.2, name
+        k = len(scene.graphs)
+        # touching objects merge into one cluster, so fewer clusters than objects is fine
+        assert 1 <= k <= eye + 3, f"{name}: {k} clusters for {eye} objects"
+        assert all(len(g.vertices) >= 1 for g in scene.graphs)
+
+
+def test_loader_errors_name_the_file(tmp_path, real_rgbd):
+    with pytest.raises(RecordingError, match="missing rgb.png"):
+        load_rgbd_folder(tmp_path)
+    src = real_rgbd / "scene_00"
+    for n in ("rgb.png", "depth.png"):
+        (tmp_path / n).write_bytes((src / n).read_bytes())
+    (tmp_path / "camera.json").write_text('{"fx": 1}')
+    with pytest.raises(RecordingError, match="camera.json.*fy"):
+        load_rgbd_folder(tmp_path)
+    (tmp_path / "camera.json").write_text("{not json")
+    with pytest.raises(RecordingError, match="not valid JSON"):
+        load_rgbd_folder(tmp_path)
+    (tmp_path / "camera.json").write_text((src / "camera.json").read_text())
+    (tmp_path / "depth.png").write_bytes(b"garbage")
+    with pytest.raises(RecordingError, match="depth.png"):
+        load_rgbd_folder(tmp_path)
