@@ -197,7 +197,12 @@ class RerunLog:
     def _log_camera(self, entity: str, T: np.ndarray | None, info: CameraInfo | None, hw: tuple[int, int]) -> None:
         if T is not None:
             T = _rigid(T, f"{entity} pose")
-            self._log(entity, rr.Transform3D(translation=T[:3, 3], mat3x3=T[:3, :3]))
+            self._log(
+                entity,
+                rr.Transform3D(
+                    translation=T[:3, 3], mat3x3=T[:3, :3], relation=rr.TransformRelation.ParentFromChild
+                ),
+            )
         if info is not None:
             K = np.asarray(info.K, dtype=np.float64)
             if K.shape != (3, 3) or not np.isfinite(K).all() or K[0, 0] <= 0 or K[1, 1] <= 0:
