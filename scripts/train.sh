@@ -1,0 +1,30 @@
+#!/usr/bin/env bash
+# `make train`: fixtures -> extract-features -> label --from-ground-truth -> train-maxent.
+# Ends with $OUT/weights.json and the per-primitive table. Outputs under $1 (default out/train).
+# Env: INTERSEG (the CLI), FIXTURES (recordings folder), CV (folds for lambda; 0 = config lambda).
+set -euo pipefail
+OUT=${1:-out/train}
+BIN=${INTERSEG:-.venv/bin/interseg}
+FIX=${FIXTURES:-fixtures/bags}
+CV=${CV:-3}
+mkdir -p "$OUT"
+shopt -s nullglob
+recordings() { RECS=("$FIX"/*.mcap "$FIX"/*.bag); for d in "$FIX"/*/; do
+  [[ -f "$d/metadata.yaml" ]] && RECS+=("${d%/}"); done; }
+recordings
+if (( ${#RECS[@]} == 0 )); then
+  echo "== 0/3 no recordings in $FIX: making the fixtures"
+  bash scripts/make_fixtures.sh "$FIX"
+  recordings
+fi
+echo "== 1/3 features of ${#RECS[@]} recording(s)"
+"$BIN" extract-features "${RECS[@]}" --out "$OUT/features.parquet" --jobs 2
+echo "== 2/3 labels from ground truth"
+"$BIN" label "$OUT/features.parquet" --out "$OUT/labeled.parquet" --from-ground-truth --overwrite
+echo "== 3/3 max-ent weights"
+if (( CV > 0 )); then
+  "$BIN" train-maxent "$OUT/labeled.parquet" --out "$OUT/weights.json" --cv "$CV" --seed 0
+else
+  "$BIN" train-maxent "$OUT/labeled.parquet" --out "$OUT/weights.json" --seed 0
+fi
+echo "train: wrote $OUT/weights.json"
