@@ -101,6 +101,8 @@ class RerunLog:
         Keep every ``points_stride``-th row and column of organised clouds (file size).
     arrow_length : float
         Length (metres) of the action arrow.
+    blueprint : bool
+        Store the default viewer layout (:mod:`interseg_cli.viz.blueprint`) in the file.
     """
 
     def __init__(
@@ -112,6 +114,7 @@ class RerunLog:
         jpeg_quality: int | None = 90,
         points_stride: int = 4,
         arrow_length: float = 0.1,
+        blueprint: bool = True,
     ) -> None:
         self.path = Path(path)
         if self.path.suffix != ".rrd":
@@ -135,7 +138,12 @@ class RerunLog:
             self._stream = rr.RecordingStream(application_id, recording_id=recording_id)
             self._stream.set_log_time_enabled(False)
             self._stream.set_log_tick_enabled(False)
-            self._stream.save(tmp)
+            layout = None
+            if blueprint:
+                from interseg_cli.viz.blueprint import default_blueprint
+
+                layout = default_blueprint()
+            self._stream.save(tmp, default_blueprint=layout)
         except Exception as err:
             self._stack.close()  # no half-written file left behind
             raise VizError(f"Rerun log {self.path}: cannot start the recording: {err}") from err

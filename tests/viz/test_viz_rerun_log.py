@@ -181,3 +181,16 @@ def test_a_scene_without_objects_logs_empty_graphs(tmp_path: Path, scene) -> Non
     verify_rrd(path)
     assert rrd_column(path, "plots/scene/vertices", "Scalars:scalars")[0].tolist() == [0.0]
     assert "world/graph/edges" in rrd_entity_paths(path)
+
+
+def test_the_viewer_layout_is_stored_unless_disabled(tmp_path: Path) -> None:
+    from rerun.chunk import RrdReader
+
+    with RerunLog(tmp_path / "bp.rrd", recording_id="r1") as log:
+        log.log_text("x")
+    with RerunLog(tmp_path / "plain.rrd", recording_id="r2", blueprint=False) as log:
+        log.log_text("x")
+    with_bp, without = RrdReader(tmp_path / "bp.rrd"), RrdReader(tmp_path / "plain.rrd")
+    assert [r.recording_id for r in with_bp.recordings()] == ["r1"]
+    assert len(with_bp.blueprints()) == 1 and without.blueprints() == []
+    verify_rrd(tmp_path / "bp.rrd")
