@@ -22,6 +22,8 @@ def inspect_cmd(
         "--recover", help="Read the complete messages of a truncated recording.")] = False,
     config: Annotated[Optional[Path], typer.Option(
         "--config", help="Pipeline TOML whose [sync] table sets the tolerances.")] = None,
+    check: Annotated[bool, typer.Option(
+        "--check", help="Decode every message; the first one that cannot be decoded is an error.")] = False,
 ) -> None:
     """Format, duration, topics (type, count), roles of the profile, and problems found."""
     import warnings
@@ -38,6 +40,9 @@ def inspect_cmd(
         rec = open_recording(path, recover=recover)
     for w in caught:
         typer.echo(f"warning: {w.message}", err=True)
+    if check:
+        for _ in rec.messages():
+            pass
     report = summarize(rec, prof, sync)
     if as_json:
         typer.echo(json.dumps(report, indent=2))

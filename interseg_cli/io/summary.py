@@ -62,6 +62,7 @@ def find_problems(rec: Recording, roles: dict[str, str | None], profile: TopicPr
         if topic is not None and rec.topics[topic][0] not in ROLE_TYPES[role]:
             problems.append(f"role {role}: topic {topic} has type {rec.topics[topic][0]}, expected "
                             f"{' or '.join(ROLE_TYPES[role])}")
+    problems.extend(decode_problems(rec, roles))
     depth, cloud = roles["xtion_depth"], roles["xtion_cloud"]
     if depth is None:
         if cloud is None:
@@ -95,6 +96,21 @@ def find_problems(rec: Recording, roles: dict[str, str | None], profile: TopicPr
             problems.append(f"{unmatched} of {t_anchor.size} frames of {anchor} have no {role} "
                             f"message within {tol_ms:g} ms")
     return problems
+
+
+def decode_problems(rec: Recording, roles: dict[str, str | None]) -> list[str]:
+    """Decode the first message of every role topic; each failure is one problem line."""
+    from interseg_cli.errors import DecodeError
+
+    out = []
+    for role, topic in roles.items():
+        if topic is None or rec.topics[topic][0] not in ROLE_TYPES[role]:
+            continue
+        try:
+            next(iter(rec.messages([topic])), None)
+        except DecodeError as err:
+            out.append(f"role {role}: {err}")
+    return out
 
 
 def _closest_gap_ms(a: np.ndarray, b: np.ndarray) -> str:
