@@ -128,12 +128,16 @@ class SimRobot:
         on_frame: Callable[[Observation], None] | None = None,
         bumblebee_frames: bool = False,
     ) -> ExecutionResult:
-        """Run a primitive; frames are captured every 1/record_rate simulated seconds."""
+        """Run a primitive; frames are captured every 1/record_rate simulated seconds (Xtion and
+        ground truth; Bumblebee too with ``bumblebee_frames``), the last one being the settled
+        view after the motion, stamped ``end_stamp_ns``."""
         if primitive not in PRIMITIVES:
             raise RobotError(f"unknown primitive {primitive!r}; expected one of {', '.join(PRIMITIVES)}")
         frames: list[Observation] = []
 
         def tick() -> None:
+            if not self.config.motion_frames:
+                return
             obs = self.observe(bumblebee=bumblebee_frames)
             frames.append(obs)
             if on_frame is not None:
@@ -146,8 +150,12 @@ class SimRobot:
             out = run_primitive(self.hand, primitive, np.asarray(target, float))
         finally:
             self.hand.tick = lambda: None
-        self._mark_fallen()
-        return ExecutionResult(out.success, start, self.stamp_ns(), frames, out.message, out.removed_object)
+        # the last frame is the settled view after the motion, stamped at the end
+        final = self.observe(bumblebee=True)
+        frames.append(final)
+        if on_frame is not None:
+            on_frame(final)
+        return ExecutionResult(out.success, start, final.stamp_ns, frames, out.message, out.removed_object)
 
     def close(self) -> None:
         if self._cameras is not None:

@@ -58,14 +58,15 @@ class SimConfig:
     edge_dropout: float = 0.5  # probability a discontinuity pixel has no reading
     # physics and motion
     timestep: float = 0.002
-    hand_speed: float = 1.2  # m/s for free moves (descents run at a third of it)
+    hand_speed: float = 2.0  # m/s for free moves (descents and lifts run at half of it)
     push_speed: float = 0.3  # m/s while pushing
     push_distance: float = 0.08
     push_standoffs: tuple[float, ...] = (0.05, 0.07, 0.09)  # tried in order for a free approach
-    approach_height: float = 0.22  # above the table for moves between primitives
+    approach_height: float = 0.16  # above the table for moves between primitives
     workspace_margin: float = 0.05  # targets this far inside the table edge are reachable
     gripper_opening: float = 0.14
     record_rate: float = 10.0  # frames per simulated second while a primitive runs
+    motion_frames: bool = True  # False: only the settled view after each primitive (small fixtures)
     start_stamp_ns: int = 1_700_000_000_000_000_000  # stamp of simulated time zero
     episode_stamp_step_s: int = 10_000  # episodes k start k * this many seconds later
 

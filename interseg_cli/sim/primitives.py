@@ -199,7 +199,7 @@ def _push(hand: Hand, target: np.ndarray, direction: np.ndarray) -> Outcome:
         try:
             hand.fingers_to(0.0, 0.0)
             hand.move(np.array([start[0], start[1], high]), cfg.hand_speed)
-            hand.move(start, cfg.hand_speed / 3, guard=True)
+            hand.move(start, cfg.hand_speed / 2, guard=True)
         except ApproachBlocked as err:
             blocked = str(err)
             hand.move(np.array([start[0], start[1], high]), cfg.hand_speed)
@@ -225,7 +225,7 @@ def _grasp(hand: Hand, target: np.ndarray) -> Outcome:
     hand.fingers_to(cfg.gripper_opening / 2, 0.0)
     hand.move(np.array([target[0], target[1], high]), cfg.hand_speed)
     try:
-        hand.move(np.array([target[0], target[1], z]), cfg.hand_speed / 3, guard=True)
+        hand.move(np.array([target[0], target[1], z]), cfg.hand_speed / 2, guard=True)
     except ApproachBlocked as err:
         hand.move(np.array(hand_park(cfg)), cfg.hand_speed)
         hand.restore(snap)

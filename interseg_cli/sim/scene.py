@@ -109,9 +109,10 @@ def _camera_xml(name: str, pos: np.ndarray, target: np.ndarray, size: tuple[int,
 
 
 def hand_park(cfg: SimConfig) -> tuple[float, float, float]:
-    """Where the hand waits between primitives: above and behind the head camera's view."""
-    hx, hy, hz = cfg.head_position
-    return (hx + 0.25, hy - 0.3, hz + 0.05)
+    """Where the hand waits between primitives: above the pile, just outside the head cameras'
+    view (the hand hangs up from its fingertips), so primitives start close to the target."""
+    lx, ly, lz = cfg.look_at
+    return (lx, ly, lz + 0.5)
 
 
 def bumblebee_position(cfg: SimConfig) -> np.ndarray:
@@ -151,7 +152,7 @@ def _scene_xml(cfg: SimConfig, specs: list[ObjectSpec], poses: list[tuple[np.nda
   </default>
   <asset>
     <texture name="table_tex" type="2d" file="table.png"/>
-    <material name="table_mat" texture="table_tex" texrepeat="3 3" specular="0.1"/>
+    <material name="table_mat" texture="table_tex" texrepeat="1 1" specular="0"/>
     <texture name="floor_tex" type="2d" builtin="checker" rgb1="0.32 0.33 0.35" rgb2="0.27 0.28 0.3" width="64" height="64"/>
     <material name="floor_mat" texture="floor_tex" texrepeat="8 8"/>
     <material name="hand_mat" rgba="0.25 0.27 0.3 1"/>

@@ -76,11 +76,16 @@ def make_texture(rng: np.random.Generator, kind: str | None = None, size: int = 
 
 
 def table_texture(rng: np.random.Generator, size: int = 256) -> bytes:
-    """A light wood-like grain for the table top (PNG bytes)."""
-    yy, xx = np.mgrid[0:size, 0:size].astype(np.float32)
-    grain = np.sin(xx / 3.0 + 2 * np.sin(yy / 30.0) + 0.8 * rng.standard_normal((1, size)).astype(np.float32)) * 0.5 + 0.5
-    grain = 0.6 * grain + 0.4 * rng.random((size, size)).astype(np.float32)
+    """Table top of wooden planks (PNG bytes): flat shades per plank with dark seams. Piecewise
+    constant on purpose: fine grain would make every rendered frame incompressible (measured
+    213 KB vs 45 KB zstd per 640x480 frame)."""
+    n_planks = 8
     base = np.array([0.74, 0.62, 0.48])
-    img = (255 * base * (0.9 + 0.1 * grain[..., None])).clip(0, 255).astype(np.uint8)
+    img = np.zeros((size, size, 3), np.float64)
+    edges = np.linspace(0, size, n_planks + 1).astype(int)
+    for a, b in zip(edges[:-1], edges[1:]):
+        img[:, a:b] = base * rng.uniform(0.88, 1.04)
+        img[:, a:a + 2] = base * 0.6  # seam
+    img = (255 * img).clip(0, 255).astype(np.uint8)
     ok, buf = cv2.imencode(".png", cv2.cvtColor(img, cv2.COLOR_RGB2BGR))
     return buf.tobytes()

@@ -1,0 +1,229 @@
+"""``interseg drive-robot``: run episodes on the simulated robot and record them.
+
+``expert`` and ``random`` are the ground-truth demonstrators of :mod:`interseg_cli.robot.policies`
+(labels 1/0 from the ground-truth outcome); ``heuristic`` and ``maxent`` run the online loop of
+:mod:`interseg_cli.online.drive`. Each episode goes to ``--record-dir/episode_<seed>_<k>.mcap`` or
+all episodes to one ``--record`` file (``.mcap`` ROS2 or ``.bag`` ROS1).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+from pathlib import Path
+from typing import Annotated, Any, Optional
+
+import typer
+
+from interseg_cli.commands._common import atomic_path, user_errors
+from interseg_cli.errors import ConfigError, RobotError
+
+POLICIES = ("expert", "random", "heuristic", "maxent")
+
+
+def parse_objects(text: str) -> tuple[int, int]:
+    """``"3-8"`` -> (3, 8); ``"5"`` -> (5, 5)."""
+    m = re.fullmatch(r"\s*(\d+)\s*(?:-\s*(\d+)\s*)?", text)
+    if not m:
+        raise ConfigError(f"--objects {text!r}: expected MIN-MAX, e.g. 3-8")
+    lo = int(m.group(1))
+    hi = int(m.group(2)) if m.group(2) else lo
+    if not 1 <= lo <= hi <= 20:
+        raise ConfigError(f"--objects {text!r}: need 1 <= MIN <= MAX <= 20")
+    return lo, hi
+
+
+def episode_seed(seed: int, k: int) -> int:
+    """Scene seed of episode ``k`` of a run seeded ``seed`` (independent streams per episode)."""
+    import numpy as np
+
+    return int(np.random.SeedSequence([int(seed), int(k)]).generate_state(1)[0])
+
+
+def _online_driver(policy: str) -> Any:
+    try:
+        from interseg_cli.online.drive import drive_online
+    except ImportError as err:
+        raise RobotError(f"policy {policy} is not available yet ({err})") from err
+    return drive_online
+
+
+def run_episodes(
+    *,
+    policy: str,
+    episodes: int,
+    seed: int,
+    objects: tuple[int, int],
+    max_actions: int,
+    record_dir: Path | None = None,
+    record: Path | None = None,
+    rrd: Path | None = None,
+    weights: Path | None = None,
+    adapt: bool = True,
+    noise: bool = True,
+    cloud: bool = False,
+    bumblebee: bool = True,
+    motion_frames: bool = True,
+    pipeline: Path | None = None,
+    progress: Any = None,
+) -> dict[str, Any]:
+    """Run ``episodes`` episodes and return the report (see docs/cli/drive-robot.md)."""
+    import numpy as np
+
+    from interseg_cli import __version__
+    from interseg_cli.config import config_hash
+    from interseg_cli.robot.recording import RecordingRobot
+    from interseg_cli.robot.sim_robot import SimRobot
+    from interseg_cli.sim.config import load_sim_config
+    from interseg_cli.sim.demo import make_policy, run_demo_episode
+
+    if policy not in POLICIES:
+        raise ConfigError(f"--policy {policy!r} is not one of {', '.join(POLICIES)}")
+    if episodes < 1 or max_actions < 0:
+        raise ConfigError("--episodes must be >= 1 and --max-actions >= 0")
+    if record is not None and record.suffix not in (".mcap", ".bag"):
+        raise ConfigError(f"--record {record}: must end in .mcap or .bag")
+    driver = _online_driver(policy) if policy in ("heuristic", "maxent") else None
+    if policy == "maxent" and weights is None:
+        raise ConfigError("--policy maxent needs --weights W.json (from `interseg train-maxent`)")
+    if weights is not None and not weights.exists():
+        raise ConfigError(f"--weights {weights}: file does not exist")
+    cfg = load_sim_config(pipeline)
+    if not motion_frames:
+        from dataclasses import replace
+
+        cfg = replace(cfg, motion_frames=False)
+    from interseg_cli.io.writer import RecordingWriter
+
+    shared = RecordingWriter(record) if record is not None else None
+    reports: list[dict[str, Any]] = []
+    files: list[str] = []
+    task = progress.add_task("episodes", total=episodes) if progress is not None else None
+    try:
+        for k in range(episodes):
+            s = episode_seed(seed, k)
+            robot = SimRobot(s, objects=objects, config=cfg, noise=noise, episode=k)
+            writer = shared
+            path = None
+            if record_dir is not None:
+                path = record_dir / f"episode_{seed}_{k}.mcap"
+                writer = RecordingWriter(path)
+            recorder = RecordingRobot(robot, writer, cloud=cloud, bumblebee=bumblebee) if writer else None
+            ep_rrd = rrd if (rrd is None or episodes == 1) else rrd.with_name(f"{rrd.stem}_{k}{rrd.suffix}")
+            step_task = progress.add_task(f"episode {k}", total=max_actions) if progress is not None else None
+            try:
+                if driver is not None:
+                    rep = driver(robot, policy=policy, weights=weights, adapt=adapt, max_actions=max_actions,
+                                 seed=s, episode=k, recorder=recorder, rrd=ep_rrd)
+                else:
+                    if ep_rrd is not None:
+                        raise ConfigError("--rrd is written by the online loop: use it with --policy heuristic|maxent")
+                    rng = np.random.default_rng(np.random.SeedSequence([int(seed), k, 1]))
+                    rep = run_demo_episode(
+                        robot, make_policy(policy, cfg.table_center[2]), max_actions=max_actions, rng=rng,
+                        episode=k, recorder=recorder,
+                        on_step=(lambda i: progress.advance(step_task)) if progress is not None else None,
+                    )
+            except BaseException:
+                if writer is not None and writer is not shared:
+                    writer.abort()
+                raise
+            finally:
+                robot.close()
+            if writer is not None and writer is not shared:
+                writer.close()
+                files.append(str(path))
+            rep = dict(rep)
+            rep.setdefault("episode", k)
+            rep["scene_seed"] = s
+            if path is not None:
+                rep["recording"] = str(path)
+            reports.append(rep)
+            if progress is not None:
+                progress.remove_task(step_task)
+                progress.advance(task)
+    except BaseException:
+        if shared is not None:
+            shared.abort()
+        raise
+    if shared is not None:
+        shared.close()
+        files.append(str(record))
+    labels = [lab for r in reports for lab in r.get("labels", [])]
+    return {
+        "interseg_version": __version__,
+        "policy": policy,
+        "seed": seed,
+        "objects": list(objects),
+        "max_actions": max_actions,
+        "noise": noise,
+        "sim_config_hash": config_hash(cfg),
+        "recordings": files,
+        "episodes": reports,
+        "summary": {
+            "episodes": len(reports),
+            "actions": sum(len(r.get("actions", [])) for r in reports),
+            "labels_good": sum(1 for lab in labels if lab == 1),
+            "labels_bad": sum(1 for lab in labels if lab == 0),
+            "outcomes": {o: sum(1 for r in reports if r.get("outcome") == o)
+                         for o in sorted({str(r.get("outcome")) for r in reports})},
+        },
+    }
+
+
+@user_errors
+def drive_robot_cmd(
+    robot: Annotated[str, typer.Option("--robot", help="Robot to drive (sim: the MuJoCo simulator).")] = "sim",
+    policy: Annotated[str, typer.Option("--policy", help="expert | random | heuristic | maxent")] = "expert",
+    episodes: Annotated[int, typer.Option("--episodes", help="Number of episodes.")] = 1,
+    seed: Annotated[int, typer.Option("--seed", help="Seed of the run (scenes, policies, noise).")] = 0,
+    objects: Annotated[str, typer.Option("--objects", help="Objects per scene, MIN-MAX.")] = "3-8",
+    max_actions: Annotated[int, typer.Option("--max-actions", help="Actions per episode at most.")] = 10,
+    record_dir: Annotated[Optional[Path], typer.Option(
+        "--record-dir", help="Write episode_<seed>_<k>.mcap per episode here.")] = None,
+    record: Annotated[Optional[Path], typer.Option(
+        "--record", help="Write all episodes to one recording (.mcap ROS2 or .bag ROS1).")] = None,
+    rrd: Annotated[Optional[Path], typer.Option("--rrd", help="Rerun .rrd of the online loop.")] = None,
+    report: Annotated[Optional[Path], typer.Option("--report", help="JSON report to write.")] = None,
+    weights: Annotated[Optional[Path], typer.Option("--weights", help="Weights JSON (maxent).")] = None,
+    no_adapt: Annotated[bool, typer.Option("--no-adapt", help="maxent: no feature-gradient update.")] = False,
+    no_noise: Annotated[bool, typer.Option("--no-noise", help="Ideal depth (no sensor noise).")] = False,
+    cloud: Annotated[bool, typer.Option("--cloud", help="Also record PointCloud2.")] = False,
+    no_bumblebee: Annotated[bool, typer.Option("--no-bumblebee", help="Do not record the Bumblebee2.")] = False,
+    no_motion_frames: Annotated[bool, typer.Option(
+        "--no-motion-frames", help="Record only the settled views, no 10 Hz frames during primitives.")] = False,
+    config: Annotated[Optional[Path], typer.Option("--config", help="Pipeline TOML ([sim] table).")] = None,
+) -> None:
+    """Run simulated episodes with a policy, record them, print a summary."""
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    if robot != "sim":
+        raise RobotError(f"--robot {robot!r} is not available (only 'sim'; a lab's own robot plugs in "
+                         "through interseg_cli.robot.protocol.Robot)")
+    if record_dir is not None and record is not None:
+        raise ConfigError("give either --record-dir DIR or --record OUT.mcap, not both")
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    lo_hi = parse_objects(objects)
+    err = Console(stderr=True)
+    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                  console=err, transient=True) as progress:
+        result = run_episodes(
+            policy=policy, episodes=episodes, seed=seed, objects=lo_hi, max_actions=max_actions,
+            record_dir=record_dir, record=record, rrd=rrd, weights=weights, adapt=not no_adapt,
+            noise=not no_noise, cloud=cloud, bumblebee=not no_bumblebee, motion_frames=not no_motion_frames,
+            pipeline=config, progress=progress,
+        )
+    if report is not None:
+        with atomic_path(report) as tmp:
+            tmp.write_text(json.dumps(result, indent=2, default=float))
+    s = result["summary"]
+    typer.echo(f"{s['episodes']} episode(s), {s['actions']} action(s), labels good/bad "
+               f"{s['labels_good']}/{s['labels_bad']}, outcomes {s['outcomes']}")
+    for f in result["recordings"]:
+        typer.echo(f"recorded {f}")
+
+
+def register(app: typer.Typer) -> None:
+    app.command("drive-robot")(drive_robot_cmd)

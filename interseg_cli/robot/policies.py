@@ -1,0 +1,111 @@
+"""Demonstrators for the simulated robot: a ground-truth expert and a uniform random policy,
+plus the ground-truth label of an action (used for expert labels and evaluation).
+
+Both read the simulator's ground truth (object poses and touching pairs); the learned policies of
+``interseg_cli.online`` see only the observation.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+import numpy as np
+
+from interseg_cli.io.types import PRIMITIVES, ObjectContacts, Observation
+from interseg_cli.sim.groundtruth import degree, pairs_within, pile_of
+from interseg_cli.sim.primitives import DIRECTIONS
+
+Choice = tuple[str, np.ndarray, int]
+
+
+class GroundTruthRobot(Protocol):
+    """What the demonstrators need from a robot: ground-truth contacts (SimRobot has it)."""
+
+    def contacts(self) -> ObjectContacts: ...
+
+
+def ground_truth_label(before: ObjectContacts, after: ObjectContacts, target_object: int) -> int:
+    """1 when the action helped singulation, else 0.
+
+    Good: the touching pairs within the target's pile (its connected component of the contact
+    graph before the action) decreased, or the target was singulated (touched something before,
+    nothing after), or an object of the pile was removed from the scene (grasped away).
+    """
+    pile = pile_of(before.pairs, int(target_object))
+    removed_now = set(np.asarray(after.removed).tolist()) - set(np.asarray(before.removed).tolist())
+    if removed_now & pile:
+        return 1
+    if pairs_within(after.pairs, pile) < pairs_within(before.pairs, pile):
+        return 1
+    if degree(before.pairs, target_object) > 0 and degree(after.pairs, target_object) == 0:
+        return 1
+    return 0
+
+
+def singulated(c: ObjectContacts) -> bool:
+    """True when no two objects in the scene touch (or the scene is empty)."""
+    return len(np.asarray(c.pairs).reshape(-1, 2)) == 0
+
+
+def _pose_of(c: ObjectContacts, obj: int) -> np.ndarray:
+    row = int(np.flatnonzero(np.asarray(c.object_ids) == obj)[0])
+    return np.asarray(c.poses[row, :3], float)
+
+
+class ExpertPolicy:
+    """Scripted demonstrator using ground truth.
+
+    Picks the object with the most contacts (ties broken by ``rng``); if it rests on top of
+    others it is grasped away, otherwise it is pushed along the base-frame direction best aligned
+    with "away from its neighbours' centroid". With no touching pair left it grasps a random one.
+    """
+
+    name = "expert"
+
+    def __init__(self, table_z: float = 0.72, stacked_above: float = 0.025) -> None:
+        self.table_z = table_z
+        self.stacked_above = stacked_above
+
+    def choose(self, obs: Observation, robot: GroundTruthRobot, rng: np.random.Generator) -> Choice:
+        c = obs.contacts if obs.contacts is not None else robot.contacts()
+        ids = np.asarray(c.object_ids, int)
+        if len(ids) == 0:
+            raise ValueError("expert: no object left in the scene")
+        degs = np.array([degree(c.pairs, int(k)) for k in ids])
+        if degs.max() == 0:
+            k = int(rng.choice(ids))
+            return "grasp", _pose_of(c, k), k
+        best = ids[degs == degs.max()]
+        k = int(rng.choice(best))
+        p = _pose_of(c, k)
+        pairs = np.asarray(c.pairs).reshape(-1, 2)
+        nbrs = [int(b) if int(a) == k else int(a) for a, b in pairs if k in (int(a), int(b))]
+        centre = np.mean([_pose_of(c, j) for j in nbrs], axis=0)
+        if p[2] - self.table_z > self.stacked_above + 0.02 and p[2] > centre[2] + 0.01:
+            return "grasp", p, k
+        away = p - centre
+        away[2] = 0.0
+        if np.linalg.norm(away) < 1e-6:
+            away = rng.normal(size=3)
+            away[2] = 0.0
+        scores = {name: float(d @ away) for name, d in DIRECTIONS.items()}
+        prim = max(sorted(scores), key=lambda n: scores[n])
+        return prim, p, k
+
+
+class RandomPolicy:
+    """Uniform over the five primitives and the objects in the scene (target: object centre)."""
+
+    name = "random"
+
+    def choose(self, obs: Observation, robot: GroundTruthRobot, rng: np.random.Generator) -> Choice:
+        c = obs.contacts if obs.contacts is not None else robot.contacts()
+        ids = np.asarray(c.object_ids, int)
+        if len(ids) == 0:
+            raise ValueError("random: no object left in the scene")
+        k = int(rng.choice(ids))
+        prim = PRIMITIVES[int(rng.integers(len(PRIMITIVES)))]
+        return prim, _pose_of(c, k), k
+
+
+POLICIES = {"expert": ExpertPolicy, "random": RandomPolicy}

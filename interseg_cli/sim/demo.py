@@ -1,0 +1,103 @@
+"""Run one demonstration episode (expert or random policy) on a simulated robot.
+
+Each step: the policy picks (primitive, target, object) from ground truth, the robot executes it
+(frames recorded while it runs when a RecordingRobot is driven), and the action is labelled 1/0
+by its ground-truth outcome and written as an ActionEvent. The episode ends when no two objects
+touch, the scene is empty, or after ``max_actions``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from interseg_cli.io.types import ActionEvent
+from interseg_cli.robot.policies import ExpertPolicy, RandomPolicy, ground_truth_label, singulated
+
+
+def make_policy(name: str, table_z: float) -> ExpertPolicy | RandomPolicy:
+    """The demonstrator called ``name`` (expert or random)."""
+    return ExpertPolicy(table_z=table_z) if name == "expert" else RandomPolicy()
+
+
+def run_demo_episode(
+    robot: Any,
+    policy: ExpertPolicy | RandomPolicy,
+    *,
+    max_actions: int,
+    rng: np.random.Generator,
+    episode: int,
+    recorder: Any = None,
+    on_step: Callable[[int], None] | None = None,
+) -> dict[str, Any]:
+    """Drive ``robot`` (a SimRobot, or a RecordingRobot around one) for one episode.
+
+    Returns the report entry: actions (primitive, target, object, success, label, message),
+    the number of objects, touching pairs at the start and end, and the outcome
+    (``singulated``, ``cleared`` or ``max_actions``).
+    """
+    actor = recorder if recorder is not None else robot
+    push_distance = float(robot.config.push_distance)
+    obs = actor.observe()
+    start_pairs = int(len(obs.contacts.pairs))
+    actions: list[dict[str, Any]] = []
+    outcome = "max_actions"
+    for step in range(max_actions):
+        before = obs.contacts
+        if len(before.object_ids) == 0:
+            outcome = "cleared"
+            break
+        if singulated(before):
+            outcome = "singulated"
+            break
+        prim, target, obj = policy.choose(obs, robot, rng)
+        res = actor.execute(prim, np.asarray(target, float))
+        obs = res.frames[-1] if res.frames else actor.observe()
+        after = obs.contacts
+        label = ground_truth_label(before, after, obj) if res.success else 0
+        event = ActionEvent(
+            stamp_ns=int(res.start_stamp_ns),
+            end_stamp_ns=int(res.end_stamp_ns),
+            frame_id=obs.base_frame,
+            primitive=prim,
+            target=np.asarray(target, np.float64),
+            push_distance=0.0 if prim == "grasp" else push_distance,
+            policy=policy.name,
+            episode=int(episode),
+            step=step,
+            label=int(label),
+            success=bool(res.success),
+            target_object=int(obj),
+            message=res.message,
+        )
+        if recorder is not None:
+            recorder.write_action(event)
+        actions.append({
+            "step": step, "primitive": prim, "target": [round(float(v), 4) for v in target],
+            "target_object": int(obj), "success": bool(res.success), "label": int(label),
+            "pairs_before": int(len(before.pairs)), "pairs_after": int(len(after.pairs)),
+            "removed": int(res.removed_object), "frames": len(res.frames), "message": res.message,
+        })
+        if on_step is not None:
+            on_step(step)
+    else:
+        c = obs.contacts
+        if len(c.object_ids) == 0:
+            outcome = "cleared"
+        elif singulated(c):
+            outcome = "singulated"
+    return {
+        "episode": int(episode),
+        "seed": int(robot.seed),
+        "policy": policy.name,
+        "objects": int(robot.n_objects),
+        "pairs_start": start_pairs,
+        "pairs_end": int(len(obs.contacts.pairs)),
+        "removed": [int(v) for v in obs.contacts.removed],
+        "actions": actions,
+        "labels": [a["label"] for a in actions],
+        "outcome": outcome,
+        "sim_time_s": round(robot.scene.data.time, 3),
+    }
