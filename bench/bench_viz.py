@@ -13,6 +13,7 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
+import cv2
 import numpy as np
 
 from interseg_cli.io.types import Observation
@@ -69,7 +70,7 @@ def _run(tmp: Path, obs: Observation, scene: PerceivedScene, frames: int, repeat
     t_verify = _median_s(lambda: verify_rrd(tmp / "default.rrd"), repeats)
     t_graph = _median_s(lambda: save_graph_overlay(tmp / "g.png", scene, dyn), repeats)
     t_seg = _median_s(lambda: save_segmentation_overlay(tmp / "s.png", obs.rgb, scene.cluster_labels, "t"), repeats)
-    t_png = _median_s(lambda: __import__("cv2").imwrite(str(tmp / "plain.png"), obs.rgb), repeats)
+    t_png = _median_s(lambda: cv2.imwrite(str(tmp / "plain.png"), obs.rgb), repeats)
     ms = 1e3
     rows = [
         {"metric": "rrd log per view (default: jpeg 90, points stride 4)", "value": t_default * ms,

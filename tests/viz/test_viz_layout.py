@@ -9,8 +9,6 @@ from interseg_cli.perception.types import Plane
 from interseg_cli.viz.errors import VizError
 from interseg_cli.viz.layout import dynamic_edge_masks, graph_drawing, plane_patch, project_to_image
 
-from viz_synth import BASE_T_CAMERA, K  # type: ignore[import-not-found]
-
 
 def test_nodes_sit_at_superpixel_centroids(scene) -> None:
     d = graph_drawing(scene)
@@ -55,9 +53,9 @@ def test_plane_patch_lies_on_the_plane_under_the_points(scene) -> None:
 
 
 def test_projection_inverts_the_unprojection(scene) -> None:
-    uv, front = project_to_image(scene.points[20:22, 30:33].reshape(-1, 3), K, BASE_T_CAMERA)
+    uv, front = project_to_image(scene.points[20:22, 30:33].reshape(-1, 3), scene.K, scene.base_T_camera)
     assert front.all()
     expect = np.array([[u, v] for v in (20, 21) for u in (30, 31, 32)], dtype=float)
     assert uv == pytest.approx(expect, abs=1e-3)
-    behind, front = project_to_image(np.array([[0.0, 0.0, 2.0]]), K, BASE_T_CAMERA)
+    behind, front = project_to_image(np.array([[0.0, 0.0, 2.0]]), scene.K, scene.base_T_camera)
     assert not front[0] and np.isnan(behind).all()

@@ -13,8 +13,6 @@ from interseg_cli.viz.errors import VizError
 from interseg_cli.viz.rerun_log import RerunLog
 from interseg_cli.viz.rrd import rrd_column, rrd_entity_paths, rrd_entity_timelines, verify_rrd
 
-from viz_synth import BASE_T_CAMERA, STAMP0  # type: ignore[import-not-found]
-
 EXPECTED = {
     "world",
     "world/camera/xtion",
@@ -54,7 +52,7 @@ def _write_everything(path: Path, observation, scene) -> None:
     probs = dict(zip(PRIMITIVES, [0.1, 0.2, 0.3, 0.15, 0.25], strict=True))
     with RerunLog(path, recording_id="test-run") as log:
         for frame in range(2):
-            obs = replace(observation, index=frame, stamp_ns=STAMP0 + frame * 100_000_000)
+            obs = replace(observation, index=frame, stamp_ns=observation.stamp_ns + frame * 100_000_000)
             log.log_observation(obs)
             log.log_scene(scene, dynamic_edges={0: np.array([[1, 2]])})
             log.log_segmentation("hypotheses", scene.cluster_labels)
@@ -96,7 +94,7 @@ def test_logged_values_read_back(tmp_path: Path, observation, scene) -> None:
     z = np.asarray(pts.tolist(), dtype=float)[:, 2]
     assert np.allclose(np.unique(np.round(z, 4)), [0.0, 0.1], atol=1e-4)
     T = rrd_column(path, "world/camera/xtion", "Transform3D:translation")[0]
-    assert np.allclose(np.asarray(T.tolist(), dtype=float).reshape(3), BASE_T_CAMERA[:3, 3])
+    assert np.allclose(np.asarray(T.tolist(), dtype=float).reshape(3), observation.base_T_camera[:3, 3])
     # Grasp arrow ends at the vertex from above; push arrow starts at the vertex along +y.
     vec = rrd_column(path, "world/action", "Arrows3D:vectors")
     assert np.allclose(np.asarray(vec[0].tolist(), dtype=float), [[0, 0, -0.1]])
@@ -111,7 +109,7 @@ def test_points_from_a_cloud_in_the_camera_frame(tmp_path: Path, observation) ->
     from interseg_cli.io.geometry import unproject_depth
 
     xyz = unproject_depth(observation.depth, observation.camera_info.K)
-    obs = replace(observation, cloud=PointCloud(STAMP0, "xtion_rgb_optical_frame", xyz))
+    obs = replace(observation, cloud=PointCloud(observation.stamp_ns, "xtion_rgb_optical_frame", xyz))
     path = tmp_path / "cloud.rrd"
     with RerunLog(path, points_stride=1, jpeg_quality=None) as log:
         log.log_observation(obs)
@@ -176,7 +174,7 @@ def test_a_scene_without_objects_logs_empty_graphs(tmp_path: Path, scene) -> Non
     )
     path = tmp_path / "empty.rrd"
     with RerunLog(path) as log:
-        log.set_frame(0, STAMP0)
+        log.set_frame(0, 0)
         log.log_scene(empty)
     verify_rrd(path)
     assert rrd_column(path, "plots/scene/vertices", "Scalars:scalars")[0].tolist() == [0.0]
