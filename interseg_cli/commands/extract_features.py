@@ -27,6 +27,8 @@ def extract_features(
     recover: Annotated[bool, typer.Option("--recover", help="Read what is readable of truncated recordings.")] = False,
 ) -> None:
     """Compute the action features at the max-degree and target vertices of every ActionEvent."""
+    import dataclasses
+
     from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
@@ -49,13 +51,14 @@ def extract_features(
             raise RecordingError(f"{p}: recording does not exist")
         if str(p) not in names:
             names.append(str(p))
-    settings = JobSettings(features=fcfg, codebook=book, perception=pcfg, recover=recover)
+    settings = JobSettings(features=fcfg, codebook=book, perception=pcfg, recover=recover,
+                           pipeline=None if config is None else str(config))
     if fit_textons is not None:
         book = fit_codebook_from_recordings(names, settings, seed=0)
         with atomic_path(fit_textons, suffix=".json") as tmp:
             book.save(tmp)
-        console.print(f"texton codebook {book.id} ({book.fitted_on}) written to {fit_textons}")
-        settings = JobSettings(features=fcfg, codebook=book, perception=pcfg, recover=recover)
+        typer.echo(f"texton codebook {book.id} ({book.fitted_on}) written to {fit_textons}", err=True)
+        settings = dataclasses.replace(settings, codebook=book)
     if book.k != fcfg.texton_k:
         raise FeatureError(f"texton codebook {book.id} has k={book.k} but features.texton_k is {fcfg.texton_k}")
     meta = job_meta(settings, pipeline)
@@ -72,7 +75,7 @@ def extract_features(
     done = {r["recording"] for r in existing}
     todo = [n for n in names if n not in done]
     if done & set(names):
-        console.print(f"resuming: {len(set(names) - set(todo))} recording(s) already in {out}")
+        typer.echo(f"resuming: {len(set(names) - set(todo))} recording(s) already in {out}", err=True)
     skipped: list[tuple[str, str]] = []
     new_rows: list[dict] = []
     with Progress(TextColumn("extract-features"), BarColumn(), MofNCompleteColumn(),
@@ -88,11 +91,11 @@ def extract_features(
     for res in results:
         if res.skipped is not None:
             skipped.append((res.recording, res.skipped))
-            console.print(f"skipped {res.recording}: {res.skipped}")
+            typer.echo(f"skipped {res.recording}: {res.skipped}", err=True)
             continue
         if res.notes:
-            console.print(f"{res.recording}: {len(res.notes)} action(s) without features "
-                          f"(first: {res.notes[0]})")
+            typer.echo(f"{res.recording}: {len(res.notes)} action(s) without features "
+                       f"(first: {res.notes[0]})", err=True)
         new_rows.extend(res.rows)
     if strict and skipped:
         raise FeatureError(f"{skipped[0][0]}: {skipped[0][1]} (--strict; {len(skipped)} skipped)")

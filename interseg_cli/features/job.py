@@ -30,10 +30,16 @@ Loader = Callable[..., Episode]
 Perceiver = Callable[..., PerceivedScene]
 
 
-def _default_loader(path: str, recover: bool = False) -> Episode:
+def _default_loader(path: str, recover: bool = False, pipeline: str | None = None) -> Episode:
+    """io's load_episode with the topic profile and sync table of the pipeline TOML."""
+    from interseg_cli.config import load_toml
     from interseg_cli.io.episode import load_episode
+    from interseg_cli.io.profile import load_profile
+    from interseg_cli.io.sync import load_sync_config
 
-    return load_episode(path, recover=recover)
+    profile = load_toml(pipeline).get("profile")
+    return load_episode(path, profile=load_profile(profile), sync=load_sync_config(pipeline),
+                        recover=recover)
 
 
 def _default_perceiver(obs: Observation, config: Any = None) -> PerceivedScene:
@@ -50,6 +56,7 @@ class JobSettings:
     codebook: TextonCodebook
     perception: Any = None  # PerceptionConfig or None for its defaults
     recover: bool = False
+    pipeline: str | None = None  # pipeline TOML path (profile, [sync]); None = the default
     loader: Loader | None = None  # None: interseg_cli.io.episode.load_episode
     perceiver: Perceiver | None = None  # None: interseg_cli.perception.pipeline.perceive
 
@@ -170,6 +177,12 @@ def event_row(
     return row
 
 
+def _load(path: str, settings: JobSettings) -> Episode:
+    if settings.loader is not None:
+        return settings.loader(path, recover=settings.recover)
+    return _default_loader(path, recover=settings.recover, pipeline=settings.pipeline)
+
+
 def extract_recording(path: str, settings: JobSettings) -> RecordingResult:
     """Rows of every ActionEvent of one recording (worker entry point).
 
@@ -177,7 +190,7 @@ def extract_recording(path: str, settings: JobSettings) -> RecordingResult:
     """
     res = RecordingResult(path)
     try:
-        episode = (settings.loader or _default_loader)(path, recover=settings.recover)
+        episode = _load(path, settings)
     except MissingTopicError as err:
         res.skipped = f"missing stream: {err}"
         return res
@@ -267,7 +280,7 @@ def fit_codebook_from_recordings(
     candidates: list[tuple[str, Observation]] = []
     for p in paths:
         try:
-            ep = (settings.loader or _default_loader)(p, recover=settings.recover)
+            ep = _load(p, settings)
         except MissingTopicError:
             continue
         seen: set[int] = set()

@@ -184,7 +184,7 @@ class TextonCodebook:
             "k": self.k,
             "bank": self.bank.to_dict(),
             "fitted_on": self.fitted_on,
-            "centers": [[float(f"{v:.7g}") for v in row] for row in self.centers.tolist()],
+            "centers": self.centers.astype(np.float64).tolist(),  # float32 values, exact in JSON
         }
 
     def save(self, path: str | Path) -> Path:
@@ -198,6 +198,7 @@ class TextonCodebook:
         with os.fdopen(fd, "w") as fh:
             json.dump(self.to_dict(), fh, indent=1)
             fh.write("\n")
+        os.chmod(tmp, 0o644)
         os.replace(tmp, p)
         return p
 
