@@ -232,33 +232,37 @@ class RerunLog:
     def log_observation(self, obs: Observation, *, frame: int | None = None) -> None:
         """Log one view: Xtion pose, intrinsics, colour, depth, base-frame points; the Bumblebee
         image and ground truth when present. Also sets the frame timeline (``frame`` or
-        ``obs.index``) and the stamp (``obs.stamp_ns``)."""
+        ``obs.index``) and the stamp (``obs.stamp_ns``). A view without depth (organised cloud
+        only) logs the cloud's points; a view with neither logs no points."""
         rgb = np.asarray(obs.rgb)
-        depth = np.asarray(obs.depth, dtype=np.float32)
-        if depth.ndim != 2 or rgb.shape[:2] != depth.shape:
+        hw = rgb.shape[:2]
+        depth = None if obs.depth is None else np.asarray(obs.depth, dtype=np.float32)
+        if depth is not None and (depth.ndim != 2 or depth.shape != hw):
             raise VizError(
                 f"observation {obs.index}: rgb {rgb.shape} and depth {depth.shape} sizes differ"
             )
         T = _rigid(obs.base_T_camera, f"observation {obs.index} base_T_camera")
         self.set_frame(obs.index if frame is None else frame, obs.stamp_ns)
         self._camera = (np.asarray(obs.camera_info.K, dtype=np.float64), T)
-        self._log_camera(XTION, T, obs.camera_info, depth.shape)
+        self._log_camera(XTION, T, obs.camera_info, hw)
         self._log(f"{XTION_IMAGE}/rgb", self._color_image(rgb, f"observation {obs.index} rgb"))
-        mm = np.nan_to_num(depth * 1000.0, nan=0.0, posinf=0.0, neginf=0.0)
-        self._log(
-            f"{XTION_IMAGE}/depth",
-            rr.DepthImage(np.clip(np.round(mm), 0, 65535).astype(np.uint16), meter=1000.0),
-        )
-        pts, cols = self._base_points(obs, T)
-        self._log("world/points", rr.Points3D(pts, colors=cols, radii=0.002))
+        if depth is not None:
+            mm = np.nan_to_num(depth * 1000.0, nan=0.0, posinf=0.0, neginf=0.0)
+            self._log(
+                f"{XTION_IMAGE}/depth",
+                rr.DepthImage(np.clip(np.round(mm), 0, 65535).astype(np.uint16), meter=1000.0),
+            )
+        if obs.cloud is not None or depth is not None:
+            pts, cols = self._base_points(obs, T)
+            self._log("world/points", rr.Points3D(pts, colors=cols, radii=0.002))
         if obs.bumblebee is not None:
             bb = np.asarray(obs.bumblebee.array)
             self._log_camera(BUMBLEBEE, obs.base_T_bumblebee, obs.bumblebee_info, bb.shape[:2])
             self._log(f"{BUMBLEBEE}/image/rgb", self._color_image(bb, "bumblebee image"))
         if obs.instances is not None:
             ids = _class_image(obs.instances, 0, "ground-truth instances")
-            if ids.shape != depth.shape:
-                raise VizError(f"ground-truth instances {ids.shape} differ from depth {depth.shape}")
+            if ids.shape != hw:
+                raise VizError(f"ground-truth instances {ids.shape} differ from the image {hw}")
             self._log(
                 f"{XTION_IMAGE}/ground_truth",
                 rr.SegmentationImage(ids, opacity=0.5),
@@ -268,7 +272,10 @@ class RerunLog:
             self._log_contacts(obs)
 
     def _base_points(self, obs: Observation, T: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
-        """Subsampled finite base-frame points (N, 3) and colours (N, 3) uint8 (or None)."""
+        """Subsampled finite base-frame points (N, 3) and colours (N, 3) uint8 (or None).
+
+        A cloud whose frame is not ``obs.base_frame`` is taken to be in the Xtion optical frame
+        (as recorded by the OpenNI2 driver) and moved by ``base_T_camera``."""
         s = self.points_stride
         cloud = obs.cloud
         if cloud is not None:
@@ -285,6 +292,8 @@ class RerunLog:
         else:
             xyz = xyz.reshape(-1, 3)[:: s * s]
             rgb = None if rgb is None else np.asarray(rgb).reshape(-1, 3)[:: s * s]
+        if rgb is not None and len(rgb) != len(xyz):
+            rgb = None  # colours of another resolution: leave the points uncoloured
         keep = np.isfinite(xyz).all(axis=1)
         xyz = xyz[keep]
         if not in_base:

@@ -118,6 +118,21 @@ def test_points_from_a_cloud_in_the_camera_frame(tmp_path: Path, observation) ->
     assert pts[:, 2].min() == pytest.approx(0.0, abs=1e-5)
 
 
+def test_a_view_without_depth_logs_the_cloud(tmp_path: Path, observation) -> None:
+    from interseg_cli.io.geometry import transform_points, unproject_depth
+
+    xyz = transform_points(observation.base_T_camera, unproject_depth(observation.depth, observation.camera_info.K))
+    obs = replace(observation, depth=None, cloud=PointCloud(observation.stamp_ns, "base_link", xyz))
+    path = tmp_path / "nodepth.rrd"
+    with RerunLog(path, points_stride=2) as log:
+        log.log_observation(obs)
+    verify_rrd(path)
+    assert "world/camera/xtion/image/depth" not in rrd_entity_paths(path)
+    pts = np.asarray(rrd_column(path, "world/points", "Points3D:positions")[0].tolist(), dtype=float)
+    assert len(pts) == int(np.isfinite(xyz[::2, ::2]).all(axis=2).sum())
+    assert set(np.round(pts[:, 2], 4)) == {0.0, 0.1}
+
+
 def test_minimal_observation_has_no_optional_entities(tmp_path: Path, observation) -> None:
     obs = replace(observation, bumblebee=None, bumblebee_info=None, base_T_bumblebee=None, instances=None, contacts=None)
     path = tmp_path / "min.rrd"
