@@ -118,7 +118,7 @@ def depth_to_metres(image: Image) -> np.ndarray:
     depth image; non-positive and non-finite readings become NaN."""
     a = image.array
     if image.encoding in ("16UC1", "mono16") and a.dtype == np.uint16:
-        out = a.astype(np.float32) * np.float32(0.001)
+        out = a.astype(np.float32) / np.float32(1000.0)  # correctly rounded: mm/1000 exactly as float32
         out[a == 0] = np.nan
         return out
     if image.encoding == "32FC1" and a.dtype == np.float32:

@@ -174,7 +174,7 @@ def test_compressed_images_png_jpeg_and_compressed_depth(tmp_path: Path, ext: st
     err = np.abs(d32 - metres)[np.isfinite(metres)]
     assert err.max() < 3.0**2 / 10100 + 1e-4
     np.testing.assert_array_equal(depth_to_metres(got["/depth16"]),
-                                  np.where(mm == 0, np.nan, mm.astype(np.float32) * np.float32(0.001)))
+                                  np.where(mm == 0, np.nan, mm.astype(np.float32) / np.float32(1000.0)))
 
 
 @pytest.mark.parametrize("ext", ["mcap", "bag"])
