@@ -20,6 +20,8 @@ def _ask(prompt: str) -> str | None:
     if line == "":
         typer.echo("")
         return None
+    if not sys.stdin.isatty():
+        typer.echo(line.strip())  # piped answers: show them so the transcript reads well
     return line
 
 

@@ -85,22 +85,60 @@ def _safe(text: str) -> str:
     return re.sub(r"[^A-Za-z0-9_.-]+", "_", text).strip("_") or "rec"
 
 
+def _target_pixel(row: dict[str, Any], obs: Observation) -> tuple[int, int] | None:
+    """Pixel (u, v) of the row's target point (base frame) in ``obs``, or None if not visible."""
+    from interseg_cli.io.geometry import project_points, transform_points
+
+    try:
+        p = np.array([[float(row[c]) for c in ("target_x", "target_y", "target_z")]])
+    except (KeyError, TypeError, ValueError):
+        return None
+    cam = transform_points(np.linalg.inv(np.asarray(obs.base_T_camera)), p)
+    if not np.isfinite(cam).all() or cam[0, 2] <= 0:
+        return None
+    u, v = project_points(cam.astype(np.float64), np.asarray(obs.camera_info.K))[0]
+    h, w = np.asarray(obs.rgb).shape[:2]
+    return (int(round(u)), int(round(v))) if 0 <= u < w and 0 <= v < h else None
+
+
+def pair_image(row: dict[str, Any], before: Observation, after: Observation) -> np.ndarray:
+    """(H, 2W, 3) uint8 RGB: before | after, the target marked on both, the primitive written."""
+    import cv2
+
+    imgs = []
+    for obs, tag in ((before, "before"), (after, "after")):
+        img = np.ascontiguousarray(np.asarray(obs.rgb, dtype=np.uint8).copy())
+        px = _target_pixel(row, obs)
+        if px is not None:
+            cv2.circle(img, px, max(4, img.shape[0] // 40), (255, 0, 0), 2)
+        cv2.putText(img, f"{tag}: {row.get('primitive', '')}", (8, 20), cv2.FONT_HERSHEY_SIMPLEX,
+                    0.5, (255, 255, 0), 1, cv2.LINE_AA)
+        imgs.append(img)
+    if imgs[0].shape != imgs[1].shape:
+        imgs[1] = cv2.resize(imgs[1], (imgs[0].shape[1], imgs[0].shape[0]))
+    return np.hstack(imgs)
+
+
 def write_review(row: dict[str, Any], before: Observation | None, after: Observation | None,
                  review_dir: Path, *, rrd: bool = True) -> list[Path]:
-    """Write ``<stem>_before.png``/``_after.png`` (and ``<stem>.rrd``) for one row; returns paths."""
+    """Write ``<stem>_before.png``/``_after.png``, ``<stem>_pair.png`` (side by side, target
+    circled) and ``<stem>.rrd`` for one row; returns the paths."""
     import cv2
 
     from interseg_cli.commands._common import atomic_path
 
     review_dir.mkdir(parents=True, exist_ok=True)
     stem = f"{_safe(Path(str(row['recording'])).stem)}_ep{row.get('episode', 0)}_step{row['step']}"
+    images: list[tuple[str, np.ndarray]] = [
+        (tag, np.asarray(obs.rgb)) for tag, obs in (("before", before), ("after", after))
+        if obs is not None]
+    if before is not None and after is not None:
+        images.insert(0, ("pair", pair_image(row, before, after)))
     out: list[Path] = []
-    for tag, obs in (("before", before), ("after", after)):
-        if obs is None:
-            continue
+    for tag, rgb in images:
         p = review_dir / f"{stem}_{tag}.png"
         with atomic_path(p, suffix=".png") as tmp:
-            if not cv2.imwrite(str(tmp), cv2.cvtColor(np.asarray(obs.rgb), cv2.COLOR_RGB2BGR)):
+            if not cv2.imwrite(str(tmp), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR)):
                 raise LearningError(f"{p}: cannot write PNG")
         out.append(p)
     if rrd and (before is not None or after is not None):
