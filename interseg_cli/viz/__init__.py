@@ -14,6 +14,8 @@ _EXPORTS = {
     "verify_rrd": "interseg_cli.viz.rrd",
     "rrd_entity_paths": "interseg_cli.viz.rrd",
     "rrd_entity_timelines": "interseg_cli.viz.rrd",
+    "rrd_column": "interseg_cli.viz.rrd",
+    "rrd_differences": "interseg_cli.viz.rrd",
     "save_segmentation_overlay": "interseg_cli.viz.plots",
     "save_graph_overlay": "interseg_cli.viz.plots",
     "save_curves": "interseg_cli.viz.plots",

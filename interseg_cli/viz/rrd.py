@@ -114,3 +114,25 @@ def rrd_column(path: str | Path, entity: str, component: str) -> list[object]:
     if not seen:
         raise VizError(f"{path}: no entity {entity!r} in the recording")
     return rows
+
+
+def rrd_differences(a: str | Path, b: str | Path) -> str:
+    """"" when two logs hold the same data (``rerun rrd compare --unordered``: order, recording
+    start time and wall-clock ``log_time`` ignored), else the CLI's summary of what differs.
+    For parity checks, e.g. a live run and its replay logged with the same recording id."""
+    pa, pb = _existing(a), _existing(b)
+    cmd = [str(rerun_executable()), "rrd", "compare", "--unordered", str(pa), str(pb)]
+    env = {**os.environ, "NO_COLOR": "1"}
+    try:
+        res = subprocess.run(
+            cmd, capture_output=True, text=True, timeout=VERIFY_TIMEOUT_S, check=False, env=env
+        )
+    except subprocess.TimeoutExpired as err:
+        raise VizError(f"{pa} vs {pb}: rerun rrd compare did not finish in {VERIFY_TIMEOUT_S:.0f} s") from err
+    if res.returncode == 0:
+        return ""
+    for p in (pa, pb):
+        _chunks(p)  # an unreadable file is a user error, not a difference
+    lines = [ln.strip() for ln in _ANSI.sub("", res.stderr or res.stdout).splitlines() if ln.strip()]
+    summary = [ln for ln in lines if not ln.startswith(("│", "┌", "└", "╞", "├", "┆"))]
+    return " ".join(summary)[:800] or f"rerun rrd compare exit {res.returncode}"

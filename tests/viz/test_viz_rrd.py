@@ -8,7 +8,13 @@ import pytest
 
 from interseg_cli.viz.errors import VizError
 from interseg_cli.viz.rerun_log import RerunLog
-from interseg_cli.viz.rrd import rerun_executable, rrd_column, rrd_entity_paths, verify_rrd
+from interseg_cli.viz.rrd import (
+    rerun_executable,
+    rrd_column,
+    rrd_differences,
+    rrd_entity_paths,
+    verify_rrd,
+)
 
 
 def _small_log(path: Path) -> Path:
@@ -53,3 +59,24 @@ def test_missing_file_and_entity(tmp_path: Path) -> None:
     path = _small_log(tmp_path / "s.rrd")
     with pytest.raises(VizError, match="no entity 'plots/absent'"):
         rrd_column(path, "plots/absent", "Scalars:scalars")
+
+
+def test_differences_between_logs(tmp_path: Path) -> None:
+    """Same inputs and recording id -> same data (start time ignored); one more value -> not."""
+    def write(path: Path, extra: bool) -> Path:
+        with RerunLog(path, recording_id="parity") as log:
+            for step in range(3):
+                log.set_step(step)
+                log.log_scalars("reward", {"observed": 0.1 * step})
+            if extra:
+                log.log_text("one more line")
+        return path
+
+    a, b, c = write(tmp_path / "a.rrd", False), write(tmp_path / "b.rrd", False), write(tmp_path / "c.rrd", True)
+    assert rrd_differences(a, b) == ""
+    diff = rrd_differences(a, c)
+    assert "could not be matched" in diff
+    junk = tmp_path / "junk.rrd"
+    junk.write_bytes(b"nope" * 100)
+    with pytest.raises(VizError, match=r"junk\.rrd: cannot read"):
+        rrd_differences(a, junk)
