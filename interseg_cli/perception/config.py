@@ -58,6 +58,8 @@ class PerceptionConfig:
     farneback_iterations: int = 3
     farneback_poly_n: int = 5
     farneback_poly_sigma: float = 1.2
+    occlusion_margin: float = 0.03  # a pixel this much nearer than its vertex is occluded
+    min_visible_share: float = 0.3  # vertices less visible than this hold still for a frame
     # --- matching (Hungarian on Bhattacharyya, gated in 3-D) ---
     match_bhattacharyya_max: float = 0.6
     match_distance_max: float = 0.05
@@ -95,6 +97,10 @@ class PerceptionConfig:
             raise ConfigError("config key 'perception.min_height': must be >= 0 and below max_height")
         if not 0 < self.match_bhattacharyya_max:
             raise ConfigError("config key 'perception.match_bhattacharyya_max': must be > 0")
+        if not 0 < self.min_visible_share <= 1:
+            raise ConfigError(f"config key 'perception.min_visible_share': must be in (0, 1], got {self.min_visible_share!r}")
+        if not self.occlusion_margin > 0:
+            raise ConfigError(f"config key 'perception.occlusion_margin': must be > 0, got {self.occlusion_margin!r}")
         if not 0 < self.plane_min_support <= 1:
             raise ConfigError(f"config key 'perception.plane_min_support': must be in (0, 1], got {self.plane_min_support!r}")
         if self.match_distance_weight < 0:

@@ -74,13 +74,17 @@ def track(
     frames: Sequence[np.ndarray],
     config: PerceptionConfig | None = None,
     *,
+    depths: Sequence[np.ndarray] | None = None,
     last_depth: np.ndarray | None = None,
 ) -> Prediction:
     """Move every vertex of ``scene`` through ``frames`` ((H, W, 3) uint8, in time order; the
     first flow is from ``scene.rgb`` to ``frames[0]``).
 
-    ``last_depth`` ((H, W) metres, same camera pose) re-samples the 3-D centroids at the moved
-    masks; without it a centroid shifts by the image motion at its depth.
+    ``depths`` ((H, W) metres per frame, optional): pixels seen more than
+    ``occlusion_margin`` nearer than the vertex was are occluded (the hand passing over) and do
+    not vote; a vertex with fewer than ``min_visible_share`` visible pixels holds still.
+    ``last_depth`` ((H, W) metres, same camera pose; defaults to ``depths[-1]``) re-samples the
+    3-D centroids at the moved masks; without it a centroid shifts by the image motion.
     """
     cfg = config or PerceptionConfig()
     h, w = scene.superpixels.shape
@@ -92,6 +96,12 @@ def track(
     x0 = (pix0 % w).astype(np.float64)
     y0 = (pix0 // w).astype(np.float64)
     disp = np.zeros((n, 2))
+    cam_T_base = np.linalg.inv(scene.base_T_camera)
+    z0 = transform_points(cam_T_base, scene.points.reshape(-1, 3)[pix0])[:, 2] if n else np.zeros(0)
+    if depths is not None and len(depths) != len(frames):
+        raise PerceptionError(f"tracking got {len(frames)} frames but {len(depths)} depth images")
+    if last_depth is None and depths is not None and len(depths):
+        last_depth = depths[-1]
     s = cfg.flow_scale
     prev = _grey(scene.rgb, s)
     times: list[float] = []
@@ -107,7 +117,15 @@ def track(
             xs = np.clip(np.round((x0 + disp[owner, 0]) * s).astype(np.int64), 0, flow.shape[1] - 1)
             ys = np.clip(np.round((y0 + disp[owner, 1]) * s).astype(np.int64), 0, flow.shape[0] - 1)
             f = flow[ys, xs] / s
-            step = np.stack((group_median(f[:, 0], owner, n), group_median(f[:, 1], owner, n)), 1)
+            vote = np.ones(len(f), dtype=bool)
+            if depths is not None:
+                zk = depths[k][np.clip(np.round(y0 + disp[owner, 1]).astype(np.int64), 0, h - 1),
+                               np.clip(np.round(x0 + disp[owner, 0]).astype(np.int64), 0, w - 1)]
+                with np.errstate(invalid="ignore"):
+                    vote = ~(zk < z0 - cfg.occlusion_margin)
+            share = np.bincount(owner, weights=vote, minlength=n) / np.maximum(np.bincount(owner, minlength=n), 1)
+            step = np.stack((group_median(f[vote, 0], owner[vote], n), group_median(f[vote, 1], owner[vote], n)), 1)
+            step[share < cfg.min_visible_share] = 0.0
             disp += np.nan_to_num(step)
         prev = nxt
         times.append((time.perf_counter() - t0) * 1e3)
