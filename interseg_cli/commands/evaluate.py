@@ -1,0 +1,92 @@
+"""``interseg evaluate``: the experiment the paper planned, every policy on the same scenes."""
+
+from __future__ import annotations
+
+import shlex
+import sys
+import time
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+
+from interseg_cli.commands._common import user_errors
+from interseg_cli.errors import ConfigError
+
+
+@user_errors
+def evaluate_cmd(
+    episodes: Annotated[int, typer.Option("--episodes", help="Scenes per policy.")] = 10,
+    policies: Annotated[str, typer.Option(
+        "--policies", help="Comma-separated: static,random,heuristic,svm,maxent,maxent-fg")
+    ] = "static,random,heuristic,svm,maxent,maxent-fg",
+    out: Annotated[Path, typer.Option("--out", help="Output folder (resumable).")] = Path("out/evaluate"),
+    objects: Annotated[str, typer.Option("--objects", help="Objects per scene, MIN-MAX.")] = "3-8",
+    seed: Annotated[int, typer.Option("--seed", help="Seed of the study (scene seeds derive from it).")] = 0,
+    jobs: Annotated[int, typer.Option("--jobs", help="Worker processes over episodes.")] = 1,
+    max_actions: Annotated[int, typer.Option("--max-actions", help="Actions per episode at most.")] = 10,
+    weights: Annotated[Optional[Path], typer.Option(
+        "--weights", help="Max-ent weights (default: train them first on disjoint scenes).")] = None,
+    svm_weights: Annotated[Optional[Path], typer.Option(
+        "--svm-weights", help="SVM weights (default: trained with the max-ent ones).")] = None,
+    train_episodes: Annotated[int, typer.Option(
+        "--train-episodes", help="Demonstration episodes when training the weights here.")] = 12,
+    no_noise: Annotated[bool, typer.Option("--no-noise", help="Ideal depth (no sensor noise).")] = False,
+) -> None:
+    """Run every policy on the same simulated scenes; write results.parquet, summary.json,
+    report.md and PNG plots to --out."""
+    from rich.console import Console
+    from rich.progress import (BarColumn, MofNCompleteColumn, Progress, TextColumn,
+                               TimeElapsedColumn, TimeRemainingColumn)
+
+    from interseg_cli.commands.drive_robot import parse_objects
+    from interseg_cli.eval import experiment as ex
+    from interseg_cli.eval import report as rp
+
+    if episodes < 1 or jobs < 1 or max_actions < 1:
+        raise ConfigError("--episodes, --jobs and --max-actions must be >= 1")
+    names = ex.parse_policies(policies)
+    lo_hi = parse_objects(objects)
+    for flag, p in (("--weights", weights), ("--svm-weights", svm_weights)):
+        if p is not None and not p.exists():
+            raise ConfigError(f"{flag} {p}: file does not exist")
+    err = Console(stderr=True)
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    need_me = any(p in ex.NEEDS_MAXENT for p in names) and weights is None
+    need_svm = any(p in ex.NEEDS_SVM for p in names) and svm_weights is None
+    if need_me or need_svm:
+        err.print(f"evaluate: training weights on {train_episodes} demonstration episodes")
+        me, sv = ex.train_weights(out, episodes=train_episodes, seed=seed, objects=lo_hi,
+                                  max_actions=max_actions, log=lambda s: err.print(s, style="dim"))
+        weights = weights or me
+        svm_weights = svm_weights or sv
+    plan = ex.plan_jobs(names, episodes, seed=seed, objects=lo_hi, max_actions=max_actions,
+                        weights=str(weights) if weights else None,
+                        svm_weights=str(svm_weights) if svm_weights else None, noise=not no_noise)
+    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                  TimeElapsedColumn(), TimeRemainingColumn(), console=err) as progress:
+        task = progress.add_task("episodes", total=len(plan))
+        rows = ex.run_jobs(plan, out, n_jobs=jobs,
+                           on_done=lambda job, row: progress.advance(task))
+    settings = ex.job_settings(episodes=episodes, policies=names, objects=lo_hi, seed=seed,
+                               max_actions=max_actions, weights=str(weights) if weights else None,
+                               svm_weights=str(svm_weights) if svm_weights else None,
+                               noise=not no_noise)
+    rp.write_results(rows, out, settings)
+    summary = rp.summarize(rows, names)
+    rp.write_summary(out, summary, settings)
+    plots = rp.write_plots(rows, names, out)
+    command = "interseg evaluate " + " ".join(shlex.quote(a) for a in sys.argv[2:])
+    wall = time.perf_counter() - t0
+    rp.write_report(out, summary, settings, command, wall, plots)
+    typer.echo(f"evaluate: {summary['episodes']} episodes, {summary['interactions']} interactions "
+               f"in {wall / 60:.1f} min -> {out / 'report.md'}")
+    for p in names:
+        s = summary["policies"][p]
+        typer.echo(f"  {p:10s} actions {s['actions']['mean']:.2f}  overlap F after "
+                   f"{s['overlap_f_after']['mean']:.3f}  singulated {s['singulated_after']['mean']:.3f}")
+
+
+def register(app: typer.Typer) -> None:
+    app.command("evaluate")(evaluate_cmd)

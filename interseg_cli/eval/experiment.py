@@ -1,0 +1,250 @@
+"""The experiment of the paper's Section VI-B, in simulation: every policy on the same scenes.
+
+One job = one (policy, scene) episode on a fresh :class:`~interseg_cli.robot.sim_robot.SimRobot`,
+run through the online loop (``static`` only perceives the first view). Each finished job is
+written to ``DIR/episodes/<policy>/<k>.json`` at once, so an interrupted study resumes where it
+stopped; ``results.parquet`` is assembled from those files in a fixed order, so the same seed
+gives the same table whatever ``--jobs`` is.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from interseg_cli.commands._common import atomic_path
+from interseg_cli.errors import ConfigError, InterSegError
+
+POLICIES: tuple[str, ...] = ("static", "random", "heuristic", "svm", "maxent", "maxent-fg")
+NEEDS_MAXENT = {"maxent", "maxent-fg"}
+NEEDS_SVM = {"svm"}
+# Scene seeds of training and evaluation come from disjoint SeedSequence streams.
+TRAIN_STREAM = 0x7EA1
+EVAL_STREAM = 0xE7A1
+
+SEG_KEYS = ("overlap_p", "overlap_r", "overlap_f", "boundary_p", "boundary_r", "boundary_f", "f75",
+            "singulated")
+
+
+def scene_seed(stream: int, seed: int, k: int) -> int:
+    """Scene seed of episode ``k`` in ``stream`` (TRAIN_STREAM or EVAL_STREAM) of run ``seed``."""
+    return int(np.random.SeedSequence([int(stream), int(seed), int(k)]).generate_state(1)[0])
+
+
+def parse_policies(text: str) -> list[str]:
+    """``"static,random"`` -> ["static", "random"], validated against :data:`POLICIES`."""
+    names = [p.strip() for p in text.split(",") if p.strip()]
+    bad = [p for p in names if p not in POLICIES]
+    if not names or bad:
+        raise ConfigError(f"--policies {text!r}: choose from {', '.join(POLICIES)}")
+    return list(dict.fromkeys(names))
+
+
+@dataclass(frozen=True)
+class EpisodeJob:
+    """One episode of the study (picklable for the process pool)."""
+
+    policy: str
+    episode: int
+    scene_seed: int
+    objects: tuple[int, int]
+    max_actions: int
+    weights: str | None
+    noise: bool = True
+    pipeline: str | None = None
+
+    def path(self, out: Path) -> Path:
+        return out / "episodes" / self.policy / f"{self.episode:04d}.json"
+
+
+def _seg(d: dict[str, Any] | None, key: str) -> float:
+    if not d or d.get(key) is None:
+        return float("nan")
+    return float(d[key])
+
+
+def _static_episode(job: EpisodeJob) -> dict[str, Any]:
+    """No action at all: the segmentation of the first view."""
+    from interseg_cli.online.drive import _default_backend
+    from interseg_cli.online.report import segmentation_against_truth
+    from interseg_cli.robot.sim_robot import SimRobot
+
+    backend = _default_backend(Path(job.pipeline) if job.pipeline else None, with_features=False)
+    with SimRobot(job.scene_seed, objects=job.objects, noise=job.noise) as robot:
+        obs = robot.observe(bumblebee=False)
+        n_objects = robot.n_objects
+    scene = backend.perceive(obs)
+    seg = segmentation_against_truth(scene, obs)
+    return {"n_objects": n_objects, "steps": [], "stopped_because": "static",
+            "segmentation": {"before": seg, "after": seg}}
+
+
+def _online_episode(job: EpisodeJob) -> dict[str, Any]:
+    from interseg_cli.online.drive import drive_online
+    from interseg_cli.robot.sim_robot import SimRobot
+
+    policy = {"maxent-fg": "maxent"}.get(job.policy, job.policy)
+    with SimRobot(job.scene_seed, objects=job.objects, noise=job.noise) as robot:
+        rep = drive_online(robot, policy=policy, weights=Path(job.weights) if job.weights else None,
+                           adapt=job.policy == "maxent-fg", max_actions=job.max_actions,
+                           seed=job.scene_seed, episode=job.episode, recorder=None, rrd=None,
+                           pipeline=Path(job.pipeline) if job.pipeline else None)
+        rep["n_objects"] = robot.n_objects
+    return rep
+
+
+def run_episode(job: EpisodeJob) -> dict[str, Any]:
+    """Run one job and return its flat result row (plus per-step traces)."""
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    t0 = time.perf_counter()
+    rep = _static_episode(job) if job.policy == "static" else _online_episode(job)
+    wall = time.perf_counter() - t0
+    seg = rep.get("segmentation") or {}
+    before, after = seg.get("before"), seg.get("after")
+    steps = rep.get("steps", [])
+    row: dict[str, Any] = {
+        "policy": job.policy,
+        "episode": job.episode,
+        "scene_seed": job.scene_seed,
+        "n_objects": int(rep.get("n_objects", 0)),
+        "actions": len(steps),
+        "stopped_because": str(rep.get("stopped_because")),
+        "wall_s": wall,
+    }
+    for k in SEG_KEYS:
+        row[f"{k}_before"] = _seg(before, k)
+        row[f"{k}_after"] = _seg(after, k)
+    for k in ("edge_dynamic_precision", "edge_dynamic_recall", "edge_rigid_precision",
+              "edge_rigid_recall"):
+        row[f"{k}_after"] = _seg(after, k)
+    row["all_singulated"] = bool(after.get("all_singulated", False)) if after else False
+    row["action_efficiency"] = (row["n_objects"] / row["actions"]
+                                if row["all_singulated"] and row["actions"] > 0 else float("nan"))
+    # Per-step traces: segmentation F after each action, rewards, weight changes.
+    row["overlap_f_trace"] = [_seg(before, "overlap_f")] + [
+        _seg(s.get("segmentation"), "overlap_f") for s in steps]
+    row["singulated_trace"] = [_seg(before, "singulated")] + [
+        _seg(s.get("segmentation"), "singulated") for s in steps]
+    row["reward_trace"] = [float((s.get("reward") or {}).get("observed") or 0.0) for s in steps]
+    row["delta_norm_trace"] = [float((s.get("reward") or {}).get("delta") or 0.0) for s in steps]
+    row["weight_change_trace"] = [float(s.get("weight_change") or 0.0) for s in steps]
+    row["primitives"] = [str(s.get("executed")) for s in steps]
+    first = next((i + 1 for i, s in enumerate(steps)
+                  if (s.get("segmentation") or {}).get("all_singulated")), None)
+    if before and before.get("all_singulated"):
+        first = 0
+    row["actions_to_singulate"] = float(first) if first is not None else float("nan")
+    return row
+
+
+def _run_and_save(job: EpisodeJob, out: str) -> dict[str, Any]:
+    row = run_episode(job)
+    path = job.path(Path(out))
+    with atomic_path(path, suffix=".json") as tmp:
+        tmp.write_text(json.dumps(row, default=float) + "\n")
+    return row
+
+
+def plan_jobs(policies: Sequence[str], episodes: int, *, seed: int, objects: tuple[int, int],
+              max_actions: int, weights: str | None, svm_weights: str | None, noise: bool = True,
+              pipeline: str | None = None) -> list[EpisodeJob]:
+    """Every (policy, scene) job, scenes shared by all policies."""
+    jobs = []
+    for k in range(episodes):
+        s = scene_seed(EVAL_STREAM, seed, k)
+        for p in policies:
+            w = weights if p in NEEDS_MAXENT else svm_weights if p in NEEDS_SVM else None
+            jobs.append(EpisodeJob(p, k, s, tuple(objects), max_actions, w, noise, pipeline))
+    return jobs
+
+
+def run_jobs(jobs: Sequence[EpisodeJob], out: Path, *, n_jobs: int = 1,
+             on_done: Callable[[EpisodeJob, dict[str, Any] | None], None] | None = None
+             ) -> list[dict[str, Any]]:
+    """Run the jobs not yet in ``out`` (resumable), ``n_jobs`` worker processes; return all rows
+    in job order."""
+    rows: dict[int, dict[str, Any]] = {}
+    todo: list[tuple[int, EpisodeJob]] = []
+    for i, job in enumerate(jobs):
+        p = job.path(out)
+        if p.exists():
+            try:
+                rows[i] = json.loads(p.read_text())
+                if on_done:
+                    on_done(job, None)
+                continue
+            except json.JSONDecodeError:
+                p.unlink()
+        todo.append((i, job))
+    if n_jobs <= 1:
+        for i, job in todo:
+            rows[i] = _run_and_save(job, str(out))
+            if on_done:
+                on_done(job, rows[i])
+    else:
+        import multiprocessing as mp
+        from concurrent.futures import ProcessPoolExecutor, as_completed
+
+        with ProcessPoolExecutor(max_workers=n_jobs, mp_context=mp.get_context("spawn")) as ex:
+            futs = {ex.submit(_run_and_save, job, str(out)): (i, job) for i, job in todo}
+            for fut in as_completed(futs):
+                i, job = futs[fut]
+                rows[i] = fut.result()
+                if on_done:
+                    on_done(job, rows[i])
+    return [rows[i] for i in range(len(jobs))]
+
+
+def train_weights(out: Path, *, episodes: int, seed: int, objects: tuple[int, int],
+                  max_actions: int, log: Callable[[str], None] = print) -> tuple[Path, Path]:
+    """Train max-ent and SVM weights from expert demonstrations on training scenes (disjoint
+    from the evaluation scenes), through the staged CLI jobs; returns (maxent, svm) paths."""
+    train = out / "train"
+    maxent, svm = train / "weights_maxent.json", train / "weights_svm.json"
+    if maxent.exists() and svm.exists():
+        return maxent, svm
+    demos = train / "demos"
+    cli = [sys.executable, "-m", "interseg_cli.cli"]
+    train_seed = scene_seed(TRAIN_STREAM, seed, 0) % 1_000_000
+
+    def run(args: list[str]) -> None:
+        log("$ interseg " + " ".join(args))
+        proc = subprocess.run(cli + args, capture_output=True, text=True)
+        if proc.returncode != 0:
+            tail = (proc.stderr.strip().splitlines() or ["(no output)"])[-1]
+            raise InterSegError(f"training step `interseg {args[0]}` failed: {tail}")
+
+    if not any(demos.glob("*.mcap")):
+        for policy, n in (("expert", episodes - episodes // 3), ("random", episodes // 3)):
+            if n > 0:
+                run(["drive-robot", "--policy", policy, "--episodes", str(n), "--seed",
+                     str(train_seed + (policy == "random")), "--objects", f"{objects[0]}-{objects[1]}",
+                     "--max-actions", str(max_actions), "--record-dir", str(demos / policy),
+                     "--no-bumblebee"])
+    recs = sorted(str(p) for p in demos.glob("*/*.mcap"))
+    run(["extract-features", *recs, "--out", str(train / "features.parquet"), "--jobs", "2"])
+    run(["label", str(train / "features.parquet"), "--out", str(train / "labeled.parquet"),
+         "--from-ground-truth", "--overwrite"])
+    run(["train-maxent", str(train / "labeled.parquet"), "--out", str(maxent), "--cv", "3",
+         "--seed", str(seed)])
+    run(["train-maxent", str(train / "labeled.parquet"), "--out", str(svm), "--cv", "3",
+         "--learner", "svm", "--seed", str(seed)])
+    return maxent, svm
+
+
+def job_settings(**kwargs: Any) -> dict[str, Any]:
+    """The settings recorded in summary.json (so the study can be rerun exactly)."""
+    return {k: (list(v) if isinstance(v, tuple) else v) for k, v in kwargs.items()}
+
+
+__all__ = ["POLICIES", "EpisodeJob", "plan_jobs", "run_jobs", "run_episode", "train_weights",
+           "parse_policies", "scene_seed", "job_settings", "asdict"]

@@ -1,0 +1,77 @@
+"""The experiment runner: shared scenes, disjoint seeds, resumable and deterministic output."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pyarrow.parquet as pq
+import pytest
+
+from interseg_cli.errors import ConfigError
+from interseg_cli.eval import experiment as ex
+from interseg_cli.eval import report as rp
+
+
+def test_every_policy_gets_the_same_scenes_and_training_seeds_are_disjoint() -> None:
+    jobs = ex.plan_jobs(["static", "random", "maxent"], 5, seed=3, objects=(3, 5), max_actions=4,
+                        weights="w.json", svm_weights=None)
+    by_episode: dict[int, set[int]] = {}
+    for j in jobs:
+        by_episode.setdefault(j.episode, set()).add(j.scene_seed)
+    assert all(len(s) == 1 for s in by_episode.values())
+    assert len({next(iter(s)) for s in by_episode.values()}) == 5
+    train = {ex.scene_seed(ex.TRAIN_STREAM, 3, k) for k in range(200)}
+    evals = {ex.scene_seed(ex.EVAL_STREAM, 3, k) for k in range(200)}
+    assert not train & evals
+    assert [j.weights for j in jobs if j.policy == "maxent"] == ["w.json"] * 5
+    assert all(j.weights is None for j in jobs if j.policy != "maxent")
+
+
+def test_unknown_policy_is_a_user_error() -> None:
+    with pytest.raises(ConfigError, match="--policies 'static,bogus': choose from"):
+        ex.parse_policies("static,bogus")
+
+
+def test_summary_pairs_episodes_by_scene() -> None:
+    def row(policy: str, ep: int, actions: int, f: float) -> dict:
+        r = {"policy": policy, "episode": ep, "actions": actions, "n_objects": 3}
+        r.update({m: f for m in rp.SUMMARY_METRICS if m != "actions"})
+        return r
+
+    rows = [row("maxent-fg", 0, 2, 0.9), row("maxent-fg", 1, 3, 0.8),
+            row("random", 0, 5, 0.5), row("random", 1, 6, 0.6)]
+    s = rp.summarize(rows, ["random", "maxent-fg"])
+    comp = next(c for c in s["comparisons"] if c["metric"] == "actions" and c["b"] == "random")
+    assert comp["n"] == 2 and comp["mean_diff"] == pytest.approx(-3.0)
+    assert s["policies"]["random"]["actions"]["mean"] == pytest.approx(5.5)
+    assert s["interactions"] == 16
+
+
+@pytest.mark.slow
+def test_tiny_study_is_resumable_and_deterministic(tmp_path: Path) -> None:
+    jobs = ex.plan_jobs(["static", "heuristic"], 1, seed=0, objects=(3, 3), max_actions=1,
+                        weights=None, svm_weights=None, noise=False)
+    out = tmp_path / "study"
+    rows = ex.run_jobs(jobs, out)
+    assert [r["policy"] for r in rows] == ["static", "heuristic"]
+    static, heur = rows
+    assert static["actions"] == 0 and heur["actions"] == 1
+    assert static["overlap_f_before"] == static["overlap_f_after"]
+    assert heur["overlap_f_before"] == pytest.approx(static["overlap_f_before"])
+    assert 0.0 <= heur["overlap_f_after"] <= 1.0
+    rp.write_results(rows, out, {"seed": 0})
+    first = (out / "results.parquet").read_bytes()
+    # resume: nothing is rerun, the episode files are read back
+    seen: list = []
+    again = ex.run_jobs(jobs, out, on_done=lambda job, row: seen.append(row))
+    assert seen == [None, None]
+    rp.write_results(again, out, {"seed": 0})
+    assert (out / "results.parquet").read_bytes() == first
+    # a fresh run of the same seed gives the same table
+    out2 = tmp_path / "study2"
+    rp.write_results(ex.run_jobs(jobs, out2), out2, {"seed": 0})
+    assert (out2 / "results.parquet").read_bytes() == first
+    table = pq.read_table(out / "results.parquet")
+    assert "wall_s" not in table.column_names
+    assert json.loads(table.schema.metadata[b"interseg.experiment"]) == {"seed": 0}
