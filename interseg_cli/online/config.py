@@ -20,6 +20,14 @@ class RewardReading(str, Enum):
     BOUNDED = "bounded"  # beta * J_exp * (||A_t|| - ||A_t+1||) / ||A_t||
 
 
+class ExpectedReward(str, Enum):
+    """J_exp of the chosen primitive: its logistic probability of success (the max-ent learner is
+    a per-primitive logistic regression) or the raw linear score (the paper's ``W^T f``)."""
+
+    PROBABILITY = "probability"
+    SCORE = "score"
+
+
 class PolicyMode(str, Enum):
     """Gibbs policy: sample (paper's Gibbs sampling, seeded) or greedy (the paper's argmax)."""
 
@@ -41,6 +49,7 @@ class OnlineConfig:
     temperature: float = 1.0  # Gibbs temperature T of pi(a|s) ~ exp(w_a . f / T)
     mode: PolicyMode = PolicyMode.SAMPLE
     reward: RewardReading = RewardReading.BOUNDED
+    expected: ExpectedReward = ExpectedReward.PROBABILITY
     beta: float = 1.0  # reward scale
     eps: float = 1e-6  # |delta spectral norm| below this = "did not change"
     alpha: float = 0.05  # feature-gradient step size

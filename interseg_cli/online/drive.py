@@ -12,13 +12,15 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from interseg_cli.errors import ConfigError
 from interseg_cli.io.types import Image, Observation
 from interseg_cli.online.config import OnlineConfig, load_online_config
 from interseg_cli.online.loop import OnlineLoop
 from interseg_cli.online.policies import Chooser, HeuristicChooser, MaxEntChooser
 from interseg_cli.online.report import build_report, segmentation_against_truth
-from interseg_cli.online.sources import RobotSource
+from interseg_cli.online.sources import RobotSource, event_summary
 
 POLICIES = ("maxent", "heuristic")
 
@@ -31,6 +33,18 @@ def as_recorded(obs: Observation) -> Observation:
 
     mm = depth_to_mm(obs.depth)
     return replace(obs, depth=depth_to_metres(Image(obs.stamp_ns, "", "16UC1", mm)))
+
+
+def outcome(last: Observation, stopped_because: str) -> str:
+    """``cleared`` / ``singulated`` by ground truth (as the demonstrations report it), else why
+    the loop stopped."""
+    c = last.contacts
+    if c is not None:
+        if len(c.object_ids) == 0:
+            return "cleared"
+        if len(np.asarray(c.pairs).reshape(-1, 2)) == 0:
+            return "singulated"
+    return stopped_because
 
 
 def make_chooser(policy: str, config: OnlineConfig) -> Chooser:
@@ -102,8 +116,11 @@ def drive_online(
         raise
     if viz is not None:
         viz.close()
+    actions = [event_summary(e) for e in source.events]
     extra = {"episode": int(episode), "weights_path": None if weights is None else str(weights),
-             "rrd": None if rrd is None else str(rrd)}
+             "rrd": None if rrd is None else str(rrd), "actions": actions,
+             "labels": [a["label"] for a in actions],
+             "outcome": outcome(result.last_observation, result.stopped_because)}
     return build_report(result, policy=label, adapt=adapt, seed=seed, config=cfg, extra=extra)
 
 

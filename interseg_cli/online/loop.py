@@ -21,7 +21,7 @@ from interseg_cli.online.config import OnlineConfig
 from interseg_cli.online.feature_gradient import FeatureGradient
 from interseg_cli.online.policies import Chooser
 from interseg_cli.online.queue import GraphQueue, QueueEntry
-from interseg_cli.online.reward import Reward, observed_reward
+from interseg_cli.online.reward import Reward, expected_reward, observed_reward
 from interseg_cli.perception.types import PerceivedScene, SceneGraph
 
 
@@ -69,6 +69,7 @@ class Decision:
     target: np.ndarray  # (3,) base frame
     features: np.ndarray | None  # (D,)
     graph_index: int = 0  # position of the graph in the scene's ``graphs`` (for drawing)
+    pixels: np.ndarray | None = None  # (M,) flat pixel indices of the chosen vertex
 
     @property
     def primitive(self) -> str:
@@ -149,6 +150,15 @@ class OnlineLoop:
         """``scene`` with its graphs replaced by the loop's updated graphs (queue + hypotheses)."""
         return replace(scene, graphs=[e.graph for e in self.queue.all_entries()])
 
+    def _plausible(self, observed: PerceivedScene) -> dict[int, SceneGraph]:
+        """The known graphs (queue + hypotheses) with a vertex within ``gate_m`` plus the push
+        distance of an observed vertex: only these are tracked and matched with the new view;
+        the others left the view (grasped away, fallen) and are forgotten."""
+        pts = [np.asarray(v.centroid, dtype=np.float64) for g in observed.graphs for v in g.vertices]
+        gate = self.config.gate_m + self.config.push_distance
+        keys = set(self.queue.plausible(np.array(pts).reshape(-1, 3), gate))
+        return {e.key: e.graph for e in self.queue.all_entries() if e.key in keys}
+
     def _seed_queue(self, scene: PerceivedScene) -> None:
         for g in scene.graphs:
             if g.vertices:
@@ -166,7 +176,8 @@ class OnlineLoop:
         vertex = graph.vertices[vpos]
         index = next((i for i, g in enumerate(scene.graphs) if g is graph), 0)
         return Decision(step, entry.key, vpos, int(vertex.id), action, probs,
-                        np.asarray(vertex.centroid, dtype=np.float64).copy(), feats, index)
+                        np.asarray(vertex.centroid, dtype=np.float64).copy(), feats, index,
+                        np.asarray(vertex.pixels))
 
     def _apply_children(self, assoc: Association, acted: int) -> list[QueueEntry]:
         """Replace the queue's graphs (and hypotheses) by their children in the new view;
@@ -199,14 +210,19 @@ class OnlineLoop:
 
     def _reward(self, decision: Decision, executed: int, dw: np.ndarray, norm_before: float,
                 norm_after: float) -> Reward:
+        """Observed reward under the perturbed weights of the executed primitive, with the
+        expected reward of the current weights as the baseline of the return difference."""
         cfg = self.config
         if self.weights is None or decision.features is None:
-            expected = 0.0
+            expected = baseline = 0.0
         else:
-            w = weight_vector(self.weights, executed) + dw
-            expected = float(self.weights.with_row(executed, w).scores(decision.features)[executed])
+            w = weight_vector(self.weights, executed)
+            perturbed = self.weights.with_row(executed, w + dw).scores(decision.features)[executed]
+            current = self.weights.scores(decision.features)[executed]
+            expected = expected_reward(perturbed, cfg.expected)
+            baseline = expected_reward(current, cfg.expected)
         return observed_reward(expected, norm_before, norm_after, reading=cfg.reward,
-                               beta=cfg.beta, eps=cfg.eps)
+                               beta=cfg.beta, eps=cfg.eps, baseline=baseline)
 
     def _update_weights(self, executed: int, dw: np.ndarray, reward: Reward) -> float:
         """Feature-gradient step on the executed primitive's weights; returns ||delta w||."""
@@ -259,8 +275,10 @@ class OnlineLoop:
             observed = self.backend.perceive(outcome.after)
             timings["perceive"] = (time.perf_counter() - t) * 1e3
             t = time.perf_counter()
-            keyed = {e.key: e.graph for e in self.queue.all_entries()}
+            keyed = self._plausible(observed)
             assoc = self.backend.associate(scene, keyed, outcome.frames, outcome.after, observed)
+            assoc.stats = {**assoc.stats, "plausible_graphs": len(keyed),
+                           "known_graphs": len(self.queue.all_entries())}
             norm_before = entry.graph.spectral_norm()
             n_edges = len(entry.graph.edges)
             entry.actions += 1

@@ -22,7 +22,7 @@ from interseg_cli.online.drive import _default_backend, policy_label
 from interseg_cli.online.loop import OnlineLoop
 from interseg_cli.online.policies import MaxEntChooser
 from interseg_cli.online.report import build_report, segmentation_against_truth
-from interseg_cli.online.sources import RecordingSource
+from interseg_cli.online.sources import RecordingSource, event_summary
 
 
 def parity_summary(steps: list[dict[str, Any]], atol: float = 1e-6) -> dict[str, Any]:
@@ -89,6 +89,7 @@ def replay_episode(
         "recording": str(episode.path),
         "recorded_actions": len(episode.actions),
         "recorded_policy": recorded_policy,
+        "actions": [event_summary(a) for a in episode.actions],
         "weights_path": str(weights),
         "rrd": None if rrd is None else str(rrd),
         "parity": parity_summary(result.steps),

@@ -2,7 +2,7 @@
 
 Report keys: ``policy``, ``adapt``, ``seed``, ``config`` (+ hash), ``reward_reading``,
 ``steps`` (the per-step log of :class:`~interseg_cli.online.loop.OnlineLoop`),
-``stopped_because``, ``actions``, ``hypotheses``, ``weights`` (initial/final row norms, total
+``stopped_because``, ``n_actions``, ``hypotheses``, ``weights`` (initial/final row norms, total
 change), and when ground truth is present ``segmentation: {before: {...}, after: {...}}`` with
 ``overlap_f``, ``boundary_f``, ``f75``, ``singulated`` (+ the metrics' other fields).
 """
@@ -58,13 +58,11 @@ def segmentation_against_truth(scene: PerceivedScene, obs: Observation) -> dict[
     out: dict[str, Any] = {k: m[k] for k in ("overlap_f", "boundary_f", "f75") if k in m}
     out.update({k: v for k, v in m.items() if k not in out and np.isscalar(v)})
     if obs.contacts is not None:
-        s = singulation(obs.contacts)
-        if isinstance(s, dict):
-            out["singulated"] = s.get("singulated", s.get("fraction"))
-            out.update({f"singulation_{k}": v for k, v in s.items()
-                        if k != "singulated" and np.isscalar(v)})
-        else:
-            out["singulated"] = s
+        sing = singulation(obs.contacts)  # objects, singulated (count), share, all_singulated
+        out["singulated"] = sing["singulated_share"]
+        out["singulated_objects"] = sing["singulated"]
+        out["objects"] = sing["objects"]
+        out["all_singulated"] = sing["all_singulated"]
     return _plain(out)
 
 
@@ -79,7 +77,7 @@ def build_report(result: LoopResult, *, policy: str, adapt: bool, seed: int,
         "config": dataclasses.asdict(config),
         "config_hash": config_hash(config),
         "reward_reading": config.reward.value,
-        "actions": len(result.steps),
+        "n_actions": len(result.steps),
         "stopped_because": result.stopped_because,
         "hypotheses": result.hypotheses,
         "steps": result.steps,

@@ -27,6 +27,23 @@ def split_frames(frames: list[Observation], start_ns: int,
     return during, after
 
 
+def target_object(view: Observation | None, pixels: np.ndarray | None) -> int:
+    """Ground-truth id under most of the chosen vertex's pixels (0: unknown / no ground truth)."""
+    if view is None or view.instances is None or pixels is None or len(pixels) == 0:
+        return 0
+    ids = np.asarray(view.instances).reshape(-1)[np.asarray(pixels, dtype=np.int64)]
+    ids = ids[ids > 0]
+    return int(np.bincount(ids.astype(np.int64)).argmax()) if len(ids) else 0
+
+
+def event_summary(event: ActionEvent) -> dict:
+    """JSON-able summary of an ActionEvent for reports (the drive-robot report's ``actions``)."""
+    return {"step": int(event.step), "primitive": event.primitive,
+            "target": [round(float(v), 4) for v in event.target],
+            "target_object": int(event.target_object), "success": bool(event.success),
+            "label": int(event.label), "policy": event.policy, "message": event.message}
+
+
 class RobotSource:
     """Drive a :class:`~interseg_cli.robot.protocol.Robot`; each executed primitive becomes an
     ActionEvent (with the policy's probabilities), written to ``recorder`` when given."""
@@ -40,9 +57,11 @@ class RobotSource:
         self.recorder = recorder
         self.prepare = prepare or (lambda o: o)  # e.g. quantise like the recording does
         self.events: list[ActionEvent] = []
+        self._view: Observation | None = None  # the view the next decision is made on
 
     def initial(self) -> Observation:
-        return self.prepare(self.robot.observe())
+        self._view = self.prepare(self.robot.observe())
+        return self._view
 
     def has_next(self, step: int) -> bool:
         return True
@@ -55,6 +74,14 @@ class RobotSource:
             after = self.robot.observe()
         during = [self.prepare(o) for o in during]
         after = self.prepare(after)
+        obj = target_object(self._view, decision.pixels)
+        label = -1
+        if self._view is not None and self._view.contacts is not None and after.contacts is not None:
+            from interseg_cli.robot.policies import ground_truth_label
+
+            label = ground_truth_label(self._view.contacts, after.contacts, obj) if (
+                result.success and obj > 0) else 0
+        self._view = after
         event = ActionEvent(
             stamp_ns=int(result.start_stamp_ns),
             end_stamp_ns=int(result.end_stamp_ns),
@@ -66,8 +93,9 @@ class RobotSource:
             episode=self.episode,
             step=decision.step,
             probabilities=np.asarray(decision.probabilities, dtype=np.float64),
+            label=int(label),
             success=bool(result.success),
-            target_object=int(getattr(result, "removed_object", 0) or 0),
+            target_object=int(obj),
             message=str(result.message),
         )
         if self.recorder is not None:

@@ -96,3 +96,26 @@ def test_record_replay_parity_with_real_perception(backend, weights_path) -> Non
     assert rep["parity"]["equal"], rep["parity"]
     assert [s["chosen"] for s in rep["steps"]] == [a.primitive for a in ep.actions]
     assert rep["weights"]["final_row_norms"] == pytest.approx(live["weights"]["final_row_norms"])
+
+
+def test_rerun_log_of_an_online_run_verifies(backend, weights_path, tmp_path) -> None:
+    from interseg_cli.viz.rrd import rrd_entity_paths, rrd_entity_timelines, verify_rrd
+
+    out = tmp_path / "run.rrd"
+    rep = drive_online(BoxRobot(seed=5), policy="maxent", weights=weights_path, adapt=True,
+                       max_actions=2, seed=1, episode=0, rrd=out,
+                       config=OnlineConfig(max_actions=2, patience=3), backend=backend)
+    assert out.is_file() and rep["rrd"] == str(out)
+    verify_rrd(out)
+    paths = rrd_entity_paths(out)
+    expected = {
+        "/world/camera/xtion/image/rgb", "/world/camera/xtion/image/depth", "/world/points",
+        "/world/camera/xtion/image/clusters", "/world/camera/xtion/image/superpixels",
+        "/world/camera/xtion/image/hypotheses", "/world/graph/nodes", "/world/graph/edges",
+        "/world/action", "/plots/probabilities/grasp", "/plots/reward/norm_before",
+        "/plots/weights/norm_push_forward", "/plots/queue/graphs",
+    }
+    norm = {p if p.startswith("/") else "/" + p for p in paths}
+    assert expected <= norm, sorted(expected - norm)
+    timelines = set().union(*rrd_entity_timelines(out).values())
+    assert {"frame", "step"} <= timelines

@@ -10,7 +10,7 @@ from interseg_cli.online.config import OnlineConfig, Priority, load_online_confi
 from interseg_cli.online.feature_gradient import FeatureGradient, regression_gradient
 from interseg_cli.online.policies import HeuristicChooser, push_away
 from interseg_cli.online.queue import GraphQueue
-from interseg_cli.online.reward import observed_reward, spectral_norm
+from interseg_cli.online.reward import expected_reward, observed_reward, spectral_norm
 from interseg_cli.io.types import PRIMITIVES
 from interseg_cli.perception.types import SceneGraph, Vertex
 
@@ -34,7 +34,8 @@ def test_reward_readings_on_removed_edge() -> None:
     before = spectral_norm(path_adjacency(4))  # 1.618
     after = spectral_norm(path_adjacency(4, removed=(1,)))  # two edges apart: 1.0
     g = observed_reward(2.0, before, after, reading="guarded", beta=0.5)
-    assert g.observed == pytest.approx(0.5 * 2.0 / (after - before))
+    assert g.observed == pytest.approx(0.5 * 2.0 / abs(after - before))
+    assert g.observed > 0  # removing edges is rewarded, not punished
     assert g.return_difference == pytest.approx(g.observed - 2.0)
     b = observed_reward(2.0, before, after, reading="bounded", beta=0.5)
     assert b.observed == pytest.approx(0.5 * 2.0 * (before - after) / before)
@@ -42,6 +43,15 @@ def test_reward_readings_on_removed_edge() -> None:
     # removing every edge gives the largest bounded reward, beta * J_exp
     full = observed_reward(2.0, before, 0.0, reading="bounded", beta=0.5)
     assert full.observed == pytest.approx(1.0)
+    # the return difference subtracts the baseline (expected reward of the unperturbed weights)
+    with_base = observed_reward(2.0, before, 0.0, reading="bounded", beta=0.5, baseline=1.5)
+    assert with_base.return_difference == pytest.approx(1.0 - 1.5)
+
+
+def test_expected_reward_readings() -> None:
+    assert expected_reward(0.0) == 0.5
+    assert 0 < expected_reward(-30.0) < expected_reward(3.0) < 1
+    assert expected_reward(-2.5, "score") == -2.5
 
 
 def test_reward_readings_when_nothing_changed() -> None:
