@@ -49,7 +49,12 @@ def decode_pixels(encoding: str, height: int, width: int, step: int, bigendian: 
                           f"{step * height} bytes, message has step {step} and {buf.size} bytes")
     if height == 0 or width == 0:
         return np.zeros((height, width, 3) if chans >= 3 else (height, width), dtype.newbyteorder("="))
-    rows = np.lib.stride_tricks.as_strided(buf, (height, row), (step, 1))
+    if step == row:
+        rows = buf[: height * row].reshape(height, row)
+    elif buf.size >= step * height:
+        rows = buf[: step * height].reshape(height, step)[:, :row]
+    else:  # the last row's padding was left out: legal enough to accept
+        rows = np.lib.stride_tricks.as_strided(buf, (height, row), (step, 1))
     px = rows.view(dtype).reshape((height, width, chans) if chans > 1 else (height, width))
     if encoding in _BAYER:
         return cv2.cvtColor(np.ascontiguousarray(px), _BAYER[encoding])

@@ -18,6 +18,9 @@ from interseg_cli.io.typestore import ros2_name, ros2_store
 
 MAGIC = b"\x89MCAP0\r\n"
 RawMessage = tuple[str, str, int, object]
+_TYPESTORES: dict[tuple, Any] = {}
+"""Typestores by schema set: rosbags generates (de)serialiser code per typestore, ~50 ms, so files
+with the same schemas (every recording we write) share one."""
 
 
 class McapSource:
@@ -103,6 +106,14 @@ class McapSource:
 
     # -- types -------------------------------------------------------------------------------
     def _typestore(self) -> Any:
+        key = tuple(sorted((s.name, s.encoding, s.data) for s in self._schemas.values()))
+        if key not in _TYPESTORES:
+            if len(_TYPESTORES) > 32:
+                _TYPESTORES.clear()
+            _TYPESTORES[key] = self._build_typestore()
+        return _TYPESTORES[key]
+
+    def _build_typestore(self) -> Any:
         ts = get_typestore(Stores.EMPTY)
         types: dict[str, Any] = {}
         fallback = False
