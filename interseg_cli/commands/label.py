@@ -34,7 +34,7 @@ def label_cmd(
                                     "removed an object (simulator recordings).")] = False,
     from_reward: Annotated[bool, typer.Option(
         "--from-reward", help="Good when the scene graph's spectral norm fell / the pile split "
-                              "(thresholds: [labels] of the pipeline TOML).")] = False,
+                              "(thresholds: \\[labels] of the pipeline TOML).")] = False,
     from_csv: Annotated[Optional[Path], typer.Option(
         "--from-csv", help="CSV with recording,step,label[,episode] written by a person.")] = None,
     interactive: Annotated[bool, typer.Option(

@@ -35,7 +35,7 @@ def train_cmd(
     labeled: Annotated[Path, typer.Argument(help="Labelled Parquet table (interseg label).")],
     out: Annotated[Path, typer.Option("--out", help="Weights JSON to write.")],
     lam: Annotated[Optional[float], typer.Option(
-        "--lambda", help="L1 weight lambda (svm: C = 1/lambda). Default: [learning].lam.")] = None,
+        "--lambda", help="L1 weight lambda (svm: C = 1/lambda). Default: \\[learning] lam.")] = None,
     cv: Annotated[Optional[int], typer.Option(
         "--cv", help="Choose lambda by K-fold cross-validation.")] = None,
     learner: Annotated[str, typer.Option("--learner", help="maxent | svm")] = "maxent",

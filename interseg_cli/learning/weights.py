@@ -43,8 +43,11 @@ def _clean(obj: Any) -> Any:
     return obj
 
 
-def layout_key(layout: list[dict[str, Any]]) -> list[tuple[str, int, int]]:
-    """Comparable form of a feature layout: [(name, offset, size), ...]."""
+def layout_key(layout: Any) -> list[tuple[str, int, int]]:
+    """Comparable form of a feature layout (JSON list, or an object with ``to_list()`` such as
+    ``features.layout.FeatureLayout``): [(name, offset, size), ...]."""
+    if hasattr(layout, "to_list"):
+        layout = layout.to_list()
     try:
         return [(str(b["name"]), int(b["offset"]), int(b["size"])) for b in layout]
     except (KeyError, TypeError, ValueError) as err:
@@ -52,7 +55,7 @@ def layout_key(layout: list[dict[str, Any]]) -> list[tuple[str, int, int]]:
                             "{name, offset, size}") from err
 
 
-def check_layout(expected: list[dict[str, Any]], actual: list[dict[str, Any]], where: str) -> None:
+def check_layout(expected: Any, actual: Any, where: str) -> None:
     """Raise LearningError naming the first differing block when two layouts differ."""
     a, b = layout_key(expected), layout_key(actual)
     if a == b:
@@ -169,7 +172,7 @@ class Weights:
         return path
 
 
-def load_weights(path: str | Path, *, layout: list[dict[str, Any]] | None = None) -> Weights:
+def load_weights(path: str | Path, *, layout: Any = None) -> Weights:
     """Read a weights JSON; with ``layout``, check it matches the features it will score."""
     path = Path(path)
     if not path.is_file():

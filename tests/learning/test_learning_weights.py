@@ -94,3 +94,12 @@ def test_missing_file_and_bad_shapes(tmp_path):
     (tmp_path / "w.json").write_text(json.dumps(doc))
     with pytest.raises(LearningError, match="primitives"):
         load_weights(tmp_path / "w.json")
+
+
+def test_accepts_the_features_layout_object(tmp_path):
+    from interseg_cli.features.layout import DEFAULT_LAYOUT, FeatureLayout
+
+    p = make_weights().save(tmp_path / "w.json")
+    assert load_weights(p, layout=DEFAULT_LAYOUT).dim == 112
+    with pytest.raises(LearningError, match="mismatch"):
+        load_weights(p, layout=FeatureLayout.from_sizes([("color_hist", 18), ("rest", 94)]))
