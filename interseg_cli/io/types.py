@@ -17,12 +17,21 @@ PRIMITIVES: tuple[str, ...] = ("grasp", "push_forward", "pull_backward", "push_l
 
 @dataclass(frozen=True)
 class Image:
-    """A decoded image. ``array`` is (H, W, 3) uint8 RGB for colour encodings (bgr/bayer are
-    converted to RGB), (H, W) uint8/uint16 for mono, (H, W) float32 metres for depth."""
+    """A decoded image (what the reader yields and what the writer takes).
 
-    stamp_ns: int
+    ``array`` by encoding: colour (rgb8, bgr8, rgba8, bgra8, 8UC3, 8UC4, bayer_*8, yuv422) ->
+    (H, W, 3) uint8 **RGB** (bgr is swapped, bayer debayered; alpha is dropped on reading, and
+    written as 255); mono8 / 8UC1 -> (H, W) uint8; mono16 / 16UC1 -> (H, W) uint16 as stored
+    (millimetres for depth, 0 = no reading); 32FC1 -> (H, W) float32 (metres for depth).
+    Use :func:`interseg_cli.io.images.depth_to_metres` for (H, W) float32 metres with NaN.
+    Arrays are native-endian, writable copies. ``encoding`` is the recorded raw encoding; for a
+    CompressedImage it is the decoded equivalent (rgb8, mono8, mono16, or 16UC1 / 32FC1 for
+    compressedDepth).
+    """
+
+    stamp_ns: int  # header stamp
     frame_id: str
-    encoding: str  # encoding as recorded (e.g. "bgr8", "16UC1", "jpeg")
+    encoding: str
     array: np.ndarray
 
 
