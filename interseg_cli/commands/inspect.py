@@ -60,7 +60,7 @@ def _print_tables(path: str, report: dict[str, Any]) -> None:
     role_of = {t: r for r, t in report["roles"].items() if t}
     topics = Table(title="topics", show_lines=False)
     for col, just in (("topic", "left"), ("type", "left"), ("count", "right"), ("role", "left")):
-        topics.add_column(col, justify=just)  # type: ignore[arg-type]
+        topics.add_column(col, justify=just, overflow="fold")  # type: ignore[arg-type]
     for t in report["topics"]:
         topics.add_row(t["name"], t["type"], str(t["count"]), role_of.get(t["name"], ""))
     console.print(topics)

@@ -92,7 +92,7 @@ def find_problems(rec: Recording, roles: dict[str, str | None], profile: TopicPr
             gap = _closest_gap_ms(t_anchor, t_other)
             problems.append(f"{anchor} and {topic} ({role}) cannot be synchronised: no pair of "
                             f"stamps within {tol_ms:g} ms (closest {gap})")
-        elif unmatched:
+        elif unmatched and exclusive:  # optional streams may run slower (key frames only)
             problems.append(f"{unmatched} of {t_anchor.size} frames of {anchor} have no {role} "
                             f"message within {tol_ms:g} ms")
     return problems
