@@ -61,6 +61,7 @@ class OnlineConfig:
     max_actions: int = 10
     max_actions_per_graph: int = 4  # a graph that resists this many actions is popped as one object
     priority: Priority = Priority.MAX_DEGREE
+    max_track_frames: int = 6  # frames of a motion used for tracking (evenly spaced, last kept)
     gate_m: float = 0.05  # 3-D gate: a new graph is matched only against queue graphs this close
     push_distance: float = 0.08  # metres, recorded with each push (the robot decides its own)
 
@@ -84,6 +85,9 @@ class OnlineConfig:
         for key, value in non_negative.items():
             if value < 0:
                 raise ConfigError(f"config key 'online.{key}': must be >= 0, got {value!r}")
+        if self.max_track_frames < 0:
+            raise ConfigError(f"config key 'online.max_track_frames': must be >= 0, got "
+                              f"{self.max_track_frames!r}")
         for key, ivalue in {"buffer_size": self.buffer_size, "patience": self.patience,
                             "max_actions": self.max_actions,
                            "max_actions_per_graph": self.max_actions_per_graph}.items():

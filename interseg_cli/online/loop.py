@@ -120,6 +120,18 @@ class LoopResult:
     segmentation_before: dict[str, Any] | None = None
 
 
+def subsample(frames: list[Observation], n: int) -> list[Observation]:
+    """At most ``n`` of ``frames``, evenly spaced, keeping the last (tracking cost is linear in
+    the frames; 10 Hz frames of a slow push move a few pixels each, so every other one is
+    enough for the pyramidal flow). ``n`` = 0 keeps none: flow goes straight to the new view."""
+    if len(frames) <= n:
+        return list(frames)
+    if n <= 0:
+        return []
+    idx = np.unique(np.round(np.linspace(len(frames) - 1, 0, n)[::-1]).astype(int))
+    return [frames[i] for i in idx]
+
+
 def weight_vector(weights: Any, action: int) -> np.ndarray:
     return np.asarray(weights.W[action], dtype=np.float64)
 
@@ -276,7 +288,8 @@ class OnlineLoop:
             timings["perceive"] = (time.perf_counter() - t) * 1e3
             t = time.perf_counter()
             keyed = self._plausible(observed)
-            assoc = self.backend.associate(scene, keyed, outcome.frames, outcome.after, observed)
+            track_frames = subsample(outcome.frames, cfg.max_track_frames)
+            assoc = self.backend.associate(scene, keyed, track_frames, outcome.after, observed)
             assoc.stats = {**assoc.stats, "plausible_graphs": len(keyed),
                            "known_graphs": len(self.queue.all_entries())}
             norm_before = entry.graph.spectral_norm()

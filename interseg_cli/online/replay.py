@@ -102,7 +102,9 @@ def replay_online(path: str | Path, *, weights: Path, adapt: bool = True, seed: 
                   rrd: Path | None = None, pipeline: Path | None = None) -> dict[str, Any]:
     """Load the recording at ``path`` and replay it (see :func:`replay_episode`)."""
     from interseg_cli.io.episode import load_episode
+    from interseg_cli.learning.weights import load_weights
 
+    load_weights(weights)  # a bad weights file fails before the (slower) recording is read
     ep = load_episode(path)
     if not ep.actions:
         raise RecordingError(f"{path}: the recording holds no ActionEvent to replay")

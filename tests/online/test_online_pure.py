@@ -145,3 +145,13 @@ def test_config_validation_names_the_key(tmp_path) -> None:
     bad.write_text('[online]\nalphaa = 1.0\n')
     with pytest.raises(ConfigError, match="alphaa"):
         load_online_config(bad)
+
+
+def test_subsample_tracking_frames_keeps_last_and_order() -> None:
+    from interseg_cli.online.loop import subsample
+
+    frames = list(range(13))
+    out = subsample(frames, 6)  # type: ignore[arg-type]
+    assert len(out) == 6 and out[-1] == 12 and out == sorted(out)
+    assert subsample(frames[:3], 6) == [0, 1, 2]  # type: ignore[arg-type]
+    assert subsample(frames, 0) == []  # type: ignore[arg-type]

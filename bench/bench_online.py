@@ -1,0 +1,114 @@
+"""Online loop: one full step (perceive, choose, track, match, update; robot time excluded).
+
+Runs the max-ent loop with feature-gradient adaptation on a simulated pile (640x480 Xtion) and
+takes the loop's own per-step timings, which exclude the robot (simulation and rendering). The
+baseline is ``perceive()`` alone on the same views in the same process, so the ratio says how
+many perceptions one loop step costs. Goal: step median < 250 ms.
+"""
+
+from __future__ import annotations
+
+import os
+import statistics
+import tempfile
+import time
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+
+class _Keep:
+    """Robot wrapper keeping the settled views (the after-views the loop perceives)."""
+
+    def __init__(self, robot: Any) -> None:
+        self.robot = robot
+        self.views: list[Any] = []
+
+    def observe(self) -> Any:
+        o = self.robot.observe()
+        self.views.append(o)
+        return o
+
+    def execute(self, primitive: str, target: np.ndarray, *, on_frame: Any = None) -> Any:
+        r = self.robot.execute(primitive, target, on_frame=on_frame)
+        if r.frames:
+            self.views.append(r.frames[-1])
+        return r
+
+    def write_action(self, event: Any) -> None:
+        pass
+
+    def close(self) -> None:
+        self.robot.close()
+
+
+def _weights(path: Path) -> Path:
+    from interseg_cli.features.config import FeatureConfig
+    from interseg_cli.io.types import PRIMITIVES
+    from interseg_cli.learning.weights import Weights
+
+    layout = FeatureConfig().layout
+    rng = np.random.default_rng(0)
+    d = layout.total
+    w = Weights(PRIMITIVES, rng.normal(scale=0.2, size=(len(PRIMITIVES), d)),
+                np.array([-3.0, 0, 0, 0, 0]), np.full(d, 0.05), np.full(d, 0.1), 0.0, "maxent",
+                layout.to_list())
+    return w.save(path)
+
+
+def run(quick: bool = False) -> dict:
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    from interseg_cli.online.backend import PerceptionBackend
+    from interseg_cli.online.config import load_online_config
+    from interseg_cli.online.drive import as_recorded, drive_online
+    from interseg_cli.perception.pipeline import perceive
+    from interseg_cli.robot.sim_robot import SimRobot
+
+    n_steps = 2 if quick else 6
+    backend = PerceptionBackend()
+    cfg = replace(load_online_config(), patience=n_steps + 1, max_actions_per_graph=n_steps + 1)
+    with tempfile.TemporaryDirectory() as tmp:
+        wpath = _weights(Path(tmp) / "w.json")
+        robot = _Keep(SimRobot(4242, objects=(5, 7)))
+        try:
+            rep = drive_online(robot.robot, policy="maxent", weights=wpath, adapt=True,
+                               max_actions=n_steps, seed=1, episode=0, recorder=robot,
+                               config=cfg, backend=backend)
+        finally:
+            robot.close()
+    steps = rep["steps"]
+    parts = {k: [s["timings_ms"][k] for s in steps] for k in ("choose", "perceive", "associate",
+                                                                "update")}
+    step_ms = [sum(s["timings_ms"].values()) for s in steps]
+    base = []
+    for v in robot.views:
+        o = as_recorded(v)
+        t0 = time.perf_counter()
+        perceive(o, backend.pconfig)
+        base.append((time.perf_counter() - t0) * 1e3)
+    base_med = statistics.median(base)
+    med = statistics.median(step_ms)
+    rows = [{
+        "metric": "loop step median (perceive+choose+track+match+update)", "value": med,
+        "unit": "ms", "baseline": base_med, "ratio": med / base_med,
+        "note": f"{len(steps)} steps, goal < 250 ms; baseline = perceive() alone "
+                f"({len(base)} views); {'under' if med < 250 else 'over'} goal",
+    }]
+    for k, v in parts.items():
+        m = statistics.median(v)
+        rows.append({"metric": f"step part: {k}", "value": m, "unit": "ms", "baseline": base_med,
+                     "ratio": m / base_med,
+                     "note": {"choose": "features at the max-degree vertex + Gibbs policy",
+                              "perceive": "static perception of the new view",
+                              "associate": "Farneback tracking + matching + graph update",
+                              "update": "reward + feature-gradient step"}[k]})
+    return {"title": "Online loop step (sim pile, 640x480)", "rows": rows,
+            "stopped_because": rep["stopped_because"]}
+
+
+if __name__ == "__main__":
+    import json
+
+    print(json.dumps(run(quick=True), indent=1))

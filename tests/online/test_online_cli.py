@@ -1,0 +1,66 @@
+"""replay-online user errors: one `error: ...` line naming the file, exit code 2."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from interseg_cli.cli import app
+from interseg_cli.errors import ConfigError
+from interseg_cli.online.drive import drive_online
+
+from online_boxes import BoxRobot, box_weights
+
+
+def invoke(*args: str):
+    return CliRunner().invoke(app, ["replay-online", *args])
+
+
+def test_missing_recording(tmp_path) -> None:
+    w = box_weights().save(tmp_path / "w.json")
+    res = invoke(str(tmp_path / "nope.mcap"), "--weights", str(w))
+    assert res.exit_code == 2
+    assert "error:" in res.output and "nope.mcap" in res.output and "Traceback" not in res.output
+
+
+@pytest.fixture()
+def no_action_recording(tmp_path):
+    from interseg_cli.io.writer import RecordingWriter
+
+    path = tmp_path / "still.mcap"
+    robot = BoxRobot(seed=0)
+    with RecordingWriter(path) as w:
+        for _ in range(2):
+            w.write_observation(robot.observe())
+    return path
+
+
+def test_recording_without_actions(no_action_recording, tmp_path) -> None:
+    w = box_weights().save(tmp_path / "w.json")
+    res = invoke(str(no_action_recording), "--weights", str(w))
+    assert res.exit_code == 2
+    assert "no ActionEvent" in res.output and "still.mcap" in res.output
+
+
+def test_bad_weights_file(no_action_recording, tmp_path) -> None:
+    bad = tmp_path / "w.json"
+    bad.write_text("{not json")
+    res = invoke(str(no_action_recording), "--weights", str(bad))
+    assert res.exit_code == 2 and "w.json" in res.output and "error:" in res.output
+
+
+def test_bad_rrd_name(no_action_recording, tmp_path) -> None:
+    w = box_weights().save(tmp_path / "w.json")
+    res = invoke(str(no_action_recording), "--weights", str(w), "--rrd", str(tmp_path / "x.txt"))
+    assert res.exit_code == 2 and ".rrd" in res.output
+
+
+def test_drive_online_user_errors(tmp_path) -> None:
+    with pytest.raises(ConfigError, match="--weights"):
+        drive_online(BoxRobot(), policy="maxent", weights=None, adapt=True, max_actions=1,
+                     seed=0, episode=0, backend=object())
+    with pytest.raises(ConfigError, match="random"):
+        drive_online(BoxRobot(), policy="random", weights=None, adapt=True, max_actions=1,
+                     seed=0, episode=0, backend=object())
+    assert np.isfinite(box_weights().W).all()
