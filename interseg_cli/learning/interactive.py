@@ -169,7 +169,9 @@ def interactive_label(table: pa.Table, out_path: str | Path, *, ask: Callable[[s
     """Ask about every pending row, saving ``out_path`` after each answer.
 
     ``ask(prompt)`` returns the answer or None at end of input (treated as quit)."""
-    table = with_labels(table)
+    from interseg_cli.learning.labels import note_history
+
+    table = note_history(with_labels(table), {"source": "human", "overwrite": overwrite})
     review_dir = Path(review_dir)
     todo = pending_rows(table, overwrite=overwrite)
     labels = np.array(column(table, "label", -1), dtype=np.int8)

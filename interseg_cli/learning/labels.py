@@ -8,6 +8,8 @@ keep what they had. The interactive mode lives in :mod:`interseg_cli.learning.in
 from __future__ import annotations
 
 import csv
+import dataclasses
+import json
 import math
 import os
 from dataclasses import dataclass
@@ -21,6 +23,7 @@ from interseg_cli.errors import LearningError
 from interseg_cli.learning.config import LabelsConfig
 from interseg_cli.learning.table import column, set_labels, with_labels
 
+HISTORY_KEY = b"interseg.label_history"
 GOOD_WORDS = {"1": 1, "good": 1, "true": 1, "yes": 1, "0": 0, "bad": 0, "false": 0, "no": 0}
 
 
@@ -68,7 +71,8 @@ def reward_labels(table: pa.Table, cfg: LabelsConfig | None = None) -> np.ndarra
     return out
 
 
-def merge_labels(table: pa.Table, new: np.ndarray, source: str, *, overwrite: bool = False) -> pa.Table:
+def merge_labels(table: pa.Table, new: np.ndarray, source: str, *, overwrite: bool = False,
+                 note: dict[str, Any] | None = None) -> pa.Table:
     """Write ``new`` labels (N,) into the table where they are defined (0/1): always on unlabelled
     rows, on labelled rows only with ``overwrite``."""
     table = with_labels(table)
@@ -78,7 +82,21 @@ def merge_labels(table: pa.Table, new: np.ndarray, source: str, *, overwrite: bo
     for i in np.flatnonzero(new >= 0):
         if labels[i] < 0 or overwrite:
             labels[i], sources[i] = new[i], source
-    return set_labels(table, labels, sources)
+    return note_history(set_labels(table, labels, sources),
+                        {"source": source, "overwrite": overwrite, **(note or {})})
+
+
+def note_history(table: pa.Table, entry: dict[str, Any]) -> pa.Table:
+    """Append ``entry`` to the ``interseg.label_history`` metadata (JSON list): which modes (and
+    thresholds) produced the labels."""
+    meta = dict(table.schema.metadata or {})
+    try:
+        hist = json.loads(meta.get(HISTORY_KEY, b"[]"))
+    except ValueError:
+        hist = []
+    hist.append(entry)
+    meta[HISTORY_KEY] = json.dumps(hist).encode()
+    return table.replace_schema_metadata(meta)
 
 
 def label_from_ground_truth(table: pa.Table, *, overwrite: bool = False) -> pa.Table:
@@ -89,7 +107,8 @@ def label_from_ground_truth(table: pa.Table, *, overwrite: bool = False) -> pa.T
 def label_from_reward(table: pa.Table, cfg: LabelsConfig | None = None, *,
                       overwrite: bool = False) -> pa.Table:
     """Label from the observed change of the scene graph (see :func:`reward_labels`)."""
-    return merge_labels(table, reward_labels(table, cfg), "reward", overwrite=overwrite)
+    return merge_labels(table, reward_labels(table, cfg), "reward", overwrite=overwrite,
+                        note={"config": dataclasses.asdict(cfg or LabelsConfig())})
 
 
 def _parse_label(text: str, where: str) -> int:
@@ -154,7 +173,7 @@ def label_from_csv(table: pa.Table, csv_path: str | Path, *,
                 raise LearningError(f"{where}: contradicts an earlier CSV line for "
                                     f"{row['recording']} step {step}")
             new[i] = value
-    return merge_labels(table, new, "csv", overwrite=overwrite), unmatched
+    return merge_labels(table, new, "csv", overwrite=overwrite, note={"csv": str(path)}), unmatched
 
 
 def agreement(labels: np.ndarray, reference: np.ndarray) -> dict[str, Any]:

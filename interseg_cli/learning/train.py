@@ -9,6 +9,7 @@ or chosen by k-fold cross-validation on pooled held-out log-loss.
 from __future__ import annotations
 
 import dataclasses
+import json
 from collections.abc import Callable
 from typing import Any
 
@@ -67,6 +68,21 @@ def _as_arrays(data: pa.Table | LabeledArrays | tuple[Any, ...]) -> LabeledArray
                              np.asarray(lab, dtype=np.int64), list(layout))
     raise LearningError("training data must be a labelled table, LabeledArrays or "
                         "(X, primitive, label, layout)")
+
+
+def _source_meta(data: Any) -> dict[str, Any]:
+    """Provenance of a table: its features config hash, texton codebook and label history."""
+    if not isinstance(data, pa.Table):
+        return {}
+    meta = data.schema.metadata or {}
+    out: dict[str, Any] = {}
+    for key in ("interseg.config_hash", "interseg.textons", "interseg.label_history"):
+        if key.encode() in meta:
+            try:
+                out[key.split(".", 1)[1]] = json.loads(meta[key.encode()])
+            except ValueError:
+                out[key.split(".", 1)[1]] = meta[key.encode()].decode(errors="replace")
+    return out
 
 
 def _path_out_of_fold(X: np.ndarray, y: np.ndarray, folds: np.ndarray, lams: np.ndarray,
@@ -216,7 +232,8 @@ def _train(data: pa.Table | LabeledArrays | tuple[Any, ...], lam: float | None,
     if any(e["status"] == "ok" for e in per_train.values()):
         heldout["policy"] = policy_heldout(Z, y, prim, lam, fit, k, rng)
     training = {"rows": int(d.label.size), "labelled": int(keep.sum()),
-                "positives": int(y.sum()), "per_primitive": per_train, "seed": seed}
+                "positives": int(y.sum()), "per_primitive": per_train, "seed": seed,
+                "source": _source_meta(data)}
     if cv_info:
         training["cv"] = cv_info
     cfg_dict = dataclasses.asdict(cfg)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pyarrow as pa
 import pytest
@@ -56,7 +58,10 @@ def test_features_table_starts_from_recorded_labels_and_keeps_them():
     assert over.column("label").to_pylist() == [0, 1, 1, 0]
     s = lab.summarize(t, out)
     assert (s.labelled, s.kept, s.unlabelled, s.good, s.bad) == (2, 2, 0, 2, 2)
-    assert out.schema.metadata == t.schema.metadata
+    meta = dict(out.schema.metadata)
+    assert json.loads(meta.pop(b"interseg.label_history")) == [{"source": "ground-truth",
+                                                                "overwrite": False}]
+    assert meta == t.schema.metadata
 
 
 def test_agreement_counts_and_kappa():

@@ -30,6 +30,8 @@ def test_one_vector_per_primitive_with_saved_standardisation():
     assert sum(per[a]["examples"] for a in PRIMITIVES) == 500
     assert all(per[a]["status"] == "ok" and 0 < per[a]["nnz"] < 112 for a in PRIMITIVES)
     assert "5-fold" in w.heldout["method"]
+    assert w.training["source"]["label_history"][0]["source"] == "ground-truth"
+    assert w.training["source"]["config_hash"] == "synthetic"
 
 
 def test_learned_support_overlaps_the_true_support():
