@@ -7,7 +7,7 @@ vertex, so :class:`SceneCache` computes each at most once per scene.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -30,12 +30,27 @@ def plane_basis(normal: np.ndarray, x_hint: np.ndarray | None = None) -> np.ndar
     return np.stack((x, np.cross(n, x), n))
 
 
-@dataclass
 class FpfhCloud:
-    """Voxel-downsampled object points of the scene with their FPFH descriptors."""
+    """Voxel-downsampled object points of the scene; FPFH computed per point on first request
+    (a push box needs a few hundred of the scene's thousands) and kept."""
 
-    points: np.ndarray  # (M, 3) float64, base frame
-    fpfh: np.ndarray  # (M, 33) float32, each of the three 11-bin histograms sums to 1
+    def __init__(self, pcd: Any, config: FeatureConfig) -> None:
+        self.pcd = pcd
+        self.config = config
+        self.points = np.asarray(pcd.points, dtype=np.float64).reshape(-1, 3)  # (M, 3) base frame
+        self._fpfh = np.zeros((len(self.points), 33), dtype=np.float32)
+        self._done = np.zeros(len(self.points), dtype=bool)
+
+    def fpfh_of(self, indices: np.ndarray) -> np.ndarray:
+        """(len(indices), 33) float32 FPFH of cloud points ``indices``."""
+        from interseg_cli.features.push_template import fpfh_at
+
+        idx = np.asarray(indices, dtype=np.int64)
+        todo = np.unique(idx[~self._done[idx]])
+        if len(todo):
+            self._fpfh[todo] = fpfh_at(self.pcd, todo, self.config)
+            self._done[todo] = True
+        return self._fpfh[idx]
 
 
 class SceneCache:
@@ -50,6 +65,8 @@ class SceneCache:
         self._textons: np.ndarray | None = None
         self._cam_z: np.ndarray | None = None
         self._fpfh: FpfhCloud | None = None
+        # perception's ``valid`` may be looser than "finite point": keep only finite points
+        self.valid = np.asarray(scene.valid, dtype=bool) & np.isfinite(np.asarray(scene.points)).all(axis=2)
         self.cam_pos = np.asarray(scene.base_T_camera, dtype=np.float64)[:3, 3]
         self.camera_T_base = np.linalg.inv(np.asarray(scene.base_T_camera, dtype=np.float64))
 
@@ -92,13 +109,13 @@ class SceneCache:
 
     @property
     def fpfh_cloud(self) -> FpfhCloud:
-        """FPFH of the voxel-downsampled object-cluster points (once per scene)."""
+        """The voxel-downsampled object-cluster points with normals (once per scene)."""
         if self._fpfh is None:
-            from interseg_cli.features.push_template import fpfh_descriptors
+            from interseg_cli.features.push_template import prepare_cloud
 
-            pts = np.asarray(self.scene.points, dtype=np.float64).reshape(-1, 3)
-            obj = (np.asarray(self.scene.cluster_labels).reshape(-1) >= 0) & np.isfinite(pts).all(1)
-            self._fpfh = FpfhCloud(*fpfh_descriptors(pts[obj], self.cam_pos, self.config))
+            obj = (np.asarray(self.scene.cluster_labels).reshape(-1) >= 0) & self.valid.reshape(-1)
+            pts = np.asarray(self.scene.points).reshape(-1, 3)[obj].astype(np.float64)
+            self._fpfh = FpfhCloud(prepare_cloud(pts, self.cam_pos, self.config), self.config)
         return self._fpfh
 
     def project(self, pts_base: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -130,7 +147,7 @@ class SceneCache:
         x0, y0, x1, y1 = bbox
         if x1 <= x0 or y1 <= y0:
             return np.zeros((0, 3)), np.zeros(0, dtype=np.int64)
-        sub = np.asarray(self.scene.points[y0:y1, x0:x1], dtype=np.float64).reshape(-1, 3)
-        ok = np.isfinite(sub).all(axis=1)
+        ok = np.asarray(self.valid[y0:y1, x0:x1]).reshape(-1)
+        sub = np.asarray(self.scene.points[y0:y1, x0:x1]).reshape(-1, 3)[ok].astype(np.float64)
         ys, xs = np.divmod(np.flatnonzero(ok), x1 - x0)
-        return sub[ok], (ys + y0) * self.w + (xs + x0)
+        return sub, (ys + y0) * self.w + (xs + x0)

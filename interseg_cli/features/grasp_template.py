@@ -43,7 +43,7 @@ def gripper_frame(cache: SceneCache, pixels: np.ndarray, centroid: np.ndarray) -
     origin = c - float(plane.signed_distance(c)) * np.asarray(plane.normal, dtype=np.float64)
     frame = plane_basis(plane.normal)
     if cache.config.grasp_yaw is GraspYaw.PRINCIPAL and len(pixels) >= 3:
-        pts = np.asarray(cache.scene.points, dtype=np.float64).reshape(-1, 3)[pixels]
+        pts = np.asarray(cache.scene.points).reshape(-1, 3)[pixels].astype(np.float64)
         pts = pts[np.isfinite(pts).all(axis=1)]
         if len(pts) >= 3:
             uv = (pts - origin) @ frame[:2].T

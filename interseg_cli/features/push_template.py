@@ -13,39 +13,54 @@ FPFH (open3d, 33 bins) of the points inside it. When no direction reaches a void
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from interseg_cli.features.config import FPFH_BINS, FeatureConfig
 
 
-def fpfh_descriptors(
-    points: np.ndarray, camera_pos: np.ndarray, config: FeatureConfig
-) -> tuple[np.ndarray, np.ndarray]:
-    """Voxel-downsample (N, 3) points and compute their FPFH.
-
-    Returns ``(points (M, 3) float64, fpfh (M, 33) float32)``; each of FPFH's three 11-bin angle
-    histograms is scaled to sum to 1. Normals face the camera so that results are deterministic.
-    """
+def prepare_cloud(points: np.ndarray, camera_pos: np.ndarray, config: FeatureConfig) -> Any:
+    """open3d cloud of (N, 3) points, voxel-downsampled, normals estimated and turned to face
+    the camera (so that results are deterministic)."""
     import open3d as o3d
 
     pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-    if len(pts) == 0:
-        return np.zeros((0, 3)), np.zeros((0, FPFH_BINS), dtype=np.float32)
     pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts))
     pcd = pcd.voxel_down_sample(config.fpfh_voxel)
-    if len(pcd.points) < 3:
-        return np.asarray(pcd.points), np.zeros((len(pcd.points), FPFH_BINS), dtype=np.float32)
-    pcd.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=config.fpfh_normal_radius, max_nn=30))
-    pcd.orient_normals_towards_camera_location(np.asarray(camera_pos, dtype=np.float64))
+    if len(pcd.points) >= 3:
+        pcd.estimate_normals(
+            o3d.geometry.KDTreeSearchParamHybrid(radius=config.fpfh_normal_radius, max_nn=30))
+        pcd.orient_normals_towards_camera_location(np.asarray(camera_pos, dtype=np.float64))
+    return pcd
+
+
+def fpfh_at(pcd: Any, indices: np.ndarray, config: FeatureConfig) -> np.ndarray:
+    """(len(indices), 33) float32 FPFH of the given points of a :func:`prepare_cloud` cloud.
+
+    Each of FPFH's three 11-bin angle histograms is normalised to sum to 1. Computing a subset
+    gives exactly the values of the full computation (open3d's ``indices`` argument).
+    """
+    import open3d as o3d
+
+    idx = np.asarray(indices, dtype=np.int64).reshape(-1)
+    if len(idx) == 0 or len(pcd.points) < 3:
+        return np.zeros((len(idx), FPFH_BINS), dtype=np.float32)
     feat = o3d.pipelines.registration.compute_fpfh_feature(
-        pcd, o3d.geometry.KDTreeSearchParamHybrid(radius=config.fpfh_radius, max_nn=100)
-    )
-    f = np.asarray(feat.data, dtype=np.float64).T  # (M, 33)
-    sub = f.reshape(-1, 3, 11)
+        pcd, o3d.geometry.KDTreeSearchParamHybrid(radius=config.fpfh_radius, max_nn=100),
+        idx.tolist())
+    sub = np.asarray(feat.data, dtype=np.float64).T.reshape(-1, 3, 11)
     sums = sub.sum(axis=2, keepdims=True)  # open3d's scale differs between versions (100, 200)
     f = np.where(sums > 0, sub / np.maximum(sums, 1e-12), 0.0).reshape(-1, FPFH_BINS)
-    return np.asarray(pcd.points), f.astype(np.float32)
+    return f.astype(np.float32)
+
+
+def fpfh_descriptors(
+    points: np.ndarray, camera_pos: np.ndarray, config: FeatureConfig
+) -> tuple[np.ndarray, np.ndarray]:
+    """Voxel-downsampled points (M, 3) float64 of (N, 3) ``points`` and their FPFH (M, 33)."""
+    pcd = prepare_cloud(points, camera_pos, config)
+    return np.asarray(pcd.points), fpfh_at(pcd, np.arange(len(pcd.points)), config)
 
 
 def mean_fpfh(points: np.ndarray, camera_pos: np.ndarray, config: FeatureConfig) -> np.ndarray:
@@ -108,7 +123,7 @@ def push_template(cache: "SceneCache", centroid: np.ndarray) -> np.ndarray:  # n
 
     scene, cfg = cache.scene, cache.config
     cloud = cache.fpfh_cloud
-    if len(cloud.points) == 0:
+    if len(cloud.points) < 3:
         return np.zeros(FPFH_BINS, dtype=np.float32)
     frame = plane_basis(scene.plane.normal)
     rel = cloud.points - np.asarray(centroid, dtype=np.float64)
@@ -117,4 +132,4 @@ def push_template(cache: "SceneCache", centroid: np.ndarray) -> np.ndarray:  # n
     box, mask = best_push_box(uv[near], cfg)
     if box.count == 0:
         return np.zeros(FPFH_BINS, dtype=np.float32)
-    return cloud.fpfh[np.flatnonzero(near)[mask]].mean(axis=0).astype(np.float32)
+    return cloud.fpfh_of(np.flatnonzero(near)[mask]).mean(axis=0).astype(np.float32)
