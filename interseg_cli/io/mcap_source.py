@@ -140,6 +140,8 @@ class McapSource:
         sch = self._schemas.get(channel.schema_id)
         msgtype = ros2_name(sch.name) if sch is not None else "unknown"
         enc = channel.message_encoding
+        if sch is None or sch.encoding not in ("ros2msg", "ros2idl", "ros1msg"):
+            return msgtype, lambda raw, t: bytes(raw)  # schema-less or foreign: raw bytes
         if enc == "cdr":
             return msgtype, self._ts.deserialize_cdr
         if enc == "ros1":

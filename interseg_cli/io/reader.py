@@ -17,7 +17,7 @@ import warnings
 from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 
-from interseg_cli.errors import RecordingError, TruncatedRecordingError
+from interseg_cli.errors import DecodeError, InterSegError, RecordingError, TruncatedRecordingError
 from interseg_cli.io import bag1
 from interseg_cli.io.decode import decode
 from interseg_cli.io.typestore import ros2_name, ros2_store
@@ -59,8 +59,19 @@ class Recording:
         return [t for t, (ty, _) in self.topics.items() if ty in msgtypes]
 
     def raw_messages(self, topics: Iterable[str] | None = None) -> Iterator[RawMessage]:
-        """(topic, type, log time ns, rosbags object) in log-time order, not decoded further."""
-        return self._iterate(set(topics) if topics is not None else None)
+        """(topic, type, log time ns, rosbags object) in log-time order, not decoded further.
+        A payload that does not deserialise raises DecodeError naming the file and topic."""
+        it = self._iterate(set(topics) if topics is not None else None)
+        while True:
+            try:
+                item = next(it)
+            except StopIteration:
+                return
+            except InterSegError:
+                raise
+            except Exception as err:  # rosbags SerdeError, struct.error, IndexError on bad bytes
+                raise DecodeError(f"{self.path}: a message does not deserialise: {err}") from err
+            yield item
 
     def messages(self, topics: Iterable[str] | None = None) -> Iterator[Message]:
         """Decoded messages in log-time order (dataclasses of io/types.py, others raw)."""
@@ -83,7 +94,7 @@ def open_recording(path: str | Path, *, recover: bool = False) -> Recording:
     if not p.exists():
         raise RecordingError(f"{p}: no such file or directory")
     if p.is_dir():
-        return _open_ros2_dir(p)
+        return _open_ros2_dir(p, recover)
     size = p.stat().st_size
     if size == 0:
         raise RecordingError(f"{p}: empty file (0 bytes), not a recording")
@@ -137,7 +148,7 @@ def _anyreader_recording(p: Path, fmt: str) -> Recording:
     return Recording(p, fmt, topics, start, end, iterate)
 
 
-def _open_ros2_dir(p: Path) -> Recording:
+def _open_ros2_dir(p: Path, recover: bool) -> Recording:
     meta = p / "metadata.yaml"
     if not meta.is_file():
         inside = sorted(x.name for x in p.iterdir() if x.suffix in (".mcap", ".db3"))[:3]
@@ -147,7 +158,19 @@ def _open_ros2_dir(p: Path) -> Recording:
     storage = m.group(1) if m else "sqlite3"
     if storage not in ("sqlite3", "mcap"):
         raise RecordingError(f"{meta}: unknown storage_identifier {storage!r} (sqlite3, mcap)")
+    files = sorted(p.glob("*.mcap"))
+    if storage == "mcap" and len(files) == 1 and not _ends_with_magic(files[0]):
+        # a ros2 recorder that crashed: its metadata may be fine but the file has no footer
+        rec = _open_mcap(files[0], recover)
+        rec.path, rec.format = p, "ros2-mcap"
+        return rec
     return _anyreader_recording(p, f"ros2-{storage}")
+
+
+def _ends_with_magic(path: Path) -> bool:
+    with path.open("rb") as fh:
+        fh.seek(max(path.stat().st_size - len(MCAP_MAGIC), 0))
+        return fh.read() == MCAP_MAGIC
 
 
 def _open_bag1(p: Path, recover: bool) -> Recording:

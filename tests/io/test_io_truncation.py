@@ -140,3 +140,48 @@ def test_cli_says_truncated_and_recovers_with_the_flag(intact: dict[str, Path], 
     assert res.exit_code == 0, res.output
     assert res.stderr.count("warning:") == 1 and "truncated" in res.stderr
     assert f"only its {n} complete messages" in res.stdout
+
+
+@pytest.mark.parametrize("chunk", [0, 1, 2, 3])
+def test_real_t265_bag_cut_inside_each_chunk(real_bags: Path, tmp_path: Path, chunk: int) -> None:
+    full = real_bags / "realsense_t265_locoffice.bag"
+    chunks = _bag_chunks(full)
+    assert len(chunks) == 4
+    start = chunks[chunk - 1][0] if chunk else 4200
+    offset = (start + chunks[chunk][0]) // 2  # the middle of chunk `chunk`
+    expected = sum(c for _, c in chunks[:chunk])
+    bad = cut(full, tmp_path / "t265_cut.bag", offset)
+    with pytest.raises(TruncatedRecordingError, match=rf"\({expected} messages readable\)"):
+        open_recording(bad)
+    with pytest.warns(TruncationWarning):
+        rec = open_recording(bad, recover=True)
+    got = [(m.topic, m.stamp_ns) for m in rec.messages()]
+    want = [(m.topic, m.stamp_ns) for m in open_recording(full).messages()]
+    assert set(got) <= set(want) and len(set(got)) == len(got) == expected
+    assert [t for _, t in got] == sorted(t for _, t in got)
+
+
+def test_ros2_mcap_directory_with_a_cut_file(tmp_path: Path) -> None:
+    from rosbags.rosbag2 import StoragePlugin, Writer
+
+    from interseg_cli.io.encode import image_msg
+    from interseg_cli.io.types import Image
+    from interseg_cli.io.typestore import ros2_store
+
+    ts = ros2_store()
+    d = tmp_path / "ros2dir"
+    rng = np.random.default_rng(0)
+    with Writer(d, version=9, storage_plugin=StoragePlugin.MCAP) as w:
+        conn = w.add_connection("/camera/rgb/image_raw", "sensor_msgs/msg/Image", typestore=ts)
+        for i in range(40):
+            img = Image(i + 1, "cam", "rgb8", rng.integers(0, 256, (120, 160, 3), dtype=np.uint8))
+            w.write(conn, i + 1, ts.serialize_cdr(image_msg(ts, img), "sensor_msgs/msg/Image"))
+    (f,) = d.glob("*.mcap")
+    cut(f, f, int(f.stat().st_size * 0.6))
+    with pytest.raises(TruncatedRecordingError, match=r"ros2dir/ros2dir\.mcap is truncated") as info:
+        open_recording(d)
+    assert 0 < info.value.readable < 40
+    with pytest.warns(TruncationWarning):
+        rec = open_recording(d, recover=True)
+    assert rec.format == "ros2-mcap" and rec.path == d
+    assert len(list(rec.messages())) == info.value.readable
