@@ -338,3 +338,61 @@ def test_ros2_bag_directories_sqlite3_and_mcap(tmp_path: Path) -> None:
         assert rec.topics == {"/camera/rgb/image_raw": ("sensor_msgs/msg/Image", 1)}
         (m,) = list(rec.messages())
         np.testing.assert_array_equal(m.data.array, img.array)
+
+
+def test_yuv422_uyvy_grey_decodes_to_grey(tmp_path: Path) -> None:
+    grey = np.random.default_rng(2).integers(16, 235, (H, W), dtype=np.uint8)
+    uyvy = np.empty((H, W, 2), np.uint8)
+    uyvy[..., 0] = 128  # U and V alternate in the first byte of each pixel pair
+    uyvy[..., 1] = grey
+    path = tmp_path / "yuv.mcap"
+    with RecordingWriter(path) as w:
+        from interseg_cli.io.encode import header
+
+        ts = w.typestore
+        w.write_message("/yuv", "sensor_msgs/msg/Image", 1, ts.types["sensor_msgs/msg/Image"](
+            header=header(ts, 1, "cam"), height=H, width=W, encoding="yuv422", is_bigendian=0,
+            step=W * 2, data=uyvy.reshape(-1)))
+    (m,) = list(open_recording(path).messages())
+    # BT.601 video range, as OpenCV (and ROS's cv_bridge) convert it: R = G = B = (Y - 16) * 255 / 219
+    want = np.clip((grey.astype(float) - 16) * 255 / 219, 0, 255)
+    out = m.data.array.astype(float)
+    assert out.shape == (H, W, 3) and (out[..., 0] == out[..., 2]).all()
+    assert np.abs(out - want[..., None]).max() <= 1.0
+
+
+def test_our_types_through_a_ros1_mcap(tmp_path: Path) -> None:
+    from io_fakes import bag_to_ros1_mcap
+
+    ev = ActionEvent(100, 900, "base_link", "pull_backward", np.array([0.1, 0.2, 0.3]), 0.05, "human",
+                     1, 2, np.full(5, 0.2), 0, False, 0, "unreachable")
+    bag = tmp_path / "a.bag"
+    with RecordingWriter(bag) as w:
+        w.write_action(ev)
+        w.write_camera_info("/info", camera_info(3))
+    out = tmp_path / "a_ros1.mcap"
+    assert bag_to_ros1_mcap(bag, out) == 2
+    got = {m.topic: m.data for m in open_recording(out).messages()}
+    a = got["/interseg/action"]
+    assert (a.primitive, a.policy, a.label, a.success, a.message, a.end_stamp_ns) == (
+        "pull_backward", "human", 0, False, "unreachable", 900)
+    np.testing.assert_array_equal(got["/info"].K, camera_info().K)
+
+
+def test_corrupt_payload_is_a_decode_error(tmp_path: Path) -> None:
+    from mcap.writer import Writer
+
+    from interseg_cli.errors import DecodeError
+    from interseg_cli.io.typestore import ros2_store
+
+    path = tmp_path / "corrupt.mcap"
+    with path.open("wb") as fh:
+        w = Writer(fh)
+        w.start(profile="ros2", library="test")
+        text, _ = ros2_store().generate_msgdef("sensor_msgs/msg/Image", ros_version=2)
+        sid = w.register_schema("sensor_msgs/msg/Image", "ros2msg", text.encode())
+        cid = w.register_channel("/img", "cdr", sid)
+        w.add_message(cid, log_time=1, publish_time=1, data=b"\x00\x01\x00\x00\x07")
+        w.finish()
+    with pytest.raises(DecodeError, match=r"corrupt\.mcap: a message does not deserialise"):
+        list(open_recording(path).messages())
