@@ -71,8 +71,10 @@ class PerceptionBackend:
         keys = list(keyed)
         old = replace(scene, graphs=[keyed[k] for k in keys])
         t0 = time.perf_counter()
-        images = [np.asarray(f.rgb) for f in frames] + [np.asarray(after.rgb)]
-        pred = track(old, images, self.pconfig, last_depth=np.asarray(after.depth))
+        views = list(frames) + [after]
+        images = [np.asarray(f.rgb) for f in views]
+        # per-frame depth: the hand passing over a vertex does not drag it along
+        pred = track(old, images, self.pconfig, depths=[np.asarray(f.depth) for f in views])
         t1 = time.perf_counter()
         m = match(pred, observed, self.pconfig)
         updated = update_graphs(old, m, observed)

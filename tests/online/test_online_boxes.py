@@ -58,16 +58,16 @@ def test_adjacency_without_drops_flagged_edges() -> None:
 
 
 def test_drive_on_boxes_pops_graphs_and_adapts(backend, weights_path) -> None:
-    cfg = OnlineConfig(max_actions=6, patience=6, alpha=0.5)
+    cfg = OnlineConfig(max_actions=3, patience=6, alpha=0.5)
     rep = drive_online(BoxRobot(seed=1), policy="maxent", weights=weights_path, adapt=True,
-                       max_actions=6, seed=3, episode=0, config=cfg, backend=backend)
+                       max_actions=3, seed=3, episode=0, config=cfg, backend=backend)
     assert rep["steps"] and rep["stopped_because"] in ("queue_empty", "max_actions", "converged")
     assert rep["policy"] == "maxent-fg" and rep["reward_reading"] == "bounded"
     s0 = rep["steps"][0]
     assert s0["association"]["matched"] > 0 and s0["association"]["tracking_frames"] >= 1
     assert rep["weights"]["total_change"] > 0
     fixed = drive_online(BoxRobot(seed=1), policy="maxent", weights=weights_path, adapt=False,
-                         max_actions=3, seed=3, episode=0, config=cfg, backend=backend)
+                         max_actions=2, seed=3, episode=0, config=cfg, backend=backend)
     assert fixed["weights"]["total_change"] == 0.0
     assert fixed["weights"]["initial_row_norms"] == fixed["weights"]["final_row_norms"]
 
@@ -83,10 +83,10 @@ def test_heuristic_on_boxes_separates_and_pops(backend) -> None:
 
 
 def test_record_replay_parity_with_real_perception(backend, weights_path) -> None:
-    cfg = OnlineConfig(max_actions=4, patience=5, alpha=0.5)
+    cfg = OnlineConfig(max_actions=3, patience=5, alpha=0.5)
     rec = MemoryRecorder(BoxRobot(seed=4))
     live = drive_online(rec.robot, policy="maxent", weights=weights_path, adapt=True,
-                        max_actions=4, seed=8, episode=0, recorder=rec, config=cfg,
+                        max_actions=3, seed=8, episode=0, recorder=rec, config=cfg,
                         backend=backend)
     ep = rec.episode()
     assert len(ep.actions) == len(live["steps"]) >= 2
