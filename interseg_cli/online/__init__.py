@@ -1,1 +1,48 @@
-"""interseg_cli.online"""
+"""interseg_cli.online: the online loop of the paper (Sections V, VI-A).
+
+``loop.OnlineLoop`` (one class for the live robot and for replay) over ``queue.GraphQueue`` (the
+priority queue of per-cluster graphs), ``reward`` (spectral-norm rewards, both readings),
+``feature_gradient`` (ridge finite-difference gradient of the executed primitive's weights) and
+``policies`` (Gibbs max-ent, push-away heuristic); ``backend`` wires in perception, ``sources``
+the robot or the recording; ``drive.drive_online`` and ``replay.replay_online`` are the entry
+points of ``drive-robot --policy maxent|heuristic`` and ``replay-online``.
+
+Names are loaded on first use (perception and rerun are heavy).
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+_EXPORTS = {
+    "OnlineLoop": "interseg_cli.online.loop",
+    "Association": "interseg_cli.online.loop",
+    "Decision": "interseg_cli.online.loop",
+    "Outcome": "interseg_cli.online.loop",
+    "LoopResult": "interseg_cli.online.loop",
+    "OnlineConfig": "interseg_cli.online.config",
+    "load_online_config": "interseg_cli.online.config",
+    "GraphQueue": "interseg_cli.online.queue",
+    "observed_reward": "interseg_cli.online.reward",
+    "expected_reward": "interseg_cli.online.reward",
+    "FeatureGradient": "interseg_cli.online.feature_gradient",
+    "regression_gradient": "interseg_cli.online.feature_gradient",
+    "MaxEntChooser": "interseg_cli.online.policies",
+    "HeuristicChooser": "interseg_cli.online.policies",
+    "PerceptionBackend": "interseg_cli.online.backend",
+    "RobotSource": "interseg_cli.online.sources",
+    "RecordingSource": "interseg_cli.online.sources",
+    "drive_online": "interseg_cli.online.drive",
+    "replay_online": "interseg_cli.online.replay",
+    "replay_episode": "interseg_cli.online.replay",
+    "RerunObserver": "interseg_cli.online.rerun_observer",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str) -> Any:
+    if name in _EXPORTS:
+        return getattr(importlib.import_module(_EXPORTS[name]), name)
+    raise AttributeError(f"module 'interseg_cli.online' has no attribute {name!r}")

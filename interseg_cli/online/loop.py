@@ -277,6 +277,7 @@ class OnlineLoop:
             t = time.perf_counter()
             queue_before = self.queue.snapshot()
             hyp_before = set(self.queue.hypotheses)
+            queued_before = {e["key"] for e in queue_before}
             entry = self.queue.top()
             assert entry is not None
             decision = self._decide(step, scene, entry)
@@ -320,8 +321,11 @@ class OnlineLoop:
                 c.actions = acted_actions if c.key == entry.key else c.actions
                 if self.queue.in_queue(c.key) and c.actions >= cfg.max_actions_per_graph:
                     self.queue.pop_rigid(c.key)
-            # popped: new hypotheses (rigid graphs, and split-off parts too small to act on)
-            popped = sorted(set(self.queue.hypotheses) - hyp_before)
+            # popped: queue graphs that became object hypotheses (rigid under the action,
+            # resisting, or left with one vertex); new parts that appeared as hypotheses are
+            # counted apart
+            new_hyp = set(self.queue.hypotheses) - hyp_before
+            popped = sorted(new_hyp & queued_before)
             timings["update"] = (time.perf_counter() - t) * 1e3
             scene = self._current(observed)
             obs = outcome.after
@@ -342,6 +346,7 @@ class OnlineLoop:
                 "association": assoc.stats,
                 "children": [c.key for c in children],
                 "popped": popped,
+                "new_hypotheses": len(new_hyp) - len(popped),
                 "queue_after": len(self.queue),
                 "hypotheses": len(self.queue.hypotheses),
                 "reward": reward.as_dict(),
