@@ -119,9 +119,7 @@ class TfBuffer:
         e = self._edges[child]
         e.sort()
         st = e.stamps
-        if e.static or len(st) == 1 and stamp_ns is None:
-            return _matrix(e.translations[-1], e.rotations[-1])
-        if stamp_ns is None:
+        if e.static or stamp_ns is None:
             return _matrix(e.translations[-1], e.rotations[-1])
         if stamp_ns <= st[0] or stamp_ns >= st[-1]:
             i = 0 if stamp_ns <= st[0] else len(st) - 1

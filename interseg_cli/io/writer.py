@@ -154,7 +154,7 @@ class RecordingWriter:
                            encode.cloud_msg(self._ts, cloud, topic))
 
     def write_tf(self, transforms: Sequence[Transform], *, static: bool = False) -> None:
-        """tf2_msgs/TFMessage on the profile's /tf (or /tf_static), stamped by its first transform."""
+        """tf2_msgs/TFMessage on the profile's /tf (or /tf_static), logged at its latest stamp."""
         if not transforms:
             return
         topic = self.profile.topic("tf_static" if static else "tf")
