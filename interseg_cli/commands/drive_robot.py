@@ -96,7 +96,11 @@ def run_episodes(
         cfg = replace(cfg, motion_frames=False)
     from interseg_cli.io.writer import RecordingWriter
 
-    shared = RecordingWriter(record) if record is not None else None
+    def open_writer(path: Path) -> RecordingWriter:
+        # ROS1 bags have no zstd chunks: lz4 keeps them a fraction of the raw size
+        return RecordingWriter(path, compression="lz4" if path.suffix == ".bag" else "zstd")
+
+    shared = open_writer(record) if record is not None else None
     reports: list[dict[str, Any]] = []
     files: list[str] = []
     task = progress.add_task("episodes", total=episodes) if progress is not None else None
@@ -108,7 +112,7 @@ def run_episodes(
             path = None
             if record_dir is not None:
                 path = record_dir / f"episode_{seed}_{k}.mcap"
-                writer = RecordingWriter(path)
+                writer = open_writer(path)
             recorder = RecordingRobot(robot, writer, cloud=cloud, bumblebee=bumblebee) if writer else None
             ep_rrd = rrd if (rrd is None or episodes == 1) else rrd.with_name(f"{rrd.stem}_{k}{rrd.suffix}")
             step_task = progress.add_task(f"episode {k}", total=max_actions) if progress is not None else None

@@ -55,42 +55,59 @@ def _pose_of(c: ObjectContacts, obj: int) -> np.ndarray:
 class ExpertPolicy:
     """Scripted demonstrator using ground truth.
 
-    Picks the object with the most contacts (ties broken by ``rng``); if it rests on top of
-    others it is grasped away, otherwise it is pushed along the base-frame direction best aligned
-    with "away from its neighbours' centroid". With no touching pair left it grasps a random one.
+    Ranks objects by contact count (ties broken by ``rng``); the best one is grasped away if it
+    rests on top of others, otherwise pushed along the base-frame direction best aligned with
+    "away from its neighbours' centroid". Actions that could not be executed in the current
+    scene (``feedback``) are skipped, so it tries the next direction or object instead of
+    repeating a blocked approach. With no touching pair left it grasps a random object.
     """
 
     name = "expert"
 
-    def __init__(self, table_z: float = 0.72, stacked_above: float = 0.025) -> None:
+    def __init__(self, table_z: float = 0.72, stacked_above: float = 0.045) -> None:
         self.table_z = table_z
         self.stacked_above = stacked_above
+        self._failed: set[tuple[int, str]] = set()
+
+    def feedback(self, primitive: str, obj: int, success: bool) -> None:
+        """Remember a blocked (object, primitive) until the scene changes."""
+        if success:
+            self._failed.clear()
+        else:
+            self._failed.add((int(obj), primitive))
+
+    def _ranked(self, c: ObjectContacts, k: int, rng: np.random.Generator) -> list[str]:
+        """Primitives for object ``k``, best first."""
+        p = _pose_of(c, k)
+        pairs = np.asarray(c.pairs).reshape(-1, 2)
+        nbrs = [int(b) if int(a) == k else int(a) for a, b in pairs if k in (int(a), int(b))]
+        centre = np.mean([_pose_of(c, j) for j in nbrs], axis=0)
+        away = p - centre
+        away[2] = 0.0
+        if np.linalg.norm(away) < 1e-3:  # boxed in symmetrically: leave across the neighbours' line
+            offs = np.array([_pose_of(c, j) - p for j in nbrs])[:, :2]
+            axis = np.linalg.svd(offs - offs.mean(0) if len(offs) > 1 else offs)[2][0]
+            away = np.array([-axis[1], axis[0], 0.0]) * (1 if rng.random() < 0.5 else -1)
+        order = sorted(DIRECTIONS, key=lambda n: -float(DIRECTIONS[n] @ away))
+        stacked = p[2] - self.table_z > self.stacked_above and p[2] > centre[2] + 0.01
+        return ["grasp", *order] if stacked else [*order[:2], "grasp"]
 
     def choose(self, obs: Observation, robot: GroundTruthRobot, rng: np.random.Generator) -> Choice:
         c = obs.contacts if obs.contacts is not None else robot.contacts()
         ids = np.asarray(c.object_ids, int)
         if len(ids) == 0:
             raise ValueError("expert: no object left in the scene")
-        degs = np.array([degree(c.pairs, int(k)) for k in ids])
-        if degs.max() == 0:
+        degs = {int(k): degree(c.pairs, int(k)) for k in ids}
+        if max(degs.values()) == 0:
             k = int(rng.choice(ids))
             return "grasp", _pose_of(c, k), k
-        best = ids[degs == degs.max()]
-        k = int(rng.choice(best))
-        p = _pose_of(c, k)
-        pairs = np.asarray(c.pairs).reshape(-1, 2)
-        nbrs = [int(b) if int(a) == k else int(a) for a, b in pairs if k in (int(a), int(b))]
-        centre = np.mean([_pose_of(c, j) for j in nbrs], axis=0)
-        if p[2] - self.table_z > self.stacked_above + 0.02 and p[2] > centre[2] + 0.01:
-            return "grasp", p, k
-        away = p - centre
-        away[2] = 0.0
-        if np.linalg.norm(away) < 1e-6:
-            away = rng.normal(size=3)
-            away[2] = 0.0
-        scores = {name: float(d @ away) for name, d in DIRECTIONS.items()}
-        prim = max(sorted(scores), key=lambda n: scores[n])
-        return prim, p, k
+        shuffled = [int(k) for k in rng.permutation(ids)]
+        for k in sorted((k for k in shuffled if degs[k] > 0), key=lambda k: -degs[k]):
+            for prim in self._ranked(c, k, rng):
+                if (k, prim) not in self._failed:
+                    return prim, _pose_of(c, k), k
+        k = shuffled[0]
+        return PRIMITIVES[int(rng.integers(len(PRIMITIVES)))], _pose_of(c, k), k
 
 
 class RandomPolicy:

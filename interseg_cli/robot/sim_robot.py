@@ -150,6 +150,10 @@ class SimRobot:
             out = run_primitive(self.hand, primitive, np.asarray(target, float))
         finally:
             self.hand.tick = lambda: None
+        if not out.success and self.stamp_ns() == start:
+            # a refused primitive still takes a frame interval (planning), so the view after it
+            # gets its own stamp; the physical state is left exactly as it was
+            self.scene.data.time += 1.0 / self.config.record_rate
         # the last frame is the settled view after the motion, stamped at the end
         final = self.observe(bumblebee=True)
         frames.append(final)

@@ -61,8 +61,8 @@ class SimConfig:
     hand_speed: float = 2.0  # m/s for free moves (descents and lifts run at half of it)
     push_speed: float = 0.3  # m/s while pushing
     push_distance: float = 0.08
-    push_standoffs: tuple[float, ...] = (0.05, 0.07, 0.09)  # tried in order for a free approach
-    approach_height: float = 0.16  # above the table for moves between primitives
+    push_standoffs: tuple[float, ...] = (0.04, 0.06, 0.08, 0.10, 0.12)  # tried in order for a free approach
+    approach_height: float = 0.18  # fingertips above the table for moves between primitives
     workspace_margin: float = 0.05  # targets this far inside the table edge are reachable
     gripper_opening: float = 0.14
     record_rate: float = 10.0  # frames per simulated second while a primitive runs

@@ -54,6 +54,8 @@ def run_demo_episode(
             break
         prim, target, obj = policy.choose(obs, robot, rng)
         res = actor.execute(prim, np.asarray(target, float))
+        if hasattr(policy, "feedback"):
+            policy.feedback(prim, obj, bool(res.success))
         obs = res.frames[-1] if res.frames else actor.observe()
         after = obs.contacts
         label = ground_truth_label(before, after, obj) if res.success else 0

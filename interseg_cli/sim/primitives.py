@@ -98,7 +98,9 @@ class Hand:
             d.mocap_pos[self.scene.hand_mocap] = start + (goal - start) * (i / n)
             self._step()
             if guard and self.hand_contacts():
-                raise ApproachBlocked(f"hand touched geom {sorted(self.hand_contacts())} on approach")
+                m = self.scene.model
+                hit = sorted(mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g) or str(g) for g in self.hand_contacts())
+                raise ApproachBlocked(f"the hand would touch {', '.join(hit)} on its way down")
 
     def wait(self, seconds: float) -> None:
         self._step(max(1, int(seconds / self.scene.model.opt.timestep)))
@@ -183,36 +185,51 @@ def _finish(hand: Hand) -> None:
     settle(hand.scene, 0.05, max_extra=0.6, vel_tol=0.02)
 
 
+def _approach_free(hand: Hand, above: np.ndarray, low: np.ndarray) -> str:
+    """Probe the approach (move above, then descend to ``low``) without recording and without
+    time passing, then put everything back. Returns "" if free, else what was hit. (The robot
+    plans its approach; a blocked one is reported, not executed.)"""
+    d = hand.scene.data
+    snap, t, tick, nt = hand.snapshot(), d.time, hand.tick, hand.next_tick
+    hand.tick = lambda: None
+    try:
+        hand.move(above, hand.cfg.hand_speed)
+        hand.move(low, hand.cfg.hand_speed / 2, guard=True)
+        return ""
+    except ApproachBlocked as err:
+        return str(err)
+    finally:
+        hand.restore(snap)
+        d.time, hand.tick, hand.next_tick = t, tick, nt
+
+
 def _push(hand: Hand, target: np.ndarray, direction: np.ndarray) -> Outcome:
     cfg = hand.cfg
     tz = cfg.table_center[2]
     z = max(tz + 0.012, target[2] - 0.015)
     high = tz + cfg.approach_height
-    snap = hand.snapshot()
     blocked = ""
+    hand.scene.data.ctrl[:] = 0.0  # fingers closed: a compact pusher
     for standoff in cfg.push_standoffs:
         start = target - direction * standoff
         start[2] = z
+        above = np.array([start[0], start[1], high])
         if not _reachable(cfg, start):
             blocked = f"approach point {np.round(start, 3).tolist()} is outside the workspace"
             continue
-        try:
-            hand.fingers_to(0.0, 0.0)
-            hand.move(np.array([start[0], start[1], high]), cfg.hand_speed)
-            hand.move(start, cfg.hand_speed / 2, guard=True)
-        except ApproachBlocked as err:
-            blocked = str(err)
-            hand.move(np.array([start[0], start[1], high]), cfg.hand_speed)
-            hand.restore(snap)
+        blocked = _approach_free(hand, above, start)
+        if blocked:
             continue
+        hand.fingers_to(0.0, 0.0)
+        hand.move(above, cfg.hand_speed)
+        hand.move(start, cfg.hand_speed / 2)
         end = target + direction * cfg.push_distance
         end[2] = z
         hand.move(end, cfg.push_speed)
         hand.move(np.array([end[0], end[1], high]), cfg.hand_speed / 2)
         _finish(hand)
         return Outcome(True)
-    hand.move(np.array(hand_park(cfg)), cfg.hand_speed)
-    hand.restore(snap)
+    hand.scene.data.ctrl[:] = cfg.gripper_opening / 2
     return Outcome(False, f"collision on approach: {blocked}")
 
 
@@ -221,21 +238,20 @@ def _grasp(hand: Hand, target: np.ndarray) -> Outcome:
     tz = cfg.table_center[2]
     high = tz + cfg.approach_height
     z = max(tz + 0.006, target[2] - 0.03)
-    snap = hand.snapshot()
-    hand.fingers_to(cfg.gripper_opening / 2, 0.0)
-    hand.move(np.array([target[0], target[1], high]), cfg.hand_speed)
-    try:
-        hand.move(np.array([target[0], target[1], z]), cfg.hand_speed / 2, guard=True)
-    except ApproachBlocked as err:
-        hand.move(np.array(hand_park(cfg)), cfg.hand_speed)
-        hand.restore(snap)
-        return Outcome(False, f"collision on approach: {err}")
+    above = np.array([target[0], target[1], high])
+    low = np.array([target[0], target[1], z])
+    hand.scene.data.ctrl[:] = cfg.gripper_opening / 2
+    blocked = _approach_free(hand, above, low)
+    if blocked:
+        return Outcome(False, f"collision on approach: {blocked}")
+    hand.move(above, cfg.hand_speed)
+    hand.move(low, cfg.hand_speed / 2)
     hand.fingers_to(0.0, 0.3)
     obj = hand._finger_object()
     removed = 0
     if obj:
         hand.attach(obj)
-    hand.move(np.array([target[0], target[1], high]), cfg.hand_speed / 2)
+    hand.move(above, cfg.hand_speed / 2)
     if obj:
         bx, by, bz = cfg.bin_center
         hand.move(np.array([bx, by, bz + 0.25]), cfg.hand_speed)

@@ -17,8 +17,8 @@ from interseg_cli.sim.config import SimConfig
 from interseg_cli.sim.objects import ObjectSpec, generate_object
 from interseg_cli.sim.textures import make_texture, table_texture
 
-FINGER_HALF = (0.010, 0.007, 0.035)  # finger box half sizes (x, y, z)
-PALM_HALF = (0.02, 0.09, 0.012)
+FINGER_HALF = (0.010, 0.007, 0.065)  # finger box half sizes (x, y, z): 13 cm, taller than the objects
+PALM_HALF = (0.018, 0.08, 0.012)
 PALM_Z = 2 * FINGER_HALF[2] + PALM_HALF[2]  # palm centre above the fingertips (hand origin)
 
 

@@ -62,42 +62,46 @@ def depth_noise(depth: np.ndarray, K: np.ndarray, cfg: SimConfig, rng: np.random
     """Structured-light depth from ideal ``depth`` (H, W) float32 metres; NaN = no reading.
 
     Axial Gaussian noise sigma_z = 0.0012 + 0.0019 (z - 0.4)^2, disparity d = f b / z quantised
-    to ``disparity_step`` px, readings dropped outside the range, at grazing angles (normal from
-    depth gradients) and, with probability ``edge_dropout``, next to depth discontinuities.
+    to ``disparity_step`` px, readings dropped outside the range, at grazing angles and, with
+    probability ``edge_dropout``, next to depth discontinuities. For P = z (x, y, 1) the normal
+    is n = (-fx z_u, -fy z_v, (u - cx) z_u + (v - cy) z_v + z) and n . (x, y, 1) = z, so the
+    cosine to the ray is z / (|n| |(x, y, 1)|): no cross products needed.
     """
-    z = depth.astype(np.float64)
-    valid = np.isfinite(z) & (z > cfg.depth_range[0]) & (z < cfg.depth_range[1])
-    # grazing angle: normal of the back-projected surface against the view ray
+    z = np.asarray(depth, np.float32)
     h, w = z.shape
-    fx, fy = K[0, 0], K[1, 1]
-    zc = np.where(valid, z, np.nan)
-    dzdu = np.gradient(zc, axis=1)
-    dzdv = np.gradient(zc, axis=0)
-    u = (np.arange(w) - K[0, 2])[None, :] / fx
-    v = (np.arange(h) - K[1, 2])[:, None] / fy
-    # surface normal of (u z, v z, z) ~ cross of its u and v derivatives
-    tu = np.stack([z / fx + u * dzdu, v * dzdu, dzdu], -1)
-    tv = np.stack([u * dzdv, z / fy + v * dzdv, dzdv], -1)
-    n = np.cross(tu, tv)
-    ray = np.stack([u * np.ones_like(z), v * np.ones_like(z), np.ones_like(z)], -1)
-    cos = np.abs((n * ray).sum(-1)) / (np.linalg.norm(n, axis=-1) * np.linalg.norm(ray, axis=-1) + 1e-12)
-    grazing = np.nan_to_num(cos, nan=1.0) < np.cos(np.deg2rad(cfg.grazing_angle))
-    # discontinuities: relative jump to a 4-neighbour
-    jump = np.zeros_like(valid)
-    rel = lambda a, b: np.abs(a - b) > cfg.edge_jump * np.minimum(a, b)  # noqa: E731
-    jump[:, 1:] |= rel(z[:, 1:], z[:, :-1])
-    jump[:, :-1] |= rel(z[:, 1:], z[:, :-1])
-    jump[1:, :] |= rel(z[1:, :], z[:-1, :])
-    jump[:-1, :] |= rel(z[1:, :], z[:-1, :])
-    edge_drop = jump & (rng.random(z.shape) < cfg.edge_dropout)
-    sigma = 0.0012 + 0.0019 * (z - 0.4) ** 2
-    noisy = z + rng.standard_normal(z.shape) * np.where(valid, sigma, 0.0)
-    fb = cfg.disparity_focal * cfg.disparity_baseline
-    disp = fb / np.where(valid, noisy, 1.0)
-    disp = np.round(disp / cfg.disparity_step) * cfg.disparity_step
-    out = fb / disp
-    keep = valid & ~grazing & ~edge_drop
-    return np.where(keep, out, np.nan).astype(np.float32)
+    valid = np.isfinite(z) & (z > cfg.depth_range[0]) & (z < cfg.depth_range[1])
+    zv = np.where(valid, z, np.float32(0))
+    zu = np.zeros_like(zv)
+    zd = np.zeros_like(zv)
+    zu[:, 1:-1] = (zv[:, 2:] - zv[:, :-2]) * 0.5
+    zd[1:-1, :] = (zv[2:, :] - zv[:-2, :]) * 0.5
+    fx, fy, cx, cy = (np.float32(K[0, 0]), np.float32(K[1, 1]), np.float32(K[0, 2]), np.float32(K[1, 2]))
+    du = np.arange(w, dtype=np.float32)[None, :] - cx
+    dv = np.arange(h, dtype=np.float32)[:, None] - cy
+    nz = du * zu + dv * zd + zv
+    nn = np.sqrt((fx * zu) ** 2 + (fy * zd) ** 2 + nz**2)
+    rr = np.sqrt((du / fx) ** 2 + (dv / fy) ** 2 + 1)
+    cos = zv / np.maximum(nn * rr, np.float32(1e-12))
+    grazing = cos < np.float32(np.cos(np.deg2rad(cfg.grazing_angle)))
+    # discontinuities: relative jump to a 4-neighbour (either side of the edge)
+    tol = np.float32(cfg.edge_jump)
+    jh = np.abs(zv[:, 1:] - zv[:, :-1]) > tol * np.minimum(zv[:, 1:], zv[:, :-1])
+    jv = np.abs(zv[1:, :] - zv[:-1, :]) > tol * np.minimum(zv[1:, :], zv[:-1, :])
+    jump = np.zeros((h, w), bool)
+    jump[:, 1:] |= jh
+    jump[:, :-1] |= jh
+    jump[1:, :] |= jv
+    jump[:-1, :] |= jv
+    # the neighbours of invalid pixels are gradients of garbage: their grazing test is skipped
+    grazing &= ~jump
+    edge_drop = jump & (rng.random((h, w), dtype=np.float32) < cfg.edge_dropout)
+    sigma = np.float32(0.0012) + np.float32(0.0019) * (zv - np.float32(0.4)) ** 2
+    noisy = zv + rng.standard_normal((h, w), dtype=np.float32) * sigma
+    fb = np.float32(cfg.disparity_focal * cfg.disparity_baseline)
+    step = np.float32(cfg.disparity_step)
+    disp = np.round(fb / np.where(valid, noisy, np.float32(1)) / step) * step
+    keep = valid & ~grazing & ~edge_drop & (disp > 0)
+    return np.where(keep, fb / np.where(keep, disp, np.float32(1)), np.float32(np.nan)).astype(np.float32)
 
 
 def ideal_depth(depth: np.ndarray, cfg: SimConfig) -> np.ndarray:
@@ -136,6 +140,7 @@ class Cameras:
         # segmentation id -> object id lookup (geoms only; everything else is 0)
         self._geom_object = np.concatenate([geom_object.astype(np.uint16), [0]])
         self._K = xtion_info(cfg).K
+        self._model = model
 
     def render_xtion(self, data, rng: np.random.Generator | None, *, visible: np.ndarray | None = None) -> XtionFrame:
         """Render rgb, depth and instances from the Xtion pose; ``rng`` None = no depth noise.
@@ -143,17 +148,57 @@ class Cameras:
         r = self._xtion
         r.update_scene(data, "xtion")
         rgb = r.render().copy()
-        r.enable_depth_rendering()
-        raw = r.render().copy()
-        r.enable_segmentation_rendering()
-        seg = r.render()
-        r.disable_segmentation_rendering()
+        raw, seg = self._depth_and_segmentation(r)
         geom = np.where(seg[..., 1] == int(self._mj.mjtObj.mjOBJ_GEOM), seg[..., 0], -1)
         inst = self._geom_object[geom]  # index -1 hits the trailing 0
         if visible is not None:
             inst = np.where(visible[inst], inst, 0).astype(np.uint16)
         depth = depth_noise(raw, self._K, self.cfg, rng) if rng is not None else ideal_depth(raw, self.cfg)
         return XtionFrame(rgb, depth, inst)
+
+    def _depth_and_segmentation(self, r) -> tuple[np.ndarray, np.ndarray]:
+        """Metric depth (H, W) float32 and (H, W, 2) [object id, object type] from ONE render
+        pass in segmentation mode (the public Renderer API needs two). Falls back to the public
+        API if the Renderer internals this relies on change."""
+        mj = self._mj
+        try:
+            scene, ctx, rect = r._scene, r._mjr_context, r._rect  # noqa: SLF001
+        except AttributeError:
+            r.enable_depth_rendering()
+            depth = r.render().copy()
+            r.enable_segmentation_rendering()
+            seg = r.render().copy()
+            r.disable_segmentation_rendering()
+            return depth, seg
+        h, w = r.height, r.width
+        flags = scene.flags.copy()
+        scene.flags[mj.mjtRndFlag.mjRND_SEGMENT] = True
+        scene.flags[mj.mjtRndFlag.mjRND_IDCOLOR] = True
+        try:
+            if getattr(r, "_gl_context", None):
+                r._gl_context.make_current()  # noqa: SLF001
+            rgb = np.empty((h, w, 3), np.uint8)
+            zbuf = np.empty((h, w), np.float32)
+            mj.mjr_render(rect, scene, ctx)
+            mj.mjr_readPixels(rgb, zbuf, rect, ctx)
+        finally:
+            np.copyto(scene.flags, flags)
+        # reverse-Z buffer -> metric depth, as mujoco.Renderer does (float64 for precision)
+        m = self._model
+        near = np.float32(m.vis.map.znear * m.stat.extent)
+        far = np.float32(m.vis.map.zfar * m.stat.extent)
+        c = np.float32(-0.5) * (-(far + near) / (far - near)) - np.float32(0.5)
+        d = np.float32(-0.5) * (-(np.float32(2) * far * near) / (far - near))
+        depth = (d / (zbuf.astype(np.float64) + c)).astype(np.float32)
+        segid = rgb[..., 0].astype(np.int32) + rgb[..., 1].astype(np.int32) * 256 + rgb[..., 2].astype(np.int32) * 65536
+        ngeom = scene.ngeom
+        lut = np.full((ngeom + 1, 2), -1, np.int32)
+        for g in scene.geoms[:ngeom]:
+            if g.segid != -1:
+                lut[g.segid + 1] = (g.objid, g.objtype)
+        seg = lut[np.clip(segid, 0, ngeom)]
+        # EGL/OSMesa read the framebuffer bottom-up
+        return np.flipud(depth), np.flipud(seg)
 
     def render_bumblebee(self, data) -> np.ndarray:
         """(768, 1024, 3) uint8 rectified left image (rendered with the rectified P intrinsics)."""
