@@ -36,7 +36,7 @@ class LearningConfig:
     no lambda is given to the svm learner (otherwise C = 1 / lambda).
     """
 
-    lam: float = 5.0
+    lam: float = 1.0
     heldout_folds: int = 5
     lambda_grid: int = 12
     lambda_min_ratio: float = 0.01
