@@ -73,5 +73,5 @@ def run(quick: bool = False) -> dict:
         rows.append({"metric": f"held-out policy AUC ({name}, synthetic)",
                      "value": wt.heldout["policy"]["auc"], "unit": "AUC", "baseline": 0.5,
                      "ratio": wt.heldout["policy"]["auc"] / 0.5,
-                     "note": "pi(executed action | s) vs label, out-of-fold; baseline = chance"})
+                     "note": "pi(executed action given s) vs its label, out-of-fold; baseline = chance"})
     return {"title": "learning: max-ent by L-BFGS-B vs liblinear", "rows": rows}
