@@ -82,12 +82,21 @@ def run(quick: bool = False) -> dict:
     parts = {k: [s["timings_ms"][k] for s in steps] for k in ("choose", "perceive", "associate",
                                                                 "update")}
     step_ms = [sum(s["timings_ms"].values()) for s in steps]
-    base = []
-    for v in robot.views:
-        o = as_recorded(v)
-        t0 = time.perf_counter()
-        perceive(o, backend.pconfig)
-        base.append((time.perf_counter() - t0) * 1e3)
+    from threadpoolctl import threadpool_limits
+
+    views = [as_recorded(v) for v in robot.views]
+
+    def perceive_ms() -> list[float]:
+        out = []
+        for o in views:
+            t0 = time.perf_counter()
+            perceive(o, backend.pconfig)
+            out.append((time.perf_counter() - t0) * 1e3)
+        return out
+
+    with threadpool_limits(limits=cfg.blas_threads, user_api="blas"):
+        base = perceive_ms()  # same BLAS setting as the loop: apples to apples
+    default_threads = statistics.median(perceive_ms())
     base_med = statistics.median(base)
     med = statistics.median(step_ms)
     rows = [{
@@ -96,6 +105,11 @@ def run(quick: bool = False) -> dict:
         "note": f"{len(steps)} steps, goal < 250 ms; baseline = perceive() alone "
                 f"({len(base)} views); {'under' if med < 250 else 'over'} goal",
     }]
+    rows.append({
+        "metric": "perceive() with the process's default BLAS threads", "value": default_threads,
+        "unit": "ms", "baseline": base_med, "ratio": default_threads / base_med,
+        "note": f"the loop runs with blas_threads={cfg.blas_threads} (threadpoolctl)",
+    })
     for k, v in parts.items():
         m = statistics.median(v)
         rows.append({"metric": f"step part: {k}", "value": m, "unit": "ms", "baseline": base_med,

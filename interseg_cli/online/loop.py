@@ -249,6 +249,20 @@ class OnlineLoop:
 
     # -- the episode -------------------------------------------------------------------------
     def run(self, source: ActionSource) -> LoopResult:
+        """Run one episode from ``source``'s first view until a stopping rule holds.
+
+        BLAS is limited to ``config.blas_threads`` threads meanwhile: the loop's linear algebra
+        is many small products (point transforms, 112-d solves) that threads only slow down,
+        measured 0.24 s -> 5 ms per 640x480 point transform on a loaded 2-core machine.
+        """
+        if self.config.blas_threads <= 0:
+            return self._run(source)
+        from threadpoolctl import threadpool_limits
+
+        with threadpool_limits(limits=self.config.blas_threads, user_api="blas"):
+            return self._run(source)
+
+    def _run(self, source: ActionSource) -> LoopResult:
         cfg = self.config
         first_obs = source.initial()
         scene = self.backend.perceive(first_obs)
