@@ -13,11 +13,14 @@ FPFH (open3d, 33 bins) of the points inside it. When no direction reaches a void
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from interseg_cli.features.config import FPFH_BINS, FeatureConfig
+
+if TYPE_CHECKING:
+    from interseg_cli.features._scene import SceneCache
 
 
 def prepare_cloud(points: np.ndarray, camera_pos: np.ndarray, config: FeatureConfig) -> Any:
@@ -117,7 +120,7 @@ def best_push_box(uv: np.ndarray, config: FeatureConfig) -> tuple[PushBox, np.nd
     return best
 
 
-def push_template(cache: "SceneCache", centroid: np.ndarray) -> np.ndarray:  # noqa: F821
+def push_template(cache: SceneCache, centroid: np.ndarray) -> np.ndarray:
     """(33,) float32 push-template feature of the vertex at base-frame ``centroid`` (3,)."""
     from interseg_cli.features._scene import plane_basis
 
