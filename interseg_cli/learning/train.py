@@ -226,7 +226,7 @@ def _train(data: pa.Table | LabeledArrays | tuple[Any, ...], lam: float | None,
 
     heldout: dict[str, Any] = {
         "method": f"stratified {k}-fold out-of-fold predictions per primitive (seed {seed})"
-                  + ("; lambda chosen on the same folds" if cv is not None else ""),
+                  + ("; lambda chosen by CV on the same rows (not nested)" if cv is not None else ""),
         "per_primitive": per_held,
     }
     if any(e["status"] == "ok" for e in per_train.values()):

@@ -81,7 +81,7 @@ def test_cv_picks_a_lambda_from_the_grid_by_heldout_log_loss():
     assert len(path) == 6
     best = min(path, key=lambda r: r["heldout_log_loss"])
     assert w.lam == best["lambda"]
-    assert "3-fold" in w.heldout["method"] and "same folds" in w.heldout["method"]
+    assert "3-fold" in w.heldout["method"] and "not nested" in w.heldout["method"]
 
 
 def test_same_seed_same_weights_and_metrics():
