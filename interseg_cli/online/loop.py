@@ -103,7 +103,11 @@ class LoopObserver(Protocol):
 
     def on_view(self, step: int, obs: Observation, scene: PerceivedScene) -> None: ...
 
-    def on_step(self, record: dict[str, Any], decision: Decision, outcome: Outcome) -> None: ...
+    def on_step(self, record: dict[str, Any], decision: Decision, outcome: Outcome,
+                before: PerceivedScene, dynamic: dict[int, np.ndarray]) -> None:
+        """``before``: the view the decision was made on; ``dynamic``: per graph index of
+        ``before.graphs``, (E,) bool, the edges the action broke."""
+        ...
 
 
 @dataclass
@@ -291,6 +295,7 @@ class OnlineLoop:
             t = time.perf_counter()
             queue_before = self.queue.snapshot()
             hyp_before = set(self.queue.hypotheses)
+            keys_before = [e.key for e in self.queue.all_entries()]  # = scene.graphs order
             queued_before = {e["key"] for e in queue_before}
             entry = self.queue.top()
             assert entry is not None
@@ -341,6 +346,7 @@ class OnlineLoop:
             new_hyp = set(self.queue.hypotheses) - hyp_before
             popped = sorted(new_hyp & queued_before)
             timings["update"] = (time.perf_counter() - t) * 1e3
+            scene_before = scene
             scene = self._current(observed)
             obs = outcome.after
             quiet = quiet + 1 if (abs(reward.delta) < cfg.eps and dwn < cfg.weight_tol) else 0
@@ -374,8 +380,9 @@ class OnlineLoop:
             if self.evaluate:
                 record["segmentation"] = self.evaluate(scene, obs)
             steps.append(record)
+            dynamic = {i: assoc.dynamic[k] for i, k in enumerate(keys_before) if k in assoc.dynamic}
             for ob in self.observers:
-                ob.on_step(record, decision, outcome)
+                ob.on_step(record, decision, outcome, scene_before, dynamic)
                 ob.on_view(step + 1, obs, scene)
             step += 1
             if quiet >= cfg.patience:

@@ -58,8 +58,13 @@ class RerunObserver:
         self.log.log_scene(scene)
         self.log.log_segmentation("hypotheses", object_hypotheses(scene))
 
-    def on_step(self, record: dict[str, Any], decision: Decision, outcome: Outcome) -> None:
+    def on_step(self, record: dict[str, Any], decision: Decision, outcome: Outcome,
+                before: PerceivedScene, dynamic: dict[int, np.ndarray]) -> None:
         log = self.log
+        log.set_step(record["step"])
+        # the graphs the decision was made on, with the edges this action broke in red
+        dyn = {i: m for i, m in dynamic.items() if len(m) == len(before.graphs[i].edges)}
+        log.log_scene(before, dynamic_edges=dyn)
         log.log_decision(
             record["step"],
             graph_index=int(decision.graph_index),

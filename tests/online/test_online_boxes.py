@@ -99,7 +99,8 @@ def test_record_replay_parity_with_real_perception(backend, weights_path) -> Non
 
 
 def test_rerun_log_of_an_online_run_verifies(backend, weights_path, tmp_path) -> None:
-    from interseg_cli.viz.rrd import rrd_entity_paths, rrd_entity_timelines, verify_rrd
+    from interseg_cli.viz.rrd import (rrd_column, rrd_entity_paths, rrd_entity_timelines,
+                                      verify_rrd)
 
     out = tmp_path / "run.rrd"
     rep = drive_online(BoxRobot(seed=5), policy="maxent", weights=weights_path, adapt=True,
@@ -119,3 +120,10 @@ def test_rerun_log_of_an_online_run_verifies(backend, weights_path, tmp_path) ->
     assert expected <= norm, sorted(expected - norm)
     timelines = set().union(*rrd_entity_timelines(out).values())
     assert {"frame", "step"} <= timelines
+    # the edges an action broke are drawn as dynamic on the view it was decided on
+    logged = [float(np.ravel(v)[0]) for v in rrd_column(out, "plots/scene/dynamic_edges",
+                                                         "Scalars:scalars") if v is not None]
+    broke = sum(s["association"]["dynamic_edges"] for s in rep["steps"])
+    assert broke > 0, "seed 5 breaks edges in its first two pushes"
+    assert max(logged) == pytest.approx(max(s["association"]["dynamic_edges"]
+                                            for s in rep["steps"]))
