@@ -5,7 +5,7 @@ the simulator records) is written to a temp dir, then read in the same process b
 (a) ``mcap.reader`` iterating raw messages (decompression only: the floor any reader pays),
 (b) ``open_recording(...).messages()`` giving numpy images (decompress + CDR + pixel decode), and
 (c) rosbags' AnyReader + deserialize on the same file, for reference.
-Best of several interleaved rounds; the ratio is (b) time / (a) time (goal: < 1.25).
+Best CPU time of several interleaved rounds; the ratio is (b) time / (a) time (goal: < 1.25).
 """
 
 from __future__ import annotations
@@ -80,17 +80,19 @@ def _rosbags(path: Path) -> int:
 
 
 def _best(fns: dict, path: Path, rounds: int) -> dict[str, float]:
+    """Best-of-``rounds`` CPU time of each reader, rounds interleaved. CPU time (not wall time)
+    because the benchmark machines are shared: other jobs' load inflates wall time at random."""
     best = {k: float("inf") for k in fns}
     for _ in range(rounds):
         for k, fn in fns.items():
-            t0 = time.perf_counter()
+            t0 = time.process_time()
             fn(path)
-            best[k] = min(best[k], time.perf_counter() - t0)
+            best[k] = min(best[k], time.process_time() - t0)
     return best
 
 
 def run(quick: bool = False) -> dict:
-    frames, rounds = (20, 3) if quick else (100, 5)
+    frames, rounds = (20, 5) if quick else (100, 7)
     with tempfile.TemporaryDirectory(prefix="interseg-bench-io-") as d:
         path = Path(d) / "image_heavy.mcap"
         write_image_heavy(path, frames)
