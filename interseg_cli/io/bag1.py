@@ -124,14 +124,9 @@ def scan(path: Path) -> ScanResult:
             res.complete = False
             break
         header, data, _ = rec
-        op = header.get("op", b"\x00")[0]
+        op = _take(res, header, data)
         if op == OP_BAG_HEADER:
             res.index_pos = struct.unpack("<Q", header["index_pos"])[0]
-        elif op == OP_CONNECTION:
-            c = _connection(header, data)
-            res.connections.setdefault(c.conn, c)
-        elif op == OP_MSG:
-            _add_message(res, header, data)
         elif op == OP_CHUNK:
             try:
                 inner = _decompress(header["compression"].decode(), data)
@@ -142,19 +137,20 @@ def scan(path: Path) -> ScanResult:
                 if irec is None:
                     res.complete = False
                     break
-                ih, idata, _ = irec
-                iop = ih.get("op", b"\x00")[0]
-                if iop == OP_CONNECTION:
-                    c = _connection(ih, idata)
-                    res.connections.setdefault(c.conn, c)
-                elif iop == OP_MSG:
-                    _add_message(res, ih, idata)
+                _take(res, irec[0], irec[1])
     # messages of connections never defined cannot be decoded
     res.messages = [m for m in res.messages if m[1] in res.connections]
     res.messages.sort(key=lambda m: m[0])
     return res
 
 
-def _add_message(res: ScanResult, header: dict[str, bytes], data: bytes | memoryview) -> None:
-    sec, nsec = struct.unpack("<II", header["time"])
-    res.messages.append((sec * 1_000_000_000 + nsec, struct.unpack("<I", header["conn"])[0], bytes(data)))
+def _take(res: ScanResult, header: dict[str, bytes], data: bytes | memoryview) -> int:
+    """Keep a connection or message record (inside or outside a chunk); returns the opcode."""
+    op = header.get("op", b"\x00")[0]
+    if op == OP_CONNECTION:
+        c = _connection(header, data)
+        res.connections.setdefault(c.conn, c)
+    elif op == OP_MSG:
+        sec, nsec = struct.unpack("<II", header["time"])
+        res.messages.append((sec * 1_000_000_000 + nsec, struct.unpack("<I", header["conn"])[0], bytes(data)))
+    return op
