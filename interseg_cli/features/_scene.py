@@ -81,10 +81,23 @@ class SceneCache:
     def texton_labels(self) -> np.ndarray:
         """(H*W,) int16 nearest codeword per pixel of an object cluster, -1 elsewhere."""
         if self._textons is None:
-            resp = self.codebook.bank.responses(self.scene.rgb).reshape(-1, self.codebook.bank.dim)
-            objects = np.flatnonzero(np.asarray(self.scene.cluster_labels).reshape(-1) >= 0)
             labels = np.full(self.h * self.w, -1, dtype=np.int16)
-            labels[objects] = self.codebook.assign(resp[objects])
+            objects = np.asarray(self.scene.cluster_labels) >= 0
+            if objects.any():
+                # filter only the objects' bounding box (plus the filters' reach), aligned to the
+                # pyramid so every object pixel sees exactly the neighbourhood the full image gives
+                bank = self.codebook.bank
+                step = 2 ** max(0, bank.scales - 1)
+                pad = (bank.ksize // 2 + 2) * step * 2
+                ys, xs = np.nonzero(objects)
+                y0 = max(0, (int(ys.min()) - pad) // (2 * step) * (2 * step))
+                x0 = max(0, (int(xs.min()) - pad) // (2 * step) * (2 * step))
+                a = 2 * step
+                y1 = min(self.h, -(-(int(ys.max()) + 1 + pad) // a) * a)
+                x1 = min(self.w, -(-(int(xs.max()) + 1 + pad) // a) * a)
+                resp = bank.responses(self.scene.rgb[y0:y1, x0:x1])
+                sub = objects[y0:y1, x0:x1]
+                labels.reshape(self.h, self.w)[y0:y1, x0:x1][sub] = self.codebook.assign(resp[sub])
             self._textons = labels
         return self._textons
 

@@ -120,3 +120,11 @@ def test_real_rgbd_frames(real_rgbd):
     assert len({v.tobytes() for v in vecs}) == len(vecs)
     grasp = vecs[:, DEFAULT_LAYOUT.block("grasp_template").slice]
     assert (grasp[:, 32] > 0.01).any()  # some object stands above the table
+
+
+def test_texton_map_of_the_object_crop_equals_the_full_image(scene, book):
+    labels = FeatureExtractor(codebook=book).cache_for(scene).texton_labels
+    objects = np.flatnonzero(np.asarray(scene.cluster_labels).reshape(-1) >= 0)
+    full = book.assign(book.bank.responses(scene.rgb).reshape(-1, book.bank.dim)[objects])
+    assert np.array_equal(labels[objects], full)
+    assert (np.delete(labels, objects) == -1).all()
