@@ -222,6 +222,9 @@ def drive_robot_cmd(
     if report is not None:
         with atomic_path(report) as tmp:
             tmp.write_text(json.dumps(result, indent=2, default=float))
+            umask = os.umask(0)
+            os.umask(umask)
+            tmp.chmod(0o666 & ~umask)  # mkstemp makes 0600; a report is an ordinary file
     s = result["summary"]
     typer.echo(f"{s['episodes']} episode(s), {s['actions']} action(s), labels good/bad "
                f"{s['labels_good']}/{s['labels_bad']}, outcomes {s['outcomes']}")

@@ -68,7 +68,7 @@ class SimConfig:
     record_rate: float = 10.0  # frames per simulated second while a primitive runs
     motion_frames: bool = True  # False: only the settled view after each primitive (small fixtures)
     start_stamp_ns: int = 1_700_000_000_000_000_000  # stamp of simulated time zero
-    episode_stamp_step_s: int = 10_000  # episodes k start k * this many seconds later
+    episode_stamp_step_s: int = 1_000  # episodes k start k * this many seconds later
 
     def __post_init__(self) -> None:
         lo, hi = self.objects
