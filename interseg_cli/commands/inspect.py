@@ -16,12 +16,13 @@ from interseg_cli.commands._common import user_errors
 def inspect_cmd(
     path: Annotated[Path, typer.Argument(help="A ROS1 .bag, a ROS2 bag directory or a .mcap file.")],
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object instead of tables.")] = False,
-    profile: Annotated[str, typer.Option(
-        "--profile", help="Topic profile: a name under pipelines/profiles/ or a .toml path.")] = "xtion_openni2",
+    profile: Annotated[Optional[str], typer.Option(
+        "--profile", help="Topic profile: a name under pipelines/profiles/ or a .toml path "
+                          "(default: `profile` of the pipeline TOML, xtion_openni2).")] = None,
     recover: Annotated[bool, typer.Option(
         "--recover", help="Read the complete messages of a truncated recording.")] = False,
     config: Annotated[Optional[Path], typer.Option(
-        "--config", help="Pipeline TOML whose [sync] table sets the tolerances.")] = None,
+        "--config", help="Pipeline TOML: its `profile` and [sync] tolerances.")] = None,
     check: Annotated[bool, typer.Option(
         "--check", help="Decode every message; the first one that cannot be decoded is an error.")] = False,
 ) -> None:
@@ -33,7 +34,9 @@ def inspect_cmd(
     from interseg_cli.io.summary import summarize
     from interseg_cli.io.sync import load_sync_config
 
-    prof = load_profile(profile)
+    from interseg_cli.config import load_toml
+
+    prof = load_profile(profile or load_toml(config).get("profile"))
     sync = load_sync_config(config)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", TruncationWarning)
