@@ -54,7 +54,7 @@ def run_episodes(
     policy: str,
     episodes: int,
     seed: int,
-    objects: tuple[int, int],
+    objects: tuple[int, int] | None,
     max_actions: int,
     record_dir: Path | None = None,
     record: Path | None = None,
@@ -159,7 +159,7 @@ def run_episodes(
         "interseg_version": __version__,
         "policy": policy,
         "seed": seed,
-        "objects": list(objects),
+        "objects": list(objects if objects is not None else cfg.objects),
         "max_actions": max_actions,
         "noise": noise,
         "sim_config_hash": config_hash(cfg),
@@ -182,7 +182,8 @@ def drive_robot_cmd(
     policy: Annotated[str, typer.Option("--policy", help="expert | random | heuristic | maxent")] = "expert",
     episodes: Annotated[int, typer.Option("--episodes", help="Number of episodes.")] = 1,
     seed: Annotated[int, typer.Option("--seed", help="Seed of the run (scenes, policies, noise).")] = 0,
-    objects: Annotated[str, typer.Option("--objects", help="Objects per scene, MIN-MAX.")] = "3-8",
+    objects: Annotated[Optional[str], typer.Option(
+        "--objects", help="Objects per scene, MIN-MAX (default: [sim] objects, 3-8).")] = None,
     max_actions: Annotated[int, typer.Option("--max-actions", help="Actions per episode at most.")] = 10,
     record_dir: Annotated[Optional[Path], typer.Option(
         "--record-dir", help="Write episode_<seed>_<k>.mcap per episode here.")] = None,
@@ -209,7 +210,7 @@ def drive_robot_cmd(
     if record_dir is not None and record is not None:
         raise ConfigError("give either --record-dir DIR or --record OUT.mcap, not both")
     os.environ.setdefault("MUJOCO_GL", "egl")
-    lo_hi = parse_objects(objects)
+    lo_hi = parse_objects(objects) if objects is not None else None
     err = Console(stderr=True)
     with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
                   console=err, transient=True) as progress:

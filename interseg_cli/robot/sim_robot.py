@@ -37,7 +37,8 @@ def _optical_rotation(pos: np.ndarray, target: np.ndarray) -> np.ndarray:
 class SimRobot:
     """A seeded simulated scene exposing the Robot protocol plus ground-truth accessors.
 
-    ``objects`` overrides ``config.objects``; ``noise`` False renders ideal depth (for tests).
+    ``objects`` overrides ``config.objects`` (default (3, 8)); ``noise`` False renders ideal
+    depth (for tests).
     ``episode`` offsets the stamps so episodes recorded into one file do not overlap.
     """
 
@@ -45,13 +46,13 @@ class SimRobot:
         self,
         seed: int,
         *,
-        objects: tuple[int, int] = (3, 8),
+        objects: tuple[int, int] | None = None,
         config: SimConfig | None = None,
         noise: bool = True,
         episode: int = 0,
     ) -> None:
         cfg = config if config is not None else load_sim_config()
-        self.config = cfg.with_objects(tuple(objects))
+        self.config = cfg.with_objects(tuple(objects)) if objects is not None else cfg
         self.seed = int(seed)
         self.noise = bool(noise and self.config.noise)
         self.scene = build_scene(self.seed, self.config)
