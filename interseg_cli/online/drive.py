@@ -35,6 +35,43 @@ def as_recorded(obs: Observation) -> Observation:
     return replace(obs, depth=depth_to_metres(Image(obs.stamp_ns, "", "16UC1", mm)))
 
 
+class RecordedView:
+    """``obs -> obs`` as its recording reads back: depth quantised (:func:`as_recorded`) and, for
+    a robot publishing TF (``transforms(static)``, as the recorder writes it), the camera poses
+    looked up through a TF buffer like ``io.episode.load_episode`` does. The robot's own matrices
+    differ from those in the last bit (quaternion round trip, ~1e-16); with this, the live loop and
+    its replay perceive bit-identical inputs, so parity does not rest on perception being
+    insensitive to rounding."""
+
+    def __init__(self, robot: Any) -> None:
+        self._transforms = getattr(robot, "transforms", None)
+        self.tf = None
+        if callable(self._transforms):
+            from interseg_cli.io.tf import TfBuffer
+
+            self.tf = TfBuffer(self._transforms(True))
+
+    def _pose(self, base: str, frame: str, stamp: int) -> np.ndarray | None:
+        if self.tf is None or not frame or not self.tf.can_transform(base, frame, stamp):
+            return None
+        return self.tf.lookup(base, frame, stamp)
+
+    def __call__(self, obs: Observation) -> Observation:
+        out = as_recorded(obs)
+        if self.tf is None:
+            return out
+        self.tf.add(self._transforms(False))  # type: ignore[misc]
+        changes: dict[str, Any] = {}
+        T = self._pose(obs.base_frame, obs.camera_info.frame_id, obs.stamp_ns)
+        if T is not None:
+            changes["base_T_camera"] = T
+        if obs.bumblebee is not None and obs.base_T_bumblebee is not None:
+            Tb = self._pose(obs.base_frame, obs.bumblebee.frame_id, obs.stamp_ns)
+            if Tb is not None:
+                changes["base_T_bumblebee"] = Tb
+        return replace(out, **changes) if changes else out
+
+
 def outcome(last: Observation, stopped_because: str) -> str:
     """``cleared`` / ``singulated`` by ground truth (as the demonstrations report it), else why
     the loop stopped."""
@@ -98,7 +135,7 @@ def drive_online(
     label = policy_label(policy, adapt)
     actor = recorder if recorder is not None else robot
     source = RobotSource(actor, policy=label, episode=episode, push_distance=cfg.push_distance,
-                         recorder=recorder, prepare=as_recorded)
+                         recorder=recorder, prepare=RecordedView(actor))
     observers: list[Any] = []
     viz = None
     if rrd is not None:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from interseg_cli.io.types import PRIMITIVES, Episode
+from interseg_cli.io.types import PRIMITIVES
 from interseg_cli.online.config import OnlineConfig
 from interseg_cli.online.loop import OnlineLoop
 from interseg_cli.online.policies import HeuristicChooser

@@ -155,3 +155,31 @@ def test_subsample_tracking_frames_keeps_last_and_order() -> None:
     assert len(out) == 6 and out[-1] == 12 and out == sorted(out)
     assert subsample(frames[:3], 6) == [0, 1, 2]  # type: ignore[arg-type]
     assert subsample(frames, 0) == []  # type: ignore[arg-type]
+
+
+def test_recorded_view_reads_poses_back_through_tf() -> None:
+    from interseg_cli.io.geometry import matrix_to_quat
+    from interseg_cli.io.tf import TfBuffer
+    from interseg_cli.io.types import CameraInfo, Observation, Transform
+    from interseg_cli.online.drive import RecordedView
+
+    R = np.array([[0.0, -1, 0], [0.6, 0, -0.8], [0.8, 0, 0.6]])  # not exactly representable
+    statics = [Transform(0, "base_link", "head", np.array([0.1, 0.2, 1.3]),
+                         matrix_to_quat(R), True),
+               Transform(0, "head", "cam", np.array([0.0, 0.05, 0.0]), matrix_to_quat(R.T), True)]
+
+    class Bot:
+        def transforms(self, static: bool):
+            return statics if static else []
+
+    info = CameraInfo(5, "cam", 2, 2, "plumb_bob", np.eye(3), np.zeros(5), np.eye(3),
+                      np.zeros((3, 4)))
+    raw = Observation(5, np.zeros((2, 2, 3), np.uint8), np.array([[0.5004, np.nan], [0.0, 1.23456]],
+                      np.float32), info, np.eye(4))
+    out = RecordedView(Bot())(raw)
+    expected = TfBuffer(statics).lookup("base_link", "cam", 5)
+    np.testing.assert_array_equal(out.base_T_camera, expected)
+    assert out.depth[0, 0] == np.float32(500) * np.float32(0.001)  # mm grid, as read back
+    assert np.isnan(out.depth[0, 1]) and np.isnan(out.depth[1, 0])
+    # a robot without TF keeps its pose (the recording then has none either)
+    assert np.array_equal(RecordedView(object())(raw).base_T_camera, np.eye(4))

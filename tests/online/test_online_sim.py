@@ -24,7 +24,7 @@ def recorded(tmp_path_factory):
     d = tmp_path_factory.mktemp("sim")
     w = box_weights(0).save(d / "w.json")
     rec_path = d / "run.mcap"
-    robot = SimRobot(9001, objects=(3, 4))
+    robot = SimRobot(3736078279, objects=(4, 6))
     writer = RecordingWriter(rec_path)
     try:
         rep = drive_online(robot, policy="maxent", weights=w, adapt=True, max_actions=3,
@@ -59,3 +59,7 @@ def test_replay_of_a_maxent_recording_reproduces_its_decisions(recorded, tmp_pat
     assert rep["parity"]["max_probability_difference"] < 1e-9
     assert rep["weights"]["final_row_norms"] == pytest.approx(live["weights"]["final_row_norms"])
     assert "decisions equal the recorded ones" in res.output
+    # not only the decisions: the whole loop state is the same at every step
+    for a, b in zip(live["steps"], rep["steps"]):
+        assert a["queue"] == b["queue"] and a["reward"] == b["reward"] and a["popped"] == b["popped"]
+    assert rep["segmentation"]["before"] == live["segmentation"]["before"]
