@@ -10,6 +10,7 @@ Generator owned by the caller, so a recording is reproducible from its seed.
 from __future__ import annotations
 
 import os
+import weakref
 from dataclasses import dataclass
 
 import numpy as np
@@ -20,23 +21,16 @@ from interseg_cli.sim.config import SimConfig
 
 
 def ensure_gl_backend() -> str:
-    """Pick MuJoCo's headless GL: $MUJOCO_GL if set, else EGL, falling back to OSMesa."""
+    """Pick MuJoCo's headless GL before mujoco is imported: $MUJOCO_GL if set, else EGL when
+    libEGL loads, else OSMesa. (MuJoCo reads the variable once, at import.)"""
     backend = os.environ.get("MUJOCO_GL")
-    if backend:
-        os.environ.setdefault("PYOPENGL_PLATFORM", backend)
-        return backend
-    for candidate in ("egl", "osmesa"):
-        os.environ["MUJOCO_GL"] = candidate
-        os.environ["PYOPENGL_PLATFORM"] = candidate
-        try:
-            import mujoco  # noqa: F401  (the backend is chosen at first context creation)
+    if not backend:
+        import ctypes.util
 
-            from mujoco import gl_context  # noqa: F401
-
-            return candidate
-        except Exception:  # noqa: BLE001 - try the next backend
-            continue
-    raise SimError("no headless OpenGL backend: neither EGL nor OSMesa could be loaded")
+        backend = "egl" if ctypes.util.find_library("EGL") else "osmesa"
+        os.environ["MUJOCO_GL"] = backend
+    os.environ.setdefault("PYOPENGL_PLATFORM", backend)
+    return backend
 
 
 def xtion_info(cfg: SimConfig, stamp_ns: int = 0) -> CameraInfo:
@@ -111,6 +105,11 @@ def ideal_depth(depth: np.ndarray, cfg: SimConfig) -> np.ndarray:
     return np.where(ok, z, np.nan).astype(np.float32)
 
 
+def _close_all(*renderers) -> None:
+    for r in renderers:
+        r.close()
+
+
 @dataclass
 class XtionFrame:
     """One rendered Xtion view: rgb (H, W, 3) uint8, depth (H, W) float32 m (NaN = none),
@@ -137,6 +136,8 @@ class Cameras:
             self._bb = mujoco.Renderer(model, bh, bw)
         except Exception as err:  # noqa: BLE001 - GL failures surface as many exception types
             raise SimError(f"cannot create an offscreen renderer ({os.environ.get('MUJOCO_GL')}): {err}") from err
+        # close the GL contexts at exit even if the owner forgets (OSMesa complains otherwise)
+        self._finalizer = weakref.finalize(self, _close_all, self._xtion, self._bb)
         # segmentation id -> object id lookup (geoms only; everything else is 0)
         self._geom_object = np.concatenate([geom_object.astype(np.uint16), [0]])
         self._K = xtion_info(cfg).K
@@ -206,5 +207,4 @@ class Cameras:
         return self._bb.render().copy()
 
     def close(self) -> None:
-        self._xtion.close()
-        self._bb.close()
+        self._finalizer()
