@@ -123,6 +123,9 @@ def drive_online(
 
     cfg = config or load_online_config(pipeline)
     cfg = replace(cfg, max_actions=int(max_actions))
+    robot_push = getattr(getattr(robot, "config", None), "push_distance", None)
+    if isinstance(robot_push, (int, float)) and robot_push > 0:
+        cfg = replace(cfg, push_distance=float(robot_push))  # what the robot really pushes
     chooser = make_chooser(policy, cfg)
     if policy == "maxent" and weights is None:
         raise ConfigError("--policy maxent needs --weights W.json (from `interseg train-maxent`)")

@@ -212,7 +212,6 @@ class OnlineLoop:
                 new = self.queue.push(g, key=key if i == 0 else None,
                                       parent=-1 if i == 0 else key,
                                       actions=entry.actions if i == 0 else 0)
-                new.history = entry.history + new.history if i == 0 else new.history
                 if not was_queued and self.queue.in_queue(new.key) and key != acted:
                     # a popped hypothesis stays popped unless it was split by the action
                     if len(kids) == 1:

@@ -7,7 +7,7 @@ Rigid graphs (structure unchanged by an action on them) leave the queue as objec
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -40,7 +40,6 @@ class QueueEntry:
     locations: np.ndarray
     actions: int = 0
     parent: int = -1
-    history: list[float] = field(default_factory=list)  # spectral norm after each update
 
     @property
     def spectral_norm(self) -> float:
@@ -72,7 +71,6 @@ class GraphQueue:
         else:
             self._next_key = max(self._next_key, key + 1)
         entry = QueueEntry(key, graph, graph_locations(graph), actions=actions, parent=parent)
-        entry.history.append(graph.spectral_norm())
         self._entries.pop(key, None)
         self.hypotheses.pop(key, None)
         if len(graph.vertices) < 2 or len(graph.edges) == 0:
@@ -80,11 +78,6 @@ class GraphQueue:
         else:
             self._entries[key] = entry
         return entry
-
-    def new_key(self) -> int:
-        key = self._next_key
-        self._next_key += 1
-        return key
 
     def order(self) -> list[QueueEntry]:
         """Entries, highest priority first (ties: lower key first, so the order is stable)."""
