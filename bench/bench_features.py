@@ -101,7 +101,8 @@ def _job_rows(quick: bool) -> list[dict]:
     from interseg_cli.features.job import JobSettings, run_pool
     from interseg_cli.features.textons import TextonCodebook
 
-    fixtures = sorted(p for p in (REPO / "fixtures" / "bags").glob("*") if not p.name.startswith("."))
+    fix = REPO / "fixtures" / "bags"
+    fixtures = sorted([*fix.glob("*.mcap"), *fix.glob("*.bag"), *(m.parent for m in fix.glob("*/metadata.yaml"))])
     if fixtures:
         paths, loader, what = [str(p) for p in fixtures[: 2 if quick else None]], None, "fixture recordings"
     else:
