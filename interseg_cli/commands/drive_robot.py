@@ -121,14 +121,25 @@ def run_episodes(
                     rep = driver(robot, policy=policy, weights=weights, adapt=adapt, max_actions=max_actions,
                                  seed=s, episode=k, recorder=recorder, rrd=ep_rrd)
                 else:
-                    if ep_rrd is not None:
-                        raise ConfigError("--rrd is written by the online loop: use it with --policy heuristic|maxent")
                     rng = np.random.default_rng(np.random.SeedSequence([int(seed), k, 1]))
-                    rep = run_demo_episode(
-                        robot, make_policy(policy, cfg.table_center[2]), max_actions=max_actions, rng=rng,
-                        episode=k, recorder=recorder,
-                        on_step=(lambda i: progress.advance(step_task)) if progress is not None else None,
-                    )
+                    viz = None
+                    if ep_rrd is not None:
+                        from interseg_cli.viz.rerun_log import RerunLog
+
+                        viz = RerunLog(ep_rrd, recording_id=f"{policy}-{seed}-{k}")
+                    try:
+                        rep = run_demo_episode(
+                            robot, make_policy(policy, cfg.table_center[2]), max_actions=max_actions, rng=rng,
+                            episode=k, recorder=recorder, viz=viz,
+                            on_step=(lambda i: progress.advance(step_task)) if progress is not None else None,
+                        )
+                    except BaseException as err:
+                        if viz is not None:
+                            viz.__exit__(type(err), err, err.__traceback__)
+                        raise
+                    if viz is not None:
+                        viz.close()
+                        rep["rrd"] = str(ep_rrd)
             except BaseException:
                 if writer is not None and writer is not shared:
                     writer.abort()

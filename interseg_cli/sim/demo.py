@@ -31,10 +31,12 @@ def run_demo_episode(
     episode: int,
     recorder: Any = None,
     on_step: Callable[[int], None] | None = None,
+    viz: Any = None,
 ) -> dict[str, Any]:
     """Drive ``robot`` (a SimRobot, or a RecordingRobot around one) for one episode.
 
-    Returns the report entry: actions (primitive, target, object, success, label, message),
+    ``viz`` (an :class:`interseg_cli.viz.rerun_log.RerunLog`) receives every view, frame and
+    action. Returns the report entry: actions (primitive, target, object, success, label, message),
     the number of objects, touching pairs at the start and end, and the outcome
     (``singulated``, ``cleared`` or ``max_actions``).
     """
@@ -42,6 +44,10 @@ def run_demo_episode(
     push_distance = float(robot.config.push_distance)
     obs = actor.observe()
     start_pairs = int(len(obs.contacts.pairs))
+    frame = 0
+    if viz is not None:
+        viz.log_observation(obs, frame=frame)
+        viz.log_scalars("ground_truth", {"touching_pairs": start_pairs})
     actions: list[dict[str, Any]] = []
     outcome = "max_actions"
     for step in range(max_actions):
@@ -76,6 +82,14 @@ def run_demo_episode(
         )
         if recorder is not None:
             recorder.write_action(event)
+        if viz is not None:
+            for f in res.frames:
+                frame += 1
+                viz.log_observation(f, frame=frame)
+            viz.set_step(step)
+            viz.log_scalars("ground_truth", {"touching_pairs": len(after.pairs), "label": label})
+            viz.log_text(f"step {step}: {prim} object {obj} -> success {res.success}, label {label}"
+                         + (f" ({res.message})" if res.message else ""))
         actions.append({
             "step": step, "primitive": prim, "target": [round(float(v), 4) for v in target],
             "target_object": int(obj), "success": bool(res.success), "label": int(label),

@@ -114,7 +114,7 @@ def test_expert_pushes_max_degree_object_away_from_neighbours() -> None:
         (["--record-dir", "x", "--record", "y.mcap"], "not both"),
         (["--record", "out.txt"], "must end in .mcap or .bag"),
         (["--policy", "maxent"], "--weights"),
-        (["--policy", "random", "--rrd", "o.rrd", "--max-actions", "0"], "--rrd"),
+        (["--policy", "random", "--rrd", "o.txt", "--max-actions", "0"], ".rrd"),
     ],
 )
 def test_user_errors_exit_2_with_one_line(tmp_path: Path, args: list[str], match: str, monkeypatch) -> None:
@@ -136,3 +136,11 @@ def test_ros1_bag_with_no_motion_frames(tmp_path: Path) -> None:
     counts = {t["name"]: t["count"] for t in info["topics"]}
     assert counts["/interseg/action"] == 1 and counts["/camera/rgb/image_raw"] == 2  # before, after
     assert "/bumblebee/left/image_rect_color" not in counts
+
+
+def test_expert_episode_rerun_log(tmp_path: Path) -> None:
+    out = tmp_path / "ep.rrd"
+    res = runner.invoke(app, ["drive-robot", "--policy", "expert", "--seed", "3", "--objects", "3-3",
+                              "--max-actions", "1", "--no-motion-frames", "--rrd", str(out)])
+    assert res.exit_code == 0, res.output
+    assert out.exists() and out.stat().st_size > 10_000
