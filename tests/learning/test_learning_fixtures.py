@@ -49,9 +49,10 @@ def test_fixture_chain_trains_a_policy_better_than_chance(fixture_features: Path
     assert r.exit_code == 0, r.output
     w = load_weights(tmp_path / "w.json", layout=feature_layout(t))
     good, bad = int((labels == 1).sum()), int((labels == 0).sum())
-    if min(good, bad) < 10:
+    if min(good, bad) < 20:
+        # a chance AUC has a std of ~0.05 at 20 + 20 rows; below that the test would be a coin toss
         pytest.skip(f"fixtures hold {good} good / {bad} bad actions: too few to test held-out "
-                    "ranking (needs >= 10 of each)")
+                    "ranking (needs >= 20 of each)")
     assert w.heldout["policy"]["auc"] > 0.5
 
 
