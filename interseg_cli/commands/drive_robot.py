@@ -194,13 +194,13 @@ def drive_robot_cmd(
     episodes: Annotated[int, typer.Option("--episodes", help="Number of episodes.")] = 1,
     seed: Annotated[int, typer.Option("--seed", help="Seed of the run (scenes, policies, noise).")] = 0,
     objects: Annotated[Optional[str], typer.Option(
-        "--objects", help="Objects per scene, MIN-MAX (default: [sim] objects, 3-8).")] = None,
+        "--objects", help="Objects per scene, MIN-MAX (default: the \\[sim] table, 3-8).")] = None,
     max_actions: Annotated[int, typer.Option("--max-actions", help="Actions per episode at most.")] = 10,
     record_dir: Annotated[Optional[Path], typer.Option(
         "--record-dir", help="Write episode_<seed>_<k>.mcap per episode here.")] = None,
     record: Annotated[Optional[Path], typer.Option(
         "--record", help="Write all episodes to one recording (.mcap ROS2 or .bag ROS1).")] = None,
-    rrd: Annotated[Optional[Path], typer.Option("--rrd", help="Rerun .rrd of the online loop.")] = None,
+    rrd: Annotated[Optional[Path], typer.Option("--rrd", help="Rerun .rrd log of the episode(s).")] = None,
     report: Annotated[Optional[Path], typer.Option("--report", help="JSON report to write.")] = None,
     weights: Annotated[Optional[Path], typer.Option("--weights", help="Weights JSON (maxent).")] = None,
     no_adapt: Annotated[bool, typer.Option("--no-adapt", help="maxent: no feature-gradient update.")] = False,
@@ -209,7 +209,7 @@ def drive_robot_cmd(
     no_bumblebee: Annotated[bool, typer.Option("--no-bumblebee", help="Do not record the Bumblebee2.")] = False,
     no_motion_frames: Annotated[bool, typer.Option(
         "--no-motion-frames", help="Record only the settled views, no 10 Hz frames during primitives.")] = False,
-    config: Annotated[Optional[Path], typer.Option("--config", help="Pipeline TOML ([sim] table).")] = None,
+    config: Annotated[Optional[Path], typer.Option("--config", help="Pipeline TOML (its \\[sim] table).")] = None,
 ) -> None:
     """Run simulated episodes with a policy, record them, print a summary."""
     from rich.console import Console
@@ -224,7 +224,7 @@ def drive_robot_cmd(
     lo_hi = parse_objects(objects) if objects is not None else None
     err = Console(stderr=True)
     with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
-                  console=err, transient=True) as progress:
+                  console=err, transient=True, disable=not err.is_terminal) as progress:
         result = run_episodes(
             policy=policy, episodes=episodes, seed=seed, objects=lo_hi, max_actions=max_actions,
             record_dir=record_dir, record=record, rrd=rrd, weights=weights, adapt=not no_adapt,
