@@ -112,9 +112,18 @@ def _job_rows(quick: bool) -> list[dict]:
     res = run_pool(paths, settings, jobs=1)
     dt = time.perf_counter() - t
     events = sum(len(r.rows) for r in res)
-    return [{"metric": f"extract-features job over {len(paths)} {what}", "value": events / dt,
+    rows = [{"metric": f"extract-features job over {len(paths)} {what}", "value": events / dt,
              "unit": "events/s", "baseline": None, "ratio": None,
              "note": f"{events} events in {dt:.1f} s, --jobs 1, including loading and perception"}]
+    if loader is None and len(paths) > 1 and not quick:  # the pool needs importable loaders
+        t = time.perf_counter()
+        res2 = run_pool(paths, settings, jobs=2)
+        dt2 = time.perf_counter() - t
+        ev2 = sum(len(r.rows) for r in res2)
+        rows.append({"metric": "  same, --jobs 2", "value": ev2 / dt2, "unit": "events/s",
+                     "baseline": events / dt, "ratio": (ev2 / dt2) / (events / dt),
+                     "note": f"{ev2} events in {dt2:.1f} s; baseline = --jobs 1 (2 cores, shared)"})
+    return rows
 
 
 def run(quick: bool = False) -> dict:
