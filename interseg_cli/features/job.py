@@ -192,7 +192,8 @@ def extract_recording(path: str, settings: JobSettings) -> RecordingResult:
     try:
         episode = _load(path, settings)
     except MissingTopicError as err:
-        res.skipped = f"missing stream: {err}"
+        msg = str(err)
+        res.skipped = f"missing stream: {msg[len(path) + 2:] if msg.startswith(path + ': ') else msg}"
         return res
     if not episode.actions:
         res.skipped = "no ActionEvents"

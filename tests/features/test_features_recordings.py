@@ -122,3 +122,16 @@ def test_simulated_recordings_end_to_end(tmp_path):
         assert np.isfinite(r["features"]).all() and np.isfinite(r["target_features"]).all()
         assert r["gt_pairs_before"] is not None and r["gt_singulated_before"] is not None
         assert r["clusters_before"] >= 1 and r["graph_vertices"] >= 1
+
+
+def test_real_bags_without_rgbd_are_reported_and_skipped(real_bags, tmp_path):
+    from interseg_cli.cli import app
+
+    bag = real_bags / "kinect_pointcloud_track_me.bag"
+    out = tmp_path / "f.parquet"
+    r = CliRunner().invoke(app, ["extract-features", str(bag), "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    assert f"skipped {bag}: missing stream: no depth image" in r.output
+    assert read_rows(out) == []
+    r = CliRunner().invoke(app, ["extract-features", str(bag), "--out", str(out), "--strict", "--force"])
+    assert r.exit_code == 2 and f"error: {bag}: missing stream" in r.output
