@@ -1,12 +1,12 @@
 #!/usr/bin/env bash
 # `make train`: fixtures -> extract-features -> label --from-ground-truth -> train-maxent.
 # Ends with $OUT/weights.json and the per-primitive table. Outputs under $1 (default out/train).
-# Env: INTERSEG (the CLI), FIXTURES (recordings folder), CV (folds for lambda; 0 = config lambda).
+# Env: INTERSEG (the CLI), FIXTURES (recordings folder), CV (K-fold CV for lambda; default 0 = config lambda).
 set -euo pipefail
 OUT=${1:-out/train}
 BIN=${INTERSEG:-.venv/bin/interseg}
 FIX=${FIXTURES:-fixtures/bags}
-CV=${CV:-3}
+CV=${CV:-0}   # 0: [learning] lam; on ~70 demonstrations CV picks a lambda that zeroes every weight
 mkdir -p "$OUT"
 shopt -s nullglob
 recordings() { RECS=("$FIX"/*.mcap "$FIX"/*.bag); for d in "$FIX"/*/; do
