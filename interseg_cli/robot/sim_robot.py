@@ -71,6 +71,7 @@ class SimRobot:
         right, up, fwd = camera_axes(head, look)
         self._R_head = np.stack([fwd, -right, up], axis=1)  # x forward, y left, z up (pitched)
         self._closed = False
+        self._views = 0  # Observation.index: views rendered so far, frames included
 
     # -- protocol ------------------------------------------------------------------------------
     @property
@@ -114,7 +115,9 @@ class SimRobot:
             base_frame=BASE,
             instances=frame.instances,
             contacts=contacts_message(self.scene, self.present, stamp, BASE),
+            index=self._views,
         )
+        self._views += 1
         if bumblebee:
             obs.bumblebee = Image(stamp, BUMBLEBEE, "rgb8", cams.render_bumblebee(self.scene.data))
             obs.bumblebee_info = bumblebee_info(self.config, stamp)

@@ -60,8 +60,8 @@ def run_demo_episode(
             break
         prim, target, obj = policy.choose(obs, robot, rng)
         res = actor.execute(prim, np.asarray(target, float))
-        if hasattr(policy, "feedback"):
-            policy.feedback(prim, obj, bool(res.success))
+        if hasattr(policy, "feedback"):  # an empty grasp changed nothing: do not repeat it
+            policy.feedback(prim, obj, bool(res.success) and (prim != "grasp" or bool(res.removed_object)))
         obs = res.frames[-1] if res.frames else actor.observe()
         after = obs.contacts
         label = ground_truth_label(before, after, obj) if res.success else 0
