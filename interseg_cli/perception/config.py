@@ -54,18 +54,20 @@ class PerceptionConfig:
     flow_scale: float = 0.5  # flow computed on images resized by this factor
     farneback_pyr_scale: float = 0.5
     farneback_levels: int = 3
-    farneback_winsize: int = 15
+    farneback_winsize: int = 9
     farneback_iterations: int = 3
     farneback_poly_n: int = 5
     farneback_poly_sigma: float = 1.2
+    flow_warm_start: bool = True  # start each frame's flow from the previous one
     occlusion_margin: float = 0.03  # a pixel this much nearer than its vertex is occluded
     min_visible_share: float = 0.3  # vertices less visible than this hold still for a frame
     # --- matching (Hungarian on Bhattacharyya, gated in 3-D) ---
     match_bhattacharyya_max: float = 0.6
-    match_distance_max: float = 0.05
+    match_distance_max: float = 0.10
     match_distance_weight: float = 2.0  # cost += weight * 3-D distance (metres): breaks ties
-    motion_threshold: float = 0.03  # endpoints whose 3-D motions differ by more: dynamic edge
-    motion_threshold_px: float = 6.0  # ... or whose tracked 2-D motions differ by more pixels
+    match_merged: bool = True  # leftover old vertices join their best, already taken partner
+    motion_threshold: float = 0.03  # ends whose 3-D separation changes by more: dynamic edge
+    motion_threshold_px: float = 10.0  # ... or whose tracked 2-D separation changes by more px
     require_touching: bool = False  # also call an edge dynamic when the matched ends stop touching
 
     def __post_init__(self) -> None:

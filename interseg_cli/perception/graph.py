@@ -70,7 +70,8 @@ def build_graphs(
     superpixels: np.ndarray,
     config: PerceptionConfig,
 ) -> list[SceneGraph]:
-    """One SceneGraph per cluster (in cluster id order) from the superpixel image.
+    """One SceneGraph per cluster with superpixels (in cluster id order; ``graph.cluster`` is the
+    cluster id) from the superpixel image.
 
     Vertices carry flat pixel indices, bbox, robust 3-D centroid (median) and extent (5-95th
     percentile range), and the hue-sat histogram used for matching.
@@ -133,7 +134,7 @@ def build_graphs(
         e = pos_in_graph[pairs[sel]]
         e = np.sort(e, axis=1)
         g.edges = e[np.lexsort((e[:, 1], e[:, 0]))] if len(e) else np.zeros((0, 2), dtype=np.int64)
-    return graphs
+    return [g for g in graphs if g.vertices]
 
 
 def graph_components(graph: SceneGraph) -> np.ndarray:

@@ -2,8 +2,8 @@
 
 One-to-one assignment (Hungarian, scipy) on the Bhattacharyya distance ``-log sum sqrt(p q)`` of
 appearance histograms plus a small 3-D distance term, gated by ``match_bhattacharyya_max`` and
-``match_distance_max``. An old edge is *dynamic* when its matched ends moved apart (different 2-D
-or 3-D motion, different observed clusters); graphs with a dynamic edge changed, the rest are
+``match_distance_max``. An old edge is *dynamic* when its matched ends moved apart (their 3-D or
+tracked 2-D separation changed: rigid motion preserves it; or different observed clusters); graphs with a dynamic edge changed, the rest are
 rigid. ``update_graphs`` removes dynamic edges and splits graphs that separated.
 """
 
@@ -28,8 +28,10 @@ Key = tuple[int, int]  # (graph index, vertex position)
 class GraphMatch:
     """Correspondence between the old (predicted) graphs and the observed graphs.
 
-    ``matches``: list of ((old graph, old pos), (new graph, new pos)); ``appeared``: observed
-    vertices without a partner; ``disappeared``: old vertices without one; ``edge_state[g]``
+    ``matches``: list of ((old graph, old pos), (new graph, new pos)), one-to-one; ``merged``:
+    old vertices left over by the one-to-one assignment whose best feasible partner is already
+    taken (re-segmentation joined two superpixels: many-to-one); ``appeared``: observed
+    vertices without a partner; ``disappeared``: old vertices with neither; ``edge_state[g]``
     (E_g,) int EDGE_* per edge of old graph g; ``changed[g]`` True when graph g lost an edge;
     ``distances``: Bhattacharyya distance of each match.
     """
@@ -40,10 +42,17 @@ class GraphMatch:
     edge_state: list[np.ndarray]
     changed: list[bool]
     distances: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    merged: list[tuple[Key, Key]] = field(default_factory=list)
 
     @property
     def mapping(self) -> dict[Key, Key]:
+        """One-to-one matches, old key -> new key."""
         return dict(self.matches)
+
+    @property
+    def mapping_all(self) -> dict[Key, Key]:
+        """Matches plus merged vertices, old key -> new key (what edges are judged on)."""
+        return {**dict(self.merged), **dict(self.matches)}
 
     @property
     def dynamic(self) -> list[np.ndarray]:
@@ -71,6 +80,7 @@ def match(prediction: Prediction, observed: PerceivedScene, config: PerceptionCo
     new_verts = [observed.graphs[gi].vertices[vi] for gi, vi in new_keys]
     n, m = len(prediction.keys), len(new_keys)
     matches: list[tuple[Key, Key]] = []
+    merged: list[tuple[Key, Key]] = []
     dists: list[float] = []
     if n and m:
         Q = np.stack([v.hist for v in new_verts])
@@ -81,15 +91,26 @@ def match(prediction: Prediction, observed: PerceivedScene, config: PerceptionCo
         ok &= np.isfinite(D)
         cost = np.where(ok, B + cfg.match_distance_weight * np.nan_to_num(D), 1e6)
         rows, cols = linear_sum_assignment(cost)
+        taken = np.zeros(n, dtype=bool)
         for r, c in zip(rows, cols):
             if ok[r, c]:
                 matches.append((prediction.keys[r], new_keys[c]))
                 dists.append(float(B[r, c]))
-    matched_old = {a for a, _ in matches}
+                taken[r] = True
+        if cfg.match_merged:
+            for r in np.flatnonzero(~taken & ok.any(axis=1)):
+                merged.append((prediction.keys[r], new_keys[int(np.argmin(cost[r]))]))
+    matched_old = {a for a, _ in matches} | {a for a, _ in merged}
     matched_new = {b for _, b in matches}
-    mapping = dict(matches)
+    mapping = {**dict(merged), **dict(matches)}
+    strict = dict(matches)
     old = prediction.scene
     disp = {k: prediction.displacement[i] for i, k in enumerate(prediction.keys)}
+    w = old.superpixels.shape[1]
+    centre2d = {
+        (gi, vi): np.array([np.mean(v.pixels % w), np.mean(v.pixels // w)])
+        for gi, g in enumerate(old.graphs) for vi, v in enumerate(g.vertices)
+    }
     new_vertex = {k: v for k, v in zip(new_keys, new_verts)}
     new_adj = [_edge_set(g) for g in observed.graphs]
     edge_state: list[np.ndarray] = []
@@ -101,13 +122,24 @@ def match(prediction: Prediction, observed: PerceivedScene, config: PerceptionCo
             if ka not in mapping or kb not in mapping:
                 continue
             na, nb = mapping[ka], mapping[kb]
-            moved3 = (new_vertex[na].centroid - g.vertices[a].centroid) - (
-                new_vertex[nb].centroid - g.vertices[b].centroid)
-            moved2 = disp[ka] - disp[kb]
+            # rigid motion preserves distances: compare the ends' separation before and after
+            # (3-D: observed centroids; 2-D: tracked image positions), so a rotating object
+            # keeps its edges while two objects moving apart lose theirs
+            sep0 = np.linalg.norm(g.vertices[a].centroid - g.vertices[b].centroid)
+            sep1 = np.linalg.norm(new_vertex[na].centroid - new_vertex[nb].centroid)
+            moved3 = abs(sep1 - sep0) if np.isfinite(sep0) and np.isfinite(sep1) else 0.0
+            c2a, c2b = centre2d[ka], centre2d[kb]
+            moved2 = abs(np.linalg.norm((c2a + disp[ka]) - (c2b + disp[kb])) - np.linalg.norm(c2a - c2b))
+            # a merged end's observed centroid is that of a bigger superpixel: its 3-D motion
+            # says nothing; two ends merged into one superpixel lie on one surface
+            one_to_one = ka in strict and kb in strict
+            if na == nb:
+                state[ei] = EDGE_RIGID
+                continue
             apart = (
                 na[0] != nb[0]
-                or bool(np.linalg.norm(moved3) > cfg.motion_threshold)
-                or bool(np.linalg.norm(moved2) > cfg.motion_threshold_px)
+                or (one_to_one and bool(moved3 > cfg.motion_threshold))
+                or bool(moved2 > cfg.motion_threshold_px)
                 or (cfg.require_touching and (min(na[1], nb[1]), max(na[1], nb[1])) not in new_adj[na[0]])
             )
             state[ei] = EDGE_DYNAMIC if apart else EDGE_RIGID
@@ -120,6 +152,7 @@ def match(prediction: Prediction, observed: PerceivedScene, config: PerceptionCo
         edge_state=edge_state,
         changed=changed,
         distances=np.asarray(dists),
+        merged=merged,
     )
 
 
@@ -137,7 +170,7 @@ def update_graphs(old_scene: PerceivedScene, match_: GraphMatch, observed: Perce
     """
     new_keys = [(gi, vi) for gi, g in enumerate(observed.graphs) for vi in range(len(g.vertices))]
     index = {k: i for i, k in enumerate(new_keys)}
-    mapping = match_.mapping
+    mapping = match_.mapping_all
     appeared = set(match_.appeared)
     edges: set[tuple[int, int]] = set()
     for gi, g in enumerate(old_scene.graphs):

@@ -55,6 +55,8 @@ def perceive(
         sp = compute_superpixels(obs.rgb, clusters, replace(cfg, superpixel_scale=1.0), use_skimage=True)
     else:
         sp = compute_superpixels(obs.rgb, clusters, cfg)
+    # pixels of dropped fragments leave their cluster too, so masks and vertices agree
+    clusters = np.where(sp >= 0, clusters, -1).astype(np.int32)
     t4 = time.perf_counter()
     t["superpixels"] = (t4 - t3) * 1e3
     graphs = build_graphs(obs.rgb, pts, clusters, sp, cfg)

@@ -111,7 +111,8 @@ def compact(labels: np.ndarray) -> np.ndarray:
 def superpixels(
     rgb: np.ndarray, cluster_labels: np.ndarray, config: PerceptionConfig, *, use_skimage: bool = False
 ) -> np.ndarray:
-    """(H, W) int32 superpixel ids inside the cluster masks (-1 elsewhere).
+    """(H, W) int32 superpixel ids inside the cluster masks (-1 elsewhere; isolated fragments
+    below ``min_superpixel_pixels`` are dropped, see the pipeline).
 
     ``rgb``: (H, W, 3) uint8; ``cluster_labels``: (H, W) int32 (-1 = no cluster). The
     segmentation runs once on the bounding box of all clusters, resized by ``superpixel_scale``.
@@ -139,6 +140,11 @@ def superpixels(
     # a cut-out piece of one segment can fall apart into pieces: split it into components
     joint = _split_components(joint)
     joint = merge_small(joint, np.where(cl >= 0, cl, -1), config.min_superpixel_pixels)
+    # what is still tiny is isolated from its cluster's other segments (depth speckle, a pixel
+    # touching only diagonally): dropped, it would only make a junk vertex
+    valid = joint >= 0
+    sizes = np.bincount(joint[valid], minlength=int(joint.max()) + 1 if valid.any() else 0)
+    joint = np.where(valid & (sizes[np.maximum(joint, 0)] >= config.min_superpixel_pixels), joint, -1)
     out = np.full(cluster_labels.shape, -1, dtype=np.int32)
     out[rs, cs] = compact(joint)
     return out

@@ -39,12 +39,16 @@ class Prediction:
     timings_ms: list[float] = field(default_factory=list)
 
 
-def farneback(prev_grey: np.ndarray, next_grey: np.ndarray, config: PerceptionConfig) -> np.ndarray:
-    """(h, w, 2) float32 Farneback flow between two grey images (OpenCV), at their resolution."""
+def farneback(
+    prev_grey: np.ndarray, next_grey: np.ndarray, config: PerceptionConfig, init: np.ndarray | None = None
+) -> np.ndarray:
+    """(h, w, 2) float32 Farneback flow between two grey images (OpenCV), at their resolution.
+    ``init``: the previous frame's flow as the starting estimate (motion is coherent)."""
+    flags = cv2.OPTFLOW_USE_INITIAL_FLOW if init is not None else 0
     return cv2.calcOpticalFlowFarneback(
-        prev_grey, next_grey, None, config.farneback_pyr_scale, config.farneback_levels,
-        config.farneback_winsize, config.farneback_iterations, config.farneback_poly_n,
-        config.farneback_poly_sigma, 0,
+        prev_grey, next_grey, None if init is None else init.copy(), config.farneback_pyr_scale,
+        config.farneback_levels, config.farneback_winsize, config.farneback_iterations,
+        config.farneback_poly_n, config.farneback_poly_sigma, flags,
     )
 
 
@@ -102,9 +106,11 @@ def track(
         raise PerceptionError(f"tracking got {len(frames)} frames but {len(depths)} depth images")
     if last_depth is None and depths is not None and len(depths):
         last_depth = depths[-1]
+    z_scene = transform_points(cam_T_base, scene.points)[..., 2]
     s = cfg.flow_scale
     prev = _grey(scene.rgb, s)
     times: list[float] = []
+    flow: np.ndarray | None = None
     import time
 
     for k, frame in enumerate(frames):
@@ -112,17 +118,20 @@ def track(
             raise PerceptionError(f"tracking frame {k} is {frame.shape[:2]}, the scene is {(h, w)}")
         t0 = time.perf_counter()
         nxt = _grey(frame, s)
-        flow = farneback(prev, nxt, cfg)
+        flow = farneback(prev, nxt, cfg, flow if (cfg.flow_warm_start and k > 0) else None)
         if n:
             xs = np.clip(np.round((x0 + disp[owner, 0]) * s).astype(np.int64), 0, flow.shape[1] - 1)
             ys = np.clip(np.round((y0 + disp[owner, 1]) * s).astype(np.int64), 0, flow.shape[0] - 1)
             f = flow[ys, xs] / s
             vote = np.ones(len(f), dtype=bool)
             if depths is not None:
-                zk = depths[k][np.clip(np.round(y0 + disp[owner, 1]).astype(np.int64), 0, h - 1),
-                               np.clip(np.round(x0 + disp[owner, 0]).astype(np.int64), 0, w - 1)]
+                cx, cy = x0 + disp[owner, 0], y0 + disp[owner, 1]
+                z_prev = _sample(depths[k - 1] if k > 0 else z_scene, cx, cy)
+                z_next = _sample(depths[k], cx + f[:, 0], cy + f[:, 1])
                 with np.errstate(invalid="ignore"):
-                    vote = ~(zk < z0 - cfg.occlusion_margin)
+                    # the pixel shows the vertex (nothing in front of it, e.g. the hand) and the
+                    # flow lands on a surface at the same depth (not dragged onto the hand/table)
+                    vote = ~(z_prev < z0 - cfg.occlusion_margin) & (np.abs(z_next - z_prev) < cfg.occlusion_margin)
             share = np.bincount(owner, weights=vote, minlength=n) / np.maximum(np.bincount(owner, minlength=n), 1)
             step = np.stack((group_median(f[vote, 0], owner[vote], n), group_median(f[vote, 1], owner[vote], n)), 1)
             step[share < cfg.min_visible_share] = 0.0
@@ -138,6 +147,12 @@ def track(
     centroids = _predicted_centroids(scene, verts, disp, pixels, last_depth)
     hists = np.stack([v.hist for v in verts]) if n else np.zeros((0, cfg.hist_hue_bins * cfg.hist_sat_bins))
     return Prediction(scene, keys, disp, pixels, centroids, hists, times)
+
+
+def _sample(img: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Nearest-pixel values of an (H, W) image at float coordinates (clipped to the image)."""
+    h, w = img.shape
+    return img[np.clip(np.round(y).astype(np.int64), 0, h - 1), np.clip(np.round(x).astype(np.int64), 0, w - 1)]
 
 
 def _predicted_centroids(

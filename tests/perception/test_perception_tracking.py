@@ -48,7 +48,7 @@ def test_tracking_moves_the_pushed_vertices_only(push):
 
 def test_pushed_object_vertices_stay_matched_to_it(push):
     obs0, frames, s0, pred, s1, m = push
-    mapping = m.mapping
+    mapping = m.mapping_all
     mine = [k for k in pred.keys if majority(s0, obs0.instances, k) == PUSHED + 1]
     assert mine
     same = [k for k in mine if k in mapping and majority(s1, frames[-1].instances, mapping[k]) == PUSHED + 1]
@@ -62,7 +62,9 @@ def test_all_matches_are_one_to_one_and_mostly_right(push):
     right = [majority(s0, obs0.instances, a) == majority(s1, frames[-1].instances, b) for a, b in m.matches]
     assert np.mean(right) >= 0.9
     n_old = len(pred.keys)
-    assert len(m.matches) + len(m.disappeared) == n_old
+    assert len(m.matches) + len(m.merged) + len(m.disappeared) == n_old
+    merged_right = [majority(s0, obs0.instances, a) == majority(s1, frames[-1].instances, b) for a, b in m.merged]
+    assert all(merged_right)
 
 
 def test_edges_to_the_pushed_box_become_dynamic(push):
