@@ -19,7 +19,7 @@ import typer
 from interseg_cli.commands._common import atomic_path, user_errors
 from interseg_cli.errors import ConfigError, RobotError
 
-POLICIES = ("expert", "random", "heuristic", "maxent")
+POLICIES = ("expert", "random", "heuristic", "maxent", "svm")
 
 
 def parse_objects(text: str) -> tuple[int, int]:
@@ -84,9 +84,9 @@ def run_episodes(
         raise ConfigError("--episodes must be >= 1 and --max-actions >= 0")
     if record is not None and record.suffix not in (".mcap", ".bag"):
         raise ConfigError(f"--record {record}: must end in .mcap or .bag")
-    driver = _online_driver(policy) if policy in ("heuristic", "maxent") else None
-    if policy == "maxent" and weights is None:
-        raise ConfigError("--policy maxent needs --weights W.json (from `interseg train-maxent`)")
+    driver = _online_driver(policy) if policy in ("heuristic", "maxent", "svm") else None
+    if policy in ("maxent", "svm") and weights is None:
+        raise ConfigError(f"--policy {policy} needs --weights W.json (from `interseg train-maxent`)")
     if weights is not None and not weights.exists():
         raise ConfigError(f"--weights {weights}: file does not exist")
     cfg = load_sim_config(pipeline)
@@ -190,7 +190,7 @@ def run_episodes(
 @user_errors
 def drive_robot_cmd(
     robot: Annotated[str, typer.Option("--robot", help="Robot to drive (sim: the MuJoCo simulator).")] = "sim",
-    policy: Annotated[str, typer.Option("--policy", help="expert | random | heuristic | maxent")] = "expert",
+    policy: Annotated[str, typer.Option("--policy", help="expert | random (ground-truth demonstrators) | heuristic | maxent | svm (online loop)")] = "expert",
     episodes: Annotated[int, typer.Option("--episodes", help="Number of episodes.")] = 1,
     seed: Annotated[int, typer.Option("--seed", help="Seed of the run (scenes, policies, noise).")] = 0,
     objects: Annotated[Optional[str], typer.Option(

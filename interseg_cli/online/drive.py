@@ -18,11 +18,12 @@ from interseg_cli.errors import ConfigError
 from interseg_cli.io.types import Image, Observation
 from interseg_cli.online.config import OnlineConfig, load_online_config
 from interseg_cli.online.loop import OnlineLoop
-from interseg_cli.online.policies import Chooser, HeuristicChooser, MaxEntChooser
+from interseg_cli.online.policies import Chooser, HeuristicChooser, MaxEntChooser, RandomChooser
 from interseg_cli.online.report import build_report, segmentation_against_truth
 from interseg_cli.online.sources import RobotSource, event_summary
 
-POLICIES = ("maxent", "heuristic")
+POLICIES = ("maxent", "svm", "heuristic", "random")
+WEIGHTED = ("maxent", "svm")  # policies that score features with a weights file
 
 
 def as_recorded(obs: Observation) -> Observation:
@@ -86,10 +87,13 @@ def outcome(last: Observation, stopped_because: str) -> str:
 
 def make_chooser(policy: str, config: OnlineConfig) -> Chooser:
     """The chooser of ``policy`` (one of :data:`POLICIES`)."""
-    if policy == "maxent":
-        return MaxEntChooser(config.temperature, config.mode.value)
+    if policy in WEIGHTED:
+        # svm: the same Gibbs policy over the linear SVM's margins (Katz et al. style learner)
+        return MaxEntChooser(config.temperature, config.mode.value, name=policy)
     if policy == "heuristic":
         return HeuristicChooser()
+    if policy == "random":
+        return RandomChooser()
     raise ConfigError(f"--policy {policy!r}: the online loop runs one of {', '.join(POLICIES)}")
 
 
@@ -127,12 +131,12 @@ def drive_online(
     if isinstance(robot_push, (int, float)) and robot_push > 0:
         cfg = replace(cfg, push_distance=float(robot_push))  # what the robot really pushes
     chooser = make_chooser(policy, cfg)
-    if policy == "maxent" and weights is None:
-        raise ConfigError("--policy maxent needs --weights W.json (from `interseg train-maxent`)")
+    if policy in WEIGHTED and weights is None:
+        raise ConfigError(f"--policy {policy} needs --weights W.json (from `interseg train-maxent`)")
     if backend is None:
-        backend = _default_backend(pipeline, with_features=policy == "maxent")
+        backend = _default_backend(pipeline, with_features=policy in WEIGHTED)
     w = None
-    if policy == "maxent":
+    if policy in WEIGHTED:
         w = load_weights(weights, layout=getattr(backend, "layout", None))
     adapt = bool(adapt and w is not None)
     label = policy_label(policy, adapt)

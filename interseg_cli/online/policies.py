@@ -84,3 +84,15 @@ class HeuristicChooser:
         probs = np.zeros(len(PRIMITIVES))
         probs[index] = 1.0
         return index, probs
+
+
+class RandomChooser:
+    """Baseline: a primitive drawn uniformly (seeded) at the max-degree vertex."""
+
+    name = "random"
+    needs_features = False
+
+    def choose(self, features: np.ndarray | None, rng: np.random.Generator, *, weights: Any,
+               graph: SceneGraph, vertex: int) -> tuple[int, np.ndarray]:
+        probs = np.full(len(PRIMITIVES), 1.0 / len(PRIMITIVES))
+        return int(rng.integers(len(PRIMITIVES))), probs

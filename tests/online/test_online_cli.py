@@ -60,7 +60,10 @@ def test_drive_online_user_errors(tmp_path) -> None:
     with pytest.raises(ConfigError, match="--weights"):
         drive_online(BoxRobot(), policy="maxent", weights=None, adapt=True, max_actions=1,
                      seed=0, episode=0, backend=object())
-    with pytest.raises(ConfigError, match="random"):
-        drive_online(BoxRobot(), policy="random", weights=None, adapt=True, max_actions=1,
+    with pytest.raises(ConfigError, match="--policy svm needs --weights"):
+        drive_online(BoxRobot(), policy="svm", weights=None, adapt=True, max_actions=1,
+                     seed=0, episode=0, backend=object())
+    with pytest.raises(ConfigError, match="'expert': the online loop runs one of"):
+        drive_online(BoxRobot(), policy="expert", weights=None, adapt=True, max_actions=1,
                      seed=0, episode=0, backend=object())
     assert np.isfinite(box_weights().W).all()

@@ -183,3 +183,21 @@ def test_recorded_view_reads_poses_back_through_tf() -> None:
     assert np.isnan(out.depth[0, 1]) and np.isnan(out.depth[1, 0])
     # a robot without TF keeps its pose (the recording then has none either)
     assert np.array_equal(RecordedView(object())(raw).base_T_camera, np.eye(4))
+
+
+def test_random_chooser_is_uniform_and_seeded() -> None:
+    from interseg_cli.io.types import PRIMITIVES
+    from interseg_cli.online.policies import RandomChooser
+
+    chooser = RandomChooser()
+
+    def draws(seed: int) -> list[int]:
+        rng = np.random.default_rng(seed)
+        return [chooser.choose(None, rng, weights=None, graph=None, vertex=0)[0] for _ in range(500)]
+
+    a = draws(7)
+    assert a == draws(7)
+    counts = np.bincount(a, minlength=len(PRIMITIVES))
+    assert counts.min() > 60  # 100 expected per primitive
+    _, probs = chooser.choose(None, np.random.default_rng(0), weights=None, graph=None, vertex=0)
+    assert np.allclose(probs, 1.0 / len(PRIMITIVES))
