@@ -139,3 +139,19 @@ def test_noise_is_seeded() -> None:
     a = robot(seed=3, n=(3, 3), noise=True).observe(bumblebee=False).depth
     b = robot(seed=3, n=(3, 3), noise=True).observe(bumblebee=False).depth
     np.testing.assert_array_equal(a, b)
+
+
+def test_gl_backend_choice(monkeypatch) -> None:
+    import ctypes.util
+
+    from interseg_cli.sim.sensors import ensure_gl_backend
+
+    monkeypatch.setenv("MUJOCO_GL", "osmesa")
+    assert ensure_gl_backend() == "osmesa"  # an explicit choice is kept
+    monkeypatch.delenv("MUJOCO_GL")
+    monkeypatch.delenv("PYOPENGL_PLATFORM", raising=False)
+    monkeypatch.setattr(ctypes.util, "find_library", lambda name: None)
+    assert ensure_gl_backend() == "osmesa"  # no libEGL: fall back
+    monkeypatch.delenv("MUJOCO_GL")
+    monkeypatch.setattr(ctypes.util, "find_library", lambda name: "libEGL.so.1")
+    assert ensure_gl_backend() == "egl"
