@@ -123,8 +123,8 @@ def run_episode(job: EpisodeJob) -> dict[str, Any]:
     for k in SEG_KEYS:
         row[f"{k}_before"] = _seg(before, k)
         row[f"{k}_after"] = _seg(after, k)
-    for k in ("edge_dynamic_precision", "edge_dynamic_recall", "edge_rigid_precision",
-              "edge_rigid_recall"):
+    for k in ("edge_rigid_precision", "edges_between_objects", "edges"):
+        row[f"{k}_before"] = _seg(before, k)
         row[f"{k}_after"] = _seg(after, k)
     row["all_singulated"] = bool(after.get("all_singulated", False)) if after else False
     row["action_efficiency"] = (row["n_objects"] / row["actions"]

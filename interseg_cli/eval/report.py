@@ -25,8 +25,9 @@ from interseg_cli.eval.stats import mean_ci, paired_comparison
 SUMMARY_METRICS: tuple[str, ...] = (
     "actions", "overlap_f_before", "overlap_f_after", "boundary_f_before", "boundary_f_after",
     "f75_before", "f75_after", "singulated_before", "singulated_after", "all_singulated",
-    "actions_to_singulate", "action_efficiency", "edge_dynamic_precision_after",
-    "edge_dynamic_recall_after", "wall_s",
+    "actions_to_singulate", "action_efficiency", "edge_rigid_precision_before",
+    "edge_rigid_precision_after", "edges_between_objects_before", "edges_between_objects_after",
+    "wall_s",
 )
 # (metric, higher is better) compared pairwise: the full method against each other policy.
 COMPARED: tuple[tuple[str, bool], ...] = (
@@ -143,8 +144,9 @@ def write_report(out: Path, summary: dict[str, Any], settings: dict[str, Any],
         "singulation). Values: mean [95% CI].", "",
         "## Table", "",
         "| policy | episodes | actions | overlap F before | overlap F after | boundary F after | "
-        "%F75 after | singulated after | all singulated | actions to singulate |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "%F75 after | singulated after | all singulated | actions to singulate | "
+        "edge rigid precision before / after |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for p in pols:
         s = summary["policies"][p]
@@ -152,7 +154,8 @@ def write_report(out: Path, summary: dict[str, Any], settings: dict[str, Any],
             f"| {p} | {s['episodes']} | {_fmt(s['actions'], 1)} | {_fmt(s['overlap_f_before'])} | "
             f"{_fmt(s['overlap_f_after'])} | {_fmt(s['boundary_f_after'])} | {_fmt(s['f75_after'])} | "
             f"{_fmt(s['singulated_after'])} | {_fmt(s['all_singulated'])} | "
-            f"{_fmt(s['actions_to_singulate'], 1)} |")
+            f"{_fmt(s['actions_to_singulate'], 1)} | {_fmt(s['edge_rigid_precision_before'])} / "
+            f"{_fmt(s['edge_rigid_precision_after'])} |")
     lines += ["", "## Paired comparisons (maxent-fg minus the other policy, same scenes)", "",
               "| metric | other | n | mean diff [95% CI] | Wilcoxon p | wins/losses/ties |",
               "|---|---|---|---|---|---|"]

@@ -57,6 +57,14 @@ def segmentation_against_truth(scene: PerceivedScene, obs: Observation) -> dict[
     m = dict(segmentation_metrics(pred, np.asarray(obs.instances)))
     out: dict[str, Any] = {k: m[k] for k in ("overlap_f", "boundary_f", "f75") if k in m}
     out.update({k: v for k, v in m.items() if k not in out and np.isscalar(v)})
+    # Graph accuracy: the current graphs claim each remaining edge rigid (the loop removed the
+    # edges it found dynamic), so rigid precision = share of remaining edges within one object.
+    from interseg_cli.eval.metrics import edge_accuracy
+
+    edges = edge_accuracy(scene, np.asarray(obs.instances))
+    out["edges"] = edges["edges"]
+    out["edges_between_objects"] = edges["true_dynamic"]
+    out["edge_rigid_precision"] = edges["rigid_precision"]
     if obs.contacts is not None:
         sing = singulation(obs.contacts)  # objects, singulated (count), share, all_singulated
         out["singulated"] = sing["singulated_share"]
