@@ -24,7 +24,7 @@ class PerceptionConfig:
     ransac_distance: float = 0.012  # inlier band of the RANSAC plane
     ransac_iterations: int = 200
     ransac_seed: int = 0
-    ransac_max_points: int = 20000  # RANSAC runs on a random subsample of this many points
+    ransac_max_points: int = 5000  # RANSAC runs on a random subsample of this many points
     plane_refit_distance: float = 0.008  # least-squares refit on points this close to the plane
     plane_max_planes: int = 3  # planes tried when looking for one whose normal is the base z axis
     plane_up_max_angle: float = 20.0  # with TF: the table normal is within this of base +z

@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from interseg_cli.errors import PerceptionError
-from interseg_cli.io.geometry import transform_points, unproject_depth
+from interseg_cli.io.geometry import unproject_depth
 from interseg_cli.io.types import Observation
 from interseg_cli.perception.config import PerceptionConfig
 from interseg_cli.perception.types import Plane
@@ -39,7 +39,12 @@ def observation_points(obs: Observation, config: PerceptionConfig) -> tuple[np.n
         raise PerceptionError("observation has neither a depth image nor an organised point cloud")
     z = cam[..., 2]
     valid = np.isfinite(z) & (z > 0) & (z < config.max_range)
-    pts = transform_points(obs.base_T_camera, cam)
+    T = np.asarray(obs.base_T_camera, dtype=np.float64)
+    if np.allclose(T, np.eye(4)):
+        pts = cam.astype(np.float32, copy=True)
+    else:  # float32 throughout: the cloud is 300k points, precision is the sensor's anyway
+        pts = (cam.reshape(-1, 3) @ T[:3, :3].T.astype(np.float32) + T[:3, 3].astype(np.float32))
+        pts = pts.reshape(cam.shape)
     pts[~valid] = np.nan
     return pts, valid
 
@@ -137,17 +142,28 @@ def object_candidates(
         on_plane = valid & (np.abs(height) < config.ransac_distance)
     if not config.hull_crop or on_plane.sum() < 10 or not above.any():
         return above
-    from scipy.spatial import ConvexHull, Delaunay, QhullError
+    import cv2
+    from scipy.spatial import ConvexHull, QhullError
 
     B = plane_basis(plane)
     table2d = pts[on_plane][:: max(1, int(on_plane.sum() // 5000))] @ B
     try:
-        hull = ConvexHull(table2d)
-        tri = Delaunay(table2d[hull.vertices])
+        hull = table2d[ConvexHull(table2d).vertices]
     except QhullError:
         return above
+    # rasterise the hull on a 5 mm grid of the plane and look the candidates up in it
+    cell = 0.005
+    lo = hull.min(axis=0) - cell
+    size = np.ceil((hull.max(axis=0) + cell - lo) / cell).astype(int) + 1
+    if size.prod() > 4e7:  # absurdly large plane (outliers): keep every candidate
+        return above
+    grid = np.zeros((size[1], size[0]), dtype=np.uint8)
+    cv2.fillConvexPoly(grid, np.round((hull - lo) / cell).astype(np.int32), 1)
     idx = np.flatnonzero(above)
-    inside = tri.find_simplex(pts.reshape(-1, 3)[idx] @ B) >= 0
+    q = np.floor((pts.reshape(-1, 3)[idx] @ B - lo) / cell).astype(np.int64)
+    ok = (q[:, 0] >= 0) & (q[:, 0] < size[0]) & (q[:, 1] >= 0) & (q[:, 1] < size[1])
+    inside = np.zeros(len(idx), dtype=bool)
+    inside[ok] = grid[q[ok, 1], q[ok, 0]] > 0
     out = np.zeros(above.size, dtype=bool)
     out[idx[inside]] = True
     return out.reshape(above.shape)

@@ -91,6 +91,8 @@ def merge_small(labels: np.ndarray, group: np.ndarray, min_pixels: int, max_roun
         cyc = lut[lut] == np.arange(n)
         both = cyc & (lut != np.arange(n))
         lut[both] = np.minimum(np.arange(n), lut)[both]
+        if np.array_equal(lut, np.arange(n)):
+            break  # the small segments left are isolated: nothing more to merge
         out[valid] = lut[out[valid]]
     return out
 
