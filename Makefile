@@ -7,7 +7,7 @@ export MUJOCO_GL ?= egl
 export PYOPENGL_PLATFORM ?= egl
 OUT ?= out
 
-.PHONY: setup test test-fast demo bench fixtures train experiment experiment-small clean
+.PHONY: setup test test-fast demo bench fixtures contact-sheet train experiment experiment-small clean
 
 setup: $(VENV)/.installed
 
@@ -29,6 +29,9 @@ bench: setup
 
 fixtures: setup
 	bash scripts/make_fixtures.sh fixtures/bags
+
+contact-sheet: setup
+	$(PY) scripts/contact_sheet.py fixtures/bags/sim_6obj_motion.mcap docs/contact_sheet.png
 
 train: setup
 	bash scripts/train.sh $(OUT)/train

@@ -41,6 +41,9 @@ def atomic_path(target: str | Path, suffix: str | None = None) -> Iterator[Path]
         prefix=f".{target.name}.", suffix=suffix or target.suffix or ".tmp", dir=target.parent
     )
     os.close(fd)
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; outputs get the usual file mode
     tmp_path = Path(tmp)
     try:
         yield tmp_path
