@@ -118,3 +118,15 @@ def test_arrays_input_and_errors():
     bad = (d.X, np.array(["kick"] * 100, dtype=object), d.label, d.layout)
     with pytest.raises(LearningError, match="unknown primitive.*kick"):
         train(bad)
+
+
+def test_missing_feature_values_standardise_to_the_mean():
+    t = labelled(200)
+    d = LabeledArrays.from_table(t)
+    X = d.X.copy()
+    X[::7, 5] = np.nan  # a feature family that failed on some rows
+    X[:, 9] = 3.0  # a constant feature
+    w = train((X, d.primitive, d.label, d.layout), lam=5.0)
+    assert np.isfinite(w.W).all() and np.isfinite(w.mean).all()
+    assert w.std[9] == 1.0 and not w.W[:, 9].any()
+    assert np.isfinite(w.scores(X[0])).all()
