@@ -105,8 +105,15 @@ def label_from_ground_truth(table: pa.Table, *, overwrite: bool = False) -> pa.T
 
 
 def label_from_reward(table: pa.Table, cfg: LabelsConfig | None = None, *,
-                      overwrite: bool = False) -> pa.Table:
-    """Label from the observed change of the scene graph (see :func:`reward_labels`)."""
+                      threshold: float | None = None, overwrite: bool = False) -> pa.Table:
+    """Label from the observed change of the scene graph (see :func:`reward_labels`);
+    ``threshold`` overrides ``cfg.min_relative_drop``."""
+    cfg = cfg or LabelsConfig()
+    if threshold is not None:
+        try:
+            cfg = dataclasses.replace(cfg, min_relative_drop=float(threshold))
+        except ValueError as err:
+            raise LearningError(f"reward threshold: {err}") from err
     return merge_labels(table, reward_labels(table, cfg), "reward", overwrite=overwrite,
                         note={"config": dataclasses.asdict(cfg or LabelsConfig())})
 

@@ -124,3 +124,12 @@ def test_with_labels_is_idempotent():
     t = with_labels(make_features_table(5, np.random.default_rng(0)))
     assert with_labels(t) is t
     assert t.column("label").type == pa.int8()
+
+
+def test_label_from_reward_threshold_override():
+    t = small_table(spectral_norm_before=[4.0] * 4, spectral_norm_after=[3.0, 3.5, 3.9, 4.0],
+                    clusters_before=[1] * 4, clusters_after=[1] * 4)
+    assert lab.label_from_reward(t, threshold=0.1).column("label").to_pylist() == [1, 1, 0, 0]
+    assert lab.label_from_reward(t, threshold=0.2).column("label").to_pylist() == [1, 0, 0, 0]
+    with pytest.raises(LearningError, match="min_relative_drop=2.0 must be in"):
+        lab.label_from_reward(t, threshold=2.0)
