@@ -67,7 +67,8 @@ def train_cmd(
     if as_json:
         typer.echo(json.dumps({"weights": str(out), "learner": learner, "lambda": weights.lam,
                                "heldout_method": weights.heldout["method"],
-                               "policy_heldout_auc": pol.get("auc"), "primitives": rows},
+                               "policy_heldout_auc": pol.get("auc"),
+                               "cv": weights.training.get("cv"), "primitives": rows},
                               default=lambda x: None))
         return
     t = Table(title=f"{learner} weights, lambda={weights.lam:.4g} -> {out}")
@@ -78,6 +79,9 @@ def train_cmd(
                                          "accuracy", "auc", "log_loss", "status")))
     Console(width=120).print(t)
     typer.echo(f"held-out: {weights.heldout['method']}")
+    skipped = weights.training.get("cv", {}).get("skipped")
+    if skipped:
+        typer.echo(f"--cv not run: {skipped}")
     if pol:
         typer.echo(f"policy ranking of the executed action, held-out AUC {_fmt(pol.get('auc'))} "
                    f"over {pol.get('rows')} rows (0.5 = chance)")

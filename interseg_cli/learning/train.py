@@ -194,6 +194,11 @@ def _train(data: pa.Table | LabeledArrays | tuple[Any, ...], lam: float | None,
     Z = standardize(X, mean, std)
 
     cv_info: dict[str, Any] | None = None
+    if cv is not None and not any(cvm.usable_folds(y[prim == a], cv) for a in PRIMITIVES):
+        # automated pipelines call --cv on whatever demonstrations they have: fall back, say so
+        cv_info = {"folds": cv, "skipped": "no primitive has >= 2 good and >= 2 bad examples; "
+                                           "used the config lambda"}
+        cv = None
     if cv is not None:
         lam, path = select_lambda(Z, y, prim, cv, learner, cfg, rng)
         cv_info = {"folds": cv, "path": path, "chosen_lambda": lam}

@@ -130,3 +130,9 @@ def test_missing_feature_values_standardise_to_the_mean():
     assert np.isfinite(w.W).all() and np.isfinite(w.mean).all()
     assert w.std[9] == 1.0 and not w.W[:, 9].any()
     assert np.isfinite(w.scores(X[0])).all()
+
+
+def test_cv_without_usable_primitives_falls_back_to_the_config_lambda():
+    t = labelled(12, seed=2)
+    w = train(t, cv=5, config=LearningConfig(lam=0.7))
+    assert w.lam == 0.7 and "skipped" in w.training["cv"]
