@@ -16,7 +16,7 @@ $BIN extract-features "$OUT"/demos/*.mcap fixtures/bags/*.mcap --out "$OUT/featu
 echo "== 4/6 labels from ground truth"
 $BIN label "$OUT/features.parquet" --out "$OUT/labeled.parquet" --from-ground-truth --overwrite
 echo "== 5/6 max-ent weights"
-$BIN train-maxent "$OUT/labeled.parquet" --out "$OUT/weights.json" --cv 3
+$BIN train-maxent "$OUT/labeled.parquet" --out "$OUT/weights.json"
 echo "== 6/6 online loop on a new scene with feature-gradient adaptation"
 $BIN drive-robot --robot sim --policy maxent --weights "$OUT/weights.json" --episodes 1 \
   --seed 9001 --objects 4-6 --max-actions 8 --record "$OUT/online.mcap" \

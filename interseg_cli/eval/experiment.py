@@ -234,10 +234,11 @@ def train_weights(out: Path, *, episodes: int, seed: int, objects: tuple[int, in
     run(["extract-features", *recs, "--out", str(train / "features.parquet"), "--jobs", "2"])
     run(["label", str(train / "features.parquet"), "--out", str(train / "labeled.parquet"),
          "--from-ground-truth", "--overwrite"])
-    run(["train-maxent", str(train / "labeled.parquet"), "--out", str(maxent), "--cv", "3",
+    # The config lambda, not --cv: on demonstration sets this small, 3-fold CV picks a lambda
+    # that zeroes every max-ent weight (a bias-only policy); see docs/cli/train-maxent.md.
+    run(["train-maxent", str(train / "labeled.parquet"), "--out", str(maxent), "--seed", str(seed)])
+    run(["train-maxent", str(train / "labeled.parquet"), "--out", str(svm), "--learner", "svm",
          "--seed", str(seed)])
-    run(["train-maxent", str(train / "labeled.parquet"), "--out", str(svm), "--cv", "3",
-         "--learner", "svm", "--seed", str(seed)])
     return maxent, svm
 
 
