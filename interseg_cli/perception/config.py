@@ -65,6 +65,8 @@ class PerceptionConfig:
     match_bhattacharyya_max: float = 0.6
     match_distance_max: float = 0.10
     match_distance_weight: float = 2.0  # cost += weight * 3-D distance (metres): breaks ties
+    match_recover_distance: float = 0.25  # second pass for lost vertices (0 = off) ...
+    match_recover_bhattacharyya: float = 0.3  # ... on this stricter appearance gate
     match_merged: bool = True  # leftover old vertices join their best, already taken partner
     motion_threshold: float = 0.03  # ends whose 3-D separation changes by more: dynamic edge
     motion_threshold_px: float = 10.0  # ... or whose tracked 2-D separation changes by more px
@@ -105,6 +107,8 @@ class PerceptionConfig:
             raise ConfigError(f"config key 'perception.occlusion_margin': must be > 0, got {self.occlusion_margin!r}")
         if not 0 < self.plane_min_support <= 1:
             raise ConfigError(f"config key 'perception.plane_min_support': must be in (0, 1], got {self.plane_min_support!r}")
+        if self.match_recover_distance < 0 or self.match_recover_bhattacharyya < 0:
+            raise ConfigError("config keys 'perception.match_recover_distance' / 'match_recover_bhattacharyya': must be >= 0")
         if self.match_distance_weight < 0:
             raise ConfigError("config key 'perception.match_distance_weight': must be >= 0")
 

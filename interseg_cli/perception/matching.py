@@ -81,6 +81,7 @@ def match(prediction: Prediction, observed: PerceivedScene, config: PerceptionCo
     n, m = len(prediction.keys), len(new_keys)
     matches: list[tuple[Key, Key]] = []
     merged: list[tuple[Key, Key]] = []
+    recovered: set[Key] = set()  # matched in the re-detection pass: their tracked flow is wrong
     dists: list[float] = []
     if n and m:
         Q = np.stack([v.hist for v in new_verts])
@@ -92,11 +93,24 @@ def match(prediction: Prediction, observed: PerceivedScene, config: PerceptionCo
         cost = np.where(ok, B + cfg.match_distance_weight * np.nan_to_num(D), 1e6)
         rows, cols = linear_sum_assignment(cost)
         taken = np.zeros(n, dtype=bool)
+        used = np.zeros(m, dtype=bool)
         for r, c in zip(rows, cols):
             if ok[r, c]:
                 matches.append((prediction.keys[r], new_keys[c]))
                 dists.append(float(B[r, c]))
-                taken[r] = True
+                taken[r] = used[c] = True
+        if cfg.match_recover_distance > 0 and (~taken).any() and (~used).any():
+            # re-detection: vertices the tracker lost (toppled, occluded by the hand) are
+            # matched among the leftovers on a stricter appearance gate and a wider 3-D one
+            ri, ci = np.flatnonzero(~taken), np.flatnonzero(~used)
+            sub_ok = (B[np.ix_(ri, ci)] <= cfg.match_recover_bhattacharyya) & (D[np.ix_(ri, ci)] <= cfg.match_recover_distance)
+            sub = np.where(sub_ok, B[np.ix_(ri, ci)] + cfg.match_distance_weight * np.nan_to_num(D[np.ix_(ri, ci)]), 1e6)
+            for r, c in zip(*linear_sum_assignment(sub)):
+                if sub_ok[r, c]:
+                    matches.append((prediction.keys[ri[r]], new_keys[ci[c]]))
+                    recovered.add(prediction.keys[ri[r]])
+                    dists.append(float(B[ri[r], ci[c]]))
+                    taken[ri[r]] = used[ci[c]] = True
         if cfg.match_merged:
             for r in np.flatnonzero(~taken & ok.any(axis=1)):
                 merged.append((prediction.keys[r], new_keys[int(np.argmin(cost[r]))]))
@@ -139,7 +153,7 @@ def match(prediction: Prediction, observed: PerceivedScene, config: PerceptionCo
             apart = (
                 na[0] != nb[0]
                 or (one_to_one and bool(moved3 > cfg.motion_threshold))
-                or bool(moved2 > cfg.motion_threshold_px)
+                or (ka not in recovered and kb not in recovered and bool(moved2 > cfg.motion_threshold_px))
                 or (cfg.require_touching and (min(na[1], nb[1]), max(na[1], nb[1])) not in new_adj[na[0]])
             )
             state[ei] = EDGE_DYNAMIC if apart else EDGE_RIGID
