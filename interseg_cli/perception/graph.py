@@ -70,6 +70,30 @@ def touching_pairs(
     return np.stack((codes // n, codes % n), axis=1), counts.astype(np.int64)
 
 
+def _row_quantiles(P: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Median, 5th and 95th percentile over axis 1 of (S, N, 3) samples ignoring NaN (NaN rows
+    give a NaN median and zero spread): one sort instead of per-row nan-aware calls."""
+    S = np.sort(P, axis=1)  # NaN sorts last
+    n = np.isfinite(S).sum(axis=1)  # (S, 3)
+    last = np.maximum(n - 1, 0)
+
+    def at(q: float) -> np.ndarray:
+        pos = q * last
+        i0 = np.floor(pos).astype(np.int64)
+        i1 = np.minimum(i0 + 1, last)
+        f = pos - i0
+        v0 = np.take_along_axis(S, i0[:, None, :], axis=1)[:, 0]
+        v1 = np.take_along_axis(S, i1[:, None, :], axis=1)[:, 0]
+        return v0 * (1 - f) + v1 * f
+
+    med, lo, hi = at(0.5), at(0.05), at(0.95)
+    empty = n == 0
+    med[empty] = np.nan
+    lo[empty] = 0.0
+    hi[empty] = 0.0
+    return med, lo, hi
+
+
 def build_graphs(
     rgb: np.ndarray,
     points: np.ndarray,
@@ -100,21 +124,19 @@ def build_graphs(
     cl_flat = cluster_labels.ravel()
     pos_in_graph = np.full(n_sp, -1, dtype=np.int64)
     del start
+    counts = np.diff(bounds)
+    # robust statistics on 96 evenly spaced pixels of every superpixel, all vertices at once
+    # (one nanmedian / nanpercentile call instead of one per vertex)
+    samp = bounds[:-1, None] + (np.linspace(0, 1, 96)[None, :] * np.maximum(counts - 1, 0)[:, None]).astype(np.int64)
+    P = pts_flat[order[np.minimum(samp, len(order) - 1)]].astype(np.float64)  # (S, 96, 3)
+    centroids, lo, hi = _row_quantiles(P)
+    extents = np.nan_to_num(hi - lo)
     for s in range(n_sp):
-        pix = order[bounds[s]: bounds[s + 1]]
-        if len(pix) == 0:
+        if counts[s] == 0:
             continue
+        pix = order[bounds[s]: bounds[s + 1]]
         ys, xs = pix // w, pix % w
-        # robust statistics on at most ~400 evenly strided points: same answer, bounded cost
-        p = pts_flat[pix[:: max(1, len(pix) // 400)]]
-        p = p[np.isfinite(p[:, 0])]
-        if len(p):
-            centroid = np.median(p, axis=0).astype(np.float64)
-            lo, hi = np.percentile(p, [5, 95], axis=0)
-            extent = (hi - lo).astype(np.float64)
-        else:
-            centroid = np.full(3, np.nan)
-            extent = np.zeros(3)
+        centroid, extent = centroids[s], extents[s]
         c = int(cl_flat[pix[0]])
         g = graphs[c]
         pos_in_graph[s] = len(g.vertices)

@@ -136,10 +136,13 @@ def object_candidates(
 ) -> np.ndarray:
     """(H, W) bool: points between ``min_height`` and ``max_height`` above the plane whose foot
     lies inside the convex hull of the plane's inliers (``hull_crop``), i.e. on the table."""
-    height = np.where(valid, plane.signed_distance(np.nan_to_num(pts)), np.nan)
-    with np.errstate(invalid="ignore"):
-        above = valid & (height > config.min_height) & (height < config.max_height)
-        on_plane = valid & (np.abs(height) < config.ransac_distance)
+    vi = np.flatnonzero(valid.ravel())
+    hv = pts.reshape(-1, 3)[vi] @ plane.normal.astype(np.float32) + np.float32(plane.offset)
+    above = np.zeros(valid.size, dtype=bool)
+    on_plane = np.zeros(valid.size, dtype=bool)
+    above[vi] = (hv > config.min_height) & (hv < config.max_height)
+    on_plane[vi] = np.abs(hv) < config.ransac_distance
+    above, on_plane = above.reshape(valid.shape), on_plane.reshape(valid.shape)
     if not config.hull_crop or on_plane.sum() < 10 or not above.any():
         return above
     import cv2
