@@ -21,4 +21,13 @@ echo "== 6/6 online loop on a new scene with feature-gradient adaptation"
 $BIN drive-robot --robot sim --policy maxent --weights "$OUT/weights.json" --episodes 1 \
   --seed 9001 --objects 4-6 --max-actions 8 --record "$OUT/online.mcap" \
   --rrd "$OUT/online.rrd" --report "$OUT/online_report.json"
+.venv/bin/python - "$OUT/online_report.json" <<'PY'
+import json, sys
+r = json.load(open(sys.argv[1]))["episodes"][0]
+seg = r.get("segmentation") or {}
+b, a = seg.get("before") or {}, seg.get("after") or {}
+print(f"online loop: {r['n_actions']} action(s), stopped because {r['stopped_because']}")
+for k in ("overlap_f", "boundary_f", "f75", "singulated"):
+    print(f"  {k:10s} before {b.get(k, float('nan')):.3f}  after {a.get(k, float('nan')):.3f}")
+PY
 echo "demo: wrote $OUT/online_report.json and $OUT/online.rrd (open with: .venv/bin/rerun $OUT/online.rrd)"
