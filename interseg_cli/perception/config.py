@@ -42,6 +42,7 @@ class PerceptionConfig:
     felzenszwalb_sigma: float = 0.8
     felzenszwalb_k: float = 100.0
     felzenszwalb_min_size: int = 40
+    superpixel_per_cluster: bool = True  # segment each cluster's box, not the union box
     superpixel_scale: float = 0.5  # run the segmentation on the image resized by this factor
     min_superpixel_pixels: int = 120  # smaller segments are merged into a touching neighbour
     # --- scene graph ---

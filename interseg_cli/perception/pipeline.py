@@ -52,7 +52,8 @@ def perceive(
     if baseline:
         from dataclasses import replace
 
-        sp = compute_superpixels(obs.rgb, clusters, replace(cfg, superpixel_scale=1.0), use_skimage=True)
+        plain = replace(cfg, superpixel_scale=1.0, superpixel_per_cluster=False)
+        sp = compute_superpixels(obs.rgb, clusters, plain, use_skimage=True)
     else:
         sp = compute_superpixels(obs.rgb, clusters, cfg)
     # pixels of dropped fragments leave their cluster too, so masks and vertices agree

@@ -117,28 +117,32 @@ def superpixels(
     below ``min_superpixel_pixels`` are dropped, see the pipeline).
 
     ``rgb``: (H, W, 3) uint8; ``cluster_labels``: (H, W) int32 (-1 = no cluster). The
-    segmentation runs once on the bounding box of all clusters, resized by ``superpixel_scale``.
+    segmentation runs on each cluster's bounding box (``superpixel_per_cluster``, else once on
+    the box of all clusters), resized by ``superpixel_scale``.
     ``use_skimage`` selects scikit-image's implementation (benchmark baseline).
     """
     mask = cluster_labels >= 0
     if not mask.any():
         return np.full(cluster_labels.shape, -1, dtype=np.int32)
     rs, cs = _bbox(mask, pad=4)
-    crop = rgb[rs, cs]
-    s = config.superpixel_scale
-    min_size = max(1, int(round(config.felzenszwalb_min_size * s * s)))
-    if s < 1.0:
-        small = cv2.resize(crop, None, fx=s, fy=s, interpolation=cv2.INTER_AREA)
-    else:
-        small = crop
-    fn = felzenszwalb_skimage if use_skimage else felzenszwalb_cv
-    seg = fn(small, config.felzenszwalb_sigma, config.felzenszwalb_k, min_size)
-    if s < 1.0:
-        seg = cv2.resize(seg, (crop.shape[1], crop.shape[0]), interpolation=cv2.INTER_NEAREST)
     cl = cluster_labels[rs, cs].astype(np.int64)
-    n_seg = int(seg.max()) + 1
-    joint = np.where(cl >= 0, cl * n_seg + seg, -1)
-    joint = compact(joint)
+    fn = felzenszwalb_skimage if use_skimage else felzenszwalb_cv
+    crop = rgb[rs, cs]
+    if config.superpixel_per_cluster:
+        # one segmentation per cluster box: fewer pixels than the union box of spread clusters
+        joint = np.full(cl.shape, -1, dtype=np.int64)
+        offset = 0
+        for c in np.unique(cl[cl >= 0]):
+            own = cl == c
+            r2, c2 = _bbox(own, pad=4)
+            seg = _segment(crop[r2, c2], fn, config)
+            sub = own[r2, c2]
+            joint[r2, c2][sub] = seg[sub] + offset
+            offset += int(seg.max()) + 1
+    else:
+        seg = _segment(crop, fn, config)
+        n_seg = int(seg.max()) + 1
+        joint = np.where(cl >= 0, cl * n_seg + seg, -1)
     # a cut-out piece of one segment can fall apart into pieces: split it into components
     joint = _split_components(joint)
     joint = merge_small(joint, np.where(cl >= 0, cl, -1), config.min_superpixel_pixels)
@@ -152,25 +156,21 @@ def superpixels(
     return out
 
 
-def _split_components(labels: np.ndarray) -> np.ndarray:
-    """Give every 4-connected piece of each label its own id (labels >= 0)."""
-    # connected components of "same label as the neighbour": union over an edge graph
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
+def _segment(crop: np.ndarray, fn, config: PerceptionConfig) -> np.ndarray:
+    """Felzenszwalb segment ids of a (h, w, 3) crop at ``superpixel_scale``, back at (h, w)."""
+    s = config.superpixel_scale
+    min_size = max(1, int(round(config.felzenszwalb_min_size * s * s)))
+    small = cv2.resize(crop, None, fx=s, fy=s, interpolation=cv2.INTER_AREA) if s < 1.0 else crop
+    if min(small.shape[:2]) < 2:
+        small = crop
+    seg = fn(np.ascontiguousarray(small), config.felzenszwalb_sigma, config.felzenszwalb_k, min_size)
+    if seg.shape != crop.shape[:2]:
+        seg = cv2.resize(seg, (crop.shape[1], crop.shape[0]), interpolation=cv2.INTER_NEAREST)
+    return seg.astype(np.int64)
 
-    h, w = labels.shape
-    idx = np.arange(h * w).reshape(h, w)
-    rows, cols = [], []
-    for a, b, la, lb in (
-        (idx[:, :-1], idx[:, 1:], labels[:, :-1], labels[:, 1:]),
-        (idx[:-1, :], idx[1:, :], labels[:-1, :], labels[1:, :]),
-    ):
-        same = (la == lb) & (la >= 0)
-        rows.append(a[same])
-        cols.append(b[same])
-    r = np.concatenate(rows)
-    c = np.concatenate(cols)
-    g = coo_matrix((np.ones(len(r), dtype=np.int8), (r, c)), shape=(h * w, h * w))
-    _, comp = connected_components(g, directed=False)
-    comp = comp.reshape(h, w).astype(np.int64)
-    return compact(np.where(labels >= 0, comp, -1))
+
+def _split_components(labels: np.ndarray) -> np.ndarray:
+    """Give every 4-connected piece of each label its own id (labels >= 0), ids compacted."""
+    from skimage.measure import label
+
+    return compact(label(labels + 1, background=0, connectivity=1).astype(np.int64) - 1)

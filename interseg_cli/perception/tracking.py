@@ -144,7 +144,7 @@ def track(
         ys = (v.pixels // w) + int(round(disp[i, 1]))
         keep = (xs >= 0) & (xs < w) & (ys >= 0) & (ys < h)
         pixels.append((ys[keep] * w + xs[keep]).astype(np.int64))
-    centroids = _predicted_centroids(scene, verts, disp, pixels, last_depth)
+    centroids = _predicted_centroids(scene, verts, disp, pixels, last_depth, cfg.min_height)
     hists = np.stack([v.hist for v in verts]) if n else np.zeros((0, cfg.hist_hue_bins * cfg.hist_sat_bins))
     return Prediction(scene, keys, disp, pixels, centroids, hists, times)
 
@@ -158,8 +158,11 @@ def _sample(img: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
 def _predicted_centroids(
     scene: PerceivedScene, verts: list, disp: np.ndarray, pixels: list[np.ndarray],
     last_depth: np.ndarray | None,
+    min_height: float,
 ) -> np.ndarray:
-    """(N, 3) base-frame centroids at the moved masks (depth re-sampled, else shifted)."""
+    """(N, 3) base-frame centroids at the moved masks (depth re-sampled, else shifted). Only
+    re-sampled points above the support plane count: a mask that slid off its object onto the
+    table would otherwise predict a centroid on the table."""
     n = len(verts)
     out = np.array([v.centroid for v in verts], dtype=np.float64).reshape(n, 3)
     T = scene.base_T_camera
@@ -174,6 +177,7 @@ def _predicted_centroids(
         if pts_last is not None and len(pixels[i]):
             p = pts_last[pixels[i]]
             p = p[np.isfinite(p).all(axis=1)]
+            p = p[scene.plane.signed_distance(p) > min_height]
             if len(p) >= 5:
                 out[i] = np.median(p, axis=0)
                 continue
