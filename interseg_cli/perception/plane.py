@@ -136,20 +136,19 @@ def object_candidates(
 ) -> np.ndarray:
     """(H, W) bool: points between ``min_height`` and ``max_height`` above the plane whose foot
     lies inside the convex hull of the plane's inliers (``hull_crop``), i.e. on the table."""
-    vi = np.flatnonzero(valid.ravel())
-    hv = pts.reshape(-1, 3)[vi] @ plane.normal.astype(np.float32) + np.float32(plane.offset)
-    above = np.zeros(valid.size, dtype=bool)
-    on_plane = np.zeros(valid.size, dtype=bool)
-    above[vi] = (hv > config.min_height) & (hv < config.max_height)
-    on_plane[vi] = np.abs(hv) < config.ransac_distance
-    above, on_plane = above.reshape(valid.shape), on_plane.reshape(valid.shape)
+    # invalid points are NaN: their height is NaN and every comparison below is False
+    height = pts @ plane.normal.astype(np.float32) + np.float32(plane.offset)
+    with np.errstate(invalid="ignore"):
+        above = (height > config.min_height) & (height < config.max_height)
+        on_plane = np.abs(height) < config.ransac_distance
     if not config.hull_crop or on_plane.sum() < 10 or not above.any():
         return above
     import cv2
     from scipy.spatial import ConvexHull, QhullError
 
     B = plane_basis(plane)
-    table2d = pts[on_plane][:: max(1, int(on_plane.sum() // 5000))] @ B
+    on_idx = np.flatnonzero(on_plane)
+    table2d = pts.reshape(-1, 3)[on_idx[:: max(1, len(on_idx) // 5000)]] @ B
     try:
         hull = table2d[ConvexHull(table2d).vertices]
     except QhullError:
