@@ -8,6 +8,7 @@ Ratios are ours / baseline (< 1 = faster). Goals: <= 100 ms static, <= 33 ms per
 from __future__ import annotations
 
 import dataclasses
+import os
 import statistics
 import time
 from pathlib import Path
@@ -49,6 +50,14 @@ def run(quick: bool = False) -> dict:
         from interseg_cli.perception.realrgbd import load_rgbd_folder
 
         views.append(("real scene_00", load_rgbd_folder(REAL)))
+    try:  # a simulator view (MuJoCo, headless EGL) when the sim package is there
+        os.environ.setdefault("MUJOCO_GL", "egl")
+        from interseg_cli.robot.sim_robot import SimRobot
+
+        with SimRobot(0, objects=(6, 6), noise=True) as robot:
+            views.append(("sim 6 objects", robot.observe(bumblebee=False)))
+    except Exception as err:  # noqa: BLE001 - the benchmark still runs on the other views
+        print(f"bench_perception: no simulator view ({err})")
     for name, obs in views:
         perceive(obs, cfg)  # warm-up: imports, open3d/scipy initialisation
         perceive(obs, cfg, baseline=True)
