@@ -37,10 +37,10 @@ train: setup
 	bash scripts/train.sh $(OUT)/train
 
 experiment: setup
-	$(INTERSEG) evaluate --episodes 60 --policies static,random,heuristic,svm,maxent,maxent-fg --out docs/results --jobs 2
+	bash scripts/experiment.sh $(OUT)/experiment
 
 experiment-small: setup
-	$(INTERSEG) evaluate --episodes 2 --policies static,random,heuristic,maxent,maxent-fg --out $(OUT)/experiment-small --jobs 2
+	$(INTERSEG) evaluate --episodes 2 --policies static,random,heuristic,svm,maxent,maxent-fg --objects 3-5 --max-actions 4 --train-episodes 4 --jobs 2 --out $(OUT)/experiment-small
 
 clean:
 	rm -rf $(OUT) .pytest_cache
