@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from interseg_cli.io.reader import open_recording
-from interseg_cli.io.types import CameraInfo, Image, Observation
+from interseg_cli.io.types import CameraInfo, Observation
 from interseg_cli.io.writer import RecordingWriter
 
 

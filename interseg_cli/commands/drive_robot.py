@@ -8,6 +8,8 @@ all episodes to one ``--record`` file (``.mcap`` ROS2 or ``.bag`` ROS1).
 
 from __future__ import annotations
 
+import contextlib
+
 import json
 import os
 import re
@@ -127,18 +129,13 @@ def run_episodes(
                         from interseg_cli.viz.rerun_log import RerunLog
 
                         viz = RerunLog(ep_rrd, recording_id=f"{policy}-{seed}-{k}")
-                    try:
+                    with viz if viz is not None else contextlib.nullcontext():
                         rep = run_demo_episode(
                             robot, make_policy(policy, cfg.table_center[2]), max_actions=max_actions, rng=rng,
                             episode=k, recorder=recorder, viz=viz,
                             on_step=(lambda i: progress.advance(step_task)) if progress is not None else None,
                         )
-                    except BaseException as err:
-                        if viz is not None:
-                            viz.__exit__(type(err), err, err.__traceback__)
-                        raise
                     if viz is not None:
-                        viz.close()
                         rep["rrd"] = str(ep_rrd)
             except BaseException:
                 if writer is not None and writer is not shared:

@@ -12,7 +12,6 @@ from collections import OrderedDict
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -25,6 +24,7 @@ from interseg_cli.features.textons import TextonCodebook
 from interseg_cli.features.vector import FeatureExtractor
 from interseg_cli.io.types import ActionEvent, Episode, Observation
 from interseg_cli.perception.types import PerceivedScene, SceneGraph
+from interseg_cli.jsonsafe import jsonable
 
 Loader = Callable[..., Episode]
 Perceiver = Callable[..., PerceivedScene]
@@ -218,24 +218,12 @@ def job_meta(settings: JobSettings, pipeline: dict[str, Any] | None = None) -> T
         cfg["perception"] = dataclasses.asdict(settings.perception)
     if pipeline is not None:
         cfg["pipeline"] = pipeline
-    cfg = _jsonable(cfg)
+    cfg = jsonable(cfg)
     book = settings.codebook
     return TableMeta(layout=settings.features.layout, config=cfg, config_hash=config_hash(cfg),
                      textons={"id": book.id, "k": book.k, "fitted_on": book.fitted_on})
 
 
-def _jsonable(obj: Any) -> Any:
-    import enum
-
-    if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, enum.Enum):
-        return obj.value
-    if isinstance(obj, Path):
-        return str(obj)
-    return obj
 
 
 def run_pool(

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -19,28 +18,13 @@ import numpy as np
 from interseg_cli import __version__
 from interseg_cli.errors import LearningError
 from interseg_cli.io.types import PRIMITIVES
+from interseg_cli.jsonsafe import jsonable
 
 FORMAT = "interseg.weights"
 FORMAT_VERSION = 1
 LEARNERS = ("maxent", "svm")
 
 
-def _clean(obj: Any) -> Any:
-    """JSON-safe copy: numpy -> Python, NaN/inf -> None (JSON has no NaN)."""
-    if isinstance(obj, dict):
-        return {str(k): _clean(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_clean(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _clean(obj.tolist())
-    if isinstance(obj, (np.floating, float)):
-        f = float(obj)
-        return f if math.isfinite(f) else None
-    if isinstance(obj, np.integer):
-        return int(obj)
-    if isinstance(obj, np.bool_):
-        return bool(obj)
-    return obj
 
 
 def layout_key(layout: Any) -> list[tuple[str, int, int]]:
@@ -138,9 +122,9 @@ class Weights:
         return dataclasses.replace(
             self, W=self.W.copy(), b=self.b.copy(), mean=self.mean.copy(), std=self.std.copy(),
             layout=json.loads(json.dumps(self.layout)),
-            training=json.loads(json.dumps(_clean(self.training))),
-            heldout=json.loads(json.dumps(_clean(self.heldout))),
-            config=json.loads(json.dumps(_clean(self.config))),
+            training=json.loads(json.dumps(jsonable(self.training))),
+            heldout=json.loads(json.dumps(jsonable(self.heldout))),
+            config=json.loads(json.dumps(jsonable(self.config))),
         )
 
     def with_row(self, a_index: int, w_row: np.ndarray) -> Weights:
@@ -154,7 +138,7 @@ class Weights:
 
     def to_json(self) -> dict[str, Any]:
         """The JSON document written by :meth:`save`."""
-        return _clean({
+        return jsonable({
             "format": FORMAT, "format_version": FORMAT_VERSION, "version": self.version,
             "learner": self.learner, "lambda": self.lam, "primitives": list(self.primitives),
             "W": self.W, "b": self.b, "mean": self.mean, "std": self.std,

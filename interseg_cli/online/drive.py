@@ -8,6 +8,8 @@ Rerun; returns the report dict.
 
 from __future__ import annotations
 
+import contextlib
+
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -152,14 +154,8 @@ def drive_online(
         observers.append(viz)
     loop = OnlineLoop(backend, chooser, w, cfg, adapt=adapt, seed=seed, observers=observers,
                       evaluate=segmentation_against_truth)
-    try:
+    with viz if viz is not None else contextlib.nullcontext():  # a failed run leaves no .rrd
         result = loop.run(source)
-    except BaseException as err:
-        if viz is not None:
-            viz.__exit__(type(err), err, err.__traceback__)
-        raise
-    if viz is not None:
-        viz.close()
     actions = [event_summary(e) for e in source.events]
     extra = {"episode": int(episode), "weights_path": None if weights is None else str(weights),
              "rrd": None if rrd is None else str(rrd), "actions": actions,

@@ -9,6 +9,8 @@ decisions equal the recorded ones (parity): ``report["parity"]`` says whether th
 
 from __future__ import annotations
 
+import contextlib
+
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -76,14 +78,8 @@ def replay_episode(
     loop = OnlineLoop(backend, MaxEntChooser(cfg.temperature, cfg.mode.value), w, cfg,
                       adapt=adapt, seed=seed, observers=observers,
                       evaluate=segmentation_against_truth)
-    try:
+    with viz if viz is not None else contextlib.nullcontext():  # a failed run leaves no .rrd
         result = loop.run(source)
-    except BaseException as err:
-        if viz is not None:
-            viz.__exit__(type(err), err, err.__traceback__)
-        raise
-    if viz is not None:
-        viz.close()
     recorded_policy = sorted({a.policy for a in episode.actions})
     extra = {
         "recording": str(episode.path),

@@ -23,26 +23,11 @@ from interseg_cli.io.types import Observation
 from interseg_cli.online.config import OnlineConfig
 from interseg_cli.online.loop import LoopResult
 from interseg_cli.perception.types import PerceivedScene
+from interseg_cli.jsonsafe import jsonable
 
 SEGMENTATION_KEYS = ("overlap_f", "boundary_f", "f75", "singulated")
 
 
-def _plain(obj: Any) -> Any:
-    """JSON-safe copy (numpy scalars/arrays -> Python; NaN -> None)."""
-    if isinstance(obj, dict):
-        return {str(k): _plain(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_plain(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _plain(obj.tolist())
-    if isinstance(obj, (bool, np.bool_)):
-        return bool(obj)
-    if isinstance(obj, (np.integer,)):
-        return int(obj)
-    if isinstance(obj, (float, np.floating)):
-        f = float(obj)
-        return f if np.isfinite(f) else None
-    return obj
 
 
 def segmentation_against_truth(scene: PerceivedScene, obs: Observation) -> dict[str, Any] | None:
@@ -71,7 +56,7 @@ def segmentation_against_truth(scene: PerceivedScene, obs: Observation) -> dict[
         out["singulated_objects"] = sing["singulated"]
         out["objects"] = sing["objects"]
         out["all_singulated"] = sing["all_singulated"]
-    return _plain(out)
+    return jsonable(out)
 
 
 def build_report(result: LoopResult, *, policy: str, adapt: bool, seed: int,
@@ -104,12 +89,12 @@ def build_report(result: LoopResult, *, policy: str, adapt: bool, seed: int,
         report["segmentation"] = {"before": before, "after": after}
     if extra:
         report.update(extra)
-    return _plain(report)
+    return jsonable(report)
 
 
 def write_report(report: dict[str, Any], path: str | Path) -> Path:
     """Write the report JSON atomically."""
     path = Path(path)
     with atomic_path(path, suffix=".json") as tmp:
-        tmp.write_text(json.dumps(_plain(report), indent=1) + "\n")
+        tmp.write_text(json.dumps(jsonable(report), indent=1) + "\n")
     return path
