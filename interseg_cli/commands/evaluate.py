@@ -32,6 +32,8 @@ def evaluate_cmd(
     train_episodes: Annotated[int, typer.Option(
         "--train-episodes", help="Demonstration episodes when training the weights here.")] = 12,
     no_noise: Annotated[bool, typer.Option("--no-noise", help="Ideal depth (no sensor noise).")] = False,
+    config: Annotated[Optional[Path], typer.Option(
+        "--config", help="Pipeline TOML for the online loop and perception (default: pipelines/default.toml).")] = None,
 ) -> None:
     """Run every policy on the same simulated scenes; write results.parquet, summary.json,
     report.md and PNG plots to --out."""
@@ -47,7 +49,7 @@ def evaluate_cmd(
         raise ConfigError("--episodes, --jobs and --max-actions must be >= 1")
     names = ex.parse_policies(policies)
     lo_hi = parse_objects(objects)
-    for flag, p in (("--weights", weights), ("--svm-weights", svm_weights)):
+    for flag, p in (("--weights", weights), ("--svm-weights", svm_weights), ("--config", config)):
         if p is not None and not p.exists():
             raise ConfigError(f"{flag} {p}: file does not exist")
     err = Console(stderr=True)
@@ -63,7 +65,8 @@ def evaluate_cmd(
         svm_weights = svm_weights or sv
     plan = ex.plan_jobs(names, episodes, seed=seed, objects=lo_hi, max_actions=max_actions,
                         weights=str(weights) if weights else None,
-                        svm_weights=str(svm_weights) if svm_weights else None, noise=not no_noise)
+                        svm_weights=str(svm_weights) if svm_weights else None, noise=not no_noise,
+                        pipeline=str(config) if config else None)
     with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
                   TimeElapsedColumn(), TimeRemainingColumn(), console=err) as progress:
         task = progress.add_task("episodes", total=len(plan))
@@ -72,9 +75,9 @@ def evaluate_cmd(
     settings = ex.job_settings(episodes=episodes, policies=names, objects=lo_hi, seed=seed,
                                max_actions=max_actions, weights=str(weights) if weights else None,
                                svm_weights=str(svm_weights) if svm_weights else None,
-                               noise=not no_noise)
+                               noise=not no_noise, config=str(config) if config else None)
     rp.write_results(rows, out, settings)
-    summary = rp.summarize(rows, names)
+    summary = rp.summarize(rows, names, max_actions=max_actions)
     rp.write_summary(out, summary, settings)
     plots = rp.write_plots(rows, names, out)
     command = "interseg evaluate " + " ".join(shlex.quote(a) for a in sys.argv[2:])

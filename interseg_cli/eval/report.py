@@ -25,14 +25,14 @@ from interseg_cli.eval.stats import mean_ci, paired_comparison
 SUMMARY_METRICS: tuple[str, ...] = (
     "actions", "overlap_f_before", "overlap_f_after", "boundary_f_before", "boundary_f_after",
     "f75_before", "f75_after", "singulated_before", "singulated_after", "all_singulated",
-    "actions_to_singulate", "action_efficiency", "edge_rigid_precision_before",
+    "actions_to_singulate", "actions_to_singulate_censored", "action_efficiency", "edge_rigid_precision_before",
     "edge_rigid_precision_after", "edges_between_objects_before", "edges_between_objects_after",
     "wall_s",
 )
 # (metric, higher is better) compared pairwise: the full method against each other policy.
 COMPARED: tuple[tuple[str, bool], ...] = (
     ("overlap_f_after", True), ("f75_after", True), ("singulated_after", True),
-    ("actions", False), ("actions_to_singulate", False),
+    ("actions", False), ("actions_to_singulate_censored", False),
 )
 NONDETERMINISTIC = ("wall_s",)
 LIST_COLUMNS = ("overlap_f_trace", "singulated_trace", "reward_trace", "delta_norm_trace",
@@ -74,8 +74,24 @@ def _col(rows: Sequence[dict[str, Any]], policy: str, key: str) -> np.ndarray:
                      for r in rows if r["policy"] == policy], dtype=np.float64)
 
 
-def summarize(rows: Sequence[dict[str, Any]], policies: Sequence[str]) -> dict[str, Any]:
+def with_censored(rows: Sequence[dict[str, Any]], max_actions: int) -> list[dict[str, Any]]:
+    """Rows plus ``actions_to_singulate_censored``: the actions until every object was
+    singulated, ``max_actions + 1`` when the episode never got there, so that comparing policies
+    does not drop the scenes a policy failed on (plain ``actions_to_singulate`` is NaN there)."""
+    out = []
+    for r in rows:
+        v = r.get("actions_to_singulate")
+        v = float(v) if v is not None and np.isfinite(float(v)) else float(max_actions + 1)
+        out.append({**r, "actions_to_singulate_censored": v})
+    return out
+
+
+def summarize(rows: Sequence[dict[str, Any]], policies: Sequence[str], *,
+              max_actions: int | None = None) -> dict[str, Any]:
     """Means with 95% CIs per policy and paired comparisons of maxent-fg against the others."""
+    if max_actions is None:
+        max_actions = max((int(r["actions"]) for r in rows), default=0)
+    rows = with_censored(rows, max_actions)
     per_policy = {p: {m: mean_ci(_col(rows, p, m)).as_dict() for m in SUMMARY_METRICS}
                   for p in policies}
     for p in policies:
@@ -114,9 +130,10 @@ def _claim(summary: dict[str, Any], a: str, b: str, metric: str, lower_better: b
     comp = next((c for c in summary["comparisons"]
                  if c["a"] == a and c["b"] == b and c["metric"] == metric), None)
     ma, mb = _mean(summary, a, metric), _mean(summary, b, metric)
-    if comp is None or not np.isfinite(ma) or not np.isfinite(mb):
+    if comp is None or not np.isfinite(ma) or not np.isfinite(mb) or comp["n"] == 0:
         return f"- {a} vs {b} on {metric}: not measured."
-    better = ma < mb if lower_better else ma > mb
+    # judged on the paired difference (same scenes), not on the two unpaired means
+    better = comp["mean_diff"] < 0 if lower_better else comp["mean_diff"] > 0
     p = comp["p_wilcoxon"]
     sig = (p is not None and np.isfinite(p) and p < 0.05)
     verdict = ("holds" if better and sig else "points the right way but is not significant"
@@ -141,10 +158,12 @@ def write_report(out: Path, summary: dict[str, Any], settings: dict[str, Any],
         "weights come from a disjoint seed stream. Segmentation is the object-hypothesis image "
         "(connected components of the current scene graphs) against the simulator's instance "
         "ids; metrics as defined in `../shared/design/METHOD.md` (overlap/boundary F, %F75, "
-        "singulation). Values: mean [95% CI].", "",
+        "singulation). Values: mean [95% CI]. *Actions to singulate (censored)*: actions until "
+        "every object touched no other, counted as max-actions + 1 for an episode that never got "
+        "there. Claims are judged on the paired difference with a Wilcoxon signed-rank test.", "",
         "## Table", "",
         "| policy | episodes | actions | overlap F before | overlap F after | boundary F after | "
-        "%F75 after | singulated after | all singulated | actions to singulate | "
+        "%F75 after | singulated after | all singulated | actions to singulate (censored) | "
         "edge rigid precision before / after |",
         "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
@@ -154,7 +173,7 @@ def write_report(out: Path, summary: dict[str, Any], settings: dict[str, Any],
             f"| {p} | {s['episodes']} | {_fmt(s['actions'], 1)} | {_fmt(s['overlap_f_before'])} | "
             f"{_fmt(s['overlap_f_after'])} | {_fmt(s['boundary_f_after'])} | {_fmt(s['f75_after'])} | "
             f"{_fmt(s['singulated_after'])} | {_fmt(s['all_singulated'])} | "
-            f"{_fmt(s['actions_to_singulate'], 1)} | {_fmt(s['edge_rigid_precision_before'])} / "
+            f"{_fmt(s['actions_to_singulate_censored'], 1)} | {_fmt(s['edge_rigid_precision_before'])} / "
             f"{_fmt(s['edge_rigid_precision_after'])} |")
     lines += ["", "## Paired comparisons (maxent-fg minus the other policy, same scenes)", "",
               "| metric | other | n | mean diff [95% CI] | Wilcoxon p | wins/losses/ties |",
@@ -167,11 +186,11 @@ def write_report(out: Path, summary: dict[str, Any], settings: dict[str, Any],
               "The paper's claims, checked against these numbers:", ""]
     for other in ("random", "heuristic"):
         if "maxent-fg" in pols and other in pols:
-            lines.append(_claim(summary, "maxent-fg", other, "actions_to_singulate", True))
+            lines.append(_claim(summary, "maxent-fg", other, "actions_to_singulate_censored", True))
             lines.append(_claim(summary, "maxent-fg", other, "overlap_f_after", False))
     if "maxent-fg" in pols and "maxent" in pols:
         lines.append(_claim(summary, "maxent-fg", "maxent", "overlap_f_after", False))
-        lines.append(_claim(summary, "maxent-fg", "maxent", "actions_to_singulate", True))
+        lines.append(_claim(summary, "maxent-fg", "maxent", "actions_to_singulate_censored", True))
     lines += ["", "## Plots", ""] + [f"![{Path(p).stem}]({Path(p).name})" for p in plots] + [""]
     target = out / "report.md"
     with atomic_path(target, suffix=".md") as tmp:
