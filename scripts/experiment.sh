@@ -3,7 +3,7 @@
 # report, summary, table and plots to docs/results/ (the per-episode files stay in $OUT).
 set -euo pipefail
 OUT=${1:-out/experiment}
-EPISODES=${EPISODES:-60}
+EPISODES=${EPISODES:-75}
 TRAIN_EPISODES=${TRAIN_EPISODES:-30}
 BIN=${INTERSEG:-.venv/bin/interseg}
 "$BIN" evaluate --episodes "$EPISODES" --policies static,random,heuristic,svm,maxent,maxent-fg \

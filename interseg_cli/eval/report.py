@@ -111,6 +111,7 @@ def summarize(rows: Sequence[dict[str, Any]], policies: Sequence[str], *,
                 b = np.array([float(y[metric]) for _, y in pairs], dtype=np.float64)
                 comparisons.append(paired_comparison(metric, ref, a, other, b).as_dict())
     return {"policies": per_policy, "comparisons": comparisons,
+            "episode_time_s": float(sum(float(r.get("wall_s") or 0.0) for r in rows)),
             "interactions": int(sum(r["actions"] for r in rows)), "episodes": len(rows)}
 
 
@@ -152,7 +153,9 @@ def write_report(out: Path, summary: dict[str, Any], settings: dict[str, Any],
         "## Setup", "",
         f"- Command: `{command}`",
         f"- interseg {__version__}; {summary['episodes']} episodes, "
-        f"{summary['interactions']} interactions in total; wall time {wall_s / 60:.1f} min.",
+        f"{summary['interactions']} interactions in total; wall time of this invocation "
+        f"{wall_s / 60:.1f} min (episodes already in the output folder are reused, not rerun); "
+        f"the episodes' own run times add up to {summary.get('episode_time_s', 0.0) / 60:.1f} min.",
         f"- Settings: `{json.dumps(settings, sort_keys=True, default=str)}`",
         "- Every policy runs on the same scenes (same seeds); training scenes of the learned "
         "weights come from a disjoint seed stream. Segmentation is the object-hypothesis image "
@@ -191,6 +194,11 @@ def write_report(out: Path, summary: dict[str, Any], settings: dict[str, Any],
     if "maxent-fg" in pols and "maxent" in pols:
         lines.append(_claim(summary, "maxent-fg", "maxent", "overlap_f_after", False))
         lines.append(_claim(summary, "maxent-fg", "maxent", "actions_to_singulate_censored", True))
+    n_claims = sum(1 for line in lines if line.startswith("- ") and " vs " in line and "the claim" in line)
+    if n_claims:
+        lines += ["", f"These are {n_claims} tests without correction for multiple comparisons: at a "
+                  f"Bonferroni threshold of 0.05/{n_claims} = {0.05 / n_claims:.4f}, a claim marked "
+                  "*holds* with a larger p, or with a t-interval that touches zero, is weak evidence."]
     lines += ["", "## Plots", ""] + [f"![{Path(p).stem}]({Path(p).name})" for p in plots] + [""]
     target = out / "report.md"
     with atomic_path(target, suffix=".md") as tmp:
