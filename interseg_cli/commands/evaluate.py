@@ -79,7 +79,7 @@ def evaluate_cmd(
     rp.write_results(rows, out, settings)
     summary = rp.summarize(rows, names, max_actions=max_actions)
     rp.write_summary(out, summary, settings)
-    plots = rp.write_plots(rows, names, out)
+    plots = rp.write_plots(rows, names, out, max_actions=max_actions)
     command = "interseg evaluate " + " ".join(shlex.quote(a) for a in sys.argv[2:])
     wall = time.perf_counter() - t0
     rp.write_report(out, summary, settings, command, wall, plots)

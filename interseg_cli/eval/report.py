@@ -228,9 +228,13 @@ def _pad(traces: list[list[float]], length: int) -> np.ndarray:
     return out
 
 
-def write_plots(rows: Sequence[dict[str, Any]], policies: Sequence[str], out: Path) -> list[str]:
+def write_plots(rows: Sequence[dict[str, Any]], policies: Sequence[str], out: Path, *,
+                max_actions: int | None = None) -> list[str]:
     """F-measure against actions per policy, actions to singulate by pile size, and the
     learning curve of the online adaptation; returns the PNG paths."""
+    if max_actions is None:
+        max_actions = max((int(r["actions"]) for r in rows), default=0)
+    rows = with_censored(rows, max_actions)
     paths = []
     horizon = max((len(r["overlap_f_trace"]) for r in rows), default=1)
     fig, ax = _figure()
@@ -253,7 +257,7 @@ def write_plots(rows: Sequence[dict[str, Any]], policies: Sequence[str], out: Pa
     for j, p in enumerate(policies):
         means, errs = [], []
         for n in sizes:
-            ci = mean_ci([r["actions_to_singulate"] for r in rows
+            ci = mean_ci([r["actions_to_singulate_censored"] for r in rows
                           if r["policy"] == p and r["n_objects"] == n])
             means.append(ci.mean if ci.n else np.nan)
             errs.append(ci.high - ci.mean if ci.n > 1 else 0.0)
@@ -261,7 +265,8 @@ def write_plots(rows: Sequence[dict[str, Any]], policies: Sequence[str], out: Pa
     ax.set_xticks(np.arange(len(sizes)) + width * (len(policies) - 1) / 2, [str(s) for s in sizes])
     ax.set_xlabel("objects in the pile")
     ax.set_ylabel("actions until every object is singulated")
-    ax.set_title("Actions to singulate, by pile size (episodes that singulated all)")
+    ax.set_ylim(bottom=0)
+    ax.set_title(f"Actions to singulate by pile size (never singulated = {max_actions + 1})")
     ax.legend(fontsize=8)
     paths.append(out / "actions_to_singulate.png")
     _save_png(fig, paths[-1])
