@@ -75,3 +75,36 @@ def test_tiny_study_is_resumable_and_deterministic(tmp_path: Path) -> None:
     table = pq.read_table(out / "results.parquet")
     assert "wall_s" not in table.column_names
     assert json.loads(table.schema.metadata[b"interseg.experiment"]) == {"seed": 0}
+
+
+def _rows(policy: str, actions: list[int], f_after: list[float]) -> list[dict]:
+    rows = []
+    for ep, (a, f) in enumerate(zip(actions, f_after)):
+        r = {"policy": policy, "episode": ep, "actions": a, "n_objects": 3 + ep % 3,
+             "wall_s": 1.0, "actions_to_singulate": float(a) if a < 8 else float("nan")}
+        r.update({m: 0.5 for m in rp.SUMMARY_METRICS if m not in r})
+        r["overlap_f_after"] = f
+        r["overlap_f_trace"] = [0.5] + [f] * a
+        r["reward_trace"] = [0.1] * a
+        rows.append(r)
+    return rows
+
+
+def test_report_states_claims_from_paired_differences(tmp_path: Path) -> None:
+    n = 12
+    rows = (_rows("random", [8] * n, [0.5 + 0.01 * i for i in range(n)])
+            + _rows("maxent-fg", [3] * n, [0.7 + 0.01 * i for i in range(n)])
+            + _rows("maxent", [3] * n, [0.7 + 0.01 * i for i in range(n)]))
+    names = ["random", "maxent", "maxent-fg"]
+    summary = rp.summarize(rows, names, max_actions=8)
+    # random never singulates: censored at max_actions + 1 = 9
+    assert summary["policies"]["random"]["actions_to_singulate_censored"]["mean"] == 9.0
+    plots = rp.write_plots(rows, names, tmp_path, max_actions=8)
+    assert all(Path(p).stat().st_size > 1000 for p in plots)
+    text = rp.write_report(tmp_path, summary, {"seed": 0}, "interseg evaluate", 60.0, plots).read_text()
+    assert ("maxent-fg vs random on `actions_to_singulate_censored`: 3.000 vs 9.000" in text
+            and "the claim **holds**" in text)
+    # identical policies: the online update "does not hold" (no paired difference)
+    assert "maxent-fg vs maxent on `overlap_f_after`" in text
+    assert text.count("the claim **does not hold**") >= 2
+    assert "Bonferroni threshold of 0.05/4" in text  # 2 claims vs random, 2 vs maxent
