@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from interseg_cli.eval import contacts as contact_graph
+from interseg_cli.eval.metrics import singulation
 from interseg_cli.io.types import ActionEvent, Episode, ObjectContacts, Observation
 
 
@@ -27,35 +29,17 @@ def contacts_at(episode: Episode, obs: Observation | None, stamp_ns: int, *, aft
 
 def pile_of(contacts: ObjectContacts, obj: int) -> set[int]:
     """Object ids in the connected component of the contact graph holding ``obj``."""
-    removed = set(np.asarray(contacts.removed).reshape(-1).tolist())
-    adj: dict[int, set[int]] = {}
-    for a, b in np.asarray(contacts.pairs).reshape(-1, 2).tolist():
-        if a in removed or b in removed:
-            continue
-        adj.setdefault(a, set()).add(b)
-        adj.setdefault(b, set()).add(a)
-    seen, stack = {obj}, [obj]
-    while stack:
-        for nb in adj.get(stack.pop(), ()):
-            if nb not in seen:
-                seen.add(nb)
-                stack.append(nb)
-    return seen
+    return contact_graph.pile_of(contacts.pairs, obj, removed=np.asarray(contacts.removed).reshape(-1))
 
 
 def pile_pairs(contacts: ObjectContacts, obj: int) -> int:
     """Touching pairs inside ``obj``'s pile."""
-    pile = pile_of(contacts, obj)
-    pairs = np.asarray(contacts.pairs).reshape(-1, 2).tolist()
-    return sum(1 for a, b in pairs if a in pile and b in pile and a != b)
+    return contact_graph.pairs_within(contacts.pairs, pile_of(contacts, obj))
 
 
 def singulated(contacts: ObjectContacts) -> int:
     """Objects touching nothing, plus the removed ones."""
-    removed = set(np.asarray(contacts.removed).reshape(-1).tolist())
-    touching = set(np.asarray(contacts.pairs).reshape(-1).tolist())
-    present = set(np.asarray(contacts.object_ids).reshape(-1).tolist()) - removed
-    return len(present - touching) + len(removed)
+    return int(singulation(contacts)["singulated"])
 
 
 def target_object(event: ActionEvent, obs: Observation, pixel: tuple[int, int] | None) -> int | None:

@@ -8,6 +8,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
+from interseg_cli.eval.contacts import pairs_within, pile_of  # noqa: F401  (re-exported)
 from interseg_cli.io.types import ObjectContacts
 from interseg_cli.sim.scene import Scene
 
@@ -57,26 +58,6 @@ def contacts_message(scene: Scene, present: np.ndarray, stamp_ns: int, frame_id:
         removed=removed.astype(np.int64),
         poses=object_poses(scene, ids),
     )
-
-
-def pile_of(pairs: np.ndarray, obj: int) -> set[int]:
-    """Ids of the connected component of the contact graph holding ``obj`` (``{obj}`` if alone)."""
-    adj: dict[int, set[int]] = {}
-    for a, b in np.asarray(pairs).reshape(-1, 2):
-        adj.setdefault(int(a), set()).add(int(b))
-        adj.setdefault(int(b), set()).add(int(a))
-    seen, stack = {obj}, [obj]
-    while stack:
-        for nb in adj.get(stack.pop(), ()):
-            if nb not in seen:
-                seen.add(nb)
-                stack.append(nb)
-    return seen
-
-
-def pairs_within(pairs: np.ndarray, ids: set[int]) -> int:
-    """Number of touching pairs with both ends in ``ids``."""
-    return int(sum(1 for a, b in np.asarray(pairs).reshape(-1, 2) if int(a) in ids and int(b) in ids))
 
 
 def degree(pairs: np.ndarray, obj: int) -> int:
