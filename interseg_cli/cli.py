@@ -51,14 +51,7 @@ def _root(
 
 def _register_all() -> None:
     for name in COMMAND_MODULES:
-        try:
-            module = importlib.import_module(f"interseg_cli.commands.{name}")
-        except ModuleNotFoundError as err:
-            # A command whose module is not written yet is simply absent from the app.
-            if err.name == f"interseg_cli.commands.{name}":
-                continue
-            raise
-        module.register(app)
+        importlib.import_module(f"interseg_cli.commands.{name}").register(app)
 
 
 _register_all()

@@ -12,8 +12,7 @@ Names are imported lazily so ``import interseg_cli.io.types`` stays light (no ro
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from interseg_cli._lazy import lazy_exports
 
 _EXPORTS = {
     "open_recording": "reader", "Recording": "reader", "TruncationWarning": "reader",
@@ -25,10 +24,4 @@ _EXPORTS = {
     "depth_to_metres": "images",
 }
 
-__all__ = sorted(_EXPORTS)
-
-
-def __getattr__(name: str) -> Any:
-    if name in _EXPORTS:
-        return getattr(importlib.import_module(f"interseg_cli.io.{_EXPORTS[name]}"), name)
-    raise AttributeError(f"module 'interseg_cli.io' has no attribute {name!r}")
+__getattr__, __all__ = lazy_exports("interseg_cli.io", _EXPORTS)

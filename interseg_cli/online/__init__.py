@@ -12,8 +12,7 @@ Names are loaded on first use (perception and rerun are heavy).
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from interseg_cli._lazy import lazy_exports
 
 _EXPORTS = {
     "OnlineLoop": "interseg_cli.online.loop",
@@ -39,10 +38,4 @@ _EXPORTS = {
     "RerunObserver": "interseg_cli.online.rerun_observer",
 }
 
-__all__ = sorted(_EXPORTS)
-
-
-def __getattr__(name: str) -> Any:
-    if name in _EXPORTS:
-        return getattr(importlib.import_module(_EXPORTS[name]), name)
-    raise AttributeError(f"module 'interseg_cli.online' has no attribute {name!r}")
+__getattr__, __all__ = lazy_exports("interseg_cli.online", _EXPORTS)

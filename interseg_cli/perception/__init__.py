@@ -6,8 +6,7 @@ Names below load their module on first use (OpenCV / open3d / scipy stay out of 
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from interseg_cli._lazy import lazy_exports
 
 _EXPORTS = {
     "PerceptionConfig": "interseg_cli.perception.config",
@@ -29,10 +28,4 @@ _EXPORTS = {
     "PerceivedScene": "interseg_cli.perception.types",
 }
 
-__all__ = sorted(_EXPORTS)
-
-
-def __getattr__(name: str) -> Any:
-    if name in _EXPORTS:
-        return getattr(importlib.import_module(_EXPORTS[name]), name)
-    raise AttributeError(f"module 'interseg_cli.perception' has no attribute {name!r}")
+__getattr__, __all__ = lazy_exports("interseg_cli.perception", _EXPORTS)

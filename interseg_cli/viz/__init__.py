@@ -6,8 +6,7 @@ Submodules import rerun/matplotlib, so they are loaded on first use of a name be
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from interseg_cli._lazy import lazy_exports
 
 _EXPORTS = {
     "RerunLog": "interseg_cli.viz.rerun_log",
@@ -23,10 +22,4 @@ _EXPORTS = {
     "VizError": "interseg_cli.viz.errors",
 }
 
-__all__ = sorted(_EXPORTS)
-
-
-def __getattr__(name: str) -> Any:
-    if name in _EXPORTS:
-        return getattr(importlib.import_module(_EXPORTS[name]), name)
-    raise AttributeError(f"module 'interseg_cli.viz' has no attribute {name!r}")
+__getattr__, __all__ = lazy_exports("interseg_cli.viz", _EXPORTS)
