@@ -7,7 +7,7 @@ export MUJOCO_GL ?= egl
 export PYOPENGL_PLATFORM ?= egl
 OUT ?= out
 
-.PHONY: setup test test-fast demo bench fixtures contact-sheet train experiment experiment-small clean
+.PHONY: setup test test-fast demo bench measure-tracking fixtures contact-sheet train experiment experiment-small clean
 
 setup: $(VENV)/.installed
 
@@ -26,6 +26,9 @@ demo: setup
 
 bench: setup
 	$(PY) -m bench.run --out $(OUT)/bench
+
+measure-tracking: setup
+	mkdir -p $(OUT) && $(PY) -m bench.measure_tracking --seeds 30 --json $(OUT)/tracking.json
 
 fixtures: setup
 	bash scripts/make_fixtures.sh fixtures/bags

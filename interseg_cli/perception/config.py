@@ -37,7 +37,7 @@ class PerceptionConfig:
     voxel_size: float = 0.006
     dbscan_eps: float = 0.015
     dbscan_min_points: int = 4
-    min_cluster_points: int = 300  # clusters with fewer pixels are dropped
+    min_cluster_points: int = 200  # clusters with fewer pixels are dropped (a 4x3 cm face at 1.1 m is ~250)
     # --- superpixels (Felzenszwalb, OpenCV contrib ximgproc) ---
     felzenszwalb_sigma: float = 0.8
     felzenszwalb_k: float = 100.0
@@ -68,6 +68,8 @@ class PerceptionConfig:
     match_distance_weight: float = 2.0  # cost += weight * 3-D distance (metres): breaks ties
     match_recover_distance: float = 0.25  # second pass for lost vertices (0 = off) ...
     match_recover_bhattacharyya: float = 0.3  # ... on this stricter appearance gate
+    match_neighbour_consensus: bool = True  # lost vertices move like their matched neighbours
+    match_consensus_hops: int = 2  # ... passes, so motion spreads this many graph hops
     match_merged: bool = True  # leftover old vertices join their best, already taken partner
     motion_threshold: float = 0.03  # ends whose 3-D separation changes by more: dynamic edge
     motion_threshold_px: float = 10.0  # ... or whose tracked 2-D separation changes by more px
@@ -87,6 +89,7 @@ class PerceptionConfig:
             "min_cluster_points", "felzenszwalb_min_size", "min_superpixel_pixels",
             "touch_pixels", "min_touching_pairs", "hist_hue_bins", "hist_sat_bins",
             "farneback_levels", "farneback_winsize", "farneback_iterations", "farneback_poly_n",
+            "match_consensus_hops",
         )
         for key in at_least_one:
             if getattr(self, key) < 1:

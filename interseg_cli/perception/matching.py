@@ -99,6 +99,39 @@ def match(prediction: Prediction, observed: PerceivedScene, config: PerceptionCo
                 matches.append((prediction.keys[r], new_keys[c]))
                 dists.append(float(B[r, c]))
                 taken[r] = used[c] = True
+        row_of = {k: i for i, k in enumerate(prediction.keys)}
+        col_of = {k: i for i, k in enumerate(new_keys)}
+        old_c = np.array([prediction.scene.graphs[g].vertices[v].centroid for g, v in prediction.keys], dtype=np.float64).reshape(n, 3)
+
+        def consensus() -> None:
+            """Vertices whose own flow failed (hand in front, a toppled face) move like their
+            matched graph neighbours: predict them by the neighbours' median 3-D motion and
+            match again among the leftovers, hop by hop."""
+            nonlocal ok, cost
+            for _ in range(cfg.match_consensus_hops):
+                seen = {row_of[a_]: C[col_of[b_]] for a_, b_ in matches}
+                guess = _neighbour_guess(prediction, row_of, taken, old_c, seen)
+                rows_g = np.array(sorted(guess), dtype=np.int64)
+                ci = np.flatnonzero(~used)
+                if not len(rows_g) or not len(ci):
+                    return
+                Dg = np.linalg.norm(np.stack([guess[r] for r in rows_g])[:, None, :] - C[None, :, :], axis=2)
+                D[rows_g] = np.minimum(D[rows_g], np.nan_to_num(Dg, nan=np.inf))
+                ok = (B <= cfg.match_bhattacharyya_max) & (D <= cfg.match_distance_max) & np.isfinite(D)
+                cost = np.where(ok, B + cfg.match_distance_weight * np.nan_to_num(D), 1e6)
+                added = 0
+                for r, c in zip(*linear_sum_assignment(cost[np.ix_(rows_g, ci)])):
+                    if ok[rows_g[r], ci[c]]:
+                        matches.append((prediction.keys[rows_g[r]], new_keys[ci[c]]))
+                        recovered.add(prediction.keys[rows_g[r]])
+                        dists.append(float(B[rows_g[r], ci[c]]))
+                        taken[rows_g[r]] = used[ci[c]] = True
+                        added += 1
+                if not added:
+                    return
+
+        if cfg.match_neighbour_consensus:
+            consensus()
         if cfg.match_recover_distance > 0 and (~taken).any() and (~used).any():
             # re-detection: vertices the tracker lost (toppled, occluded by the hand) are
             # matched among the leftovers on a stricter appearance gate and a wider 3-D one
@@ -111,6 +144,8 @@ def match(prediction: Prediction, observed: PerceivedScene, config: PerceptionCo
                     recovered.add(prediction.keys[ri[r]])
                     dists.append(float(B[ri[r], ci[c]]))
                     taken[ri[r]] = used[ci[c]] = True
+            if cfg.match_neighbour_consensus:
+                consensus()
         if cfg.match_merged:
             for r in np.flatnonzero(~taken & ok.any(axis=1)):
                 merged.append((prediction.keys[r], new_keys[int(np.argmin(cost[r]))]))
@@ -170,6 +205,28 @@ def match(prediction: Prediction, observed: PerceivedScene, config: PerceptionCo
     )
 
 
+def _neighbour_guess(
+    prediction: Prediction, row_of: dict[Key, int], taken: np.ndarray, old_c: np.ndarray,
+    matched_c: dict[int, np.ndarray],
+) -> dict[int, np.ndarray]:
+    """Predicted centroid of each unmatched vertex that has matched graph neighbours: its old
+    centroid plus the median of their observed 3-D motions (rows of ``prediction.keys``)."""
+    out: dict[int, np.ndarray] = {}
+    for gi, g in enumerate(prediction.scene.graphs):
+        nbrs: dict[int, list[int]] = {}
+        for a, b in g.edges:
+            ra, rb = row_of[(gi, int(a))], row_of[(gi, int(b))]
+            nbrs.setdefault(ra, []).append(rb)
+            nbrs.setdefault(rb, []).append(ra)
+        for r, ns in nbrs.items():
+            if taken[r] or not np.isfinite(old_c[r]).all():
+                continue
+            motion = [matched_c[n] - old_c[n] for n in ns if n in matched_c and np.isfinite(old_c[n]).all()]
+            if motion:
+                out[r] = old_c[r] + np.median(np.stack(motion), axis=0)
+    return out
+
+
 def _edge_set(g: SceneGraph) -> set[tuple[int, int]]:
     return {(int(a), int(b)) for a, b in g.edges}
 
@@ -178,9 +235,10 @@ def update_graphs(old_scene: PerceivedScene, match_: GraphMatch, observed: Perce
     """The updated graphs G_{t+1} over the observed vertices.
 
     Edges: the old edges that were not dynamic (carried to their matched vertices), plus the
-    observed edges touching a newly appeared vertex; then one graph per connected component,
+    observed edges touching a newly appeared vertex or joining two vertices of one old rigid
+    body (an old component without dynamic edges); then one graph per connected component,
     so graphs that separated are split. Old knowledge wins over new contacts: two matched
-    vertices that were not connected before are not connected now.
+    vertices of different old bodies are not connected now even if they touch.
     """
     new_keys = [(gi, vi) for gi, g in enumerate(observed.graphs) for vi in range(len(g.vertices))]
     index = {k: i for i, k in enumerate(new_keys)}
@@ -196,10 +254,21 @@ def update_graphs(old_scene: PerceivedScene, match_: GraphMatch, observed: Perce
                 i, j = index[mapping[ka]], index[mapping[kb]]
                 if i != j:
                     edges.add((min(i, j), max(i, j)))
+    # the old rigid bodies: components of each old graph without its dynamic edges
+    body: dict[Key, tuple[int, int]] = {}
+    for gi, g in enumerate(old_scene.graphs):
+        keep = match_.edge_state[gi] != EDGE_DYNAMIC if len(g.edges) else np.zeros(0, dtype=bool)
+        comp = graph_components(replace(g, edges=g.edges[keep].reshape(-1, 2)))
+        body.update({(gi, vi): (gi, int(c)) for vi, c in enumerate(comp)})
+    bodies_of: dict[Key, set[tuple[int, int]]] = {}
+    for ok, nk in mapping.items():
+        bodies_of.setdefault(nk, set()).add(body[ok])
     for gi, g in enumerate(observed.graphs):
         for a, b in g.edges:
             ka, kb = (gi, int(a)), (gi, int(b))
-            if ka in appeared or kb in appeared:
+            # a touching pair is joined when one end is new, or when both ends come from the
+            # same old rigid body (re-segmentation changed which of its faces touch)
+            if ka in appeared or kb in appeared or bodies_of.get(ka, set()) & bodies_of.get(kb, set()):
                 i, j = index[ka], index[kb]
                 edges.add((min(i, j), max(i, j)))
     verts = [observed.graphs[gi].vertices[vi] for gi, vi in new_keys]

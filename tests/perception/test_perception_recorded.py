@@ -58,10 +58,9 @@ def test_tracking_keeps_the_pushed_object_matched(motion):
         updated = update_scene(s0, m, s1)
         assert sum(len(g.vertices) for g in updated.graphs) == sum(len(g.vertices) for g in s1.graphs)
     assert total >= 3
-    # measured 7/8 here: a small shaded face of a toppled, pulled object changes appearance
-    # (Bhattacharyya 0.35) and lands 12 cm from the prediction; the >= 90% of the issue holds
-    # on the synthetic push (test_perception_tracking.py)
-    assert kept / total >= 0.85
+    # measured 8/8 (7/8 before the neighbour-consensus pass: a shaded face of a toppled,
+    # pulled object changed appearance and landed 12 cm from its own flow's prediction)
+    assert kept / total >= 0.9
 
 
 def test_segment_cli_on_recordings(fixture_bags, tmp_path):
