@@ -7,7 +7,12 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from interseg_cli.eval.tracking import action_retention, fragments, retention, vertex_instance
+from interseg_cli.eval.tracking import (
+    action_retention,
+    fragments,
+    retention,
+    vertex_instance,
+)
 from interseg_cli.perception import synthetic as sy
 from interseg_cli.perception.matching import match
 from interseg_cli.perception.pipeline import perceive

@@ -7,7 +7,12 @@ from dataclasses import replace
 import numpy as np
 
 from interseg_cli.perception.config import PerceptionConfig
-from interseg_cli.perception.matching import EDGE_DYNAMIC, bhattacharyya, match, update_graphs
+from interseg_cli.perception.matching import (
+    EDGE_DYNAMIC,
+    bhattacharyya,
+    match,
+    update_graphs,
+)
 from interseg_cli.perception.tracking import Prediction
 from interseg_cli.perception.types import PerceivedScene, Plane, SceneGraph, Vertex
 
@@ -73,7 +78,7 @@ def test_neighbour_consensus_recovers_the_vertex_the_tracker_left_behind():
 
 
 def test_consensus_does_not_pull_a_distinct_vertex_onto_the_moved_object():
-    old, new, pred = pushed_object()
+    _, new, pred = pushed_object()
     m = match(pred, new)
     # vertex 2 ('c') has a matched neighbour that moved, but its own match stays where it is
     assert m.mapping[(0, 2)] == (1, 0)
