@@ -1,7 +1,7 @@
 """Pushed-object vertex retention on live simulator pushes (issue 4's >= 90% criterion).
 
 Usage: python -m bench.measure_tracking [--seeds 30] [--first-seed 0] [--actions 3]
-       [--record-rate HZ] [--set perception_key=value ...] [--json OUT] [-v]
+       [--record-rate HZ] [--max-frames N] [--set perception_key=value ...] [--json OUT] [-v]
 Every successful push/pull of the expert demonstrator is scored by
 interseg_cli.eval.tracking.sim_push_retention against the simulator's instance images.
 """
@@ -32,6 +32,7 @@ def main() -> None:
     ap.add_argument("--first-seed", type=int, default=0)
     ap.add_argument("--actions", type=int, default=3)
     ap.add_argument("--record-rate", type=float, default=None, help="sim frames per second during a primitive")
+    ap.add_argument("--max-frames", type=int, default=None, help="track through this many frames (online loop: 6)")
     ap.add_argument("--set", action="append", default=[], help="perception key=value override")
     ap.add_argument("--json", default=None)
     ap.add_argument("-v", action="store_true", help="print every scored action")
@@ -44,7 +45,8 @@ def main() -> None:
     pcfg = replace(base, **{k: _parse(getattr(base, k), v) for k, v in (kv.split("=", 1) for kv in a.set)})
     t0 = time.perf_counter()
     cases = sim_push_retention(range(a.first_seed, a.first_seed + a.seeds), actions=a.actions,
-                               config=pcfg, sim_config=sim_cfg, on_case=print if a.v else None)
+                               config=pcfg, sim_config=sim_cfg, on_case=print if a.v else None,
+                               max_frames=a.max_frames)
     s = summarise(cases)
     s["seconds"] = round(time.perf_counter() - t0, 1)
     print(f"retention {s['kept']}/{s['total']} = {s['share']:.3f} over {s['actions']} pushes "

@@ -96,14 +96,17 @@ def action_retention(
 def sim_push_retention(
     seeds: Sequence[int], *, actions: int = 3, config: PerceptionConfig | None = None,
     sim_config: Any = None, on_case: Callable[[dict[str, Any]], None] | None = None,
+    max_frames: int | None = None,
 ) -> list[dict[str, Any]]:
     """Score every successful push/pull of the expert demonstrator on live simulated scenes.
 
     Per seed: up to ``actions`` expert actions (stopping once no two objects touch); each
     successful non-grasp action is tracked through its recorded frames, matched and scored.
-    Returns one dict per scored action (seed, step, primitive, object, frames, and the fields
-    of :class:`RetentionCase`).
+    ``max_frames`` tracks through only that many evenly spaced frames of each motion, as the
+    online loop does (``online.max_track_frames``). Returns one dict per scored action (seed,
+    step, primitive, object, frames, and the fields of :class:`RetentionCase`).
     """
+    from interseg_cli.online.loop import subsample
     from interseg_cli.robot.policies import ExpertPolicy
     from interseg_cli.robot.sim_robot import SimRobot
     from interseg_cli.sim.config import load_sim_config
@@ -123,9 +126,10 @@ def sim_push_retention(
                 policy.feedback(prim, obj, bool(res.success))
                 after = res.frames[-1]
                 if res.success and prim != "grasp":
-                    c = action_retention(obs, res.frames[:-1], after, int(obj), config)
+                    during = res.frames[:-1] if max_frames is None else subsample(res.frames[:-1], max_frames)
+                    c = action_retention(obs, during, after, int(obj), config)
                     row = {"seed": int(seed), "step": step, "primitive": prim, "object": int(obj),
-                           "frames": len(res.frames) - 1, **asdict(c)}
+                           "frames": len(during), **asdict(c)}
                     row["lost"] = [[list(k), r] for k, r in c.lost]
                     cases.append(row)
                     if on_case is not None:
