@@ -1,8 +1,9 @@
-"""Euclidean clusters of the points above the support plane (DBSCAN, open3d, on a voxel grid).
+"""Euclidean clusters of the points above the support plane (DBSCAN on a voxel grid).
 
 DBSCAN runs on voxel centroids (one point per occupied ``voxel_size`` cell) and every pixel takes
 its voxel's label: the same clusters as on the full cloud for eps >> voxel size, at a fraction of
-the cost (measured in bench/bench_perception.py).
+the cost (measured in bench/bench_perception.py). The voxel DBSCAN is a scipy KD-tree version
+with open3d's exact labels; the plain baseline runs open3d's ``cluster_dbscan`` on every point.
 """
 
 from __future__ import annotations
@@ -15,8 +16,9 @@ from interseg_cli.perception.config import PerceptionConfig
 def voxelize(pts: np.ndarray, voxel: float) -> tuple[np.ndarray, np.ndarray]:
     """Voxel centroids (V, 3) of (N, 3) points and, per point, the index of its voxel (N,)."""
     keys = np.floor(pts / voxel).astype(np.int64)
-    keys -= keys.min(axis=0)
-    dims = keys.max(axis=0) + 1
+    # per-column min / max: numpy's axis-0 reductions over (N, 3) are ~15x slower
+    keys -= np.array([keys[:, k].min() for k in range(3)])
+    dims = np.array([keys[:, k].max() for k in range(3)]) + 1
     flat = (keys[:, 0] * dims[1] + keys[:, 1]) * dims[2] + keys[:, 2]
     _, inverse = np.unique(flat, return_inverse=True)
     inverse = inverse.ravel()
@@ -35,6 +37,48 @@ def dbscan(points: np.ndarray, eps: float, min_points: int) -> np.ndarray:
     o3d.utility.set_verbosity_level(o3d.utility.VerbosityLevel.Error)
     pc = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points.astype(np.float64)))
     return np.asarray(pc.cluster_dbscan(eps, min_points, print_progress=False), dtype=np.int64)
+
+
+def dbscan_kdtree(points: np.ndarray, eps: float, min_points: int) -> np.ndarray:
+    """(N,) int labels of DBSCAN over (N, 3) points, -1 = noise: the labels open3d's
+    ``cluster_dbscan`` gives (same core points, cluster numbering and border assignment), from
+    a scipy KD-tree pair search and connected components, in a fraction of the time.
+
+    open3d grows clusters in order of their lowest-index core point and a border point joins
+    the first cluster that reaches it, i.e. the one with the lowest such index.
+    """
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+    from scipy.spatial import cKDTree
+
+    n = len(points)
+    labels = np.full(n, -1, dtype=np.int64)
+    if n == 0:
+        return labels
+    pairs = cKDTree(points).query_pairs(eps, output_type="ndarray").astype(np.int64)
+    i, j = pairs[:, 0], pairs[:, 1]
+    core = np.bincount(i, minlength=n) + np.bincount(j, minlength=n) + 1 >= min_points  # + itself
+    core_idx = np.flatnonzero(core)
+    if len(core_idx) == 0:
+        return labels
+    cc = core[i] & core[j]
+    graph = coo_matrix((np.ones(int(cc.sum()), dtype=np.int8), (i[cc], j[cc])), shape=(n, n))
+    _, comp = connected_components(graph, directed=False)
+    # clusters numbered by their lowest-index core point (core_idx is sorted)
+    _, first = np.unique(comp[core_idx], return_index=True)
+    rank = np.full(n, -1, dtype=np.int64)
+    rank[comp[core_idx[np.sort(first)]]] = np.arange(len(first))
+    labels[core_idx] = rank[comp[core_idx]]
+    # border points (not core, within eps of a core point): the lowest-numbered such cluster
+    src = np.concatenate((i, j))
+    dst = np.concatenate((j, i))
+    border = ~core[src] & core[dst]
+    if border.any():
+        best = np.full(n, n, dtype=np.int64)
+        np.minimum.at(best, src[border], labels[dst[border]])
+        hit = best < n
+        labels[hit] = best[hit]
+    return labels
 
 
 def relabel_by_size(labels: np.ndarray, min_size: int) -> np.ndarray:
@@ -62,14 +106,15 @@ def euclidean_clusters(
     ``voxelized=False`` runs DBSCAN on every point (the plain composition used as a baseline).
     """
     idx = np.flatnonzero(candidates)
-    labels = np.full(candidates.size, -1, dtype=np.int64)
+    out = np.full(candidates.size, -1, dtype=np.int32)
     if len(idx) == 0:
-        return labels.reshape(candidates.shape).astype(np.int32)
-    p = pts.reshape(-1, 3)[idx].astype(np.float64)
+        return out.reshape(candidates.shape)
+    p = np.take(pts.reshape(-1, 3), idx, axis=0).astype(np.float64)
     if voxelized:
         cent, inverse = voxelize(p, config.voxel_size)
-        vlab = dbscan(cent, config.dbscan_eps, config.dbscan_min_points)
-        labels[idx] = vlab[inverse]
+        labels = dbscan_kdtree(cent, config.dbscan_eps, config.dbscan_min_points)[inverse]
     else:
-        labels[idx] = dbscan(p, config.dbscan_eps, config.dbscan_min_points)
-    return relabel_by_size(labels, config.min_cluster_points).reshape(candidates.shape)
+        labels = dbscan(p, config.dbscan_eps, config.dbscan_min_points)
+    # sizes and ids from the candidate pixels only (the others are -1 anyway)
+    out[idx] = relabel_by_size(labels, config.min_cluster_points)
+    return out.reshape(candidates.shape)

@@ -11,19 +11,18 @@ from interseg_cli.perception.config import PerceptionConfig
 from interseg_cli.perception.types import PerceivedScene, SceneGraph, Vertex
 
 
-def hue_sat_image(rgb: np.ndarray, config: PerceptionConfig) -> np.ndarray:
-    """(H, W) int32 joint hue x saturation bin per pixel of an (H, W, 3) uint8 RGB image."""
-    hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV)  # H in [0, 180), S in [0, 256)
-    hb = (hsv[..., 0].astype(np.int32) * config.hist_hue_bins) // 180
-    sb = (hsv[..., 1].astype(np.int32) * config.hist_sat_bins) // 256
+def hue_sat_bins(rgb: np.ndarray, pixels: np.ndarray, config: PerceptionConfig) -> np.ndarray:
+    """(M,) int32 joint hue x saturation bin of the flat ``pixels`` of an (H, W, 3) uint8 RGB image."""
+    hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV).reshape(-1, 3)[pixels].astype(np.int32)  # H < 180
+    hb = (hsv[:, 0] * config.hist_hue_bins) // 180
+    sb = (hsv[:, 1] * config.hist_sat_bins) // 256
     return hb * config.hist_sat_bins + sb
 
 
-def appearance_histograms(bins: np.ndarray, superpixels: np.ndarray, n_bins: int) -> np.ndarray:
-    """(S, n_bins) normalised hue-sat histograms of superpixels 0..S-1 (rows sum to 1)."""
-    valid = superpixels >= 0
-    n = int(superpixels.max()) + 1 if valid.any() else 0
-    code = superpixels[valid].astype(np.int64) * n_bins + bins[valid]
+def appearance_histograms(bins: np.ndarray, ids: np.ndarray, n: int, n_bins: int) -> np.ndarray:
+    """(n, n_bins) normalised hue-sat histograms of superpixels 0..n-1 (rows sum to 1) from the
+    bins and superpixel ids of their pixels."""
+    code = ids.astype(np.int64) * n_bins + bins
     hist = np.bincount(code, minlength=n * n_bins).reshape(n, n_bins).astype(np.float64)
     hist /= np.maximum(hist.sum(axis=1, keepdims=True), 1.0)
     return hist
@@ -39,34 +38,51 @@ def touching_pairs(
     cols = np.flatnonzero((superpixels >= 0).any(axis=0))
     if len(rows) == 0:
         return np.zeros((0, 2), dtype=np.int64), np.zeros(0, dtype=np.int64)
-    # only the bounding box of the superpixels can hold touching pairs
-    superpixels = superpixels[rows[0]: rows[-1] + 1, cols[0]: cols[-1] + 1]
-    points = points[rows[0]: rows[-1] + 1, cols[0]: cols[-1] + 1]
-    h, w = superpixels.shape
-    los, his, close = [], [], []
+    # the bounding box of the superpixels, padded with d pixels of -1 / NaN so that shifted
+    # flat indices never wrap around a row
+    r0, r1, c0, c1 = rows[0], rows[-1] + 1, cols[0], cols[-1] + 1
+    sp = np.pad(superpixels[r0:r1, c0:c1], d, constant_values=-1)
+    pts = np.pad(points[r0:r1, c0:c1], ((d, d), (d, d), (0, 0)), constant_values=np.nan)
+    w = sp.shape[1]
     shifts = [(0, s) for s in range(1, d + 1)] + [(s, 0) for s in range(1, d + 1)]
     shifts += [(s, s) for s in range(1, d)] + [(s, -s) for s in range(1, d)]
+    # only pixels whose shifted partners do not all carry their own label can start a pair:
+    # min != max over the window of the pixel and its partners (anchor: the pixel, column d)
+    f = sp.astype(np.float32)
+    kernel = np.zeros((d + 1, 2 * d + 1), np.uint8)
+    kernel[0, d] = 1
     for dy, dx in shifts:
-        ys0, ys1 = slice(0, h - dy), slice(dy, h)
-        xs0 = slice(max(0, -dx), w - max(0, dx))
-        xs1 = slice(max(0, dx), w - max(0, -dx))
-        a, b = superpixels[ys0, xs0], superpixels[ys1, xs1]
-        sel = (a != b) & (a >= 0) & (b >= 0)
+        kernel[dy, d + dx] = 1
+    edge = (cv2.dilate(f, kernel, anchor=(d, 0)) != cv2.erode(f, kernel, anchor=(d, 0))) & (sp >= 0)
+    start = np.flatnonzero(edge)
+    sp_flat, pts_flat = sp.ravel(), pts.reshape(-1, 3)
+    a_all = sp_flat[start]
+    los, his, close = [], [], []
+    for dy, dx in shifts:
+        b_all = sp_flat[start + (dy * w + dx)]
+        sel = (a_all != b_all) & (b_all >= 0)
         if not sel.any():
             continue
-        pa, pb = points[ys0, xs0][sel], points[ys1, xs1][sel]
+        ia = start[sel]
+        pa, pb = np.take(pts_flat, ia, axis=0), np.take(pts_flat, ia + (dy * w + dx), axis=0)
         with np.errstate(invalid="ignore"):
             near = np.linalg.norm(pa - pb, axis=1) < config.adjacency_distance
-        la, lb = a[sel].astype(np.int64), b[sel].astype(np.int64)
+        la, lb = a_all[sel].astype(np.int64), b_all[sel].astype(np.int64)
         los.append(np.minimum(la, lb))
         his.append(np.maximum(la, lb))
         close.append(near)
     if not los:
         return np.zeros((0, 2), dtype=np.int64), np.zeros(0, dtype=np.int64)
     lo, hi, near = np.concatenate(los), np.concatenate(his), np.concatenate(close)
-    n = int(superpixels.max()) + 1
-    codes, inv = np.unique(lo * n + hi, return_inverse=True)
-    counts = np.bincount(inv.ravel(), weights=near.astype(np.float64), minlength=len(codes))
+    n = int(sp.max()) + 1
+    code = lo * n + hi
+    if n * n <= 16 * len(code) + (1 << 16):  # a dense pair table: cheaper than sorting codes
+        seen = np.bincount(code, minlength=n * n)
+        codes = np.flatnonzero(seen)
+        counts = np.bincount(code, weights=near.astype(np.float64), minlength=n * n)[codes]
+    else:
+        codes, inv = np.unique(code, return_inverse=True)
+        counts = np.bincount(inv.ravel(), weights=near.astype(np.float64), minlength=len(codes))
     return np.stack((codes // n, codes % n), axis=1), counts.astype(np.int64)
 
 
@@ -114,39 +130,42 @@ def build_graphs(
         return graphs
     h, w = superpixels.shape
     flat = superpixels.ravel()
-    order = np.argsort(flat, kind="stable")
+    # pixels of every superpixel, grouped by id (stable: row-major within a superpixel)
+    pix_valid = np.flatnonzero(flat >= 0)
+    order = pix_valid[np.argsort(flat[pix_valid], kind="stable")]
     sp_sorted = flat[order]
-    start = np.searchsorted(sp_sorted, 0)
-    n_sp = int(flat.max()) + 1
+    n_sp = int(sp_sorted[-1]) + 1
     bounds = np.searchsorted(sp_sorted, np.arange(n_sp + 1))
-    hists = appearance_histograms(hue_sat_image(rgb, config), superpixels, config.hist_hue_bins * config.hist_sat_bins)
+    n_bins = config.hist_hue_bins * config.hist_sat_bins
+    hists = appearance_histograms(hue_sat_bins(rgb, order, config), sp_sorted, n_sp, n_bins)
     pts_flat = points.reshape(-1, 3)
     cl_flat = cluster_labels.ravel()
     pos_in_graph = np.full(n_sp, -1, dtype=np.int64)
-    del start
     counts = np.diff(bounds)
     # robust statistics on 96 evenly spaced pixels of every superpixel, all vertices at once
     # (one nanmedian / nanpercentile call instead of one per vertex)
     samp = bounds[:-1, None] + (np.linspace(0, 1, 96)[None, :] * np.maximum(counts - 1, 0)[:, None]).astype(np.int64)
-    P = pts_flat[order[np.minimum(samp, len(order) - 1)]].astype(np.float64)  # (S, 96, 3)
+    P = np.take(pts_flat, order[np.minimum(samp, len(order) - 1)], axis=0).astype(np.float64)  # (S, 96, 3)
     centroids, lo, hi = _row_quantiles(P)
     extents = np.nan_to_num(hi - lo)
-    for s in range(n_sp):
-        if counts[s] == 0:
-            continue
-        pix = order[bounds[s]: bounds[s + 1]]
-        ys, xs = pix // w, pix % w
-        centroid, extent = centroids[s], extents[s]
+    # bounding boxes of all superpixels at once: min / max over each id's run of pixels
+    nonempty = np.flatnonzero(counts > 0)
+    ys, xs = order // w, order % w
+    heads = bounds[nonempty]
+    x0, x1 = np.minimum.reduceat(xs, heads), np.maximum.reduceat(xs, heads) + 1
+    y0, y1 = np.minimum.reduceat(ys, heads), np.maximum.reduceat(ys, heads) + 1
+    for k, s in enumerate(nonempty.tolist()):
+        pix = order[bounds[s]: bounds[s + 1]].copy()  # int64 flat indices
         c = int(cl_flat[pix[0]])
         g = graphs[c]
         pos_in_graph[s] = len(g.vertices)
         g.vertices.append(
             Vertex(
                 id=s,
-                pixels=pix.astype(np.int64),
-                bbox=(int(xs.min()), int(ys.min()), int(xs.max()) + 1, int(ys.max()) + 1),
-                centroid=centroid,
-                extent=extent,
+                pixels=pix,
+                bbox=(int(x0[k]), int(y0[k]), int(x1[k]), int(y1[k])),
+                centroid=centroids[s],
+                extent=extents[s],
                 hist=hists[s],
                 cluster=c,
             )

@@ -31,21 +31,23 @@ def observation_points(obs: Observation, config: PerceptionConfig) -> tuple[np.n
         if obs.depth.shape != (h, w):
             raise PerceptionError(f"depth image is {obs.depth.shape}, colour image is {(h, w)}")
         cam = unproject_depth(obs.depth, obs.camera_info.K)
+        z = obs.depth.astype(np.float32, copy=False)  # cam's z, contiguous: faster to test
     elif obs.cloud is not None and obs.cloud.organized:
         cam = obs.cloud.xyz.astype(np.float32)
         if cam.shape[:2] != (h, w):
             raise PerceptionError(f"point cloud is {cam.shape[:2]}, colour image is {(h, w)}")
+        z = cam[..., 2]
     else:
         raise PerceptionError("observation has neither a depth image nor an organised point cloud")
-    z = cam[..., 2]
     valid = np.isfinite(z) & (z > 0) & (z < config.max_range)
     T = np.asarray(obs.base_T_camera, dtype=np.float64)
     if np.allclose(T, np.eye(4)):
-        pts = cam.astype(np.float32, copy=True)
+        pts = cam.astype(np.float32, copy=False)  # cam is a fresh array: no second copy
     else:  # float32 throughout: the cloud is 300k points, precision is the sensor's anyway
         pts = (cam.reshape(-1, 3) @ T[:3, :3].T.astype(np.float32) + T[:3, 3].astype(np.float32))
         pts = pts.reshape(cam.shape)
-    pts[~valid] = np.nan
+    # flat row indices: much faster than a (H, W) boolean mask on the (H, W, 3) array
+    pts.reshape(-1, 3)[np.flatnonzero(~valid)] = np.nan
     return pts, valid
 
 
@@ -71,12 +73,13 @@ def fit_support_plane(
     """
     import open3d as o3d
 
-    flat = pts[valid].astype(np.float64)
-    if len(flat) < 100:
-        raise PerceptionError(f"only {len(flat)} valid depth points: cannot find a support plane")
+    idx = np.flatnonzero(valid)
+    if len(idx) < 100:
+        raise PerceptionError(f"only {len(idx)} valid depth points: cannot find a support plane")
     rng = np.random.default_rng(config.ransac_seed)
-    if len(flat) > config.ransac_max_points:
-        flat = flat[rng.choice(len(flat), config.ransac_max_points, replace=False)]
+    if len(idx) > config.ransac_max_points:  # subsample the indices, copy only those points
+        idx = idx[rng.choice(len(idx), config.ransac_max_points, replace=False)]
+    flat = np.take(pts.reshape(-1, 3), idx, axis=0).astype(np.float64)
     o3d.utility.random.seed(config.ransac_seed)
     o3d.utility.set_verbosity_level(o3d.utility.VerbosityLevel.Error)
     cam_pos = base_T_camera[:3, 3]
@@ -148,7 +151,8 @@ def object_candidates(
 
     B = plane_basis(plane)
     on_idx = np.flatnonzero(on_plane)
-    table2d = pts.reshape(-1, 3)[on_idx[:: max(1, len(on_idx) // 5000)]] @ B
+    flat = pts.reshape(-1, 3)
+    table2d = np.take(flat, on_idx[:: max(1, len(on_idx) // 5000)], axis=0) @ B
     try:
         hull = table2d[ConvexHull(table2d).vertices]
     except QhullError:
@@ -162,10 +166,11 @@ def object_candidates(
     grid = np.zeros((size[1], size[0]), dtype=np.uint8)
     cv2.fillConvexPoly(grid, np.round((hull - lo) / cell).astype(np.int32), 1)
     idx = np.flatnonzero(above)
-    q = np.floor((pts.reshape(-1, 3)[idx] @ B - lo) / cell).astype(np.int64)
-    ok = (q[:, 0] >= 0) & (q[:, 0] < size[0]) & (q[:, 1] >= 0) & (q[:, 1] < size[1])
-    inside = np.zeros(len(idx), dtype=bool)
-    inside[ok] = grid[q[ok, 1], q[ok, 0]] > 0
+    q = np.floor((np.take(flat, idx, axis=0) @ B - lo) / cell).astype(np.int64)
+    qx, qy = q[:, 0], q[:, 1]
+    ok = (qx >= 0) & (qx < size[0]) & (qy >= 0) & (qy < size[1])
+    cells = np.clip(qy, 0, size[1] - 1) * size[0] + np.clip(qx, 0, size[0] - 1)  # flat, in the grid
+    inside = ok & (grid.ravel()[cells] > 0)
     out = np.zeros(above.size, dtype=bool)
     out[idx[inside]] = True
     return out.reshape(above.shape)

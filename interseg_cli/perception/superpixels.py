@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import cv2
 import numpy as np
+from scipy import ndimage
 
 from interseg_cli.perception.config import PerceptionConfig
 
@@ -39,36 +40,45 @@ def _bbox(mask: np.ndarray, pad: int) -> tuple[slice, slice]:
 
 def neighbour_pairs(labels: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Unique 4-connected label pairs (P, 2) (a < b, both >= 0) and their border lengths (P,)."""
-    a = np.concatenate((labels[:, :-1].ravel(), labels[:-1, :].ravel()))
-    b = np.concatenate((labels[:, 1:].ravel(), labels[1:, :].ravel()))
-    keep = (a != b) & (a >= 0) & (b >= 0)
-    a, b = a[keep].astype(np.int64), b[keep].astype(np.int64)
-    lo, hi = np.minimum(a, b), np.maximum(a, b)
-    n = int(labels.max()) + 1 if labels.size else 1
-    codes, counts = np.unique(lo * n + hi, return_counts=True)
+    n = max(int(labels.max()) + 1 if labels.size else 1, 1)
+    parts = []
+    for a, b in ((labels[:, :-1], labels[:, 1:]), (labels[:-1, :], labels[1:, :])):
+        keep = (a != b) & (a >= 0) & (b >= 0)
+        x, y = a[keep].astype(np.int64), b[keep].astype(np.int64)
+        parts.append(np.minimum(x, y) * n + np.maximum(x, y))
+    code = np.concatenate(parts)
+    if n * n <= 16 * len(code) + (1 << 16):  # a dense pair table: cheaper than sorting codes
+        counts = np.bincount(code, minlength=n * n)
+        codes = np.flatnonzero(counts)
+        counts = counts[codes]
+    else:
+        codes, counts = np.unique(code, return_counts=True)
     return np.stack((codes // n, codes % n), axis=1), counts
 
 
 def merge_small(labels: np.ndarray, group: np.ndarray, min_pixels: int, max_rounds: int = 8) -> np.ndarray:
     """Merge segments smaller than ``min_pixels`` into the touching segment of the same ``group``
-    (cluster) sharing the longest border; isolated small segments are kept. Returns a copy."""
+    (cluster) sharing the longest border; isolated small segments are kept. Returns a copy.
+
+    The image is scanned for borders once; later rounds carry sizes and borders through the
+    merges (the border of a union is the sum of its parts' borders) and relabel at the end."""
     out = labels.copy()
+    valid = out >= 0
+    if not valid.any():
+        return out
+    n = int(out.max()) + 1
+    ids = np.arange(n)
+    sizes = np.bincount(out[valid], minlength=n)
+    seg_group = np.full(n, -1, dtype=np.int64)
+    seg_group[out[valid]] = group[valid]
+    pairs, border = neighbour_pairs(out)
+    same = seg_group[pairs[:, 0]] == seg_group[pairs[:, 1]]
+    pairs, border = pairs[same], border[same]
+    total = ids.copy()  # id -> id after all merges so far
     for _ in range(max_rounds):
-        valid = out >= 0
-        if not valid.any():
-            break
-        n = int(out.max()) + 1
-        sizes = np.bincount(out[valid], minlength=n)
         small = (sizes > 0) & (sizes < min_pixels)
-        if not small.any():
+        if not small.any() or len(pairs) == 0:
             break
-        seg_group = np.full(n, -1, dtype=np.int64)
-        seg_group[out[valid]] = group[valid]
-        pairs, border = neighbour_pairs(out)
-        if len(pairs) == 0:
-            break
-        same = seg_group[pairs[:, 0]] == seg_group[pairs[:, 1]]
-        pairs, border = pairs[same], border[same]
         # each small segment -> neighbour with the longest shared border (ties: larger one)
         src = np.concatenate((pairs[:, 0], pairs[:, 1]))
         dst = np.concatenate((pairs[:, 1], pairs[:, 0]))
@@ -80,7 +90,7 @@ def merge_small(labels: np.ndarray, group: np.ndarray, min_pixels: int, max_roun
         order = np.lexsort((-sizes[dst], -blen, src))
         src, dst = src[order], dst[order]
         first = np.r_[True, src[1:] != src[:-1]]
-        lut = np.arange(n)
+        lut = ids.copy()
         lut[src[first]] = dst[first]
         # resolve chains (a -> b -> c) and 2-cycles between two small segments
         for _ in range(8):
@@ -88,12 +98,21 @@ def merge_small(labels: np.ndarray, group: np.ndarray, min_pixels: int, max_roun
             if np.array_equal(nxt, lut):
                 break
             lut = nxt
-        cyc = lut[lut] == np.arange(n)
-        both = cyc & (lut != np.arange(n))
-        lut[both] = np.minimum(np.arange(n), lut)[both]
-        if np.array_equal(lut, np.arange(n)):
+        cyc = lut[lut] == ids
+        both = cyc & (lut != ids)
+        lut[both] = np.minimum(ids, lut)[both]
+        if np.array_equal(lut, ids):
             break  # the small segments left are isolated: nothing more to merge
-        out[valid] = lut[out[valid]]
+        total = lut[total]
+        sizes = np.bincount(lut, weights=sizes, minlength=n).astype(np.int64)
+        # borders under the new labels: pairs inside a merge vanish, parallel ones add up
+        a, b = lut[pairs[:, 0]], lut[pairs[:, 1]]
+        keep = a != b
+        code = np.minimum(a, b)[keep] * n + np.maximum(a, b)[keep]
+        codes, inv = np.unique(code, return_inverse=True)
+        border = np.bincount(inv.ravel(), weights=border[keep], minlength=len(codes)).astype(np.int64)
+        pairs = np.stack((codes // n, codes % n), axis=1)
+    out[valid] = total[out[valid]]
     return out
 
 
@@ -101,12 +120,23 @@ def compact(labels: np.ndarray) -> np.ndarray:
     """Renumber labels >= 0 to 0..K-1 in order of first appearance (row-major)."""
     out = np.full(labels.shape, -1, dtype=np.int32)
     valid = labels >= 0
-    if valid.any():
-        vals = labels[valid]
+    if not valid.any():
+        return out
+    vals = labels[valid].astype(np.int64)
+    n = int(vals.max()) + 1
+    if n > 4 * vals.size + 4096:  # sparse huge ids: sort instead of a dense table
         uniq, first, inv = np.unique(vals, return_index=True, return_inverse=True)
         rank = np.empty(len(uniq), dtype=np.int32)
         rank[np.argsort(first, kind="stable")] = np.arange(len(uniq), dtype=np.int32)
         out[valid] = rank[inv.ravel()]
+        return out
+    # first position of every id, then ids ranked by it
+    first = np.full(n, vals.size, dtype=np.int64)
+    np.minimum.at(first, vals, np.arange(vals.size, dtype=np.int64))
+    present = np.flatnonzero(first < vals.size)
+    rank = np.full(n, -1, dtype=np.int32)
+    rank[present[np.argsort(first[present], kind="stable")]] = np.arange(len(present), dtype=np.int32)
+    out[valid] = rank[vals]
     return out
 
 
@@ -132,11 +162,14 @@ def superpixels(
         # one segmentation per cluster box: fewer pixels than the union box of spread clusters
         joint = np.full(cl.shape, -1, dtype=np.int64)
         offset = 0
-        for c in np.unique(cl[cl >= 0]):
-            own = cl == c
-            r2, c2 = _bbox(own, pad=4)
+        h, w = cl.shape
+        for c, box in enumerate(ndimage.find_objects(cl + 1)):  # box of label c, None if absent
+            if box is None:
+                continue
+            r2 = slice(max(0, box[0].start - 4), min(h, box[0].stop + 4))
+            c2 = slice(max(0, box[1].start - 4), min(w, box[1].stop + 4))
             seg = _segment(crop[r2, c2], fn, config)
-            sub = own[r2, c2]
+            sub = cl[r2, c2] == c
             joint[r2, c2][sub] = seg[sub] + offset
             offset += int(seg.max()) + 1
     else:
