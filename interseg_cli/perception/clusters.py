@@ -1,9 +1,8 @@
-"""Euclidean clusters of the points above the support plane (DBSCAN on a voxel grid).
+"""Euclidean clusters of the points above the support plane (DBSCAN, open3d, on a voxel grid).
 
 DBSCAN runs on voxel centroids (one point per occupied ``voxel_size`` cell) and every pixel takes
 its voxel's label: the same clusters as on the full cloud for eps >> voxel size, at a fraction of
-the cost (measured in bench/bench_perception.py). The voxel DBSCAN is a scipy KD-tree version
-with open3d's exact labels; the plain baseline runs open3d's ``cluster_dbscan`` on every point.
+the cost (measured in bench/bench_perception.py).
 """
 
 from __future__ import annotations
@@ -39,48 +38,6 @@ def dbscan(points: np.ndarray, eps: float, min_points: int) -> np.ndarray:
     return np.asarray(pc.cluster_dbscan(eps, min_points, print_progress=False), dtype=np.int64)
 
 
-def dbscan_kdtree(points: np.ndarray, eps: float, min_points: int) -> np.ndarray:
-    """(N,) int labels of DBSCAN over (N, 3) points, -1 = noise: the labels open3d's
-    ``cluster_dbscan`` gives (same core points, cluster numbering and border assignment), from
-    a scipy KD-tree pair search and connected components, in a fraction of the time.
-
-    open3d grows clusters in order of their lowest-index core point and a border point joins
-    the first cluster that reaches it, i.e. the one with the lowest such index.
-    """
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
-    from scipy.spatial import cKDTree
-
-    n = len(points)
-    labels = np.full(n, -1, dtype=np.int64)
-    if n == 0:
-        return labels
-    pairs = cKDTree(points).query_pairs(eps, output_type="ndarray").astype(np.int64)
-    i, j = pairs[:, 0], pairs[:, 1]
-    core = np.bincount(i, minlength=n) + np.bincount(j, minlength=n) + 1 >= min_points  # + itself
-    core_idx = np.flatnonzero(core)
-    if len(core_idx) == 0:
-        return labels
-    cc = core[i] & core[j]
-    graph = coo_matrix((np.ones(int(cc.sum()), dtype=np.int8), (i[cc], j[cc])), shape=(n, n))
-    _, comp = connected_components(graph, directed=False)
-    # clusters numbered by their lowest-index core point (core_idx is sorted)
-    _, first = np.unique(comp[core_idx], return_index=True)
-    rank = np.full(n, -1, dtype=np.int64)
-    rank[comp[core_idx[np.sort(first)]]] = np.arange(len(first))
-    labels[core_idx] = rank[comp[core_idx]]
-    # border points (not core, within eps of a core point): the lowest-numbered such cluster
-    src = np.concatenate((i, j))
-    dst = np.concatenate((j, i))
-    border = ~core[src] & core[dst]
-    if border.any():
-        best = np.full(n, n, dtype=np.int64)
-        np.minimum.at(best, src[border], labels[dst[border]])
-        hit = best < n
-        labels[hit] = best[hit]
-    return labels
-
-
 def relabel_by_size(labels: np.ndarray, min_size: int) -> np.ndarray:
     """Drop labels with fewer than ``min_size`` members (-> -1) and renumber the rest 0..K-1 by
     decreasing size, so cluster ids are deterministic."""
@@ -112,7 +69,7 @@ def euclidean_clusters(
     p = np.take(pts.reshape(-1, 3), idx, axis=0).astype(np.float64)
     if voxelized:
         cent, inverse = voxelize(p, config.voxel_size)
-        labels = dbscan_kdtree(cent, config.dbscan_eps, config.dbscan_min_points)[inverse]
+        labels = dbscan(cent, config.dbscan_eps, config.dbscan_min_points)[inverse]
     else:
         labels = dbscan(p, config.dbscan_eps, config.dbscan_min_points)
     # sizes and ids from the candidate pixels only (the others are -1 anyway)

@@ -52,22 +52,3 @@ def test_loader_errors_name_the_file(tmp_path, real_rgbd):
     (tmp_path / "depth.png").write_bytes(b"garbage")
     with pytest.raises(RecordingError, match="depth.png"):
         load_rgbd_folder(tmp_path)
-
-
-def test_voxel_dbscan_gives_open3ds_labels(real_rgbd):
-    """The KD-tree DBSCAN of the voxel path labels the voxel centroids exactly as open3d's
-    cluster_dbscan does (core points, cluster numbering, border points)."""
-    from interseg_cli.perception.clusters import dbscan, dbscan_kdtree, voxelize
-    from interseg_cli.perception.config import PerceptionConfig
-    from interseg_cli.perception.plane import fit_support_plane, object_candidates, observation_points
-
-    cfg = PerceptionConfig()
-    for name in ("scene_00", "scene_05"):
-        obs = load_rgbd_folder(real_rgbd / name)
-        pts, valid = observation_points(obs, cfg)
-        cand = object_candidates(pts, valid, fit_support_plane(pts, valid, obs.base_T_camera, cfg), cfg)
-        cent, _ = voxelize(pts[cand].astype(np.float64), cfg.voxel_size)
-        for eps, min_points in ((cfg.dbscan_eps, cfg.dbscan_min_points), (0.008, 6)):
-            want = dbscan(cent, eps, min_points)
-            got = dbscan_kdtree(cent, eps, min_points)
-            assert np.array_equal(got, want), f"{name} eps={eps}: {(got != want).sum()} labels differ"
