@@ -19,7 +19,27 @@ from interseg_cli.errors import ConfigError
 
 T = TypeVar("T")
 
-PIPELINES_DIR = Path(__file__).resolve().parent.parent / "pipelines"
+def pipelines_dir() -> Path:
+    """Where the shipped pipeline TOMLs are: ``$INTERSEG_PIPELINES``, else the source checkout's
+    ``pipelines/`` (editable install), else the copy a wheel installs as data files under
+    ``<prefix>/share/interseg/pipelines``."""
+    import os
+    import sys
+
+    env = os.environ.get("INTERSEG_PIPELINES")
+    if env:
+        return Path(env)
+    checkout = Path(__file__).resolve().parent.parent / "pipelines"
+    if (checkout / "default.toml").exists():
+        return checkout
+    for prefix in (sys.prefix, sys.base_prefix):
+        installed = Path(prefix) / "share" / "interseg" / "pipelines"
+        if (installed / "default.toml").exists():
+            return installed
+    return checkout  # missing everywhere: load_toml names this path in its error
+
+
+PIPELINES_DIR = pipelines_dir()
 DEFAULT_PIPELINE = PIPELINES_DIR / "default.toml"
 
 
