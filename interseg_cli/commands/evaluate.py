@@ -34,6 +34,8 @@ def evaluate_cmd(
     no_noise: Annotated[bool, typer.Option("--no-noise", help="Ideal depth (no sensor noise).")] = False,
     config: Annotated[Optional[Path], typer.Option(
         "--config", help="Pipeline TOML for the online loop and perception (default: pipelines/default.toml).")] = None,
+    fresh: Annotated[bool, typer.Option(
+        "--fresh", help="Start over: delete the episodes and training already in --out.")] = False,
 ) -> None:
     """Run every policy on the same simulated scenes; write results.parquet, summary.json,
     report.md and PNG plots to --out."""
@@ -53,7 +55,12 @@ def evaluate_cmd(
         if p is not None and not p.exists():
             raise ConfigError(f"{flag} {p}: file does not exist")
     err = Console(stderr=True)
-    out.mkdir(parents=True, exist_ok=True)
+    asked = ex.job_settings(episodes=episodes, policies=names, objects=lo_hi, seed=seed,
+                            max_actions=max_actions, weights=str(weights) if weights else None,
+                            svm_weights=str(svm_weights) if svm_weights else None,
+                            noise=not no_noise, config=str(config) if config else None,
+                            train_episodes=train_episodes)
+    ex.claim_study_dir(out, ex.study_manifest(asked, config), fresh=fresh)
     t0 = time.perf_counter()
     need_me = any(p in ex.NEEDS_MAXENT for p in names) and weights is None
     need_svm = any(p in ex.NEEDS_SVM for p in names) and svm_weights is None

@@ -247,5 +247,53 @@ def job_settings(**kwargs: Any) -> dict[str, Any]:
     return {k: (list(v) if isinstance(v, tuple) else v) for k, v in kwargs.items()}
 
 
-__all__ = ["POLICIES", "EpisodeJob", "plan_jobs", "run_jobs", "run_episode", "train_weights",
+MANIFEST = "study.json"
+
+
+def study_manifest(settings: dict[str, Any], pipeline: str | Path | None) -> dict[str, Any]:
+    """What a study's results depend on: its settings (without ``jobs``) and the sha256 of the
+    pipeline TOML it ran with, so a resumed study never mixes episodes of two pipelines."""
+    import hashlib
+
+    from interseg_cli.config import DEFAULT_PIPELINE
+
+    path = Path(pipeline) if pipeline else DEFAULT_PIPELINE
+    return {
+        "settings": {k: v for k, v in settings.items() if k != "jobs"},
+        "pipeline_sha256": hashlib.sha256(path.read_bytes()).hexdigest(),
+    }
+
+
+def claim_study_dir(out: Path, manifest: dict[str, Any], *, fresh: bool = False) -> None:
+    """Make ``out`` the folder of the study ``manifest`` describes: a new folder, or one left
+    by the same study (resume). A folder holding another study is refused (one-line error)
+    unless ``fresh``, which deletes its episodes, training and results first."""
+    import shutil
+
+    from interseg_cli.errors import ConfigError
+
+    path = out / MANIFEST
+    if path.exists() and not fresh:
+        try:
+            old = json.loads(path.read_text())
+        except json.JSONDecodeError:
+            old = None
+        if old != manifest:
+            what = ("pipeline TOML" if old and old.get("settings") == manifest["settings"]
+                    else "settings or pipeline TOML")
+            raise ConfigError(f"{out}: holds a study run with different {what}; resuming would mix "
+                              f"the two (pass --fresh to start it over, or choose another --out)")
+    elif not path.exists() and not fresh and (out / "episodes").exists():
+        raise ConfigError(f"{out}: holds episodes of an unrecorded study; pass --fresh to start it "
+                          f"over, or choose another --out")
+    if fresh:
+        for sub in ("episodes", "train"):
+            shutil.rmtree(out / sub, ignore_errors=True)
+    out.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps(manifest, indent=1, sort_keys=True))
+    tmp.replace(path)
+
+
+__all__ = ["POLICIES", "study_manifest", "claim_study_dir", "MANIFEST", "EpisodeJob", "plan_jobs", "run_jobs", "run_episode", "train_weights",
            "parse_policies", "scene_seed", "job_settings", "asdict"]

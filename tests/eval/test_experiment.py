@@ -108,3 +108,38 @@ def test_report_states_claims_from_paired_differences(tmp_path: Path) -> None:
     assert "maxent-fg vs maxent on `overlap_f_after`" in text
     assert text.count("the claim **does not hold**") >= 2
     assert "Bonferroni threshold of 0.05/4" in text  # 2 claims vs random, 2 vs maxent
+
+
+def test_a_study_folder_refuses_another_pipeline(tmp_path: Path) -> None:
+    from interseg_cli.errors import ConfigError
+
+    out = tmp_path / "study"
+    toml_a, toml_b = tmp_path / "a.toml", tmp_path / "b.toml"
+    toml_a.write_text("[perception]\nmin_cluster_points = 200\n")
+    toml_b.write_text("[perception]\nmin_cluster_points = 300\n")
+    settings = {"episodes": 2, "seed": 0, "jobs": 2}
+    ex.claim_study_dir(out, ex.study_manifest(settings, toml_a))
+    (out / "episodes").mkdir()
+    (out / "episodes" / "x.json").write_text("{}")
+    # same study again (other --jobs): resumes
+    ex.claim_study_dir(out, ex.study_manifest({**settings, "jobs": 1}, toml_a))
+    assert (out / "episodes" / "x.json").exists()
+    with pytest.raises(ConfigError, match=r"study: holds a study run with different pipeline TOML; .*--fresh"):
+        ex.claim_study_dir(out, ex.study_manifest(settings, toml_b))
+    with pytest.raises(ConfigError, match="different settings or pipeline TOML"):
+        ex.claim_study_dir(out, ex.study_manifest({**settings, "seed": 1}, toml_a))
+    ex.claim_study_dir(out, ex.study_manifest(settings, toml_b), fresh=True)
+    assert not (out / "episodes").exists()
+    assert json.loads((out / ex.MANIFEST).read_text()) == ex.study_manifest(settings, toml_b)
+
+
+def test_evaluate_cli_names_the_folder_when_it_holds_another_study(tmp_path: Path) -> None:
+    from typer.testing import CliRunner
+
+    from interseg_cli.cli import app
+
+    out = tmp_path / "study"
+    (out / "episodes").mkdir(parents=True)
+    res = CliRunner().invoke(app, ["evaluate", "--policies", "static", "--episodes", "1", "--out", str(out)])
+    assert res.exit_code == 2
+    assert f"{out}: holds episodes of an unrecorded study" in res.stderr
