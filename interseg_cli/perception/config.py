@@ -60,6 +60,7 @@ class PerceptionConfig:
     farneback_poly_n: int = 5
     farneback_poly_sigma: float = 1.2
     flow_warm_start: bool = True  # start each frame's flow from the previous one
+    flow_roi_pad: int = 64  # flow only on the vertices' box padded by this (px; 0 = whole image)
     occlusion_margin: float = 0.03  # a pixel this much nearer than its vertex is occluded
     min_visible_share: float = 0.3  # vertices less visible than this hold still for a frame
     # --- matching (Hungarian on Bhattacharyya, gated in 3-D) ---
@@ -113,6 +114,8 @@ class PerceptionConfig:
             raise ConfigError(f"config key 'perception.plane_min_support': must be in (0, 1], got {self.plane_min_support!r}")
         if self.match_recover_distance < 0 or self.match_recover_bhattacharyya < 0:
             raise ConfigError("config keys 'perception.match_recover_distance' / 'match_recover_bhattacharyya': must be >= 0")
+        if self.flow_roi_pad < 0:
+            raise ConfigError(f"config key 'perception.flow_roi_pad': must be >= 0, got {self.flow_roi_pad!r}")
         if self.match_distance_weight < 0:
             raise ConfigError("config key 'perception.match_distance_weight': must be >= 0")
 

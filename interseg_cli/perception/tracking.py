@@ -90,7 +90,17 @@ def track(
     ``last_depth`` ((H, W) metres, same camera pose; defaults to ``depths[-1]``) re-samples the
     3-D centroids at the moved masks; without it a centroid shifts by the image motion.
     """
-    cfg = config or PerceptionConfig()
+    from interseg_cli.perception.pipeline import one_blas_thread
+
+    with one_blas_thread():  # tall-thin point transforms: BLAS threads only contend
+        return _track(scene, frames, config or PerceptionConfig(), depths, last_depth)
+
+
+def _track(
+    scene: PerceivedScene, frames: Sequence[np.ndarray], cfg: PerceptionConfig,
+    depths: Sequence[np.ndarray] | None, last_depth: np.ndarray | None,
+) -> Prediction:
+    """``track`` without the BLAS thread limit."""
     h, w = scene.superpixels.shape
     keys = [(gi, vi) for gi, g in enumerate(scene.graphs) for vi in range(len(g.vertices))]
     verts = [scene.graphs[gi].vertices[vi] for gi, vi in keys]
@@ -118,7 +128,16 @@ def track(
             raise PerceptionError(f"tracking frame {k} is {frame.shape[:2]}, the scene is {(h, w)}")
         t0 = time.perf_counter()
         nxt = _grey(frame, s)
-        flow = farneback(prev, nxt, cfg, flow if (cfg.flow_warm_start and k > 0) else None)
+        if n and cfg.flow_roi_pad > 0:
+            # flow only where the vertices are now (their box, padded): the rest of the view
+            # never votes; the previous frame's flow seeds the crop when warm-starting
+            rs, cs = _roi(x0 + disp[owner, 0], y0 + disp[owner, 1], cfg.flow_roi_pad, s, prev.shape)
+            init = flow[rs, cs] if (flow is not None and cfg.flow_warm_start) else None
+            part = farneback(prev[rs, cs], nxt[rs, cs], cfg, init)
+            flow = np.zeros(prev.shape + (2,), np.float32)
+            flow[rs, cs] = part
+        else:
+            flow = farneback(prev, nxt, cfg, flow if (cfg.flow_warm_start and k > 0) else None)
         if n:
             xs = np.clip(np.round((x0 + disp[owner, 0]) * s).astype(np.int64), 0, flow.shape[1] - 1)
             ys = np.clip(np.round((y0 + disp[owner, 1]) * s).astype(np.int64), 0, flow.shape[0] - 1)
@@ -147,6 +166,21 @@ def track(
     centroids = _predicted_centroids(scene, verts, disp, pixels, last_depth, cfg.min_height)
     hists = np.stack([v.hist for v in verts]) if n else np.zeros((0, cfg.hist_hue_bins * cfg.hist_sat_bins))
     return Prediction(scene, keys, disp, pixels, centroids, hists, times)
+
+
+def _roi(x: np.ndarray, y: np.ndarray, pad: int, scale: float, shape: tuple[int, int]) -> tuple[slice, slice]:
+    """Rows/columns of the (scaled) image covering full-resolution points (x, y) plus ``pad``
+    pixels on every side (at least 16 scaled pixels each way, so the pyramid has a base)."""
+    h, w = shape
+    x0 = max(int(np.floor((x.min() - pad) * scale)), 0)
+    x1 = min(int(np.ceil((x.max() + pad) * scale)) + 1, w)
+    y0 = max(int(np.floor((y.min() - pad) * scale)), 0)
+    y1 = min(int(np.ceil((y.max() + pad) * scale)) + 1, h)
+    if x1 - x0 < 32:
+        x0, x1 = max(min(x0, w - 32), 0), min(max(x1, 32), w)
+    if y1 - y0 < 32:
+        y0, y1 = max(min(y0, h - 32), 0), min(max(y1, 32), h)
+    return slice(y0, y1), slice(x0, x1)
 
 
 def _sample(img: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:

@@ -110,3 +110,25 @@ def test_bhattacharyya_and_group_median():
     grp = np.array([0, 0, 0, 2, 2])
     med = group_median(vals, grp, 3)
     assert med[0] == 3.0 and np.isnan(med[1]) and med[2] == 15.0
+
+
+def test_flow_on_the_vertices_box_moves_vertices_like_the_whole_image(push):
+    from dataclasses import replace
+
+    from interseg_cli.perception.config import PerceptionConfig
+
+    obs0, frames, s0, pred, _, _ = push
+    whole = track(s0, [f.rgb for f in frames], replace(PerceptionConfig(), flow_roi_pad=0),
+                  last_depth=frames[-1].depth)
+    assert PerceptionConfig().flow_roi_pad > 0  # `pred` used the box
+    assert np.abs(pred.displacement - whole.displacement).max() < 1.0  # pixels
+
+
+def test_roi_box_is_padded_clipped_and_never_tiny():
+    from interseg_cli.perception.tracking import _roi
+
+    rs, cs = _roi(np.array([100.0, 200.0]), np.array([50.0, 60.0]), 20, 0.5, (240, 320))
+    assert (cs.start, cs.stop, rs.start, rs.stop) == (40, 111, 15, 41)
+    rs, cs = _roi(np.array([630.0]), np.array([470.0]), 0, 0.5, (240, 320))
+    assert cs.stop <= 320 and cs.stop - cs.start >= 32 and rs.stop <= 240 and rs.stop - rs.start >= 32
+    assert cs.start <= 315 < cs.stop and rs.start <= 235 < rs.stop  # the point itself is inside
