@@ -177,9 +177,11 @@ def _roi(x: np.ndarray, y: np.ndarray, pad: int, scale: float, shape: tuple[int,
     y0 = max(int(np.floor((y.min() - pad) * scale)), 0)
     y1 = min(int(np.ceil((y.max() + pad) * scale)) + 1, h)
     if x1 - x0 < 32:
-        x0, x1 = max(min(x0, w - 32), 0), min(max(x1, 32), w)
+        x1 = min(x0 + 32, w)
+        x0 = max(x1 - 32, 0)
     if y1 - y0 < 32:
-        y0, y1 = max(min(y0, h - 32), 0), min(max(y1, 32), h)
+        y1 = min(y0 + 32, h)
+        y0 = max(y1 - 32, 0)
     return slice(y0, y1), slice(x0, x1)
 
 
