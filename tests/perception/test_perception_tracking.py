@@ -128,7 +128,8 @@ def test_roi_box_is_padded_clipped_and_never_tiny():
     from interseg_cli.perception.tracking import _roi
 
     rs, cs = _roi(np.array([100.0, 200.0]), np.array([50.0, 60.0]), 20, 0.5, (240, 320))
-    assert (cs.start, cs.stop, rs.start, rs.stop) == (40, 111, 15, 41)
+    assert (cs.start, cs.stop) == (40, 111)  # (100 - 20) / 2 .. (200 + 20) / 2 + 1
+    assert (rs.start, rs.stop) == (15, 47)  # 15 .. 41 is under 32 rows: grown downwards
     rs, cs = _roi(np.array([630.0]), np.array([470.0]), 0, 0.5, (240, 320))
     assert cs.stop <= 320 and cs.stop - cs.start >= 32 and rs.stop <= 240 and rs.stop - rs.start >= 32
     assert cs.start <= 315 < cs.stop and rs.start <= 235 < rs.stop  # the point itself is inside
