@@ -30,17 +30,6 @@ def _stage_medians(obs, cfg: PerceptionConfig, repeats: int, baseline: bool) -> 
     return {k: statistics.median(r[k] for r in runs) for k in STAGES}
 
 
-def _push_frames(n: int) -> tuple[object, list]:
-    rng = np.random.default_rng(0)
-    boxes = sy.demo_boxes()
-    frames = []
-    for k in range(1, n + 1):
-        b = list(boxes)
-        b[3] = boxes[3].moved(0.01 * k, 0.0)
-        frames.append(sy.observation(b, rng))
-    return sy.observation(boxes, rng), frames
-
-
 def run(quick: bool = False) -> dict:
     cfg = PerceptionConfig()
     repeats = 3 if quick else 9
@@ -72,7 +61,7 @@ def run(quick: bool = False) -> dict:
             })
     # tracking: per frame, ours (flow at flow_scale) vs full-resolution Farneback
     n_frames = 4 if quick else 8
-    obs0, frames = _push_frames(n_frames)
+    obs0, frames = sy.push_sequence(n_frames)
     scene = perceive(obs0, cfg)
     rgbs, depths = [f.rgb for f in frames], [f.depth for f in frames]
     track(scene, rgbs[:1], cfg)  # warm-up

@@ -142,3 +142,19 @@ def demo_boxes() -> list[Box]:
         Box((0.17, 0.08), (0.07, 0.05, 0.05), 0.0, (220, 190, 40)),
         Box((0.05, -0.12), (0.10, 0.05, 0.04), -0.5, (160, 60, 180), 0.015),
     ]
+
+
+def push_sequence(
+    n: int = 8, *, index: int = 3, step: float = 0.01, seed: int = 0
+) -> tuple[Observation, list[Observation]]:
+    """A push with known motion: the demo scene, then ``n`` views with box ``index`` (the
+    yellow one, touching the blue) moved ``step`` metres further along +x each."""
+    rng = np.random.default_rng(seed)
+    boxes = demo_boxes()
+    first = observation(boxes, rng)
+    frames = []
+    for k in range(1, n + 1):
+        moved = list(boxes)
+        moved[index] = boxes[index].moved(step * k, 0.0)
+        frames.append(observation(moved, rng))
+    return first, frames

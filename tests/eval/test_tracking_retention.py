@@ -4,7 +4,6 @@ from __future__ import annotations
 
 from dataclasses import replace
 
-import numpy as np
 import pytest
 
 from interseg_cli.eval.tracking import (
@@ -23,15 +22,7 @@ PUSHED = 4  # instance id of the yellow box of sy.demo_boxes() (index 3)
 
 @pytest.fixture(scope="module")
 def push():
-    rng = np.random.default_rng(0)
-    boxes = sy.demo_boxes()
-    obs0 = sy.observation(boxes, rng)
-    frames = []
-    for k in range(1, 9):
-        b = list(boxes)
-        b[PUSHED - 1] = boxes[PUSHED - 1].moved(0.01 * k, 0.0)
-        frames.append(sy.observation(b, rng))
-    return obs0, frames
+    return sy.push_sequence(8, index=PUSHED - 1)
 
 
 def test_synthetic_push_keeps_every_pushed_vertex(push):

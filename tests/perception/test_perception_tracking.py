@@ -7,7 +7,12 @@ import pytest
 
 from interseg_cli.eval.metrics import edge_accuracy
 from interseg_cli.perception import synthetic as sy
-from interseg_cli.perception.matching import EDGE_DYNAMIC, bhattacharyya, match, update_scene
+from interseg_cli.perception.matching import (
+    EDGE_DYNAMIC,
+    bhattacharyya,
+    match,
+    update_scene,
+)
 from interseg_cli.perception.pipeline import perceive
 from interseg_cli.perception.tracking import group_median, track
 
@@ -21,14 +26,7 @@ def majority(scene, inst, key):
 
 @pytest.fixture(scope="module")
 def push():
-    rng = np.random.default_rng(0)
-    boxes = sy.demo_boxes()
-    obs0 = sy.observation(boxes, rng)
-    frames = []
-    for k in range(1, 9):  # 8 cm to +x in 1 cm steps
-        b = list(boxes)
-        b[PUSHED] = boxes[PUSHED].moved(0.01 * k, 0.0)
-        frames.append(sy.observation(b, rng))
+    obs0, frames = sy.push_sequence(8, index=PUSHED)  # 8 cm to +x in 1 cm steps
     s0 = perceive(obs0)
     pred = track(s0, [f.rgb for f in frames], last_depth=frames[-1].depth)
     s1 = perceive(frames[-1])
@@ -117,7 +115,7 @@ def test_flow_on_the_vertices_box_moves_vertices_like_the_whole_image(push):
 
     from interseg_cli.perception.config import PerceptionConfig
 
-    obs0, frames, s0, pred, _, _ = push
+    _, frames, s0, pred, _, _ = push
     whole = track(s0, [f.rgb for f in frames], replace(PerceptionConfig(), flow_roi_pad=0),
                   last_depth=frames[-1].depth)
     assert PerceptionConfig().flow_roi_pad > 0  # `pred` used the box
