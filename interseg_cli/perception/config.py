@@ -60,7 +60,7 @@ class PerceptionConfig:
     farneback_poly_n: int = 5
     farneback_poly_sigma: float = 1.2
     flow_warm_start: bool = True  # start each frame's flow from the previous one
-    flow_roi_pad: int = 64  # flow only on the vertices' box padded by this (px; 0 = whole image)
+    flow_roi_pad: int = 128  # flow only on the vertices' box padded by this (px; 0 = whole image)
     occlusion_margin: float = 0.03  # a pixel this much nearer than its vertex is occluded
     min_visible_share: float = 0.3  # vertices less visible than this hold still for a frame
     # --- matching (Hungarian on Bhattacharyya, gated in 3-D) ---
