@@ -2,7 +2,9 @@
 
 One-to-one assignment (Hungarian, scipy) on the Bhattacharyya distance ``-log sum sqrt(p q)`` of
 appearance histograms plus a small 3-D distance term, gated by ``match_bhattacharyya_max`` and
-``match_distance_max``. An old edge is *dynamic* when its matched ends moved apart (their 3-D or
+``match_distance_max``; vertices left over are matched again where their matched graph
+neighbours say they went (neighbour consensus) and then on appearance alone in a wider radius
+(re-detection). An old edge is *dynamic* when its matched ends moved apart (their 3-D or
 tracked 2-D separation changed: rigid motion preserves it; or different observed clusters); graphs with a dynamic edge changed, the rest are
 rigid. ``update_graphs`` removes dynamic edges and splits graphs that separated.
 """
