@@ -142,15 +142,15 @@ def summarise(cases: Sequence[dict[str, Any]]) -> dict[str, float | int]:
     """Totals over scored actions: kept/total vertices and their share, the share counting only
     actions whose object is still segmented afterwards, mean right share, graphs per pushed
     object (observed / updated) and overlap F of the observed and updated hypotheses."""
-    kept = sum(c["kept"] for c in cases)
-    total = sum(c["total"] for c in cases)
     seen = [c for c in cases if c["fragments_observed"] > 0]
     with_obj = [c for c in cases if c["total"]]
+    kept, total = sum(c["kept"] for c in cases), sum(c["total"] for c in cases)
+    kept_v, total_v = sum(c["kept"] for c in seen), sum(c["total"] for c in seen)
     mean = (lambda xs: float(np.mean(xs)) if len(xs) else float("nan"))
     return {
         "actions": len(cases), "kept": kept, "total": total, "share": kept / total if total else float("nan"),
-        "kept_visible": sum(c["kept"] for c in seen), "total_visible": sum(c["total"] for c in seen),
-        "share_visible": (sum(c["kept"] for c in seen) / max(sum(c["total"] for c in seen), 1)),
+        "kept_visible": kept_v, "total_visible": total_v,
+        "share_visible": kept_v / total_v if total_v else float("nan"),
         "right_share": mean([c["right_share"] for c in cases]),
         "graphs_per_pushed_object_observed": mean([c["fragments_observed"] for c in with_obj]),
         "graphs_per_pushed_object_updated": mean([c["fragments_updated"] for c in with_obj]),

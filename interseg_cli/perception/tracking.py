@@ -170,7 +170,7 @@ def _track(
 
 def _roi(x: np.ndarray, y: np.ndarray, pad: int, scale: float, shape: tuple[int, int]) -> tuple[slice, slice]:
     """Rows/columns of the (scaled) image covering full-resolution points (x, y) plus ``pad``
-    pixels on every side (at least 16 scaled pixels each way, so the pyramid has a base)."""
+    pixels on every side, at least 32 scaled pixels across (so the flow pyramid has a base)."""
     h, w = shape
     x0 = max(int(np.floor((x.min() - pad) * scale)), 0)
     x1 = min(int(np.ceil((x.max() + pad) * scale)) + 1, w)

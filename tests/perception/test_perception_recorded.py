@@ -10,17 +10,13 @@ from typer.testing import CliRunner
 
 from interseg_cli.cli import app
 from interseg_cli.eval.metrics import edge_accuracy
+from interseg_cli.eval.tracking import retention
 from interseg_cli.perception.matching import match, update_scene
 from interseg_cli.perception.pipeline import perceive
 from interseg_cli.perception.tracking import track
 
 episode_mod = pytest.importorskip("interseg_cli.io.episode")
 TABLE_Z = 0.72  # sim [sim] table_center z
-
-
-def majority(scene, inst, key) -> int:
-    v = scene.graphs[key[0]].vertices[key[1]]
-    return int(np.bincount(inst.ravel()[v.pixels].astype(np.int64)).argmax())
 
 
 @pytest.fixture(scope="module")
@@ -46,13 +42,11 @@ def test_tracking_keeps_the_pushed_object_matched(motion):
         s0, s1 = perceive(before), perceive(after)
         pred = track(s0, [f.rgb for f in frames], depths=[f.depth for f in frames])
         m = match(pred, s1)
-        mapping = m.mapping_all
-        mine = [k for k in pred.keys if majority(s0, before.instances, k) == action.target_object]
-        total += len(mine)
-        kept += sum(k in mapping and majority(s1, after.instances, mapping[k]) == action.target_object for k in mine)
+        case = retention(s0, before.instances, s1, after.instances, pred, m, action.target_object)
+        total += case.total
+        kept += case.kept
         # one-to-one matches are almost always between the same object
-        right = [majority(s0, before.instances, a) == majority(s1, after.instances, b) for a, b in m.matches]
-        assert np.mean(right) >= 0.8
+        assert case.right_share >= 0.8
         acc = edge_accuracy(s0, before.instances, dynamic=m.dynamic)
         assert acc["edges"] > 0 and 0.0 <= acc["accuracy"] <= 1.0
         updated = update_scene(s0, m, s1)

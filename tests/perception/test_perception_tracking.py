@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from interseg_cli.eval.metrics import edge_accuracy
+from interseg_cli.eval.tracking import vertex_instance
 from interseg_cli.perception import synthetic as sy
 from interseg_cli.perception.matching import (
     EDGE_DYNAMIC,
@@ -20,8 +21,7 @@ PUSHED = 3  # the yellow box, touching the blue one (index 2)
 
 
 def majority(scene, inst, key):
-    v = scene.graphs[key[0]].vertices[key[1]]
-    return int(np.bincount(inst.ravel()[v.pixels]).argmax())
+    return vertex_instance(scene, key, inst)
 
 
 @pytest.fixture(scope="module")
