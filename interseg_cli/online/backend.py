@@ -93,6 +93,9 @@ class PerceptionBackend:
         dynamic = {keys[i]: s for i, s in enumerate(m.dynamic)}
         norm_after = {keys[i]: spectral_norm(adjacency_without(keyed[keys[i]], dynamic[keys[i]]))
                       for i in range(len(keys))}
+        displacement = {k: np.full((len(keyed[k].vertices), 2), np.nan) for k in keys}
+        for (gi, vi), d in zip(pred.keys, np.asarray(pred.displacement).reshape(-1, 2)):
+            displacement[keys[gi]][vi] = d
         n_dyn = int(sum(int(d.sum()) for d in m.dynamic))
         stats = {
             "tracked_vertices": len(pred.keys),
@@ -111,4 +114,4 @@ class PerceptionBackend:
             "match_ms": round((t2 - t1) * 1e3, 3),
         }
         return Association(children, stats, changed=changed, norm_after=norm_after,
-                           dynamic=dynamic)
+                           dynamic=dynamic, displacement=displacement)

@@ -35,6 +35,14 @@ class PolicyMode(str, Enum):
     GREEDY = "greedy"
 
 
+class Estimator(str, Enum):
+    """Gradient estimator of the online update (:mod:`interseg_cli.online.estimator`)."""
+
+    PAPER = "paper"  # perturbation drawn after the decision, never acted on (the paper, literally)
+    PGPE = "pgpe"  # the policy acts with perturbed [W | b]; regression on the acted perturbations
+    NATURAL = "natural"  # likelihood ratio: regression on the score of the executed action
+
+
 class Priority(str, Enum):
     """Priority of a graph in the queue: its max vertex degree, or its number of vertices."""
 
@@ -48,7 +56,12 @@ class OnlineConfig:
 
     temperature: float = 1.0  # Gibbs temperature T of pi(a|s) ~ exp(w_a . f / T)
     mode: PolicyMode = PolicyMode.SAMPLE
-    reward: RewardReading = RewardReading.BOUNDED
+    estimator: Estimator = Estimator.NATURAL
+    reward: RewardReading = RewardReading.BOUNDED  # J_obs of the paper estimator
+    return_reading: str = "progress"  # R of the pgpe / natural estimators (online.progress.READINGS)
+    baseline_rate: float = 0.1  # running mean of R: m <- m + rate (R - m)
+    bias_feature: float = 1.0  # constant feature whose weight is the bias (pgpe / natural adapt it)
+    motion_scale_px: float = 10.0  # relative_motion reading: m / (m + this)
     expected: ExpectedReward = ExpectedReward.PROBABILITY
     beta: float = 1.0  # reward scale
     eps: float = 1e-6  # |delta spectral norm| below this = "did not change"
@@ -56,8 +69,7 @@ class OnlineConfig:
     ridge: float = 1.0  # ridge added to dW^T dW
     explore_sigma: float = 0.1  # std of the perturbation of the chosen action's weights
     buffer_size: int = 64  # rows kept in each primitive's (dW, dJ) buffer
-    weight_tol: float = 1e-6  # ||delta w|| below this = "weights did not update"
-    patience: int = 2  # stop after this many steps with no norm change and no weight update
+    patience: int = 2  # stop after this many consecutive actions that changed no graph
     max_actions: int = 10
     max_actions_per_graph: int = 4  # a graph that resists this many actions is popped as one object
     priority: Priority = Priority.MAX_DEGREE
@@ -79,13 +91,24 @@ class OnlineConfig:
             "alpha": self.alpha,
             "explore_sigma": self.explore_sigma,
             "eps": self.eps,
-            "weight_tol": self.weight_tol,
+            "bias_feature": self.bias_feature,
             "beta": abs(self.beta),
             "push_distance": self.push_distance,
         }
         for key, value in non_negative.items():
             if value < 0:
                 raise ConfigError(f"config key 'online.{key}': must be >= 0, got {value!r}")
+        if not 0 < self.baseline_rate <= 1:
+            raise ConfigError(f"config key 'online.baseline_rate': must be in (0, 1], got "
+                              f"{self.baseline_rate!r}")
+        if not self.motion_scale_px > 0:
+            raise ConfigError(f"config key 'online.motion_scale_px': must be > 0, got "
+                              f"{self.motion_scale_px!r}")
+        from interseg_cli.online.progress import READINGS
+
+        if self.return_reading not in READINGS:
+            raise ConfigError(f"config key 'online.return_reading': {self.return_reading!r} is not "
+                              f"one of {', '.join(READINGS)}")
         if self.max_track_frames < 0:
             raise ConfigError(f"config key 'online.max_track_frames': must be >= 0, got "
                               f"{self.max_track_frames!r}")

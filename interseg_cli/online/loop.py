@@ -3,9 +3,11 @@
 Per step: take the top graph of the priority queue, its max-degree vertex and the features there;
 choose a primitive (Gibbs policy, seeded); get it executed (robot) or take the recorded one
 (replay); track through the frames, observe, match and update the graphs; pop rigid graphs as
-object hypotheses; reward from the change of the acted graph's spectral norm; feature-gradient
-update of the executed primitive's weights. Perception, the action source and the logging are
-injected, so the loop itself is pure bookkeeping and tests can drive it with small fakes.
+object hypotheses; rewards from the change of the acted graph (spectral norm, progress readings);
+the online update of the weights by the configured estimator (:mod:`interseg_cli.online.estimator`;
+the policy may act with perturbed weights). Perception, the action source, the logging and the
+estimator (a session carries it across episodes) are injected, so the loop itself is pure
+bookkeeping and tests can drive it with small fakes.
 """
 
 from __future__ import annotations
@@ -18,8 +20,10 @@ import numpy as np
 
 from interseg_cli.io.types import PRIMITIVES, ActionEvent, Observation
 from interseg_cli.online.config import OnlineConfig
-from interseg_cli.online.feature_gradient import FeatureGradient
+from interseg_cli.online.estimator import (Estimator, StepData, augmented, cosine,
+                                           label_direction)
 from interseg_cli.online.policies import Chooser
+from interseg_cli.online.progress import progress_readings
 from interseg_cli.online.queue import GraphQueue, QueueEntry
 from interseg_cli.online.reward import Reward, expected_reward, observed_reward
 from interseg_cli.perception.types import PerceivedScene, SceneGraph
@@ -42,6 +46,7 @@ class Association:
     changed: dict[int, bool] = field(default_factory=dict)  # per old key: lost an edge
     norm_after: dict[int, float] = field(default_factory=dict)  # per old key: ||A_t+1||
     dynamic: dict[int, np.ndarray] = field(default_factory=dict)  # per old key: (E,) bool
+    displacement: dict[int, np.ndarray] = field(default_factory=dict)  # per old key: (V, 2) px
 
 
 class PerceptionBackend(Protocol):
@@ -140,13 +145,27 @@ def weight_vector(weights: Any, action: int) -> np.ndarray:
     return np.asarray(weights.W[action], dtype=np.float64)
 
 
+def make_estimator(config: OnlineConfig, n_actions: int, dim: int) -> Estimator:
+    """The estimator of ``config`` (fresh buffers and baseline: one episode, or a session's
+    start)."""
+    return Estimator(config.estimator.value, n_actions, dim, alpha=config.alpha,
+                     ridge=config.ridge, sigma=config.explore_sigma,
+                     buffer_size=config.buffer_size, baseline_rate=config.baseline_rate,
+                     temperature=config.temperature, bias_feature=config.bias_feature)
+
+
 class OnlineLoop:
-    """The loop. ``weights`` may be None for policies that do not use them (heuristic)."""
+    """The loop. ``weights`` may be None for policies that do not use them (heuristic).
+    ``estimator``: the online update's state (buffers, baseline); pass the previous episode's
+    to carry it across episodes, else a fresh one from ``config``. ``reference_weights``: the
+    weights the diagnostics compare the decisions with (default: ``weights``, e.g. the offline
+    ones of a session)."""
 
     def __init__(self, backend: PerceptionBackend, chooser: Chooser, weights: Any,
                  config: OnlineConfig, *, adapt: bool = True, seed: int = 0,
                  observers: list[LoopObserver] | None = None,
-                 evaluate: Any = None) -> None:
+                 evaluate: Any = None, estimator: Estimator | None = None,
+                 reference_weights: Any = None) -> None:
         self.backend = backend
         self.chooser = chooser
         self.weights = weights
@@ -157,9 +176,9 @@ class OnlineLoop:
         self.observers = observers or []
         self.evaluate = evaluate  # callable(scene, obs) -> dict, segmentation over time
         self.queue = GraphQueue(config.priority)
+        self.reference_weights = reference_weights if reference_weights is not None else weights
         dim = int(np.asarray(weights.W).shape[1]) if weights is not None else 0
-        self.fg = FeatureGradient(len(PRIMITIVES), dim, alpha=config.alpha, ridge=config.ridge,
-                                  sigma=config.explore_sigma, buffer_size=config.buffer_size)
+        self.estimator = estimator or make_estimator(config, len(PRIMITIVES), dim)
 
     # -- the scene as the loop knows it ------------------------------------------------------
     def _current(self, scene: PerceivedScene) -> PerceivedScene:
@@ -181,13 +200,14 @@ class OnlineLoop:
                 self.queue.push(g)
 
     # -- one step ----------------------------------------------------------------------------
-    def _decide(self, step: int, scene: PerceivedScene, entry: QueueEntry) -> Decision:
+    def _decide(self, step: int, scene: PerceivedScene, entry: QueueEntry,
+                 weights: Any) -> Decision:
         graph = entry.graph
         vpos = graph.max_degree_vertex()
         feats = None
         if self.chooser.needs_features or self.adapt:
             feats = np.asarray(self.backend.features(scene, graph, vpos), dtype=np.float64)
-        action, probs = self.chooser.choose(feats, self.rng, weights=self.weights, graph=graph,
+        action, probs = self.chooser.choose(feats, self.rng, weights=weights, graph=graph,
                                             vertex=vpos)
         vertex = graph.vertices[vpos]
         index = next((i for i, g in enumerate(scene.graphs) if g is graph), 0)
@@ -223,12 +243,15 @@ class OnlineLoop:
                 self.queue.push(g)
         return acted_children
 
-    def _reward(self, decision: Decision, executed: int, dw: np.ndarray, norm_before: float,
-                norm_after: float) -> Reward:
-        """Observed reward under the perturbed weights of the executed primitive, with the
-        expected reward of the current weights as the baseline of the return difference."""
+    def _reward(self, decision: Decision, executed: int, dw: np.ndarray | None,
+                norm_before: float, norm_after: float) -> Reward:
+        """The paper's observed reward under the perturbed weights of the executed primitive
+        (``dw`` None: unperturbed), with the expected reward of the current weights as the
+        baseline of the return difference."""
         cfg = self.config
-        if self.weights is None or decision.features is None:
+        if dw is None and self.weights is not None:
+            dw = np.zeros(int(np.asarray(self.weights.W).shape[1]))
+        if self.weights is None or decision.features is None or dw is None:
             expected = baseline = 0.0
         else:
             w = weight_vector(self.weights, executed)
@@ -239,16 +262,37 @@ class OnlineLoop:
         return observed_reward(expected, norm_before, norm_after, reading=cfg.reward,
                                beta=cfg.beta, eps=cfg.eps, baseline=baseline)
 
-    def _update_weights(self, executed: int, dw: np.ndarray, reward: Reward) -> float:
-        """Feature-gradient step on the executed primitive's weights; returns ||delta w||."""
-        dj = reward.return_difference
-        if not self.adapt or dj is None:
-            return 0.0
-        self.fg.record(executed, dw, dj)
-        w_old = weight_vector(self.weights, executed)
-        w_new = self.fg.step(executed, w_old)
-        self.weights = self.weights.with_row(executed, w_new)
-        return float(np.linalg.norm(w_new - w_old))
+    def _update_weights(self, decision: Decision, executed: int, reward: Reward,
+                        readings: dict[str, float], label: int | None) -> dict[str, Any]:
+        """The estimator's step on the weights; returns the log entry (``delta_norm`` = the
+        change of ``[W | b]``, ``label_cosine``: cosine of that change with the direction that
+        raises the executed action's ground-truth label, when the source knows it)."""
+        if not self.adapt or decision.features is None:
+            return {"delta_norm": 0.0}
+        cfg = self.config
+        z = augmented(self.weights, decision.features, cfg.bias_feature)
+        data = StepData(z=z, probabilities=decision.probabilities, executed=executed,
+                        row=executed, observed_return=cfg.beta * readings[cfg.return_reading],
+                        paper_difference=reward.return_difference)
+        up = self.estimator.update(self.weights, data)
+        self.weights = up.weights
+        info = {**up.info, "delta_norm": float(np.linalg.norm(up.delta))}
+        if label is not None and label >= 0:
+            d = label_direction(z, decision.probabilities, executed, label, cfg.temperature)
+            info["label_cosine"] = cosine(up.delta, d)
+        return info
+
+    def _reference_choice(self, decision: Decision, state: dict[str, Any], graph: SceneGraph
+                          ) -> tuple[bool, float]:
+        """(would the reference weights have chosen another action with the same random draw,
+        total variation between the two policies at this state)."""
+        rng = np.random.Generator(type(self.rng.bit_generator)())
+        rng.bit_generator.state = state
+        action, probs = self.chooser.choose(decision.features, rng,
+                                            weights=self.reference_weights, graph=graph,
+                                            vertex=decision.vertex)
+        tv = 0.5 * float(np.abs(np.asarray(probs) - decision.probabilities).sum())
+        return action != decision.action, tv
 
     # -- the episode -------------------------------------------------------------------------
     def run(self, source: ActionSource) -> LoopResult:
@@ -298,8 +342,11 @@ class OnlineLoop:
             queued_before = {e["key"] for e in queue_before}
             entry = self.queue.top()
             assert entry is not None
-            decision = self._decide(step, scene, entry)
-            dw = self.fg.perturbation(self.rng) if self.weights is not None else np.zeros(0)
+            acting = (self.estimator.acting_weights(self.weights, self.rng) if self.adapt
+                      else self.weights)
+            rng_state = self.rng.bit_generator.state
+            decision = self._decide(step, scene, entry, acting)
+            dw = self.estimator.after_decision(self.rng) if self.adapt else None
             timings["choose"] = (time.perf_counter() - t) * 1e3
             outcome = source.act(decision)
             t = time.perf_counter()
@@ -324,17 +371,29 @@ class OnlineLoop:
             t = time.perf_counter()
             executed = outcome.action
             reward = self._reward(decision, executed, dw, norm_before, norm_after)
+            separated = sum(1 for c in children if not self.queue.in_queue(c.key))
+            readings = progress_readings(
+                entry.graph, decision.vertex, norm_before=norm_before, norm_after=norm_after,
+                dynamic=assoc.dynamic.get(entry.key), children=len(children),
+                separated=separated, displacement=assoc.displacement.get(entry.key),
+                motion_scale_px=cfg.motion_scale_px, eps=cfg.eps)
+            label = int(outcome.event.label) if outcome.event is not None else None
+            diag: dict[str, Any] = {}
+            if self.adapt and decision.features is not None:
+                changed_choice, tv = self._reference_choice(decision, rng_state, entry.graph)
+                diag = {"decision_changed": changed_choice, "policy_tv": tv}
             if entry.key in assoc.changed:
                 unchanged = len(children) == 1 and not assoc.changed[entry.key]
             else:
                 unchanged = (len(children) == 1 and abs(norm_after - norm_before) < cfg.eps
                              and len(children[0].graph.edges) == n_edges)
             if outcome.success:
-                dwn = self._update_weights(executed, dw, reward)
+                update = self._update_weights(decision, executed, reward, readings, label)
                 if unchanged and self.queue.in_queue(children[0].key):
                     self.queue.pop_rigid(children[0].key)
             else:
-                dwn = 0.0
+                update = {"delta_norm": 0.0}
+            dwn = float(update["delta_norm"])
             for c in children:  # a graph that resists every attempt is an object hypothesis too
                 c.actions = acted_actions if c.key == entry.key else c.actions
                 if self.queue.in_queue(c.key) and c.actions >= cfg.max_actions_per_graph:
@@ -348,7 +407,8 @@ class OnlineLoop:
             scene_before = scene
             scene = self._current(observed)
             obs = outcome.after
-            quiet = quiet + 1 if (abs(reward.delta) < cfg.eps and dwn < cfg.weight_tol) else 0
+            # the stop rule watches the scene only: consecutive actions that changed no graph
+            quiet = quiet + 1 if abs(reward.delta) < cfg.eps else 0
             record: dict[str, Any] = {
                 "step": step,
                 "queue": queue_before,
@@ -369,7 +429,10 @@ class OnlineLoop:
                 "queue_after": len(self.queue),
                 "hypotheses": len(self.queue.hypotheses),
                 "reward": reward.as_dict(),
+                "readings": readings,
                 "weight_change": dwn,
+                "update": update,
+                "diagnostics": diag,
                 "weight_norms": ([float(np.linalg.norm(r)) for r in np.asarray(self.weights.W)]
                                  if self.weights is not None else []),
                 "timings_ms": {k: round(v, 3) for k, v in timings.items()},

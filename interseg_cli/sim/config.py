@@ -61,6 +61,8 @@ class SimConfig:
     hand_speed: float = 2.0  # m/s for free moves (descents and lifts run at half of it)
     push_speed: float = 0.3  # m/s while pushing
     push_distance: float = 0.08
+    friction_scale: float = 1.0  # x the default sliding friction 0.8 of every geom but the fingers
+    density_scale: float = 1.0  # x the default density 350 kg/m^3 of every object
     push_standoffs: tuple[float, ...] = (0.04, 0.06, 0.08, 0.10, 0.12)  # tried in order for a free approach
     approach_height: float = 0.18  # fingertips above the table for moves between primitives
     workspace_margin: float = 0.05  # targets this far inside the table edge are reachable
@@ -91,7 +93,8 @@ class SimConfig:
             raise ConfigError(f"config key 'sim.push_distance': must be in (0, 0.3] m, got {self.push_distance}")
         if len(self.bumblebee_K) != 9 or len(self.bumblebee_P) != 12:
             raise ConfigError("config keys 'sim.bumblebee_K'/'sim.bumblebee_P': need 9 and 12 numbers")
-        for name in ("hand_speed", "push_speed", "settle_time", "gripper_opening"):
+        for name in ("hand_speed", "push_speed", "settle_time", "gripper_opening", "friction_scale",
+                     "density_scale"):
             if getattr(self, name) <= 0:
                 raise ConfigError(f"config key 'sim.{name}': must be > 0, got {getattr(self, name)}")
 

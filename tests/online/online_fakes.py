@@ -34,6 +34,9 @@ class FakeWeights:
         W[a] = w
         return FakeWeights(W, self.b.copy())
 
+    def standardize(self, f: np.ndarray) -> np.ndarray:
+        return np.asarray(f, dtype=np.float64)
+
     def scores(self, f: np.ndarray) -> np.ndarray:
         return self.W @ np.asarray(f, dtype=np.float64) + self.b
 

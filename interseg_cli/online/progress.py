@@ -1,0 +1,69 @@
+"""Readings of an action's progress towards singulation, from what the robot observes only.
+
+The spectral-norm readings (:mod:`interseg_cli.online.reward`) say how much the acted graph's
+adjacency shrank. These readings look at the same step from the graph update and the tracking:
+
+- ``broken_edges``: share of the acted graph's edges the action broke (found dynamic);
+- ``split``: 1 when the acted graph came apart into two or more graphs, else 0;
+- ``separated``: 1 when a part of the acted graph left it as an object hypothesis of its own
+  (split off and popped), else 0;
+- ``relative_motion``: how differently the acted vertex moved from its graph neighbours in the
+  image, ``m / (m + motion_scale_px)`` with ``m = || d_v - median_{u in N(v)} d_u ||`` (pixels;
+  a rigid object moves as one, so a separating push moves the pushed segment alone);
+- ``progress``: the mean of the four, in [0, 1].
+
+``norm_drop`` is the spectral-norm change normalised by the norm before, without the expected
+reward factor: ``(||A_t|| - ||A_t+1||) / ||A_t||`` (0 for an edgeless graph).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from interseg_cli.perception.types import SceneGraph
+
+READINGS: tuple[str, ...] = ("norm_drop", "broken_edges", "split", "separated", "relative_motion",
+                             "progress")
+
+
+def relative_motion(graph: SceneGraph, vertex: int, displacement: np.ndarray | None,
+                    scale_px: float) -> float:
+    """``m / (m + scale_px)`` of the acted ``vertex``'s image motion against the median motion of
+    its neighbours in ``graph``; ``displacement`` (V, 2) per vertex, NaN rows = not tracked.
+    0 when the vertex or all its neighbours were not tracked, or it has no neighbour."""
+    if displacement is None:
+        return 0.0
+    d = np.asarray(displacement, dtype=np.float64).reshape(-1, 2)
+    if vertex >= len(d) or not np.all(np.isfinite(d[vertex])):
+        return 0.0
+    nbrs = sorted({j for i, j in graph.edges if i == vertex} | {i for i, j in graph.edges if j == vertex})
+    nd = d[nbrs] if nbrs else np.zeros((0, 2))
+    nd = nd[np.all(np.isfinite(nd), axis=1)]
+    if len(nd) == 0:
+        return 0.0
+    m = float(np.linalg.norm(d[vertex] - np.median(nd, axis=0)))
+    return m / (m + float(scale_px))
+
+
+def progress_readings(graph: SceneGraph, vertex: int, *, norm_before: float, norm_after: float,
+                      dynamic: np.ndarray | None, children: int, separated: int,
+                      displacement: np.ndarray | None, motion_scale_px: float = 10.0,
+                      eps: float = 1e-6) -> dict[str, float]:
+    """Every reading of :data:`READINGS` for one executed action on ``graph`` at ``vertex``.
+
+    ``dynamic`` (E,) bool: the edges the action broke (None: compare nothing, 0);
+    ``children``: graphs the acted graph became; ``separated``: those popped as hypotheses of
+    their own when it split."""
+    n_edges = len(graph.edges)
+    broken = (float(np.asarray(dynamic, dtype=bool).sum()) / n_edges
+              if dynamic is not None and n_edges > 0 else 0.0)
+    out = {
+        "norm_drop": 0.0 if norm_before < eps else float((norm_before - norm_after) / norm_before),
+        "broken_edges": broken,
+        "split": 1.0 if children >= 2 else 0.0,
+        "separated": 1.0 if children >= 2 and separated > 0 else 0.0,
+        "relative_motion": relative_motion(graph, vertex, displacement, motion_scale_px),
+    }
+    out["progress"] = float(np.mean([out["broken_edges"], out["split"], out["separated"],
+                                     out["relative_motion"]]))
+    return out
