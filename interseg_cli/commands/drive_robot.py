@@ -69,6 +69,8 @@ def run_episodes(
     motion_frames: bool = True,
     pipeline: Path | None = None,
     progress: Any = None,
+    carry_weights: bool = False,
+    weights_out: Path | None = None,
 ) -> dict[str, Any]:
     """Run ``episodes`` episodes and return the report (see docs/cli/drive-robot.md)."""
     import numpy as np
@@ -91,6 +93,18 @@ def run_episodes(
         raise ConfigError(f"--policy {policy} needs --weights W.json (from `interseg train-maxent`)")
     if weights is not None and not weights.exists():
         raise ConfigError(f"--weights {weights}: file does not exist")
+    if (carry_weights or weights_out is not None) and not (policy in ("maxent", "svm") and adapt):
+        raise ConfigError("--carry-weights / --weights-out need --policy maxent or svm with the "
+                          "online update (no --no-adapt)")
+    session = None
+    if policy in ("maxent", "svm") and adapt:
+        from interseg_cli.learning.weights import load_weights
+        from interseg_cli.online.config import load_online_config
+        from interseg_cli.online.session import Session
+
+        assert weights is not None
+        session = Session.start(load_weights(weights), load_online_config(pipeline),
+                                carry=carry_weights)
     cfg = load_sim_config(pipeline)
     if not motion_frames:
         from dataclasses import replace
@@ -121,7 +135,8 @@ def run_episodes(
             try:
                 if driver is not None:
                     rep = driver(robot, policy=policy, weights=weights, adapt=adapt, max_actions=max_actions,
-                                 seed=s, episode=k, recorder=recorder, rrd=ep_rrd)
+                                 seed=s, episode=k, recorder=recorder, rrd=ep_rrd, pipeline=pipeline,
+                                 session=session)
                 else:
                     rng = np.random.default_rng(np.random.SeedSequence([int(seed), k, 1]))
                     viz = None
@@ -162,6 +177,8 @@ def run_episodes(
     if shared is not None:
         shared.close()
         files.append(str(record))
+    if weights_out is not None and session is not None:
+        session.save(weights_out)
     labels = [lab for r in reports for lab in r.get("labels", [])]
     return {
         "interseg_version": __version__,
@@ -172,6 +189,8 @@ def run_episodes(
         "noise": noise,
         "sim_config_hash": config_hash(cfg),
         "recordings": files,
+        "carry_weights": bool(carry_weights),
+        "weights_out": None if weights_out is None else str(weights_out),
         "episodes": reports,
         "summary": {
             "episodes": len(reports),
@@ -207,6 +226,11 @@ def drive_robot_cmd(
     no_motion_frames: Annotated[bool, typer.Option(
         "--no-motion-frames", help="Record only the settled views, no 10 Hz frames during primitives.")] = False,
     config: Annotated[Optional[Path], typer.Option("--config", help="Pipeline TOML (its \\[sim] table).")] = None,
+    carry_weights: Annotated[bool, typer.Option(
+        "--carry-weights", help="maxent/svm: keep the adapted weights (and the estimator's buffer) "
+        "from one episode to the next (a session).")] = False,
+    weights_out: Annotated[Optional[Path], typer.Option(
+        "--weights-out", help="Write the adapted weights at the end, with the trajectory of updates.")] = None,
 ) -> None:
     """Run simulated episodes with a policy, record them, print a summary."""
     from rich.console import Console
@@ -226,7 +250,7 @@ def drive_robot_cmd(
             policy=policy, episodes=episodes, seed=seed, objects=lo_hi, max_actions=max_actions,
             record_dir=record_dir, record=record, rrd=rrd, weights=weights, adapt=not no_adapt,
             noise=not no_noise, cloud=cloud, bumblebee=not no_bumblebee, motion_frames=not no_motion_frames,
-            pipeline=config, progress=progress,
+            pipeline=config, progress=progress, carry_weights=carry_weights, weights_out=weights_out,
         )
     if report is not None:
         with atomic_path(report) as tmp:

@@ -36,6 +36,12 @@ def evaluate_cmd(
         "--config", help="Pipeline TOML for the online loop and perception (default: pipelines/default.toml).")] = None,
     fresh: Annotated[bool, typer.Option(
         "--fresh", help="Start over: delete the episodes and training already in --out.")] = False,
+    shift: Annotated[str, typer.Option(
+        "--shift", help="Test scenes from a shifted distribution (weights trained on the default): "
+        "none, friction3x, heavy, camera_high, held_out_family.")] = "none",
+    carry_weights: Annotated[bool, typer.Option(
+        "--carry-weights", help="maxent-fg keeps its adapted weights from one episode to the next "
+        "(one session over the scenes, in order).")] = False,
 ) -> None:
     """Run every policy on the same simulated scenes; write results.parquet, summary.json,
     report.md and PNG plots to --out."""
@@ -50,6 +56,9 @@ def evaluate_cmd(
     if episodes < 1 or jobs < 1 or max_actions < 1:
         raise ConfigError("--episodes, --jobs and --max-actions must be >= 1")
     names = ex.parse_policies(policies)
+    from interseg_cli.sim.shifts import get_shift
+
+    shifted = get_shift(shift)
     lo_hi = parse_objects(objects)
     for flag, p in (("--weights", weights), ("--svm-weights", svm_weights), ("--config", config)):
         if p is not None and not p.exists():
@@ -59,7 +68,8 @@ def evaluate_cmd(
                             max_actions=max_actions, weights=str(weights) if weights else None,
                             svm_weights=str(svm_weights) if svm_weights else None,
                             noise=not no_noise, config=str(config) if config else None,
-                            train_episodes=train_episodes)
+                            train_episodes=train_episodes, shift=shift,
+                            carry_weights=carry_weights)
     ex.claim_study_dir(out, ex.study_manifest(asked, config), fresh=fresh)
     t0 = time.perf_counter()
     need_me = any(p in ex.NEEDS_MAXENT for p in names) and weights is None
@@ -67,13 +77,15 @@ def evaluate_cmd(
     if need_me or need_svm:
         err.print(f"evaluate: training weights on {train_episodes} demonstration episodes")
         me, sv = ex.train_weights(out, episodes=train_episodes, seed=seed, objects=lo_hi,
-                                  max_actions=max_actions, log=lambda s: err.print(s, style="dim"))
+                                  max_actions=max_actions, log=lambda s: err.print(s, style="dim"),
+                                  families=shifted.train_families)
         weights = weights or me
         svm_weights = svm_weights or sv
     plan = ex.plan_jobs(names, episodes, seed=seed, objects=lo_hi, max_actions=max_actions,
                         weights=str(weights) if weights else None,
                         svm_weights=str(svm_weights) if svm_weights else None, noise=not no_noise,
-                        pipeline=str(config) if config else None)
+                        pipeline=str(config) if config else None, shift=shift,
+                        carry=carry_weights)
     with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
                   TimeElapsedColumn(), TimeRemainingColumn(), console=err) as progress:
         task = progress.add_task("episodes", total=len(plan))
@@ -82,7 +94,8 @@ def evaluate_cmd(
     settings = ex.job_settings(episodes=episodes, policies=names, objects=lo_hi, seed=seed,
                                max_actions=max_actions, weights=str(weights) if weights else None,
                                svm_weights=str(svm_weights) if svm_weights else None,
-                               noise=not no_noise, config=str(config) if config else None)
+                               noise=not no_noise, config=str(config) if config else None,
+                               shift=shift, carry_weights=carry_weights)
     rp.write_results(rows, out, settings)
     summary = rp.summarize(rows, names, max_actions=max_actions)
     rp.write_summary(out, summary, settings)

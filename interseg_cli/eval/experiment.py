@@ -5,6 +5,13 @@ run through the online loop (``static`` only perceives the first view). Each fin
 written to ``DIR/episodes/<policy>/<k>.json`` at once, so an interrupted study resumes where it
 stopped; ``results.parquet`` is assembled from those files in a fixed order, so the same seed
 gives the same table whatever ``--jobs`` is.
+
+With ``carry`` (``evaluate --carry-weights``), the maxent-fg episodes form one session: episode k
+starts from the weights and estimator state episode k - 1 ended with, so they run in order in one
+worker; the session's state after each episode is ``DIR/episodes/<policy>/session.json`` (the
+adapted weights with the trajectory of updates), from which an interrupted study resumes.
+``shift`` names the test scenes' distribution (:mod:`interseg_cli.sim.shifts`); the weights are
+always trained on the default one.
 """
 
 from __future__ import annotations
@@ -61,9 +68,23 @@ class EpisodeJob:
     weights: str | None
     noise: bool = True
     pipeline: str | None = None
+    shift: str = "none"
+    carry: bool = False  # part of a session: weights carried from the previous episode
 
     def path(self, out: Path) -> Path:
         return out / "episodes" / self.policy / f"{self.episode:04d}.json"
+
+
+def session_path(out: Path, policy: str) -> Path:
+    """Where the session of ``policy`` (carried weights) keeps its state."""
+    return out / "episodes" / policy / "session.json"
+
+
+def _sim_config(job: EpisodeJob) -> Any:
+    from interseg_cli.sim.config import load_sim_config
+    from interseg_cli.sim.shifts import apply_shift
+
+    return apply_shift(job.shift, load_sim_config(Path(job.pipeline) if job.pipeline else None))
 
 
 def _seg(d: dict[str, Any] | None, key: str) -> float:
@@ -79,7 +100,8 @@ def _static_episode(job: EpisodeJob) -> dict[str, Any]:
     from interseg_cli.robot.sim_robot import SimRobot
 
     backend = _default_backend(Path(job.pipeline) if job.pipeline else None, with_features=False)
-    with SimRobot(job.scene_seed, objects=job.objects, noise=job.noise) as robot:
+    with SimRobot(job.scene_seed, objects=job.objects, noise=job.noise,
+                  config=_sim_config(job)) as robot:
         obs = robot.observe(bumblebee=False)
         n_objects = robot.n_objects
     scene = backend.perceive(obs)
@@ -88,25 +110,32 @@ def _static_episode(job: EpisodeJob) -> dict[str, Any]:
             "segmentation": {"before": seg, "after": seg}}
 
 
-def _online_episode(job: EpisodeJob) -> dict[str, Any]:
+def _online_episode(job: EpisodeJob, session: Any = None) -> dict[str, Any]:
     from interseg_cli.online.drive import drive_online
     from interseg_cli.robot.sim_robot import SimRobot
 
     policy = {"maxent-fg": "maxent"}.get(job.policy, job.policy)
-    with SimRobot(job.scene_seed, objects=job.objects, noise=job.noise) as robot:
+    with SimRobot(job.scene_seed, objects=job.objects, noise=job.noise,
+                  config=_sim_config(job)) as robot:
         rep = drive_online(robot, policy=policy, weights=Path(job.weights) if job.weights else None,
                            adapt=job.policy == "maxent-fg", max_actions=job.max_actions,
                            seed=job.scene_seed, episode=job.episode, recorder=None, rrd=None,
-                           pipeline=Path(job.pipeline) if job.pipeline else None)
+                           pipeline=Path(job.pipeline) if job.pipeline else None, session=session)
         rep["n_objects"] = robot.n_objects
     return rep
 
 
-def run_episode(job: EpisodeJob) -> dict[str, Any]:
-    """Run one job and return its flat result row (plus per-step traces)."""
+def _rate(values: Sequence[Any]) -> float:
+    v = [float(x) for x in values if x is not None]
+    return float(np.mean(v)) if v else float("nan")
+
+
+def run_episode(job: EpisodeJob, session: Any = None) -> dict[str, Any]:
+    """Run one job (``session``: the carried weights of a maxent-fg session) and return its
+    flat result row (plus per-step traces)."""
     os.environ.setdefault("MUJOCO_GL", "egl")
     t0 = time.perf_counter()
-    rep = _static_episode(job) if job.policy == "static" else _online_episode(job)
+    rep = _static_episode(job) if job.policy == "static" else _online_episode(job, session)
     wall = time.perf_counter() - t0
     seg = rep.get("segmentation") or {}
     before, after = seg.get("before"), seg.get("after")
@@ -118,6 +147,8 @@ def run_episode(job: EpisodeJob) -> dict[str, Any]:
         "n_objects": int(rep.get("n_objects", 0)),
         "actions": len(steps),
         "stopped_because": str(rep.get("stopped_because")),
+        "shift": job.shift,
+        "carry": bool(job.carry),
         "wall_s": wall,
     }
     for k in SEG_KEYS:
@@ -135,9 +166,27 @@ def run_episode(job: EpisodeJob) -> dict[str, Any]:
     row["singulated_trace"] = [_seg(before, "singulated")] + [
         _seg(s.get("segmentation"), "singulated") for s in steps]
     row["reward_trace"] = [float((s.get("reward") or {}).get("observed") or 0.0) for s in steps]
-    row["delta_norm_trace"] = [float((s.get("reward") or {}).get("delta") or 0.0) for s in steps]
+    row["delta_norm_trace"] = [float((s.get("reward") or {}).get("delta_norm") or 0.0)
+                               for s in steps]
     row["weight_change_trace"] = [float(s.get("weight_change") or 0.0) for s in steps]
     row["primitives"] = [str(s.get("executed")) for s in steps]
+    # ground-truth label of each executed action (-1: unknown) and every reward reading
+    labels = [int(a.get("label", -1)) for a in rep.get("actions", [])]
+    row["label_trace"] = [float(x) for x in (labels + [-1] * len(steps))[:len(steps)]]
+    from interseg_cli.online.progress import READINGS
+
+    for name in READINGS:
+        row[f"reading_{name}_trace"] = [float((s.get("readings") or {}).get(name) or 0.0)
+                                        for s in steps]
+    row["reading_paper_trace"] = [float((s.get("reward") or {}).get("observed") or 0.0)
+                                  for s in steps]
+    diag = [s.get("diagnostics") or {} for s in steps]
+    row["decision_changed_trace"] = [float(d["decision_changed"]) if "decision_changed" in d
+                                     else float("nan") for d in diag]
+    row["policy_tv_trace"] = [float(d.get("policy_tv", float("nan"))) for d in diag]
+    cosines = [(s.get("update") or {}).get("label_cosine") for s in steps]
+    row["label_cosine_trace"] = [float("nan") if c is None else float(c) for c in cosines]
+    row["decision_changed_share"] = _rate([d.get("decision_changed") for d in diag])
     first = next((i + 1 for i, s in enumerate(steps)
                   if (s.get("segmentation") or {}).get("all_singulated")), None)
     if before and before.get("all_singulated"):
@@ -156,15 +205,53 @@ def _run_and_save(job: EpisodeJob, out: str) -> dict[str, Any]:
 
 def plan_jobs(policies: Sequence[str], episodes: int, *, seed: int, objects: tuple[int, int],
               max_actions: int, weights: str | None, svm_weights: str | None, noise: bool = True,
-              pipeline: str | None = None) -> list[EpisodeJob]:
-    """Every (policy, scene) job, scenes shared by all policies."""
+              pipeline: str | None = None, shift: str = "none",
+              carry: bool = False) -> list[EpisodeJob]:
+    """Every (policy, scene) job, scenes shared by all policies; ``carry``: maxent-fg's
+    episodes form one session (weights carried in episode order)."""
     jobs = []
     for k in range(episodes):
         s = scene_seed(EVAL_STREAM, seed, k)
         for p in policies:
             w = weights if p in NEEDS_MAXENT else svm_weights if p in NEEDS_SVM else None
-            jobs.append(EpisodeJob(p, k, s, tuple(objects), max_actions, w, noise, pipeline))
+            jobs.append(EpisodeJob(p, k, s, tuple(objects), max_actions, w, noise, pipeline,
+                                   shift, carry and p == "maxent-fg"))
     return jobs
+
+
+def _run_session(jobs: Sequence[EpisodeJob], out: str) -> list[dict[str, Any]]:
+    """Run one session's jobs in episode order, carrying the weights; resumes from the session
+    state of the last finished episode. Returns the rows in the order of ``jobs``."""
+    from interseg_cli.learning.weights import load_weights
+    from interseg_cli.online.config import load_online_config
+    from interseg_cli.online.session import Session
+
+    outp = Path(out)
+    first = jobs[0]
+    pipeline = Path(first.pipeline) if first.pipeline else None
+    cfg = load_online_config(pipeline)
+    state = session_path(outp, first.policy)
+    if state.exists():
+        session = Session.resume(state, cfg)
+    else:
+        assert first.weights is not None
+        session = Session.start(load_weights(first.weights), cfg, carry=True)
+    done = set(session.episodes)
+    rows = []
+    for job in sorted(jobs, key=lambda j: j.episode):
+        p = job.path(outp)
+        if job.episode in done and p.exists():
+            rows.append(json.loads(p.read_text()))
+            continue
+        row = run_episode(job, session)
+        with atomic_path(p, suffix=".json") as tmp:
+            tmp.write_text(json.dumps(row, default=float) + "\n")
+        session.save(state)
+        rows.append(row)
+        print(f"session {job.policy}: episode {job.episode} done ({len(rows)}/{len(jobs)})",
+              file=sys.stderr, flush=True)
+    by_episode = {r["episode"]: r for r in rows}
+    return [by_episode[j.episode] for j in jobs]
 
 
 def run_jobs(jobs: Sequence[EpisodeJob], out: Path, *, n_jobs: int = 1,
@@ -174,7 +261,11 @@ def run_jobs(jobs: Sequence[EpisodeJob], out: Path, *, n_jobs: int = 1,
     in job order."""
     rows: dict[int, dict[str, Any]] = {}
     todo: list[tuple[int, EpisodeJob]] = []
+    sessions: dict[str, list[tuple[int, EpisodeJob]]] = {}
     for i, job in enumerate(jobs):
+        if job.carry:  # a session: its own resume rule, run in order in one worker
+            sessions.setdefault(job.policy, []).append((i, job))
+            continue
         p = job.path(out)
         if p.exists():
             try:
@@ -185,7 +276,15 @@ def run_jobs(jobs: Sequence[EpisodeJob], out: Path, *, n_jobs: int = 1,
             except json.JSONDecodeError:
                 p.unlink()
         todo.append((i, job))
+    def session_done(members: list[tuple[int, EpisodeJob]], result: list[dict[str, Any]]) -> None:
+        for (i, job), row in zip(members, result):
+            rows[i] = row
+            if on_done:
+                on_done(job, row)
+
     if n_jobs <= 1:
+        for members in sessions.values():
+            session_done(members, _run_session([j for _, j in members], str(out)))
         for i, job in todo:
             rows[i] = _run_and_save(job, str(out))
             if on_done:
@@ -195,8 +294,14 @@ def run_jobs(jobs: Sequence[EpisodeJob], out: Path, *, n_jobs: int = 1,
         from concurrent.futures import ProcessPoolExecutor, as_completed
 
         with ProcessPoolExecutor(max_workers=n_jobs, mp_context=mp.get_context("spawn")) as ex:
+            sfuts = {ex.submit(_run_session, [j for _, j in m], str(out)): m
+                     for m in sessions.values()}
             futs = {ex.submit(_run_and_save, job, str(out)): (i, job) for i, job in todo}
-            for fut in as_completed(futs):
+            pending: list[Any] = [*futs, *sfuts]
+            for fut in as_completed(pending):
+                if fut in sfuts:
+                    session_done(sfuts[fut], fut.result())
+                    continue
                 i, job = futs[fut]
                 rows[i] = fut.result()
                 if on_done:
@@ -205,9 +310,11 @@ def run_jobs(jobs: Sequence[EpisodeJob], out: Path, *, n_jobs: int = 1,
 
 
 def train_weights(out: Path, *, episodes: int, seed: int, objects: tuple[int, int],
-                  max_actions: int, log: Callable[[str], None] = print) -> tuple[Path, Path]:
+                  max_actions: int, log: Callable[[str], None] = print,
+                  families: Sequence[str] | None = None) -> tuple[Path, Path]:
     """Train max-ent and SVM weights from expert demonstrations on training scenes (disjoint
-    from the evaluation scenes), through the staged CLI jobs; returns (maxent, svm) paths."""
+    from the evaluation scenes), through the staged CLI jobs; returns (maxent, svm) paths.
+    ``families``: the object families of the training scenes (default: the ``[sim]`` ones)."""
     train = out / "train"
     maxent, svm = train / "weights_maxent.json", train / "weights_svm.json"
     if maxent.exists() and svm.exists():
@@ -223,13 +330,19 @@ def train_weights(out: Path, *, episodes: int, seed: int, objects: tuple[int, in
             tail = (proc.stderr.strip().splitlines() or ["(no output)"])[-1]
             raise InterSegError(f"training step `interseg {args[0]}` failed: {tail}")
 
+    sim_args: list[str] = []
+    if families:
+        sim_toml = train / "sim_families.toml"
+        train.mkdir(parents=True, exist_ok=True)
+        sim_toml.write_text("[sim]\nfamilies = [" + ", ".join(f'"{f}"' for f in families) + "]\n")
+        sim_args = ["--config", str(sim_toml)]
     if not any(demos.glob("*.mcap")):
         for policy, n in (("expert", episodes - episodes // 3), ("random", episodes // 3)):
             if n > 0:
                 run(["drive-robot", "--policy", policy, "--episodes", str(n), "--seed",
                      str(train_seed + (policy == "random")), "--objects", f"{objects[0]}-{objects[1]}",
                      "--max-actions", str(max_actions), "--record-dir", str(demos / policy),
-                     "--no-bumblebee", "--no-motion-frames"])  # features need the settled views only
+                     "--no-bumblebee", "--no-motion-frames", *sim_args])  # features need the settled views only
     recs = sorted(str(p) for p in demos.glob("*/*.mcap"))
     run(["extract-features", *recs, "--out", str(train / "features.parquet"), "--jobs", "2"])
     run(["label", str(train / "features.parquet"), "--out", str(train / "labeled.parquet"),

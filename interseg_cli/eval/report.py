@@ -27,7 +27,7 @@ SUMMARY_METRICS: tuple[str, ...] = (
     "f75_before", "f75_after", "singulated_before", "singulated_after", "all_singulated",
     "actions_to_singulate", "actions_to_singulate_censored", "action_efficiency", "edge_rigid_precision_before",
     "edge_rigid_precision_after", "edges_between_objects_before", "edges_between_objects_after",
-    "wall_s",
+    "decision_changed_share", "wall_s",
 )
 # (metric, higher is better) compared pairwise: the full method against each other policy.
 COMPARED: tuple[tuple[str, bool], ...] = (
@@ -49,7 +49,7 @@ def rows_to_table(rows: Sequence[dict[str, Any]], meta: dict[str, Any]) -> pa.Ta
     cols: dict[str, pa.Array] = {}
     for n in names:
         values = [r.get(n) for r in rows]
-        if n in LIST_COLUMNS:
+        if n in LIST_COLUMNS or n.endswith("_trace"):
             typ = pa.list_(pa.string()) if n == "primitives" else pa.list_(pa.float64())
             cols[n] = pa.array(values, type=typ)
         else:
@@ -110,7 +110,10 @@ def summarize(rows: Sequence[dict[str, Any]], policies: Sequence[str], *,
                 a = np.array([float(x[metric]) for x, _ in pairs], dtype=np.float64)
                 b = np.array([float(y[metric]) for _, y in pairs], dtype=np.float64)
                 comparisons.append(paired_comparison(metric, ref, a, other, b).as_dict())
+    from interseg_cli.eval.diagnostics import study_diagnostics
+
     return {"policies": per_policy, "comparisons": comparisons,
+            "diagnostics": study_diagnostics(rows, policies),
             "episode_time_s": float(sum(float(r.get("wall_s") or 0.0) for r in rows)),
             "interactions": int(sum(r["actions"] for r in rows)), "episodes": len(rows)}
 
@@ -139,8 +142,9 @@ def _claim(summary: dict[str, Any], a: str, b: str, metric: str, lower_better: b
     sig = (p is not None and np.isfinite(p) and p < 0.05)
     verdict = ("holds" if better and sig else "points the right way but is not significant"
                if better else "does not hold")
+    rel = f", {100 * comp['mean_diff'] / mb:+.1f}% of {b}'s mean" if mb else ""
     return (f"- {a} vs {b} on `{metric}`: {ma:.3f} vs {mb:.3f} (paired mean difference "
-            f"{comp['mean_diff']:+.3f}, 95% CI [{comp['ci_low']:+.3f}, {comp['ci_high']:+.3f}], "
+            f"{comp['mean_diff']:+.3f}{rel}, 95% CI [{comp['ci_low']:+.3f}, {comp['ci_high']:+.3f}], "
             f"Wilcoxon p = {p:.3g}, n = {comp['n']}): the claim **{verdict}**.")
 
 
@@ -157,6 +161,10 @@ def write_report(out: Path, summary: dict[str, Any], settings: dict[str, Any],
         f"{wall_s / 60:.1f} min (episodes already in the output folder are reused, not rerun); "
         f"the episodes' own run times add up to {summary.get('episode_time_s', 0.0) / 60:.1f} min.",
         f"- Settings: `{json.dumps(settings, sort_keys=True, default=str)}`",
+        f"- Test scenes: shift **{settings.get('shift', 'none')}** "
+        f"({_shift_text(settings.get('shift', 'none'))}); the weights were trained on the default "
+        f"distribution. maxent-fg weights carried across episodes (one session): "
+        f"**{'yes' if settings.get('carry_weights') else 'no'}**.",
         "- Every policy runs on the same scenes (same seeds); training scenes of the learned "
         "weights come from a disjoint seed stream. Segmentation is the object-hypothesis image "
         "(connected components of the current scene graphs) against the simulator's instance "
@@ -199,11 +207,47 @@ def write_report(out: Path, summary: dict[str, Any], settings: dict[str, Any],
         lines += ["", f"These are {n_claims} tests without correction for multiple comparisons: at a "
                   f"Bonferroni threshold of 0.05/{n_claims} = {0.05 / n_claims:.4f}, a claim marked "
                   "*holds* with a larger p, or with a t-interval that touches zero, is weak evidence."]
+    lines += _diagnostics_lines(summary)
     lines += ["", "## Plots", ""] + [f"![{Path(p).stem}]({Path(p).name})" for p in plots] + [""]
     target = out / "report.md"
     with atomic_path(target, suffix=".md") as tmp:
         tmp.write_text("\n".join(lines))
     return target
+
+
+def _shift_text(name: str) -> str:
+    from interseg_cli.sim.shifts import SHIFTS
+
+    return SHIFTS[name].description if name in SHIFTS else "unknown shift"
+
+
+def _num(v: Any, digits: int = 3) -> str:
+    return "–" if v is None or not np.isfinite(float(v)) else f"{float(v):.{digits}f}"
+
+
+def _diagnostics_lines(summary: dict[str, Any]) -> list[str]:
+    """The diagnostics section: reward-reading AUCs per policy and the update's effect."""
+    diag = summary.get("diagnostics") or {}
+    if not diag:
+        return []
+    readings = sorted({k for d in diag.values() for k in d.get("reading_auc", {})})
+    lines = ["", "## Diagnostics of the online adaptation", "",
+             "AUC of each reward reading against the ground-truth label of the executed action "
+             "(all steps of the policy; 0.5 = uninformative):", "",
+             "| policy | labelled steps | good share | " + " | ".join(readings) + " |",
+             "|---|---|---|" + "---|" * len(readings)]
+    for p, d in diag.items():
+        lines.append(f"| {p} | {d['labelled_steps']} | {_num(d['good_share'])} | " + " | ".join(
+            _num(d["reading_auc"].get(r)) for r in readings) + " |")
+    lines += ["", "| policy | decisions changed by the update | policy TV vs offline | "
+              "cosine of update with the true-label direction (mean / median / share > 0, n) |",
+              "|---|---|---|---|"]
+    for p, d in diag.items():
+        c = d.get("label_cosine")
+        cs = (f"{c['mean']:+.3f} / {c['median']:+.3f} / {c['positive_share']:.2f}, {c['n']}"
+              if c else "–")
+        lines.append(f"| {p} | {_num(d['decision_changed_share'])} | {_num(d['policy_tv'])} | {cs} |")
+    return lines
 
 
 def _figure(w: int = 800, h: int = 500) -> tuple[Figure, Any]:

@@ -118,12 +118,16 @@ def drive_online(
     config: OnlineConfig | None = None,
     pipeline: Path | None = None,
     backend: Any = None,
+    session: Any = None,
 ) -> dict[str, Any]:
     """Run the online loop on ``robot`` for one episode and return the report dict.
 
     ``recorder`` (a RecordingRobot wrapping ``robot``) is driven instead of ``robot`` so every
     view is recorded, and receives one ActionEvent per primitive. ``weights`` is required for
     ``maxent``. ``config``/``pipeline``: the ``[online]`` table (``max_actions`` overrides it).
+    ``session`` (:class:`~interseg_cli.online.session.Session`): start from its weights and
+    estimator instead of ``weights`` and take the episode's result back into it (the session
+    carries them to the next episode when it was started with ``carry``).
     """
     from interseg_cli.learning.weights import load_weights
 
@@ -138,7 +142,11 @@ def drive_online(
     if backend is None:
         backend = _default_backend(pipeline, with_features=policy in WEIGHTED)
     w = None
-    if policy in WEIGHTED:
+    estimator = reference = None
+    if session is not None:
+        session.begin_episode()
+        w, estimator, reference = session.weights, session.estimator, session.offline
+    elif policy in WEIGHTED:
         w = load_weights(weights, layout=getattr(backend, "layout", None))
     adapt = bool(adapt and w is not None)
     label = policy_label(policy, adapt)
@@ -153,9 +161,12 @@ def drive_online(
         viz = RerunObserver(rrd, recording_id=f"{label}-{seed}-{episode}")
         observers.append(viz)
     loop = OnlineLoop(backend, chooser, w, cfg, adapt=adapt, seed=seed, observers=observers,
-                      evaluate=segmentation_against_truth)
+                      evaluate=segmentation_against_truth, estimator=estimator,
+                      reference_weights=reference)
     with viz if viz is not None else contextlib.nullcontext():  # a failed run leaves no .rrd
         result = loop.run(source)
+    if session is not None:
+        session.absorb(episode, result.steps, result.weights)
     actions = [event_summary(e) for e in source.events]
     extra = {"episode": int(episode), "weights_path": None if weights is None else str(weights),
              "rrd": None if rrd is None else str(rrd), "actions": actions,

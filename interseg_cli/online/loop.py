@@ -282,7 +282,7 @@ class OnlineLoop:
             info["label_cosine"] = cosine(up.delta, d)
         return info
 
-    def _reference_choice(self, decision: Decision, state: dict[str, Any], graph: SceneGraph
+    def _reference_choice(self, decision: Decision, state: Any, graph: SceneGraph
                           ) -> tuple[bool, float]:
         """(would the reference weights have chosen another action with the same random draw,
         total variation between the two policies at this state)."""
