@@ -136,7 +136,11 @@ def run_episode(job: EpisodeJob, session: Any = None) -> dict[str, Any]:
     os.environ.setdefault("MUJOCO_GL", "egl")
     t0 = time.perf_counter()
     rep = _static_episode(job) if job.policy == "static" else _online_episode(job, session)
-    wall = time.perf_counter() - t0
+    return episode_row(job, rep, time.perf_counter() - t0)
+
+
+def episode_row(job: EpisodeJob, rep: dict[str, Any], wall: float) -> dict[str, Any]:
+    """The flat result row (plus per-step traces) of one episode's report ``rep``."""
     seg = rep.get("segmentation") or {}
     before, after = seg.get("before"), seg.get("after")
     steps = rep.get("steps", [])

@@ -137,7 +137,7 @@ def drive_online(
     if isinstance(robot_push, (int, float)) and robot_push > 0:
         cfg = replace(cfg, push_distance=float(robot_push))  # what the robot really pushes
     chooser = make_chooser(policy, cfg)
-    if policy in WEIGHTED and weights is None:
+    if policy in WEIGHTED and weights is None and session is None:
         raise ConfigError(f"--policy {policy} needs --weights W.json (from `interseg train-maxent`)")
     if backend is None:
         backend = _default_backend(pipeline, with_features=policy in WEIGHTED)

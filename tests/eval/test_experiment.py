@@ -143,3 +143,49 @@ def test_evaluate_cli_names_the_folder_when_it_holds_another_study(tmp_path: Pat
     res = CliRunner().invoke(app, ["evaluate", "--policies", "static", "--episodes", "1", "--out", str(out)])
     assert res.exit_code == 2
     assert f"{out}: holds episodes of an unrecorded study" in res.stderr
+
+
+def test_episode_row_traces_come_from_the_step_records() -> None:
+    """delta_norm_trace is the spectral-norm change each step recorded (key ``delta_norm``);
+    labels, readings and diagnostics reach the row step by step."""
+    from interseg_cli.online.progress import READINGS
+
+    job = ex.EpisodeJob("maxent-fg", 0, 1, (3, 3), 4, "w.json", shift="friction3x", carry=True)
+    steps = []
+    for k, (dn, changed) in enumerate([(-0.5, True), (0.0, False), (-1.25, False)]):
+        steps.append({"step": k, "executed": "push_left",
+                      "reward": {"delta_norm": dn, "observed": 0.1 * k},
+                      "readings": {n: 0.01 * k + i for i, n in enumerate(READINGS)},
+                      "weight_change": 0.2, "update": {"label_cosine": 0.5 if k else None},
+                      "diagnostics": {"decision_changed": changed, "policy_tv": 0.1}})
+    rep = {"steps": steps, "actions": [{"label": 1}, {"label": 0}, {"label": 1}],
+           "n_objects": 3, "stopped_because": "max_actions"}
+    row = ex.episode_row(job, rep, 1.0)
+    assert row["delta_norm_trace"] == [-0.5, 0.0, -1.25]
+    assert row["label_trace"] == [1.0, 0.0, 1.0]
+    assert row[f"reading_{READINGS[1]}_trace"] == pytest.approx([1.0, 1.01, 1.02])
+    assert row["reading_paper_trace"] == pytest.approx([0.0, 0.1, 0.2])
+    assert row["decision_changed_share"] == pytest.approx(1 / 3)
+    assert row["label_cosine_trace"][0] != row["label_cosine_trace"][0]  # NaN: no update
+    assert row["shift"] == "friction3x" and row["carry"] is True
+
+
+def test_reading_auc_against_labels() -> None:
+    from interseg_cli.eval.diagnostics import auc, policy_diagnostics
+
+    assert auc([0.1, 0.2, 0.8, 0.9], [0, 0, 1, 1]) == 1.0
+    assert auc([0.9, 0.8, 0.2, 0.1], [0, 0, 1, 1]) == 0.0
+    assert auc([0.5, 0.5], [0, 1]) == 0.5  # ties count one half
+    rows = [{"policy": "maxent", "label_trace": [1.0, 0.0, -1.0],
+             "reading_progress_trace": [0.9, 0.1, 0.5], "reading_split_trace": [0.0, 1.0, 0.0]}]
+    d = policy_diagnostics(rows)
+    assert d["labelled_steps"] == 2 and d["good_share"] == 0.5
+    assert d["reading_auc"]["progress"] == 1.0 and d["reading_auc"]["split"] == 0.0
+
+
+def test_plan_jobs_marks_the_session_and_shift() -> None:
+    jobs = ex.plan_jobs(["maxent", "maxent-fg"], 3, seed=0, objects=(3, 5), max_actions=4,
+                        weights="w.json", svm_weights=None, shift="heavy", carry=True)
+    assert {j.shift for j in jobs} == {"heavy"}
+    assert [j.carry for j in jobs if j.policy == "maxent-fg"] == [True] * 3
+    assert not any(j.carry for j in jobs if j.policy == "maxent")

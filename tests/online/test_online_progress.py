@@ -1,0 +1,47 @@
+"""Progress readings of one action on hand-built graphs with known answers."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from interseg_cli.online.progress import READINGS, progress_readings, relative_motion
+
+from online_fakes import make_world, pile_graph
+
+
+def chain() -> object:
+    # two objects of two superpixels each: edges (0,1) rigid, (1,2) between objects, (2,3) rigid
+    return pile_graph(make_world([[1, 2]]), [1, 2], 0)
+
+
+def test_relative_motion_of_the_pushed_vertex_against_its_neighbours() -> None:
+    g = chain()
+    d = np.array([[0.0, 0.0], [0.0, 0.0], [30.0, 40.0], [30.0, 40.0]])
+    # vertex 2's neighbours are 1 (still) and 3 (moved with it): median (15, 20) -> m = 25
+    assert relative_motion(g, 2, d, 25.0) == pytest.approx(0.5)
+    # vertex 3 moved with its only neighbour: no relative motion
+    assert relative_motion(g, 3, d, 10.0) == 0.0
+    d_lost = d.copy()
+    d_lost[2] = np.nan
+    assert relative_motion(g, 2, d_lost, 10.0) == 0.0  # not tracked: no evidence
+    assert relative_motion(g, 2, None, 10.0) == 0.0
+
+
+def test_readings_of_a_split_and_of_nothing() -> None:
+    g = chain()
+    d = np.array([[0.0, 0.0], [0.0, 0.0], [6.0, 8.0], [6.0, 8.0]])
+    r = progress_readings(g, 2, norm_before=2.0, norm_after=1.0,
+                          dynamic=np.array([False, True, False]), children=2, separated=1,
+                          displacement=d, motion_scale_px=10.0)
+    assert set(r) == set(READINGS)
+    assert r["norm_drop"] == pytest.approx(0.5)
+    assert r["broken_edges"] == pytest.approx(1 / 3)
+    assert r["split"] == 1.0 and r["separated"] == 1.0
+    m = np.linalg.norm([6.0, 8.0]) / 2  # median of the neighbours (0,0) and (6,8)
+    assert r["relative_motion"] == pytest.approx(m / (m + 10.0))
+    assert r["progress"] == pytest.approx(np.mean([1 / 3, 1.0, 1.0, m / (m + 10.0)]))
+    none = progress_readings(g, 2, norm_before=2.0, norm_after=2.0,
+                             dynamic=np.zeros(3, bool), children=1, separated=0,
+                             displacement=np.zeros((4, 2)))
+    assert all(v == 0.0 for v in none.values())
