@@ -376,6 +376,7 @@ class OnlineLoop:
                 entry.graph, decision.vertex, norm_before=norm_before, norm_after=norm_after,
                 dynamic=assoc.dynamic.get(entry.key), children=len(children),
                 separated=separated, displacement=assoc.displacement.get(entry.key),
+                child_vertices=sum(len(c.graph.vertices) for c in children),
                 motion_scale_px=cfg.motion_scale_px, eps=cfg.eps)
             label = int(outcome.event.label) if outcome.event is not None else None
             diag: dict[str, Any] = {}

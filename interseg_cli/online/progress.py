@@ -7,10 +7,13 @@ adjacency shrank. These readings look at the same step from the graph update and
 - ``split``: 1 when the acted graph came apart into two or more graphs, else 0;
 - ``separated``: 1 when a part of the acted graph left it as an object hypothesis of its own
   (split off and popped), else 0;
+- ``removed``: share of the acted graph's vertices that are gone from its children (an object
+  grasped away or pushed out of view), ``max(0, 1 - V_children / V)``;
 - ``relative_motion``: how differently the acted vertex moved from its graph neighbours in the
   image, ``m / (m + motion_scale_px)`` with ``m = || d_v - median_{u in N(v)} d_u ||`` (pixels;
   a rigid object moves as one, so a separating push moves the pushed segment alone);
-- ``progress``: the mean of the four, in [0, 1].
+- ``progress``: the mean of ``broken_edges``, ``split``, ``separated``, ``removed`` and
+  ``relative_motion``, in [0, 1].
 
 ``norm_drop`` is the spectral-norm change normalised by the norm before, without the expected
 reward factor: ``(||A_t|| - ||A_t+1||) / ||A_t||`` (0 for an edgeless graph).
@@ -22,8 +25,8 @@ import numpy as np
 
 from interseg_cli.perception.types import SceneGraph
 
-READINGS: tuple[str, ...] = ("norm_drop", "broken_edges", "split", "separated", "relative_motion",
-                             "progress")
+READINGS: tuple[str, ...] = ("norm_drop", "broken_edges", "split", "separated", "removed",
+                             "relative_motion", "progress")
 
 
 def relative_motion(graph: SceneGraph, vertex: int, displacement: np.ndarray | None,
@@ -47,13 +50,14 @@ def relative_motion(graph: SceneGraph, vertex: int, displacement: np.ndarray | N
 
 def progress_readings(graph: SceneGraph, vertex: int, *, norm_before: float, norm_after: float,
                       dynamic: np.ndarray | None, children: int, separated: int,
-                      displacement: np.ndarray | None, motion_scale_px: float = 10.0,
-                      eps: float = 1e-6) -> dict[str, float]:
+                      displacement: np.ndarray | None, child_vertices: int | None = None,
+                      motion_scale_px: float = 10.0, eps: float = 1e-6) -> dict[str, float]:
     """Every reading of :data:`READINGS` for one executed action on ``graph`` at ``vertex``.
 
     ``dynamic`` (E,) bool: the edges the action broke (None: compare nothing, 0);
     ``children``: graphs the acted graph became; ``separated``: those popped as hypotheses of
-    their own when it split."""
+    their own when it split; ``child_vertices``: vertices of those graphs together (None: as
+    many as before)."""
     n_edges = len(graph.edges)
     broken = (float(np.asarray(dynamic, dtype=bool).sum()) / n_edges
               if dynamic is not None and n_edges > 0 else 0.0)
@@ -62,8 +66,10 @@ def progress_readings(graph: SceneGraph, vertex: int, *, norm_before: float, nor
         "broken_edges": broken,
         "split": 1.0 if children >= 2 else 0.0,
         "separated": 1.0 if children >= 2 and separated > 0 else 0.0,
+        "removed": (max(0.0, 1.0 - child_vertices / len(graph.vertices))
+                    if child_vertices is not None and graph.vertices else 0.0),
         "relative_motion": relative_motion(graph, vertex, displacement, motion_scale_px),
     }
-    out["progress"] = float(np.mean([out["broken_edges"], out["split"], out["separated"],
-                                     out["relative_motion"]]))
+    out["progress"] = float(np.mean([out[k] for k in ("broken_edges", "split", "separated",
+                                                       "removed", "relative_motion")]))
     return out
