@@ -7,7 +7,7 @@ export MUJOCO_GL ?= egl
 export PYOPENGL_PLATFORM ?= egl
 OUT ?= out
 
-.PHONY: setup test test-fast demo bench measure-tracking fixtures contact-sheet train experiment experiment-small clean
+.PHONY: setup test test-fast demo bench measure-tracking fixtures contact-sheet train experiment experiment-small shift-benchmark clean
 
 setup: $(VENV)/.installed
 
@@ -41,6 +41,9 @@ train: setup
 
 experiment: setup
 	bash scripts/experiment.sh $(OUT)/experiment
+
+shift-benchmark: setup
+	bash scripts/shift_benchmark.sh $(OUT)/shift
 
 experiment-small: setup
 	$(INTERSEG) evaluate --episodes 2 --policies static,random,heuristic,svm,maxent,maxent-fg --objects 3-5 --max-actions 4 --train-episodes 4 --jobs 2 --out $(OUT)/experiment-small
