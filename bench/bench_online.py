@@ -62,7 +62,7 @@ def run(quick: bool = False) -> dict:
     os.environ.setdefault("MUJOCO_GL", "egl")
     from interseg_cli.online.backend import PerceptionBackend
     from interseg_cli.online.config import load_online_config
-    from interseg_cli.online.drive import as_recorded, drive_online
+    from interseg_cli.jobs.drive import as_recorded, drive_online
     from interseg_cli.perception.pipeline import perceive
     from interseg_cli.robot.sim_robot import SimRobot
 

@@ -33,7 +33,7 @@ def run(quick: bool = False) -> dict:
     from interseg_cli.io.writer import RecordingWriter
     from interseg_cli.robot.recording import RecordingRobot
     from interseg_cli.robot.sim_robot import SimRobot
-    from interseg_cli.sim.demo import make_policy, run_demo_episode
+    from interseg_cli.robot.demonstration import make_policy, run_demo_episode
 
     n_obj = (6, 6)
     rows = []

@@ -3,7 +3,7 @@
 Usage: python -m bench.measure_tracking [--seeds 30] [--first-seed 0] [--actions 3]
        [--record-rate HZ] [--max-frames N] [--set perception_key=value ...] [--json OUT] [-v]
 Every successful push/pull of the expert demonstrator is scored by
-interseg_cli.eval.tracking.sim_push_retention against the simulator's instance images.
+interseg_cli.eval.retention.sim_push_retention against the simulator's instance images.
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ import os
 import time
 from dataclasses import replace
 
-from interseg_cli.eval.tracking import sim_push_retention, summarise
+from interseg_cli.eval.retention import sim_push_retention, summarise
 from interseg_cli.perception.config import load_perception_config
 from interseg_cli.sim.config import load_sim_config
 

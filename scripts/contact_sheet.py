@@ -45,7 +45,7 @@ def _instances_rgb(inst: np.ndarray) -> np.ndarray:
 
 def contact_sheet(recording: str | Path, out: str | Path, max_actions: int = 3) -> Path:
     """Compose the sheet of ``recording`` and write it (atomically) to ``out``."""
-    from interseg_cli.commands._common import atomic_path
+    from interseg_cli.atomic import atomic_path
     from interseg_cli.io.episode import load_episode
 
     ep = load_episode(recording)

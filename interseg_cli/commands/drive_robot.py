@@ -1,8 +1,8 @@
 """``interseg drive-robot``: run episodes on the simulated robot and record them.
 
-``expert`` and ``random`` are the ground-truth demonstrators of :mod:`interseg_cli.robot.policies`
+``expert`` and ``random`` are the ground-truth demonstrators of :mod:`interseg_cli.robot.demonstrators`
 (labels 1/0 from the ground-truth outcome); ``heuristic`` and ``maxent`` run the online loop of
-:mod:`interseg_cli.online.drive`. Each episode goes to ``--record-dir/episode_<seed>_<k>.mcap`` or
+:mod:`interseg_cli.jobs.drive`. Each episode goes to ``--record-dir/episode_<seed>_<k>.mcap`` or
 all episodes to one ``--record`` file (``.mcap`` ROS2 or ``.bag`` ROS1).
 """
 
@@ -18,8 +18,10 @@ from typing import Annotated, Any, Optional
 
 import typer
 
-from interseg_cli.commands._common import atomic_path, user_errors
+from interseg_cli.atomic import atomic_path
+from interseg_cli.commands._common import user_errors
 from interseg_cli.errors import ConfigError, RobotError
+from interseg_cli.seeds import derive_seed, derived_rng
 
 POLICIES = ("expert", "random", "heuristic", "maxent", "svm")
 
@@ -38,14 +40,12 @@ def parse_objects(text: str) -> tuple[int, int]:
 
 def episode_seed(seed: int, k: int) -> int:
     """Scene seed of episode ``k`` of a run seeded ``seed`` (independent streams per episode)."""
-    import numpy as np
-
-    return int(np.random.SeedSequence([int(seed), int(k)]).generate_state(1)[0])
+    return derive_seed(seed, k)
 
 
 def _online_driver(policy: str) -> Any:
     try:
-        from interseg_cli.online.drive import drive_online
+        from interseg_cli.jobs.drive import drive_online
     except ImportError as err:
         raise RobotError(f"policy {policy} is not available yet ({err})") from err
     return drive_online
@@ -78,7 +78,7 @@ def run_episodes(
     from interseg_cli.robot.recording import RecordingRobot
     from interseg_cli.robot.sim_robot import SimRobot
     from interseg_cli.sim.config import load_sim_config
-    from interseg_cli.sim.demo import make_policy, run_demo_episode
+    from interseg_cli.robot.demonstration import make_policy, run_demo_episode
 
     if policy not in POLICIES:
         raise ConfigError(f"--policy {policy!r} is not one of {', '.join(POLICIES)}")
@@ -123,7 +123,7 @@ def run_episodes(
                     rep = driver(robot, policy=policy, weights=weights, adapt=adapt, max_actions=max_actions,
                                  seed=s, episode=k, recorder=recorder, rrd=ep_rrd)
                 else:
-                    rng = np.random.default_rng(np.random.SeedSequence([int(seed), k, 1]))
+                    rng = derived_rng(seed, k, 1)
                     viz = None
                     if ep_rrd is not None:
                         from interseg_cli.viz.rerun_log import RerunLog

@@ -44,7 +44,7 @@ def evaluate_cmd(
                                TimeElapsedColumn, TimeRemainingColumn)
 
     from interseg_cli.commands.drive_robot import parse_objects
-    from interseg_cli.eval import experiment as ex
+    from interseg_cli.jobs import study as ex
     from interseg_cli.eval import report as rp
 
     if episodes < 1 or jobs < 1 or max_actions < 1:

@@ -7,7 +7,8 @@ from typing import Annotated, Optional
 
 import typer
 
-from interseg_cli.commands._common import atomic_path, user_errors
+from interseg_cli.atomic import atomic_path
+from interseg_cli.commands._common import user_errors
 
 
 def register(app: typer.Typer) -> None:

@@ -48,7 +48,7 @@ def replay_cmd(
 ) -> None:
     """Replay a recorded episode through the online loop and report its decisions."""
     from interseg_cli.errors import RecordingError
-    from interseg_cli.online.replay import replay_online
+    from interseg_cli.jobs.replay import replay_online
     from interseg_cli.online.report import write_report
 
     if not recording.exists():

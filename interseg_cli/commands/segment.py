@@ -40,9 +40,9 @@ def _load_observation(path: Path, frame: int) -> Any:
 
 def summary(scene: Any, source: str, frame: int) -> dict[str, Any]:
     """The JSON object `segment --json` prints for one perceived scene."""
-    from interseg_cli.perception.graph import graph_stats
+    from interseg_cli.perception.graph import graph_stats, object_hypotheses
 
-    labels = scene.object_labels()
+    labels = object_hypotheses(scene)
     graphs = [graph_stats(g) for g in scene.graphs]
     return {
         "source": source,

@@ -14,7 +14,10 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from interseg_cli.io.types import ObjectContacts
+from interseg_cli.groundtruth.contacts import singulation
+from interseg_cli.io.types import Observation
+from interseg_cli.jsonsafe import jsonable
+from interseg_cli.perception.graph import object_hypotheses
 from interseg_cli.perception.types import PerceivedScene
 
 
@@ -205,19 +208,25 @@ def edge_accuracy(
     }
 
 
-def singulation(contacts: ObjectContacts) -> dict[str, float | int | bool]:
-    """Share of objects touching no other object (or removed by a grasp), and whether all are."""
-    ids = {int(i) for i in np.asarray(contacts.object_ids).ravel()}
-    removed = {int(i) for i in np.asarray(contacts.removed).ravel()}
-    ids |= removed
-    touching: set[int] = set()
-    for a, b in np.asarray(contacts.pairs, dtype=np.int64).reshape(-1, 2):
-        touching.update((int(a), int(b)))
-    single = {i for i in ids if i in removed or i not in touching}
-    n = len(ids)
-    return {
-        "objects": n,
-        "singulated": len(single),
-        "singulated_share": len(single) / n if n else 1.0,
-        "all_singulated": len(single) == n,
-    }
+def segmentation_against_truth(scene: PerceivedScene, obs: Observation) -> dict[str, Any] | None:
+    """Metrics of the object hypotheses of ``scene`` (its current graphs' connected components)
+    against ``obs.instances``; None when the observation carries no ground truth."""
+    if obs.instances is None:
+        return None
+    pred = object_hypotheses(scene)
+    m = dict(segmentation_metrics(pred, np.asarray(obs.instances)))
+    out: dict[str, Any] = {k: m[k] for k in ("overlap_f", "boundary_f", "f75") if k in m}
+    out.update({k: v for k, v in m.items() if k not in out and np.isscalar(v)})
+    # Graph accuracy: the current graphs claim each remaining edge rigid (the loop removed the
+    # edges it found dynamic), so rigid precision = share of remaining edges within one object.
+    edges = edge_accuracy(scene, np.asarray(obs.instances))
+    out["edges"] = edges["edges"]
+    out["edges_between_objects"] = edges["true_dynamic"]
+    out["edge_rigid_precision"] = edges["rigid_precision"]
+    if obs.contacts is not None:
+        sing = singulation(obs.contacts)  # objects, singulated (count), share, all_singulated
+        out["singulated"] = sing["singulated_share"]
+        out["singulated_objects"] = sing["singulated"]
+        out["objects"] = sing["objects"]
+        out["all_singulated"] = sing["all_singulated"]
+    return jsonable(out)

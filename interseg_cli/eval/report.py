@@ -19,7 +19,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from interseg_cli import __version__
-from interseg_cli.commands._common import atomic_path
+from interseg_cli.atomic import atomic_path
 from interseg_cli.eval.stats import mean_ci, paired_comparison
 
 SUMMARY_METRICS: tuple[str, ...] = (

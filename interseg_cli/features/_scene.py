@@ -13,6 +13,7 @@ import numpy as np
 
 from interseg_cli.features.color import rgb_to_hsv
 from interseg_cli.features.config import FeatureConfig
+from interseg_cli.features.fpfh import fpfh_at, prepare_cloud
 from interseg_cli.features.textons import TextonCodebook
 from interseg_cli.perception.types import PerceivedScene
 
@@ -43,8 +44,6 @@ class FpfhCloud:
 
     def fpfh_of(self, indices: np.ndarray) -> np.ndarray:
         """(len(indices), 33) float32 FPFH of cloud points ``indices``."""
-        from interseg_cli.features.push_template import fpfh_at
-
         idx = np.asarray(indices, dtype=np.int64)
         todo = np.unique(idx[~self._done[idx]])
         if len(todo):
@@ -124,8 +123,6 @@ class SceneCache:
     def fpfh_cloud(self) -> FpfhCloud:
         """The voxel-downsampled object-cluster points with normals (once per scene)."""
         if self._fpfh is None:
-            from interseg_cli.features.push_template import prepare_cloud
-
             obj = (np.asarray(self.scene.cluster_labels).reshape(-1) >= 0) & self.valid.reshape(-1)
             pts = np.asarray(self.scene.points).reshape(-1, 3)[obj].astype(np.float64)
             self._fpfh = FpfhCloud(prepare_cloud(pts, self.cam_pos, self.config), self.config)

@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from interseg_cli.eval import contacts as contact_graph
-from interseg_cli.eval.metrics import singulation
+from interseg_cli.groundtruth import contacts as contact_graph
+from interseg_cli.groundtruth.contacts import singulation
 from interseg_cli.io.types import ActionEvent, Episode, ObjectContacts, Observation
 
 

@@ -6,7 +6,7 @@ Data flow: features table -> :mod:`labels` (or :mod:`interactive`) -> labelled t
 """
 
 from interseg_cli.learning.maxent import fit_l1_logistic, objective
-from interseg_cli.learning.policy import GibbsPolicy
+from interseg_cli.learning.gibbs import GibbsPolicy
 from interseg_cli.learning.train import train
 from interseg_cli.learning.weights import Weights, load_weights
 

@@ -22,6 +22,7 @@ import pyarrow as pa
 from interseg_cli.errors import InterSegError, LearningError
 from interseg_cli.io.types import Observation
 from interseg_cli.learning.table import column, set_labels, with_labels, write_table
+from interseg_cli.atomic import atomic_path
 
 FrameSource = Callable[[dict[str, Any]], tuple[Observation | None, Observation | None]]
 """row -> (observation before, observation after) of the row's action."""
@@ -124,8 +125,6 @@ def write_review(row: dict[str, Any], before: Observation | None, after: Observa
     """Write ``<stem>_before.png``/``_after.png``, ``<stem>_pair.png`` (side by side, target
     circled) and ``<stem>.rrd`` for one row; returns the paths."""
     import cv2
-
-    from interseg_cli.commands._common import atomic_path
 
     review_dir.mkdir(parents=True, exist_ok=True)
     stem = f"{_safe(Path(str(row['recording'])).stem)}_ep{row.get('episode', 0)}_step{row['step']}"

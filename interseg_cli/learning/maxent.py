@@ -106,10 +106,3 @@ def fit_l1_logistic(
 def predict_proba(X: np.ndarray, w: np.ndarray, b: float) -> np.ndarray:
     """P(good | x) = sigmoid(w . x + b) for ``X`` (N, D) -> (N,)."""
     return expit(np.asarray(X, dtype=np.float64) @ w + b)
-
-
-def train(*args: Any, **kwargs: Any) -> Any:
-    """Re-export of :func:`interseg_cli.learning.train.train` (the interface others call)."""
-    from interseg_cli.learning.train import train as _train
-
-    return _train(*args, **kwargs)

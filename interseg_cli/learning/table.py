@@ -18,6 +18,7 @@ import pyarrow.parquet as pq
 
 from interseg_cli.errors import LearningError
 from interseg_cli.learning.weights import layout_key
+from interseg_cli.atomic import atomic_path
 
 LAYOUT_KEY = b"interseg.feature_layout"
 REQUIRED = ("recording", "episode", "step", "primitive", "features")
@@ -123,8 +124,6 @@ def set_labels(table: pa.Table, labels: np.ndarray, sources: list[str]) -> pa.Ta
 
 def write_table(table: pa.Table, path: str | Path) -> Path:
     """Write ``table`` atomically (temp file + rename), zstd-compressed."""
-    from interseg_cli.commands._common import atomic_path
-
     path = Path(path)
     with atomic_path(path, suffix=".parquet") as tmp:
         pq.write_table(table, tmp, compression="zstd")

@@ -24,7 +24,7 @@ from interseg_cli.learning.config import LearningConfig
 from threadpoolctl import threadpool_limits
 
 from interseg_cli.learning.maxent import fit_l1_logistic, lambda_max, predict_proba
-from interseg_cli.learning.policy import softmax
+from interseg_cli.learning.gibbs import softmax
 from interseg_cli.learning.standardize import fit_standardizer, standardize
 from interseg_cli.learning.svm import fit_linear_svm
 from interseg_cli.learning.table import LabeledArrays

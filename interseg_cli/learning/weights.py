@@ -19,6 +19,7 @@ from interseg_cli import __version__
 from interseg_cli.errors import LearningError
 from interseg_cli.io.types import PRIMITIVES
 from interseg_cli.jsonsafe import jsonable
+from interseg_cli.atomic import atomic_path
 
 FORMAT = "interseg.weights"
 FORMAT_VERSION = 1
@@ -148,8 +149,6 @@ class Weights:
 
     def save(self, path: str | Path) -> Path:
         """Write the JSON atomically (temp file + rename)."""
-        from interseg_cli.commands._common import atomic_path
-
         path = Path(path)
         with atomic_path(path, suffix=".json") as tmp:
             tmp.write_text(json.dumps(self.to_json(), indent=1) + "\n")

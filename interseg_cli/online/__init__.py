@@ -3,9 +3,9 @@
 ``loop.OnlineLoop`` (one class for the live robot and for replay) over ``queue.GraphQueue`` (the
 priority queue of per-cluster graphs), ``reward`` (spectral-norm rewards, both readings),
 ``feature_gradient`` (ridge finite-difference gradient of the executed primitive's weights) and
-``policies`` (Gibbs max-ent, push-away heuristic); ``backend`` wires in perception, ``sources``
-the robot or the recording; ``drive.drive_online`` and ``replay.replay_online`` are the entry
-points of ``drive-robot --policy maxent|heuristic`` and ``replay-online``.
+``choosers`` (Gibbs max-ent, push-away heuristic, random); ``backend`` wires in perception,
+``sources`` the robot or the recording; ``report`` builds the JSON report of a run. The jobs
+``interseg_cli.jobs.drive`` and ``interseg_cli.jobs.replay`` run it live and over recordings.
 
 Names are loaded on first use (perception and rerun are heavy).
 """
@@ -27,14 +27,11 @@ _EXPORTS = {
     "expected_reward": "interseg_cli.online.reward",
     "FeatureGradient": "interseg_cli.online.feature_gradient",
     "regression_gradient": "interseg_cli.online.feature_gradient",
-    "MaxEntChooser": "interseg_cli.online.policies",
-    "HeuristicChooser": "interseg_cli.online.policies",
+    "MaxEntChooser": "interseg_cli.online.choosers",
+    "HeuristicChooser": "interseg_cli.online.choosers",
     "PerceptionBackend": "interseg_cli.online.backend",
     "RobotSource": "interseg_cli.online.sources",
     "RecordingSource": "interseg_cli.online.sources",
-    "drive_online": "interseg_cli.online.drive",
-    "replay_online": "interseg_cli.online.replay",
-    "replay_episode": "interseg_cli.online.replay",
     "RerunObserver": "interseg_cli.online.rerun_observer",
 }
 

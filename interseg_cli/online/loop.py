@@ -19,7 +19,7 @@ import numpy as np
 from interseg_cli.io.types import PRIMITIVES, ActionEvent, Observation
 from interseg_cli.online.config import OnlineConfig
 from interseg_cli.online.feature_gradient import FeatureGradient
-from interseg_cli.online.policies import Chooser
+from interseg_cli.online.choosers import Chooser
 from interseg_cli.online.queue import GraphQueue, QueueEntry
 from interseg_cli.online.reward import Reward, expected_reward, observed_reward
 from interseg_cli.perception.types import PerceivedScene, SceneGraph

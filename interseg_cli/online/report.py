@@ -17,47 +17,11 @@ from typing import Any
 import numpy as np
 
 from interseg_cli import __version__
-from interseg_cli.commands._common import atomic_path
+from interseg_cli.atomic import atomic_path
 from interseg_cli.config import config_hash
-from interseg_cli.io.types import Observation
 from interseg_cli.online.config import OnlineConfig
 from interseg_cli.online.loop import LoopResult
-from interseg_cli.perception.types import PerceivedScene
 from interseg_cli.jsonsafe import jsonable
-
-SEGMENTATION_KEYS = ("overlap_f", "boundary_f", "f75", "singulated")
-
-
-
-
-def segmentation_against_truth(scene: PerceivedScene, obs: Observation) -> dict[str, Any] | None:
-    """Metrics of the object hypotheses of ``scene`` (its current graphs' connected components)
-    against ``obs.instances``; None when the observation carries no ground truth."""
-    if obs.instances is None:
-        return None
-    from interseg_cli.eval.metrics import segmentation_metrics, singulation
-    from interseg_cli.perception.graph import object_hypotheses
-
-    pred = object_hypotheses(scene)
-    m = dict(segmentation_metrics(pred, np.asarray(obs.instances)))
-    out: dict[str, Any] = {k: m[k] for k in ("overlap_f", "boundary_f", "f75") if k in m}
-    out.update({k: v for k, v in m.items() if k not in out and np.isscalar(v)})
-    # Graph accuracy: the current graphs claim each remaining edge rigid (the loop removed the
-    # edges it found dynamic), so rigid precision = share of remaining edges within one object.
-    from interseg_cli.eval.metrics import edge_accuracy
-
-    edges = edge_accuracy(scene, np.asarray(obs.instances))
-    out["edges"] = edges["edges"]
-    out["edges_between_objects"] = edges["true_dynamic"]
-    out["edge_rigid_precision"] = edges["rigid_precision"]
-    if obs.contacts is not None:
-        sing = singulation(obs.contacts)  # objects, singulated (count), share, all_singulated
-        out["singulated"] = sing["singulated_share"]
-        out["singulated_objects"] = sing["singulated"]
-        out["objects"] = sing["objects"]
-        out["all_singulated"] = sing["all_singulated"]
-    return jsonable(out)
-
 
 def build_report(result: LoopResult, *, policy: str, adapt: bool, seed: int,
                  config: OnlineConfig, extra: dict[str, Any] | None = None) -> dict[str, Any]:

@@ -15,7 +15,7 @@ import numpy as np
 
 from interseg_cli.io.types import PRIMITIVES, Observation
 from interseg_cli.online.loop import Decision, Outcome
-from interseg_cli.online.policies import PUSH_DIRECTIONS
+from interseg_cli.online.choosers import PUSH_DIRECTIONS
 from interseg_cli.perception.types import PerceivedScene
 
 

@@ -77,7 +77,7 @@ class RobotSource:
         obj = target_object(self._view, decision.pixels)
         label = -1
         if self._view is not None and self._view.contacts is not None and after.contacts is not None:
-            from interseg_cli.robot.policies import ground_truth_label
+            from interseg_cli.robot.demonstrators import ground_truth_label
 
             label = ground_truth_label(self._view.contacts, after.contacts, obj) if (
                 result.success and obj > 0) else 0

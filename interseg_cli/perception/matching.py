@@ -292,6 +292,6 @@ def update_graphs(old_scene: PerceivedScene, match_: GraphMatch, observed: Perce
 
 
 def update_scene(old_scene: PerceivedScene, match_: GraphMatch, observed: PerceivedScene) -> PerceivedScene:
-    """The observed scene carrying the updated graphs (its ``object_labels()`` are the new
+    """The observed scene carrying the updated graphs (its ``graph.object_hypotheses`` are the new
     object hypotheses)."""
     return replace(observed, graphs=update_graphs(old_scene, match_, observed))

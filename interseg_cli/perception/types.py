@@ -101,10 +101,3 @@ class PerceivedScene:
     K: np.ndarray
     base_T_camera: np.ndarray
     timings_ms: dict[str, float] = field(default_factory=dict)
-
-    def object_labels(self) -> np.ndarray:
-        """(H, W) int32 object-hypothesis image: one label per connected component of each
-        graph (components are what the graph says now), -1 = none."""
-        from interseg_cli.perception.graph import object_hypotheses
-
-        return object_hypotheses(self)

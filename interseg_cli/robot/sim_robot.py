@@ -15,6 +15,7 @@ from interseg_cli.errors import RobotError
 from interseg_cli.io.geometry import matrix_to_quat
 from interseg_cli.io.types import PRIMITIVES, Image, ObjectContacts, Observation, Transform
 from interseg_cli.robot.protocol import ExecutionResult
+from interseg_cli.seeds import derived_rng
 from interseg_cli.sim.config import SimConfig, load_sim_config
 from interseg_cli.sim.groundtruth import contacts_message
 from interseg_cli.sim.primitives import Hand, run_primitive
@@ -56,7 +57,7 @@ class SimRobot:
         self.seed = int(seed)
         self.noise = bool(noise and self.config.noise)
         self.scene = build_scene(self.seed, self.config)
-        self._noise_rng = np.random.default_rng(np.random.SeedSequence([self.seed, 0x5E45]))
+        self._noise_rng = derived_rng(self.seed, 0x5E45)
         self.present = np.ones(self.scene.n_objects + 1, bool)
         self.present[0] = False
         self.hand = Hand(self.scene, self.config, self.present)

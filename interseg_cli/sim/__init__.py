@@ -2,7 +2,7 @@
 
 ``config`` ([sim] table), ``objects`` and ``textures`` (procedural registries), ``scene`` (MJCF
 generation and settling), ``sensors`` (Xtion, Bumblebee2, depth noise), ``primitives`` (hand and
-the five primitives), ``groundtruth`` (touching pairs, poses), ``demo`` (expert/random episodes).
+the five primitives), ``groundtruth`` (touching pairs, poses read from the physics state).
 Importing the package selects the headless GL backend (EGL, else OSMesa) before MuJoCo loads.
 """
 

@@ -5,12 +5,15 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import mujoco
 import numpy as np
 
-from interseg_cli.eval.contacts import pairs_within, pile_of  # noqa: F401  (re-exported)
 from interseg_cli.io.types import ObjectContacts
-from interseg_cli.sim.scene import Scene
+
+if TYPE_CHECKING:  # the scene module uses touching_pairs while it settles a pile
+    from interseg_cli.sim.scene import Scene
 
 
 def touching_pairs(scene: Scene, present: np.ndarray, tol: float = 3e-3) -> np.ndarray:
@@ -58,9 +61,3 @@ def contacts_message(scene: Scene, present: np.ndarray, stamp_ns: int, frame_id:
         removed=removed.astype(np.int64),
         poses=object_poses(scene, ids),
     )
-
-
-def degree(pairs: np.ndarray, obj: int) -> int:
-    """How many objects ``obj`` touches."""
-    p = np.asarray(pairs).reshape(-1, 2)
-    return int(((p[:, 0] == obj) | (p[:, 1] == obj)).sum())

@@ -14,6 +14,7 @@ import numpy as np
 
 from interseg_cli.errors import SimError
 from interseg_cli.sim.config import SimConfig
+from interseg_cli.sim.groundtruth import touching_pairs
 from interseg_cli.sim.objects import ObjectSpec, generate_object
 from interseg_cli.sim.textures import make_texture, table_texture
 
@@ -213,8 +214,6 @@ def _drop_one(scene: Scene, rng: np.random.Generator, cfg: SimConfig, k: int, ot
 def _drop_pile(scene: Scene, rng: np.random.Generator, cfg: SimConfig, passes: int = 2) -> None:
     """Drop the objects one by one onto the growing pile, then re-drop isolated ones (up to
     ``passes`` times) so that most objects touch another: a pile, not a spread."""
-    from interseg_cli.sim.groundtruth import touching_pairs
-
     n = scene.n_objects
     for k in range(1, n + 1):
         _drop_one(scene, rng, cfg, k, list(range(1, k)))

@@ -17,7 +17,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
 
-from interseg_cli.commands._common import atomic_path
+from interseg_cli.atomic import atomic_path
 from interseg_cli.perception.types import PerceivedScene
 from interseg_cli.viz import palette
 from interseg_cli.viz.errors import VizError

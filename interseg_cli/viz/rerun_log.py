@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 import rerun as rr
 
-from interseg_cli.commands._common import atomic_path
+from interseg_cli.atomic import atomic_path
 from interseg_cli.io.geometry import transform_points, unproject_depth
 from interseg_cli.io.types import PRIMITIVES, CameraInfo, Observation
 from interseg_cli.perception.types import PerceivedScene

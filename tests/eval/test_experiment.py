@@ -9,7 +9,7 @@ import pyarrow.parquet as pq
 import pytest
 
 from interseg_cli.errors import ConfigError
-from interseg_cli.eval import experiment as ex
+from interseg_cli.jobs import study as ex
 from interseg_cli.eval import report as rp
 
 

@@ -6,7 +6,7 @@ from dataclasses import replace
 
 import pytest
 
-from interseg_cli.eval.tracking import (
+from interseg_cli.eval.retention import (
     action_retention,
     fragments,
     retention,

@@ -7,7 +7,8 @@ from interseg_cli.features.color import color_histogram
 from interseg_cli.features.config import FeatureConfig, GraspYaw
 from interseg_cli.features.entropy import entropy_features
 from interseg_cli.features.grasp_template import OCCLUDED, SOLID, TABLE, heightmap, pool_heightmap
-from interseg_cli.features.push_template import best_push_box, mean_fpfh
+from interseg_cli.features.fpfh import mean_fpfh
+from interseg_cli.features.push_template import best_push_box
 from interseg_cli.features.synthetic import Box, render
 from interseg_cli.features.textons import TextonCodebook
 from interseg_cli.features.vector import FeatureExtractor

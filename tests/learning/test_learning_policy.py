@@ -7,7 +7,7 @@ import pytest
 
 from interseg_cli.errors import LearningError
 from interseg_cli.io.types import PRIMITIVES
-from interseg_cli.learning.policy import GibbsPolicy, softmax
+from interseg_cli.learning.gibbs import GibbsPolicy, softmax
 from interseg_cli.learning.synthetic import default_layout
 from interseg_cli.learning.weights import Weights
 

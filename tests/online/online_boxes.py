@@ -10,7 +10,7 @@ import numpy as np
 
 from interseg_cli.io.types import PRIMITIVES, Observation
 from interseg_cli.learning.weights import Weights
-from interseg_cli.online.policies import PUSH_DIRECTIONS
+from interseg_cli.online.choosers import PUSH_DIRECTIONS
 from interseg_cli.perception import synthetic as syn
 from interseg_cli.robot.protocol import ExecutionResult
 

@@ -9,8 +9,8 @@ import pytest
 from interseg_cli.io.types import Episode
 from interseg_cli.online.backend import PerceptionBackend, adjacency_without
 from interseg_cli.online.config import OnlineConfig
-from interseg_cli.online.drive import as_recorded, drive_online
-from interseg_cli.online.replay import replay_episode
+from interseg_cli.jobs.drive import as_recorded, drive_online
+from interseg_cli.jobs.replay import replay_episode
 from interseg_cli.perception.types import SceneGraph
 
 from online_boxes import BoxRobot, box_weights

@@ -8,7 +8,7 @@ from typer.testing import CliRunner
 
 from interseg_cli.cli import app
 from interseg_cli.errors import ConfigError
-from interseg_cli.online.drive import drive_online
+from interseg_cli.jobs.drive import drive_online
 
 from online_boxes import BoxRobot, box_weights
 

@@ -7,7 +7,7 @@ import numpy as np
 from interseg_cli.io.types import PRIMITIVES
 from interseg_cli.online.config import OnlineConfig
 from interseg_cli.online.loop import OnlineLoop
-from interseg_cli.online.policies import HeuristicChooser
+from interseg_cli.online.choosers import HeuristicChooser
 from interseg_cli.online.sources import RecordingSource, RobotSource
 
 from online_fakes import (FakeBackend, FakeGibbs, FakeRobot, FakeWeights, RecordingFake,

@@ -8,7 +8,7 @@ import pytest
 from interseg_cli.errors import ConfigError
 from interseg_cli.online.config import OnlineConfig, Priority, load_online_config
 from interseg_cli.online.feature_gradient import FeatureGradient, regression_gradient
-from interseg_cli.online.policies import HeuristicChooser, push_away
+from interseg_cli.online.choosers import HeuristicChooser, push_away
 from interseg_cli.online.queue import GraphQueue
 from interseg_cli.online.reward import expected_reward, observed_reward, spectral_norm
 from interseg_cli.io.types import PRIMITIVES
@@ -161,7 +161,7 @@ def test_recorded_view_reads_poses_back_through_tf() -> None:
     from interseg_cli.io.geometry import matrix_to_quat
     from interseg_cli.io.tf import TfBuffer
     from interseg_cli.io.types import CameraInfo, Observation, Transform
-    from interseg_cli.online.drive import RecordedView
+    from interseg_cli.jobs.drive import RecordedView
 
     R = np.array([[0.0, -1, 0], [0.6, 0, -0.8], [0.8, 0, 0.6]])  # not exactly representable
     statics = [Transform(0, "base_link", "head", np.array([0.1, 0.2, 1.3]),
@@ -187,7 +187,7 @@ def test_recorded_view_reads_poses_back_through_tf() -> None:
 
 def test_random_chooser_is_uniform_and_seeded() -> None:
     from interseg_cli.io.types import PRIMITIVES
-    from interseg_cli.online.policies import RandomChooser
+    from interseg_cli.online.choosers import RandomChooser
 
     chooser = RandomChooser()
 

@@ -17,7 +17,7 @@ pytestmark = pytest.mark.slow
 def recorded(tmp_path_factory):
     """(weights path, recording path, drive report) of a 3-action maxent-fg sim episode."""
     from interseg_cli.io.writer import RecordingWriter
-    from interseg_cli.online.drive import drive_online
+    from interseg_cli.jobs.drive import drive_online
     from interseg_cli.robot.recording import RecordingRobot
     from interseg_cli.robot.sim_robot import SimRobot
 

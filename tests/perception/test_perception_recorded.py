@@ -10,7 +10,7 @@ from typer.testing import CliRunner
 
 from interseg_cli.cli import app
 from interseg_cli.eval.metrics import edge_accuracy
-from interseg_cli.eval.tracking import retention
+from interseg_cli.eval.retention import retention
 from interseg_cli.perception.matching import match, update_scene
 from interseg_cli.perception.pipeline import perceive
 from interseg_cli.perception.tracking import track

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from interseg_cli.eval.metrics import edge_accuracy, segmentation_metrics
+from interseg_cli.perception.graph import object_hypotheses
 from interseg_cli.perception.pipeline import perceive
 
 sim_robot = pytest.importorskip("interseg_cli.robot.sim_robot")
@@ -50,5 +51,5 @@ def test_graph_edges_against_ground_truth(view):
     if acc["edges"]:
         assert acc["rigid_recall"] == 1.0 and acc["dynamic_recall"] == (0.0 if acc["true_dynamic"] else 1.0)
         assert acc["rigid_precision"] == pytest.approx(acc["true_rigid"] / acc["edges"])
-    m = segmentation_metrics(scene.object_labels(), obs.instances)
+    m = segmentation_metrics(object_hypotheses(scene), obs.instances)
     assert 0.0 <= m["overlap_f"] <= 1.0 and m["overlap_p"] > 0.5

@@ -72,7 +72,7 @@ def test_object_hypotheses_labels_start_at_one(demo):
     assert lab.shape == scene.superpixels.shape
     assert lab.min() == -1 and lab[lab != -1].min() == 1
     assert ((lab > 0) == (scene.superpixels >= 0)).all()
-    assert np.array_equal(scene.object_labels(), lab)
+    assert np.array_equal(object_hypotheses(scene), lab)
 
 
 def test_perceive_is_deterministic(demo):
@@ -133,7 +133,7 @@ def test_empty_table_gives_no_graph():
     obs = sy.observation([], np.random.default_rng(3))
     scene = perceive(obs)
     assert scene.graphs == [] and (scene.superpixels == -1).all()
-    assert (scene.object_labels() == -1).all()
+    assert (object_hypotheses(scene) == -1).all()
 
 
 def test_merge_small_joins_tiny_segment_to_its_longest_border():

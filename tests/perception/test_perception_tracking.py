@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from interseg_cli.eval.metrics import edge_accuracy
-from interseg_cli.eval.tracking import vertex_instance
+from interseg_cli.eval.retention import vertex_instance
 from interseg_cli.perception import synthetic as sy
 from interseg_cli.perception.matching import (
     EDGE_DYNAMIC,
@@ -14,6 +14,7 @@ from interseg_cli.perception.matching import (
     match,
     update_scene,
 )
+from interseg_cli.perception.graph import object_hypotheses
 from interseg_cli.perception.pipeline import perceive
 from interseg_cli.perception.tracking import group_median, track
 
@@ -89,7 +90,7 @@ def test_update_splits_the_separated_graph(push):
     _, frames, s0, _, s1, m = push
     updated = update_scene(s0, m, s1)
     assert len(updated.graphs) > len(s0.graphs)
-    lab = updated.object_labels()
+    lab = object_hypotheses(updated)
     gt = frames[-1].instances
     yellow = lab[gt == PUSHED + 1]
     blue = lab[gt == PUSHED]

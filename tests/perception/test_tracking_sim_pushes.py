@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import pytest
 
-from interseg_cli.eval.tracking import sim_push_retention, summarise
+from interseg_cli.eval.retention import sim_push_retention, summarise
 
 pytest.importorskip("mujoco")
 

@@ -11,7 +11,7 @@ from typer.testing import CliRunner
 
 from interseg_cli.cli import app
 from interseg_cli.io.types import ObjectContacts
-from interseg_cli.robot.policies import ExpertPolicy, RandomPolicy, ground_truth_label
+from interseg_cli.robot.demonstrators import ExpertPolicy, RandomPolicy, ground_truth_label
 
 runner = CliRunner()
 
@@ -149,7 +149,7 @@ def test_expert_episode_rerun_log(tmp_path: Path) -> None:
 def test_online_policy_missing_is_a_clear_error(monkeypatch) -> None:
     import sys
 
-    monkeypatch.setitem(sys.modules, "interseg_cli.online.drive", None)  # import now fails
+    monkeypatch.setitem(sys.modules, "interseg_cli.jobs.drive", None)  # import now fails
     res = runner.invoke(app, ["drive-robot", "--policy", "heuristic", "--objects", "1-1"])
     assert res.exit_code == 2
     assert res.stderr.startswith("error: policy heuristic is not available yet")

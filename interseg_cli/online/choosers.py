@@ -45,7 +45,7 @@ class MaxEntChooser:
 
     def choose(self, features: np.ndarray | None, rng: np.random.Generator, *, weights: Any,
                graph: SceneGraph, vertex: int) -> tuple[int, np.ndarray]:
-        from interseg_cli.learning.policy import GibbsPolicy
+        from interseg_cli.learning.gibbs import GibbsPolicy
 
         if features is None:
             raise ValueError("the max-ent policy needs the features of the vertex")

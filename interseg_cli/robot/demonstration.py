@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from interseg_cli.io.types import ActionEvent
-from interseg_cli.robot.policies import ExpertPolicy, RandomPolicy, ground_truth_label, singulated
+from interseg_cli.robot.demonstrators import ExpertPolicy, RandomPolicy, ground_truth_label, singulated
 
 
 def make_policy(name: str, table_z: float) -> ExpertPolicy | RandomPolicy:

@@ -20,10 +20,11 @@ import numpy as np
 from interseg_cli.errors import RecordingError
 from interseg_cli.io.types import Episode
 from interseg_cli.online.config import OnlineConfig, load_online_config
-from interseg_cli.online.drive import _default_backend, policy_label
+from interseg_cli.jobs.drive import perception_backend, policy_label
 from interseg_cli.online.loop import OnlineLoop
-from interseg_cli.online.policies import MaxEntChooser
-from interseg_cli.online.report import build_report, segmentation_against_truth
+from interseg_cli.online.choosers import MaxEntChooser
+from interseg_cli.eval.metrics import segmentation_against_truth
+from interseg_cli.online.report import build_report
 from interseg_cli.online.sources import RecordingSource, event_summary
 
 
@@ -65,7 +66,7 @@ def replay_episode(
                   max_actions_per_graph=max(cfg.max_actions_per_graph, len(episode.actions) + 1),
                   patience=max(cfg.patience, len(episode.actions) + 1))
     if backend is None:
-        backend = _default_backend(pipeline, with_features=True)
+        backend = perception_backend(pipeline, with_features=True)
     w = load_weights(weights, layout=getattr(backend, "layout", None))
     source = RecordingSource(episode)
     observers: list[Any] = []

@@ -12,7 +12,7 @@ from typing import Protocol
 import numpy as np
 
 from interseg_cli.io.types import PRIMITIVES, ObjectContacts, Observation
-from interseg_cli.sim.groundtruth import degree, pairs_within, pile_of
+from interseg_cli.groundtruth.contacts import degree, pairs_within, pile_of
 from interseg_cli.sim.primitives import DIRECTIONS
 
 Choice = tuple[str, np.ndarray, int]

@@ -19,10 +19,9 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
-from interseg_cli.commands._common import atomic_path
+from interseg_cli.atomic import atomic_path
 from interseg_cli.errors import ConfigError, InterSegError
+from interseg_cli.seeds import derive_seed
 
 POLICIES: tuple[str, ...] = ("static", "random", "heuristic", "svm", "maxent", "maxent-fg")
 NEEDS_MAXENT = {"maxent", "maxent-fg"}
@@ -37,7 +36,7 @@ SEG_KEYS = ("overlap_p", "overlap_r", "overlap_f", "boundary_p", "boundary_r", "
 
 def scene_seed(stream: int, seed: int, k: int) -> int:
     """Scene seed of episode ``k`` in ``stream`` (TRAIN_STREAM or EVAL_STREAM) of run ``seed``."""
-    return int(np.random.SeedSequence([int(stream), int(seed), int(k)]).generate_state(1)[0])
+    return derive_seed(stream, seed, k)
 
 
 def parse_policies(text: str) -> list[str]:
@@ -74,11 +73,11 @@ def _seg(d: dict[str, Any] | None, key: str) -> float:
 
 def _static_episode(job: EpisodeJob) -> dict[str, Any]:
     """No action at all: the segmentation of the first view."""
-    from interseg_cli.online.drive import _default_backend
-    from interseg_cli.online.report import segmentation_against_truth
+    from interseg_cli.eval.metrics import segmentation_against_truth
+    from interseg_cli.jobs.drive import perception_backend
     from interseg_cli.robot.sim_robot import SimRobot
 
-    backend = _default_backend(Path(job.pipeline) if job.pipeline else None, with_features=False)
+    backend = perception_backend(Path(job.pipeline) if job.pipeline else None, with_features=False)
     with SimRobot(job.scene_seed, objects=job.objects, noise=job.noise) as robot:
         obs = robot.observe(bumblebee=False)
         n_objects = robot.n_objects
@@ -89,7 +88,7 @@ def _static_episode(job: EpisodeJob) -> dict[str, Any]:
 
 
 def _online_episode(job: EpisodeJob) -> dict[str, Any]:
-    from interseg_cli.online.drive import drive_online
+    from interseg_cli.jobs.drive import drive_online
     from interseg_cli.robot.sim_robot import SimRobot
 
     policy = {"maxent-fg": "maxent"}.get(job.policy, job.policy)

@@ -20,8 +20,9 @@ from interseg_cli.errors import ConfigError
 from interseg_cli.io.types import Image, Observation
 from interseg_cli.online.config import OnlineConfig, load_online_config
 from interseg_cli.online.loop import OnlineLoop
-from interseg_cli.online.policies import Chooser, HeuristicChooser, MaxEntChooser, RandomChooser
-from interseg_cli.online.report import build_report, segmentation_against_truth
+from interseg_cli.online.choosers import Chooser, HeuristicChooser, MaxEntChooser, RandomChooser
+from interseg_cli.eval.metrics import segmentation_against_truth
+from interseg_cli.online.report import build_report
 from interseg_cli.online.sources import RobotSource, event_summary
 
 POLICIES = ("maxent", "svm", "heuristic", "random")
@@ -136,7 +137,7 @@ def drive_online(
     if policy in WEIGHTED and weights is None:
         raise ConfigError(f"--policy {policy} needs --weights W.json (from `interseg train-maxent`)")
     if backend is None:
-        backend = _default_backend(pipeline, with_features=policy in WEIGHTED)
+        backend = perception_backend(pipeline, with_features=policy in WEIGHTED)
     w = None
     if policy in WEIGHTED:
         w = load_weights(weights, layout=getattr(backend, "layout", None))
@@ -164,7 +165,8 @@ def drive_online(
     return build_report(result, policy=label, adapt=adapt, seed=seed, config=cfg, extra=extra)
 
 
-def _default_backend(pipeline: Path | None, *, with_features: bool) -> Any:
+def perception_backend(pipeline: Path | None, *, with_features: bool) -> Any:
+    """The perception (+ features when ``with_features``) backend of the online loop."""
     from interseg_cli.features.config import FeatureConfig
     from interseg_cli.online.backend import PerceptionBackend
     from interseg_cli.perception.config import load_perception_config

@@ -17,6 +17,7 @@ import numpy as np
 from interseg_cli.eval.metrics import overlap_prf
 from interseg_cli.io.types import Observation
 from interseg_cli.perception.config import PerceptionConfig
+from interseg_cli.perception.graph import object_hypotheses
 from interseg_cli.perception.matching import GraphMatch, match, update_scene
 from interseg_cli.perception.pipeline import perceive
 from interseg_cli.perception.tracking import Prediction, track
@@ -68,7 +69,7 @@ def retention(
     updated = update_scene(s0, m, s1)
     return RetentionCase(len(mine), kept, float(np.mean(right)) if right else 1.0, lost,
                          fragments(s1, inst1, target_object), fragments(updated, inst1, target_object),
-                         overlap_prf(s1.object_labels(), inst1).f, overlap_prf(updated.object_labels(), inst1).f)
+                         overlap_prf(object_hypotheses(s1), inst1).f, overlap_prf(object_hypotheses(updated), inst1).f)
 
 
 def fragments(scene: PerceivedScene, instances: np.ndarray, obj: int) -> int:
@@ -107,7 +108,7 @@ def sim_push_retention(
     step, primitive, object, frames, and the fields of :class:`RetentionCase`).
     """
     from interseg_cli.online.loop import subsample
-    from interseg_cli.robot.policies import ExpertPolicy
+    from interseg_cli.robot.demonstrators import ExpertPolicy
     from interseg_cli.robot.sim_robot import SimRobot
     from interseg_cli.sim.config import load_sim_config
 
