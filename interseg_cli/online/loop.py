@@ -20,9 +20,9 @@ import numpy as np
 
 from interseg_cli.io.types import PRIMITIVES, ActionEvent, Observation
 from interseg_cli.online.config import OnlineConfig
+from interseg_cli.online.choosers import Chooser
 from interseg_cli.online.estimator import (Estimator, StepData, augmented, cosine,
                                            label_direction)
-from interseg_cli.online.policies import Chooser
 from interseg_cli.online.progress import progress_readings
 from interseg_cli.online.queue import GraphQueue, QueueEntry
 from interseg_cli.online.reward import Reward, expected_reward, observed_reward

@@ -91,7 +91,7 @@ class Session:
 
     def save(self, path: str | Path) -> Path:
         """Write :meth:`document` atomically."""
-        from interseg_cli.commands._common import atomic_path
+        from interseg_cli.atomic import atomic_path
 
         path = Path(path)
         with atomic_path(path, suffix=".json") as tmp:

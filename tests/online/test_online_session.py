@@ -10,7 +10,7 @@ import pytest
 from interseg_cli.io.types import PRIMITIVES
 from interseg_cli.learning.weights import Weights, load_weights
 from interseg_cli.online.config import Estimator, OnlineConfig
-from interseg_cli.online.drive import drive_online
+from interseg_cli.jobs.drive import drive_online
 from interseg_cli.online.session import Session
 
 from online_fakes import FakeBackend, FakeRobot, make_world
