@@ -9,9 +9,9 @@ OUT=${1:-out/shift}
 SHIFT=${SHIFT:-camera_high}
 EPISODES=${EPISODES:-75}
 WEIGHTS=${WEIGHTS:-docs/results/weights_maxent.json}
-BIN=${INTERSEG:-.venv/bin/interseg}
+BIN=${INTERSEG:-.venv/bin/python -m interseg_cli.cli}
 run() {  # $1 = shift name
-  "$BIN" evaluate --episodes "$EPISODES" --policies maxent,maxent-fg --carry-weights \
+  $BIN evaluate --episodes "$EPISODES" --policies maxent,maxent-fg --carry-weights \
     --shift "$1" --weights "$WEIGHTS" --objects 3-8 --max-actions 8 --seed 0 --jobs 2 \
     --out "$OUT/$1"
   mkdir -p "docs/results/shift/$1"

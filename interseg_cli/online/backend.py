@@ -94,6 +94,9 @@ class PerceptionBackend:
         norm_after = {keys[i]: spectral_norm(adjacency_without(keyed[keys[i]], dynamic[keys[i]]))
                       for i in range(len(keys))}
         displacement = {k: np.full((len(keyed[k].vertices), 2), np.nan) for k in keys}
+        observed_cluster = {k: np.full(len(keyed[k].vertices), -1, dtype=np.int64) for k in keys}
+        for ok, nk in m.matches:
+            observed_cluster[keys[ok[0]]][ok[1]] = nk[0]
         for (gi, vi), d in zip(pred.keys, np.asarray(pred.displacement).reshape(-1, 2)):
             displacement[keys[gi]][vi] = d
         n_dyn = int(sum(int(d.sum()) for d in m.dynamic))
@@ -114,4 +117,5 @@ class PerceptionBackend:
             "match_ms": round((t2 - t1) * 1e3, 3),
         }
         return Association(children, stats, changed=changed, norm_after=norm_after,
-                           dynamic=dynamic, displacement=displacement)
+                           dynamic=dynamic, displacement=displacement,
+                           observed_cluster=observed_cluster)

@@ -47,6 +47,8 @@ class Association:
     norm_after: dict[int, float] = field(default_factory=dict)  # per old key: ||A_t+1||
     dynamic: dict[int, np.ndarray] = field(default_factory=dict)  # per old key: (E,) bool
     displacement: dict[int, np.ndarray] = field(default_factory=dict)  # per old key: (V, 2) px
+    # per old key: (V,) index of the observed graph (Euclidean cluster) each vertex matched, -1
+    observed_cluster: dict[int, np.ndarray] = field(default_factory=dict)
 
 
 class PerceptionBackend(Protocol):
@@ -377,6 +379,7 @@ class OnlineLoop:
                 dynamic=assoc.dynamic.get(entry.key), children=len(children),
                 separated=separated, displacement=assoc.displacement.get(entry.key),
                 child_vertices=sum(len(c.graph.vertices) for c in children),
+                observed_cluster=assoc.observed_cluster.get(entry.key),
                 motion_scale_px=cfg.motion_scale_px, eps=cfg.eps)
             label = int(outcome.event.label) if outcome.event is not None else None
             diag: dict[str, Any] = {}
