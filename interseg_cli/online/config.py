@@ -60,15 +60,15 @@ class OnlineConfig:
     reward: RewardReading = RewardReading.BOUNDED  # J_obs of the paper estimator
     return_reading: str = "progress"  # R of the pgpe / natural estimators (online.progress.READINGS)
     baseline_rate: float = 0.1  # running mean of R: m <- m + rate (R - m)
-    bias_feature: float = 1.0  # constant feature whose weight is the bias (pgpe / natural adapt it)
+    bias_feature: float = 5.0  # constant feature whose weight is the bias (pgpe / natural adapt it)
     motion_scale_px: float = 10.0  # relative_motion reading: m / (m + this)
     expected: ExpectedReward = ExpectedReward.PROBABILITY
     beta: float = 1.0  # reward scale
     eps: float = 1e-6  # |delta spectral norm| below this = "did not change"
-    alpha: float = 0.05  # feature-gradient step size
+    alpha: float = 0.2  # step size of the online update
     ridge: float = 1.0  # ridge added to dW^T dW
     explore_sigma: float = 0.1  # std of the perturbation of the chosen action's weights
-    buffer_size: int = 64  # rows kept in each primitive's (dW, dJ) buffer
+    buffer_size: int = 16  # regression rows kept (paper: per primitive)
     patience: int = 2  # stop after this many consecutive actions that changed no graph
     max_actions: int = 10
     max_actions_per_graph: int = 4  # a graph that resists this many actions is popped as one object
