@@ -22,6 +22,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "extract_features",
     "label",
     "train_maxent",
+    "demonstrate",
     "replay_online",
     "evaluate",
 )

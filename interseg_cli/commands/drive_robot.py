@@ -69,6 +69,7 @@ def run_episodes(
     motion_frames: bool = True,
     pipeline: Path | None = None,
     progress: Any = None,
+    action_space: str | None = None,
 ) -> dict[str, Any]:
     """Run ``episodes`` episodes and return the report (see docs/cli/drive-robot.md)."""
     import numpy as np
@@ -121,7 +122,8 @@ def run_episodes(
             try:
                 if driver is not None:
                     rep = driver(robot, policy=policy, weights=weights, adapt=adapt, max_actions=max_actions,
-                                 seed=s, episode=k, recorder=recorder, rrd=ep_rrd)
+                                 seed=s, episode=k, recorder=recorder, rrd=ep_rrd,
+                                 pipeline=pipeline, action_space=action_space)
                 else:
                     rng = np.random.default_rng(np.random.SeedSequence([int(seed), k, 1]))
                     viz = None
@@ -207,6 +209,9 @@ def drive_robot_cmd(
     no_motion_frames: Annotated[bool, typer.Option(
         "--no-motion-frames", help="Record only the settled views, no 10 Hz frames during primitives.")] = False,
     config: Annotated[Optional[Path], typer.Option("--config", help="Pipeline TOML (its \\[sim] table).")] = None,
+    action_space: Annotated[Optional[str], typer.Option(
+        "--action-space", help="Online loop: max_degree_vertex (the paper's) | candidates. "
+        "Default: online.action_space.")] = None,
 ) -> None:
     """Run simulated episodes with a policy, record them, print a summary."""
     from rich.console import Console
@@ -226,7 +231,7 @@ def drive_robot_cmd(
             policy=policy, episodes=episodes, seed=seed, objects=lo_hi, max_actions=max_actions,
             record_dir=record_dir, record=record, rrd=rrd, weights=weights, adapt=not no_adapt,
             noise=not no_noise, cloud=cloud, bumblebee=not no_bumblebee, motion_frames=not no_motion_frames,
-            pipeline=config, progress=progress,
+            pipeline=config, progress=progress, action_space=action_space,
         )
     if report is not None:
         with atomic_path(report) as tmp:

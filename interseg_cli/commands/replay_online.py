@@ -45,6 +45,9 @@ def replay_cmd(
     seed: Annotated[int, typer.Option("--seed", help="Seed of the policy's sampling and exploration.")] = 0,
     config: Annotated[Optional[Path], typer.Option(
         "--config", help="Pipeline TOML (default pipelines/default.toml).")] = None,
+    action_space: Annotated[Optional[str], typer.Option(
+        "--action-space", help="max_degree_vertex | candidates (as recorded). Default: "
+        "online.action_space.")] = None,
 ) -> None:
     """Replay a recorded episode through the online loop and report its decisions."""
     from interseg_cli.errors import RecordingError
@@ -56,7 +59,7 @@ def replay_cmd(
     if rrd is not None and rrd.suffix != ".rrd":
         raise RecordingError(f"--rrd {rrd}: the Rerun log's name must end in .rrd")
     out = replay_online(recording, weights=weights, adapt=not no_adapt, seed=seed, rrd=rrd,
-                        pipeline=config)
+                        pipeline=config, action_space=action_space)
     if report is not None:
         write_report(out, report)
     for line in summary_lines(out):

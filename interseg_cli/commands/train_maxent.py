@@ -60,7 +60,12 @@ def train_cmd(
     table = read_table(labeled)
     if "label" not in table.column_names:
         raise LearningError(f"{labeled}: no 'label' column; run `interseg label` first")
-    weights = train(table, lam=lam, cv=cv, learner=learner, seed=seed, config=cfg)
+    groups = "episode" if cv is not None and "episode" in table.column_names else None
+    if "reachable" in table.column_names:  # counterfactual rows: the policy chooses reachable ones
+        from interseg_cli.eval.dagger import trainable
+
+        table = trainable(table)
+    weights = train(table, lam=lam, cv=cv, learner=learner, seed=seed, config=cfg, groups=groups)
     weights.save(out)
     rows = summary_rows(weights)
     pol = weights.heldout.get("policy", {})
@@ -82,6 +87,9 @@ def train_cmd(
     skipped = weights.training.get("cv", {}).get("skipped")
     if skipped:
         typer.echo(f"--cv not run: {skipped}")
+    fallback = weights.training.get("cv", {}).get("fallback")
+    if fallback:
+        typer.echo(f"warning: {fallback}", err=True)
     if pol:
         typer.echo(f"policy ranking of the executed action, held-out AUC {_fmt(pol.get('auc'))} "
                    f"over {pol.get('rows')} rows (0.5 = chance)")

@@ -24,9 +24,12 @@ import numpy as np
 from interseg_cli.commands._common import atomic_path
 from interseg_cli.errors import ConfigError, InterSegError
 
-POLICIES: tuple[str, ...] = ("static", "random", "heuristic", "svm", "maxent", "maxent-fg")
+POLICIES: tuple[str, ...] = ("static", "random", "heuristic", "svm", "maxent", "maxent-fg",
+                             "maxent-cand")
 NEEDS_MAXENT = {"maxent", "maxent-fg"}
 NEEDS_SVM = {"svm"}
+NEEDS_CANDIDATES = {"maxent-cand"}
+CANDIDATE_MODE = "greedy"  # maxent-cand: the highest-scoring reachable candidate (paper: argmax)
 # Scene seeds of training and evaluation come from disjoint SeedSequence streams.
 TRAIN_STREAM = 0x7EA1
 EVAL_STREAM = 0xE7A1
@@ -92,12 +95,20 @@ def _online_episode(job: EpisodeJob) -> dict[str, Any]:
     from interseg_cli.online.drive import drive_online
     from interseg_cli.robot.sim_robot import SimRobot
 
-    policy = {"maxent-fg": "maxent"}.get(job.policy, job.policy)
+    from dataclasses import replace
+
+    from interseg_cli.online.config import ActionSpace, PolicyMode, load_online_config
+
+    policy = {"maxent-fg": "maxent", "maxent-cand": "maxent"}.get(job.policy, job.policy)
+    pipeline = Path(job.pipeline) if job.pipeline else None
+    cfg = load_online_config(pipeline)
+    if job.policy in NEEDS_CANDIDATES:
+        cfg = replace(cfg, action_space=ActionSpace.CANDIDATES, mode=PolicyMode(CANDIDATE_MODE))
     with SimRobot(job.scene_seed, objects=job.objects, noise=job.noise) as robot:
         rep = drive_online(robot, policy=policy, weights=Path(job.weights) if job.weights else None,
                            adapt=job.policy == "maxent-fg", max_actions=job.max_actions,
                            seed=job.scene_seed, episode=job.episode, recorder=None, rrd=None,
-                           pipeline=Path(job.pipeline) if job.pipeline else None)
+                           config=cfg, pipeline=pipeline)
         rep["n_objects"] = robot.n_objects
     return rep
 
@@ -156,13 +167,15 @@ def _run_and_save(job: EpisodeJob, out: str) -> dict[str, Any]:
 
 def plan_jobs(policies: Sequence[str], episodes: int, *, seed: int, objects: tuple[int, int],
               max_actions: int, weights: str | None, svm_weights: str | None, noise: bool = True,
-              pipeline: str | None = None) -> list[EpisodeJob]:
+              pipeline: str | None = None, candidate_weights: str | None = None
+              ) -> list[EpisodeJob]:
     """Every (policy, scene) job, scenes shared by all policies."""
     jobs = []
     for k in range(episodes):
         s = scene_seed(EVAL_STREAM, seed, k)
         for p in policies:
-            w = weights if p in NEEDS_MAXENT else svm_weights if p in NEEDS_SVM else None
+            w = (weights if p in NEEDS_MAXENT else svm_weights if p in NEEDS_SVM
+                 else candidate_weights if p in NEEDS_CANDIDATES else None)
             jobs.append(EpisodeJob(p, k, s, tuple(objects), max_actions, w, noise, pipeline))
     return jobs
 
@@ -242,6 +255,18 @@ def train_weights(out: Path, *, episodes: int, seed: int, objects: tuple[int, in
     return maxent, svm
 
 
+def train_candidate_weights(out: Path, *, rounds: int, episodes: int, seed: int,
+                            objects: tuple[int, int], max_actions: int, jobs: int = 2,
+                            pipeline: str | None = None,
+                            log: Callable[[str], None] = print) -> Path:
+    """Candidate-space max-ent weights from DAgger rounds of counterfactual demonstrations on
+    their own scene stream (disjoint from the evaluation scenes): ``out/train/dagger``."""
+    from interseg_cli.eval.dagger import dagger
+
+    return dagger(out / "train" / "dagger", rounds=rounds, episodes=episodes, seed=seed,
+                  objects=objects, max_actions=max_actions, jobs=jobs, pipeline=pipeline, log=log)
+
+
 def job_settings(**kwargs: Any) -> dict[str, Any]:
     """The settings recorded in summary.json (so the study can be rerun exactly)."""
     return {k: (list(v) if isinstance(v, tuple) else v) for k, v in kwargs.items()}
@@ -295,5 +320,5 @@ def claim_study_dir(out: Path, manifest: dict[str, Any], *, fresh: bool = False)
     tmp.replace(path)
 
 
-__all__ = ["POLICIES", "study_manifest", "claim_study_dir", "MANIFEST", "EpisodeJob", "plan_jobs", "run_jobs", "run_episode", "train_weights",
+__all__ = ["POLICIES", "train_candidate_weights", "study_manifest", "claim_study_dir", "MANIFEST", "EpisodeJob", "plan_jobs", "run_jobs", "run_episode", "train_weights",
            "parse_policies", "scene_seed", "job_settings", "asdict"]

@@ -86,9 +86,14 @@ def with_censored(rows: Sequence[dict[str, Any]], max_actions: int) -> list[dict
     return out
 
 
+REFERENCES = ("maxent-cand", "maxent-fg")
+"""Policies compared (paired) with every other one: the candidate-space policy, the paper's."""
+
+
 def summarize(rows: Sequence[dict[str, Any]], policies: Sequence[str], *,
               max_actions: int | None = None) -> dict[str, Any]:
-    """Means with 95% CIs per policy and paired comparisons of maxent-fg against the others."""
+    """Means with 95% CIs per policy and paired comparisons of each of :data:`REFERENCES`
+    present against the other policies."""
     if max_actions is None:
         max_actions = max((int(r["actions"]) for r in rows), default=0)
     rows = with_censored(rows, max_actions)
@@ -97,12 +102,11 @@ def summarize(rows: Sequence[dict[str, Any]], policies: Sequence[str], *,
     for p in policies:
         per_policy[p]["episodes"] = int(sum(r["policy"] == p for r in rows))
         per_policy[p]["interactions"] = int(sum(r["actions"] for r in rows if r["policy"] == p))
-    ref = "maxent-fg" if "maxent-fg" in policies else None
     comparisons = []
-    if ref is not None:
+    for ref in [p for p in REFERENCES if p in policies]:
         ref_rows = sorted((r for r in rows if r["policy"] == ref), key=lambda r: r["episode"])
         for other in policies:
-            if other == ref:
+            if other == ref or (other in REFERENCES and REFERENCES.index(other) < REFERENCES.index(ref)):
                 continue
             oth = {r["episode"]: r for r in rows if r["policy"] == other}
             pairs = [(r, oth[r["episode"]]) for r in ref_rows if r["episode"] in oth]
@@ -178,15 +182,19 @@ def write_report(out: Path, summary: dict[str, Any], settings: dict[str, Any],
             f"{_fmt(s['singulated_after'])} | {_fmt(s['all_singulated'])} | "
             f"{_fmt(s['actions_to_singulate_censored'], 1)} | {_fmt(s['edge_rigid_precision_before'])} / "
             f"{_fmt(s['edge_rigid_precision_after'])} |")
-    lines += ["", "## Paired comparisons (maxent-fg minus the other policy, same scenes)", "",
-              "| metric | other | n | mean diff [95% CI] | Wilcoxon p | wins/losses/ties |",
-              "|---|---|---|---|---|---|"]
+    lines += ["", "## Paired comparisons (policy minus the other policy, same scenes)", "",
+              "| policy | metric | other | n | mean diff [95% CI] | Wilcoxon p | wins/losses/ties |",
+              "|---|---|---|---|---|---|---|"]
     for c in summary["comparisons"]:
-        lines.append(f"| {c['metric']} | {c['b']} | {c['n']} | {c['mean_diff']:+.3f} "
+        lines.append(f"| {c['a']} | {c['metric']} | {c['b']} | {c['n']} | {c['mean_diff']:+.3f} "
                      f"[{c['ci_low']:+.3f}, {c['ci_high']:+.3f}] | {c['p_wilcoxon']:.3g} | "
                      f"{c['wins']}/{c['losses']}/{c['ties']} |")
     lines += ["", "## Reading", "",
               "The paper's claims, checked against these numbers:", ""]
+    for other in ("random", "heuristic", "maxent"):
+        if "maxent-cand" in pols and other in pols:
+            lines.append(_claim(summary, "maxent-cand", other, "actions_to_singulate_censored", True))
+            lines.append(_claim(summary, "maxent-cand", other, "overlap_f_after", False))
     for other in ("random", "heuristic"):
         if "maxent-fg" in pols and other in pols:
             lines.append(_claim(summary, "maxent-fg", other, "actions_to_singulate_censored", True))

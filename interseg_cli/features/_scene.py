@@ -65,6 +65,8 @@ class SceneCache:
         self._textons: np.ndarray | None = None
         self._cam_z: np.ndarray | None = None
         self._fpfh: FpfhCloud | None = None
+        self.object_cloud: Any = None  # features.action.ObjectCloud, built on first use
+        self.vertex_features: dict[int, np.ndarray] = {}  # vertex id -> its feature vector
         # perception's ``valid`` may be looser than "finite point": keep only finite points
         self.valid = np.asarray(scene.valid, dtype=bool) & np.isfinite(np.asarray(scene.points)).all(axis=2)
         self.cam_pos = np.asarray(scene.base_T_camera, dtype=np.float64)[:3, 3]

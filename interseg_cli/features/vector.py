@@ -14,6 +14,8 @@ import numpy as np
 
 from interseg_cli.errors import FeatureError
 from interseg_cli.features._scene import SceneCache
+from interseg_cli.features.action import (ACTION_BLOCK, ACTION_SIZE, HandGeometry, Location,
+                                          ObjectCloud, action_block)
 from interseg_cli.features.color import hs_histogram
 from interseg_cli.features.config import FeatureConfig, PatchMode
 from interseg_cli.features.entropy import channel_entropy
@@ -104,10 +106,47 @@ class FeatureExtractor:
             )
         return self.vertex_features(scene, graph.vertices[vertex_pos])
 
+    def object_cloud(self, scene: PerceivedScene) -> ObjectCloud:
+        """The scene's :class:`~interseg_cli.features.action.ObjectCloud` (once per scene)."""
+        cache = self.cache_for(scene)
+        if cache.object_cloud is None:
+            cache.object_cloud = ObjectCloud.from_scene(scene)
+        return cache.object_cloud
+
+    def cached_vertex_features(self, scene: PerceivedScene, vertex: Vertex) -> np.ndarray:
+        """:meth:`vertex_features`, computed once per (scene, vertex id)."""
+        cache = self.cache_for(scene)
+        key = int(vertex.id)
+        if key not in cache.vertex_features:
+            cache.vertex_features[key] = self.vertex_features(scene, vertex)
+        return cache.vertex_features[key]
+
+    def candidate_features(self, scene: PerceivedScene, loc: Location, primitives: list[str], *,
+                           scene_queued: int, hand: HandGeometry) -> np.ndarray:
+        """(len(primitives), candidate_layout.total) float32: the location's vertex features
+        followed by each primitive's action block (:func:`candidate_layout`)."""
+        base = self.cached_vertex_features(scene, loc.graph.vertices[loc.vertex])
+        cloud = self.object_cloud(scene)
+        t = time.perf_counter()
+        out = np.empty((len(primitives), self.layout.total + ACTION_SIZE), dtype=np.float32)
+        out[:, : self.layout.total] = base
+        for r, prim in enumerate(primitives):
+            out[r, self.layout.total:] = action_block(cloud, loc, prim, scene_queued=scene_queued,
+                                                      hand=hand)
+        self.timings_ms[ACTION_BLOCK] = self.timings_ms.get(ACTION_BLOCK, 0.0) + (
+            time.perf_counter() - t) * 1e3
+        return out
+
     def _tick(self, name: str, t0: float) -> float:
         t1 = time.perf_counter()
         self.timings_ms[name] += (t1 - t0) * 1e3
         return t1
+
+
+def candidate_layout(config: FeatureConfig | None = None) -> FeatureLayout:
+    """The layout of candidate feature vectors: the vertex layout plus the action block."""
+    base = (config or FeatureConfig()).layout
+    return FeatureLayout.from_sizes([(b.name, b.size) for b in base] + [(ACTION_BLOCK, ACTION_SIZE)])
 
 
 def compute_features(

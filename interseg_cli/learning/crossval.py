@@ -27,6 +27,17 @@ def stratified_folds(y: np.ndarray, k: int, rng: np.random.Generator) -> np.ndar
     return folds
 
 
+def group_folds(groups: np.ndarray, k: int, rng: np.random.Generator) -> np.ndarray:
+    """Fold id (N,) in [0, k) per example such that all examples of one group (e.g. one
+    episode) share a fold; groups are dealt to folds in a seeded random order."""
+    groups = np.asarray(groups)
+    uniq, inverse = np.unique(groups, return_inverse=True)
+    order = rng.permutation(len(uniq))
+    fold_of = np.empty(len(uniq), dtype=np.int64)
+    fold_of[order] = np.arange(len(uniq)) % max(1, k)
+    return fold_of[inverse.reshape(-1)]
+
+
 def usable_folds(y: np.ndarray, k: int) -> int:
     """k limited by the minority class count (0 when held-out evaluation is impossible)."""
     y = np.asarray(y)

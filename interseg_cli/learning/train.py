@@ -110,14 +110,21 @@ def _path_out_of_fold(X: np.ndarray, y: np.ndarray, folds: np.ndarray, lams: np.
 
 
 def select_lambda(Z: np.ndarray, y: np.ndarray, prim: np.ndarray, k: int, learner: str,
-                  cfg: LearningConfig, rng: np.random.Generator) -> tuple[float, list[dict]]:
-    """lambda minimising the summed out-of-fold log-loss over trainable primitives."""
+                  cfg: LearningConfig, rng: np.random.Generator,
+                  episodes: np.ndarray | None = None) -> tuple[float, list[dict]]:
+    """lambda minimising the summed out-of-fold log-loss over trainable primitives; with
+    ``episodes`` (N,) the folds keep every episode's rows together (rows of one episode share
+    states, so row-level folds would leak)."""
     groups = []
     for a in PRIMITIVES:
         m = prim == a
         kk = cvm.usable_folds(y[m], k)
-        if kk:
-            groups.append((Z[m], y[m], cvm.stratified_folds(y[m], kk, rng)))
+        if episodes is not None and kk:
+            kk = min(kk, len(np.unique(episodes[m])))
+        if kk >= 2:
+            folds = (cvm.group_folds(episodes[m], kk, rng) if episodes is not None
+                     else cvm.stratified_folds(y[m], kk, rng))
+            groups.append((Z[m], y[m], folds))
     if not groups:
         raise LearningError("--cv: no primitive has >= 2 good and >= 2 bad examples")
     lam_hi = max(lambda_max(Xa, ya) for Xa, ya, _ in groups)
@@ -159,19 +166,36 @@ def policy_heldout(Z: np.ndarray, y: np.ndarray, prim: np.ndarray, lam: float, f
 
 def train(data: pa.Table | LabeledArrays | tuple[Any, ...], lam: float | None = None,
           cv: int | None = None, learner: str = "maxent", seed: int | None = None,
-          config: LearningConfig | None = None) -> Weights:
+          config: LearningConfig | None = None, groups: str | None = None) -> Weights:
     """Fit one weight vector per primitive (PRIMITIVES order) from labelled rows.
 
     ``lam``: fixed L1 weight (svm: C = 1/lam); ``cv``: choose it by ``cv``-fold CV instead;
     neither: the config default. Held-out metrics are pooled out-of-fold predictions of a
-    stratified k-fold (k = ``cv`` or ``config.heldout_folds``), seeded by ``seed``."""
+    stratified k-fold (k = ``cv`` or ``config.heldout_folds``), seeded by ``seed``. ``groups``:
+    a column of the table (e.g. ``episode``) whose rows the CV folds keep together. A CV choice
+    that zeroes every weight is refused: the config lambda is used instead and the fallback is
+    recorded in ``training["cv"]["fallback"]`` (and warned about)."""
+    episodes = None
+    if groups is not None and isinstance(data, pa.Table) and groups in data.column_names:
+        rec = (data.column("recording").to_pylist() if "recording" in data.column_names
+               else [""] * data.num_rows)
+        episodes = np.array([f"{r}/{e}" for r, e in zip(rec, data.column(groups).to_pylist())])
     with threadpool_limits(1, user_api="blas"):  # tiny matrices: BLAS threads only contend
-        return _train(data, lam, cv, learner, seed, config)
+        return _train(data, lam, cv, learner, seed, config, episodes)
+
+
+def _all_zero(Z: np.ndarray, y: np.ndarray, prim: np.ndarray, lam: float, fit: FitFn) -> bool:
+    """True when every trainable primitive's weights are all zero at ``lam``."""
+    for a in PRIMITIVES:
+        m = prim == a
+        if _status(y[m]) == "ok" and np.count_nonzero(fit(Z[m], y[m], lam)[0]):
+            return False
+    return True
 
 
 def _train(data: pa.Table | LabeledArrays | tuple[Any, ...], lam: float | None,
            cv: int | None, learner: str, seed: int | None,
-           config: LearningConfig | None) -> Weights:
+           config: LearningConfig | None, episodes: np.ndarray | None = None) -> Weights:
     cfg = config or LearningConfig()
     if lam is not None and cv is not None:
         raise LearningError("give either a lambda or --cv K, not both")
@@ -190,6 +214,8 @@ def _train(data: pa.Table | LabeledArrays | tuple[Any, ...], lam: float | None,
     if not keep.any():
         raise LearningError("no labelled rows (label 0 or 1); run `interseg label` first")
     X, y, prim = d.X[keep], d.label[keep].astype(np.float64), d.primitive[keep]
+    if episodes is not None:
+        episodes = episodes[keep]
     mean, std = fit_standardizer(X)
     Z = standardize(X, mean, std)
 
@@ -200,8 +226,18 @@ def _train(data: pa.Table | LabeledArrays | tuple[Any, ...], lam: float | None,
                                            "used the config lambda"}
         cv = None
     if cv is not None:
-        lam, path = select_lambda(Z, y, prim, cv, learner, cfg, rng)
-        cv_info = {"folds": cv, "path": path, "chosen_lambda": lam}
+        lam, path = select_lambda(Z, y, prim, cv, learner, cfg, rng, episodes)
+        cv_info = {"folds": cv, "path": path, "chosen_lambda": lam,
+                   "grouped_by": "episode" if episodes is not None else None}
+        if _all_zero(Z, y, prim, lam, fit):
+            import warnings
+
+            fallback = cfg.lam if learner == "maxent" else 1.0 / cfg.svm_c
+            msg = (f"--cv chose lambda={lam:.4g}, which zeroes every weight (a bias-only policy); "
+                   f"using the config lambda {fallback:.4g} instead")
+            warnings.warn(msg, stacklevel=2)
+            cv_info["fallback"] = msg
+            lam = fallback
     elif lam is None:
         lam = cfg.lam if learner == "maxent" else 1.0 / cfg.svm_c
     k = cv if cv is not None else cfg.heldout_folds

@@ -32,7 +32,7 @@ class PerceptionBackend:
     """``perceive`` / ``features`` / ``associate`` over interseg_cli.perception and features."""
 
     def __init__(self, perception_config: Any = None, feature_config: Any = None,
-                 codebook: Any = None, *, with_features: bool = True) -> None:
+                 codebook: Any = None, *, with_features: bool = True, hand: Any = None) -> None:
         from interseg_cli.perception.config import PerceptionConfig
 
         self.pconfig = perception_config or PerceptionConfig()
@@ -42,6 +42,9 @@ class PerceptionBackend:
 
             self.extractor = FeatureExtractor(feature_config, codebook)
         self.last_timings: dict[str, float] = {}
+        from interseg_cli.features.action import HandGeometry
+
+        self.hand = hand or HandGeometry()
 
     @property
     def layout(self) -> list[dict[str, Any]] | None:
@@ -59,6 +62,41 @@ class PerceptionBackend:
         if self.extractor is None:
             raise RuntimeError("this backend was built without features")
         return self.extractor.at(scene, graph, vertex)
+
+    @property
+    def candidate_layout(self) -> list[dict[str, Any]] | None:
+        """The layout of candidate feature vectors (vertex blocks + action block)."""
+        if self.extractor is None:
+            return None
+        from interseg_cli.features.vector import candidate_layout
+
+        return candidate_layout(self.extractor.config).to_list()
+
+    def candidates(self, scene: PerceivedScene, locations: list[tuple[int, Any]],
+                   scene_queued: int, *, with_features: bool = True
+                   ) -> tuple[list[Any], np.ndarray | None]:
+        """Every (location, primitive) candidate with its reachability and, with
+        ``with_features``, the (C, D) candidate features ``phi(s, l, a)``."""
+        from interseg_cli.features.action import ObjectCloud, reachable
+        from interseg_cli.io.types import PRIMITIVES
+        from interseg_cli.online.candidates import Candidate
+
+        cloud = (self.extractor.object_cloud(scene) if self.extractor is not None
+                 else ObjectCloud.from_scene(scene))
+        cands: list[Any] = []
+        rows: list[np.ndarray] = []
+        for key, loc in locations:
+            centroid = loc.graph.vertices[loc.vertex].centroid
+            for a, prim in enumerate(PRIMITIVES):
+                ok, why = reachable(cloud, centroid, prim, self.hand)
+                cands.append(Candidate(key, loc, a, ok, why))
+            if with_features:
+                if self.extractor is None:
+                    raise RuntimeError("this backend was built without features")
+                rows.append(self.extractor.candidate_features(
+                    scene, loc, list(PRIMITIVES), scene_queued=scene_queued, hand=self.hand))
+        phi = np.concatenate(rows).astype(np.float64) if rows else None
+        return cands, phi
 
     def associate(self, scene: PerceivedScene, keyed: dict[int, SceneGraph],
                   frames: list[Observation], after: Observation,

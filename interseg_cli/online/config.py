@@ -42,6 +42,14 @@ class Priority(str, Enum):
     SIZE = "size"
 
 
+class ActionSpace(str, Enum):
+    """Where the policy may act: the paper's max-degree vertex of the top queue graph (the policy
+    chooses the primitive only), or every (location, primitive) candidate of the scene."""
+
+    MAX_DEGREE_VERTEX = "max_degree_vertex"
+    CANDIDATES = "candidates"
+
+
 @dataclass(frozen=True)
 class OnlineConfig:
     """Parameters of :class:`interseg_cli.online.loop.OnlineLoop` (see docs/ALGORITHM.md)."""
@@ -65,6 +73,8 @@ class OnlineConfig:
     gate_m: float = 0.05  # 3-D gate: a new graph is matched only against queue graphs this close
     push_distance: float = 0.08  # metres, recorded with each push (the robot decides its own)
     blas_threads: int = 1  # BLAS threads while the loop runs (0: leave the process setting)
+    action_space: ActionSpace = ActionSpace.MAX_DEGREE_VERTEX
+    locations_per_graph: int = 1  # candidates: vertices per graph (by degree) offered as locations
 
     def __post_init__(self) -> None:
         positive = {
@@ -91,6 +101,7 @@ class OnlineConfig:
                               f"{self.max_track_frames!r}")
         for key, ivalue in {"buffer_size": self.buffer_size, "patience": self.patience,
                             "max_actions": self.max_actions,
+                            "locations_per_graph": self.locations_per_graph,
                            "max_actions_per_graph": self.max_actions_per_graph}.items():
             if ivalue < 1:
                 raise ConfigError(f"config key 'online.{key}': must be >= 1, got {ivalue!r}")

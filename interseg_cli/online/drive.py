@@ -18,7 +18,7 @@ import numpy as np
 
 from interseg_cli.errors import ConfigError
 from interseg_cli.io.types import Image, Observation
-from interseg_cli.online.config import OnlineConfig, load_online_config
+from interseg_cli.online.config import ActionSpace, OnlineConfig, load_online_config
 from interseg_cli.online.loop import OnlineLoop
 from interseg_cli.online.policies import Chooser, HeuristicChooser, MaxEntChooser, RandomChooser
 from interseg_cli.online.report import build_report, segmentation_against_truth
@@ -88,7 +88,15 @@ def outcome(last: Observation, stopped_because: str) -> str:
 
 
 def make_chooser(policy: str, config: OnlineConfig) -> Chooser:
-    """The chooser of ``policy`` (one of :data:`POLICIES`)."""
+    """The chooser of ``policy`` (one of :data:`POLICIES`, or ``expert``: the counterfactual
+    oracle of the candidate action space)."""
+    if policy == "expert":
+        from interseg_cli.online.policies import OracleChooser
+
+        if config.action_space is not ActionSpace.CANDIDATES:
+            raise ConfigError("--policy expert in the online loop needs online.action_space = "
+                              "\"candidates\" (it chooses among simulated candidates)")
+        return OracleChooser()
     if policy in WEIGHTED:
         # svm: the same Gibbs policy over the linear SVM's margins (Katz et al. style learner)
         return MaxEntChooser(config.temperature, config.mode.value, name=policy)
@@ -118,8 +126,20 @@ def drive_online(
     config: OnlineConfig | None = None,
     pipeline: Path | None = None,
     backend: Any = None,
+    oracle: Any = None,
+    observers: list[Any] | None = None,
+    action_space: str | None = None,
+    driver_space: str | None = None,
+    chooser: Chooser | None = None,
 ) -> dict[str, Any]:
     """Run the online loop on ``robot`` for one episode and return the report dict.
+
+    ``action_space`` overrides ``online.action_space``; ``oracle`` (candidates only) labels every
+    candidate by simulation before the choice (the ``expert`` policy needs it); ``observers``
+    receive every step (e.g. the counterfactual row collector). ``driver_space``
+    ``"max_degree_vertex"`` with the candidate action space: the policy chooses as in the paper's
+    mode (top graph's max-degree vertex, vertex features only) while every candidate is still
+    scored and labelled (the counterfactual diagnostic of a paper-mode policy).
 
     ``recorder`` (a RecordingRobot wrapping ``robot``) is driven instead of ``robot`` so every
     view is recorded, and receives one ActionEvent per primitive. ``weights`` is required for
@@ -129,23 +149,42 @@ def drive_online(
 
     cfg = config or load_online_config(pipeline)
     cfg = replace(cfg, max_actions=int(max_actions))
+    if action_space is not None:
+        try:
+            cfg = replace(cfg, action_space=ActionSpace(action_space))
+        except ValueError:
+            raise ConfigError(f"action space {action_space!r}: choose "
+                              f"{' or '.join(a.value for a in ActionSpace)}") from None
+    candidates = cfg.action_space is ActionSpace.CANDIDATES
     robot_push = getattr(getattr(robot, "config", None), "push_distance", None)
     if isinstance(robot_push, (int, float)) and robot_push > 0:
         cfg = replace(cfg, push_distance=float(robot_push))  # what the robot really pushes
-    chooser = make_chooser(policy, cfg)
+    chooser = chooser if chooser is not None else make_chooser(policy, cfg)
+    if policy == "expert" and oracle is None:
+        raise ConfigError("--policy expert needs the simulator's counterfactual oracle")
+    paper_driver = candidates and driver_space == ActionSpace.MAX_DEGREE_VERTEX.value
     if policy in WEIGHTED and weights is None:
         raise ConfigError(f"--policy {policy} needs --weights W.json (from `interseg train-maxent`)")
     if backend is None:
-        backend = _default_backend(pipeline, with_features=policy in WEIGHTED)
+        backend = _default_backend(pipeline, with_features=policy in WEIGHTED or (
+            candidates and observers is not None))
     w = None
     if policy in WEIGHTED:
-        w = load_weights(weights, layout=getattr(backend, "layout", None))
+        layout = getattr(backend, "candidate_layout" if candidates and not paper_driver
+                         else "layout", None)
+        assert weights is not None
+        w = load_weights(weights, layout=layout)
+    if paper_driver:
+        from interseg_cli.online.policies import AtMaxDegreeVertex
+
+        base = backend.layout if getattr(backend, "layout", None) is not None else []
+        chooser = AtMaxDegreeVertex(chooser, sum(int(b["size"]) for b in base))
     adapt = bool(adapt and w is not None)
     label = policy_label(policy, adapt)
     actor = recorder if recorder is not None else robot
     source = RobotSource(actor, policy=label, episode=episode, push_distance=cfg.push_distance,
                          recorder=recorder, prepare=RecordedView(actor))
-    observers: list[Any] = []
+    observers = list(observers or [])
     viz = None
     if rrd is not None:
         from interseg_cli.online.rerun_observer import RerunObserver
@@ -153,7 +192,7 @@ def drive_online(
         viz = RerunObserver(rrd, recording_id=f"{label}-{seed}-{episode}")
         observers.append(viz)
     loop = OnlineLoop(backend, chooser, w, cfg, adapt=adapt, seed=seed, observers=observers,
-                      evaluate=segmentation_against_truth)
+                      evaluate=segmentation_against_truth, oracle=oracle)
     with viz if viz is not None else contextlib.nullcontext():  # a failed run leaves no .rrd
         result = loop.run(source)
     actions = [event_summary(e) for e in source.events]

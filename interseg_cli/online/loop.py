@@ -17,7 +17,8 @@ from typing import Any, Protocol
 import numpy as np
 
 from interseg_cli.io.types import PRIMITIVES, ActionEvent, Observation
-from interseg_cli.online.config import OnlineConfig
+from interseg_cli.online.candidates import Candidate, primitive_marginals, queue_locations
+from interseg_cli.online.config import ActionSpace, OnlineConfig
 from interseg_cli.online.feature_gradient import FeatureGradient
 from interseg_cli.online.policies import Chooser
 from interseg_cli.online.queue import GraphQueue, QueueEntry
@@ -55,6 +56,15 @@ class PerceptionBackend(Protocol):
                   frames: list[Observation], after: Observation,
                   observed: PerceivedScene) -> Association: ...
 
+    def candidates(self, scene: PerceivedScene, locations: list[tuple[int, Any]],
+                   scene_queued: int, *, with_features: bool = True
+                   ) -> tuple[list[Candidate], np.ndarray | None]: ...
+
+
+Oracle = Any
+"""callable(observation, candidates) -> list of effects (``.label`` 0/1), e.g. the simulator's
+counterfactual labeller: what each candidate would do, tried on a copy of the physics."""
+
 
 @dataclass
 class Decision:
@@ -70,6 +80,13 @@ class Decision:
     features: np.ndarray | None  # (D,)
     graph_index: int = 0  # position of the graph in the scene's ``graphs`` (for drawing)
     pixels: np.ndarray | None = None  # (M,) flat pixel indices of the chosen vertex
+    # candidate action space only: every candidate, its features, the policy's distribution over
+    # them, the chosen one's index, and (with an oracle) the candidates' simulated effects
+    candidates: list[Candidate] | None = None
+    candidate_features: np.ndarray | None = None
+    candidate_probabilities: np.ndarray | None = None
+    chosen: int = -1
+    effects: list[Any] | None = None
 
     @property
     def primitive(self) -> str:
@@ -146,7 +163,7 @@ class OnlineLoop:
     def __init__(self, backend: PerceptionBackend, chooser: Chooser, weights: Any,
                  config: OnlineConfig, *, adapt: bool = True, seed: int = 0,
                  observers: list[LoopObserver] | None = None,
-                 evaluate: Any = None) -> None:
+                 evaluate: Any = None, oracle: Oracle = None) -> None:
         self.backend = backend
         self.chooser = chooser
         self.weights = weights
@@ -156,6 +173,8 @@ class OnlineLoop:
         self.rng = np.random.default_rng(seed)
         self.observers = observers or []
         self.evaluate = evaluate  # callable(scene, obs) -> dict, segmentation over time
+        self.oracle = oracle
+        self._oracle_ms = 0.0
         self.queue = GraphQueue(config.priority)
         dim = int(np.asarray(weights.W).shape[1]) if weights is not None else 0
         self.fg = FeatureGradient(len(PRIMITIVES), dim, alpha=config.alpha, ridge=config.ridge,
@@ -181,7 +200,44 @@ class OnlineLoop:
                 self.queue.push(g)
 
     # -- one step ----------------------------------------------------------------------------
-    def _decide(self, step: int, scene: PerceivedScene, entry: QueueEntry) -> Decision:
+    def _decide_candidate(self, step: int, scene: PerceivedScene, obs: Observation) -> Decision:
+        """Score every (location, primitive) candidate of the scene and choose one."""
+        cfg = self.config
+        locations = queue_locations(self.queue, cfg.locations_per_graph)
+        need = self.chooser.needs_features or self.adapt or self.oracle is not None
+        cands, phi = self.backend.candidates(scene, locations, len(self.queue), with_features=need)
+        t0 = time.perf_counter()
+        effects = self.oracle(obs, cands) if self.oracle is not None else None
+        self._oracle_ms = (time.perf_counter() - t0) * 1e3
+        index, probs = self.chooser.choose_candidate(phi, cands, self.rng, weights=self.weights,
+                                                     effects=effects)
+        chosen = cands[index]
+        graph, vpos = chosen.location.graph, chosen.location.vertex
+        vertex = graph.vertices[vpos]
+        gindex = next((i for i, g in enumerate(scene.graphs) if g is graph), 0)
+        return Decision(step, chosen.key, vpos, int(vertex.id), chosen.action,
+                        primitive_marginals(cands, probs),
+                        np.asarray(vertex.centroid, dtype=np.float64).copy(),
+                        None if phi is None else phi[index], gindex, np.asarray(vertex.pixels),
+                        candidates=cands, candidate_features=phi, candidate_probabilities=probs,
+                        chosen=index, effects=effects)
+
+    def _acted_key(self, decision: Decision, outcome: Outcome) -> int:
+        """Queue key of the graph the executed action was at: the decision's, or (replay of
+        another policy's choice) the candidate location nearest the recorded target."""
+        if decision.candidates is None or outcome.event is None:
+            return decision.graph_key
+        done = np.asarray(outcome.event.target, dtype=np.float64)
+        if np.linalg.norm(done - decision.target) <= 1e-6:
+            return decision.graph_key
+        dist = [float(np.linalg.norm(c.target - done)) for c in decision.candidates]
+        return decision.candidates[int(np.argmin(dist))].key
+
+    def _decide(self, step: int, scene: PerceivedScene, entry: QueueEntry,
+                obs: Observation | None = None) -> Decision:
+        if self.config.action_space is ActionSpace.CANDIDATES:
+            assert obs is not None
+            return self._decide_candidate(step, scene, obs)
         graph = entry.graph
         vpos = graph.max_degree_vertex()
         feats = None
@@ -298,10 +354,15 @@ class OnlineLoop:
             queued_before = {e["key"] for e in queue_before}
             entry = self.queue.top()
             assert entry is not None
-            decision = self._decide(step, scene, entry)
+            decision = self._decide(step, scene, entry, obs)
             dw = self.fg.perturbation(self.rng) if self.weights is not None else np.zeros(0)
             timings["choose"] = (time.perf_counter() - t) * 1e3
+            if decision.effects is not None:  # the oracle's simulation is not the policy's cost
+                timings["choose"] -= self._oracle_ms
+                timings["counterfactual"] = self._oracle_ms
             outcome = source.act(decision)
+            acted = self.queue.get(self._acted_key(decision, outcome))
+            entry = acted if acted is not None else entry
             t = time.perf_counter()
             observed = self.backend.perceive(outcome.after)
             timings["perceive"] = (time.perf_counter() - t) * 1e3
@@ -374,6 +435,17 @@ class OnlineLoop:
                                  if self.weights is not None else []),
                 "timings_ms": {k: round(v, 3) for k, v in timings.items()},
             }
+            if decision.candidates is not None:
+                record["candidates"] = {
+                    "count": len(decision.candidates),
+                    "reachable": int(sum(c.reachable for c in decision.candidates)),
+                    "locations": len({id(c.location) for c in decision.candidates}),
+                    "chosen": decision.chosen,
+                    "chosen_queued": bool(decision.candidates[decision.chosen].location.queued),
+                }
+                if decision.effects is not None:
+                    record["candidates"]["chosen_label"] = int(decision.effects[decision.chosen].label)
+                    record["candidates"]["good"] = int(sum(e.label for e in decision.effects))
             if outcome.event is not None:
                 record["recorded_probabilities"] = [float(p) for p in outcome.event.probabilities]
             if self.evaluate:

@@ -1,8 +1,13 @@
-"""Action choosers of the online loop: the max-ent Gibbs policy and the push-away heuristic.
+"""Action choosers of the online loop: the max-ent Gibbs policy, the push-away heuristic, random
+and (candidates only) the counterfactual oracle.
 
-Both answer ``choose(features, rng, *, graph, vertex) -> (action index, (5,) probabilities)`` in
-:data:`~interseg_cli.io.types.PRIMITIVES` order; the loop owns the weights and hands the current
-ones to the Gibbs policy at every step (they change under the feature-gradient update).
+In the paper's action space every chooser answers ``choose(features, rng, *, graph, vertex) ->
+(action index, (5,) probabilities)`` in :data:`~interseg_cli.io.types.PRIMITIVES` order. In the
+candidate action space it answers ``choose_candidate(features, candidates, rng, *, weights,
+effects) -> (candidate index, (C,) probabilities)``, where ``features`` (C, D) holds
+``phi(s, l, a)`` of every candidate; only reachable candidates get probability. The loop owns the
+weights and hands the current ones over at every step (they change under the feature-gradient
+update).
 """
 
 from __future__ import annotations
@@ -12,6 +17,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from interseg_cli.io.types import PRIMITIVES
+from interseg_cli.online.candidates import Candidate, eligible
 from interseg_cli.perception.types import SceneGraph
 
 # Push directions in the base frame (+x forward, -x backward, +y left, -y right), per primitive.
@@ -32,6 +38,33 @@ class Chooser(Protocol):
     def choose(self, features: np.ndarray | None, rng: np.random.Generator, *, weights: Any,
                graph: SceneGraph, vertex: int) -> tuple[int, np.ndarray]: ...
 
+    def choose_candidate(self, features: np.ndarray | None, candidates: list[Candidate],
+                         rng: np.random.Generator, *, weights: Any,
+                         effects: list[Any] | None = None) -> tuple[int, np.ndarray]: ...
+
+
+def candidate_scores(weights: Any, features: np.ndarray, candidates: list[Candidate]) -> np.ndarray:
+    """(C,) ``w_a . z(phi(s, l, a)) + b_a`` of every candidate (a = its primitive)."""
+    z = weights.standardize(np.asarray(features, dtype=np.float64))
+    rows = np.array([c.action for c in candidates], dtype=np.int64)
+    W, b = np.asarray(weights.W), np.asarray(weights.b)
+    return np.einsum("cd,cd->c", z, W[rows]) + b[rows]
+
+
+def gibbs_over(scores: np.ndarray, allowed: np.ndarray, temperature: float) -> np.ndarray:
+    """(C,) softmax of ``scores / T`` over the ``allowed`` indices, 0 elsewhere."""
+    probs = np.zeros(len(scores))
+    s = np.asarray(scores, dtype=np.float64)[allowed] / temperature
+    e = np.exp(s - s.max())
+    probs[allowed] = e / e.sum()
+    return probs
+
+
+def uniform_over(n: int, allowed: np.ndarray) -> np.ndarray:
+    probs = np.zeros(n)
+    probs[allowed] = 1.0 / len(allowed)
+    return probs
+
 
 class MaxEntChooser:
     """Gibbs policy ``pi(a|s) ~ exp(w_a . f / T)`` over the current weights (paper Section V-A)."""
@@ -51,6 +84,20 @@ class MaxEntChooser:
             raise ValueError("the max-ent policy needs the features of the vertex")
         index, probs = GibbsPolicy(weights, self.temperature).choose(features, rng, self.mode)
         return int(index), np.asarray(probs, dtype=np.float64)
+
+    def choose_candidate(self, features: np.ndarray | None, candidates: list[Candidate],
+                         rng: np.random.Generator, *, weights: Any,
+                         effects: list[Any] | None = None) -> tuple[int, np.ndarray]:
+        """Gibbs policy over the reachable candidates: ``pi(l, a | s) ~ exp(score / T)``;
+        greedy takes the highest score (ties: the first candidate)."""
+        if features is None:
+            raise ValueError("the max-ent policy needs the features of the candidates")
+        scores = candidate_scores(weights, features, candidates)
+        allowed = eligible(candidates)
+        probs = gibbs_over(scores, allowed, self.temperature)
+        if self.mode == "greedy":
+            return int(allowed[int(np.argmax(scores[allowed]))]), probs
+        return int(rng.choice(len(candidates), p=probs)), probs
 
 
 def cluster_centroid(graph: SceneGraph) -> np.ndarray:
@@ -85,6 +132,18 @@ class HeuristicChooser:
         probs[index] = 1.0
         return index, probs
 
+    def choose_candidate(self, features: np.ndarray | None, candidates: list[Candidate],
+                         rng: np.random.Generator, *, weights: Any,
+                         effects: list[Any] | None = None) -> tuple[int, np.ndarray]:
+        """The push-away primitive at the first location (the top graph's max-degree vertex)."""
+        loc = candidates[0].location
+        action = push_away(loc.graph, loc.vertex)
+        index = next(i for i, c in enumerate(candidates)
+                     if c.location is loc and c.action == action)
+        probs = np.zeros(len(candidates))
+        probs[index] = 1.0
+        return index, probs
+
 
 class RandomChooser:
     """Baseline: a primitive drawn uniformly (seeded) at the max-degree vertex."""
@@ -96,3 +155,72 @@ class RandomChooser:
                graph: SceneGraph, vertex: int) -> tuple[int, np.ndarray]:
         probs = np.full(len(PRIMITIVES), 1.0 / len(PRIMITIVES))
         return int(rng.integers(len(PRIMITIVES))), probs
+
+    def choose_candidate(self, features: np.ndarray | None, candidates: list[Candidate],
+                         rng: np.random.Generator, *, weights: Any,
+                         effects: list[Any] | None = None) -> tuple[int, np.ndarray]:
+        """A reachable candidate drawn uniformly (seeded)."""
+        allowed = eligible(candidates)
+        return int(rng.choice(allowed)), uniform_over(len(candidates), allowed)
+
+
+class OracleChooser:
+    """The counterfactual expert (candidates only): a reachable candidate whose simulated
+    effect is good, drawn uniformly (seeded); a uniform reachable candidate when none is. With
+    ``explore`` > 0 it takes a uniform reachable candidate with that probability instead (the
+    mixture of DAgger's first round: longer episodes, states off the expert's path)."""
+
+    name = "expert"
+    needs_features = False
+
+    def __init__(self, explore: float = 0.0) -> None:
+        if not 0.0 <= explore <= 1.0:
+            raise ValueError(f"expert exploration {explore} must be in [0, 1]")
+        self.explore = float(explore)
+
+    def choose(self, features: np.ndarray | None, rng: np.random.Generator, *, weights: Any,
+               graph: SceneGraph, vertex: int) -> tuple[int, np.ndarray]:
+        raise ValueError("the counterfactual expert acts in the candidate action space only")
+
+    def choose_candidate(self, features: np.ndarray | None, candidates: list[Candidate],
+                         rng: np.random.Generator, *, weights: Any,
+                         effects: list[Any] | None = None) -> tuple[int, np.ndarray]:
+        if effects is None:
+            raise ValueError("the counterfactual expert needs the candidates' simulated effects")
+        allowed = eligible(candidates)
+        good = np.array([i for i in allowed if effects[i].label == 1], dtype=np.int64)
+        pool = good if len(good) else allowed
+        explore = self.explore > 0 and rng.random() < self.explore
+        if explore:
+            pool = allowed
+        return int(rng.choice(pool)), uniform_over(len(candidates), pool)
+
+
+class AtMaxDegreeVertex:
+    """A paper-mode chooser run inside the candidate action space: it sees the first location
+    only (the top graph's max-degree vertex) with the vertex features (the first ``base_dim``
+    values of ``phi``) and picks the primitive as it would in the paper's loop, reachable or not.
+    Lets the counterfactual diagnostic visit the states a paper-mode policy visits."""
+
+    def __init__(self, inner: Chooser, base_dim: int) -> None:
+        self.inner = inner
+        self.base_dim = int(base_dim)
+        self.name = inner.name
+        self.needs_features = inner.needs_features
+
+    def choose(self, features: np.ndarray | None, rng: np.random.Generator, *, weights: Any,
+               graph: SceneGraph, vertex: int) -> tuple[int, np.ndarray]:
+        return self.inner.choose(features, rng, weights=weights, graph=graph, vertex=vertex)
+
+    def choose_candidate(self, features: np.ndarray | None, candidates: list[Candidate],
+                         rng: np.random.Generator, *, weights: Any,
+                         effects: list[Any] | None = None) -> tuple[int, np.ndarray]:
+        loc = candidates[0].location
+        rows = [i for i, c in enumerate(candidates) if c.location is loc]
+        f = None if features is None else np.asarray(features)[rows[0], : self.base_dim]
+        action, probs5 = self.inner.choose(f, rng, weights=weights, graph=loc.graph,
+                                           vertex=loc.vertex)
+        probs = np.zeros(len(candidates))
+        for i in rows:
+            probs[i] = probs5[candidates[i].action]
+        return next(i for i in rows if candidates[i].action == action), probs

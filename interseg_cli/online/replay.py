@@ -55,18 +55,32 @@ def replay_episode(
     config: OnlineConfig | None = None,
     pipeline: Path | None = None,
     backend: Any = None,
+    action_space: str | None = None,
 ) -> dict[str, Any]:
-    """Run the loop over ``episode`` (actions from the recording) and return the report dict."""
+    """Run the loop over ``episode`` (actions from the recording) and return the report dict;
+    ``action_space`` overrides ``online.action_space`` (replay in the space it was recorded in)."""
     from interseg_cli.learning.weights import load_weights
 
     cfg = config or load_online_config(pipeline)
+    if action_space is not None:
+        from interseg_cli.errors import ConfigError
+        from interseg_cli.online.config import ActionSpace
+
+        try:
+            cfg = replace(cfg, action_space=ActionSpace(action_space))
+        except ValueError:
+            raise ConfigError(f"action space {action_space!r}: choose "
+                              f"{' or '.join(a.value for a in ActionSpace)}") from None
     # a replay runs as long as the recording does (its recorded run had its own limit)
     cfg = replace(cfg, max_actions=max(cfg.max_actions, len(episode.actions)),
                   max_actions_per_graph=max(cfg.max_actions_per_graph, len(episode.actions) + 1),
                   patience=max(cfg.patience, len(episode.actions) + 1))
     if backend is None:
         backend = _default_backend(pipeline, with_features=True)
-    w = load_weights(weights, layout=getattr(backend, "layout", None))
+    from interseg_cli.online.config import ActionSpace
+
+    layout_of = "candidate_layout" if cfg.action_space is ActionSpace.CANDIDATES else "layout"
+    w = load_weights(weights, layout=getattr(backend, layout_of, None))
     source = RecordingSource(episode)
     observers: list[Any] = []
     viz = None
@@ -95,7 +109,8 @@ def replay_episode(
 
 
 def replay_online(path: str | Path, *, weights: Path, adapt: bool = True, seed: int = 0,
-                  rrd: Path | None = None, pipeline: Path | None = None) -> dict[str, Any]:
+                  rrd: Path | None = None, pipeline: Path | None = None,
+                  action_space: str | None = None) -> dict[str, Any]:
     """Load the recording at ``path`` and replay it (see :func:`replay_episode`)."""
     from interseg_cli.io.episode import load_episode
     from interseg_cli.learning.weights import load_weights
@@ -105,4 +120,4 @@ def replay_online(path: str | Path, *, weights: Path, adapt: bool = True, seed: 
     if not ep.actions:
         raise RecordingError(f"{path}: the recording holds no ActionEvent to replay")
     return replay_episode(ep, weights=weights, adapt=adapt, seed=seed, rrd=rrd,
-                          pipeline=pipeline)
+                          pipeline=pipeline, action_space=action_space)

@@ -79,7 +79,9 @@ class RobotSource:
         if self._view is not None and self._view.contacts is not None and after.contacts is not None:
             from interseg_cli.robot.policies import ground_truth_label
 
-            label = ground_truth_label(self._view.contacts, after.contacts, obj) if (
+            label = ground_truth_label(
+                self._view.contacts, after.contacts, obj,
+                grasped=int(getattr(result, "removed_object", 0) or 0)) if (
                 result.success and obj > 0) else 0
         self._view = after
         event = ActionEvent(

@@ -12,7 +12,7 @@ from typing import Protocol
 import numpy as np
 
 from interseg_cli.io.types import PRIMITIVES, ObjectContacts, Observation
-from interseg_cli.sim.groundtruth import degree, pairs_within, pile_of
+from interseg_cli.sim.groundtruth import degree
 from interseg_cli.sim.primitives import DIRECTIONS
 
 Choice = tuple[str, np.ndarray, int]
@@ -24,20 +24,32 @@ class GroundTruthRobot(Protocol):
     def contacts(self) -> ObjectContacts: ...
 
 
-def ground_truth_label(before: ObjectContacts, after: ObjectContacts, target_object: int) -> int:
-    """1 when the action helped singulation, else 0.
+def ground_truth_label(before: ObjectContacts, after: ObjectContacts, target_object: int, *,
+                       grasped: int | None = None) -> int:
+    """1 when the action helped singulation, else 0 (the one good-action rule).
 
-    Good: the touching pairs within the target's pile (its connected component of the contact
-    graph before the action) decreased, or the target was singulated (touched something before,
-    nothing after), or an object of the pile was removed from the scene (grasped away).
+    Bad whenever an object left the scene other than by the grasp (knocked off the table).
+    A grasp that took object ``k`` away is good when ``k`` touched another object before, or when
+    no two objects touched before (the scene was otherwise singulated, clearing it is progress);
+    grasping an isolated object out of a scene that still has touching pairs is not good. Any
+    other action is good when the number of touching object pairs in the scene decreased, or
+    when it singulated the target (touched something before, nothing after) without adding
+    pairs. ``grasped``: the object the grasp removed (0: none); None (unknown) takes a single
+    object removed by the action as grasped and more than one as knocked off.
     """
-    pile = pile_of(before.pairs, int(target_object))
     removed_now = set(np.asarray(after.removed).tolist()) - set(np.asarray(before.removed).tolist())
-    if removed_now & pile:
+    if grasped is None:
+        grasped = next(iter(removed_now)) if len(removed_now) == 1 else 0
+    if removed_now - {int(grasped)}:
+        return 0
+    n_before = len(np.asarray(before.pairs).reshape(-1, 2))
+    n_after = len(np.asarray(after.pairs).reshape(-1, 2))
+    if grasped:
+        return int(degree(before.pairs, int(grasped)) > 0 or n_before == 0)
+    if n_after < n_before:
         return 1
-    if pairs_within(after.pairs, pile) < pairs_within(before.pairs, pile):
-        return 1
-    if degree(before.pairs, target_object) > 0 and degree(after.pairs, target_object) == 0:
+    t = int(target_object)
+    if t and degree(before.pairs, t) > 0 and degree(after.pairs, t) == 0 and n_after <= n_before:
         return 1
     return 0
 

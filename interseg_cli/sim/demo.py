@@ -64,7 +64,8 @@ def run_demo_episode(
             policy.feedback(prim, obj, bool(res.success) and (prim != "grasp" or bool(res.removed_object)))
         obs = res.frames[-1] if res.frames else actor.observe()
         after = obs.contacts
-        label = ground_truth_label(before, after, obj) if res.success else 0
+        label = (ground_truth_label(before, after, obj, grasped=int(res.removed_object))
+                 if res.success else 0)
         event = ActionEvent(
             stamp_ns=int(res.start_stamp_ns),
             end_stamp_ns=int(res.end_stamp_ns),

@@ -63,7 +63,17 @@ def test_drive_online_user_errors(tmp_path) -> None:
     with pytest.raises(ConfigError, match="--policy svm needs --weights"):
         drive_online(BoxRobot(), policy="svm", weights=None, adapt=True, max_actions=1,
                      seed=0, episode=0, backend=object())
-    with pytest.raises(ConfigError, match="'expert': the online loop runs one of"):
+    with pytest.raises(ConfigError, match="--policy expert in the online loop needs "
+                                          "online.action_space"):
         drive_online(BoxRobot(), policy="expert", weights=None, adapt=True, max_actions=1,
+                     seed=0, episode=0, backend=object())
+    with pytest.raises(ConfigError, match="counterfactual oracle"):
+        drive_online(BoxRobot(), policy="expert", weights=None, adapt=True, max_actions=1,
+                     seed=0, episode=0, backend=object(), action_space="candidates")
+    with pytest.raises(ConfigError, match="action space 'everywhere': choose"):
+        drive_online(BoxRobot(), policy="random", weights=None, adapt=True, max_actions=1,
+                     seed=0, episode=0, backend=object(), action_space="everywhere")
+    with pytest.raises(ConfigError, match="'oracle': the online loop runs one of"):
+        drive_online(BoxRobot(), policy="oracle", weights=None, adapt=True, max_actions=1,
                      seed=0, episode=0, backend=object())
     assert np.isfinite(box_weights().W).all()

@@ -71,14 +71,37 @@ def _contacts(pairs: list[tuple[int, int]], ids=(1, 2, 3, 4), removed=()) -> Obj
 
 def test_ground_truth_label() -> None:
     before = _contacts([(1, 2), (2, 3)])
-    assert ground_truth_label(before, _contacts([(2, 3)]), 1) == 1  # pile lost a pair
+    assert ground_truth_label(before, _contacts([(2, 3)]), 1) == 1  # a pair fewer
     assert ground_truth_label(before, _contacts([(1, 2), (2, 3)]), 1) == 0  # nothing changed
     assert ground_truth_label(before, _contacts([(1, 3), (2, 3)]), 1) == 0  # same count
-    assert ground_truth_label(before, _contacts([(2, 3)], ids=(2, 3, 4), removed=(1,)), 1) == 1
-    # pairs of another pile do not count
+    # grasping a touching object away is good
+    assert ground_truth_label(before, _contacts([(2, 3)], ids=(2, 3, 4), removed=(1,)), 1,
+                              grasped=1) == 1
+    # pairs anywhere in the scene count
     other = _contacts([(1, 2), (3, 4)])
-    assert ground_truth_label(other, _contacts([(1, 2)]), 1) == 0
-    assert ground_truth_label(other, _contacts([(3, 4)]), 1) == 1
+    assert ground_truth_label(other, _contacts([(1, 2)]), 1) == 1
+    assert ground_truth_label(other, _contacts([(1, 2), (3, 4)]), 1) == 0
+
+
+def test_ground_truth_label_grasp_of_isolated_object_and_knock_off() -> None:
+    before = _contacts([(1, 2)])  # 3 and 4 stand alone
+    # grasping an isolated object while others still touch is not good ...
+    assert ground_truth_label(before, _contacts([(1, 2)], ids=(1, 2, 3), removed=(4,)), 4,
+                              grasped=4) == 0
+    # ... unless the scene is otherwise singulated
+    alone = _contacts([])
+    assert ground_truth_label(alone, _contacts([], ids=(1, 2, 3), removed=(4,)), 4,
+                              grasped=4) == 1
+    # a pair fewer, but object 4 fell off the table: bad
+    assert ground_truth_label(before, _contacts([], ids=(1, 2, 3), removed=(4,)), 1,
+                              grasped=0) == 0
+    # unknown grasp: one removed object is the grasped one, two are a knock-off
+    assert ground_truth_label(before, _contacts([], ids=(3, 4), removed=(1, 2)), 1) == 0
+    assert ground_truth_label(before, _contacts([], ids=(2, 3, 4), removed=(1,)), 1) == 1
+    # the target singulated without adding pairs is good even if the count stays
+    b2 = _contacts([(1, 2), (3, 4)])
+    assert ground_truth_label(b2, _contacts([(2, 3), (3, 4)]), 1) == 1
+    assert ground_truth_label(b2, _contacts([(2, 3), (3, 4), (2, 4)]), 1) == 0
 
 
 def test_expert_pushes_max_degree_object_away_from_neighbours() -> None:

@@ -1,0 +1,215 @@
+"""The counterfactual diagnostic: every policy judged at identical states by simulation.
+
+Drivers (a policy in its action space) run episodes on the given scenes; at every visited state
+each candidate is tried on a copy of the physics and labelled (online.demonstrate). At each state
+every policy's choice (or, for a stochastic policy, its expected choice) is read off the same
+labelled candidates, so the policies are compared at identical states:
+
+- ``candidates-greedy`` / ``candidates-sampled``: the candidate-space max-ent policy (its weights);
+- ``paper-greedy`` / ``paper-sampled``: the paper's max-ent policy at the top graph's max-degree
+  vertex (vertex features only, the five primitives whether reachable or not);
+- ``random-candidates``: uniform over the reachable candidates; ``random-paper``: uniform over
+  the five primitives at the max-degree vertex; ``heuristic``: push away from the cluster centre
+  there; ``always-<primitive>``: a constant primitive there;
+- ``oracle``: a good reachable candidate when there is one; ``oracle-max-degree-vertex``: the best
+  primitive at the max-degree vertex.
+
+Per policy: the share of good actions, the share of actions on an object that touches another
+(ground truth), and for scoring policies the within-state AUC of the scores against the labels
+(mean over states with both a good and a bad candidate).
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+
+from interseg_cli.io.types import PRIMITIVES
+from interseg_cli.learning.crossval import auc
+from interseg_cli.learning.policy import softmax
+
+
+def _state_groups(table: pa.Table) -> list[np.ndarray]:
+    keys = list(zip(table.column("recording").to_pylist(), table.column("episode").to_pylist(),
+                    table.column("step").to_pylist()))
+    order: dict[tuple, list[int]] = {}
+    for i, k in enumerate(keys):
+        order.setdefault(k, []).append(i)
+    return [np.array(v) for v in order.values()]
+
+
+def _scores(weights: Any, X: np.ndarray, prim: np.ndarray) -> np.ndarray:
+    rows = np.array([PRIMITIVES.index(p) for p in prim])
+    z = weights.standardize(X)
+    return np.einsum("cd,cd->c", z, np.asarray(weights.W)[rows]) + np.asarray(weights.b)[rows]
+
+
+class _Tally:
+    def __init__(self) -> None:
+        self.good: list[float] = []
+        self.touch: list[float] = []
+        self.auc: list[float] = []
+
+    def add(self, probs: np.ndarray, labels: np.ndarray, touching: np.ndarray,
+            scores: np.ndarray | None = None) -> None:
+        self.good.append(float(probs @ labels))
+        self.touch.append(float(probs @ touching))
+        if scores is not None and 0 < labels.sum() < len(labels):
+            self.auc.append(auc(labels, scores))
+
+    def summary(self) -> dict[str, Any]:
+        return {"states": len(self.good),
+                "good_share": float(np.mean(self.good)) if self.good else None,
+                "touching_share": float(np.mean(self.touch)) if self.touch else None,
+                "within_state_auc": float(np.mean(self.auc)) if self.auc else None,
+                "auc_states": len(self.auc)}
+
+
+def _onehot(n: int, i: int) -> np.ndarray:
+    p = np.zeros(n)
+    p[i] = 1.0
+    return p
+
+
+def judge(table: pa.Table, *, candidate_weights: Any = None, paper_weights: Any = None,
+          temperature: float = 1.0) -> dict[str, Any]:
+    """Per-policy good share / touching share / within-state AUC over the states of ``table``
+    (candidate rows of online.demonstrate)."""
+    from interseg_cli.learning.table import features_matrix
+
+    X = features_matrix(table)
+    prim = np.array(table.column("primitive").to_pylist(), dtype=object)
+    label = np.array(table.column("label").to_pylist(), dtype=np.float64)
+    reach = np.array(table.column("reachable").to_pylist(), dtype=bool)
+    loc = np.array(table.column("location").to_pylist())
+    touching = (np.array(table.column("target_degree_before").to_pylist()) > 0).astype(float)
+    chosen = np.array(table.column("chosen").to_pylist(), dtype=bool)
+    heur = (np.array(table.column("heuristic").to_pylist(), dtype=bool)
+            if "heuristic" in table.column_names else np.zeros(len(prim), bool))
+    cand_s = _scores(candidate_weights, X, prim) if candidate_weights is not None else None
+    paper_s = None
+    if paper_weights is not None:
+        paper_s = _scores(paper_weights, X[:, : paper_weights.dim], prim)
+    tallies: dict[str, _Tally] = {}
+
+    def tally(name: str) -> _Tally:
+        return tallies.setdefault(name, _Tally())
+
+    for idx in _state_groups(table):
+        lab, tch = label[idx], touching[idx]
+        ok = reach[idx]
+        allowed = np.flatnonzero(ok) if ok.any() else np.arange(len(idx))
+        top = np.flatnonzero(loc[idx] == 0)
+        n = len(idx)
+        tally("driver").add(chosen[idx].astype(float), lab, tch)
+        good_allowed = allowed[lab[allowed] == 1]
+        best = good_allowed[0] if len(good_allowed) else allowed[0]
+        tally("oracle").add(_onehot(n, int(best)), lab, tch)
+        best_top = top[np.argmax(lab[top])]
+        tally("oracle-max-degree-vertex").add(_onehot(n, int(best_top)), lab, tch)
+        u = np.zeros(n)
+        u[allowed] = 1.0 / len(allowed)
+        tally("random-candidates").add(u, lab, tch)
+        u = np.zeros(n)
+        u[top] = 1.0 / len(top)
+        tally("random-paper").add(u, lab, tch)
+        for i in top:
+            tally(f"always-{prim[idx][i]}").add(_onehot(n, int(i)), lab, tch)
+        h = np.flatnonzero(heur[idx])
+        if len(h):
+            tally("heuristic").add(_onehot(n, int(h[0])), lab, tch)
+        if cand_s is not None:
+            s = cand_s[idx]
+            g = allowed[int(np.argmax(s[allowed]))]
+            tally("candidates-greedy").add(_onehot(n, int(g)), lab, tch,
+                                           s[allowed] if len(allowed) else None)
+            p = np.zeros(n)
+            p[allowed] = softmax(s[allowed], temperature)
+            tally("candidates-sampled").add(p, lab, tch)
+            # the within-state AUC of the scores, all candidates (also the unreachable)
+            t = tally("candidates-all-auc")
+            if 0 < lab.sum() < n:
+                t.auc.append(auc(lab, s))
+        if paper_s is not None:
+            s = paper_s[idx][top]
+            g = top[int(np.argmax(s))]
+            tally("paper-greedy").add(_onehot(n, int(g)), lab, tch)
+            p = np.zeros(n)
+            p[top] = softmax(s, temperature)
+            tally("paper-sampled").add(p, lab, tch)
+            if 0 < lab[top].sum() < len(top):
+                tally("paper-greedy").auc.append(auc(lab[top], s))
+    out = {k: v.summary() for k, v in sorted(tallies.items())}
+    out.pop("candidates-all-auc", None)
+    if "candidates-all-auc" in tallies:
+        a = tallies["candidates-all-auc"].auc
+        out.setdefault("candidates-greedy", {})["within_state_auc_all_candidates"] = (
+            float(np.mean(a)) if a else None)
+    consts = {k: v["good_share"] for k, v in out.items() if k.startswith("always-")}
+    if consts:
+        best_c = max(consts, key=lambda k: consts[k] or 0.0)
+        out["best-constant"] = {"policy": best_c, **out[best_c]}
+    return out
+
+
+def run_diagnostic(out: Path, *, drivers: list[tuple[str, str, str | None, str | None]],
+                   scenes: list[int], objects: tuple[int, int], max_actions: int,
+                   candidate_weights: Path | None, paper_weights: Path | None, jobs: int = 1,
+                   pipeline: str | None = None, log: Callable[[str], None] = print
+                   ) -> dict[str, Any]:
+    """Run every driver ``(name, policy, space, mode)`` on ``scenes`` with counterfactual labels,
+    write ``out/counterfactual.json`` (+ the rows per driver) and return the report."""
+    from interseg_cli.commands._common import atomic_path
+    from interseg_cli.features.config import FeatureConfig
+    from interseg_cli.features.vector import candidate_layout
+    from interseg_cli.learning.table import read_table, write_table
+    from interseg_cli.learning.weights import load_weights
+    from interseg_cli.online.config import load_online_config
+    from interseg_cli.online.demonstrate import DemoJob, rows_table, run_demo_jobs
+
+    out.mkdir(parents=True, exist_ok=True)
+    pipe = Path(pipeline) if pipeline else None
+    layout = candidate_layout(FeatureConfig.load(pipe)).to_list()
+    cw = load_weights(candidate_weights, layout=layout) if candidate_weights else None
+    pw = load_weights(paper_weights) if paper_weights else None
+    temperature = load_online_config(pipe).temperature
+    report: dict[str, Any] = {"scenes": len(scenes), "objects": list(objects),
+                              "max_actions": max_actions,
+                              "candidate_weights": str(candidate_weights) if candidate_weights else None,
+                              "paper_weights": str(paper_weights) if paper_weights else None,
+                              "drivers": {}}
+    tables = []
+    for name, policy, space, mode in drivers:
+        path = out / f"counterfactual_{name}.parquet"
+        if not path.exists():
+            w = (candidate_weights if space == "candidates" else paper_weights) \
+                if policy in ("maxent", "svm") else None
+            plan = [DemoJob(episode=k, scene_seed=s, driver=policy,
+                            objects=(int(objects[0]), int(objects[1])), max_actions=max_actions,
+                            weights=str(w) if w else None, mode=mode, pipeline=pipeline,
+                            space=space or "candidates")
+                    for k, s in enumerate(scenes)]
+
+            def done(j: Any, s: dict[str, Any], name: str = name) -> None:
+                log(f"{name}: scene {j.episode} {s['steps']} steps, chosen good {s['chosen_good']}")
+
+            rows, _ = run_demo_jobs(plan, n_jobs=jobs, on_done=done)
+            write_table(rows_table(rows, layout, {"driver": name}), path)
+        table = read_table(path)
+        tables.append(table)
+        report["drivers"][name] = {"policy": policy, "space": space, "mode": mode,
+                                   "policies": judge(table, candidate_weights=cw,
+                                                        paper_weights=pw,
+                                                        temperature=temperature)}
+    if tables:
+        allt = pa.concat_tables(tables, promote_options="default")
+        report["pooled"] = judge(allt, candidate_weights=cw, paper_weights=pw,
+                                 temperature=temperature)
+    with atomic_path(out / "counterfactual.json", suffix=".json") as tmp:
+        tmp.write_text(json.dumps(report, indent=1, default=float) + "\n")
+    return report

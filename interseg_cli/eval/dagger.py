@@ -1,0 +1,114 @@
+"""DAgger rounds of counterfactual demonstrations -> candidate-space max-ent weights.
+
+Round 0 is driven by the counterfactual expert mixed with uniform reachable choices; round r > 0 by the max-ent policy trained on
+rounds 0..r-1 (sampled, so it visits the states it would visit itself, mistakes included). After
+every round the per-primitive L1 max-ent models are refitted on all rows collected so far
+(reachable candidates only: the policies never choose the others). Each round's rows are kept in
+``DIR/round<r>.parquet`` and its weights in ``DIR/weights_round<r>.json``, so an interrupted run
+resumes at the first missing file; the last weights are copied to ``DIR/weights_candidates.json``.
+Scene seeds come from their own stream, disjoint from the study's training and evaluation scenes.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.compute as pc
+import pyarrow.parquet as pq
+
+DEMO_STREAM = 0xCF13
+
+
+def demo_seed(seed: int, k: int) -> int:
+    """Scene seed of counterfactual demonstration episode ``k`` of run ``seed``."""
+    return int(np.random.SeedSequence([DEMO_STREAM, int(seed), int(k)]).generate_state(1)[0])
+
+
+def trainable(table: pa.Table) -> pa.Table:
+    """The rows a candidate policy can choose: reachable candidates."""
+    if "reachable" not in table.column_names:
+        return table
+    return table.filter(pc.equal(table.column("reachable"), True))
+
+
+def collect_round(path: Path, *, driver: str, weights: Path | None, episodes: int, first: int,
+                  seed: int, objects: tuple[int, int], max_actions: int, jobs: int,
+                  round_: int, pipeline: str | None = None, layout: list[dict[str, Any]],
+                  explore: float = 0.0, log: Callable[[str], None] = print) -> dict[str, Any]:
+    """Run ``episodes`` counterfactual episodes (scene indices ``first..``) and write the rows."""
+    from interseg_cli.learning.table import write_table
+    from interseg_cli.online.demonstrate import DemoJob, rows_table, run_demo_jobs
+
+    plan = [DemoJob(episode=first + k, scene_seed=demo_seed(seed, first + k), driver=driver,
+                    objects=(int(objects[0]), int(objects[1])), max_actions=max_actions,
+                    weights=str(weights) if weights else None, round=round_, pipeline=pipeline,
+                    explore=explore if driver == "expert" else 0.0)
+            for k in range(episodes)]
+    t0 = time.perf_counter()
+    done = [0]
+
+    def progress(job: Any, summary: dict[str, Any]) -> None:
+        done[0] += 1
+        log(f"round {round_} ({driver}): episode {done[0]}/{episodes}, {summary['rows']} rows, "
+            f"chosen good {summary['chosen_good']}")
+
+    rows, summaries = run_demo_jobs(plan, n_jobs=jobs, on_done=progress)
+    write_table(rows_table(rows, layout, {"round": round_, "driver": driver, "seed": seed}), path)
+    chosen = [g for s in summaries for g in s["chosen_good"] if g >= 0]
+    return {"round": round_, "driver": driver, "episodes": episodes, "rows": len(rows),
+            "states": len(chosen), "chosen_good_share": float(np.mean(chosen)) if chosen else None,
+            "wall_s": round(time.perf_counter() - t0, 1)}
+
+
+def dagger(out: Path, *, rounds: int, episodes: int, seed: int, objects: tuple[int, int],
+           max_actions: int, jobs: int = 1, lam: float | None = None, cv: int | None = None,
+           pipeline: str | None = None, explore: float = 0.5,
+           log: Callable[[str], None] = print) -> Path:
+    """Run the rounds (``episodes`` per round) and return the final weights path. Round 0's
+    expert takes a uniform reachable candidate with probability ``explore``."""
+    from interseg_cli.features.config import FeatureConfig
+    from interseg_cli.features.vector import candidate_layout
+    from interseg_cli.learning.config import load_learning_config
+    from interseg_cli.learning.table import read_table
+    from interseg_cli.learning.train import train
+
+    out.mkdir(parents=True, exist_ok=True)
+    layout = candidate_layout(FeatureConfig.load(Path(pipeline) if pipeline else None)).to_list()
+    cfg = load_learning_config(Path(pipeline) if pipeline else None)
+    history: list[dict[str, Any]] = []
+    weights: Path | None = None
+    for r in range(rounds):
+        rows_path = out / f"round{r}.parquet"
+        if not rows_path.exists():
+            history.append(collect_round(
+                rows_path, driver="expert" if r == 0 else "maxent", weights=weights,
+                episodes=episodes, first=r * episodes, seed=seed, objects=objects,
+                max_actions=max_actions, jobs=jobs, round_=r, pipeline=pipeline, layout=layout,
+                explore=explore, log=log))
+        w_path = out / f"weights_round{r}.json"
+        if not w_path.exists():
+            tables = [read_table(out / f"round{i}.parquet") for i in range(r + 1)]
+            table = trainable(pa.concat_tables(tables, promote_options="default"))
+            w = train(table, lam=lam, cv=cv, seed=seed, config=cfg, groups="episode")
+            w.training["dagger_round"] = r
+            w.save(w_path)
+            log(f"round {r}: trained on {table.num_rows} reachable candidates -> {w_path}")
+        weights = w_path
+    assert weights is not None
+    final = out / "weights_candidates.json"
+    shutil.copyfile(weights, final)
+    if history:
+        (out / "dagger.json").write_text(json.dumps(history, indent=1) + "\n")
+    return final
+
+
+def read_rows(paths: list[Path]) -> pa.Table:
+    """All rounds' rows in one table."""
+    return pa.concat_tables([pq.read_table(p) for p in paths], promote_options="default")
