@@ -58,6 +58,69 @@ def _weights(path: Path) -> Path:
     return w.save(path)
 
 
+def _candidate_weights(path: Path) -> Path:
+    from interseg_cli.features.vector import candidate_layout
+    from interseg_cli.io.types import PRIMITIVES
+    from interseg_cli.learning.weights import Weights
+
+    layout = candidate_layout()
+    rng = np.random.default_rng(0)
+    d = layout.total
+    w = Weights(PRIMITIVES, rng.normal(scale=0.2, size=(len(PRIMITIVES), d)),
+                np.zeros(len(PRIMITIVES)), np.full(d, 0.05), np.full(d, 0.1), 0.0, "maxent",
+                layout.to_list())
+    return w.save(path)
+
+
+def _candidate_rows(n_steps: int, base_med: float) -> list[dict]:
+    """The loop in the candidate action space (greedy max-ent over every (location, primitive)
+    candidate), once without and once with the counterfactual oracle (the simulator trying
+    every candidate): per-step and per-candidate costs."""
+    from interseg_cli.online.backend import PerceptionBackend
+    from interseg_cli.online.config import ActionSpace, PolicyMode, load_online_config
+    from interseg_cli.online.demonstrate import candidate_oracle
+    from interseg_cli.online.drive import drive_online
+    from interseg_cli.robot.sim_robot import SimRobot
+
+    cfg = replace(load_online_config(), patience=n_steps + 1, max_actions_per_graph=n_steps + 1,
+                  action_space=ActionSpace.CANDIDATES, mode=PolicyMode.GREEDY)
+    rows: list[dict] = []
+    with tempfile.TemporaryDirectory() as tmp:
+        wpath = _candidate_weights(Path(tmp) / "wc.json")
+        for oracle in (False, True):
+            with SimRobot(4242, objects=(5, 7)) as robot:
+                rep = drive_online(robot, policy="maxent", weights=wpath, adapt=False,
+                                   max_actions=n_steps, seed=1, episode=0, config=cfg,
+                                   backend=PerceptionBackend(),
+                                   oracle=candidate_oracle(robot) if oracle else None)
+            steps = rep["steps"]
+            if not steps:
+                continue
+            counts = [s["candidates"]["count"] for s in steps]
+            if not oracle:
+                step_ms = [sum(s["timings_ms"].values()) for s in steps]
+                choose = [s["timings_ms"]["choose"] for s in steps]
+                med = statistics.median(step_ms)
+                per = statistics.median([c / n for c, n in zip(choose, counts)])
+                rows.append({"metric": "candidates: loop step median", "value": med, "unit": "ms",
+                             "baseline": base_med, "ratio": med / base_med,
+                             "note": f"{len(steps)} steps, median {statistics.median(counts):.0f} "
+                                     f"candidates; goal < 250 ms; "
+                                     f"{'under' if med < 250 else 'over'} goal"})
+                rows.append({"metric": "candidates: choose per candidate", "value": per,
+                             "unit": "ms", "baseline": base_med, "ratio": per / base_med,
+                             "note": "phi(s, l, a) (vertex features cached per scene and vertex) "
+                                     "+ reachability + score, divided by the candidates"})
+            else:
+                cf = [s["timings_ms"].get("counterfactual", 0.0) / n for s, n in zip(steps, counts)]
+                m = statistics.median(cf)
+                rows.append({"metric": "counterfactual label per candidate", "value": m,
+                             "unit": "ms", "baseline": base_med, "ratio": m / base_med,
+                             "note": "MuJoCo state copied, primitive run physics-only (no "
+                                     "rendering), ground truth read, state restored"})
+    return rows
+
+
 def run(quick: bool = False) -> dict:
     os.environ.setdefault("MUJOCO_GL", "egl")
     from interseg_cli.online.backend import PerceptionBackend
@@ -118,6 +181,7 @@ def run(quick: bool = False) -> dict:
                               "perceive": "static perception of the new view",
                               "associate": "Farneback tracking + matching + graph update",
                               "update": "reward + feature-gradient step"}[k]})
+    rows += _candidate_rows(n_steps, base_med)
     return {"title": "Online loop step (sim pile, 640x480)", "rows": rows,
             "stopped_because": rep["stopped_because"]}
 

@@ -1,7 +1,10 @@
 #!/usr/bin/env bash
-# `make train`: fixtures -> extract-features -> label --from-ground-truth -> train-maxent.
-# Ends with $OUT/weights.json and the per-primitive table. Outputs under $1 (default out/train).
-# Env: INTERSEG (the CLI), FIXTURES (recordings folder), CV (K-fold CV for lambda; default 0 = config lambda).
+# `make train`: fixtures -> extract-features -> label --from-ground-truth -> train-maxent (the
+# paper's max-degree-vertex weights, $OUT/weights.json), then DAgger rounds of counterfactual
+# demonstrations -> the candidate-space weights ($OUT/dagger/weights_candidates.json).
+# Outputs under $1 (default out/train).
+# Env: INTERSEG (the CLI), FIXTURES (recordings folder), CV (K-fold CV for lambda; default 0 = config lambda),
+#      DAGGER_ROUNDS (3), DAGGER_EPISODES (16 per round), JOBS (2).
 set -euo pipefail
 OUT=${1:-out/train}
 BIN=${INTERSEG:-.venv/bin/interseg}
@@ -17,14 +20,17 @@ if (( ${#RECS[@]} == 0 )); then
   bash scripts/make_fixtures.sh "$FIX"
   recordings
 fi
-echo "== 1/3 features of ${#RECS[@]} recording(s)"
+echo "== 1/4 features of ${#RECS[@]} recording(s)"
 "$BIN" extract-features "${RECS[@]}" --out "$OUT/features.parquet" --jobs 2
-echo "== 2/3 labels from ground truth"
+echo "== 2/4 labels from ground truth"
 "$BIN" label "$OUT/features.parquet" --out "$OUT/labeled.parquet" --from-ground-truth --overwrite
-echo "== 3/3 max-ent weights"
+echo "== 3/4 max-ent weights"
 if (( CV > 0 )); then
   "$BIN" train-maxent "$OUT/labeled.parquet" --out "$OUT/weights.json" --cv "$CV" --seed 0
 else
   "$BIN" train-maxent "$OUT/labeled.parquet" --out "$OUT/weights.json" --seed 0
 fi
-echo "train: wrote $OUT/weights.json"
+echo "== 4/4 counterfactual demonstrations, ${DAGGER_ROUNDS:-3} DAgger rounds"
+"$BIN" demonstrate --out "$OUT/dagger" --rounds "${DAGGER_ROUNDS:-3}" \
+  --episodes "${DAGGER_EPISODES:-16}" --jobs "${JOBS:-2}" --seed 0
+echo "train: wrote $OUT/weights.json and $OUT/dagger/weights_candidates.json"

@@ -27,7 +27,8 @@ def demonstrate_cmd(
         "--explore", help="Round 0: share of uniform reachable choices mixed into the expert.")] = 0.5,
     lam: Annotated[Optional[float], typer.Option("--lambda", help="L1 weight (default \\[learning] lam).")] = None,
     cv: Annotated[Optional[int], typer.Option(
-        "--cv", help="Choose lambda by K-fold CV, folds grouped by episode.")] = None,
+        "--cv", help="Choose lambda by K-fold CV, folds grouped by episode (default: 4 "
+        "unless --lambda).")] = None,
     config: Annotated[Optional[Path], typer.Option(
         "--config", help="Pipeline TOML (default pipelines/default.toml).")] = None,
 ) -> None:

@@ -126,8 +126,9 @@ def judge(table: pa.Table, *, candidate_weights: Any = None, paper_weights: Any 
         if cand_s is not None:
             s = cand_s[idx]
             g = allowed[int(np.argmax(s[allowed]))]
-            tally("candidates-greedy").add(_onehot(n, int(g)), lab, tch,
-                                           s[allowed] if len(allowed) else None)
+            tally("candidates-greedy").add(_onehot(n, int(g)), lab, tch)
+            if 0 < lab[allowed].sum() < len(allowed):  # within-state AUC among the reachable
+                tally("candidates-greedy").auc.append(auc(lab[allowed], s[allowed]))
             p = np.zeros(n)
             p[allowed] = softmax(s[allowed], temperature)
             tally("candidates-sampled").add(p, lab, tch)

@@ -72,13 +72,17 @@ def dagger(out: Path, *, rounds: int, episodes: int, seed: int, objects: tuple[i
            pipeline: str | None = None, explore: float = 0.5,
            log: Callable[[str], None] = print) -> Path:
     """Run the rounds (``episodes`` per round) and return the final weights path. Round 0's
-    expert takes a uniform reachable candidate with probability ``explore``."""
+    expert takes a uniform reachable candidate with probability ``explore``. Neither ``lam``
+    nor ``cv``: lambda by 4-fold CV grouped by episode (the 151-d candidate models need more
+    regularisation than the config lambda of the paper's 112-d ones)."""
     from interseg_cli.features.config import FeatureConfig
     from interseg_cli.features.vector import candidate_layout
     from interseg_cli.learning.config import load_learning_config
     from interseg_cli.learning.table import read_table
     from interseg_cli.learning.train import train
 
+    if lam is None and cv is None:
+        cv = 4
     out.mkdir(parents=True, exist_ok=True)
     layout = candidate_layout(FeatureConfig.load(Path(pipeline) if pipeline else None)).to_list()
     cfg = load_learning_config(Path(pipeline) if pipeline else None)

@@ -175,6 +175,7 @@ class OnlineLoop:
         self.evaluate = evaluate  # callable(scene, obs) -> dict, segmentation over time
         self.oracle = oracle
         self._oracle_ms = 0.0
+        self._no_effect: set[tuple[int, int]] = set()  # (graph key, primitive) without effect
         self.queue = GraphQueue(config.priority)
         dim = int(np.asarray(weights.W).shape[1]) if weights is not None else 0
         self.fg = FeatureGradient(len(PRIMITIVES), dim, alpha=config.alpha, ridge=config.ridge,
@@ -206,6 +207,9 @@ class OnlineLoop:
         locations = queue_locations(self.queue, cfg.locations_per_graph)
         need = self.chooser.needs_features or self.adapt or self.oracle is not None
         cands, phi = self.backend.candidates(scene, locations, len(self.queue), with_features=need)
+        # a (graph, primitive) that changed nothing is not offered again until the scene changes
+        cands = [replace(c, reachable=False, reason="tried without effect")
+                 if (c.key, c.action) in self._no_effect else c for c in cands]
         t0 = time.perf_counter()
         effects = self.oracle(obs, cands) if self.oracle is not None else None
         self._oracle_ms = (time.perf_counter() - t0) * 1e3
@@ -390,6 +394,11 @@ class OnlineLoop:
             else:
                 unchanged = (len(children) == 1 and abs(norm_after - norm_before) < cfg.eps
                              and len(children[0].graph.edges) == n_edges)
+            if cfg.action_space is ActionSpace.CANDIDATES:
+                if len(children) != 1 or any(assoc.changed.values()):
+                    self._no_effect.clear()  # the scene changed: everything may work again
+                if unchanged or not outcome.success:
+                    self._no_effect.add((entry.key, executed))
             if outcome.success:
                 dwn = self._update_weights(executed, dw, reward)
                 if unchanged and self.queue.in_queue(children[0].key):

@@ -136,3 +136,32 @@ def test_cv_without_usable_primitives_falls_back_to_the_config_lambda():
     t = labelled(12, seed=2)
     w = train(t, cv=5, config=LearningConfig(lam=0.7))
     assert w.lam == 0.7 and "skipped" in w.training["cv"]
+
+
+def test_group_folds_keep_each_episode_in_one_fold():
+    from interseg_cli.learning.crossval import group_folds
+
+    groups = np.repeat(np.arange(12), 7)
+    folds = group_folds(groups, 4, np.random.default_rng(0))
+    for g in range(12):
+        assert len(set(folds[groups == g].tolist())) == 1
+    assert sorted(np.bincount(folds).tolist()) == [21, 21, 21, 21]  # 3 episodes per fold
+
+
+def test_cv_grouped_by_episode_and_refusing_an_all_zero_choice():
+    t = labelled(600, seed=3)
+    t = t.append_column("episode_id", pa.array(np.arange(600) // 20))
+    w = train(t, cv=3, seed=0, groups="episode_id")
+    assert w.training["cv"]["grouped_by"] == "episode"
+    assert "fallback" not in w.training["cv"]
+    # labels unrelated to the features: CV picks lambda_max, whose weights are all zero
+    noise = label_from_ground_truth(make_features_table(300, np.random.default_rng(9)))
+    rng = np.random.default_rng(1)
+    noise = noise.set_column(noise.column_names.index("label"), "label",
+                             pa.array(rng.integers(0, 2, 300).astype(np.int8)))
+    noise = noise.append_column("episode_id", pa.array(np.arange(300) // 10))
+    cfg = LearningConfig(lam=0.5)
+    with pytest.warns(UserWarning, match="zeroes every weight"):
+        w = train(noise, cv=3, seed=0, config=cfg, groups="episode_id")
+    assert "zeroes every weight" in w.training["cv"]["fallback"]
+    assert w.lam == 0.5 and np.count_nonzero(w.W) > 0

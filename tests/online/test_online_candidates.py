@@ -143,3 +143,18 @@ def test_record_replay_parity_in_the_candidate_space() -> None:
         assert r["candidates"]["chosen"] == lv["candidates"]["chosen"]
         assert r["graph"] == lv["graph"] and r["target"] == lv["target"]
         np.testing.assert_allclose(r["probabilities"], ev.probabilities, atol=1e-12)
+
+
+def test_a_candidate_that_changed_nothing_is_not_offered_again_until_the_scene_changes() -> None:
+    blocked_some = False
+    for seed in range(8):
+        res, _ = _run(RandomChooser(), seed=seed, piles=([1, 2],))
+        no_effect: set[tuple[int, str]] = set()
+        for s in res.steps:
+            assert (s["graph"], s["executed"]) not in no_effect
+            if s["children"] != [s["graph"]]:
+                no_effect.clear()  # the graph split: the scene changed
+            else:
+                no_effect.add((s["graph"], s["executed"]))
+                blocked_some = True
+    assert blocked_some
