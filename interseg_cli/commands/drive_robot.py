@@ -71,6 +71,7 @@ def run_episodes(
     progress: Any = None,
     carry_weights: bool = False,
     weights_out: Path | None = None,
+    action_space: str | None = None,
 ) -> dict[str, Any]:
     """Run ``episodes`` episodes and return the report (see docs/cli/drive-robot.md)."""
     import numpy as np
@@ -136,7 +137,7 @@ def run_episodes(
                 if driver is not None:
                     rep = driver(robot, policy=policy, weights=weights, adapt=adapt, max_actions=max_actions,
                                  seed=s, episode=k, recorder=recorder, rrd=ep_rrd, pipeline=pipeline,
-                                 session=session)
+                                 session=session, action_space=action_space)
                 else:
                     rng = derived_rng(seed, k, 1)
                     viz = None
@@ -231,6 +232,9 @@ def drive_robot_cmd(
         "from one episode to the next (a session).")] = False,
     weights_out: Annotated[Optional[Path], typer.Option(
         "--weights-out", help="Write the adapted weights at the end, with the trajectory of updates.")] = None,
+    action_space: Annotated[Optional[str], typer.Option(
+        "--action-space", help="Online loop: max_degree_vertex (the paper's) | candidates. "
+        "Default: online.action_space.")] = None,
 ) -> None:
     """Run simulated episodes with a policy, record them, print a summary."""
     from rich.console import Console
@@ -251,6 +255,7 @@ def drive_robot_cmd(
             record_dir=record_dir, record=record, rrd=rrd, weights=weights, adapt=not no_adapt,
             noise=not no_noise, cloud=cloud, bumblebee=not no_bumblebee, motion_frames=not no_motion_frames,
             pipeline=config, progress=progress, carry_weights=carry_weights, weights_out=weights_out,
+            action_space=action_space,
         )
     if report is not None:
         with atomic_path(report) as tmp:

@@ -30,9 +30,14 @@ from interseg_cli.atomic import atomic_path
 from interseg_cli.errors import ConfigError, InterSegError
 from interseg_cli.seeds import derive_seed
 
-POLICIES: tuple[str, ...] = ("static", "random", "heuristic", "svm", "maxent", "maxent-fg")
+POLICIES: tuple[str, ...] = ("static", "random", "heuristic", "svm", "maxent", "maxent-fg",
+                             "maxent-cand", "maxent-cand-fg")
 NEEDS_MAXENT = {"maxent", "maxent-fg"}
 NEEDS_SVM = {"svm"}
+NEEDS_CANDIDATES = {"maxent-cand", "maxent-cand-fg"}
+ADAPTING = {"maxent-fg", "maxent-cand-fg"}  # the online update on; sessions with --carry-weights
+ADAPTED = {"maxent-fg": "maxent", "maxent-cand": "maxent", "maxent-cand-fg": "maxent"}
+CANDIDATE_MODE = "greedy"  # maxent-cand: the highest-scoring reachable candidate (paper: argmax)
 # Scene seeds of training and evaluation come from disjoint SeedSequence streams.
 TRAIN_STREAM = 0x7EA1
 EVAL_STREAM = 0xE7A1
@@ -79,6 +84,19 @@ def session_path(out: Path, policy: str) -> Path:
     return out / "episodes" / policy / "session.json"
 
 
+def _online_config(job: EpisodeJob) -> Any:
+    """The ``[online]`` table of the job: the candidate action space (greedy) for maxent-cand
+    and maxent-cand-fg, else the pipeline's."""
+    from dataclasses import replace
+
+    from interseg_cli.online.config import ActionSpace, PolicyMode, load_online_config
+
+    cfg = load_online_config(Path(job.pipeline) if job.pipeline else None)
+    if job.policy in NEEDS_CANDIDATES:
+        cfg = replace(cfg, action_space=ActionSpace.CANDIDATES, mode=PolicyMode(CANDIDATE_MODE))
+    return cfg
+
+
 def _sim_config(job: EpisodeJob) -> Any:
     from interseg_cli.sim.config import load_sim_config
     from interseg_cli.sim.shifts import apply_shift
@@ -113,13 +131,15 @@ def _online_episode(job: EpisodeJob, session: Any = None) -> dict[str, Any]:
     from interseg_cli.jobs.drive import drive_online
     from interseg_cli.robot.sim_robot import SimRobot
 
-    policy = {"maxent-fg": "maxent"}.get(job.policy, job.policy)
+    policy = ADAPTED.get(job.policy, job.policy)
+    cfg = _online_config(job)
     with SimRobot(job.scene_seed, objects=job.objects, noise=job.noise,
                   config=_sim_config(job)) as robot:
         rep = drive_online(robot, policy=policy, weights=Path(job.weights) if job.weights else None,
-                           adapt=job.policy == "maxent-fg", max_actions=job.max_actions,
+                           adapt=job.policy in ADAPTING, max_actions=job.max_actions,
                            seed=job.scene_seed, episode=job.episode, recorder=None, rrd=None,
-                           pipeline=Path(job.pipeline) if job.pipeline else None, session=session)
+                           config=cfg, pipeline=Path(job.pipeline) if job.pipeline else None,
+                           session=session)
         rep["n_objects"] = robot.n_objects
     return rep
 
@@ -209,16 +229,18 @@ def _run_and_save(job: EpisodeJob, out: str) -> dict[str, Any]:
 def plan_jobs(policies: Sequence[str], episodes: int, *, seed: int, objects: tuple[int, int],
               max_actions: int, weights: str | None, svm_weights: str | None, noise: bool = True,
               pipeline: str | None = None, shift: str = "none",
-              carry: bool = False) -> list[EpisodeJob]:
-    """Every (policy, scene) job, scenes shared by all policies; ``carry``: maxent-fg's
-    episodes form one session (weights carried in episode order)."""
+              carry: bool = False, candidate_weights: str | None = None) -> list[EpisodeJob]:
+    """Every (policy, scene) job, scenes shared by all policies; ``carry``: the adapting
+    policies' (maxent-fg, maxent-cand-fg) episodes form one session each (weights carried in
+    episode order)."""
     jobs = []
     for k in range(episodes):
         s = scene_seed(EVAL_STREAM, seed, k)
         for p in policies:
-            w = weights if p in NEEDS_MAXENT else svm_weights if p in NEEDS_SVM else None
+            w = (weights if p in NEEDS_MAXENT else svm_weights if p in NEEDS_SVM
+                 else candidate_weights if p in NEEDS_CANDIDATES else None)
             jobs.append(EpisodeJob(p, k, s, tuple(objects), max_actions, w, noise, pipeline,
-                                   shift, carry and p == "maxent-fg"))
+                                   shift, carry and p in ADAPTING))
     return jobs
 
 
@@ -226,13 +248,11 @@ def _run_session(jobs: Sequence[EpisodeJob], out: str) -> list[dict[str, Any]]:
     """Run one session's jobs in episode order, carrying the weights; resumes from the session
     state of the last finished episode. Returns the rows in the order of ``jobs``."""
     from interseg_cli.learning.weights import load_weights
-    from interseg_cli.online.config import load_online_config
     from interseg_cli.online.session import Session
 
     outp = Path(out)
     first = jobs[0]
-    pipeline = Path(first.pipeline) if first.pipeline else None
-    cfg = load_online_config(pipeline)
+    cfg = _online_config(first)
     state = session_path(outp, first.policy)
     if state.exists():
         session = Session.resume(state, cfg)
@@ -358,6 +378,18 @@ def train_weights(out: Path, *, episodes: int, seed: int, objects: tuple[int, in
     return maxent, svm
 
 
+def train_candidate_weights(out: Path, *, rounds: int, episodes: int, seed: int,
+                            objects: tuple[int, int], max_actions: int, jobs: int = 2,
+                            pipeline: str | None = None,
+                            log: Callable[[str], None] = print) -> Path:
+    """Candidate-space max-ent weights from DAgger rounds of counterfactual demonstrations on
+    their own scene stream (disjoint from the evaluation scenes): ``out/train/dagger``."""
+    from interseg_cli.jobs.dagger import dagger
+
+    return dagger(out / "train" / "dagger", rounds=rounds, episodes=episodes, seed=seed,
+                  objects=objects, max_actions=max_actions, jobs=jobs, pipeline=pipeline, log=log)
+
+
 def job_settings(**kwargs: Any) -> dict[str, Any]:
     """The settings recorded in summary.json (so the study can be rerun exactly)."""
     return {k: (list(v) if isinstance(v, tuple) else v) for k, v in kwargs.items()}
@@ -411,5 +443,5 @@ def claim_study_dir(out: Path, manifest: dict[str, Any], *, fresh: bool = False)
     tmp.replace(path)
 
 
-__all__ = ["POLICIES", "study_manifest", "claim_study_dir", "MANIFEST", "EpisodeJob", "plan_jobs", "run_jobs", "run_episode", "train_weights",
+__all__ = ["POLICIES", "train_candidate_weights", "study_manifest", "claim_study_dir", "MANIFEST", "EpisodeJob", "plan_jobs", "run_jobs", "run_episode", "train_weights",
            "parse_policies", "scene_seed", "job_settings", "asdict"]

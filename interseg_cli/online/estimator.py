@@ -270,6 +270,27 @@ def label_direction(z: np.ndarray, probabilities: np.ndarray, executed: int, lab
                                  n_actions=n_actions)
 
 
+def expected_label_direction(z: np.ndarray, probabilities: np.ndarray, labels: np.ndarray,
+                             temperature: float, *, rows: np.ndarray | None = None,
+                             n_actions: int | None = None) -> np.ndarray:
+    """(A, D + 1) gradient of the expected counterfactual label ``sum_c pi_c y_c`` of the
+    candidates (``labels`` (C,) in {0, 1}): ``sum_c pi_c y_c psi_c``, the direction that makes
+    the good candidates likelier at this state."""
+    p = np.asarray(probabilities, dtype=np.float64).ravel()
+    y = np.asarray(labels, dtype=np.float64).ravel()
+    out: np.ndarray | None = None
+    for c in np.flatnonzero((y != 0) & (p > 0)):
+        term = p[c] * y[c] * score_function(z, p, int(c), temperature, rows=rows,
+                                            n_actions=n_actions)
+        out = term if out is None else out + term
+    if out is None:
+        zz = np.asarray(z)
+        A = int(n_actions if n_actions is not None else (p.shape[0] if rows is None
+                                                         else int(np.max(rows)) + 1))
+        return np.zeros((A, zz.shape[-1]))
+    return out
+
+
 def cosine(a: np.ndarray, b: np.ndarray) -> float | None:
     """Cosine of two arrays (flattened); None when either is zero."""
     a, b = np.asarray(a, dtype=np.float64).ravel(), np.asarray(b, dtype=np.float64).ravel()

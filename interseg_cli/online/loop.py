@@ -19,10 +19,11 @@ from typing import Any, Protocol
 import numpy as np
 
 from interseg_cli.io.types import PRIMITIVES, ActionEvent, Observation
-from interseg_cli.online.config import OnlineConfig
+from interseg_cli.online.candidates import Candidate, primitive_marginals, queue_locations
 from interseg_cli.online.choosers import Chooser
+from interseg_cli.online.config import ActionSpace, OnlineConfig
 from interseg_cli.online.estimator import (Estimator, StepData, augmented, cosine,
-                                           label_direction)
+                                           expected_label_direction, label_direction)
 from interseg_cli.online.progress import progress_readings
 from interseg_cli.online.queue import GraphQueue, QueueEntry
 from interseg_cli.online.reward import Reward, expected_reward, observed_reward
@@ -62,6 +63,15 @@ class PerceptionBackend(Protocol):
                   frames: list[Observation], after: Observation,
                   observed: PerceivedScene) -> Association: ...
 
+    def candidates(self, scene: PerceivedScene, locations: list[tuple[int, Any]],
+                   scene_queued: int, *, with_features: bool = True
+                   ) -> tuple[list[Candidate], np.ndarray | None]: ...
+
+
+Oracle = Any
+"""callable(observation, candidates) -> list of effects (``.label`` 0/1), e.g. the simulator's
+counterfactual labeller: what each candidate would do, tried on a copy of the physics."""
+
 
 @dataclass
 class Decision:
@@ -77,6 +87,13 @@ class Decision:
     features: np.ndarray | None  # (D,)
     graph_index: int = 0  # position of the graph in the scene's ``graphs`` (for drawing)
     pixels: np.ndarray | None = None  # (M,) flat pixel indices of the chosen vertex
+    # candidate action space only: every candidate, its features, the policy's distribution over
+    # them, the chosen one's index, and (with an oracle) the candidates' simulated effects
+    candidates: list[Candidate] | None = None
+    candidate_features: np.ndarray | None = None
+    candidate_probabilities: np.ndarray | None = None
+    chosen: int = -1
+    effects: list[Any] | None = None
 
     @property
     def primitive(self) -> str:
@@ -166,8 +183,8 @@ class OnlineLoop:
     def __init__(self, backend: PerceptionBackend, chooser: Chooser, weights: Any,
                  config: OnlineConfig, *, adapt: bool = True, seed: int = 0,
                  observers: list[LoopObserver] | None = None,
-                 evaluate: Any = None, estimator: Estimator | None = None,
-                 reference_weights: Any = None) -> None:
+                 evaluate: Any = None, oracle: Oracle = None,
+                 estimator: Estimator | None = None, reference_weights: Any = None) -> None:
         self.backend = backend
         self.chooser = chooser
         self.weights = weights
@@ -177,6 +194,9 @@ class OnlineLoop:
         self.rng = np.random.default_rng(seed)
         self.observers = observers or []
         self.evaluate = evaluate  # callable(scene, obs) -> dict, segmentation over time
+        self.oracle = oracle
+        self._oracle_ms = 0.0
+        self._no_effect: set[tuple[int, int]] = set()  # (graph key, primitive) without effect
         self.queue = GraphQueue(config.priority)
         self.reference_weights = reference_weights if reference_weights is not None else weights
         dim = int(np.asarray(weights.W).shape[1]) if weights is not None else 0
@@ -202,8 +222,49 @@ class OnlineLoop:
                 self.queue.push(g)
 
     # -- one step ----------------------------------------------------------------------------
-    def _decide(self, step: int, scene: PerceivedScene, entry: QueueEntry,
-                 weights: Any) -> Decision:
+    def _decide_candidate(self, step: int, scene: PerceivedScene, obs: Observation,
+                          weights: Any) -> Decision:
+        """Score every (location, primitive) candidate of the scene and choose one."""
+        cfg = self.config
+        locations = queue_locations(self.queue, cfg.locations_per_graph)
+        need = self.chooser.needs_features or self.adapt or self.oracle is not None
+        cands, phi = self.backend.candidates(scene, locations, len(self.queue), with_features=need)
+        # a (graph, primitive) that changed nothing is not offered again until the scene changes
+        cands = [replace(c, reachable=False, reason="tried without effect")
+                 if (c.key, c.action) in self._no_effect else c for c in cands]
+        t0 = time.perf_counter()
+        effects = self.oracle(obs, cands) if self.oracle is not None else None
+        self._oracle_ms = (time.perf_counter() - t0) * 1e3
+        index, probs = self.chooser.choose_candidate(phi, cands, self.rng, weights=weights,
+                                                     effects=effects)
+        chosen = cands[index]
+        graph, vpos = chosen.location.graph, chosen.location.vertex
+        vertex = graph.vertices[vpos]
+        gindex = next((i for i, g in enumerate(scene.graphs) if g is graph), 0)
+        return Decision(step, chosen.key, vpos, int(vertex.id), chosen.action,
+                        primitive_marginals(cands, probs),
+                        np.asarray(vertex.centroid, dtype=np.float64).copy(),
+                        None if phi is None else phi[index], gindex, np.asarray(vertex.pixels),
+                        candidates=cands, candidate_features=phi, candidate_probabilities=probs,
+                        chosen=index, effects=effects)
+
+    def _acted_key(self, decision: Decision, outcome: Outcome) -> int:
+        """Queue key of the graph the executed action was at: the decision's, or (replay of
+        another policy's choice) the candidate location nearest the recorded target."""
+        if decision.candidates is None or outcome.event is None:
+            return decision.graph_key
+        done = np.asarray(outcome.event.target, dtype=np.float64)
+        if np.linalg.norm(done - decision.target) <= 1e-6:
+            return decision.graph_key
+        dist = [float(np.linalg.norm(c.target - done)) for c in decision.candidates]
+        return decision.candidates[int(np.argmin(dist))].key
+
+    def _decide(self, step: int, scene: PerceivedScene, entry: QueueEntry, weights: Any,
+                obs: Observation | None = None) -> Decision:
+        """Choose with ``weights`` (the estimator's acting weights)."""
+        if self.config.action_space is ActionSpace.CANDIDATES:
+            assert obs is not None
+            return self._decide_candidate(step, scene, obs, weights)
         graph = entry.graph
         vpos = graph.max_degree_vertex()
         feats = None
@@ -264,24 +325,69 @@ class OnlineLoop:
         return observed_reward(expected, norm_before, norm_after, reading=cfg.reward,
                                beta=cfg.beta, eps=cfg.eps, baseline=baseline)
 
+    def _executed_candidate(self, decision: Decision, executed: int) -> int:
+        """Index of the executed candidate: the chosen one, or (replay of another choice) the
+        candidate of the executed primitive nearest the chosen target; -1 when none."""
+        assert decision.candidates is not None
+        if executed == decision.action:
+            return decision.chosen
+        same = [i for i, c in enumerate(decision.candidates) if c.action == executed]
+        if not same:
+            return -1
+        return min(same, key=lambda i: float(np.linalg.norm(decision.candidates[i].target
+                                                            - decision.target)))
+
+    def _policy_inputs(self, decision: Decision, executed: int
+                       ) -> tuple[np.ndarray, np.ndarray, int, np.ndarray | None] | None:
+        """(augmented features, probabilities, executed index, weight row per candidate) of
+        the distribution the action was drawn from, in either action space; None when the
+        features are missing."""
+        cfg = self.config
+        if decision.candidates is not None:
+            if decision.candidate_features is None or decision.candidate_probabilities is None:
+                return None
+            k = self._executed_candidate(decision, executed)
+            if k < 0:
+                return None
+            z = augmented(self.weights, decision.candidate_features, cfg.bias_feature)
+            rows = np.array([c.action for c in decision.candidates], dtype=np.int64)
+            return z, np.asarray(decision.candidate_probabilities, dtype=np.float64), k, rows
+        if decision.features is None:
+            return None
+        return (augmented(self.weights, decision.features, cfg.bias_feature),
+                decision.probabilities, executed, None)
+
     def _update_weights(self, decision: Decision, executed: int, reward: Reward,
                         readings: dict[str, float], label: int | None) -> dict[str, Any]:
         """The estimator's step on the weights; returns the log entry (``delta_norm`` = the
         change of ``[W | b]``, ``label_cosine``: cosine of that change with the direction that
-        raises the executed action's ground-truth label, when the source knows it)."""
-        if not self.adapt or decision.features is None:
+        raises the true label: the expected counterfactual label over the candidates when the
+        decision carries them, else the executed action's ground-truth label)."""
+        if not self.adapt:
+            return {"delta_norm": 0.0}
+        inputs = self._policy_inputs(decision, executed)
+        if inputs is None:
             return {"delta_norm": 0.0}
         cfg = self.config
-        z = augmented(self.weights, decision.features, cfg.bias_feature)
-        data = StepData(z=z, probabilities=decision.probabilities, executed=executed,
-                        row=executed, observed_return=cfg.beta * readings[cfg.return_reading],
-                        paper_difference=reward.return_difference)
+        z, probs, k, rows = inputs
+        data = StepData(z=z, probabilities=probs, executed=k, row=executed,
+                        observed_return=cfg.beta * readings[cfg.return_reading],
+                        paper_difference=reward.return_difference, rows=rows)
         up = self.estimator.update(self.weights, data)
         self.weights = up.weights
         info = {**up.info, "delta_norm": float(np.linalg.norm(up.delta))}
-        if label is not None and label >= 0:
-            d = label_direction(z, decision.probabilities, executed, label, cfg.temperature)
+        n_actions = len(PRIMITIVES)
+        if decision.effects is not None and rows is not None:
+            labels = np.array([int(e.label) for e in decision.effects], dtype=np.float64)
+            d = expected_label_direction(z, probs, labels, cfg.temperature, rows=rows,
+                                         n_actions=n_actions)
             info["label_cosine"] = cosine(up.delta, d)
+            info["label_source"] = "counterfactual"
+        elif label is not None and label >= 0:
+            d = label_direction(z, probs, k, label, cfg.temperature, rows=rows,
+                                n_actions=n_actions)
+            info["label_cosine"] = cosine(up.delta, d)
+            info["label_source"] = "executed"
         return info
 
     def _reference_choice(self, decision: Decision, state: Any, graph: SceneGraph
@@ -290,6 +396,13 @@ class OnlineLoop:
         total variation between the two policies at this state)."""
         rng = np.random.Generator(type(self.rng.bit_generator)())
         rng.bit_generator.state = state
+        if decision.candidates is not None:
+            index, probs = self.chooser.choose_candidate(
+                decision.candidate_features, decision.candidates, rng,
+                weights=self.reference_weights, effects=decision.effects)
+            acting = np.asarray(decision.candidate_probabilities)
+            tv = 0.5 * float(np.abs(np.asarray(probs) - acting).sum())
+            return index != decision.chosen, tv
         action, probs = self.chooser.choose(decision.features, rng,
                                             weights=self.reference_weights, graph=graph,
                                             vertex=decision.vertex)
@@ -347,10 +460,15 @@ class OnlineLoop:
             acting = (self.estimator.acting_weights(self.weights, self.rng) if self.adapt
                       else self.weights)
             rng_state = self.rng.bit_generator.state
-            decision = self._decide(step, scene, entry, acting)
+            decision = self._decide(step, scene, entry, acting, obs)
             dw = self.estimator.after_decision(self.rng) if self.adapt else None
             timings["choose"] = (time.perf_counter() - t) * 1e3
+            if decision.effects is not None:  # the oracle's simulation is not the policy's cost
+                timings["choose"] -= self._oracle_ms
+                timings["counterfactual"] = self._oracle_ms
             outcome = source.act(decision)
+            acted = self.queue.get(self._acted_key(decision, outcome))
+            entry = acted if acted is not None else entry
             t = time.perf_counter()
             observed = self.backend.perceive(outcome.after)
             timings["perceive"] = (time.perf_counter() - t) * 1e3
@@ -383,7 +501,9 @@ class OnlineLoop:
                 motion_scale_px=cfg.motion_scale_px, eps=cfg.eps)
             label = int(outcome.event.label) if outcome.event is not None else None
             diag: dict[str, Any] = {}
-            if self.adapt and decision.features is not None:
+            has_features = (decision.features is not None
+                            or decision.candidate_features is not None)
+            if self.adapt and has_features:
                 changed_choice, tv = self._reference_choice(decision, rng_state, entry.graph)
                 diag = {"decision_changed": changed_choice, "policy_tv": tv}
             if entry.key in assoc.changed:
@@ -391,6 +511,11 @@ class OnlineLoop:
             else:
                 unchanged = (len(children) == 1 and abs(norm_after - norm_before) < cfg.eps
                              and len(children[0].graph.edges) == n_edges)
+            if cfg.action_space is ActionSpace.CANDIDATES:
+                if len(children) != 1 or any(assoc.changed.values()):
+                    self._no_effect.clear()  # the scene changed: everything may work again
+                if unchanged or not outcome.success:
+                    self._no_effect.add((entry.key, executed))
             if outcome.success:
                 update = self._update_weights(decision, executed, reward, readings, label)
                 if unchanged and self.queue.in_queue(children[0].key):
@@ -441,6 +566,17 @@ class OnlineLoop:
                                  if self.weights is not None else []),
                 "timings_ms": {k: round(v, 3) for k, v in timings.items()},
             }
+            if decision.candidates is not None:
+                record["candidates"] = {
+                    "count": len(decision.candidates),
+                    "reachable": int(sum(c.reachable for c in decision.candidates)),
+                    "locations": len({id(c.location) for c in decision.candidates}),
+                    "chosen": decision.chosen,
+                    "chosen_queued": bool(decision.candidates[decision.chosen].location.queued),
+                }
+                if decision.effects is not None:
+                    record["candidates"]["chosen_label"] = int(decision.effects[decision.chosen].label)
+                    record["candidates"]["good"] = int(sum(e.label for e in decision.effects))
             if outcome.event is not None:
                 record["recorded_probabilities"] = [float(p) for p in outcome.event.probabilities]
             if self.evaluate:

@@ -160,3 +160,27 @@ def test_label_direction_and_theta_round_trip() -> None:
     t = get_theta(w)
     assert t.shape == (A, D + 1)
     np.testing.assert_array_equal(get_theta(with_theta(w, t)), t)
+
+
+def test_expected_label_direction_is_the_gradient_of_the_expected_label() -> None:
+    rng = np.random.default_rng(8)
+    Z = np.concatenate([rng.normal(size=(6, D)), np.ones((6, 1))], axis=1)
+    rows = np.array([0, 1, 1, 2, 3, 4])
+    y = np.array([1.0, 0.0, 1.0, 0.0, 0.0, 1.0])
+    theta = rng.normal(size=(A, D + 1))
+
+    def expected(t: np.ndarray) -> float:
+        p = softmax(np.array([t[r] @ Z[c] for c, r in enumerate(rows)]))
+        return float(p @ y)
+
+    p = softmax(np.array([theta[r] @ Z[c] for c, r in enumerate(rows)]))
+    from interseg_cli.online.estimator import expected_label_direction
+
+    d = expected_label_direction(Z, p, y, 1.0, rows=rows, n_actions=A)
+    num = np.zeros_like(theta)
+    for i in range(A):
+        for j in range(D + 1):
+            e = np.zeros_like(theta)
+            e[i, j] = 1e-6
+            num[i, j] = (expected(theta + e) - expected(theta - e)) / 2e-6
+    np.testing.assert_allclose(d, num, atol=1e-6)
