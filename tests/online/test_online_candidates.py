@@ -158,3 +158,35 @@ def test_a_candidate_that_changed_nothing_is_not_offered_again_until_the_scene_c
                 no_effect.add((s["graph"], s["executed"]))
                 blocked_some = True
     assert blocked_some
+
+
+class CopyWeights(Weights):
+    def copy(self) -> "CopyWeights":
+        return CopyWeights(self.W.copy(), self.b.copy())
+
+
+def test_online_update_in_the_candidate_space_uses_the_candidates_and_their_labels() -> None:
+    """The natural estimator's score runs over every candidate (its rows by primitive), and with
+    counterfactual effects the update's cosine is measured against the expected-label
+    direction; pgpe acts with perturbed weights in this space too."""
+    from interseg_cli.online.config import Estimator
+
+    def oracle(obs, candidates):
+        return [Effect(int(c.primitive == "push_left")) for c in candidates]
+
+    w0 = CopyWeights(weights().W * 0.1, np.zeros(len(PRIMITIVES)))
+    for kind in ("natural", "pgpe", "paper"):
+        cfg = OnlineConfig(action_space=ActionSpace.CANDIDATES, max_actions=5, patience=10,
+                           estimator=Estimator(kind), return_reading="norm_drop", alpha=0.5)
+        robot = FakeRobot(make_world([[1, 2, 3, 4], [5, 6, 7]]))
+        loop = OnlineLoop(CandidateBackend(robot.states), MaxEntChooser(mode="sample"), w0, cfg,
+                          adapt=True, seed=3, oracle=oracle)
+        res = loop.run(RobotSource(robot, policy="maxent"))
+        ups = [s["update"] for s in res.steps if s["success"]]
+        assert ups and all(u["estimator"] == kind for u in ups)
+        assert not np.allclose(res.weights.W, w0.W), kind
+        cos = [u["label_cosine"] for u in ups if u.get("label_cosine") is not None]
+        assert cos and all(u.get("label_source") == "counterfactual" for u in ups
+                           if u.get("label_cosine") is not None)
+        assert all(-1.0 <= c <= 1.0 for c in cos)
+        assert all("decision_changed" in s["diagnostics"] for s in res.steps)
