@@ -61,21 +61,22 @@ def _weights(path: Path) -> Path:
 def run(quick: bool = False) -> dict:
     os.environ.setdefault("MUJOCO_GL", "egl")
     from interseg_cli.online.backend import PerceptionBackend
-    from interseg_cli.online.config import load_online_config
+    from interseg_cli.jobs.pipeline import PipelineConfig
+    from interseg_cli.online.config import OnlineConfig
     from interseg_cli.jobs.drive import as_recorded, drive_online
     from interseg_cli.perception.pipeline import perceive
     from interseg_cli.robot.sim_robot import SimRobot
 
     n_steps = 2 if quick else 6
     backend = PerceptionBackend()
-    cfg = replace(load_online_config(), patience=n_steps + 1, max_actions_per_graph=n_steps + 1)
+    cfg = replace(OnlineConfig(), patience=n_steps + 1, max_actions_per_graph=n_steps + 1)
     with tempfile.TemporaryDirectory() as tmp:
         wpath = _weights(Path(tmp) / "w.json")
         robot = _Keep(SimRobot(4242, objects=(5, 7)))
         try:
             rep = drive_online(robot.robot, policy="maxent", weights=wpath, adapt=True,
                                max_actions=n_steps, seed=1, episode=0, recorder=robot,
-                               config=cfg, backend=backend)
+                               pipeline=PipelineConfig(online=cfg), backend=backend)
         finally:
             robot.close()
     steps = rep["steps"]

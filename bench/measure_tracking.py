@@ -15,8 +15,8 @@ import time
 from dataclasses import replace
 
 from interseg_cli.eval.retention import sim_push_retention, summarise
-from interseg_cli.perception.config import load_perception_config
-from interseg_cli.sim.config import load_sim_config
+from interseg_cli.perception.config import PerceptionConfig
+from interseg_cli.sim.config import SimConfig
 
 
 def _parse(current: object, text: str) -> object:
@@ -38,10 +38,10 @@ def main() -> None:
     ap.add_argument("-v", action="store_true", help="print every scored action")
     a = ap.parse_args()
     os.environ.setdefault("MUJOCO_GL", "egl")
-    sim_cfg = load_sim_config()
+    sim_cfg = SimConfig()
     if a.record_rate:
         sim_cfg = replace(sim_cfg, record_rate=a.record_rate)
-    base = load_perception_config()
+    base = PerceptionConfig()
     pcfg = replace(base, **{k: _parse(getattr(base, k), v) for k, v in (kv.split("=", 1) for kv in a.set)})
     t0 = time.perf_counter()
     cases = sim_push_retention(range(a.first_seed, a.first_seed + a.seeds), actions=a.actions,

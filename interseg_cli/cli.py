@@ -24,6 +24,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "train_maxent",
     "replay_online",
     "evaluate",
+    "config",
 )
 
 app = typer.Typer(
@@ -55,12 +56,6 @@ def _register_all() -> None:
 
 
 _register_all()
-
-
-def fail(message: str, code: int = 2) -> typer.Exit:
-    """Print ``error: message`` on stderr and return the Exit to raise (code 2 = user error)."""
-    typer.echo(f"error: {message}", err=True)
-    return typer.Exit(code)
 
 
 def main() -> None:

@@ -1,7 +1,8 @@
-"""Pipeline configuration: TOML files under ``pipelines/`` loaded into frozen dataclasses.
+"""Reading pipeline TOMLs into frozen dataclasses, and the canonical hash of a configuration.
 
-Each layer defines its own frozen dataclass (``perception.config.PerceptionConfig`` ...) and loads
-its TOML table with :func:`section`; unknown keys and wrong types are reported with the TOML key.
+Each layer defines the frozen dataclass of its table (``perception.config.PerceptionConfig`` ...);
+``interseg_cli.jobs.pipeline`` assembles them into one ``PipelineConfig`` with :func:`from_dict`,
+which names the TOML key of any unknown key or wrong type.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from pathlib import Path
 from typing import Any, TypeVar
 
 from interseg_cli.errors import ConfigError
+from interseg_cli.jsonsafe import jsonable
 
 T = TypeVar("T")
 
@@ -113,16 +115,8 @@ def from_dict(cls: type[T], data: dict[str, Any], prefix: str = "") -> T:
         raise ConfigError(f"config [{prefix}]: {err}") from err
 
 
-def section(cls: type[T], name: str, path: str | Path | None = None) -> T:
-    """Load TOML table ``name`` (dotted for nested tables) of a pipeline file into ``cls``."""
-    data: Any = load_toml(path)
-    for part in name.split("."):
-        data = data.get(part, {}) if isinstance(data, dict) else {}
-    return from_dict(cls, data, prefix=name)
-
-
-def config_hash(obj: Any) -> str:
-    """Short stable hash of a (dataclass) config, written into artifacts."""
-    payload = dataclasses.asdict(obj) if dataclasses.is_dataclass(obj) else obj
-    blob = json.dumps(payload, sort_keys=True, default=str).encode()
-    return hashlib.sha256(blob).hexdigest()[:16]
+def canonical_hash(data: Any) -> str:
+    """sha256 (hex) of ``data`` as canonical JSON: dataclasses as dicts, sorted keys, no
+    whitespace, JSON-safe values (enums by value, tuples as lists)."""
+    blob = json.dumps(jsonable(data), sort_keys=True, separators=(",", ":"), allow_nan=False)
+    return hashlib.sha256(blob.encode()).hexdigest()

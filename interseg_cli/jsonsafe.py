@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import enum
 import math
 from pathlib import Path
@@ -13,7 +14,9 @@ import numpy as np
 def jsonable(obj: Any) -> Any:
     """Copy of ``obj`` that ``json.dumps`` accepts and reads back the same: numpy scalars and
     arrays -> Python numbers and lists, NaN/inf -> None (JSON has no NaN), enums -> their value,
-    paths -> str; dict keys become strings."""
+    paths -> str, dataclass instances -> dicts; dict keys become strings."""
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        return jsonable(dataclasses.asdict(obj))
     if isinstance(obj, dict):
         return {str(k): jsonable(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):

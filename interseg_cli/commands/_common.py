@@ -1,14 +1,17 @@
-"""Helpers shared by the command modules: the one place that turns errors into ``error: ...``."""
+"""Helpers shared by the command modules: the one place that turns errors into ``error: ...``,
+the ``--config``/``--set`` options every command takes, and ``warning: ...`` lines."""
 
 from __future__ import annotations
 
 import functools
 from collections.abc import Callable
-from typing import Any, TypeVar
+from pathlib import Path
+from typing import Annotated, Any, Optional, TypeVar
 
 import typer
 
 from interseg_cli.errors import InterSegError
+from interseg_cli.jobs.pipeline import PipelineConfig, load_pipeline
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -25,3 +28,20 @@ def user_errors(fn: F) -> F:
             raise typer.Exit(2) from None
 
     return wrapper  # type: ignore[return-value]
+
+
+ConfigOption = Annotated[Optional[Path], typer.Option(
+    "--config", help="Pipeline TOML (default: pipelines/default.toml).")]
+SetOption = Annotated[Optional[list[str]], typer.Option(
+    "--set", help="Override one config key, TABLE.KEY=VALUE (e.g. sim.friction=0.5); repeatable.")]
+
+
+def pipeline_config(config: Path | None, overrides: list[str] | None) -> PipelineConfig:
+    """The effective pipeline config of a command: ``--config`` (or the default) + ``--set``."""
+    return load_pipeline(config, overrides or ())
+
+
+def print_warnings(lines: list[str] | None) -> None:
+    """Print each warning of a job as one ``warning: ...`` line on stderr."""
+    for line in lines or ():
+        typer.echo(f"warning: {line}", err=True)

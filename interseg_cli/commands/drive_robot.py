@@ -19,8 +19,9 @@ from typing import Annotated, Any, Optional
 import typer
 
 from interseg_cli.atomic import atomic_path
-from interseg_cli.commands._common import user_errors
+from interseg_cli.commands._common import ConfigOption, SetOption, pipeline_config, print_warnings, user_errors
 from interseg_cli.errors import ConfigError, RobotError
+from interseg_cli.jobs.pipeline import PipelineConfig
 from interseg_cli.seeds import derive_seed, derived_rng
 
 POLICIES = ("expert", "random", "heuristic", "maxent", "svm")
@@ -43,14 +44,6 @@ def episode_seed(seed: int, k: int) -> int:
     return derive_seed(seed, k)
 
 
-def _online_driver(policy: str) -> Any:
-    try:
-        from interseg_cli.jobs.drive import drive_online
-    except ImportError as err:
-        raise RobotError(f"policy {policy} is not available yet ({err})") from err
-    return drive_online
-
-
 def run_episodes(
     *,
     policy: str,
@@ -67,17 +60,18 @@ def run_episodes(
     cloud: bool = False,
     bumblebee: bool = True,
     motion_frames: bool = True,
-    pipeline: Path | None = None,
+    pipeline: PipelineConfig | None = None,
+    allow_config_mismatch: bool = False,
     progress: Any = None,
 ) -> dict[str, Any]:
-    """Run ``episodes`` episodes and return the report (see docs/cli/drive-robot.md)."""
-    import numpy as np
+    """Run ``episodes`` episodes under ``pipeline`` and return the report (see
+    docs/cli/drive-robot.md)."""
 
     from interseg_cli import __version__
-    from interseg_cli.config import config_hash
+    from interseg_cli.config import canonical_hash
+    from interseg_cli.jobs.drive import drive_online
     from interseg_cli.robot.recording import RecordingRobot
     from interseg_cli.robot.sim_robot import SimRobot
-    from interseg_cli.sim.config import load_sim_config
     from interseg_cli.robot.demonstration import make_policy, run_demo_episode
 
     if policy not in POLICIES:
@@ -86,12 +80,13 @@ def run_episodes(
         raise ConfigError("--episodes must be >= 1 and --max-actions >= 0")
     if record is not None and record.suffix not in (".mcap", ".bag"):
         raise ConfigError(f"--record {record}: must end in .mcap or .bag")
-    driver = _online_driver(policy) if policy in ("heuristic", "maxent", "svm") else None
+    pipeline = pipeline if pipeline is not None else PipelineConfig()
+    online = policy in ("heuristic", "maxent", "svm")
     if policy in ("maxent", "svm") and weights is None:
         raise ConfigError(f"--policy {policy} needs --weights W.json (from `interseg train-maxent`)")
     if weights is not None and not weights.exists():
         raise ConfigError(f"--weights {weights}: file does not exist")
-    cfg = load_sim_config(pipeline)
+    cfg = pipeline.sim
     if not motion_frames:
         from dataclasses import replace
 
@@ -100,7 +95,9 @@ def run_episodes(
 
     def open_writer(path: Path) -> RecordingWriter:
         # ROS1 bags have no zstd chunks: lz4 keeps them a fraction of the raw size
-        return RecordingWriter(path, compression="lz4" if path.suffix == ".bag" else "zstd")
+        return RecordingWriter(path, compression="lz4" if path.suffix == ".bag" else "zstd",
+                               metadata={"pipeline_hash": pipeline.hash(),
+                                         "pipeline": pipeline.to_toml()})
 
     shared = open_writer(record) if record is not None else None
     reports: list[dict[str, Any]] = []
@@ -119,9 +116,11 @@ def run_episodes(
             ep_rrd = rrd if (rrd is None or episodes == 1) else rrd.with_name(f"{rrd.stem}_{k}{rrd.suffix}")
             step_task = progress.add_task(f"episode {k}", total=max_actions) if progress is not None else None
             try:
-                if driver is not None:
-                    rep = driver(robot, policy=policy, weights=weights, adapt=adapt, max_actions=max_actions,
-                                 seed=s, episode=k, recorder=recorder, rrd=ep_rrd)
+                if online:
+                    rep = drive_online(robot, policy=policy, weights=weights, adapt=adapt,
+                                       max_actions=max_actions, seed=s, episode=k, recorder=recorder,
+                                       rrd=ep_rrd, pipeline=pipeline,
+                                       allow_config_mismatch=allow_config_mismatch)
                 else:
                     rng = derived_rng(seed, k, 1)
                     viz = None
@@ -170,7 +169,9 @@ def run_episodes(
         "objects": list(objects if objects is not None else cfg.objects),
         "max_actions": max_actions,
         "noise": noise,
-        "sim_config_hash": config_hash(cfg),
+        "sim_config_hash": canonical_hash(cfg),
+        "pipeline_hash": pipeline.hash(),
+        "warnings": sorted({w for r in reports for w in r.get("warnings", [])}),
         "recordings": files,
         "episodes": reports,
         "summary": {
@@ -206,7 +207,11 @@ def drive_robot_cmd(
     no_bumblebee: Annotated[bool, typer.Option("--no-bumblebee", help="Do not record the Bumblebee2.")] = False,
     no_motion_frames: Annotated[bool, typer.Option(
         "--no-motion-frames", help="Record only the settled views, no 10 Hz frames during primitives.")] = False,
-    config: Annotated[Optional[Path], typer.Option("--config", help="Pipeline TOML (its \\[sim] table).")] = None,
+    config: ConfigOption = None,
+    sets: SetOption = None,
+    allow_config_mismatch: Annotated[bool, typer.Option(
+        "--allow-config-mismatch", help="Apply weights trained under another perception/features "
+                                        "config (a warning instead of an error).")] = False,
 ) -> None:
     """Run simulated episodes with a policy, record them, print a summary."""
     from rich.console import Console
@@ -226,8 +231,10 @@ def drive_robot_cmd(
             policy=policy, episodes=episodes, seed=seed, objects=lo_hi, max_actions=max_actions,
             record_dir=record_dir, record=record, rrd=rrd, weights=weights, adapt=not no_adapt,
             noise=not no_noise, cloud=cloud, bumblebee=not no_bumblebee, motion_frames=not no_motion_frames,
-            pipeline=config, progress=progress,
+            pipeline=pipeline_config(config, sets), allow_config_mismatch=allow_config_mismatch,
+            progress=progress,
         )
+    print_warnings(result["warnings"])
     if report is not None:
         with atomic_path(report) as tmp:
             tmp.write_text(json.dumps(result, indent=2, default=float))

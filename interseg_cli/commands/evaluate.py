@@ -10,7 +10,7 @@ from typing import Annotated, Optional
 
 import typer
 
-from interseg_cli.commands._common import user_errors
+from interseg_cli.commands._common import ConfigOption, SetOption, pipeline_config, print_warnings, user_errors
 from interseg_cli.errors import ConfigError
 
 
@@ -32,8 +32,11 @@ def evaluate_cmd(
     train_episodes: Annotated[int, typer.Option(
         "--train-episodes", help="Demonstration episodes when training the weights here.")] = 12,
     no_noise: Annotated[bool, typer.Option("--no-noise", help="Ideal depth (no sensor noise).")] = False,
-    config: Annotated[Optional[Path], typer.Option(
-        "--config", help="Pipeline TOML for the online loop and perception (default: pipelines/default.toml).")] = None,
+    config: ConfigOption = None,
+    sets: SetOption = None,
+    allow_config_mismatch: Annotated[bool, typer.Option(
+        "--allow-config-mismatch", help="Apply --weights/--svm-weights trained under another "
+                                        "perception/features config (a warning, not an error).")] = False,
     fresh: Annotated[bool, typer.Option(
         "--fresh", help="Start over: delete the episodes and training already in --out.")] = False,
 ) -> None:
@@ -45,6 +48,8 @@ def evaluate_cmd(
 
     from interseg_cli.commands.drive_robot import parse_objects
     from interseg_cli.jobs import study as ex
+    from interseg_cli.jobs.drive import check_weights_config
+    from interseg_cli.learning.weights import load_weights
     from interseg_cli.eval import report as rp
 
     if episodes < 1 or jobs < 1 or max_actions < 1:
@@ -54,26 +59,31 @@ def evaluate_cmd(
     for flag, p in (("--weights", weights), ("--svm-weights", svm_weights), ("--config", config)):
         if p is not None and not p.exists():
             raise ConfigError(f"{flag} {p}: file does not exist")
+    pipe = pipeline_config(config, sets)
+    for p in (weights, svm_weights):
+        if p is not None:
+            print_warnings(check_weights_config(load_weights(p), pipe, str(p), allow_config_mismatch))
     err = Console(stderr=True)
     asked = ex.job_settings(episodes=episodes, policies=names, objects=lo_hi, seed=seed,
                             max_actions=max_actions, weights=str(weights) if weights else None,
                             svm_weights=str(svm_weights) if svm_weights else None,
                             noise=not no_noise, config=str(config) if config else None,
-                            train_episodes=train_episodes)
-    ex.claim_study_dir(out, ex.study_manifest(asked, config), fresh=fresh)
+                            set=list(sets or []), train_episodes=train_episodes)
+    ex.claim_study_dir(out, ex.study_manifest(asked, pipe), fresh=fresh)
     t0 = time.perf_counter()
     need_me = any(p in ex.NEEDS_MAXENT for p in names) and weights is None
     need_svm = any(p in ex.NEEDS_SVM for p in names) and svm_weights is None
     if need_me or need_svm:
         err.print(f"evaluate: training weights on {train_episodes} demonstration episodes")
         me, sv = ex.train_weights(out, episodes=train_episodes, seed=seed, objects=lo_hi,
-                                  max_actions=max_actions, log=lambda s: err.print(s, style="dim"))
+                                  max_actions=max_actions, pipeline=pipe,
+                                  log=lambda s: err.print(s, style="dim"))
         weights = weights or me
         svm_weights = svm_weights or sv
     plan = ex.plan_jobs(names, episodes, seed=seed, objects=lo_hi, max_actions=max_actions,
                         weights=str(weights) if weights else None,
                         svm_weights=str(svm_weights) if svm_weights else None, noise=not no_noise,
-                        pipeline=str(config) if config else None)
+                        pipeline=pipe, allow_config_mismatch=allow_config_mismatch)
     with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
                   TimeElapsedColumn(), TimeRemainingColumn(), console=err) as progress:
         task = progress.add_task("episodes", total=len(plan))
@@ -82,7 +92,8 @@ def evaluate_cmd(
     settings = ex.job_settings(episodes=episodes, policies=names, objects=lo_hi, seed=seed,
                                max_actions=max_actions, weights=str(weights) if weights else None,
                                svm_weights=str(svm_weights) if svm_weights else None,
-                               noise=not no_noise, config=str(config) if config else None)
+                               noise=not no_noise, config=str(config) if config else None,
+                               set=list(sets or []), pipeline_hash=pipe.hash())
     rp.write_results(rows, out, settings)
     summary = rp.summarize(rows, names, max_actions=max_actions)
     rp.write_summary(out, summary, settings)

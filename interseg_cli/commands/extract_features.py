@@ -8,7 +8,7 @@ from typing import Annotated, Optional
 import typer
 
 from interseg_cli.atomic import atomic_path
-from interseg_cli.commands._common import user_errors
+from interseg_cli.commands._common import ConfigOption, SetOption, pipeline_config, user_errors
 
 
 def register(app: typer.Typer) -> None:
@@ -19,7 +19,8 @@ def register(app: typer.Typer) -> None:
 def extract_features(
     paths: Annotated[list[Path], typer.Argument(help="Recordings (.bag, ROS2 bag folders, .mcap).")],
     out: Annotated[Path, typer.Option("--out", help="Output features table (Parquet).")],
-    config: Annotated[Optional[Path], typer.Option("--config", help="Pipeline TOML (default: pipelines/default.toml).")] = None,
+    config: ConfigOption = None,
+    sets: SetOption = None,
     textons: Annotated[Optional[Path], typer.Option("--textons", help="Texton codebook JSON (default: the shipped one).")] = None,
     fit_textons: Annotated[Optional[Path], typer.Option("--fit-textons", help="Fit a codebook on these recordings, save it here and use it.")] = None,
     jobs: Annotated[int, typer.Option("--jobs", min=1, help="Worker processes (one recording each).")] = 1,
@@ -33,18 +34,14 @@ def extract_features(
     from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-    from interseg_cli.config import load_toml
     from interseg_cli.errors import FeatureError, RecordingError
-    from interseg_cli.features.config import FeatureConfig
     from interseg_cli.features.job import JobSettings, fit_codebook_from_recordings, job_meta, run_pool
     from interseg_cli.features.table import read_meta, read_rows, rows_to_table, write_table
     from interseg_cli.features.textons import TextonCodebook
-    from interseg_cli.perception.config import load_perception_config
 
     console = Console(stderr=True)
-    fcfg = FeatureConfig.load(config)
-    pipeline = load_toml(config)
-    pcfg = load_perception_config(config)
+    pipe = pipeline_config(config, sets)
+    fcfg, pcfg = pipe.features, pipe.perception
     book = TextonCodebook.load(textons) if textons is not None else TextonCodebook.default()
     names: list[str] = []
     for p in paths:
@@ -53,7 +50,7 @@ def extract_features(
         if str(p) not in names:
             names.append(str(p))
     settings = JobSettings(features=fcfg, codebook=book, perception=pcfg, recover=recover,
-                           pipeline=None if config is None else str(config))
+                           profile=pipe.profile, sync=pipe.sync)
     if fit_textons is not None:
         book = fit_codebook_from_recordings(names, settings, seed=0)
         with atomic_path(fit_textons, suffix=".json") as tmp:
@@ -62,7 +59,7 @@ def extract_features(
         settings = dataclasses.replace(settings, codebook=book)
     if book.k != fcfg.texton_k:
         raise FeatureError(f"texton codebook {book.id} has k={book.k} but features.texton_k is {fcfg.texton_k}")
-    meta = job_meta(settings, pipeline)
+    meta = job_meta(settings, {"pipeline": pipe.to_dict(), "pipeline_hash": pipe.hash()})
     existing: list[dict] = []
     if out.exists() and not force:
         old, _ = read_meta(out)

@@ -9,7 +9,7 @@ from typing import Annotated, Any, Optional
 
 import typer
 
-from interseg_cli.commands._common import user_errors
+from interseg_cli.commands._common import ConfigOption, SetOption, pipeline_config, user_errors
 
 
 @user_errors
@@ -21,8 +21,8 @@ def inspect_cmd(
                           "(default: `profile` of the pipeline TOML, xtion_openni2).")] = None,
     recover: Annotated[bool, typer.Option(
         "--recover", help="Read the complete messages of a truncated recording.")] = False,
-    config: Annotated[Optional[Path], typer.Option(
-        "--config", help="Pipeline TOML: its `profile` and [sync] tolerances.")] = None,
+    config: ConfigOption = None,
+    sets: SetOption = None,
     check: Annotated[bool, typer.Option(
         "--check", help="Decode every message; the first one that cannot be decoded is an error.")] = False,
 ) -> None:
@@ -32,12 +32,10 @@ def inspect_cmd(
     from interseg_cli.io.profile import load_profile
     from interseg_cli.io.reader import TruncationWarning, open_recording
     from interseg_cli.io.summary import summarize
-    from interseg_cli.io.sync import load_sync_config
 
-    from interseg_cli.config import load_toml
-
-    prof = load_profile(profile or load_toml(config).get("profile"))
-    sync = load_sync_config(config)
+    pipe = pipeline_config(config, sets)
+    prof = load_profile(profile or pipe.profile)
+    sync = pipe.sync
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", TruncationWarning)
         rec = open_recording(path, recover=recover)

@@ -9,7 +9,7 @@ from typing import Annotated, Optional
 
 import typer
 
-from interseg_cli.commands._common import user_errors
+from interseg_cli.commands._common import ConfigOption, SetOption, pipeline_config, user_errors
 from interseg_cli.errors import LearningError
 
 
@@ -41,8 +41,8 @@ def label_cmd(
         "--interactive", help="Show before/after images and ask good/bad/skip/quit.")] = False,
     overwrite: Annotated[bool, typer.Option(
         "--overwrite", help="Replace existing labels (default: keep them).")] = False,
-    config: Annotated[Optional[Path], typer.Option(
-        "--config", help="Pipeline TOML (default pipelines/default.toml).")] = None,
+    config: ConfigOption = None,
+    sets: SetOption = None,
     review_dir: Annotated[Optional[Path], typer.Option(
         "--review-dir", help="Where --interactive writes images (default OUT's name + .review/).")] = None,
     no_rrd: Annotated[bool, typer.Option("--no-rrd", help="--interactive: PNGs only.")] = False,
@@ -52,7 +52,6 @@ def label_cmd(
     from rich.table import Table
 
     from interseg_cli.learning import labels as lab
-    from interseg_cli.learning.config import load_labels_config
     from interseg_cli.learning.table import read_table, with_labels, write_table
 
     modes = [m for m, on in (("--from-ground-truth", from_ground_truth), ("--from-reward", from_reward),
@@ -60,6 +59,7 @@ def label_cmd(
     if len(modes) != 1:
         raise LearningError("give exactly one of --from-ground-truth, --from-reward, --from-csv "
                             f"FILE, --interactive (got {', '.join(modes) or 'none'})")
+    pipe = pipeline_config(config, sets)
     console = Console(width=120)
     table = read_table(features)
     if interactive and out.exists() and out.resolve() != features.resolve():
@@ -75,14 +75,15 @@ def label_cmd(
     if from_ground_truth:
         after = lab.label_from_ground_truth(before, overwrite=overwrite)
     elif from_reward:
-        after = lab.label_from_reward(before, load_labels_config(config), overwrite=overwrite)
+        after = lab.label_from_reward(before, pipe.labels, overwrite=overwrite)
     elif from_csv is not None:
         after, unmatched = lab.label_from_csv(before, from_csv, overwrite=overwrite)
     else:
+        from interseg_cli.io.profile import load_profile
         from interseg_cli.learning.interactive import episode_frames, interactive_label
 
         rdir = review_dir or out.with_name(out.stem + ".review")
-        after, s = interactive_label(before, out, ask=_ask, frames=episode_frames(),
+        after, s = interactive_label(before, out, ask=_ask, frames=episode_frames(load_profile(pipe.profile), pipe.sync),
                                      review_dir=rdir, overwrite=overwrite, rrd=not no_rrd,
                                      echo=typer.echo)
         typer.echo(f"answered good {s.good}, bad {s.bad}, skip {s.skipped}; {s.pending} pending"
@@ -97,7 +98,7 @@ def label_cmd(
         for row in unmatched:
             typer.echo(f"  line {row['line']}: {row.get('recording')} step {row.get('step')}")
     if from_reward:
-        agr = lab.agreement(lab.reward_labels(after, load_labels_config(config)),
+        agr = lab.agreement(lab.reward_labels(after, pipe.labels),
                             lab.ground_truth_labels(after))
         if agr["rows"]:
             t = Table(title="reward labels vs ground truth")

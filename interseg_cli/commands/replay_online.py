@@ -9,7 +9,7 @@ from typing import Annotated, Any, Optional
 
 import typer
 
-from interseg_cli.commands._common import user_errors
+from interseg_cli.commands._common import ConfigOption, SetOption, pipeline_config, print_warnings, user_errors
 
 
 def summary_lines(report: dict[str, Any]) -> list[str]:
@@ -43,8 +43,11 @@ def replay_cmd(
     report: Annotated[Optional[Path], typer.Option("--report", help="Write the JSON report here.")] = None,
     no_adapt: Annotated[bool, typer.Option("--no-adapt", help="Keep the weights fixed (no feature-gradient update).")] = False,
     seed: Annotated[int, typer.Option("--seed", help="Seed of the policy's sampling and exploration.")] = 0,
-    config: Annotated[Optional[Path], typer.Option(
-        "--config", help="Pipeline TOML (default pipelines/default.toml).")] = None,
+    config: ConfigOption = None,
+    sets: SetOption = None,
+    allow_config_mismatch: Annotated[bool, typer.Option(
+        "--allow-config-mismatch", help="Apply weights trained under another perception/features "
+                                        "config (a warning instead of an error).")] = False,
 ) -> None:
     """Replay a recorded episode through the online loop and report its decisions."""
     from interseg_cli.errors import RecordingError
@@ -56,7 +59,9 @@ def replay_cmd(
     if rrd is not None and rrd.suffix != ".rrd":
         raise RecordingError(f"--rrd {rrd}: the Rerun log's name must end in .rrd")
     out = replay_online(recording, weights=weights, adapt=not no_adapt, seed=seed, rrd=rrd,
-                        pipeline=config)
+                        pipeline=pipeline_config(config, sets),
+                        allow_config_mismatch=allow_config_mismatch)
+    print_warnings(out.get("warnings"))
     if report is not None:
         write_report(out, report)
     for line in summary_lines(out):

@@ -12,11 +12,12 @@ from typing import Annotated, Any, Optional
 
 import typer
 
-from interseg_cli.commands._common import user_errors
+from interseg_cli.commands._common import ConfigOption, SetOption, pipeline_config, user_errors
 from interseg_cli.errors import InterSegError, RecordingError
+from interseg_cli.jobs.pipeline import PipelineConfig
 
 
-def _load_observation(path: Path, frame: int) -> Any:
+def _load_observation(path: Path, frame: int, pipeline: PipelineConfig) -> Any:
     from interseg_cli.perception.realrgbd import load_rgbd_folder
 
     if not path.exists():
@@ -25,11 +26,10 @@ def _load_observation(path: Path, frame: int) -> Any:
         if frame != 0:
             raise InterSegError(f"--frame {frame}: {path} is a single RGB-D frame (use --frame 0)")
         return load_rgbd_folder(path)
-    try:
-        from interseg_cli.io.episode import load_episode
-    except ModuleNotFoundError as err:
-        raise RecordingError(f"{path}: reading recordings needs interseg_cli.io.episode, not installed: {err}") from err
-    episode = load_episode(path)
+    from interseg_cli.io.episode import load_episode
+    from interseg_cli.io.profile import load_profile
+
+    episode = load_episode(path, profile=load_profile(pipeline.profile), sync=pipeline.sync)
     n = len(episode.observations)
     if n == 0:
         raise RecordingError(f"{path}: the recording holds no synchronised RGB-D observation")
@@ -66,16 +66,17 @@ def register(app: typer.Typer) -> None:
         frame: Annotated[int, typer.Option("--frame", help="Observation index in the recording.")] = 0,
         as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
         rrd: Annotated[Optional[Path], typer.Option("--rrd", help="Also write a Rerun .rrd log.")] = None,
-        config: Annotated[Optional[Path], typer.Option("--config", help="Pipeline TOML ([perception]).")] = None,
+        config: ConfigOption = None,
+    sets: SetOption = None,
     ) -> None:
         """Static perception of one view: plane, clusters, superpixels, scene graphs, objects."""
-        from interseg_cli.perception.config import load_perception_config
         from interseg_cli.perception.pipeline import perceive
 
-        cfg = load_perception_config(config)
+        pipe = pipeline_config(config, sets)
+        cfg = pipe.perception
         if rrd is not None and rrd.suffix != ".rrd":
             raise InterSegError(f"--rrd {rrd}: the file name must end in .rrd")
-        obs = _load_observation(path, frame)
+        obs = _load_observation(path, frame, pipe)
         scene = perceive(obs, cfg)
         info = summary(scene, str(path), frame)
         if rrd is not None:

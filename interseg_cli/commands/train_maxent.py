@@ -9,7 +9,7 @@ from typing import Annotated, Any, Optional
 
 import typer
 
-from interseg_cli.commands._common import user_errors
+from interseg_cli.commands._common import ConfigOption, SetOption, pipeline_config, user_errors
 
 
 def _fmt(v: Any) -> str:
@@ -41,26 +41,27 @@ def train_cmd(
     learner: Annotated[str, typer.Option("--learner", help="maxent | svm")] = "maxent",
     seed: Annotated[Optional[int], typer.Option("--seed", help="Seed of the folds.")] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print a JSON summary instead.")] = False,
-    config: Annotated[Optional[Path], typer.Option(
-        "--config", help="Pipeline TOML (default pipelines/default.toml).")] = None,
+    config: ConfigOption = None,
+    sets: SetOption = None,
 ) -> None:
     """Fit the per-primitive weights and print examples, positives, non-zeros, held-out metrics."""
     from rich.console import Console
     from rich.table import Table
 
     from interseg_cli.errors import LearningError
-    from interseg_cli.learning.config import load_learning_config
     from interseg_cli.learning.table import read_table
     from interseg_cli.learning.train import train
     from interseg_cli.learning.weights import LEARNERS
 
     if learner not in LEARNERS:
         raise LearningError(f"--learner {learner!r} is not one of {', '.join(LEARNERS)}")
-    cfg = load_learning_config(config)
+    pipe = pipeline_config(config, sets)
+    cfg = pipe.learning
     table = read_table(labeled)
     if "label" not in table.column_names:
         raise LearningError(f"{labeled}: no 'label' column; run `interseg label` first")
-    weights = train(table, lam=lam, cv=cv, learner=learner, seed=seed, config=cfg)
+    weights = train(table, lam=lam, cv=cv, learner=learner, seed=seed, config=cfg,
+                    provenance={"pipeline_hash": pipe.hash()})
     weights.save(out)
     rows = summary_rows(weights)
     pol = weights.heldout.get("policy", {})

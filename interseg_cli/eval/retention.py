@@ -110,9 +110,9 @@ def sim_push_retention(
     from interseg_cli.online.loop import subsample
     from interseg_cli.robot.demonstrators import ExpertPolicy
     from interseg_cli.robot.sim_robot import SimRobot
-    from interseg_cli.sim.config import load_sim_config
+    from interseg_cli.sim.config import SimConfig
 
-    sim_cfg = sim_config if sim_config is not None else load_sim_config()
+    sim_cfg = sim_config if sim_config is not None else SimConfig()
     cases: list[dict[str, Any]] = []
     for seed in seeds:
         rng = np.random.default_rng(seed)

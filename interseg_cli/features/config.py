@@ -4,10 +4,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from enum import Enum
-from pathlib import Path
 
-from interseg_cli import config as _config
+from interseg_cli.config import canonical_hash
 from interseg_cli.features.layout import FeatureLayout
+from interseg_cli.perception.config import PerceptionConfig
 
 FPFH_BINS = 33
 GRASP_POOLED = 34
@@ -87,7 +87,8 @@ class FeatureConfig:
              ("entropy", 3), ("push_template", FPFH_BINS), ("grasp_template", GRASP_POOLED)]
         )
 
-    @classmethod
-    def load(cls, path: str | Path | None = None) -> FeatureConfig:
-        """Read the ``[features]`` table of a pipeline TOML (the shipped default when None)."""
-        return _config.section(cls, "features", path)
+
+def feature_config_hash(perception: PerceptionConfig, features: FeatureConfig) -> str:
+    """Hash of the two tables a feature vector depends on: recorded in a features table and in
+    the weights trained on it, compared where the weights are applied."""
+    return canonical_hash({"perception": perception, "features": features})

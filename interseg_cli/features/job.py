@@ -17,12 +17,14 @@ from typing import Any
 import numpy as np
 
 from interseg_cli.errors import FeatureError, InterSegError, MissingTopicError, PerceptionError
-from interseg_cli.features.config import FeatureConfig
+from interseg_cli.features.config import FeatureConfig, feature_config_hash
 from interseg_cli.features.groundtruth import outcome_columns
 from interseg_cli.features.table import TableMeta
 from interseg_cli.features.textons import TextonCodebook
 from interseg_cli.features.vector import FeatureExtractor
+from interseg_cli.io.sync import SyncConfig
 from interseg_cli.io.types import ActionEvent, Episode, Observation
+from interseg_cli.perception.config import PerceptionConfig
 from interseg_cli.perception.types import PerceivedScene, SceneGraph
 from interseg_cli.jsonsafe import jsonable
 
@@ -30,15 +32,13 @@ Loader = Callable[..., Episode]
 Perceiver = Callable[..., PerceivedScene]
 
 
-def _default_loader(path: str, recover: bool = False, pipeline: str | None = None) -> Episode:
-    """io's load_episode with the topic profile and sync table of the pipeline TOML."""
-    from interseg_cli.config import load_toml
+def _default_loader(path: str, recover: bool = False, profile: str | None = None,
+                    sync: SyncConfig | None = None) -> Episode:
+    """io's load_episode with the run's topic profile (name or path) and ``[sync]`` table."""
     from interseg_cli.io.episode import load_episode
     from interseg_cli.io.profile import load_profile
-    from interseg_cli.io.sync import load_sync_config
 
-    profile = load_toml(pipeline).get("profile")
-    return load_episode(path, profile=load_profile(profile), sync=load_sync_config(pipeline),
+    return load_episode(path, profile=load_profile(profile), sync=sync or SyncConfig(),
                         recover=recover)
 
 
@@ -56,7 +56,8 @@ class JobSettings:
     codebook: TextonCodebook
     perception: Any = None  # PerceptionConfig or None for its defaults
     recover: bool = False
-    pipeline: str | None = None  # pipeline TOML path (profile, [sync]); None = the default
+    profile: str | None = None  # topic profile (name or path); None = the default profile
+    sync: SyncConfig = field(default_factory=SyncConfig)
     loader: Loader | None = None  # None: interseg_cli.io.episode.load_episode
     perceiver: Perceiver | None = None  # None: interseg_cli.perception.pipeline.perceive
 
@@ -180,7 +181,8 @@ def event_row(
 def _load(path: str, settings: JobSettings) -> Episode:
     if settings.loader is not None:
         return settings.loader(path, recover=settings.recover)
-    return _default_loader(path, recover=settings.recover, pipeline=settings.pipeline)
+    return _default_loader(path, recover=settings.recover, profile=settings.profile,
+                           sync=settings.sync)
 
 
 def extract_recording(path: str, settings: JobSettings) -> RecordingResult:
@@ -209,18 +211,19 @@ def extract_recording(path: str, settings: JobSettings) -> RecordingResult:
     return res
 
 
-def job_meta(settings: JobSettings, pipeline: dict[str, Any] | None = None) -> TableMeta:
-    """Schema metadata: layout, the configs (features, perception, the pipeline file's tables)."""
-    from interseg_cli.config import config_hash
-
-    cfg: dict[str, Any] = {"features": dataclasses.asdict(settings.features)}
-    if settings.perception is not None and dataclasses.is_dataclass(settings.perception):
-        cfg["perception"] = dataclasses.asdict(settings.perception)
-    if pipeline is not None:
-        cfg["pipeline"] = pipeline
+def job_meta(settings: JobSettings, provenance: dict[str, Any] | None = None) -> TableMeta:
+    """Schema metadata: layout, the perception and features configs, their hash
+    (:func:`feature_config_hash`, the table's ``config_hash``) and ``provenance`` (the run's
+    whole pipeline config and its hash)."""
+    perception = settings.perception if settings.perception is not None else PerceptionConfig()
+    cfg: dict[str, Any] = {"features": dataclasses.asdict(settings.features),
+                           "perception": dataclasses.asdict(perception)}
+    if provenance:
+        cfg.update(provenance)
     cfg = jsonable(cfg)
     book = settings.codebook
-    return TableMeta(layout=settings.features.layout, config=cfg, config_hash=config_hash(cfg),
+    return TableMeta(layout=settings.features.layout, config=cfg,
+                     config_hash=feature_config_hash(perception, settings.features),
                      textons={"id": book.id, "k": book.k, "fitted_on": book.fitted_on})
 
 

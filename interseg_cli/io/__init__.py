@@ -20,7 +20,7 @@ _EXPORTS = {
     "load_episode": "episode",
     "TfBuffer": "tf", "TfError": "tf",
     "TopicProfile": "profile", "load_profile": "profile", "ROLES": "profile",
-    "SyncConfig": "sync", "load_sync_config": "sync",
+    "SyncConfig": "sync",
     "depth_to_metres": "images",
 }
 

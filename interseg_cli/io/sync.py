@@ -8,11 +8,9 @@ observation and a dropped frame leaves its partner unmatched instead of pairing 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
-from interseg_cli import config
 
 
 @dataclass(frozen=True)
@@ -44,11 +42,6 @@ class SyncConfig:
     @property
     def tf_tolerance_ns(self) -> int:
         return int(round(self.tf_tolerance_ms * 1e6))
-
-
-def load_sync_config(path: str | Path | None = None) -> SyncConfig:
-    """The ``[sync]`` table of a pipeline TOML (the shipped default when ``path`` is None)."""
-    return config.section(SyncConfig, "sync", path)
 
 
 def match_nearest(anchor: np.ndarray, other: np.ndarray, tolerance_ns: int,

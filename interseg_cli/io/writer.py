@@ -36,7 +36,7 @@ class _McapBackend:
 
     ros_version = 2
 
-    def __init__(self, path: Path, compression: str) -> None:
+    def __init__(self, path: Path, compression: str, metadata: dict[str, str] | None = None) -> None:
         from mcap.writer import CompressionType, Writer
 
         self._fh = path.open("wb")
@@ -45,6 +45,8 @@ class _McapBackend:
             raise RecordingError(f"{path}: unknown mcap compression {compression!r} (zstd, lz4, none)")
         self._w = Writer(self._fh, compression=kind[compression], chunk_size=4 * 1024 * 1024)
         self._w.start(profile="ros2", library="interseg")
+        if metadata:
+            self._w.add_metadata("interseg", {str(k): str(v) for k, v in metadata.items()})
         self._schemas: dict[str, int] = {}
         self._channels: dict[str, int] = {}
         self._ts = store_for(2)
@@ -72,7 +74,7 @@ class _Bag1Backend:
 
     ros_version = 1
 
-    def __init__(self, path: Path, compression: str) -> None:
+    def __init__(self, path: Path, compression: str, metadata: dict[str, str] | None = None) -> None:
         from rosbags.rosbag1 import Writer
 
         self._w = Writer(path)
@@ -103,10 +105,12 @@ class RecordingWriter:
     renamed onto ``path`` by close() (and removed if the ``with`` block raised).
 
     ``compression``: "zstd" (default; .mcap), "lz4", or "none"; for .bag "none", "bz2", "lz4".
+    ``metadata``: string pairs written as the .mcap's ``interseg`` metadata record (the run's
+    pipeline config and its hash); ROS1 bags have no metadata record and do not keep them.
     """
 
     def __init__(self, path: str | Path, *, profile: TopicProfile | None = None,
-                 compression: str = "zstd") -> None:
+                 compression: str = "zstd", metadata: dict[str, str] | None = None) -> None:
         self.path = Path(path)
         self.profile = profile or load_profile()
         suffix = self.path.suffix
@@ -115,7 +119,7 @@ class RecordingWriter:
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._tmp = self.path.with_name(f".{self.path.name}.{uuid.uuid4().hex[:8]}.tmp{suffix}")
         backend = _McapBackend if suffix == ".mcap" else _Bag1Backend
-        self._backend: _McapBackend | _Bag1Backend = backend(self._tmp, compression)
+        self._backend: _McapBackend | _Bag1Backend = backend(self._tmp, compression, metadata)
         self._ts = store_for(self._backend.ros_version)
         self._closed = False
         self.count = 0

@@ -18,7 +18,10 @@ import numpy as np
 
 from interseg_cli.errors import ConfigError
 from interseg_cli.io.types import Image, Observation
-from interseg_cli.online.config import OnlineConfig, load_online_config
+from interseg_cli.jobs.pipeline import PipelineConfig, check_feature_config
+from interseg_cli.learning.weights import Weights, load_weights
+from interseg_cli.online.backend import PerceptionBackend
+from interseg_cli.online.config import OnlineConfig
 from interseg_cli.online.loop import OnlineLoop
 from interseg_cli.online.choosers import Chooser, HeuristicChooser, MaxEntChooser, RandomChooser
 from interseg_cli.eval.metrics import segmentation_against_truth
@@ -116,20 +119,21 @@ def drive_online(
     episode: int,
     recorder: Any = None,
     rrd: Path | None = None,
-    config: OnlineConfig | None = None,
-    pipeline: Path | None = None,
+    pipeline: PipelineConfig | None = None,
     backend: Any = None,
+    allow_config_mismatch: bool = False,
 ) -> dict[str, Any]:
     """Run the online loop on ``robot`` for one episode and return the report dict.
 
     ``recorder`` (a RecordingRobot wrapping ``robot``) is driven instead of ``robot`` so every
     view is recorded, and receives one ActionEvent per primitive. ``weights`` is required for
-    ``maxent``. ``config``/``pipeline``: the ``[online]`` table (``max_actions`` overrides it).
+    ``maxent``; weights trained under another perception/features config are refused unless
+    ``allow_config_mismatch`` (then the report's ``warnings`` say so). ``pipeline``: the run's
+    configuration (its ``[online]`` table, ``max_actions`` overriding it); ``backend``: the
+    perception backend (default: :func:`perception_backend` of ``pipeline``).
     """
-    from interseg_cli.learning.weights import load_weights
-
-    cfg = config or load_online_config(pipeline)
-    cfg = replace(cfg, max_actions=int(max_actions))
+    pipeline = pipeline if pipeline is not None else PipelineConfig()
+    cfg = replace(pipeline.online, max_actions=int(max_actions))
     robot_push = getattr(getattr(robot, "config", None), "push_distance", None)
     if isinstance(robot_push, (int, float)) and robot_push > 0:
         cfg = replace(cfg, push_distance=float(robot_push))  # what the robot really pushes
@@ -139,8 +143,10 @@ def drive_online(
     if backend is None:
         backend = perception_backend(pipeline, with_features=policy in WEIGHTED)
     w = None
+    warnings: list[str] = []
     if policy in WEIGHTED:
         w = load_weights(weights, layout=getattr(backend, "layout", None))
+        warnings += check_weights_config(w, pipeline, str(weights), allow_config_mismatch)
     adapt = bool(adapt and w is not None)
     label = policy_label(policy, adapt)
     actor = recorder if recorder is not None else robot
@@ -161,15 +167,25 @@ def drive_online(
     extra = {"episode": int(episode), "weights_path": None if weights is None else str(weights),
              "rrd": None if rrd is None else str(rrd), "actions": actions,
              "labels": [a["label"] for a in actions],
-             "outcome": outcome(result.last_observation, result.stopped_because)}
-    return build_report(result, policy=label, adapt=adapt, seed=seed, config=cfg, extra=extra)
+             "outcome": outcome(result.last_observation, result.stopped_because),
+             "warnings": warnings}
+    return build_report(result, policy=label, adapt=adapt, seed=seed, config=cfg,
+                        pipeline_hash=pipeline.hash(), extra=extra)
 
 
-def perception_backend(pipeline: Path | None, *, with_features: bool) -> Any:
+def perception_backend(pipeline: PipelineConfig, *, with_features: bool) -> PerceptionBackend:
     """The perception (+ features when ``with_features``) backend of the online loop."""
-    from interseg_cli.features.config import FeatureConfig
-    from interseg_cli.online.backend import PerceptionBackend
-    from interseg_cli.perception.config import load_perception_config
+    return PerceptionBackend(pipeline.perception, pipeline.features, with_features=with_features)
 
-    return PerceptionBackend(load_perception_config(pipeline), FeatureConfig.load(pipeline),
-                             with_features=with_features)
+
+def check_weights_config(weights: Weights, pipeline: PipelineConfig, what: str,
+                         allow_mismatch: bool) -> list[str]:
+    """[] when ``weights`` were trained on features of ``pipeline``'s perception/features
+    config (or record no sha256 of it); a warning line when they were not and
+    ``allow_mismatch``; ConfigError otherwise."""
+    recorded = weights.config.get("feature_config_hash")
+    if not (isinstance(recorded, str) and len(recorded) == 64):
+        return []
+    line = check_feature_config(recorded, pipeline, what=f"weights {what}",
+                                allow_mismatch=allow_mismatch)
+    return [line] if line else []

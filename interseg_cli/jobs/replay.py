@@ -19,8 +19,11 @@ import numpy as np
 
 from interseg_cli.errors import RecordingError
 from interseg_cli.io.types import Episode
-from interseg_cli.online.config import OnlineConfig, load_online_config
-from interseg_cli.jobs.drive import perception_backend, policy_label
+from interseg_cli.io.episode import load_episode
+from interseg_cli.io.profile import load_profile
+from interseg_cli.jobs.pipeline import PipelineConfig
+from interseg_cli.learning.weights import load_weights
+from interseg_cli.jobs.drive import check_weights_config, perception_backend, policy_label
 from interseg_cli.online.loop import OnlineLoop
 from interseg_cli.online.choosers import MaxEntChooser
 from interseg_cli.eval.metrics import segmentation_against_truth
@@ -53,14 +56,14 @@ def replay_episode(
     adapt: bool = True,
     seed: int = 0,
     rrd: Path | None = None,
-    config: OnlineConfig | None = None,
-    pipeline: Path | None = None,
+    pipeline: PipelineConfig | None = None,
     backend: Any = None,
+    allow_config_mismatch: bool = False,
 ) -> dict[str, Any]:
-    """Run the loop over ``episode`` (actions from the recording) and return the report dict."""
-    from interseg_cli.learning.weights import load_weights
-
-    cfg = config or load_online_config(pipeline)
+    """Run the loop over ``episode`` (actions from the recording) and return the report dict
+    (``pipeline``, ``backend``, ``allow_config_mismatch``: as for ``drive_online``)."""
+    pipeline = pipeline if pipeline is not None else PipelineConfig()
+    cfg = pipeline.online
     # a replay runs as long as the recording does (its recorded run had its own limit)
     cfg = replace(cfg, max_actions=max(cfg.max_actions, len(episode.actions)),
                   max_actions_per_graph=max(cfg.max_actions_per_graph, len(episode.actions) + 1),
@@ -68,6 +71,7 @@ def replay_episode(
     if backend is None:
         backend = perception_backend(pipeline, with_features=True)
     w = load_weights(weights, layout=getattr(backend, "layout", None))
+    warnings = check_weights_config(w, pipeline, str(weights), allow_config_mismatch)
     source = RecordingSource(episode)
     observers: list[Any] = []
     viz = None
@@ -90,20 +94,21 @@ def replay_episode(
         "weights_path": str(weights),
         "rrd": None if rrd is None else str(rrd),
         "parity": parity_summary(result.steps),
+        "warnings": warnings,
     }
     return build_report(result, policy=policy_label("maxent", adapt), adapt=adapt, seed=seed,
-                        config=cfg, extra=extra)
+                        config=cfg, pipeline_hash=pipeline.hash(), extra=extra)
 
 
 def replay_online(path: str | Path, *, weights: Path, adapt: bool = True, seed: int = 0,
-                  rrd: Path | None = None, pipeline: Path | None = None) -> dict[str, Any]:
-    """Load the recording at ``path`` and replay it (see :func:`replay_episode`)."""
-    from interseg_cli.io.episode import load_episode
-    from interseg_cli.learning.weights import load_weights
-
+                  rrd: Path | None = None, pipeline: PipelineConfig | None = None,
+                  allow_config_mismatch: bool = False) -> dict[str, Any]:
+    """Load the recording at ``path`` with the pipeline's topic profile and ``[sync]`` table
+    and replay it (see :func:`replay_episode`)."""
+    pipeline = pipeline if pipeline is not None else PipelineConfig()
     load_weights(weights)  # a bad weights file fails before the (slower) recording is read
-    ep = load_episode(path)
+    ep = load_episode(path, profile=load_profile(pipeline.profile), sync=pipeline.sync)
     if not ep.actions:
         raise RecordingError(f"{path}: the recording holds no ActionEvent to replay")
     return replay_episode(ep, weights=weights, adapt=adapt, seed=seed, rrd=rrd,
-                          pipeline=pipeline)
+                          pipeline=pipeline, allow_config_mismatch=allow_config_mismatch)

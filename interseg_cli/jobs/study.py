@@ -15,12 +15,13 @@ import subprocess
 import sys
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from interseg_cli.atomic import atomic_path
 from interseg_cli.errors import ConfigError, InterSegError
+from interseg_cli.jobs.pipeline import PipelineConfig
 from interseg_cli.seeds import derive_seed
 
 POLICIES: tuple[str, ...] = ("static", "random", "heuristic", "svm", "maxent", "maxent-fg")
@@ -59,7 +60,8 @@ class EpisodeJob:
     max_actions: int
     weights: str | None
     noise: bool = True
-    pipeline: str | None = None
+    pipeline: PipelineConfig = field(default_factory=PipelineConfig)
+    allow_config_mismatch: bool = False
 
     def path(self, out: Path) -> Path:
         return out / "episodes" / self.policy / f"{self.episode:04d}.json"
@@ -77,8 +79,9 @@ def _static_episode(job: EpisodeJob) -> dict[str, Any]:
     from interseg_cli.jobs.drive import perception_backend
     from interseg_cli.robot.sim_robot import SimRobot
 
-    backend = perception_backend(Path(job.pipeline) if job.pipeline else None, with_features=False)
-    with SimRobot(job.scene_seed, objects=job.objects, noise=job.noise) as robot:
+    backend = perception_backend(job.pipeline, with_features=False)
+    with SimRobot(job.scene_seed, objects=job.objects, config=job.pipeline.sim,
+                  noise=job.noise) as robot:
         obs = robot.observe(bumblebee=False)
         n_objects = robot.n_objects
     scene = backend.perceive(obs)
@@ -92,11 +95,12 @@ def _online_episode(job: EpisodeJob) -> dict[str, Any]:
     from interseg_cli.robot.sim_robot import SimRobot
 
     policy = {"maxent-fg": "maxent"}.get(job.policy, job.policy)
-    with SimRobot(job.scene_seed, objects=job.objects, noise=job.noise) as robot:
+    with SimRobot(job.scene_seed, objects=job.objects, config=job.pipeline.sim,
+                  noise=job.noise) as robot:
         rep = drive_online(robot, policy=policy, weights=Path(job.weights) if job.weights else None,
                            adapt=job.policy == "maxent-fg", max_actions=job.max_actions,
                            seed=job.scene_seed, episode=job.episode, recorder=None, rrd=None,
-                           pipeline=Path(job.pipeline) if job.pipeline else None)
+                           pipeline=job.pipeline, allow_config_mismatch=job.allow_config_mismatch)
         rep["n_objects"] = robot.n_objects
     return rep
 
@@ -155,14 +159,17 @@ def _run_and_save(job: EpisodeJob, out: str) -> dict[str, Any]:
 
 def plan_jobs(policies: Sequence[str], episodes: int, *, seed: int, objects: tuple[int, int],
               max_actions: int, weights: str | None, svm_weights: str | None, noise: bool = True,
-              pipeline: str | None = None) -> list[EpisodeJob]:
+              pipeline: PipelineConfig | None = None,
+              allow_config_mismatch: bool = False) -> list[EpisodeJob]:
     """Every (policy, scene) job, scenes shared by all policies."""
     jobs = []
     for k in range(episodes):
         s = scene_seed(EVAL_STREAM, seed, k)
         for p in policies:
             w = weights if p in NEEDS_MAXENT else svm_weights if p in NEEDS_SVM else None
-            jobs.append(EpisodeJob(p, k, s, tuple(objects), max_actions, w, noise, pipeline))
+            jobs.append(EpisodeJob(p, k, s, tuple(objects), max_actions, w, noise,
+                                   pipeline if pipeline is not None else PipelineConfig(),
+                                   allow_config_mismatch))
     return jobs
 
 
@@ -204,20 +211,25 @@ def run_jobs(jobs: Sequence[EpisodeJob], out: Path, *, n_jobs: int = 1,
 
 
 def train_weights(out: Path, *, episodes: int, seed: int, objects: tuple[int, int],
-                  max_actions: int, log: Callable[[str], None] = print) -> tuple[Path, Path]:
+                  max_actions: int, pipeline: PipelineConfig | None = None,
+                  log: Callable[[str], None] = print) -> tuple[Path, Path]:
     """Train max-ent and SVM weights from expert demonstrations on training scenes (disjoint
-    from the evaluation scenes), through the staged CLI jobs; returns (maxent, svm) paths."""
+    from the evaluation scenes), through the staged CLI jobs run under ``pipeline`` (written
+    to ``train/pipeline.toml``); returns (maxent, svm) paths."""
     train = out / "train"
     maxent, svm = train / "weights_maxent.json", train / "weights_svm.json"
     if maxent.exists() and svm.exists():
         return maxent, svm
     demos = train / "demos"
+    toml = train / "pipeline.toml"
+    with atomic_path(toml) as tmp:
+        tmp.write_text((pipeline if pipeline is not None else PipelineConfig()).to_toml())
     cli = [sys.executable, "-m", "interseg_cli.cli"]
     train_seed = scene_seed(TRAIN_STREAM, seed, 0) % 1_000_000
 
     def run(args: list[str]) -> None:
         log("$ interseg " + " ".join(args))
-        proc = subprocess.run(cli + args, capture_output=True, text=True)
+        proc = subprocess.run(cli + args + ["--config", str(toml)], capture_output=True, text=True)
         if proc.returncode != 0:
             tail = (proc.stderr.strip().splitlines() or ["(no output)"])[-1]
             raise InterSegError(f"training step `interseg {args[0]}` failed: {tail}")
@@ -249,17 +261,13 @@ def job_settings(**kwargs: Any) -> dict[str, Any]:
 MANIFEST = "study.json"
 
 
-def study_manifest(settings: dict[str, Any], pipeline: str | Path | None) -> dict[str, Any]:
-    """What a study's results depend on: its settings (without ``jobs``) and the sha256 of the
-    pipeline TOML it ran with, so a resumed study never mixes episodes of two pipelines."""
-    import hashlib
-
-    from interseg_cli.config import DEFAULT_PIPELINE
-
-    path = Path(pipeline) if pipeline else DEFAULT_PIPELINE
+def study_manifest(settings: dict[str, Any], pipeline: PipelineConfig) -> dict[str, Any]:
+    """What a study's results depend on: its settings (without ``jobs``) and the hash of the
+    effective pipeline config it runs with (``--config`` plus ``--set``), so a resumed study
+    never mixes episodes of two pipelines."""
     return {
         "settings": {k: v for k, v in settings.items() if k != "jobs"},
-        "pipeline_sha256": hashlib.sha256(path.read_bytes()).hexdigest(),
+        "pipeline_hash": pipeline.hash(),
     }
 
 
@@ -278,8 +286,8 @@ def claim_study_dir(out: Path, manifest: dict[str, Any], *, fresh: bool = False)
         except json.JSONDecodeError:
             old = None
         if old != manifest:
-            what = ("pipeline TOML" if old and old.get("settings") == manifest["settings"]
-                    else "settings or pipeline TOML")
+            what = ("pipeline config" if old and old.get("settings") == manifest["settings"]
+                    else "settings or pipeline config")
             raise ConfigError(f"{out}: holds a study run with different {what}; resuming would mix "
                               f"the two (pass --fresh to start it over, or choose another --out)")
     elif not path.exists() and not fresh and (out / "episodes").exists():
@@ -295,4 +303,4 @@ def claim_study_dir(out: Path, manifest: dict[str, Any], *, fresh: bool = False)
 
 
 __all__ = ["POLICIES", "study_manifest", "claim_study_dir", "MANIFEST", "EpisodeJob", "plan_jobs", "run_jobs", "run_episode", "train_weights",
-           "parse_policies", "scene_seed", "job_settings", "asdict"]
+           "parse_policies", "scene_seed", "job_settings"]

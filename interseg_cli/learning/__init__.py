@@ -2,12 +2,22 @@
 SVM baseline, the weights artifact and the Gibbs policy (paper Sections III, IV-B).
 
 Data flow: features table -> :mod:`labels` (or :mod:`interactive`) -> labelled table ->
-:func:`train.train` -> :class:`weights.Weights` (JSON) -> :class:`policy.GibbsPolicy`.
+:func:`train.train` -> :class:`weights.Weights` (JSON) -> :class:`gibbs.GibbsPolicy`.
+
+Names are loaded on first use (scipy and scikit-learn are slow to import).
 """
 
-from interseg_cli.learning.maxent import fit_l1_logistic, objective
-from interseg_cli.learning.gibbs import GibbsPolicy
-from interseg_cli.learning.train import train
-from interseg_cli.learning.weights import Weights, load_weights
+from __future__ import annotations
 
-__all__ = ["GibbsPolicy", "Weights", "fit_l1_logistic", "load_weights", "objective", "train"]
+from interseg_cli._lazy import lazy_exports
+
+_EXPORTS = {
+    "GibbsPolicy": "gibbs",
+    "Weights": "weights",
+    "load_weights": "weights",
+    "fit_l1_logistic": "maxent",
+    "objective": "maxent",
+    "train": "train",
+}
+
+__getattr__, __all__ = lazy_exports("interseg_cli.learning", _EXPORTS)

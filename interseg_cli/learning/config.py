@@ -3,9 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 
-from interseg_cli import config as _config
 
 
 @dataclass(frozen=True)
@@ -57,12 +55,3 @@ class LearningConfig:
         if self.svm_c <= 0:
             raise ValueError(f"svm_c={self.svm_c} must be > 0")
 
-
-def load_labels_config(path: str | Path | None = None) -> LabelsConfig:
-    """The ``[labels]`` table of ``path`` (default pipeline when None)."""
-    return _config.section(LabelsConfig, "labels", path)
-
-
-def load_learning_config(path: str | Path | None = None) -> LearningConfig:
-    """The ``[learning]`` table of ``path`` (default pipeline when None)."""
-    return _config.section(LearningConfig, "learning", path)

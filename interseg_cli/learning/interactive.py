@@ -20,6 +20,9 @@ import numpy as np
 import pyarrow as pa
 
 from interseg_cli.errors import InterSegError, LearningError
+from interseg_cli.io.episode import load_episode
+from interseg_cli.io.profile import TopicProfile
+from interseg_cli.io.sync import SyncConfig
 from interseg_cli.io.types import Observation
 from interseg_cli.learning.table import column, set_labels, with_labels, write_table
 from interseg_cli.atomic import atomic_path
@@ -53,23 +56,19 @@ def pending_rows(table: pa.Table, *, overwrite: bool = False) -> list[int]:
     return [i for i, (lab, s) in enumerate(zip(labels, sources)) if lab < 0 and s != "skipped"]
 
 
-def episode_frames() -> FrameSource:
-    """FrameSource reading recordings with :func:`interseg_cli.io.episode.load_episode` (each
-    recording loaded once)."""
+def episode_frames(profile: TopicProfile | None = None,
+                   sync: SyncConfig | None = None) -> FrameSource:
+    """FrameSource reading recordings with :func:`interseg_cli.io.episode.load_episode` under
+    the run's topic ``profile`` and ``[sync]`` table (each recording loaded once)."""
     cache: dict[str, Any] = {}
 
     def frames(row: dict[str, Any]) -> tuple[Observation | None, Observation | None]:
-        try:
-            from interseg_cli.io.episode import load_episode
-        except ImportError as err:
-            raise LearningError("interactive labelling needs interseg_cli.io.episode, which is "
-                                f"not available ({err})") from err
         rec = str(row["recording"])
         if rec not in cache:
             if not os.path.exists(rec):
                 raise LearningError(f"{rec}: recording of the table row does not exist (run from "
                                     "the directory extract-features ran in)")
-            cache[rec] = load_episode(rec)
+            cache[rec] = load_episode(rec, profile=profile, sync=sync)
         ep = cache[rec]
         match = [a for a in ep.actions
                  if int(a.step) == int(row["step"]) and int(a.episode) == int(row.get("episode") or 0)]

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 import pyarrow as pa
 
-from interseg_cli import config as _config
+from interseg_cli.config import canonical_hash
 from interseg_cli.errors import LearningError
 from interseg_cli.io.types import PRIMITIVES
 from interseg_cli.learning import crossval as cvm
@@ -159,14 +159,23 @@ def policy_heldout(Z: np.ndarray, y: np.ndarray, prim: np.ndarray, lam: float, f
 
 def train(data: pa.Table | LabeledArrays | tuple[Any, ...], lam: float | None = None,
           cv: int | None = None, learner: str = "maxent", seed: int | None = None,
-          config: LearningConfig | None = None) -> Weights:
+          config: LearningConfig | None = None,
+          provenance: dict[str, Any] | None = None) -> Weights:
     """Fit one weight vector per primitive (PRIMITIVES order) from labelled rows.
 
     ``lam``: fixed L1 weight (svm: C = 1/lam); ``cv``: choose it by ``cv``-fold CV instead;
     neither: the config default. Held-out metrics are pooled out-of-fold predictions of a
-    stratified k-fold (k = ``cv`` or ``config.heldout_folds``), seeded by ``seed``."""
+    stratified k-fold (k = ``cv`` or ``config.heldout_folds``), seeded by ``seed``.
+
+    The weights' ``config`` records the ``[learning]`` table, its hash, the features table's
+    ``feature_config_hash`` (the perception/features config its vectors were computed under)
+    and ``provenance`` (the run's pipeline hash, for instance)."""
     with threadpool_limits(1, user_api="blas"):  # tiny matrices: BLAS threads only contend
-        return _train(data, lam, cv, learner, seed, config)
+        w = _train(data, lam, cv, learner, seed, config)
+    w.config["feature_config_hash"] = w.training["source"].get("config_hash")
+    if provenance:
+        w.config.update(provenance)
+    return w
 
 
 def _train(data: pa.Table | LabeledArrays | tuple[Any, ...], lam: float | None,
@@ -244,4 +253,4 @@ def _train(data: pa.Table | LabeledArrays | tuple[Any, ...], lam: float | None,
     cfg_dict = dataclasses.asdict(cfg)
     return Weights(primitives=PRIMITIVES, W=W, b=b, mean=mean, std=std, lam=float(lam),
                    learner=learner, layout=list(d.layout), training=training, heldout=heldout,
-                   config={"learning": cfg_dict, "config_hash": _config.config_hash(cfg)})
+                   config={"learning": cfg_dict, "config_hash": canonical_hash(cfg)})

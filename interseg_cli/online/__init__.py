@@ -21,7 +21,6 @@ _EXPORTS = {
     "Outcome": "interseg_cli.online.loop",
     "LoopResult": "interseg_cli.online.loop",
     "OnlineConfig": "interseg_cli.online.config",
-    "load_online_config": "interseg_cli.online.config",
     "GraphQueue": "interseg_cli.online.queue",
     "observed_reward": "interseg_cli.online.reward",
     "expected_reward": "interseg_cli.online.reward",

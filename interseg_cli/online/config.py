@@ -1,15 +1,13 @@
 """The ``[online]`` table of the pipeline TOML: policy, reward reading, feature-gradient step.
 
-Loaded with :func:`load_online_config`; every key is validated and named on error.
+Part of ``jobs.pipeline.PipelineConfig`` (table ``[online]``); every key is validated and named on error.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 from enum import Enum
-from pathlib import Path
 
-from interseg_cli.config import section
 from interseg_cli.errors import ConfigError
 
 
@@ -57,7 +55,7 @@ class OnlineConfig:
     explore_sigma: float = 0.1  # std of the perturbation of the chosen action's weights
     buffer_size: int = 64  # rows kept in each primitive's (dW, dJ) buffer
     weight_tol: float = 1e-6  # ||delta w|| below this = "weights did not update"
-    patience: int = 2  # stop after this many steps with no norm change and no weight update
+    patience: int = 3  # stop after this many steps with no norm change and no weight update
     max_actions: int = 10
     max_actions_per_graph: int = 4  # a graph that resists this many actions is popped as one object
     priority: Priority = Priority.MAX_DEGREE
@@ -95,7 +93,3 @@ class OnlineConfig:
             if ivalue < 1:
                 raise ConfigError(f"config key 'online.{key}': must be >= 1, got {ivalue!r}")
 
-
-def load_online_config(path: str | Path | None = None) -> OnlineConfig:
-    """Read ``[online]`` of a pipeline TOML (the shipped default when ``path`` is None)."""
-    return section(OnlineConfig, "online", path)

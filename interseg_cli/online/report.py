@@ -1,6 +1,7 @@
 """The JSON report of an online run, and segmentation against ground truth over time.
 
-Report keys: ``policy``, ``adapt``, ``seed``, ``config`` (+ hash), ``reward_reading``,
+Report keys: ``policy``, ``adapt``, ``seed``, ``config`` (the ``[online]`` table, + its hash),
+``pipeline_hash`` (of the whole pipeline config), ``reward_reading``,
 ``steps`` (the per-step log of :class:`~interseg_cli.online.loop.OnlineLoop`),
 ``stopped_because``, ``n_actions``, ``hypotheses``, ``weights`` (initial/final row norms, total
 change), and when ground truth is present ``segmentation: {before: {...}, after: {...}}`` with
@@ -18,21 +19,24 @@ import numpy as np
 
 from interseg_cli import __version__
 from interseg_cli.atomic import atomic_path
-from interseg_cli.config import config_hash
+from interseg_cli.config import canonical_hash
 from interseg_cli.online.config import OnlineConfig
 from interseg_cli.online.loop import LoopResult
 from interseg_cli.jsonsafe import jsonable
 
 def build_report(result: LoopResult, *, policy: str, adapt: bool, seed: int,
-                 config: OnlineConfig, extra: dict[str, Any] | None = None) -> dict[str, Any]:
-    """The report dict of one run (see module docstring)."""
+                 config: OnlineConfig, pipeline_hash: str | None = None,
+                 extra: dict[str, Any] | None = None) -> dict[str, Any]:
+    """The report dict of one run (see module docstring); ``pipeline_hash`` is the hash of
+    the run's whole pipeline config."""
     report: dict[str, Any] = {
         "interseg_version": __version__,
         "policy": policy,
         "adapt": bool(adapt),
         "seed": int(seed),
         "config": dataclasses.asdict(config),
-        "config_hash": config_hash(config),
+        "config_hash": canonical_hash(config),
+        "pipeline_hash": pipeline_hash,
         "reward_reading": config.reward.value,
         "n_actions": len(result.steps),
         "stopped_because": result.stopped_because,

@@ -10,7 +10,6 @@ from interseg_cli._lazy import lazy_exports
 
 _EXPORTS = {
     "PerceptionConfig": "interseg_cli.perception.config",
-    "load_perception_config": "interseg_cli.perception.config",
     "perceive": "interseg_cli.perception.pipeline",
     "project_masks_to_camera": "interseg_cli.perception.pipeline",
     "object_hypotheses": "interseg_cli.perception.graph",

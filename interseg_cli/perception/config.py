@@ -1,15 +1,13 @@
 """PerceptionConfig: every parameter of plane, clusters, superpixels, graph, tracking, matching.
 
-Loaded from the ``[perception]`` table of a pipeline TOML (``load_perception_config``); values are
+Loaded from the ``[perception]`` table of a pipeline TOML (``jobs.pipeline.load_pipeline``); values are
 validated in ``__post_init__`` with messages naming the TOML key.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 
-from interseg_cli.config import section
 from interseg_cli.errors import ConfigError
 
 
@@ -119,7 +117,3 @@ class PerceptionConfig:
         if self.match_distance_weight < 0:
             raise ConfigError("config key 'perception.match_distance_weight': must be >= 0")
 
-
-def load_perception_config(path: str | Path | None = None) -> PerceptionConfig:
-    """The ``[perception]`` table of a pipeline TOML (the shipped default when ``path`` is None)."""
-    return section(PerceptionConfig, "perception", path)

@@ -16,7 +16,7 @@ from interseg_cli.io.geometry import matrix_to_quat
 from interseg_cli.io.types import PRIMITIVES, Image, ObjectContacts, Observation, Transform
 from interseg_cli.robot.protocol import ExecutionResult
 from interseg_cli.seeds import derived_rng
-from interseg_cli.sim.config import SimConfig, load_sim_config
+from interseg_cli.sim.config import SimConfig
 from interseg_cli.sim.groundtruth import contacts_message
 from interseg_cli.sim.primitives import Hand, run_primitive
 from interseg_cli.sim.scene import bumblebee_position, build_scene, camera_axes
@@ -52,7 +52,7 @@ class SimRobot:
         noise: bool = True,
         episode: int = 0,
     ) -> None:
-        cfg = config if config is not None else load_sim_config()
+        cfg = config if config is not None else SimConfig()
         self.config = cfg.with_objects(tuple(objects)) if objects is not None else cfg
         self.seed = int(seed)
         self.noise = bool(noise and self.config.noise)

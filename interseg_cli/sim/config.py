@@ -8,7 +8,6 @@ never reads ``../shared`` at runtime).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 
 from interseg_cli.errors import ConfigError
 
@@ -58,6 +57,7 @@ class SimConfig:
     edge_dropout: float = 0.5  # probability a discontinuity pixel has no reading
     # physics and motion
     timestep: float = 0.002
+    friction: float = 0.8  # sliding friction of the object and table geoms (MJCF default class)
     hand_speed: float = 2.0  # m/s for free moves (descents and lifts run at half of it)
     push_speed: float = 0.3  # m/s while pushing
     push_distance: float = 0.08
@@ -91,7 +91,7 @@ class SimConfig:
             raise ConfigError(f"config key 'sim.push_distance': must be in (0, 0.3] m, got {self.push_distance}")
         if len(self.bumblebee_K) != 9 or len(self.bumblebee_P) != 12:
             raise ConfigError("config keys 'sim.bumblebee_K'/'sim.bumblebee_P': need 9 and 12 numbers")
-        for name in ("hand_speed", "push_speed", "settle_time", "gripper_opening"):
+        for name in ("hand_speed", "push_speed", "settle_time", "gripper_opening", "friction"):
             if getattr(self, name) <= 0:
                 raise ConfigError(f"config key 'sim.{name}': must be > 0, got {getattr(self, name)}")
 
@@ -101,9 +101,3 @@ class SimConfig:
 
         return replace(self, objects=tuple(objects))  # type: ignore[arg-type]
 
-
-def load_sim_config(path: str | Path | None = None) -> SimConfig:
-    """Load ``[sim]`` of a pipeline TOML (the shipped default when ``path`` is None)."""
-    from interseg_cli.config import section
-
-    return section(SimConfig, "sim", path)

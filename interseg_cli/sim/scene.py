@@ -149,7 +149,7 @@ def _scene_xml(cfg: SimConfig, specs: list[ObjectSpec], poses: list[tuple[np.nda
     <headlight ambient="0.35 0.35 0.35" diffuse="0.45 0.45 0.45" specular="0.05 0.05 0.05"/>
   </visual>
   <default>
-    <geom friction="0.8 0.01 0.003" condim="6" density="350" solref="0.004 1"/>
+    <geom friction="{cfg.friction} 0.01 0.003" condim="6" density="350" solref="0.004 1"/>
   </default>
   <asset>
     <texture name="table_tex" type="2d" file="table.png"/>

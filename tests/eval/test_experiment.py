@@ -113,10 +113,11 @@ def test_report_states_claims_from_paired_differences(tmp_path: Path) -> None:
 def test_a_study_folder_refuses_another_pipeline(tmp_path: Path) -> None:
     from interseg_cli.errors import ConfigError
 
+    from interseg_cli.jobs.pipeline import load_pipeline
+
     out = tmp_path / "study"
-    toml_a, toml_b = tmp_path / "a.toml", tmp_path / "b.toml"
-    toml_a.write_text("[perception]\nmin_cluster_points = 200\n")
-    toml_b.write_text("[perception]\nmin_cluster_points = 300\n")
+    toml_a = load_pipeline(overrides=["perception.min_cluster_points=200"])
+    toml_b = load_pipeline(overrides=["perception.min_cluster_points=300"])
     settings = {"episodes": 2, "seed": 0, "jobs": 2}
     ex.claim_study_dir(out, ex.study_manifest(settings, toml_a))
     (out / "episodes").mkdir()
@@ -124,9 +125,9 @@ def test_a_study_folder_refuses_another_pipeline(tmp_path: Path) -> None:
     # same study again (other --jobs): resumes
     ex.claim_study_dir(out, ex.study_manifest({**settings, "jobs": 1}, toml_a))
     assert (out / "episodes" / "x.json").exists()
-    with pytest.raises(ConfigError, match=r"study: holds a study run with different pipeline TOML; .*--fresh"):
+    with pytest.raises(ConfigError, match=r"study: holds a study run with different pipeline config; .*--fresh"):
         ex.claim_study_dir(out, ex.study_manifest(settings, toml_b))
-    with pytest.raises(ConfigError, match="different settings or pipeline TOML"):
+    with pytest.raises(ConfigError, match="different settings or pipeline config"):
         ex.claim_study_dir(out, ex.study_manifest({**settings, "seed": 1}, toml_a))
     ex.claim_study_dir(out, ex.study_manifest(settings, toml_b), fresh=True)
     assert not (out / "episodes").exists()

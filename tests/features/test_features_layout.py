@@ -1,6 +1,7 @@
 import pytest
 
 from interseg_cli.errors import FeatureError
+from interseg_cli.jobs.pipeline import load_pipeline
 from interseg_cli.features.config import FeatureConfig
 from interseg_cli.features.layout import DEFAULT_LAYOUT, FeatureLayout
 
@@ -41,11 +42,11 @@ def test_config_validation_names_the_key(tmp_path):
     p.write_text("[features]\ngrasp_cells = 31\n")
     from interseg_cli.errors import ConfigError
     with pytest.raises(ConfigError, match="grasp_cells must be a multiple of 3"):
-        FeatureConfig.load(p)
+        load_pipeline(p).features
     p.write_text("[features]\nhue_binz = 3\n")
     with pytest.raises(ConfigError, match="unknown key.*hue_binz"):
-        FeatureConfig.load(p)
+        load_pipeline(p).features
     p.write_text('[features]\npatch = "window"\n')
     with pytest.raises(ConfigError, match="features.patch"):
-        FeatureConfig.load(p)
-    assert FeatureConfig.load() == FeatureConfig()
+        load_pipeline(p).features
+    assert load_pipeline().features == FeatureConfig()

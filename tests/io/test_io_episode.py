@@ -13,7 +13,8 @@ from interseg_cli.io.episode import load_episode
 from interseg_cli.io.geometry import unproject_depth
 from interseg_cli.io.profile import load_profile, profile_from_dict
 from interseg_cli.io.reader import open_recording
-from interseg_cli.io.sync import SyncConfig, intrinsics_from_organised_cloud, load_sync_config, match_nearest
+from interseg_cli.io.sync import SyncConfig, intrinsics_from_organised_cloud, match_nearest
+from interseg_cli.jobs.pipeline import load_pipeline
 from interseg_cli.io.types import ActionEvent, Image, PointCloud
 from interseg_cli.io.writer import RecordingWriter
 
@@ -171,13 +172,13 @@ def test_writer_uses_a_custom_profile(tmp_path: Path) -> None:
 
 
 def test_sync_config_from_toml(tmp_path: Path) -> None:
-    assert load_sync_config() == SyncConfig()  # the shipped [sync] table holds the defaults
+    assert load_pipeline().sync == SyncConfig()  # the shipped [sync] table holds the defaults
     p = tmp_path / "p.toml"
     p.write_text("[sync]\ntolerance_ms = 5\nstamp = 'log'\n")
-    assert load_sync_config(p) == SyncConfig(tolerance_ms=5.0, stamp="log")
+    assert load_pipeline(p).sync == SyncConfig(tolerance_ms=5.0, stamp="log")
     p.write_text("[sync]\ntolerance = 5\n")
     with pytest.raises(ConfigError, match=r"\[sync\] has unknown key\(s\) tolerance"):
-        load_sync_config(p)
+        load_pipeline(p).sync
     p.write_text("[sync]\nstamp = 'wall'\n")
     with pytest.raises(ConfigError, match="sync.stamp must be 'header' or 'log'"):
-        load_sync_config(p)
+        load_pipeline(p).sync

@@ -94,7 +94,7 @@ def test_missing_recording_is_a_named_error(tmp_path):
 def test_cli_interactive_with_piped_stdin_resumes(tmp_path, monkeypatch):
     import interseg_cli.learning.interactive as inter
 
-    monkeypatch.setattr(inter, "episode_frames", lambda: fake_frames())
+    monkeypatch.setattr(inter, "episode_frames", lambda profile, sync: fake_frames())
     feats, out = tmp_path / "f.parquet", tmp_path / "l.parquet"
     write_features(feats, n=4)
     r = CliRunner().invoke(app(), ["label", str(feats), "--out", str(out), "--interactive",

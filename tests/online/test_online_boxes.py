@@ -9,6 +9,7 @@ import pytest
 from interseg_cli.io.types import Episode
 from interseg_cli.online.backend import PerceptionBackend, adjacency_without
 from interseg_cli.online.config import OnlineConfig
+from interseg_cli.jobs.pipeline import PipelineConfig
 from interseg_cli.jobs.drive import as_recorded, drive_online
 from interseg_cli.jobs.replay import replay_episode
 from interseg_cli.perception.types import SceneGraph
@@ -60,14 +61,14 @@ def test_adjacency_without_drops_flagged_edges() -> None:
 def test_drive_on_boxes_pops_graphs_and_adapts(backend, weights_path) -> None:
     cfg = OnlineConfig(max_actions=3, patience=6, alpha=0.5)
     rep = drive_online(BoxRobot(seed=1), policy="maxent", weights=weights_path, adapt=True,
-                       max_actions=3, seed=3, episode=0, config=cfg, backend=backend)
+                       max_actions=3, seed=3, episode=0, pipeline=PipelineConfig(online=cfg), backend=backend)
     assert rep["steps"] and rep["stopped_because"] in ("queue_empty", "max_actions", "converged")
     assert rep["policy"] == "maxent-fg" and rep["reward_reading"] == "bounded"
     s0 = rep["steps"][0]
     assert s0["association"]["matched"] > 0 and s0["association"]["tracking_frames"] >= 1
     assert rep["weights"]["total_change"] > 0
     fixed = drive_online(BoxRobot(seed=1), policy="maxent", weights=weights_path, adapt=False,
-                         max_actions=2, seed=3, episode=0, config=cfg, backend=backend)
+                         max_actions=2, seed=3, episode=0, pipeline=PipelineConfig(online=cfg), backend=backend)
     assert fixed["weights"]["total_change"] == 0.0
     assert fixed["weights"]["initial_row_norms"] == fixed["weights"]["final_row_norms"]
 
@@ -75,7 +76,7 @@ def test_drive_on_boxes_pops_graphs_and_adapts(backend, weights_path) -> None:
 def test_heuristic_on_boxes_separates_and_pops(backend) -> None:
     robot = BoxRobot(seed=2)
     rep = drive_online(robot, policy="heuristic", weights=None, adapt=True, max_actions=8,
-                       seed=0, episode=0, config=OnlineConfig(max_actions=8, patience=8),
+                       seed=0, episode=0, pipeline=PipelineConfig(online=OnlineConfig(max_actions=8, patience=8)),
                        backend=backend)
     assert all(s["executed"] != "grasp" for s in rep["steps"])
     assert any(s["popped"] for s in rep["steps"]), "a pushed single box is rigid and pops"
@@ -86,12 +87,12 @@ def test_record_replay_parity_with_real_perception(backend, weights_path) -> Non
     cfg = OnlineConfig(max_actions=3, patience=5, alpha=0.5)
     rec = MemoryRecorder(BoxRobot(seed=4))
     live = drive_online(rec.robot, policy="maxent", weights=weights_path, adapt=True,
-                        max_actions=3, seed=8, episode=0, recorder=rec, config=cfg,
+                        max_actions=3, seed=8, episode=0, recorder=rec, pipeline=PipelineConfig(online=cfg),
                         backend=backend)
     ep = rec.episode()
     assert len(ep.actions) == len(live["steps"]) >= 2
     np.testing.assert_allclose(ep.actions[0].probabilities, live["steps"][0]["probabilities"])
-    rep = replay_episode(ep, weights=weights_path, adapt=True, seed=8, config=cfg,
+    rep = replay_episode(ep, weights=weights_path, adapt=True, seed=8, pipeline=PipelineConfig(online=cfg),
                          backend=backend)
     assert rep["parity"]["equal"], rep["parity"]
     assert [s["chosen"] for s in rep["steps"]] == [a.primitive for a in ep.actions]
@@ -105,7 +106,7 @@ def test_rerun_log_of_an_online_run_verifies(backend, weights_path, tmp_path) ->
     out = tmp_path / "run.rrd"
     rep = drive_online(BoxRobot(seed=5), policy="maxent", weights=weights_path, adapt=True,
                        max_actions=2, seed=1, episode=0, rrd=out,
-                       config=OnlineConfig(max_actions=2, patience=3), backend=backend)
+                       pipeline=PipelineConfig(online=OnlineConfig(max_actions=2, patience=3)), backend=backend)
     assert out.is_file() and rep["rrd"] == str(out)
     verify_rrd(out)
     paths = rrd_entity_paths(out)

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from interseg_cli.errors import ConfigError
-from interseg_cli.online.config import OnlineConfig, Priority, load_online_config
+from interseg_cli.jobs.pipeline import load_pipeline
+from interseg_cli.online.config import OnlineConfig, Priority
 from interseg_cli.online.feature_gradient import FeatureGradient, regression_gradient
 from interseg_cli.online.choosers import HeuristicChooser, push_away
 from interseg_cli.online.queue import GraphQueue
@@ -135,16 +136,16 @@ def test_heuristic_pushes_away_from_cluster_centroid() -> None:
 
 
 def test_config_validation_names_the_key(tmp_path) -> None:
-    assert load_online_config().reward.value == "bounded"
+    assert load_pipeline().online.reward.value == "bounded"
     with pytest.raises(ConfigError, match="online.temperature"):
         OnlineConfig(temperature=0.0)
     bad = tmp_path / "p.toml"
     bad.write_text('[online]\nreward = "wild"\n')
     with pytest.raises(ConfigError, match="online.reward"):
-        load_online_config(bad)
+        load_pipeline(bad).online
     bad.write_text('[online]\nalphaa = 1.0\n')
     with pytest.raises(ConfigError, match="alphaa"):
-        load_online_config(bad)
+        load_pipeline(bad).online
 
 
 def test_subsample_tracking_frames_keeps_last_and_order() -> None:

@@ -9,7 +9,8 @@ import pytest
 
 from interseg_cli.errors import ConfigError, PerceptionError
 from interseg_cli.perception import synthetic as sy
-from interseg_cli.perception.config import PerceptionConfig, load_perception_config
+from interseg_cli.jobs.pipeline import load_pipeline
+from interseg_cli.perception.config import PerceptionConfig
 from interseg_cli.perception.graph import object_hypotheses
 from interseg_cli.perception.pipeline import perceive, project_masks_to_camera
 from interseg_cli.perception.superpixels import merge_small
@@ -153,8 +154,8 @@ def test_config_validation_names_the_key(tmp_path):
     p = tmp_path / "x.toml"
     p.write_text("[perception]\nvoxel_sise = 0.01\n")
     with pytest.raises(ConfigError, match="voxel_sise"):
-        load_perception_config(p)
+        load_pipeline(p).perception
     p.write_text("[perception]\ndbscan_eps = 'big'\n")
     with pytest.raises(ConfigError, match="perception.dbscan_eps"):
-        load_perception_config(p)
-    assert load_perception_config() == PerceptionConfig()
+        load_pipeline(p).perception
+    assert load_pipeline().perception == PerceptionConfig()

@@ -144,12 +144,3 @@ def test_expert_episode_rerun_log(tmp_path: Path) -> None:
                               "--max-actions", "1", "--no-motion-frames", "--rrd", str(out)])
     assert res.exit_code == 0, res.output
     assert out.exists() and out.stat().st_size > 10_000
-
-
-def test_online_policy_missing_is_a_clear_error(monkeypatch) -> None:
-    import sys
-
-    monkeypatch.setitem(sys.modules, "interseg_cli.jobs.drive", None)  # import now fails
-    res = runner.invoke(app, ["drive-robot", "--policy", "heuristic", "--objects", "1-1"])
-    assert res.exit_code == 2
-    assert res.stderr.startswith("error: policy heuristic is not available yet")

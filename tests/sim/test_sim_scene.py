@@ -85,8 +85,8 @@ def test_bad_config_names_the_key(table: dict, match: str) -> None:
 
 
 def test_default_toml_sim_table_loads() -> None:
-    from interseg_cli.sim.config import load_sim_config
+    from interseg_cli.sim.config import SimConfig
 
-    cfg = load_sim_config()
+    cfg = SimConfig()
     assert cfg.push_distance == pytest.approx(0.08)
     assert cfg.record_rate >= 10
