@@ -76,13 +76,14 @@ def _candidate_rows(n_steps: int, base_med: float) -> list[dict]:
     """The loop in the candidate action space (greedy max-ent over every (location, primitive)
     candidate), once without and once with the counterfactual oracle (the simulator trying
     every candidate): per-step and per-candidate costs."""
+    from interseg_cli.jobs.drive import drive_online
+    from interseg_cli.jobs.pipeline import PipelineConfig
     from interseg_cli.online.backend import PerceptionBackend
-    from interseg_cli.online.config import ActionSpace, PolicyMode, load_online_config
+    from interseg_cli.online.config import ActionSpace, OnlineConfig, PolicyMode
     from interseg_cli.online.demonstrate import candidate_oracle
-    from interseg_cli.online.drive import drive_online
     from interseg_cli.robot.sim_robot import SimRobot
 
-    cfg = replace(load_online_config(), patience=n_steps + 1, max_actions_per_graph=n_steps + 1,
+    cfg = replace(OnlineConfig(), patience=n_steps + 1, max_actions_per_graph=n_steps + 1,
                   action_space=ActionSpace.CANDIDATES, mode=PolicyMode.GREEDY)
     rows: list[dict] = []
     with tempfile.TemporaryDirectory() as tmp:
@@ -90,7 +91,8 @@ def _candidate_rows(n_steps: int, base_med: float) -> list[dict]:
         for oracle in (False, True):
             with SimRobot(4242, objects=(5, 7)) as robot:
                 rep = drive_online(robot, policy="maxent", weights=wpath, adapt=False,
-                                   max_actions=n_steps, seed=1, episode=0, config=cfg,
+                                   max_actions=n_steps, seed=1, episode=0,
+                                   pipeline=PipelineConfig(online=cfg),
                                    backend=PerceptionBackend(),
                                    oracle=candidate_oracle(robot) if oracle else None)
             steps = rep["steps"]
@@ -124,21 +126,22 @@ def _candidate_rows(n_steps: int, base_med: float) -> list[dict]:
 def run(quick: bool = False) -> dict:
     os.environ.setdefault("MUJOCO_GL", "egl")
     from interseg_cli.online.backend import PerceptionBackend
-    from interseg_cli.online.config import load_online_config
-    from interseg_cli.online.drive import as_recorded, drive_online
+    from interseg_cli.jobs.pipeline import PipelineConfig
+    from interseg_cli.online.config import OnlineConfig
+    from interseg_cli.jobs.drive import as_recorded, drive_online
     from interseg_cli.perception.pipeline import perceive
     from interseg_cli.robot.sim_robot import SimRobot
 
     n_steps = 2 if quick else 6
     backend = PerceptionBackend()
-    cfg = replace(load_online_config(), patience=n_steps + 1, max_actions_per_graph=n_steps + 1)
+    cfg = replace(OnlineConfig(), patience=n_steps + 1, max_actions_per_graph=n_steps + 1)
     with tempfile.TemporaryDirectory() as tmp:
         wpath = _weights(Path(tmp) / "w.json")
         robot = _Keep(SimRobot(4242, objects=(5, 7)))
         try:
             rep = drive_online(robot.robot, policy="maxent", weights=wpath, adapt=True,
                                max_actions=n_steps, seed=1, episode=0, recorder=robot,
-                               config=cfg, backend=backend)
+                               pipeline=PipelineConfig(online=cfg), backend=backend)
         finally:
             robot.close()
     steps = rep["steps"]

@@ -9,7 +9,7 @@ from typing import Annotated, Optional
 
 import typer
 
-from interseg_cli.commands._common import user_errors
+from interseg_cli.commands._common import ConfigOption, SetOption, pipeline_config, user_errors
 from interseg_cli.errors import ConfigError
 
 
@@ -29,15 +29,15 @@ def demonstrate_cmd(
     cv: Annotated[Optional[int], typer.Option(
         "--cv", help="Choose lambda by K-fold CV, folds grouped by episode (default: 4 "
         "unless --lambda).")] = None,
-    config: Annotated[Optional[Path], typer.Option(
-        "--config", help="Pipeline TOML (default pipelines/default.toml).")] = None,
+    config: ConfigOption = None,
+    sets: SetOption = None,
 ) -> None:
     """Drive simulated episodes, try every candidate at every visited state on a copy of the
     physics, label it, retrain after each round; print a summary per round."""
     from rich.console import Console
 
     from interseg_cli.commands.drive_robot import parse_objects
-    from interseg_cli.eval.dagger import dagger
+    from interseg_cli.jobs.dagger import dagger
 
     if episodes < 1 or rounds < 1 or jobs < 1 or max_actions < 1:
         raise ConfigError("--episodes, --rounds, --jobs and --max-actions must be >= 1")
@@ -45,12 +45,11 @@ def demonstrate_cmd(
         raise ConfigError(f"--explore {explore}: must be in [0, 1]")
     if lam is not None and cv is not None:
         raise ConfigError("give either --lambda or --cv, not both")
-    if config is not None and not config.exists():
-        raise ConfigError(f"--config {config}: file does not exist")
+    pipe = pipeline_config(config, sets)
     err = Console(stderr=True)
     weights = dagger(out, rounds=rounds, episodes=episodes, seed=seed,
                      objects=parse_objects(objects), max_actions=max_actions, jobs=jobs, lam=lam,
-                     cv=cv, pipeline=str(config) if config else None, explore=explore,
+                     cv=cv, pipeline=pipe, explore=explore,
                      log=lambda s: err.print(s, style="dim"))
     hist = out / "dagger.json"
     if hist.exists():

@@ -10,7 +10,7 @@ from typing import Annotated, Any, Optional
 
 import typer
 
-from interseg_cli.commands._common import user_errors
+from interseg_cli.commands._common import ConfigOption, SetOption, pipeline_config, print_warnings, user_errors
 from interseg_cli.errors import ConfigError
 
 
@@ -32,8 +32,11 @@ def evaluate_cmd(
     train_episodes: Annotated[int, typer.Option(
         "--train-episodes", help="Demonstration episodes when training the weights here.")] = 12,
     no_noise: Annotated[bool, typer.Option("--no-noise", help="Ideal depth (no sensor noise).")] = False,
-    config: Annotated[Optional[Path], typer.Option(
-        "--config", help="Pipeline TOML for the online loop and perception (default: pipelines/default.toml).")] = None,
+    config: ConfigOption = None,
+    sets: SetOption = None,
+    allow_config_mismatch: Annotated[bool, typer.Option(
+        "--allow-config-mismatch", help="Apply --weights/--svm-weights trained under another "
+                                        "perception/features config (a warning, not an error).")] = False,
     fresh: Annotated[bool, typer.Option(
         "--fresh", help="Start over: delete the episodes and training already in --out.")] = False,
     candidate_weights: Annotated[Optional[Path], typer.Option(
@@ -56,7 +59,9 @@ def evaluate_cmd(
                                TimeElapsedColumn, TimeRemainingColumn)
 
     from interseg_cli.commands.drive_robot import parse_objects
-    from interseg_cli.eval import experiment as ex
+    from interseg_cli.jobs import study as ex
+    from interseg_cli.jobs.drive import check_weights_config
+    from interseg_cli.learning.weights import load_weights
     from interseg_cli.eval import report as rp
 
     if episodes < 1 or jobs < 1 or max_actions < 1:
@@ -67,42 +72,47 @@ def evaluate_cmd(
                        ("--config", config), ("--candidate-weights", candidate_weights)):
         if path is not None and not path.exists():
             raise ConfigError(f"{flag} {path}: file does not exist")
+    pipe = pipeline_config(config, sets)
+    for wp in (weights, svm_weights):
+        if wp is not None:
+            print_warnings(check_weights_config(load_weights(wp), pipe, str(wp), allow_config_mismatch))
     err = Console(stderr=True)
     if counterfactual:
         _counterfactual(out, drivers=drivers, episodes=episodes, seed=seed, objects=lo_hi,
                         max_actions=max_actions, jobs=jobs, weights=weights,
-                        candidate_weights=candidate_weights, config=config, err=err)
+                        candidate_weights=candidate_weights, pipeline=pipe, err=err)
         return
     asked = ex.job_settings(episodes=episodes, policies=names, objects=lo_hi, seed=seed,
                             max_actions=max_actions, weights=str(weights) if weights else None,
                             svm_weights=str(svm_weights) if svm_weights else None,
                             noise=not no_noise, config=str(config) if config else None,
-                            train_episodes=train_episodes)
+                            set=list(sets or []), train_episodes=train_episodes)
     if candidate_weights is not None:
         asked["candidate_weights"] = str(candidate_weights)
     elif any(p in ex.NEEDS_CANDIDATES for p in names):
         asked["dagger"] = {"rounds": dagger_rounds, "episodes": dagger_episodes}
-    ex.claim_study_dir(out, ex.study_manifest(asked, config), fresh=fresh)
+    ex.claim_study_dir(out, ex.study_manifest(asked, pipe), fresh=fresh)
     t0 = time.perf_counter()
     if any(p in ex.NEEDS_CANDIDATES for p in names) and candidate_weights is None:
         err.print(f"evaluate: DAgger, {dagger_rounds} rounds of {dagger_episodes} counterfactual "
                   "episodes for the maxent-cand weights")
         candidate_weights = ex.train_candidate_weights(
             out, rounds=dagger_rounds, episodes=dagger_episodes, seed=seed, objects=lo_hi,
-            max_actions=max_actions, jobs=jobs, pipeline=str(config) if config else None,
+            max_actions=max_actions, jobs=jobs, pipeline=pipe,
             log=lambda s: err.print(s, style="dim"))
     need_me = any(p in ex.NEEDS_MAXENT for p in names) and weights is None
     need_svm = any(p in ex.NEEDS_SVM for p in names) and svm_weights is None
     if need_me or need_svm:
         err.print(f"evaluate: training weights on {train_episodes} demonstration episodes")
         me, sv = ex.train_weights(out, episodes=train_episodes, seed=seed, objects=lo_hi,
-                                  max_actions=max_actions, log=lambda s: err.print(s, style="dim"))
+                                  max_actions=max_actions, pipeline=pipe,
+                                  log=lambda s: err.print(s, style="dim"))
         weights = weights or me
         svm_weights = svm_weights or sv
     plan = ex.plan_jobs(names, episodes, seed=seed, objects=lo_hi, max_actions=max_actions,
                         weights=str(weights) if weights else None,
                         svm_weights=str(svm_weights) if svm_weights else None, noise=not no_noise,
-                        pipeline=str(config) if config else None,
+                        pipeline=pipe, allow_config_mismatch=allow_config_mismatch,
                         candidate_weights=str(candidate_weights) if candidate_weights else None)
     with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
                   TimeElapsedColumn(), TimeRemainingColumn(), console=err) as progress:
@@ -112,7 +122,8 @@ def evaluate_cmd(
     settings = ex.job_settings(episodes=episodes, policies=names, objects=lo_hi, seed=seed,
                                max_actions=max_actions, weights=str(weights) if weights else None,
                                svm_weights=str(svm_weights) if svm_weights else None,
-                               noise=not no_noise, config=str(config) if config else None)
+                               noise=not no_noise, config=str(config) if config else None,
+                               set=list(sets or []), pipeline_hash=pipe.hash())
     rp.write_results(rows, out, settings)
     summary = rp.summarize(rows, names, max_actions=max_actions)
     rp.write_summary(out, summary, settings)
@@ -140,10 +151,10 @@ DRIVERS = {  # name -> (policy, action space of its choice, Gibbs mode override)
 
 def _counterfactual(out: Path, *, drivers: str, episodes: int, seed: int,
                     objects: tuple[int, int], max_actions: int, jobs: int, weights: Path | None,
-                    candidate_weights: Path | None, config: Path | None, err: Any) -> None:
+                    candidate_weights: Path | None, pipeline: Any, err: Any) -> None:
     """``evaluate --counterfactual``: the diagnostic on the study's evaluation scenes."""
-    from interseg_cli.eval import experiment as ex
-    from interseg_cli.eval.counterfactual import run_diagnostic
+    from interseg_cli.jobs import study as ex
+    from interseg_cli.jobs.counterfactual import run_diagnostic
 
     names = [d.strip() for d in drivers.split(",") if d.strip()]
     bad = [d for d in names if d not in DRIVERS]
@@ -158,8 +169,7 @@ def _counterfactual(out: Path, *, drivers: str, episodes: int, seed: int,
     rep = run_diagnostic(out, drivers=[(d, *DRIVERS[d]) for d in names], scenes=scenes,
                          objects=objects, max_actions=max_actions,
                          candidate_weights=candidate_weights, paper_weights=weights, jobs=jobs,
-                         pipeline=str(config) if config else None,
-                         log=lambda s: err.print(s, style="dim"))
+                         pipeline=pipeline, log=lambda s: err.print(s, style="dim"))
     typer.echo(f"evaluate --counterfactual: {out / 'counterfactual.json'}")
     pooled = rep.get("pooled", {})
     for name in sorted(pooled):

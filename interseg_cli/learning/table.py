@@ -18,6 +18,7 @@ import pyarrow.parquet as pq
 
 from interseg_cli.errors import LearningError
 from interseg_cli.learning.weights import layout_key
+from interseg_cli.atomic import atomic_path
 
 LAYOUT_KEY = b"interseg.feature_layout"
 REQUIRED = ("recording", "episode", "step", "primitive", "features")
@@ -44,6 +45,16 @@ def read_table(path: str | Path) -> pa.Table:
         raise LearningError(f"{path}: feature layout sums to {total} values but column "
                             f"'features' holds {dim}")
     return table
+
+
+def reachable_rows(table: pa.Table) -> pa.Table:
+    """The rows a candidate-space policy can choose (``reachable`` True); a table without that
+    column (demonstrations of executed actions) unchanged."""
+    if "reachable" not in table.column_names:
+        return table
+    import pyarrow.compute as pc
+
+    return table.filter(pc.equal(table.column("reachable"), True))
 
 
 def feature_layout(table: pa.Table, where: str = "table") -> list[dict[str, Any]]:
@@ -123,8 +134,6 @@ def set_labels(table: pa.Table, labels: np.ndarray, sources: list[str]) -> pa.Ta
 
 def write_table(table: pa.Table, path: str | Path) -> Path:
     """Write ``table`` atomically (temp file + rename), zstd-compressed."""
-    from interseg_cli.commands._common import atomic_path
-
     path = Path(path)
     with atomic_path(path, suffix=".parquet") as tmp:
         pq.write_table(table, tmp, compression="zstd")

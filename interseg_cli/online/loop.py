@@ -20,7 +20,7 @@ from interseg_cli.io.types import PRIMITIVES, ActionEvent, Observation
 from interseg_cli.online.candidates import Candidate, primitive_marginals, queue_locations
 from interseg_cli.online.config import ActionSpace, OnlineConfig
 from interseg_cli.online.feature_gradient import FeatureGradient
-from interseg_cli.online.policies import Chooser
+from interseg_cli.online.choosers import Chooser
 from interseg_cli.online.queue import GraphQueue, QueueEntry
 from interseg_cli.online.reward import Reward, expected_reward, observed_reward
 from interseg_cli.perception.types import PerceivedScene, SceneGraph

@@ -3,7 +3,7 @@
 At a visited state the whole physics state is copied (``mj_copyData``: positions, velocities,
 actuation, time, warm start and every derived quantity, so a restored state renders and steps
 bit-identically), each candidate is run physics-only (no frame is rendered), its effect on the
-ground truth is measured and labelled by :func:`~interseg_cli.robot.policies.ground_truth_label`,
+ground truth is measured and labelled by :func:`~interseg_cli.robot.demonstrators.ground_truth_label`,
 and the state is put back before the next one.
 """
 
@@ -17,8 +17,8 @@ import mujoco
 import numpy as np
 
 from interseg_cli.io.types import ObjectContacts
-from interseg_cli.robot.policies import ground_truth_label
-from interseg_cli.sim.groundtruth import degree
+from interseg_cli.robot.demonstrators import ground_truth_label
+from interseg_cli.groundtruth.contacts import degree
 from interseg_cli.sim.primitives import run_primitive
 
 
