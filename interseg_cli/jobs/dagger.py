@@ -20,8 +20,10 @@ from typing import Any
 
 import numpy as np
 import pyarrow as pa
-import pyarrow.compute as pc
 import pyarrow.parquet as pq
+
+from interseg_cli.jobs.pipeline import PipelineConfig
+from interseg_cli.learning.table import reachable_rows
 
 DEMO_STREAM = 0xCF13
 
@@ -31,20 +33,14 @@ def demo_seed(seed: int, k: int) -> int:
     return int(np.random.SeedSequence([DEMO_STREAM, int(seed), int(k)]).generate_state(1)[0])
 
 
-def trainable(table: pa.Table) -> pa.Table:
-    """The rows a candidate policy can choose: reachable candidates."""
-    if "reachable" not in table.column_names:
-        return table
-    return table.filter(pc.equal(table.column("reachable"), True))
-
-
 def collect_round(path: Path, *, driver: str, weights: Path | None, episodes: int, first: int,
                   seed: int, objects: tuple[int, int], max_actions: int, jobs: int,
-                  round_: int, pipeline: str | None = None, layout: list[dict[str, Any]],
+                  round_: int, pipeline: PipelineConfig, layout: list[dict[str, Any]],
                   explore: float = 0.0, log: Callable[[str], None] = print) -> dict[str, Any]:
     """Run ``episodes`` counterfactual episodes (scene indices ``first..``) and write the rows."""
+    from interseg_cli.jobs.demonstrate import DemoJob, run_demo_jobs
     from interseg_cli.learning.table import write_table
-    from interseg_cli.jobs.demonstrate import DemoJob, rows_table, run_demo_jobs
+    from interseg_cli.online.demonstrate import rows_table
 
     plan = [DemoJob(episode=first + k, scene_seed=demo_seed(seed, first + k), driver=driver,
                     objects=(int(objects[0]), int(objects[1])), max_actions=max_actions,
@@ -60,7 +56,8 @@ def collect_round(path: Path, *, driver: str, weights: Path | None, episodes: in
             f"chosen good {summary['chosen_good']}")
 
     rows, summaries = run_demo_jobs(plan, n_jobs=jobs, on_done=progress)
-    write_table(rows_table(rows, layout, {"round": round_, "driver": driver, "seed": seed}), path)
+    write_table(rows_table(rows, layout, {"round": round_, "driver": driver, "seed": seed,
+                                          "feature_config_hash": pipeline.feature_hash()}), path)
     chosen = [g for s in summaries for g in s["chosen_good"] if g >= 0]
     return {"round": round_, "driver": driver, "episodes": episodes, "rows": len(rows),
             "states": len(chosen), "chosen_good_share": float(np.mean(chosen)) if chosen else None,
@@ -69,23 +66,22 @@ def collect_round(path: Path, *, driver: str, weights: Path | None, episodes: in
 
 def dagger(out: Path, *, rounds: int, episodes: int, seed: int, objects: tuple[int, int],
            max_actions: int, jobs: int = 1, lam: float | None = None, cv: int | None = None,
-           pipeline: str | None = None, explore: float = 0.5,
+           pipeline: PipelineConfig | None = None, explore: float = 0.5,
            log: Callable[[str], None] = print) -> Path:
     """Run the rounds (``episodes`` per round) and return the final weights path. Round 0's
     expert takes a uniform reachable candidate with probability ``explore``. Neither ``lam``
     nor ``cv``: lambda by 4-fold CV grouped by episode (the 151-d candidate models need more
     regularisation than the config lambda of the paper's 112-d ones)."""
-    from interseg_cli.features.config import FeatureConfig
     from interseg_cli.features.vector import candidate_layout
-    from interseg_cli.learning.config import load_learning_config
     from interseg_cli.learning.table import read_table
     from interseg_cli.learning.train import train
 
     if lam is None and cv is None:
         cv = 4
     out.mkdir(parents=True, exist_ok=True)
-    layout = candidate_layout(FeatureConfig.load(Path(pipeline) if pipeline else None)).to_list()
-    cfg = load_learning_config(Path(pipeline) if pipeline else None)
+    pipeline = pipeline if pipeline is not None else PipelineConfig()
+    layout = candidate_layout(pipeline.features).to_list()
+    cfg = pipeline.learning
     history: list[dict[str, Any]] = []
     weights: Path | None = None
     for r in range(rounds):
@@ -99,8 +95,10 @@ def dagger(out: Path, *, rounds: int, episodes: int, seed: int, objects: tuple[i
         w_path = out / f"weights_round{r}.json"
         if not w_path.exists():
             tables = [read_table(out / f"round{i}.parquet") for i in range(r + 1)]
-            table = trainable(pa.concat_tables(tables, promote_options="default"))
-            w = train(table, lam=lam, cv=cv, seed=seed, config=cfg, groups="episode")
+            table = reachable_rows(pa.concat_tables(tables, promote_options="default"))
+            w = train(table, lam=lam, cv=cv, seed=seed, config=cfg, groups="episode",
+                      provenance={"pipeline_hash": pipeline.hash(),
+                                  "feature_config_hash": pipeline.feature_hash()})
             w.training["dagger_round"] = r
             w.save(w_path)
             log(f"round {r}: trained on {table.num_rows} reachable candidates -> {w_path}")

@@ -22,12 +22,13 @@ import subprocess
 import sys
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 from interseg_cli.atomic import atomic_path
 from interseg_cli.errors import ConfigError, InterSegError
+from interseg_cli.jobs.pipeline import PipelineConfig
 from interseg_cli.seeds import derive_seed
 
 POLICIES: tuple[str, ...] = ("static", "random", "heuristic", "svm", "maxent", "maxent-fg",
@@ -71,7 +72,8 @@ class EpisodeJob:
     max_actions: int
     weights: str | None
     noise: bool = True
-    pipeline: str | None = None
+    pipeline: PipelineConfig = field(default_factory=PipelineConfig)
+    allow_config_mismatch: bool = False
     shift: str = "none"
     carry: bool = False  # part of a session: weights carried from the previous episode
 
@@ -87,21 +89,19 @@ def session_path(out: Path, policy: str) -> Path:
 def _online_config(job: EpisodeJob) -> Any:
     """The ``[online]`` table of the job: the candidate action space (greedy) for maxent-cand
     and maxent-cand-fg, else the pipeline's."""
-    from dataclasses import replace
+    from interseg_cli.online.config import ActionSpace, PolicyMode
 
-    from interseg_cli.online.config import ActionSpace, PolicyMode, load_online_config
-
-    cfg = load_online_config(Path(job.pipeline) if job.pipeline else None)
+    cfg = job.pipeline.online
     if job.policy in NEEDS_CANDIDATES:
         cfg = replace(cfg, action_space=ActionSpace.CANDIDATES, mode=PolicyMode(CANDIDATE_MODE))
     return cfg
 
 
 def _sim_config(job: EpisodeJob) -> Any:
-    from interseg_cli.sim.config import load_sim_config
+    """The job's ``[sim]`` table under its shift."""
     from interseg_cli.sim.shifts import apply_shift
 
-    return apply_shift(job.shift, load_sim_config(Path(job.pipeline) if job.pipeline else None))
+    return apply_shift(job.shift, job.pipeline.sim)
 
 
 def _seg(d: dict[str, Any] | None, key: str) -> float:
@@ -116,9 +116,9 @@ def _static_episode(job: EpisodeJob) -> dict[str, Any]:
     from interseg_cli.jobs.drive import perception_backend
     from interseg_cli.robot.sim_robot import SimRobot
 
-    backend = perception_backend(Path(job.pipeline) if job.pipeline else None, with_features=False)
-    with SimRobot(job.scene_seed, objects=job.objects, noise=job.noise,
-                  config=_sim_config(job)) as robot:
+    backend = perception_backend(job.pipeline, with_features=False)
+    with SimRobot(job.scene_seed, objects=job.objects, config=_sim_config(job),
+                  noise=job.noise) as robot:
         obs = robot.observe(bumblebee=False)
         n_objects = robot.n_objects
     scene = backend.perceive(obs)
@@ -132,13 +132,13 @@ def _online_episode(job: EpisodeJob, session: Any = None) -> dict[str, Any]:
     from interseg_cli.robot.sim_robot import SimRobot
 
     policy = ADAPTED.get(job.policy, job.policy)
-    cfg = _online_config(job)
-    with SimRobot(job.scene_seed, objects=job.objects, noise=job.noise,
-                  config=_sim_config(job)) as robot:
+    pipeline = replace(job.pipeline, online=_online_config(job))
+    with SimRobot(job.scene_seed, objects=job.objects, config=_sim_config(job),
+                  noise=job.noise) as robot:
         rep = drive_online(robot, policy=policy, weights=Path(job.weights) if job.weights else None,
                            adapt=job.policy in ADAPTING, max_actions=job.max_actions,
                            seed=job.scene_seed, episode=job.episode, recorder=None, rrd=None,
-                           config=cfg, pipeline=Path(job.pipeline) if job.pipeline else None,
+                           pipeline=pipeline, allow_config_mismatch=job.allow_config_mismatch,
                            session=session)
         rep["n_objects"] = robot.n_objects
     return rep
@@ -228,8 +228,10 @@ def _run_and_save(job: EpisodeJob, out: str) -> dict[str, Any]:
 
 def plan_jobs(policies: Sequence[str], episodes: int, *, seed: int, objects: tuple[int, int],
               max_actions: int, weights: str | None, svm_weights: str | None, noise: bool = True,
-              pipeline: str | None = None, shift: str = "none",
-              carry: bool = False, candidate_weights: str | None = None) -> list[EpisodeJob]:
+              pipeline: PipelineConfig | None = None,
+              allow_config_mismatch: bool = False,
+              candidate_weights: str | None = None, shift: str = "none",
+              carry: bool = False) -> list[EpisodeJob]:
     """Every (policy, scene) job, scenes shared by all policies; ``carry``: the adapting
     policies' (maxent-fg, maxent-cand-fg) episodes form one session each (weights carried in
     episode order)."""
@@ -239,8 +241,9 @@ def plan_jobs(policies: Sequence[str], episodes: int, *, seed: int, objects: tup
         for p in policies:
             w = (weights if p in NEEDS_MAXENT else svm_weights if p in NEEDS_SVM
                  else candidate_weights if p in NEEDS_CANDIDATES else None)
-            jobs.append(EpisodeJob(p, k, s, tuple(objects), max_actions, w, noise, pipeline,
-                                   shift, carry and p in ADAPTING))
+            jobs.append(EpisodeJob(p, k, s, tuple(objects), max_actions, w, noise,
+                                   pipeline if pipeline is not None else PipelineConfig(),
+                                   allow_config_mismatch, shift, carry and p in ADAPTING))
     return jobs
 
 
@@ -333,39 +336,41 @@ def run_jobs(jobs: Sequence[EpisodeJob], out: Path, *, n_jobs: int = 1,
 
 
 def train_weights(out: Path, *, episodes: int, seed: int, objects: tuple[int, int],
-                  max_actions: int, log: Callable[[str], None] = print,
+                  max_actions: int, pipeline: PipelineConfig | None = None,
+                  log: Callable[[str], None] = print,
                   families: Sequence[str] | None = None) -> tuple[Path, Path]:
     """Train max-ent and SVM weights from expert demonstrations on training scenes (disjoint
-    from the evaluation scenes), through the staged CLI jobs; returns (maxent, svm) paths.
-    ``families``: the object families of the training scenes (default: the ``[sim]`` ones)."""
+    from the evaluation scenes), through the staged CLI jobs run under ``pipeline`` (written
+    to ``train/pipeline.toml``); returns (maxent, svm) paths. ``families``: the object families
+    of the training scenes (default: the pipeline's ``[sim]`` ones)."""
     train = out / "train"
     maxent, svm = train / "weights_maxent.json", train / "weights_svm.json"
     if maxent.exists() and svm.exists():
         return maxent, svm
     demos = train / "demos"
+    toml = train / "pipeline.toml"
+    pipeline = pipeline if pipeline is not None else PipelineConfig()
+    if families:
+        pipeline = replace(pipeline, sim=replace(pipeline.sim, families=tuple(families)))
+    with atomic_path(toml) as tmp:
+        tmp.write_text(pipeline.to_toml())
     cli = [sys.executable, "-m", "interseg_cli.cli"]
     train_seed = scene_seed(TRAIN_STREAM, seed, 0) % 1_000_000
 
     def run(args: list[str]) -> None:
         log("$ interseg " + " ".join(args))
-        proc = subprocess.run(cli + args, capture_output=True, text=True)
+        proc = subprocess.run(cli + args + ["--config", str(toml)], capture_output=True, text=True)
         if proc.returncode != 0:
             tail = (proc.stderr.strip().splitlines() or ["(no output)"])[-1]
             raise InterSegError(f"training step `interseg {args[0]}` failed: {tail}")
 
-    sim_args: list[str] = []
-    if families:
-        sim_toml = train / "sim_families.toml"
-        train.mkdir(parents=True, exist_ok=True)
-        sim_toml.write_text("[sim]\nfamilies = [" + ", ".join(f'"{f}"' for f in families) + "]\n")
-        sim_args = ["--config", str(sim_toml)]
     if not any(demos.glob("*.mcap")):
         for policy, n in (("expert", episodes - episodes // 3), ("random", episodes // 3)):
             if n > 0:
                 run(["drive-robot", "--policy", policy, "--episodes", str(n), "--seed",
                      str(train_seed + (policy == "random")), "--objects", f"{objects[0]}-{objects[1]}",
                      "--max-actions", str(max_actions), "--record-dir", str(demos / policy),
-                     "--no-bumblebee", "--no-motion-frames", *sim_args])  # features need the settled views only
+                     "--no-bumblebee", "--no-motion-frames"])  # features need the settled views only
     recs = sorted(str(p) for p in demos.glob("*/*.mcap"))
     run(["extract-features", *recs, "--out", str(train / "features.parquet"), "--jobs", "2"])
     run(["label", str(train / "features.parquet"), "--out", str(train / "labeled.parquet"),
@@ -380,7 +385,7 @@ def train_weights(out: Path, *, episodes: int, seed: int, objects: tuple[int, in
 
 def train_candidate_weights(out: Path, *, rounds: int, episodes: int, seed: int,
                             objects: tuple[int, int], max_actions: int, jobs: int = 2,
-                            pipeline: str | None = None,
+                            pipeline: PipelineConfig | None = None,
                             log: Callable[[str], None] = print) -> Path:
     """Candidate-space max-ent weights from DAgger rounds of counterfactual demonstrations on
     their own scene stream (disjoint from the evaluation scenes): ``out/train/dagger``."""
@@ -398,17 +403,13 @@ def job_settings(**kwargs: Any) -> dict[str, Any]:
 MANIFEST = "study.json"
 
 
-def study_manifest(settings: dict[str, Any], pipeline: str | Path | None) -> dict[str, Any]:
-    """What a study's results depend on: its settings (without ``jobs``) and the sha256 of the
-    pipeline TOML it ran with, so a resumed study never mixes episodes of two pipelines."""
-    import hashlib
-
-    from interseg_cli.config import DEFAULT_PIPELINE
-
-    path = Path(pipeline) if pipeline else DEFAULT_PIPELINE
+def study_manifest(settings: dict[str, Any], pipeline: PipelineConfig) -> dict[str, Any]:
+    """What a study's results depend on: its settings (without ``jobs``) and the hash of the
+    effective pipeline config it runs with (``--config`` plus ``--set``), so a resumed study
+    never mixes episodes of two pipelines."""
     return {
         "settings": {k: v for k, v in settings.items() if k != "jobs"},
-        "pipeline_sha256": hashlib.sha256(path.read_bytes()).hexdigest(),
+        "pipeline_hash": pipeline.hash(),
     }
 
 
@@ -427,8 +428,8 @@ def claim_study_dir(out: Path, manifest: dict[str, Any], *, fresh: bool = False)
         except json.JSONDecodeError:
             old = None
         if old != manifest:
-            what = ("pipeline TOML" if old and old.get("settings") == manifest["settings"]
-                    else "settings or pipeline TOML")
+            what = ("pipeline config" if old and old.get("settings") == manifest["settings"]
+                    else "settings or pipeline config")
             raise ConfigError(f"{out}: holds a study run with different {what}; resuming would mix "
                               f"the two (pass --fresh to start it over, or choose another --out)")
     elif not path.exists() and not fresh and (out / "episodes").exists():
@@ -443,5 +444,5 @@ def claim_study_dir(out: Path, manifest: dict[str, Any], *, fresh: bool = False)
     tmp.replace(path)
 
 
-__all__ = ["POLICIES", "train_candidate_weights", "study_manifest", "claim_study_dir", "MANIFEST", "EpisodeJob", "plan_jobs", "run_jobs", "run_episode", "train_weights",
-           "parse_policies", "scene_seed", "job_settings", "asdict"]
+__all__ = ["POLICIES", "study_manifest", "claim_study_dir", "MANIFEST", "EpisodeJob", "plan_jobs", "run_jobs", "run_episode", "train_weights",
+           "parse_policies", "scene_seed", "job_settings", "train_candidate_weights"]

@@ -47,6 +47,16 @@ def read_table(path: str | Path) -> pa.Table:
     return table
 
 
+def reachable_rows(table: pa.Table) -> pa.Table:
+    """The rows a candidate-space policy can choose (``reachable`` True); a table without that
+    column (demonstrations of executed actions) unchanged."""
+    if "reachable" not in table.column_names:
+        return table
+    import pyarrow.compute as pc
+
+    return table.filter(pc.equal(table.column("reachable"), True))
+
+
 def feature_layout(table: pa.Table, where: str = "table") -> list[dict[str, Any]]:
     """The JSON feature layout in the schema metadata (LearningError when absent/corrupt)."""
     meta = table.schema.metadata or {}

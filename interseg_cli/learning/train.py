@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 import pyarrow as pa
 
-from interseg_cli import config as _config
+from interseg_cli.config import canonical_hash
 from interseg_cli.errors import LearningError
 from interseg_cli.io.types import PRIMITIVES
 from interseg_cli.learning import crossval as cvm
@@ -166,7 +166,8 @@ def policy_heldout(Z: np.ndarray, y: np.ndarray, prim: np.ndarray, lam: float, f
 
 def train(data: pa.Table | LabeledArrays | tuple[Any, ...], lam: float | None = None,
           cv: int | None = None, learner: str = "maxent", seed: int | None = None,
-          config: LearningConfig | None = None, groups: str | None = None) -> Weights:
+          config: LearningConfig | None = None,
+          provenance: dict[str, Any] | None = None, groups: str | None = None) -> Weights:
     """Fit one weight vector per primitive (PRIMITIVES order) from labelled rows.
 
     ``lam``: fixed L1 weight (svm: C = 1/lam); ``cv``: choose it by ``cv``-fold CV instead;
@@ -174,14 +175,22 @@ def train(data: pa.Table | LabeledArrays | tuple[Any, ...], lam: float | None = 
     stratified k-fold (k = ``cv`` or ``config.heldout_folds``), seeded by ``seed``. ``groups``:
     a column of the table (e.g. ``episode``) whose rows the CV folds keep together. A CV choice
     that zeroes every weight is refused: the config lambda is used instead and the fallback is
-    recorded in ``training["cv"]["fallback"]`` (and warned about)."""
+    recorded in ``training["cv"]["fallback"]`` (and warned about).
+
+    The weights' ``config`` records the ``[learning]`` table, its hash, the features table's
+    ``feature_config_hash`` (the perception/features config its vectors were computed under)
+    and ``provenance`` (the run's pipeline hash, for instance)."""
     episodes = None
     if groups is not None and isinstance(data, pa.Table) and groups in data.column_names:
         rec = (data.column("recording").to_pylist() if "recording" in data.column_names
                else [""] * data.num_rows)
         episodes = np.array([f"{r}/{e}" for r, e in zip(rec, data.column(groups).to_pylist())])
     with threadpool_limits(1, user_api="blas"):  # tiny matrices: BLAS threads only contend
-        return _train(data, lam, cv, learner, seed, config, episodes)
+        w = _train(data, lam, cv, learner, seed, config, episodes)
+    w.config["feature_config_hash"] = w.training["source"].get("config_hash")
+    if provenance:
+        w.config.update(provenance)
+    return w
 
 
 def _all_zero(Z: np.ndarray, y: np.ndarray, prim: np.ndarray, lam: float, fit: FitFn) -> bool:
@@ -280,4 +289,4 @@ def _train(data: pa.Table | LabeledArrays | tuple[Any, ...], lam: float | None,
     cfg_dict = dataclasses.asdict(cfg)
     return Weights(primitives=PRIMITIVES, W=W, b=b, mean=mean, std=std, lam=float(lam),
                    learner=learner, layout=list(d.layout), training=training, heldout=heldout,
-                   config={"learning": cfg_dict, "config_hash": _config.config_hash(cfg)})
+                   config={"learning": cfg_dict, "config_hash": canonical_hash(cfg)})

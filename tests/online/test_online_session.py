@@ -11,6 +11,7 @@ from interseg_cli.io.types import PRIMITIVES
 from interseg_cli.learning.weights import Weights, load_weights
 from interseg_cli.online.config import Estimator, OnlineConfig
 from interseg_cli.jobs.drive import drive_online
+from interseg_cli.jobs.pipeline import PipelineConfig
 from interseg_cli.online.session import Session
 
 from online_fakes import FakeBackend, FakeRobot, make_world
@@ -31,7 +32,8 @@ def run_session(cfg: OnlineConfig, *, carry: bool, episodes: int = 3) -> tuple[S
     for k in range(episodes):
         robot = FakeRobot(make_world([[1, 2, 3, 4], [5, 6, 7]]))
         reports.append(drive_online(robot, policy="maxent", weights=None, adapt=True,
-                                    max_actions=6, seed=3 + k, episode=k, config=cfg,
+                                    max_actions=6, seed=3 + k, episode=k,
+                                    pipeline=PipelineConfig(online=cfg),
                                     backend=FakeBackend(robot.states, D), session=session))
     return session, reports
 
@@ -85,6 +87,7 @@ def test_carried_session_matches_one_resumed_in_between(tmp_path) -> None:
     resumed = Session.resume(tmp_path / "s.json", CFG)
     robot = FakeRobot(make_world([[1, 2, 3, 4], [5, 6, 7]]))
     drive_online(robot, policy="maxent", weights=None, adapt=True, max_actions=6, seed=4,
-                 episode=1, config=CFG, backend=FakeBackend(robot.states, D), session=resumed)
+                 episode=1, pipeline=PipelineConfig(online=CFG),
+                 backend=FakeBackend(robot.states, D), session=resumed)
     np.testing.assert_allclose(resumed.weights.W, whole.weights.W)
     np.testing.assert_allclose(resumed.weights.b, whole.weights.b)

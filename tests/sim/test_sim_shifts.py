@@ -12,8 +12,8 @@ from interseg_cli.sim.shifts import SHIFTS, apply_shift
 def test_shifts_change_what_they_name() -> None:
     c = SimConfig()
     assert apply_shift("none", c) == c
-    assert apply_shift("friction3x", c).friction_scale == pytest.approx(3.0)
-    assert apply_shift("heavy", c).density_scale == pytest.approx(4.0)
+    assert apply_shift("friction3x", c).friction == pytest.approx(3.0 * c.friction)
+    assert apply_shift("heavy", c).density == pytest.approx(4.0 * c.density)
     hi = apply_shift("camera_high", c)
     assert hi.head_position[2] == pytest.approx(c.head_position[2] + 0.30)
     assert hi.look_at == c.look_at
