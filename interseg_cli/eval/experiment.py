@@ -79,7 +79,7 @@ def _static_episode(job: EpisodeJob) -> dict[str, Any]:
     from interseg_cli.robot.sim_robot import SimRobot
 
     backend = _default_backend(Path(job.pipeline) if job.pipeline else None, with_features=False)
-    with SimRobot(job.scene_seed, objects=job.objects, noise=job.noise) as robot:
+    with SimRobot(job.scene_seed, objects=job.objects, noise=job.noise, bumblebee=False) as robot:
         obs = robot.observe(bumblebee=False)
         n_objects = robot.n_objects
     scene = backend.perceive(obs)
@@ -93,7 +93,8 @@ def _online_episode(job: EpisodeJob) -> dict[str, Any]:
     from interseg_cli.robot.sim_robot import SimRobot
 
     policy = {"maxent-fg": "maxent"}.get(job.policy, job.policy)
-    with SimRobot(job.scene_seed, objects=job.objects, noise=job.noise) as robot:
+    # perception reads the Xtion only: the Bumblebee2 is never rendered in the study
+    with SimRobot(job.scene_seed, objects=job.objects, noise=job.noise, bumblebee=False) as robot:
         rep = drive_online(robot, policy=policy, weights=Path(job.weights) if job.weights else None,
                            adapt=job.policy == "maxent-fg", max_actions=job.max_actions,
                            seed=job.scene_seed, episode=job.episode, recorder=None, rrd=None,

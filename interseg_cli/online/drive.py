@@ -143,8 +143,10 @@ def drive_online(
     adapt = bool(adapt and w is not None)
     label = policy_label(policy, adapt)
     actor = recorder if recorder is not None else robot
+    # unrecorded runs render only the motion frames tracking uses; a recording keeps them all
     source = RobotSource(actor, policy=label, episode=episode, push_distance=cfg.push_distance,
-                         recorder=recorder, prepare=RecordedView(actor))
+                         recorder=recorder, prepare=RecordedView(actor),
+                         max_frames=cfg.max_track_frames if recorder is None else None)
     observers: list[Any] = []
     viz = None
     if rrd is not None:

@@ -125,15 +125,12 @@ class LoopResult:
 
 
 def subsample(frames: list[Observation], n: int) -> list[Observation]:
-    """At most ``n`` of ``frames``, evenly spaced, keeping the last (tracking cost is linear in
-    the frames; 10 Hz frames of a slow push move a few pixels each, so every other one is
-    enough for the pyramidal flow). ``n`` = 0 keeps none: flow goes straight to the new view."""
-    if len(frames) <= n:
-        return list(frames)
-    if n <= 0:
-        return []
-    idx = np.unique(np.round(np.linspace(len(frames) - 1, 0, n)[::-1]).astype(int))
-    return [frames[i] for i in idx]
+    """At most ``n`` of ``frames``, evenly spaced, keeping the last
+    (:func:`~interseg_cli.robot.protocol.evenly_spaced`). ``n`` = 0 keeps none: flow goes
+    straight to the new view."""
+    from interseg_cli.robot.protocol import evenly_spaced
+
+    return [frames[i] for i in evenly_spaced(len(frames), n)]
 
 
 def weight_vector(weights: Any, action: int) -> np.ndarray:

@@ -44,13 +44,30 @@ def event_summary(event: ActionEvent) -> dict:
             "label": int(event.label), "policy": event.policy, "message": event.message}
 
 
+def _accepts(fn: Any, name: str) -> bool:
+    """Whether callable ``fn`` takes keyword argument ``name``."""
+    import inspect
+
+    try:
+        return name in inspect.signature(fn).parameters
+    except (TypeError, ValueError):
+        return False
+
+
 class RobotSource:
     """Drive a :class:`~interseg_cli.robot.protocol.Robot`; each executed primitive becomes an
     ActionEvent (with the policy's probabilities), written to ``recorder`` when given."""
 
     def __init__(self, robot: Any, *, policy: str, episode: int = 0, push_distance: float = 0.08,
-                 recorder: Any = None, prepare: Any = None) -> None:
+                 recorder: Any = None, prepare: Any = None, max_frames: int | None = None) -> None:
         self.robot = robot
+        # a robot that can render only some motion frames (SimRobot) renders those tracking
+        # uses; the others are never drawn (``max_frames`` None: every frame)
+        self._hints: dict[str, Any] = {}
+        if max_frames is not None and _accepts(robot.execute, "max_frames"):
+            self._hints = {"max_frames": int(max_frames)}
+            if _accepts(robot.execute, "frame_instances"):
+                self._hints["frame_instances"] = False
         self.policy = policy
         self.episode = episode
         self.push_distance = push_distance
@@ -67,7 +84,7 @@ class RobotSource:
         return True
 
     def act(self, decision: Decision) -> Outcome:
-        result = self.robot.execute(decision.primitive, decision.target)
+        result = self.robot.execute(decision.primitive, decision.target, **self._hints)
         during, after = split_frames(list(result.frames), result.start_stamp_ns,
                                      result.end_stamp_ns)
         if after is None:

@@ -31,6 +31,17 @@ class ExecutionResult:
     removed_object: int = 0  # simulation only: id of an object a grasp took out of the scene
 
 
+def evenly_spaced(n_total: int, n: int) -> list[int]:
+    """Indices of at most ``n`` of ``n_total`` items, evenly spaced, the last one kept (tracking
+    cost is linear in the frames; 10 Hz frames of a slow push move a few pixels each, so a few of
+    them are enough for the pyramidal flow). ``n`` = 0 keeps none."""
+    if n_total <= n:
+        return list(range(n_total))
+    if n <= 0:
+        return []
+    return np.unique(np.round(np.linspace(n_total - 1, 0, n)[::-1]).astype(int)).tolist()
+
+
 @runtime_checkable
 class Robot(Protocol):
     """A robot with an RGB-D head camera and the five Cartesian movement primitives."""

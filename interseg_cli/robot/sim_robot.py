@@ -14,12 +14,13 @@ import numpy as np
 from interseg_cli.errors import RobotError
 from interseg_cli.io.geometry import matrix_to_quat
 from interseg_cli.io.types import PRIMITIVES, Image, ObjectContacts, Observation, Transform
-from interseg_cli.robot.protocol import ExecutionResult
+from interseg_cli.robot.protocol import ExecutionResult, evenly_spaced
 from interseg_cli.sim.config import SimConfig, load_sim_config
 from interseg_cli.sim.groundtruth import contacts_message
 from interseg_cli.sim.primitives import Hand, run_primitive
+from interseg_cli.sim.rollout import PhysicsRollout, Rollout
 from interseg_cli.sim.scene import bumblebee_position, build_scene, camera_axes
-from interseg_cli.sim.sensors import Cameras, bumblebee_info, xtion_info
+from interseg_cli.sim.sensors import Cameras, bumblebee_info, skip_noise, xtion_info
 
 BASE = "base_link"
 HEAD = "head_link"
@@ -40,6 +41,8 @@ class SimRobot:
     ``objects`` overrides ``config.objects`` (default (3, 8)); ``noise`` False renders ideal
     depth (for tests).
     ``episode`` offsets the stamps so episodes recorded into one file do not overlap.
+    ``bumblebee`` False never renders the Bumblebee2 (a consumer that reads only the Xtion);
+    True renders it on the settled views (and on motion frames when asked).
     """
 
     def __init__(
@@ -50,6 +53,7 @@ class SimRobot:
         config: SimConfig | None = None,
         noise: bool = True,
         episode: int = 0,
+        bumblebee: bool = True,
     ) -> None:
         cfg = config if config is not None else load_sim_config()
         self.config = cfg.with_objects(tuple(objects)) if objects is not None else cfg
@@ -72,6 +76,10 @@ class SimRobot:
         self._R_head = np.stack([fwd, -right, up], axis=1)  # x forward, y left, z up (pitched)
         self._closed = False
         self._views = 0  # Observation.index: views rendered so far, frames included
+        self.bumblebee = bool(bumblebee)
+        self._view_data = None  # MjData of a captured motion frame while it is being rendered
+        self._frame_pool: list = []  # reusable MjData copies for captured motion frames
+        self._rollouts = None
 
     # -- protocol ------------------------------------------------------------------------------
     @property
@@ -79,9 +87,13 @@ class SimRobot:
         """Objects generated for the scene (ids 1..n_objects), including removed ones."""
         return self.scene.n_objects
 
+    def _data(self):
+        """The MjData views read: the live state, or a captured motion frame being rendered."""
+        return self.scene.data if self._view_data is None else self._view_data
+
     def stamp_ns(self) -> int:
         """Current stamp: episode start + simulated time, integer nanoseconds."""
-        return self._stamp0 + int(round(self.scene.data.time * 1e9))
+        return self._stamp0 + int(round(self._data().time * 1e9))
 
     def object_ids(self) -> np.ndarray:
         """Ids of the objects still in the scene (not grasped away), ascending."""
@@ -99,12 +111,18 @@ class SimRobot:
             self._cameras = Cameras(self.scene.model, self.config, self.scene.geom_object)
         return self._cameras
 
-    def observe(self, *, bumblebee: bool = True) -> Observation:
-        """Render one synchronised view (Xtion rgb-d + instances, Bumblebee, contacts)."""
+    def observe(self, *, bumblebee: bool = True, instances: bool = True) -> Observation:
+        """Render one synchronised view (Xtion rgb-d + instances, Bumblebee, contacts).
+        ``instances`` False skips the ground-truth instance image (one render pass fewer)."""
+        self._mark_fallen()
+        return self._render_view(self.scene, self.present, bumblebee=bumblebee, instances=instances)
+
+    def _render_view(self, scene, present: np.ndarray, *, bumblebee: bool, instances: bool) -> Observation:
+        """The Observation of ``scene`` (the live one, or a captured frame's copy of it)."""
         cams = self.cameras()
         stamp = self.stamp_ns()
-        self._mark_fallen()
-        frame = cams.render_xtion(self.scene.data, self._noise_rng if self.noise else None, visible=self.present)
+        frame = cams.render_xtion(scene.data, self._noise_rng if self.noise else None, visible=present,
+                                  instances=instances)
         info = xtion_info(self.config, stamp)
         obs = Observation(
             stamp_ns=stamp,
@@ -114,12 +132,12 @@ class SimRobot:
             base_T_camera=self.base_T_camera(),
             base_frame=BASE,
             instances=frame.instances,
-            contacts=contacts_message(self.scene, self.present, stamp, BASE),
+            contacts=contacts_message(scene, present, stamp, BASE),
             index=self._views,
         )
         self._views += 1
-        if bumblebee:
-            obs.bumblebee = Image(stamp, BUMBLEBEE, "rgb8", cams.render_bumblebee(self.scene.data))
+        if bumblebee and self.bumblebee:
+            obs.bumblebee = Image(stamp, BUMBLEBEE, "rgb8", cams.render_bumblebee(scene.data))
             obs.bumblebee_info = bumblebee_info(self.config, stamp)
             obs.base_T_bumblebee = self.base_T_bumblebee()
         return obs
@@ -131,18 +149,34 @@ class SimRobot:
         *,
         on_frame: Callable[[Observation], None] | None = None,
         bumblebee_frames: bool = False,
+        max_frames: int | None = None,
+        frame_instances: bool = True,
     ) -> ExecutionResult:
         """Run a primitive; frames are captured every 1/record_rate simulated seconds (Xtion and
         ground truth; Bumblebee too with ``bumblebee_frames``), the last one being the settled
-        view after the motion, stamped ``end_stamp_ns``."""
+        view after the motion, stamped ``end_stamp_ns``.
+
+        ``max_frames`` (None = all): render only that many of the motion frames, evenly spaced
+        with the last kept (:func:`~interseg_cli.robot.protocol.evenly_spaced`), plus any frame
+        stamped at or after the end. The physics state of every frame is captured while the
+        primitive runs (a copy of MjData, ~10 us) and the chosen ones are rendered afterwards, so
+        each rendered frame, its stamp, ground truth and hand TF are exactly those of the full
+        10 Hz stream, and the depth noise of a skipped frame is drawn and discarded so the noise
+        of every later view is unchanged too. ``frame_instances`` False leaves the motion frames
+        without instance images (one render pass fewer)."""
         if primitive not in PRIMITIVES:
             raise RobotError(f"unknown primitive {primitive!r}; expected one of {', '.join(PRIMITIVES)}")
         frames: list[Observation] = []
+        captured: list[tuple] = []  # (MjData copy, present copy) of each frame, in time order
 
         def tick() -> None:
             if not self.config.motion_frames:
                 return
-            obs = self.observe(bumblebee=bumblebee_frames)
+            if max_frames is not None:
+                self._mark_fallen()
+                captured.append((self._capture(len(captured)), self.present.copy()))
+                return
+            obs = self.observe(bumblebee=bumblebee_frames, instances=frame_instances)
             frames.append(obs)
             if on_frame is not None:
                 on_frame(obs)
@@ -158,12 +192,63 @@ class SimRobot:
             # a refused primitive still takes a frame interval (planning), so the view after it
             # gets its own stamp; the physical state is left exactly as it was
             self.scene.data.time += 1.0 / self.config.record_rate
+        if captured:
+            self._render_captured(captured, max_frames or 0, bumblebee_frames, frame_instances,
+                                  frames, on_frame)
         # the last frame is the settled view after the motion, stamped at the end
         final = self.observe(bumblebee=True)
         frames.append(final)
         if on_frame is not None:
             on_frame(final)
         return ExecutionResult(out.success, start, final.stamp_ns, frames, out.message, out.removed_object)
+
+    def _capture(self, i: int):
+        """Copy the live MjData into the ``i``-th reusable frame buffer."""
+        import mujoco
+
+        while len(self._frame_pool) <= i:
+            self._frame_pool.append(mujoco.MjData(self.scene.model))
+        buf = self._frame_pool[i]
+        mujoco.mj_copyData(buf, self.scene.model, self.scene.data)
+        return buf
+
+    def _render_captured(self, captured: list[tuple], max_frames: int, bumblebee: bool,
+                         instances: bool, frames: list[Observation],
+                         on_frame: Callable[[Observation], None] | None) -> None:
+        """Render the chosen captured frames in time order (the others only advance the noise
+        stream and the view counter), calling ``on_frame`` for each as the eager path does."""
+        from dataclasses import replace
+
+        end = self.stamp_ns()
+        stamps = [self._stamp0 + int(round(d.time * 1e9)) for d, _ in captured]
+        during = [i for i, st in enumerate(stamps) if st < end]
+        chosen = {during[i] for i in evenly_spaced(len(during), max_frames)}
+        chosen |= {i for i, st in enumerate(stamps) if st >= end}
+        shape = (self.config.xtion_size[1], self.config.xtion_size[0])
+        for i, (data, present) in enumerate(captured):
+            if i not in chosen:
+                if self.noise:
+                    skip_noise(shape, self._noise_rng)
+                self._views += 1
+                continue
+            self._view_data = data
+            try:
+                obs = self._render_view(replace(self.scene, data=data), present, bumblebee=bumblebee,
+                                        instances=instances)
+                frames.append(obs)
+                if on_frame is not None:
+                    on_frame(obs)
+            finally:
+                self._view_data = None
+
+    def rollout(self, primitive: str, target: np.ndarray, *, exact: bool = False) -> Rollout:
+        """Physics-only outcome of ``primitive`` at ``target`` from the current state, on a
+        private copy of it: nothing is rendered and the robot's own scene is left untouched.
+        See :class:`interseg_cli.sim.rollout.PhysicsRollout` for ``exact``."""
+        if self._rollouts is None:
+            self._rollouts = PhysicsRollout(self.scene, self.config)
+        self._mark_fallen()
+        return self._rollouts.run(self.scene.data, self.present, primitive, target, exact=exact)
 
     def close(self) -> None:
         if self._cameras is not None:
@@ -190,7 +275,7 @@ class SimRobot:
         """TF: static head and camera frames (``static`` True) or the moving hand (False)."""
         stamp = self.stamp_ns()
         if not static:
-            d = self.scene.data
+            d = self._data()
             w, x, y, z = d.mocap_quat[self.scene.hand_mocap]
             return [Transform(stamp, BASE, HAND, d.mocap_pos[self.scene.hand_mocap].copy(),
                               np.array([x, y, z, w]), False)]

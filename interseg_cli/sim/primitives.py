@@ -48,6 +48,8 @@ class Hand:
         m = scene.model
         names = ("palm", "wrist", "finger_l", "finger_r")
         self.hand_geoms = {mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, n) for n in names}
+        self._is_hand = np.zeros(m.ngeom, dtype=bool)
+        self._is_hand[sorted(self.hand_geoms)] = True
         self.fingers = (
             mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "finger_l"),
             mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "finger_r"),
@@ -76,16 +78,14 @@ class Hand:
     def hand_contacts(self) -> set[int]:
         """Geom ids (not of the hand) the hand touches now."""
         d = self.scene.data
-        out = set()
-        for i in range(d.ncon):
-            g1, g2 = int(d.contact[i].geom[0]), int(d.contact[i].geom[1])
-            if d.contact[i].dist > 0:
-                continue
-            if g1 in self.hand_geoms and g2 not in self.hand_geoms:
-                out.add(g2)
-            elif g2 in self.hand_geoms and g1 not in self.hand_geoms:
-                out.add(g1)
-        return out
+        if d.ncon == 0:
+            return set()
+        geom = d.contact.geom.reshape(-1, 2)
+        touching = d.contact.dist <= 0
+        in_hand = self._is_hand[geom]
+        first = touching & in_hand[:, 0] & ~in_hand[:, 1]
+        second = touching & in_hand[:, 1] & ~in_hand[:, 0]
+        return {int(g) for g in geom[first, 1]} | {int(g) for g in geom[second, 0]}
 
     def move(self, goal: np.ndarray, speed: float, *, guard: bool = False) -> None:
         """Straight-line move of the hand to ``goal`` (3,) at ``speed`` m/s; with ``guard``
