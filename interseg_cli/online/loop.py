@@ -251,16 +251,24 @@ class OnlineLoop:
     def run(self, source: ActionSource) -> LoopResult:
         """Run one episode from ``source``'s first view until a stopping rule holds.
 
-        BLAS is limited to ``config.blas_threads`` threads meanwhile: the loop's linear algebra
-        is many small products (point transforms, 112-d solves) that threads only slow down,
-        measured 0.24 s -> 5 ms per 640x480 point transform on a loaded 2-core machine.
+        BLAS and OpenCV are limited to ``config.blas_threads`` threads meanwhile: the loop's
+        linear algebra is many small products (point transforms, 112-d solves) and its optical
+        flow runs on crops of a half-resolution image, which threads only slow down when the
+        machine's cores are busy (a study runs one episode per core): measured 0.24 s -> 5 ms per
+        640x480 point transform and 83 -> 69 ms per Farneback flow on a loaded 2-core machine.
         """
         if self.config.blas_threads <= 0:
             return self._run(source)
+        import cv2
         from threadpoolctl import threadpool_limits
 
-        with threadpool_limits(limits=self.config.blas_threads, user_api="blas"):
-            return self._run(source)
+        cv_threads = cv2.getNumThreads()
+        cv2.setNumThreads(self.config.blas_threads)
+        try:
+            with threadpool_limits(limits=self.config.blas_threads, user_api="blas"):
+                return self._run(source)
+        finally:
+            cv2.setNumThreads(cv_threads)
 
     def _run(self, source: ActionSource) -> LoopResult:
         cfg = self.config

@@ -15,7 +15,7 @@ import cv2
 import numpy as np
 
 from interseg_cli.errors import PerceptionError
-from interseg_cli.io.geometry import transform_points, unproject_depth
+from interseg_cli.io.geometry import transform_points
 from interseg_cli.perception.config import PerceptionConfig
 from interseg_cli.perception.types import PerceivedScene
 
@@ -116,7 +116,7 @@ def _track(
         raise PerceptionError(f"tracking got {len(frames)} frames but {len(depths)} depth images")
     if last_depth is None and depths is not None and len(depths):
         last_depth = depths[-1]
-    z_scene = transform_points(cam_T_base, scene.points)[..., 2]
+    flat_points = scene.points.reshape(-1, 3)
     s = cfg.flow_scale
     prev = _grey(scene.rgb, s)
     times: list[float] = []
@@ -145,7 +145,10 @@ def _track(
             vote = np.ones(len(f), dtype=bool)
             if depths is not None:
                 cx, cy = x0 + disp[owner, 0], y0 + disp[owner, 1]
-                z_prev = _sample(depths[k - 1] if k > 0 else z_scene, cx, cy)
+                if k > 0:
+                    z_prev = _sample(depths[k - 1], cx, cy)
+                else:  # the scene's own camera depth, only where it is sampled
+                    z_prev = transform_points(cam_T_base, flat_points[_flat_index(cx, cy, h, w)])[:, 2]
                 z_next = _sample(depths[k], cx + f[:, 0], cy + f[:, 1])
                 with np.errstate(invalid="ignore"):
                     # the pixel shows the vertex (nothing in front of it, e.g. the hand) and the
@@ -185,10 +188,30 @@ def _roi(x: np.ndarray, y: np.ndarray, pad: int, scale: float, shape: tuple[int,
     return slice(y0, y1), slice(x0, x1)
 
 
+def _flat_index(x: np.ndarray, y: np.ndarray, h: int, w: int) -> np.ndarray:
+    """Flat indices of the nearest pixels of an (h, w) image at float coordinates (clipped)."""
+    return np.clip(np.round(y).astype(np.int64), 0, h - 1) * w + np.clip(np.round(x).astype(np.int64), 0, w - 1)
+
+
 def _sample(img: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
     """Nearest-pixel values of an (H, W) image at float coordinates (clipped to the image)."""
     h, w = img.shape
-    return img[np.clip(np.round(y).astype(np.int64), 0, h - 1), np.clip(np.round(x).astype(np.int64), 0, w - 1)]
+    return img.reshape(-1)[_flat_index(x, y, h, w)]
+
+
+def _points_at(depth: np.ndarray, K: np.ndarray, base_T_camera: np.ndarray,
+               pixels: list[np.ndarray]) -> list[np.ndarray]:
+    """Per mask of flat ``pixels``, the (M, 3) base-frame points of ``depth`` there: the same
+    arithmetic as unprojecting and transforming the whole image, on the masks' pixels only."""
+    h, w = depth.shape
+    sizes = [len(p) for p in pixels]
+    flat = np.concatenate(pixels) if pixels else np.zeros(0, dtype=np.int64)
+    fx, fy, cx, cy = K[0, 0], K[1, 1], K[0, 2], K[1, 2]
+    u = (flat % w).astype(np.float32)
+    v = (flat // w).astype(np.float32)
+    z = depth.reshape(-1)[flat].astype(np.float32)
+    cam = np.stack(((u - cx) / fx * z, (v - cy) / fy * z, z), axis=-1)
+    return np.split(transform_points(base_T_camera, cam), np.cumsum(sizes)[:-1]) if sizes else []
 
 
 def _predicted_centroids(
@@ -208,10 +231,11 @@ def _predicted_centroids(
     if last_depth is not None:
         if last_depth.shape != scene.superpixels.shape:
             raise PerceptionError(f"last depth is {last_depth.shape}, the scene is {scene.superpixels.shape}")
-        pts_last = transform_points(T, unproject_depth(last_depth, K)).reshape(-1, 3)
+        # base-frame points of the last depth, only at the moved masks' pixels
+        pts_last = _points_at(last_depth, K, T, pixels)
     for i in range(n):
         if pts_last is not None and len(pixels[i]):
-            p = pts_last[pixels[i]]
+            p = pts_last[i]
             p = p[np.isfinite(p).all(axis=1)]
             p = p[scene.plane.signed_distance(p) > min_height]
             if len(p) >= 5:
