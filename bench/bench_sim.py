@@ -1,9 +1,15 @@
-"""Simulator speed: simulated seconds per wall second with recording at 10 Hz, render time per
-frame, each against a baseline of physics alone measured in the same process."""
+"""Simulator speed: the per-frame cost split by part, recorded and unrecorded episodes in
+simulated seconds per wall second, and physics-only rollouts of one primitive.
+
+Every ratio is against a baseline measured in this process (physics alone, or the ideal-depth
+render), because these machines are noisy. The GL renderer that ran is reported (llvmpipe =
+software rendering; a GPU's name when ``MUJOCO_GL=egl`` finds hardware EGL).
+"""
 
 from __future__ import annotations
 
 import os
+import statistics
 import tempfile
 import time
 from pathlib import Path
@@ -27,72 +33,167 @@ def _physics_rate(robot, seconds: float) -> float:
     return seconds / (time.perf_counter() - t0)
 
 
-def run(quick: bool = False) -> dict:
+def _ms(fn, reps: int) -> float:
+    """Median wall milliseconds of ``fn()`` over ``reps`` calls (after one warm-up call)."""
+    fn()
+    times = []
+    for _ in range(reps):
+        t0 = time.perf_counter()
+        fn()
+        times.append((time.perf_counter() - t0) * 1e3)
+    return statistics.median(times)
+
+
+def _episode(seed: int, *, record: bool, motion_frames_max: int, max_actions: int,
+             bumblebee: bool = True, frame_instances: bool = True) -> dict:
+    """One expert episode at 10 Hz; returns sim seconds, wall seconds, frames and bytes."""
+    from dataclasses import replace
+
     import numpy as np
 
     from interseg_cli.io.writer import RecordingWriter
     from interseg_cli.robot.recording import RecordingRobot
     from interseg_cli.robot.sim_robot import SimRobot
+    from interseg_cli.sim.config import load_sim_config
     from interseg_cli.sim.demo import make_policy, run_demo_episode
 
-    n_obj = (6, 6)
-    rows = []
-    # baseline: physics alone on a fresh 6-object scene
-    base_robot = SimRobot(21, objects=n_obj, noise=True)
-    phys = _physics_rate(base_robot, 1.0 if quick else 3.0)
-    # render times, reused renderers (first call creates them and is excluded)
-    base_robot.observe()
-    reps = 3 if quick else 10
-    cams = base_robot.cameras()
-    t0 = time.perf_counter()
-    for _ in range(reps):
-        cams.render_xtion(base_robot.scene.data, None)
-    xtion_ideal = (time.perf_counter() - t0) / reps
-    rng = np.random.default_rng(0)
-    t0 = time.perf_counter()
-    for _ in range(reps):
-        cams.render_xtion(base_robot.scene.data, rng)
-    xtion_noisy = (time.perf_counter() - t0) / reps
-    t0 = time.perf_counter()
-    for _ in range(reps):
-        cams.render_bumblebee(base_robot.scene.data)
-    bb = (time.perf_counter() - t0) / reps
-    base_robot.close()
-    phys_frame = 0.1 / phys  # wall seconds of physics per 10 Hz frame interval
-    # full loop: expert episode recorded at 10 Hz (frames, TF, ground truth, mcap zstd)
-    robot = SimRobot(22, objects=n_obj, noise=True)
+    cfg = replace(load_sim_config(), motion_frames_max=motion_frames_max)
+    robot = SimRobot(seed, objects=(6, 6), noise=True, config=cfg, bumblebee=bumblebee)
+    if not frame_instances:  # the online loop's consumer: tracking frames without ground truth
+        plain = robot.execute
+
+        def execute(primitive, target, **kw):  # noqa: ANN001, ANN202
+            return plain(primitive, target, frame_instances=False, **kw)
+
+        robot.execute = execute  # type: ignore[method-assign]
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "bench.mcap"
-        writer = RecordingWriter(path)
-        rec = RecordingRobot(robot, writer)
+        writer = RecordingWriter(path) if record else None
+        rec = RecordingRobot(robot, writer) if writer else None
         t0 = time.perf_counter()
         rep = run_demo_episode(robot, make_policy("expert", robot.config.table_center[2]),
-                               max_actions=2 if quick else 5, rng=np.random.default_rng(0), episode=0,
+                               max_actions=max_actions, rng=np.random.default_rng(0), episode=0,
                                recorder=rec)
-        writer.close()
+        if writer:
+            writer.close()
         wall = time.perf_counter() - t0
-        size = path.stat().st_size
+        size = path.stat().st_size if record else 0
     sim_s = robot.scene.data.time
     robot.close()
     frames = sum(a["frames"] for a in rep["actions"]) + 1
-    loop_rate = sim_s / wall
+    return {"sim_s": sim_s, "wall_s": wall, "frames": frames, "bytes": size,
+            "actions": len(rep["actions"])}
+
+
+def _rollouts(quick: bool) -> dict:
+    """Median wall ms of one physics-only primitive (fast and exact) over candidate actions at
+    the vertices' objects of a few scenes, and the simulated seconds they cover."""
+    import numpy as np
+
+    from interseg_cli.io.types import PRIMITIVES
+    from interseg_cli.robot.sim_robot import SimRobot
+
+    out: dict[str, list[float]] = {"fast": [], "exact": [], "fast_sim": [], "exact_sim": []}
+    agree = total = 0
+    for seed in range(2 if quick else 4):
+        robot = SimRobot(300 + seed, objects=(5, 7), bumblebee=False)
+        ids = robot.object_ids()
+        for k in ids[: 2 if quick else 3]:
+            target = robot.scene.data.xpos[robot.scene.body_ids[k]].copy()
+            for p in PRIMITIVES:
+                res = {}
+                for mode in ("fast", "exact"):
+                    t0 = time.perf_counter()
+                    r = robot.rollout(p, target, exact=mode == "exact")
+                    out[mode].append((time.perf_counter() - t0) * 1e3)
+                    out[f"{mode}_sim"].append(r.sim_seconds)
+                    res[mode] = r
+                total += 1
+                agree += int(res["fast"].success == res["exact"].success
+                             and np.array_equal(res["fast"].pairs_after, res["exact"].pairs_after))
+        robot.close()
+    return {k: statistics.median(v) for k, v in out.items()} | {"agree": agree, "total": total}
+
+
+def run(quick: bool = False) -> dict:
+    import numpy as np
+
+    from interseg_cli.online.config import load_online_config
+    from interseg_cli.robot.sim_robot import SimRobot
+    from interseg_cli.sim.sensors import depth_noise
+
+    rows = []
+    # baseline: physics alone on a fresh 6-object scene
+    base_robot = SimRobot(21, objects=(6, 6), noise=True)
+    phys = _physics_rate(base_robot, 1.0 if quick else 3.0)
+    phys_frame_ms = 100.0 / phys  # wall ms of physics per 10 Hz frame interval
+    reps = 3 if quick else 10
+    cams = base_robot.cameras()
+    renderer = cams.gl_renderer()
+    d = base_robot.scene.data
+    colour = _ms(lambda: cams.render_xtion(d, None, instances=False), reps)
+    with_seg = _ms(lambda: cams.render_xtion(d, None, instances=True), reps)
+    raw = cams.render_xtion(d, None, instances=False).depth
+    raw = np.where(np.isfinite(raw), raw, np.float32(0))
+    rng = np.random.default_rng(0)
+    K = cams._K  # noqa: SLF001 - the camera's own intrinsics
+    noise = _ms(lambda: depth_noise(raw, K, base_robot.config, rng), reps)
+    bb = _ms(lambda: cams.render_bumblebee(d), reps)
+    base_robot.close()
+    track_frames = load_online_config().max_track_frames
+    n_act = 2 if quick else 5
+    full = _episode(22, record=True, motion_frames_max=0, max_actions=n_act)
+    needed = _episode(22, record=True, motion_frames_max=track_frames, max_actions=n_act)
+    online = _episode(22, record=False, motion_frames_max=track_frames, max_actions=n_act,
+                      bumblebee=False, frame_instances=False)
+    roll = _rollouts(quick)
+    rate = lambda e: e["sim_s"] / e["wall_s"]  # noqa: E731
+    per_frame = lambda e: 1000 * e["wall_s"] / max(e["frames"], 1)  # noqa: E731
     rows += [
+        {"metric": "GL renderer", "value": None, "unit": "", "baseline": None, "ratio": None,
+         "note": renderer},
         {"metric": "physics alone (6 objects + hand)", "value": phys, "unit": "sim s / wall s",
          "baseline": None, "ratio": None, "note": "baseline"},
-        {"metric": "recorded episode at 10 Hz (expert)", "value": loop_rate, "unit": "sim s / wall s",
-         "baseline": phys, "ratio": loop_rate / phys,
-         "note": f"{len(rep['actions'])} actions, {frames} frames, {sim_s:.1f} sim s; goal >= 5x real time"},
-        {"metric": "Xtion rgb+depth+seg render (ideal depth)", "value": 1000 * xtion_ideal, "unit": "ms/frame",
-         "baseline": 1000 * phys_frame, "ratio": xtion_ideal / phys_frame, "note": "baseline: physics of one 0.1 s frame"},
-        {"metric": "Xtion rgb+depth+seg + noise model", "value": 1000 * xtion_noisy, "unit": "ms/frame",
-         "baseline": 1000 * xtion_ideal, "ratio": xtion_noisy / xtion_ideal, "note": "baseline: ideal depth render"},
-        {"metric": "Bumblebee2 1024x768 render", "value": 1000 * bb, "unit": "ms/frame",
-         "baseline": 1000 * phys_frame, "ratio": bb / phys_frame, "note": "baseline: physics of one 0.1 s frame"},
-        {"metric": "recording size", "value": size / max(frames, 1) / 1e3, "unit": "kB/frame",
-         "baseline": 640 * 480 * 5 / 1e3, "ratio": size / max(frames, 1) / (640 * 480 * 5),
+        {"metric": "part: physics of one 0.1 s frame", "value": phys_frame_ms, "unit": "ms/frame",
+         "baseline": phys_frame_ms, "ratio": 1.0, "note": "baseline of the parts below"},
+        {"metric": "part: Xtion colour + depth (one pass)", "value": colour, "unit": "ms/frame",
+         "baseline": phys_frame_ms, "ratio": colour / phys_frame_ms, "note": "ideal depth"},
+        {"metric": "part: Xtion instance ids (segmentation pass)", "value": with_seg - colour,
+         "unit": "ms/frame", "baseline": phys_frame_ms, "ratio": (with_seg - colour) / phys_frame_ms,
+         "note": "settled views and recorded frames only"},
+        {"metric": "part: depth noise model", "value": noise, "unit": "ms/frame",
+         "baseline": phys_frame_ms, "ratio": noise / phys_frame_ms,
+         "note": "of which ~3.5 ms are the two (480, 640) random draws a frame"},
+        {"metric": "part: Bumblebee2 1024x768 render", "value": bb, "unit": "ms/frame",
+         "baseline": phys_frame_ms, "ratio": bb / phys_frame_ms, "note": "settled views only"},
+        {"metric": "recorded episode, every 10 Hz frame", "value": rate(full),
+         "unit": "sim s / wall s", "baseline": phys, "ratio": rate(full) / phys,
+         "note": f"{full['actions']} actions, {full['frames']} frames, {full['sim_s']:.1f} sim s, "
+                 f"{per_frame(full):.0f} ms/frame"},
+        {"metric": f"recorded episode, {track_frames} motion frames per primitive",
+         "value": rate(needed), "unit": "sim s / wall s", "baseline": phys,
+         "ratio": rate(needed) / phys,
+         "note": f"what tracking uses (online.max_track_frames); {needed['frames']} frames, "
+                 f"noise on, Bumblebee on settled views; goal >= 5x real time"},
+        {"metric": "unrecorded online-loop episode (evaluate's consumer)", "value": rate(online),
+         "unit": "sim s / wall s", "baseline": phys, "ratio": rate(online) / phys,
+         "note": f"{track_frames} frames per primitive without instances, no Bumblebee"},
+        {"metric": "recording size", "value": full["bytes"] / max(full["frames"], 1) / 1e3,
+         "unit": "kB/frame", "baseline": 640 * 480 * 5 / 1e3,
+         "ratio": full["bytes"] / max(full["frames"], 1) / (640 * 480 * 5),
          "note": "baseline: raw rgb8 + 16UC1 bytes"},
+        {"metric": "physics-only rollout of one primitive (fast)", "value": roll["fast"],
+         "unit": "ms", "baseline": 1000 * roll["fast_sim"] / phys,
+         "ratio": roll["fast"] / (1000 * roll["fast_sim"] / phys),
+         "note": f"median over {roll['total']} candidates, {roll['fast_sim']:.2f} sim s each; "
+                 f"baseline: bare physics of that sim time; goal <= 50 ms"},
+        {"metric": "physics-only rollout of one primitive (exact)", "value": roll["exact"],
+         "unit": "ms", "baseline": roll["fast"], "ratio": roll["exact"] / roll["fast"],
+         "note": f"{roll['exact_sim']:.2f} sim s; fast and exact agree on success and touching "
+                 f"pairs in {roll['agree']}/{roll['total']}"},
     ]
-    return {"title": "Simulator (MuJoCo, EGL): speed with recording, render time per frame", "rows": rows}
+    return {"title": "Simulator (MuJoCo): cost per frame by part, episodes, rollouts", "rows": rows,
+            "renderer": renderer}
 
 
 if __name__ == "__main__":

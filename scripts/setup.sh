@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# Make the virtualenv and install interseg with its test extras, plus the Debian libraries the
-# native wheels need: libusb-1.0-0 (open3d) and Mesa EGL/OSMesa (headless MuJoCo rendering).
+# Make the virtualenv and install interseg with its test extras (plus those in $INTERSEG_EXTRAS,
+# e.g. "ray"), and the Debian libraries the native wheels need: libusb-1.0-0 (open3d) and Mesa
+# EGL/OSMesa (headless MuJoCo rendering).
 set -euo pipefail
 VENV=${1:-.venv}
 need=()
@@ -16,5 +17,6 @@ fi
 PYTHON=${PYTHON:-python3}
 [ -x "$VENV/bin/python" ] || "$PYTHON" -m venv "$VENV"
 "$VENV/bin/python" -m pip install -q --upgrade pip
-"$VENV/bin/python" -m pip install -q -e '.[test]'
+extras="test${INTERSEG_EXTRAS:+,$INTERSEG_EXTRAS}"
+"$VENV/bin/python" -m pip install -q -e ".[$extras]"
 echo "setup: ready ($VENV)"

@@ -67,6 +67,7 @@ def run_episodes(
     cloud: bool = False,
     bumblebee: bool = True,
     motion_frames: bool = True,
+    motion_frames_max: int | None = None,
     pipeline: Path | None = None,
     progress: Any = None,
 ) -> dict[str, Any]:
@@ -91,10 +92,12 @@ def run_episodes(
         raise ConfigError(f"--policy {policy} needs --weights W.json (from `interseg train-maxent`)")
     if weights is not None and not weights.exists():
         raise ConfigError(f"--weights {weights}: file does not exist")
-    cfg = load_sim_config(pipeline)
-    if not motion_frames:
-        from dataclasses import replace
+    from dataclasses import replace
 
+    cfg = load_sim_config(pipeline)
+    if motion_frames_max is not None:
+        cfg = replace(cfg, motion_frames_max=int(motion_frames_max))
+    if not motion_frames:
         cfg = replace(cfg, motion_frames=False)
     from interseg_cli.io.writer import RecordingWriter
 
@@ -206,6 +209,8 @@ def drive_robot_cmd(
     no_bumblebee: Annotated[bool, typer.Option("--no-bumblebee", help="Do not record the Bumblebee2.")] = False,
     no_motion_frames: Annotated[bool, typer.Option(
         "--no-motion-frames", help="Record only the settled views, no 10 Hz frames during primitives.")] = False,
+    motion_frames_n: Annotated[Optional[int], typer.Option(
+        "--motion-frames", min=0, help="Render and record only N of the 10 Hz frames of each primitive (evenly spaced, the last kept; what tracking uses: online.max_track_frames). Default: all, or sim.motion_frames_max.")] = None,
     config: Annotated[Optional[Path], typer.Option("--config", help="Pipeline TOML (its \\[sim] table).")] = None,
 ) -> None:
     """Run simulated episodes with a policy, record them, print a summary."""
@@ -226,7 +231,7 @@ def drive_robot_cmd(
             policy=policy, episodes=episodes, seed=seed, objects=lo_hi, max_actions=max_actions,
             record_dir=record_dir, record=record, rrd=rrd, weights=weights, adapt=not no_adapt,
             noise=not no_noise, cloud=cloud, bumblebee=not no_bumblebee, motion_frames=not no_motion_frames,
-            pipeline=config, progress=progress,
+            motion_frames_max=motion_frames_n, pipeline=config, progress=progress,
         )
     if report is not None:
         with atomic_path(report) as tmp:

@@ -10,7 +10,7 @@ from typing import Annotated, Optional
 
 import typer
 
-from interseg_cli.commands._common import user_errors
+from interseg_cli.commands._common import make_executor, task_progress, user_errors
 from interseg_cli.errors import ConfigError
 
 
@@ -23,7 +23,9 @@ def evaluate_cmd(
     out: Annotated[Path, typer.Option("--out", help="Output folder (resumable).")] = Path("out/evaluate"),
     objects: Annotated[str, typer.Option("--objects", help="Objects per scene, MIN-MAX.")] = "3-8",
     seed: Annotated[int, typer.Option("--seed", help="Seed of the study (scene seeds derive from it).")] = 0,
-    jobs: Annotated[int, typer.Option("--jobs", help="Worker processes over episodes.")] = 1,
+    jobs: Annotated[int, typer.Option("--jobs", help="Workers over episodes (process pool size, or CPUs of a local Ray runtime).")] = 1,
+    executor: Annotated[str, typer.Option("--executor", help="Where episodes run: process (local pool) or ray.")] = "process",
+    ray_address: Annotated[Optional[str], typer.Option("--ray-address", help="Ray cluster to join (auto, ray://HOST:10001); default: a local runtime.")] = None,
     max_actions: Annotated[int, typer.Option("--max-actions", help="Actions per episode at most.")] = 10,
     weights: Annotated[Optional[Path], typer.Option(
         "--weights", help="Max-ent weights (default: train them first on disjoint scenes).")] = None,
@@ -40,8 +42,6 @@ def evaluate_cmd(
     """Run every policy on the same simulated scenes; write results.parquet, summary.json,
     report.md and PNG plots to --out."""
     from rich.console import Console
-    from rich.progress import (BarColumn, MofNCompleteColumn, Progress, TextColumn,
-                               TimeElapsedColumn, TimeRemainingColumn)
 
     from interseg_cli.commands.drive_robot import parse_objects
     from interseg_cli.eval import experiment as ex
@@ -49,6 +49,7 @@ def evaluate_cmd(
 
     if episodes < 1 or jobs < 1 or max_actions < 1:
         raise ConfigError("--episodes, --jobs and --max-actions must be >= 1")
+    runner = make_executor(executor, jobs, ray_address)
     names = ex.parse_policies(policies)
     lo_hi = parse_objects(objects)
     for flag, p in (("--weights", weights), ("--svm-weights", svm_weights), ("--config", config)):
@@ -67,17 +68,17 @@ def evaluate_cmd(
     if need_me or need_svm:
         err.print(f"evaluate: training weights on {train_episodes} demonstration episodes")
         me, sv = ex.train_weights(out, episodes=train_episodes, seed=seed, objects=lo_hi,
-                                  max_actions=max_actions, log=lambda s: err.print(s, style="dim"))
+                                  max_actions=max_actions, log=lambda s: err.print(s, style="dim"),
+                                  executor=runner)
         weights = weights or me
         svm_weights = svm_weights or sv
     plan = ex.plan_jobs(names, episodes, seed=seed, objects=lo_hi, max_actions=max_actions,
                         weights=str(weights) if weights else None,
                         svm_weights=str(svm_weights) if svm_weights else None, noise=not no_noise,
                         pipeline=str(config) if config else None)
-    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
-                  TimeElapsedColumn(), TimeRemainingColumn(), console=err) as progress:
-        task = progress.add_task("episodes", total=len(plan))
-        rows = ex.run_jobs(plan, out, n_jobs=jobs,
+    with task_progress("episodes", len(plan)) as progress:
+        task = progress.add_task("", total=len(plan))
+        rows = ex.run_jobs(plan, out, executor=runner,
                            on_done=lambda job, row: progress.advance(task))
     settings = ex.job_settings(episodes=episodes, policies=names, objects=lo_hi, seed=seed,
                                max_actions=max_actions, weights=str(weights) if weights else None,

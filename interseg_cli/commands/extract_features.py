@@ -7,7 +7,7 @@ from typing import Annotated, Optional
 
 import typer
 
-from interseg_cli.commands._common import atomic_path, user_errors
+from interseg_cli.commands._common import atomic_path, make_executor, task_progress, user_errors
 
 
 def register(app: typer.Typer) -> None:
@@ -21,7 +21,9 @@ def extract_features(
     config: Annotated[Optional[Path], typer.Option("--config", help="Pipeline TOML (default: pipelines/default.toml).")] = None,
     textons: Annotated[Optional[Path], typer.Option("--textons", help="Texton codebook JSON (default: the shipped one).")] = None,
     fit_textons: Annotated[Optional[Path], typer.Option("--fit-textons", help="Fit a codebook on these recordings, save it here and use it.")] = None,
-    jobs: Annotated[int, typer.Option("--jobs", min=1, help="Worker processes (one recording each).")] = 1,
+    jobs: Annotated[int, typer.Option("--jobs", min=1, help="Workers (process pool size, or CPUs of a local Ray runtime); one recording per task.")] = 1,
+    executor: Annotated[str, typer.Option("--executor", help="Where tasks run: process (local pool) or ray.")] = "process",
+    ray_address: Annotated[Optional[str], typer.Option("--ray-address", help="Ray cluster to join (auto, ray://HOST:10001); default: a local runtime. Recordings are read on the workers.")] = None,
     force: Annotated[bool, typer.Option("--force", help="Recompute every recording even if OUT has it.")] = False,
     strict: Annotated[bool, typer.Option("--strict", help="Fail when a recording is skipped.")] = False,
     recover: Annotated[bool, typer.Option("--recover", help="Read what is readable of truncated recordings.")] = False,
@@ -29,18 +31,16 @@ def extract_features(
     """Compute the action features at the max-degree and target vertices of every ActionEvent."""
     import dataclasses
 
-    from rich.console import Console
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
-
     from interseg_cli.config import load_toml
     from interseg_cli.errors import FeatureError, RecordingError
     from interseg_cli.features.config import FeatureConfig
-    from interseg_cli.features.job import JobSettings, fit_codebook_from_recordings, job_meta, run_pool
+    from interseg_cli.executor import TaskReport
+    from interseg_cli.features.job import JobSettings, extract_all, fit_codebook_from_recordings, job_meta
     from interseg_cli.features.table import read_meta, read_rows, rows_to_table, write_table
     from interseg_cli.features.textons import TextonCodebook
     from interseg_cli.perception.config import load_perception_config
 
-    console = Console(stderr=True)
+    runner = make_executor(executor, jobs, ray_address)
     fcfg = FeatureConfig.load(config)
     pipeline = load_toml(config)
     pcfg = load_perception_config(config)
@@ -78,16 +78,14 @@ def extract_features(
         typer.echo(f"resuming: {len(set(names) - set(todo))} recording(s) already in {out}", err=True)
     skipped: list[tuple[str, str]] = []
     new_rows: list[dict] = []
-    with Progress(TextColumn("extract-features"), BarColumn(), MofNCompleteColumn(),
-                  TimeElapsedColumn(), TextColumn("{task.description}"), console=console,
-                  transient=False, disable=not todo) as bar:
+    with task_progress("extract-features", len(todo)) as bar:
         task = bar.add_task("", total=len(todo))
 
         def on_done(res) -> None:  # noqa: ANN001
             bar.advance(task)
             bar.update(task, description=Path(res.recording).name)
 
-        results = run_pool(todo, settings, jobs, on_done)
+        results, failures = extract_all(todo, settings, runner, on_done)
     for res in results:
         if res.skipped is not None:
             skipped.append((res.recording, res.skipped))
@@ -99,8 +97,14 @@ def extract_features(
         new_rows.extend(res.rows)
     if strict and skipped:
         raise FeatureError(f"{skipped[0][0]}: {skipped[0][1]} (--strict; {len(skipped)} skipped)")
+    if failures and not new_rows:
+        raise FeatureError(TaskReport(failures=failures).failure_summary("recording"))
     table = rows_to_table(existing + new_rows, meta)
     with atomic_path(out, suffix=".parquet") as tmp:
         write_table(table, tmp)
-    typer.echo(f"wrote {table.num_rows} row(s) ({len(new_rows)} new, {len(todo) - len(skipped)} "
+    typer.echo(f"wrote {table.num_rows} row(s) ({len(new_rows)} new, {len(results) - len(skipped)} "
                f"recording(s) processed, {len(skipped)} skipped) to {out}")
+    if failures:
+        # the table holds the recordings that succeeded: a rerun resumes with the failed ones
+        raise FeatureError(TaskReport(failures=failures).failure_summary("recording")
+                           + "; rerun to retry them")

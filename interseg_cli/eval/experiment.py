@@ -1,10 +1,11 @@
 """The experiment of the paper's Section VI-B, in simulation: every policy on the same scenes.
 
 One job = one (policy, scene) episode on a fresh :class:`~interseg_cli.robot.sim_robot.SimRobot`,
-run through the online loop (``static`` only perceives the first view). Each finished job is
-written to ``DIR/episodes/<policy>/<k>.json`` at once, so an interrupted study resumes where it
-stopped; ``results.parquet`` is assembled from those files in a fixed order, so the same seed
-gives the same table whatever ``--jobs`` is.
+run through the online loop (``static`` only perceives the first view), as a task of an
+:class:`~interseg_cli.executor.Executor` (process pool or Ray). Each finished job is written to
+``DIR/episodes/<policy>/<k>.json`` at once (by the calling process), so an interrupted study
+resumes where it stopped; ``results.parquet`` is assembled from those files in a fixed order, so
+the same seed gives the same table whatever ``--jobs`` or ``--executor`` is.
 """
 
 from __future__ import annotations
@@ -22,7 +23,8 @@ from typing import Any
 import numpy as np
 
 from interseg_cli.commands._common import atomic_path
-from interseg_cli.errors import ConfigError, InterSegError
+from interseg_cli.errors import ConfigError, InterSegError, RobotError
+from interseg_cli.executor import Executor, run_tasks
 
 POLICIES: tuple[str, ...] = ("static", "random", "heuristic", "svm", "maxent", "maxent-fg")
 NEEDS_MAXENT = {"maxent", "maxent-fg"}
@@ -147,12 +149,10 @@ def run_episode(job: EpisodeJob) -> dict[str, Any]:
     return row
 
 
-def _run_and_save(job: EpisodeJob, out: str) -> dict[str, Any]:
-    row = run_episode(job)
-    path = job.path(Path(out))
-    with atomic_path(path, suffix=".json") as tmp:
+def save_row(job: EpisodeJob, out: Path, row: dict[str, Any]) -> None:
+    """Write one finished episode's row to ``out/episodes/<policy>/<k>.json`` (atomically)."""
+    with atomic_path(job.path(out), suffix=".json") as tmp:
         tmp.write_text(json.dumps(row, default=float) + "\n")
-    return row
 
 
 def plan_jobs(policies: Sequence[str], episodes: int, *, seed: int, objects: tuple[int, int],
@@ -169,10 +169,17 @@ def plan_jobs(policies: Sequence[str], episodes: int, *, seed: int, objects: tup
 
 
 def run_jobs(jobs: Sequence[EpisodeJob], out: Path, *, n_jobs: int = 1,
+             executor: Executor | None = None,
              on_done: Callable[[EpisodeJob, dict[str, Any] | None], None] | None = None
              ) -> list[dict[str, Any]]:
-    """Run the jobs not yet in ``out`` (resumable), ``n_jobs`` worker processes; return all rows
-    in job order."""
+    """Run the jobs not yet in ``out`` (resumable) on ``executor`` (default: a local pool of
+    ``n_jobs`` processes) and return all rows in job order.
+
+    Each episode's row is saved by this process as soon as its task finishes, so an interrupted
+    study resumes where it stopped, whichever executor ran it. An episode that fails twice is
+    reported by name (RobotError) after the others ran; its row is missing, so rerunning the
+    command retries only the failed ones.
+    """
     rows: dict[int, dict[str, Any]] = {}
     todo: list[tuple[int, EpisodeJob]] = []
     for i, job in enumerate(jobs):
@@ -186,27 +193,26 @@ def run_jobs(jobs: Sequence[EpisodeJob], out: Path, *, n_jobs: int = 1,
             except json.JSONDecodeError:
                 p.unlink()
         todo.append((i, job))
-    if n_jobs <= 1:
-        for i, job in todo:
-            rows[i] = _run_and_save(job, str(out))
-            if on_done:
-                on_done(job, rows[i])
-    else:
-        import multiprocessing as mp
-        from concurrent.futures import ProcessPoolExecutor, as_completed
 
-        with ProcessPoolExecutor(max_workers=n_jobs, mp_context=mp.get_context("spawn")) as ex:
-            futs = {ex.submit(_run_and_save, job, str(out)): (i, job) for i, job in todo}
-            for fut in as_completed(futs):
-                i, job = futs[fut]
-                rows[i] = fut.result()
-                if on_done:
-                    on_done(job, rows[i])
+    def done(k: int, row: dict[str, Any]) -> None:
+        i, job = todo[k]
+        save_row(job, out, row)
+        rows[i] = row
+        if on_done:
+            on_done(job, row)
+
+    runner = executor or Executor("process", max(1, n_jobs))
+    report = run_tasks(run_episode, [job for _, job in todo],
+                       names=[f"{job.policy} episode {job.episode} (scene {job.scene_seed})"
+                              for _, job in todo], executor=runner, on_done=done)
+    if report.failures:
+        raise RobotError(report.failure_summary("episode") + "; rerun to retry them")
     return [rows[i] for i in range(len(jobs))]
 
 
 def train_weights(out: Path, *, episodes: int, seed: int, objects: tuple[int, int],
-                  max_actions: int, log: Callable[[str], None] = print) -> tuple[Path, Path]:
+                  max_actions: int, log: Callable[[str], None] = print,
+                  executor: Executor | None = None) -> tuple[Path, Path]:
     """Train max-ent and SVM weights from expert demonstrations on training scenes (disjoint
     from the evaluation scenes), through the staged CLI jobs; returns (maxent, svm) paths."""
     train = out / "train"
@@ -232,7 +238,10 @@ def train_weights(out: Path, *, episodes: int, seed: int, objects: tuple[int, in
                      "--max-actions", str(max_actions), "--record-dir", str(demos / policy),
                      "--no-bumblebee", "--no-motion-frames"])  # features need the settled views only
     recs = sorted(str(p) for p in demos.glob("*/*.mcap"))
-    run(["extract-features", *recs, "--out", str(train / "features.parquet"), "--jobs", "2"])
+    runner = executor or Executor("process", 2)
+    where = ["--executor", runner.kind] + (["--ray-address", runner.address] if runner.address else [])
+    run(["extract-features", *recs, "--out", str(train / "features.parquet"),
+         "--jobs", str(max(2, runner.workers)), *where])
     run(["label", str(train / "features.parquet"), "--out", str(train / "labeled.parquet"),
          "--from-ground-truth", "--overwrite"])
     # The config lambda, not --cv: on demonstration sets this small, 3-fold CV picks a lambda

@@ -1,8 +1,8 @@
 """`interseg extract-features`: features at the max-degree and target vertices of every action.
 
-One worker call per recording (:func:`extract_recording`), run in a process pool by
-:func:`run_job`, which merges rows with an existing output (resume), sorts them and writes the
-Parquet table atomically. Loading and perception are injectable so tests can drive the job.
+One task per recording (:func:`extract_recording`), run by :func:`extract_all` on an
+:class:`~interseg_cli.executor.Executor` (this process, a process pool or Ray); the command merges
+the rows with an existing output (resume), sorts them and writes the Parquet table atomically. Loading and perception are injectable so tests can drive the job.
 """
 
 from __future__ import annotations
@@ -10,13 +10,13 @@ from __future__ import annotations
 import dataclasses
 from collections import OrderedDict
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-from interseg_cli.errors import FeatureError, InterSegError, MissingTopicError, PerceptionError
+from interseg_cli.errors import FeatureError, MissingTopicError, PerceptionError
+from interseg_cli.executor import Executor, TaskFailure, TaskReport, run_tasks
 from interseg_cli.features.config import FeatureConfig
 from interseg_cli.features.groundtruth import outcome_columns
 from interseg_cli.features.table import TableMeta
@@ -226,37 +226,35 @@ def job_meta(settings: JobSettings, pipeline: dict[str, Any] | None = None) -> T
 
 
 
+def _extract_task(task: tuple[str, JobSettings]) -> RecordingResult:
+    """Executor task: one recording (module level, so it pickles)."""
+    path, settings = task
+    return extract_recording(path, settings)
+
+
+def extract_all(
+    paths: Sequence[str], settings: JobSettings, executor: Executor,
+    on_done: Callable[[RecordingResult], None] | None = None,
+) -> tuple[list[RecordingResult], list[TaskFailure]]:
+    """Extract every recording on ``executor`` (one task per recording, each retried once);
+    returns the results of the recordings that succeeded, in ``paths`` order whatever order the
+    tasks finished in, and the failures by recording path."""
+    report = run_tasks(_extract_task, [(p, settings) for p in paths], names=list(paths),
+                       executor=executor,
+                       on_done=None if on_done is None else (lambda i, r: on_done(r)))
+    return [report.results[i] for i in range(len(paths)) if i in report.results], report.failures
+
+
 def run_pool(
     paths: Sequence[str], settings: JobSettings, jobs: int,
     on_done: Callable[[RecordingResult], None] | None = None,
 ) -> list[RecordingResult]:
-    """Extract every recording (``jobs`` worker processes, spawned; 1 = in this process).
-
-    Results come back in ``paths`` order whatever order workers finish in.
-    """
-    results: dict[str, RecordingResult] = {}
-    if jobs <= 1 or len(paths) <= 1:
-        for p in paths:
-            results[p] = extract_recording(p, settings)
-            if on_done:
-                on_done(results[p])
-    else:
-        import multiprocessing as mp
-        from concurrent.futures import as_completed
-
-        with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn")) as ex:
-            futs = {ex.submit(extract_recording, p, settings): p for p in paths}
-            try:
-                for fut in as_completed(futs):
-                    r = fut.result()
-                    results[futs[fut]] = r
-                    if on_done:
-                        on_done(r)
-            except InterSegError:
-                for f in futs:
-                    f.cancel()
-                raise
-    return [results[p] for p in paths]
+    """Extract every recording on a local process pool (``jobs`` spawned workers; 1 = in this
+    process), in ``paths`` order; a recording that fails twice raises FeatureError naming it."""
+    results, failures = extract_all(paths, settings, Executor("process", max(1, jobs)), on_done)
+    if failures:
+        raise FeatureError(TaskReport(failures=failures).failure_summary("recording"))
+    return results
 
 
 def fit_codebook_from_recordings(

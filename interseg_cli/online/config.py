@@ -61,7 +61,7 @@ class OnlineConfig:
     max_actions: int = 10
     max_actions_per_graph: int = 4  # a graph that resists this many actions is popped as one object
     priority: Priority = Priority.MAX_DEGREE
-    max_track_frames: int = 6  # frames of a motion used for tracking (evenly spaced, last kept)
+    max_track_frames: int = 3  # frames of a motion used for tracking (evenly spaced, last kept)
     gate_m: float = 0.05  # 3-D gate: a new graph is matched only against queue graphs this close
     push_distance: float = 0.08  # metres, recorded with each push (the robot decides its own)
     blas_threads: int = 1  # BLAS threads while the loop runs (0: leave the process setting)

@@ -156,7 +156,8 @@ class SimRobot:
         ground truth; Bumblebee too with ``bumblebee_frames``), the last one being the settled
         view after the motion, stamped ``end_stamp_ns``.
 
-        ``max_frames`` (None = all): render only that many of the motion frames, evenly spaced
+        ``max_frames`` (None = ``config.motion_frames_max`` when > 0, else all): render only
+        that many of the motion frames, evenly spaced
         with the last kept (:func:`~interseg_cli.robot.protocol.evenly_spaced`), plus any frame
         stamped at or after the end. The physics state of every frame is captured while the
         primitive runs (a copy of MjData, ~10 us) and the chosen ones are rendered afterwards, so
@@ -166,6 +167,8 @@ class SimRobot:
         without instance images (one render pass fewer)."""
         if primitive not in PRIMITIVES:
             raise RobotError(f"unknown primitive {primitive!r}; expected one of {', '.join(PRIMITIVES)}")
+        if max_frames is None and self.config.motion_frames_max > 0:
+            max_frames = self.config.motion_frames_max
         frames: list[Observation] = []
         captured: list[tuple] = []  # (MjData copy, present copy) of each frame, in time order
 

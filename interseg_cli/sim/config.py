@@ -67,6 +67,7 @@ class SimConfig:
     gripper_opening: float = 0.14
     record_rate: float = 10.0  # frames per simulated second while a primitive runs
     motion_frames: bool = True  # False: only the settled view after each primitive (small fixtures)
+    motion_frames_max: int = 0  # > 0: render only this many motion frames per primitive (evenly spaced)
     start_stamp_ns: int = 1_700_000_000_000_000_000  # stamp of simulated time zero
     episode_stamp_step_s: int = 1_000  # episodes k start k * this many seconds later
 
@@ -87,6 +88,8 @@ class SimConfig:
             raise ConfigError(f"config key 'sim.record_rate': must be >= 10 Hz, got {self.record_rate}")
         if not 0.0001 <= self.timestep <= 0.01:
             raise ConfigError(f"config key 'sim.timestep': must be in [1e-4, 1e-2] s, got {self.timestep}")
+        if self.motion_frames_max < 0:
+            raise ConfigError(f"config key 'sim.motion_frames_max': must be >= 0, got {self.motion_frames_max}")
         if self.push_distance <= 0 or self.push_distance > 0.3:
             raise ConfigError(f"config key 'sim.push_distance': must be in (0, 0.3] m, got {self.push_distance}")
         if len(self.bumblebee_K) != 9 or len(self.bumblebee_P) != 12:
