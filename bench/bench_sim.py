@@ -52,9 +52,9 @@ def _episode(seed: int, *, record: bool, motion_frames_max: int, max_actions: in
     import numpy as np
 
     from interseg_cli.io.writer import RecordingWriter
+    from interseg_cli.robot.demonstration import make_policy, run_demo_episode
     from interseg_cli.robot.recording import RecordingRobot
     from interseg_cli.robot.sim_robot import SimRobot
-    from interseg_cli.robot.demonstration import make_policy, run_demo_episode
     from interseg_cli.sim.config import load_sim_config
 
     cfg = replace(load_sim_config(), motion_frames_max=motion_frames_max)

@@ -114,17 +114,17 @@ def run_tasks(fn: Callable[[Any], Any], args: Sequence[Any], *, names: Sequence[
     errors: dict[int, str] = {}
     attempts = 0
     backend = _RayBackend(executor) if executor.kind == "ray" and todo else None
+    def ok(i: int, result: Any) -> None:
+        report.results[i] = result
+        if on_done is not None:
+            on_done(i, result)
+
     try:
         while todo and attempts <= executor.retries:
             attempts += 1
             failed: list[int] = []
 
-            def ok(i: int, result: Any) -> None:
-                report.results[i] = result
-                if on_done is not None:
-                    on_done(i, result)
-
-            def bad(i: int, err: str) -> None:
+            def bad(i: int, err: str, failed: list[int] = failed) -> None:
                 errors[i] = err
                 failed.append(i)
 

@@ -31,8 +31,14 @@ def task_progress(label: str, total: int) -> Any:
     """A rich progress bar on stderr for ``total`` tasks: done/total, elapsed and the ETA rich
     derives from the completion rate so far (``bar.advance(task)`` once per finished task)."""
     from rich.console import Console
-    from rich.progress import (BarColumn, MofNCompleteColumn, Progress, TextColumn,
-                               TimeElapsedColumn, TimeRemainingColumn)
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
 
     return Progress(TextColumn(label), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
                     TextColumn("eta"), TimeRemainingColumn(), TextColumn("{task.description}"),

@@ -23,8 +23,8 @@ from interseg_cli.features.table import TableMeta
 from interseg_cli.features.textons import TextonCodebook
 from interseg_cli.features.vector import FeatureExtractor
 from interseg_cli.io.types import ActionEvent, Episode, Observation
-from interseg_cli.perception.types import PerceivedScene, SceneGraph
 from interseg_cli.jsonsafe import jsonable
+from interseg_cli.perception.types import PerceivedScene, SceneGraph
 
 Loader = Callable[..., Episode]
 Perceiver = Callable[..., PerceivedScene]

@@ -8,6 +8,7 @@ byte-identical recordings.
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -78,9 +79,9 @@ class SimRobot:
         self._closed = False
         self._views = 0  # Observation.index: views rendered so far, frames included
         self.bumblebee = bool(bumblebee)
-        self._view_data = None  # MjData of a captured motion frame while it is being rendered
-        self._frame_pool: list = []  # reusable MjData copies for captured motion frames
-        self._rollouts = None
+        self._view_data: Any = None  # MjData of a captured motion frame while it is being rendered
+        self._frame_pool: list[Any] = []  # reusable MjData copies for captured motion frames
+        self._rollouts: PhysicsRollout | None = None
 
     # -- protocol ------------------------------------------------------------------------------
     @property

@@ -13,6 +13,7 @@ import os
 import weakref
 from dataclasses import dataclass
 from functools import lru_cache
+from typing import Any
 
 import numpy as np
 
@@ -192,7 +193,7 @@ class Cameras:
         # close the GL contexts at exit even if the owner forgets (OSMesa complains otherwise)
         self._finalizer = weakref.finalize(self, _close_all, self._renderers)
         self._xtion = self._renderer(model, h, w)
-        self._bb = None  # created on the first Bumblebee2 render: many consumers never ask
+        self._bb: Any = None  # created on the first Bumblebee2 render: many consumers never ask
         self._bb_size = (bh, bw)
         # segmentation id -> object id lookup (geoms only; everything else is 0)
         self._geom_object = np.concatenate([geom_object.astype(np.uint16), [0]])
