@@ -3,7 +3,7 @@
 Runs the max-ent loop with feature-gradient adaptation on a simulated pile (640x480 Xtion) and
 takes the loop's own per-step timings, which exclude the robot (simulation and rendering). The
 baseline is ``perceive()`` alone on the same views in the same process, so the ratio says how
-many perceptions one loop step costs. Goal: step median < 250 ms.
+many perceptions one loop step costs. Goal: step median <= 120 ms.
 """
 
 from __future__ import annotations
@@ -102,8 +102,8 @@ def run(quick: bool = False) -> dict:
     rows = [{
         "metric": "loop step median (perceive+choose+track+match+update)", "value": med,
         "unit": "ms", "baseline": base_med, "ratio": med / base_med,
-        "note": f"{len(steps)} steps, goal < 250 ms; baseline = perceive() alone "
-                f"({len(base)} views); {'under' if med < 250 else 'over'} goal",
+        "note": f"{len(steps)} steps, goal <= 120 ms; baseline = perceive() alone "
+                f"({len(base)} views); {'under' if med <= 120 else 'over'} goal",
     }]
     rows.append({
         "metric": "perceive() with the process's default BLAS threads", "value": default_threads,
