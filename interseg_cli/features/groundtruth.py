@@ -1,15 +1,13 @@
 """Ground-truth outcome columns of an action, from the simulator's contact graph.
 
-A "pile" is a connected component of the graph whose vertices are objects and whose edges are the
-touching pairs; an object is singulated when it touches nothing (or was removed by a grasp).
+The columns are the fields of :class:`interseg_cli.groundtruth.outcome.ActionOutcome` (the
+ground-truth label is :func:`~interseg_cli.groundtruth.outcome.is_good_action` of them).
 """
 
 from __future__ import annotations
 
-import numpy as np
 
-from interseg_cli.groundtruth import contacts as contact_graph
-from interseg_cli.groundtruth.contacts import singulation
+from interseg_cli.groundtruth.outcome import newly_removed, pile_pairs, singulated_count
 from interseg_cli.io.types import ActionEvent, Episode, ObjectContacts, Observation
 
 
@@ -25,21 +23,6 @@ def contacts_at(episode: Episode, obs: Observation | None, stamp_ns: int, *, aft
         if not after and c.stamp_ns <= stamp_ns and (best is None or c.stamp_ns > best.stamp_ns):
             best = c
     return best
-
-
-def pile_of(contacts: ObjectContacts, obj: int) -> set[int]:
-    """Object ids in the connected component of the contact graph holding ``obj``."""
-    return contact_graph.pile_of(contacts.pairs, obj, removed=np.asarray(contacts.removed).reshape(-1))
-
-
-def pile_pairs(contacts: ObjectContacts, obj: int) -> int:
-    """Touching pairs inside ``obj``'s pile."""
-    return contact_graph.pairs_within(contacts.pairs, pile_of(contacts, obj))
-
-
-def singulated(contacts: ObjectContacts) -> int:
-    """Objects touching nothing, plus the removed ones."""
-    return int(singulation(contacts)["singulated"])
 
 
 def target_object(event: ActionEvent, obs: Observation, pixel: tuple[int, int] | None) -> int | None:
@@ -68,15 +51,13 @@ def outcome_columns(
     tgt = target_object(event, before, pixel)
     cols["gt_target_object"] = tgt
     if c0 is not None:
-        cols["gt_singulated_before"] = singulated(c0)
+        cols["gt_singulated_before"] = singulated_count(c0)
         if tgt is not None:
             cols["gt_pairs_before"] = pile_pairs(c0, tgt)
     if c1 is not None:
-        cols["gt_singulated_after"] = singulated(c1)
+        cols["gt_singulated_after"] = singulated_count(c1)
         if tgt is not None:
             cols["gt_pairs_after"] = pile_pairs(c1, tgt)
         if c0 is not None:
-            r0 = set(np.asarray(c0.removed).reshape(-1).tolist())
-            r1 = set(np.asarray(c1.removed).reshape(-1).tolist())
-            cols["gt_removed"] = bool(r1 - r0)
+            cols["gt_removed"] = newly_removed(c0, c1)
     return cols

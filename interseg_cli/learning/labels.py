@@ -20,6 +20,7 @@ import numpy as np
 import pyarrow as pa
 
 from interseg_cli.errors import LearningError
+from interseg_cli.groundtruth.outcome import ActionOutcome, is_good_action
 from interseg_cli.learning.config import LabelsConfig
 from interseg_cli.learning.table import column, set_labels, with_labels
 
@@ -32,20 +33,24 @@ def _num(v: Any) -> float:
 
 
 def ground_truth_labels(table: pa.Table) -> np.ndarray:
-    """Good (1) when the action reduced the touching pairs of its pile, singulated an object or
-    removed one; bad (0) otherwise; -1 where the row has no ground truth (real recordings)."""
+    """:func:`~interseg_cli.groundtruth.outcome.is_good_action` of each row's ``gt_*`` columns:
+    1 good, 0 bad, -1 where the row has no ground truth (real recordings)."""
     pb, pa_ = column(table, "gt_pairs_before"), column(table, "gt_pairs_after")
     sb, sa = column(table, "gt_singulated_before"), column(table, "gt_singulated_after")
     rem = column(table, "gt_removed")
     out = np.full(table.num_rows, -1, dtype=np.int8)
     for i in range(table.num_rows):
-        if pb[i] is None or pa_[i] is None:
-            continue
-        good = int(pa_[i]) < int(pb[i]) or bool(rem[i])
-        if sb[i] is not None and sa[i] is not None:
-            good = good or int(sa[i]) > int(sb[i])
-        out[i] = 1 if good else 0
+        good = is_good_action(ActionOutcome(
+            pairs_before=_opt_int(pb[i]), pairs_after=_opt_int(pa_[i]),
+            singulated_before=_opt_int(sb[i]), singulated_after=_opt_int(sa[i]),
+            removed=bool(rem[i])))
+        if good is not None:
+            out[i] = 1 if good else 0
     return out
+
+
+def _opt_int(v: Any) -> int | None:
+    return None if v is None else int(v)
 
 
 def reward_labels(table: pa.Table, cfg: LabelsConfig | None = None) -> np.ndarray:

@@ -12,7 +12,8 @@ from typing import Protocol
 import numpy as np
 
 from interseg_cli.io.types import PRIMITIVES, ObjectContacts, Observation
-from interseg_cli.groundtruth.contacts import degree, pairs_within, pile_of
+from interseg_cli.groundtruth.contacts import degree
+from interseg_cli.groundtruth.outcome import action_outcome, is_good_action
 from interseg_cli.sim.primitives import DIRECTIONS
 
 Choice = tuple[str, np.ndarray, int]
@@ -25,21 +26,9 @@ class GroundTruthRobot(Protocol):
 
 
 def ground_truth_label(before: ObjectContacts, after: ObjectContacts, target_object: int) -> int:
-    """1 when the action helped singulation, else 0.
-
-    Good: the touching pairs within the target's pile (its connected component of the contact
-    graph before the action) decreased, or the target was singulated (touched something before,
-    nothing after), or an object of the pile was removed from the scene (grasped away).
-    """
-    pile = pile_of(before.pairs, int(target_object))
-    removed_now = set(np.asarray(after.removed).tolist()) - set(np.asarray(before.removed).tolist())
-    if removed_now & pile:
-        return 1
-    if pairs_within(after.pairs, pile) < pairs_within(before.pairs, pile):
-        return 1
-    if degree(before.pairs, target_object) > 0 and degree(after.pairs, target_object) == 0:
-        return 1
-    return 0
+    """1 when the action on ``target_object`` was good by the ground-truth rule
+    (:func:`~interseg_cli.groundtruth.outcome.is_good_action`), else 0."""
+    return int(bool(is_good_action(action_outcome(before, after, int(target_object)))))
 
 
 def singulated(c: ObjectContacts) -> bool:

@@ -75,9 +75,10 @@ def test_ground_truth_label() -> None:
     assert ground_truth_label(before, _contacts([(1, 2), (2, 3)]), 1) == 0  # nothing changed
     assert ground_truth_label(before, _contacts([(1, 3), (2, 3)]), 1) == 0  # same count
     assert ground_truth_label(before, _contacts([(2, 3)], ids=(2, 3, 4), removed=(1,)), 1) == 1
-    # pairs of another pile do not count
+    # the rule counts singulated objects scene-wide: another pile coming apart during the
+    # action is good, even though the target's own pile kept its pair
     other = _contacts([(1, 2), (3, 4)])
-    assert ground_truth_label(other, _contacts([(1, 2)]), 1) == 0
+    assert ground_truth_label(other, _contacts([(1, 2)]), 1) == 1
     assert ground_truth_label(other, _contacts([(3, 4)]), 1) == 1
 
 
