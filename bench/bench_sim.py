@@ -55,9 +55,9 @@ def _episode(seed: int, *, record: bool, motion_frames_max: int, max_actions: in
     from interseg_cli.robot.demonstration import make_policy, run_demo_episode
     from interseg_cli.robot.recording import RecordingRobot
     from interseg_cli.robot.sim_robot import SimRobot
-    from interseg_cli.sim.config import load_sim_config
+    from interseg_cli.sim.config import SimConfig
 
-    cfg = replace(load_sim_config(), motion_frames_max=motion_frames_max)
+    cfg = replace(SimConfig(), motion_frames_max=motion_frames_max)
     robot = SimRobot(seed, objects=(6, 6), noise=True, config=cfg, bumblebee=bumblebee)
     if not frame_instances:  # the online loop's consumer: tracking frames without ground truth
         plain = robot.execute
@@ -118,7 +118,7 @@ def _rollouts(quick: bool) -> dict:
 def run(quick: bool = False) -> dict:
     import numpy as np
 
-    from interseg_cli.online.config import load_online_config
+    from interseg_cli.online.config import OnlineConfig
     from interseg_cli.robot.sim_robot import SimRobot
     from interseg_cli.sim.sensors import depth_noise
 
@@ -140,7 +140,7 @@ def run(quick: bool = False) -> dict:
     noise = _ms(lambda: depth_noise(raw, K, base_robot.config, rng), reps)
     bb = _ms(lambda: cams.render_bumblebee(d), reps)
     base_robot.close()
-    track_frames = load_online_config().max_track_frames
+    track_frames = OnlineConfig().max_track_frames
     n_act = 2 if quick else 5
     full = _episode(22, record=True, motion_frames_max=0, max_actions=n_act)
     needed = _episode(22, record=True, motion_frames_max=track_frames, max_actions=n_act)
