@@ -42,8 +42,18 @@ def extract_features(
 
     from interseg_cli.errors import FeatureError, RecordingError
     from interseg_cli.executor import TaskReport
-    from interseg_cli.features.job import JobSettings, extract_all, fit_codebook_from_recordings, job_meta
-    from interseg_cli.features.table import read_meta, read_rows, rows_to_table, write_table
+    from interseg_cli.features.job import (
+        JobSettings,
+        extract_all,
+        fit_codebook_from_recordings,
+        job_meta,
+    )
+    from interseg_cli.features.table import (
+        read_meta,
+        read_rows,
+        rows_to_table,
+        write_table,
+    )
     from interseg_cli.features.textons import TextonCodebook
 
     runner = make_executor(executor, jobs, ray_address)

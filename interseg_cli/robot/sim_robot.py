@@ -14,14 +14,20 @@ import numpy as np
 
 from interseg_cli.errors import RobotError
 from interseg_cli.io.geometry import matrix_to_quat
-from interseg_cli.io.types import PRIMITIVES, Image, ObjectContacts, Observation, Transform
+from interseg_cli.io.types import (
+    PRIMITIVES,
+    Image,
+    ObjectContacts,
+    Observation,
+    Transform,
+)
 from interseg_cli.robot.protocol import ExecutionResult, evenly_spaced
 from interseg_cli.seeds import derived_rng
 from interseg_cli.sim.config import SimConfig
 from interseg_cli.sim.groundtruth import contacts_message
 from interseg_cli.sim.primitives import Hand, run_primitive
 from interseg_cli.sim.rollout import PhysicsRollout, Rollout
-from interseg_cli.sim.scene import bumblebee_position, build_scene, camera_axes
+from interseg_cli.sim.scene import build_scene, bumblebee_position, camera_axes
 from interseg_cli.sim.sensors import Cameras, bumblebee_info, skip_noise, xtion_info
 
 BASE = "base_link"

@@ -63,7 +63,7 @@ def test_frames_rendered_on_demand_equal_the_full_stream() -> None:
     assert len(full) > 3
     picked = [full[i] for i in evenly_spaced(len(full), 3)]
     assert [f.stamp_ns for f in some] == [f.stamp_ns for f in picked]
-    for a, b in [*zip(picked, some), (after_full, after_some)]:
+    for a, b in [*zip(picked, some, strict=True), (after_full, after_some)]:
         assert a.index == b.index and np.array_equal(a.rgb, b.rgb)
         assert np.array_equal(a.depth, b.depth, equal_nan=True)
         assert np.array_equal(a.instances, b.instances)
