@@ -36,9 +36,13 @@ class PolicyMode(str, Enum):
 
 
 class Priority(str, Enum):
-    """Priority of a graph in the queue: its max vertex degree, or its number of vertices."""
+    """Which queue graph is acted on first (higher first, ties by the second measure, then by
+    the lower queue key): ``max_degree`` (max vertex degree, then vertices), ``spectral_norm``
+    (the largest singular value of the graph's adjacency, the paper's measure of a graph, then
+    vertices) or ``size`` (vertices, then max degree)."""
 
     MAX_DEGREE = "max_degree"
+    SPECTRAL_NORM = "spectral_norm"
     SIZE = "size"
 
 
@@ -61,6 +65,9 @@ class OnlineConfig:
     max_actions: int = 10
     max_actions_per_graph: int = 4  # a graph that resists this many actions is popped as one object
     priority: Priority = Priority.MAX_DEGREE
+    # a graph is popped as rigid once this many different primitives left it unchanged (1: the
+    # first unchanging action, the paper's literal rule); any change restarts the count
+    rigid_primitives: int = 2
     max_track_frames: int = 6  # frames of a motion used for tracking (evenly spaced, last kept)
     gate_m: float = 0.05  # 3-D gate: a new graph is matched only against queue graphs this close
     push_distance: float = 0.08  # metres, recorded with each push (the robot decides its own)
@@ -91,7 +98,8 @@ class OnlineConfig:
                               f"{self.max_track_frames!r}")
         for key, ivalue in {"buffer_size": self.buffer_size, "patience": self.patience,
                             "max_actions": self.max_actions,
-                           "max_actions_per_graph": self.max_actions_per_graph}.items():
+                           "max_actions_per_graph": self.max_actions_per_graph,
+                            "rigid_primitives": self.rigid_primitives}.items():
             if ivalue < 1:
                 raise ConfigError(f"config key 'online.{key}': must be >= 1, got {ivalue!r}")
 

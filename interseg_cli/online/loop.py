@@ -331,8 +331,9 @@ class OnlineLoop:
                              and len(children[0].graph.edges) == n_edges)
             if outcome.success:
                 dwn = self._update_weights(executed, dw, reward)
-                if unchanged and self.queue.in_queue(children[0].key):
-                    self.queue.pop_rigid(children[0].key)
+                if children:  # the first child carries the acted graph's key
+                    self.queue.after_action(children[0].key, executed, unchanged,
+                                            cfg.rigid_primitives)
             else:
                 dwn = 0.0
             for c in children:  # a graph that resists every attempt is an object hypothesis too

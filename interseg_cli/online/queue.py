@@ -2,7 +2,8 @@
 
 Each entry keeps its graph and the 3-D (base frame) locations of its vertices, so a graph of a new
 view is matched only against the queue graphs that are plausible given where their vertices are.
-Rigid graphs (structure unchanged by an action on them) leave the queue as object hypotheses.
+A graph leaves the queue as an object hypothesis once enough different primitives acted on it
+without changing its structure (:meth:`GraphQueue.after_action`).
 """
 
 from __future__ import annotations
@@ -23,11 +24,16 @@ def graph_locations(graph: SceneGraph) -> np.ndarray:
     return np.stack([np.asarray(v.centroid, dtype=np.float64) for v in graph.vertices])
 
 
-def graph_priority(graph: SceneGraph, kind: Priority = Priority.MAX_DEGREE) -> tuple[int, int]:
-    """Sort key (higher first): (max degree, vertices) or (vertices, max degree)."""
+def graph_priority(graph: SceneGraph, kind: Priority = Priority.MAX_DEGREE) -> tuple[float, int]:
+    """Sort key (higher first) of :class:`Priority` ``kind``: (max degree, vertices),
+    (spectral norm, vertices) or (vertices, max degree)."""
     n = len(graph.vertices)
     deg = int(graph.degrees().max()) if n else 0
-    return (deg, n) if kind is Priority.MAX_DEGREE else (n, deg)
+    if kind is Priority.MAX_DEGREE:
+        return (deg, n)
+    if kind is Priority.SPECTRAL_NORM:
+        return (graph.spectral_norm() if n else 0.0, n)
+    return (n, deg)
 
 
 @dataclass
@@ -54,6 +60,9 @@ class GraphQueue:
         self._entries: dict[int, QueueEntry] = {}
         self.hypotheses: dict[int, QueueEntry] = {}
         self._next_key = 0
+        # per lineage key: the primitives that acted on the graph without changing it since it
+        # last changed (kept by key, so it survives the graph being replaced by its update)
+        self._unchanged_by: dict[int, set[int]] = {}
 
     def __len__(self) -> int:
         return len(self._entries)
@@ -103,6 +112,25 @@ class GraphQueue:
         self.hypotheses[key] = entry
         return entry
 
+    def unchanged_by(self, key: int) -> frozenset[int]:
+        """Primitives (indices) that left graph ``key`` unchanged since it last changed."""
+        return frozenset(self._unchanged_by.get(key, ()))
+
+    def after_action(self, key: int, primitive: int, unchanged: bool, needed: int) -> bool:
+        """Record the outcome of a (successful) ``primitive`` on queue graph ``key``: unchanged
+        adds the primitive to the graph's evidence, a change clears it (a new structure has to be
+        tested anew). The graph is popped as rigid once ``needed`` different primitives left it
+        unchanged; returns whether it was popped."""
+        if not unchanged:
+            self._unchanged_by.pop(key, None)
+            return False
+        seen = self._unchanged_by.setdefault(key, set())
+        seen.add(int(primitive))
+        if len(seen) >= needed and self.in_queue(key):
+            self.pop_rigid(key)
+            return True
+        return False
+
     def discard(self, key: int) -> None:
         """Forget a graph (its object left the scene, e.g. grasped away)."""
         self._entries.pop(key, None)
@@ -130,7 +158,8 @@ class GraphQueue:
         return keys
 
     def snapshot(self) -> list[dict]:
-        """JSON-able view for the per-step log: key, cluster, vertices, edges, norm, priority."""
+        """JSON-able view for the per-step log: key, cluster, vertices, edges, norm, priority,
+        actions, and the primitives that left it unchanged."""
         out = []
         for e in self.order():
             out.append({
@@ -141,5 +170,6 @@ class GraphQueue:
                 "spectral_norm": round(e.spectral_norm, 6),
                 "priority": list(graph_priority(e.graph, self.priority)),
                 "actions": e.actions,
+                "unchanged_by": sorted(self._unchanged_by.get(e.key, ())),
             })
         return out

@@ -87,7 +87,7 @@ def test_converged_stop_when_norm_and_weights_stay_put() -> None:
 def test_heuristic_policy_runs_without_weights() -> None:
     robot = FakeRobot(make_world([[1, 2, 3]]))
     loop = OnlineLoop(FakeBackend(robot.states, D), HeuristicChooser(), None,
-                      OnlineConfig(max_actions=10, patience=10), adapt=True, seed=0)
+                      OnlineConfig(max_actions=20, patience=20), adapt=True, seed=0)
     res = loop.run(RobotSource(robot, policy="heuristic"))
     assert res.stopped_because == "queue_empty"
     assert all(s["executed"] != "grasp" for s in res.steps)
