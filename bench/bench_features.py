@@ -75,6 +75,47 @@ def _vertex_rows(quick: bool) -> list[dict]:
     return rows
 
 
+def _colour_source_rows(quick: bool) -> list[dict]:
+    """The colour blocks from the Bumblebee2 image (projection, 1024x768 HSV and textons) against
+    the same scene's Xtion path: the first vector of a scene and a cached vector."""
+    from interseg_cli.features.config import ColourSource, FeatureConfig
+    from interseg_cli.features.textons import TextonCodebook
+    from interseg_cli.features.vector import FeatureExtractor
+    from interseg_cli.io.episode import load_episode
+    from interseg_cli.perception.pipeline import perceive
+
+    path = REPO / "fixtures" / "bags" / "sim_3obj_full.mcap"
+    if not path.exists():
+        return []
+    ep = load_episode(path)
+    obs = [o for o in ep.observations if o.bumblebee is not None][:1 if quick else 2]
+    scenes = [perceive(o) for o in obs]
+    book = TextonCodebook.default()
+    med = statistics.median
+    cold: dict[str, list[float]] = {"bumblebee": [], "xtion": []}
+    warm: dict[str, list[float]] = {"bumblebee": [], "xtion": []}
+    for _ in range(2 if quick else 5):
+        for scene in scenes:
+            targets = [(g, p) for g in scene.graphs for p in range(len(g.vertices))]
+            for key, src in (("bumblebee", ColourSource.AUTO), ("xtion", ColourSource.XTION)):
+                fx = FeatureExtractor(FeatureConfig(colour_camera=src), book)
+                t = time.process_time()
+                fx.at(scene, *targets[0])
+                cold[key].append((time.process_time() - t) * 1e3)
+                for g, p in targets[1:]:
+                    t = time.process_time()
+                    fx.at(scene, g, p)
+                    warm[key].append((time.process_time() - t) * 1e3)
+    rows = []
+    for what, d in (("first vector of a scene", cold), ("cached vector", warm)):
+        b, x = med(d["bumblebee"]), med(d["xtion"])
+        rows.append({"metric": f"colour from the Bumblebee2: {what} (sim fixture)", "value": b,
+                     "unit": "ms", "baseline": x, "ratio": b / x,
+                     "note": "CPU-time median; baseline = the same scene with colour_camera = "
+                             "\"xtion\" (same process)"})
+    return rows
+
+
 def _synthetic_loader(path: str, recover: bool = False):
     """An Episode of two pushes on the perception engineer's synthetic boxes (no fixtures)."""
     from interseg_cli.io.types import ActionEvent, Episode
@@ -127,7 +168,8 @@ def _job_rows(quick: bool) -> list[dict]:
 
 
 def run(quick: bool = False) -> dict:
-    return {"title": "features (112-d vector, extract-features)", "rows": _vertex_rows(quick) + _job_rows(quick)}
+    return {"title": "features (112-d vector, extract-features)",
+            "rows": _vertex_rows(quick) + _colour_source_rows(quick) + _job_rows(quick)}
 
 
 if __name__ == "__main__":

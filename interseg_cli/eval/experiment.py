@@ -229,7 +229,8 @@ def train_weights(out: Path, *, episodes: int, seed: int, objects: tuple[int, in
                 run(["drive-robot", "--policy", policy, "--episodes", str(n), "--seed",
                      str(train_seed + (policy == "random")), "--objects", f"{objects[0]}-{objects[1]}",
                      "--max-actions", str(max_actions), "--record-dir", str(demos / policy),
-                     "--no-bumblebee", "--no-motion-frames"])  # features need the settled views only
+                     "--no-motion-frames"])  # features need the settled views only; with the
+                # Bumblebee2, whose image the online episodes' colour features come from too
     recs = sorted(str(p) for p in demos.glob("*/*.mcap"))
     run(["extract-features", *recs, "--out", str(train / "features.parquet"), "--jobs", "2"])
     run(["label", str(train / "features.parquet"), "--out", str(train / "labeled.parquet"),

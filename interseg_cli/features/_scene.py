@@ -1,8 +1,9 @@
 """Per-scene work shared by every vertex of one PerceivedScene (computed lazily, once).
 
 The online loop asks for features at many vertices of the same view; colour conversion, Gabor
-responses, texton assignments, camera-frame depth and the scene's FPFH cloud do not depend on the
-vertex, so :class:`SceneCache` computes each at most once per scene.
+responses, texton assignments (of the Xtion image and of the Bumblebee2 image with the scene
+projected into it), camera-frame depth and the scene's FPFH cloud do not depend on the vertex, so
+:class:`SceneCache` computes each at most once per scene.
 """
 
 from __future__ import annotations
@@ -11,8 +12,8 @@ from typing import Any
 
 import numpy as np
 
-from interseg_cli.features.color import rgb_to_hsv
-from interseg_cli.features.config import FeatureConfig
+from interseg_cli.features.colour_view import ColourView, projected_view, xtion_view
+from interseg_cli.features.config import ColourSource, FeatureConfig
 from interseg_cli.features.textons import TextonCodebook
 from interseg_cli.perception.types import PerceivedScene
 
@@ -61,8 +62,8 @@ class SceneCache:
         self.config = config
         self.codebook = codebook
         self.h, self.w = scene.rgb.shape[:2]
-        self._hsv: np.ndarray | None = None
-        self._textons: np.ndarray | None = None
+        self._xtion: ColourView | None = None
+        self._second: ColourView | None = None
         self._cam_z: np.ndarray | None = None
         self._fpfh: FpfhCloud | None = None
         # perception's ``valid`` may be looser than "finite point": keep only finite points
@@ -71,45 +72,47 @@ class SceneCache:
         self.camera_T_base = np.linalg.inv(np.asarray(scene.base_T_camera, dtype=np.float64))
 
     @property
+    def xtion_view(self) -> ColourView:
+        """The Xtion colour image (HSV, textons) of the scene."""
+        if self._xtion is None:
+            self._xtion = xtion_view(self.scene, self.codebook)
+        return self._xtion
+
+    @property
     def hsv_flat(self) -> np.ndarray:
-        """(H*W, 3) uint8 HSV."""
-        if self._hsv is None:
-            self._hsv = rgb_to_hsv(self.scene.rgb).reshape(-1, 3)
-        return self._hsv
+        """(H*W, 3) uint8 HSV of the Xtion image."""
+        return self.xtion_view.hsv_flat
 
     @property
     def texton_labels(self) -> np.ndarray:
-        """(H*W,) int16 nearest codeword per pixel of an object cluster, -1 elsewhere."""
-        if self._textons is None:
-            labels = np.full(self.h * self.w, -1, dtype=np.int16)
-            objects = np.asarray(self.scene.cluster_labels) >= 0
-            if objects.any():
-                # filter only the objects' bounding box (plus the filters' reach), aligned to the
-                # pyramid so every object pixel sees exactly the neighbourhood the full image gives
-                bank = self.codebook.bank
-                step = 2 ** max(0, bank.scales - 1)
-                pad = (bank.ksize // 2 + 2) * step * 2
-                ys, xs = np.nonzero(objects)
-                y0 = max(0, (int(ys.min()) - pad) // (2 * step) * (2 * step))
-                x0 = max(0, (int(xs.min()) - pad) // (2 * step) * (2 * step))
-                a = 2 * step
-                y1 = min(self.h, -(-(int(ys.max()) + 1 + pad) // a) * a)
-                x1 = min(self.w, -(-(int(xs.max()) + 1 + pad) // a) * a)
-                resp = bank.responses(self.scene.rgb[y0:y1, x0:x1])
-                sub = objects[y0:y1, x0:x1]
-                labels.reshape(self.h, self.w)[y0:y1, x0:x1][sub] = self.codebook.assign(resp[sub])
-            self._textons = labels
-        return self._textons
+        """(H*W,) int16 nearest codeword per pixel of an object cluster of the Xtion image, -1
+        elsewhere."""
+        return self.xtion_view.texton_labels
 
     def texton_labels_at(self, pixels: np.ndarray) -> np.ndarray:
-        """Codeword indices at flat pixel indices (pixels outside clusters are assigned too)."""
-        lab = self.texton_labels[pixels]
-        missing = lab < 0
-        if missing.any():  # a patch pixel outside the cluster masks (bbox mode): assign it now
-            resp = self.codebook.bank.responses(self.scene.rgb).reshape(-1, self.codebook.bank.dim)
-            self._textons[pixels[missing]] = self.codebook.assign(resp[pixels[missing]])  # type: ignore[index]
-            lab = self.texton_labels[pixels]
-        return lab.astype(np.int64)
+        """Codeword indices at flat Xtion pixel indices (outside the clusters assigned too)."""
+        return self.xtion_view.texton_labels_at(pixels)
+
+    @property
+    def second_view(self) -> ColourView | None:
+        """The Bumblebee2 view of the scene when it has one and ``colour_camera`` is ``auto``."""
+        cam = self.scene.colour_camera
+        if cam is None or self.config.colour_camera is ColourSource.XTION:
+            return None
+        if self._second is None:
+            self._second = projected_view(self.scene, cam, self.codebook)
+        return self._second
+
+    def colour_patch(self, xtion_pixels: np.ndarray) -> tuple[ColourView, np.ndarray]:
+        """The view and its pixels the colour, texton and entropy blocks of a patch of Xtion
+        pixels are computed on: the Bumblebee2 image when the scene has it and the patch covers
+        at least ``colour_min_pixels`` of its pixels there, else the Xtion image."""
+        view = self.second_view
+        if view is not None:
+            px = view.pixels_of(xtion_pixels)
+            if len(px) >= self.config.colour_min_pixels:
+                return view, px
+        return self.xtion_view, np.asarray(xtion_pixels, dtype=np.int64)
 
     @property
     def cam_z(self) -> np.ndarray:

@@ -20,6 +20,13 @@ class PatchMode(str, Enum):
     BBOX = "bbox"  # every cluster pixel inside the vertex bounding box
 
 
+class ColourSource(str, Enum):
+    """Which image the colour, texton and entropy blocks come from."""
+
+    AUTO = "auto"  # the Bumblebee2 image when the view has it with a pose, else the Xtion's
+    XTION = "xtion"  # always the Xtion image
+
+
 class GraspYaw(str, Enum):
     """How the top-down gripper frame of the grasp template is oriented about the plane normal."""
 
@@ -32,6 +39,10 @@ class FeatureConfig:
     """Feature parameters; lengths in metres, angles in bins. Validated on construction."""
 
     patch: PatchMode = PatchMode.SUPERPIXEL
+    # colour source (paper VI: the Bumblebee2 RGB image); a patch covering fewer Bumblebee2
+    # pixels than colour_min_pixels (out of its view, hidden from it) uses the Xtion image
+    colour_camera: ColourSource = ColourSource.AUTO
+    colour_min_pixels: int = 20
     # colour histogram (HSV): hue bins are centred on red, green, blue when hue_bins == 3
     hue_bins: int = 3
     sat_bins: int = 6
@@ -65,7 +76,7 @@ class FeatureConfig:
 
     def __post_init__(self) -> None:
         ints = ("hue_bins", "sat_bins", "texton_k", "gabor_orientations", "gabor_scales",
-                "entropy_bins", "push_yaws", "grasp_cells")
+                "entropy_bins", "push_yaws", "grasp_cells", "colour_min_pixels")
         for name in ints:
             if getattr(self, name) < 1:
                 raise ValueError(f"features.{name} must be >= 1, got {getattr(self, name)}")

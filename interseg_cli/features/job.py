@@ -147,8 +147,8 @@ def event_row(
     gi, tpos = found
     graph = scene.graphs[gi]
     mpos = graph.max_degree_vertex()
-    f_max = fx.at(scene, graph, mpos)
-    f_tgt = f_max if tpos == mpos else fx.at(scene, graph, tpos)
+    f_max, src_max = fx.at_with_source(scene, graph, mpos)
+    f_tgt, src_tgt = (f_max, src_max) if tpos == mpos else fx.at_with_source(scene, graph, tpos)
     after = episode.observation_after(event)
     norm_after, clusters_after = None, None
     if after is not None:
@@ -169,6 +169,7 @@ def event_row(
         "cluster": int(graph.cluster), "maxdeg_vertex": int(graph.vertices[mpos].id),
         "target_vertex": int(graph.vertices[tpos].id),
         "features": f_max, "target_features": f_tgt,
+        "colour_source": src_max, "target_colour_source": src_tgt,
         "graph_vertices": len(graph.vertices), "graph_edges": int(len(graph.edges)),
         "spectral_norm_before": graph.spectral_norm(), "spectral_norm_after": norm_after,
         "clusters_before": len(scene.graphs), "clusters_after": clusters_after,

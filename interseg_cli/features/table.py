@@ -40,6 +40,7 @@ def schema(layout: FeatureLayout) -> pa.Schema:
         ("target_x", f32), ("target_y", f32), ("target_z", f32),
         ("cluster", i32), ("maxdeg_vertex", i32), ("target_vertex", i32),
         ("features", vec), ("target_features", vec),
+        ("colour_source", pa.string()), ("target_colour_source", pa.string()),
         ("graph_vertices", i32), ("graph_edges", i32),
         ("spectral_norm_before", f32), ("spectral_norm_after", f32),
         ("clusters_before", i32), ("clusters_after", i32),

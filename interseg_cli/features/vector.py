@@ -1,8 +1,10 @@
 """The action feature vector at a scene-graph vertex: the five families concatenated (112-d).
 
-:class:`FeatureExtractor` keeps the per-scene work (HSV, texton map, FPFH cloud, camera depth) of
-the last few scenes, so the online loop can ask for many vertices of one view cheaply;
-:func:`compute_features` is the one-shot form.
+:class:`FeatureExtractor` keeps the per-scene work (HSV, texton maps, the Bumblebee2 projection,
+FPFH cloud, camera depth) of the last few scenes, so the online loop can ask for many vertices of
+one view cheaply; :func:`compute_features` is the one-shot form. The colour, texton and entropy
+blocks come from the Bumblebee2 image when the scene has one (paper Section VI), else from the
+Xtion image; :meth:`FeatureExtractor.at_with_source` says which.
 """
 
 from __future__ import annotations
@@ -69,19 +71,24 @@ class FeatureExtractor:
 
     def vertex_features(self, scene: PerceivedScene, vertex: Vertex) -> np.ndarray:
         """(layout.total,) float32 features of one vertex of ``scene``."""
+        return self.vertex_features_and_source(scene, vertex)[0]
+
+    def vertex_features_and_source(self, scene: PerceivedScene, vertex: Vertex) -> tuple[np.ndarray, str]:
+        """The features of one vertex and the image its colour, texton and entropy blocks came
+        from (``"bumblebee"`` or ``"xtion"``, see :meth:`SceneCache.colour_patch`)."""
         cache = self.cache_for(scene)
         cfg = self.config
         px = self.patch(cache, vertex)
         if len(px) and (px.min() < 0 or px.max() >= cache.h * cache.w):
             raise FeatureError(f"vertex {vertex.id}: pixel indices outside the {cache.w}x{cache.h} image")
-        rgb_flat = np.asarray(scene.rgb).reshape(-1, 3)
         parts: dict[str, np.ndarray] = {}
         t = time.perf_counter()
-        parts["color_hist"] = hs_histogram(cache.hsv_flat[px], hue_bins=cfg.hue_bins, sat_bins=cfg.sat_bins)
+        view, vpx = cache.colour_patch(px)
+        parts["color_hist"] = hs_histogram(view.hsv_flat[vpx], hue_bins=cfg.hue_bins, sat_bins=cfg.sat_bins)
         t = self._tick("color_hist", t)
-        parts["textons"] = self.codebook.histogram_of_labels(cache.texton_labels_at(px))
+        parts["textons"] = self.codebook.histogram_of_labels(view.texton_labels_at(vpx))
         t = self._tick("textons", t)
-        parts["entropy"] = channel_entropy(rgb_flat[px], bins=cfg.entropy_bins)
+        parts["entropy"] = channel_entropy(view.rgb_flat[vpx], bins=cfg.entropy_bins)
         t = self._tick("entropy", t)
         centroid = np.asarray(vertex.centroid, dtype=np.float64)
         if not np.isfinite(centroid).all():
@@ -93,16 +100,21 @@ class FeatureExtractor:
         out = np.empty(self.layout.total, dtype=np.float32)
         for b in self.layout:
             out[b.slice] = parts[b.name]
-        return out
+        return out, view.source
 
     def at(self, scene: PerceivedScene, graph: SceneGraph, vertex_pos: int) -> np.ndarray:
         """(112,) float32 features at ``graph.vertices[vertex_pos]`` of ``scene``."""
+        return self.at_with_source(scene, graph, vertex_pos)[0]
+
+    def at_with_source(self, scene: PerceivedScene, graph: SceneGraph,
+                       vertex_pos: int) -> tuple[np.ndarray, str]:
+        """:meth:`at` and the colour source of the vector (``"bumblebee"`` or ``"xtion"``)."""
         if not 0 <= vertex_pos < len(graph.vertices):
             raise FeatureError(
                 f"vertex position {vertex_pos} is outside graph of cluster {graph.cluster} "
                 f"with {len(graph.vertices)} vertices"
             )
-        return self.vertex_features(scene, graph.vertices[vertex_pos])
+        return self.vertex_features_and_source(scene, graph.vertices[vertex_pos])
 
     def _tick(self, name: str, t0: float) -> float:
         t1 = time.perf_counter()

@@ -135,6 +135,7 @@ def load_episode(path: str | Path, *, profile: TopicProfile | None = None, recov
     infos, info_st = s.get("xtion_info"), s.stamp_array("xtion_info")
     bb_infos, bb_st = s.get("bumblebee_info"), s.stamp_array("bumblebee_info")
     base = prof.base_frame
+    bb_rectified = is_rectified_topic(roles.get("bumblebee_image") or "")
 
     observations: list[Observation] = []
     for k, t in enumerate(anchor.tolist()):
@@ -170,11 +171,17 @@ def load_episode(path: str | Path, *, profile: TopicProfile | None = None, recov
         observations.append(Observation(
             stamp_ns=t, rgb=rgb, depth=depth, camera_info=info, base_T_camera=base_T_cam,
             base_frame=base_frame, cloud=cloud, bumblebee=bb, bumblebee_info=bb_info,
-            base_T_bumblebee=base_T_bb, instances=inst, contacts=cont, index=len(observations)))
+            base_T_bumblebee=base_T_bb, bumblebee_rectified=bb_rectified, instances=inst, contacts=cont, index=len(observations)))
     contacts: list[ObjectContacts] = s.get("gt_contacts")
     actions = sorted(s.actions, key=lambda a: a.stamp_ns)
     return Episode(path=str(path), observations=observations, actions=actions, tf=tf,
                    contacts=list(contacts))
+
+
+def is_rectified_topic(topic: str) -> bool:
+    """A ROS image_proc topic name of a rectified image (``image_rect``, ``image_rect_color``);
+    ``image_raw`` / ``image_color`` and others are raw (distorted) images."""
+    return topic.rstrip("/").rsplit("/", 1)[-1].startswith("image_rect")
 
 
 def _rgb_of(img: Image | None, cloud: PointCloud | None, shape: tuple[int, ...], path: Path) -> np.ndarray:

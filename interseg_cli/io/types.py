@@ -142,7 +142,9 @@ class Observation:
 
     ``rgb``: (H, W, 3) uint8. ``depth``: (H, W) float32 metres, NaN = no reading.
     ``base_T_camera``: (4, 4) pose of the Xtion optical frame in the base frame (identity when the
-    recording has no TF: then the "base" is the camera frame).
+    recording has no TF: then the "base" is the camera frame). ``bumblebee_rectified``: the
+    Bumblebee image was published rectified (ROS ``image_rect*`` topics; its pixels follow the
+    CameraInfo's P) rather than raw (``image_raw``/``image_color``: K and D).
     """
 
     stamp_ns: int
@@ -155,6 +157,7 @@ class Observation:
     bumblebee: Image | None = None
     bumblebee_info: CameraInfo | None = None
     base_T_bumblebee: np.ndarray | None = None
+    bumblebee_rectified: bool = True  # the Bumblebee image is rectified (follows P), else raw (K, D)
     instances: np.ndarray | None = None  # (H, W) uint16 ground-truth ids, 0 = none
     contacts: ObjectContacts | None = None
     index: int = 0

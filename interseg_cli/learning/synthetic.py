@@ -95,6 +95,8 @@ def make_features_table(n: int, rng: np.random.Generator, *, W: np.ndarray | Non
         "target_vertex": pa.array(rng.integers(0, 50, n).astype(np.int32)),
         "features": pa.FixedSizeListArray.from_arrays(pa.array(feats.ravel()), dim),
         "target_features": pa.FixedSizeListArray.from_arrays(pa.array(feats.ravel()), dim),
+        "colour_source": pa.array(["xtion"] * n, pa.string()),
+        "target_colour_source": pa.array(["xtion"] * n, pa.string()),
         "graph_vertices": pa.array(rng.integers(5, 40, n).astype(np.int32)),
         "graph_edges": pa.array(rng.integers(5, 80, n).astype(np.int32)),
         "spectral_norm_before": pa.array(sn_before.astype(np.float32)),

@@ -42,6 +42,7 @@ class PerceptionBackend:
 
             self.extractor = FeatureExtractor(feature_config, codebook)
         self.last_timings: dict[str, float] = {}
+        self.last_colour_source: str | None = None  # of the last ``features`` call
 
     @property
     def layout(self) -> list[dict[str, Any]] | None:
@@ -56,9 +57,12 @@ class PerceptionBackend:
         return perceive(obs, self.pconfig)
 
     def features(self, scene: PerceivedScene, graph: SceneGraph, vertex: int) -> np.ndarray:
+        """Features at a vertex; the colour source they used is kept in ``last_colour_source``
+        (the Bumblebee2 image when the view has one, as in `extract-features`)."""
         if self.extractor is None:
             raise RuntimeError("this backend was built without features")
-        return self.extractor.at(scene, graph, vertex)
+        feats, self.last_colour_source = self.extractor.at_with_source(scene, graph, vertex)
+        return feats
 
     def associate(self, scene: PerceivedScene, keyed: dict[int, SceneGraph],
                   frames: list[Observation], after: Observation,

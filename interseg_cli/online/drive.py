@@ -41,12 +41,14 @@ def as_recorded(obs: Observation) -> Observation:
 class RecordedView:
     """``obs -> obs`` as its recording reads back: depth quantised (:func:`as_recorded`) and, for
     a robot publishing TF (``transforms(static)``, as the recorder writes it), the camera poses
-    looked up through a TF buffer like ``io.episode.load_episode`` does. The robot's own matrices
+    looked up through a TF buffer like ``io.episode.load_episode`` does; without the Bumblebee2
+    when the robot's recorder leaves it out (``records_bumblebee`` False). The robot's own matrices
     differ from those in the last bit (quaternion round trip, ~1e-16); with this, the live loop and
     its replay perceive bit-identical inputs, so parity does not rest on perception being
     insensitive to rounding."""
 
     def __init__(self, robot: Any) -> None:
+        self.keep_bumblebee = bool(getattr(robot, "records_bumblebee", True))
         self._transforms = getattr(robot, "transforms", None)
         self.tf = None
         if callable(self._transforms):
@@ -61,6 +63,10 @@ class RecordedView:
 
     def __call__(self, obs: Observation) -> Observation:
         out = as_recorded(obs)
+        if not self.keep_bumblebee and out.bumblebee is not None:
+            # the recording leaves the Bumblebee2 out, so its replay computes Xtion colour
+            out = replace(out, bumblebee=None, bumblebee_info=None, base_T_bumblebee=None)
+            obs = out
         if self.tf is None:
             return out
         self.tf.add(self._transforms(False))  # type: ignore[misc]

@@ -374,6 +374,8 @@ class OnlineLoop:
                 "weight_norms": ([float(np.linalg.norm(r)) for r in np.asarray(self.weights.W)]
                                  if self.weights is not None else []),
                 "timings_ms": {k: round(v, 3) for k, v in timings.items()},
+                "colour_source": (getattr(self.backend, "last_colour_source", None)
+                                  if decision.features is not None else None),
             }
             if outcome.event is not None:
                 record["recorded_probabilities"] = [float(p) for p in outcome.event.probabilities]

@@ -19,7 +19,7 @@ from interseg_cli.perception.config import PerceptionConfig
 from interseg_cli.perception.graph import build_graphs
 from interseg_cli.perception.plane import fit_support_plane, object_candidates, observation_points
 from interseg_cli.perception.superpixels import superpixels as compute_superpixels
-from interseg_cli.perception.types import PerceivedScene
+from interseg_cli.perception.types import ColourCamera, PerceivedScene
 
 
 _blas = None  # threadpoolctl controller, made on first use (it scans the loaded libraries)
@@ -98,16 +98,62 @@ def _perceive(obs: Observation, config: PerceptionConfig | None, baseline: bool)
         K=np.asarray(obs.camera_info.K, dtype=np.float64),
         base_T_camera=np.asarray(obs.base_T_camera, dtype=np.float64),
         timings_ms=t,
+        colour_camera=colour_camera_of(obs),
     )
 
 
+def colour_camera_of(obs: Observation) -> ColourCamera | None:
+    """The observation's Bumblebee2 view when it has the image, its CameraInfo and a pose (TF);
+    None otherwise (and for an image whose size disagrees with its CameraInfo)."""
+    bb, info, pose = obs.bumblebee, obs.bumblebee_info, obs.base_T_bumblebee
+    if bb is None or info is None or pose is None:
+        return None
+    rgb = np.asarray(bb.array)
+    if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
+        return None
+    if (info.width, info.height) != (rgb.shape[1], rgb.shape[0]):
+        return None
+    return ColourCamera("bumblebee", rgb, info, np.asarray(pose, dtype=np.float64),
+                        bool(obs.bumblebee_rectified))
+
+
+def camera_pixels(pts_cam: np.ndarray, info: CameraInfo, *, rectified: bool = True) -> np.ndarray:
+    """(N, 2) float pixel coordinates (u, v) in the image of camera ``info`` of (N, 3) points in
+    its optical frame (z > 0).
+
+    ``rectified``: the image is the rectified one, so pixels follow the projection matrix P
+    applied to the points rotated by R (ROS ``image_geometry``); a CameraInfo without P (all
+    zero) falls back to K. Raw image: K with the plumb_bob distortion D (``cv2.projectPoints``).
+    """
+    import cv2
+
+    pts = np.asarray(pts_cam, dtype=np.float64).reshape(-1, 3)
+    P = np.asarray(info.P, dtype=np.float64).reshape(3, 4)
+    K = np.asarray(info.K, dtype=np.float64).reshape(3, 3)
+    if rectified and np.any(P[:, :3]):
+        R = np.asarray(info.R, dtype=np.float64).reshape(3, 3)
+        if not np.any(R):
+            R = np.eye(3)
+        h = (pts @ R.T) @ P[:, :3].T + P[:, 3]
+        return h[:, :2] / h[:, 2:3]
+    D = np.asarray(info.D, dtype=np.float64).ravel()
+    if rectified or not np.any(D) or len(pts) == 0:
+        return project_points(pts, K)
+    uv, _ = cv2.projectPoints(pts.reshape(-1, 1, 3), np.zeros(3), np.zeros(3), K, D)
+    return uv.reshape(-1, 2)
+
+
 def project_masks_to_camera(
-    scene: PerceivedScene, info: CameraInfo, base_T_cam: np.ndarray, labels: np.ndarray | None = None
+    scene: PerceivedScene, info: CameraInfo, base_T_cam: np.ndarray, labels: np.ndarray | None = None,
+    *, rectified: bool = True,
 ) -> np.ndarray:
     """(H', W') int32 labels in another camera (the Bumblebee2): every labelled Xtion point is
-    projected through ``base_T_cam`` (pose of that camera in the base frame) and ``info.K``; the
-    nearest point wins each pixel (z-buffer); small holes are closed by a 3x3 dilation.
-    ``labels`` defaults to ``scene.cluster_labels``; -1 = none."""
+    projected through ``base_T_cam`` (pose of that camera in the base frame) and the camera's
+    calibration (:func:`camera_pixels`: P for a rectified image, K and D for a raw one); the
+    nearest point wins each pixel (z-buffer). The pinholes a sparser cloud leaves in a finer image
+    are filled from a 3x3 neighbour, only inside the 3x3 closing of the covered pixels, so masks
+    do not grow past their silhouette. ``labels`` (H, W) int defaults to
+    ``scene.cluster_labels``; -1 = none."""
     import cv2
 
     lab = scene.cluster_labels if labels is None else labels
@@ -120,15 +166,17 @@ def project_masks_to_camera(
     lv = lab[sel]
     front = pc[:, 2] > 1e-3
     pc, lv = pc[front], lv[front]
-    uv = np.round(project_points(pc, np.asarray(info.K, dtype=np.float64))).astype(np.int64)
+    uv = np.round(camera_pixels(pc, info, rectified=rectified)).astype(np.int64)
     inside = (uv[:, 0] >= 0) & (uv[:, 0] < info.width) & (uv[:, 1] >= 0) & (uv[:, 1] < info.height)
     uv, lv, z = uv[inside], lv[inside], pc[inside, 2]
-    order = np.argsort(-z)  # far first, near last: near points overwrite
+    order = np.argsort(-z, kind="stable")  # far first, near last: near points overwrite
     flat = uv[order, 1] * info.width + uv[order, 0]
     out.ravel()[flat] = lv[order]
-    # fill the pinholes left by projecting a sparser cloud into a finer image
-    shifted = out + 1
-    grown = cv2.dilate(shifted.astype(np.float32), np.ones((3, 3), np.uint8)).astype(np.int32) - 1
-    holes = out < 0
-    out[holes] = grown[holes]
+    covered = (out >= 0).astype(np.uint8)
+    square = np.ones((3, 3), np.uint8)
+    holes = (out < 0) & (cv2.morphologyEx(covered, cv2.MORPH_CLOSE, square) > 0)
+    if holes.any():
+        # labels may exceed float32's exact integers only past 2**24, far beyond an image's
+        grown = cv2.dilate((out + 1).astype(np.float32), square).astype(np.int64) - 1
+        out[holes] = grown[holes]
     return out

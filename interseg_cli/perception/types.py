@@ -9,6 +9,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from interseg_cli.io.types import CameraInfo
+
 
 @dataclass(frozen=True)
 class Plane:
@@ -81,6 +83,19 @@ class SceneGraph:
         return int(order[0])
 
 
+@dataclass(frozen=True)
+class ColourCamera:
+    """A second colour camera seen with the scene (the Bumblebee2): its image, calibration and
+    pose in the base frame. ``rectified``: the image is the rectified one (ROS ``image_rect*``:
+    pixels follow ``info.P``), else the raw one (pixels follow ``info.K`` and ``info.D``)."""
+
+    name: str
+    rgb: np.ndarray  # (H', W', 3) uint8
+    info: CameraInfo
+    base_T_camera: np.ndarray  # (4, 4)
+    rectified: bool = True
+
+
 @dataclass
 class PerceivedScene:
     """Everything static perception knows about one observation.
@@ -88,7 +103,8 @@ class PerceivedScene:
     ``points``: (H, W, 3) float32 base-frame points, NaN where depth is missing.
     ``cluster_labels``: (H, W) int32, -1 = not an object (table, background, no depth).
     ``superpixels``: (H, W) int32 superpixel id per pixel inside cluster masks, -1 elsewhere;
-    vertex ``id`` values refer to these ids. ``graphs``: one per cluster.
+    vertex ``id`` values refer to these ids. ``graphs``: one per cluster. ``colour_camera``: the
+    Bumblebee2 view of the same moment when the observation had it with a calibration and a pose.
     """
 
     rgb: np.ndarray
@@ -101,6 +117,7 @@ class PerceivedScene:
     K: np.ndarray
     base_T_camera: np.ndarray
     timings_ms: dict[str, float] = field(default_factory=dict)
+    colour_camera: ColourCamera | None = None
 
     def object_labels(self) -> np.ndarray:
         """(H, W) int32 object-hypothesis image: one label per connected component of each

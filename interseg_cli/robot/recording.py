@@ -37,6 +37,11 @@ class RecordingRobot:
         self.observations = 0
         self.actions = 0
 
+    @property
+    def records_bumblebee(self) -> bool:
+        """Whether the Bumblebee2 stream goes into the recording."""
+        return self.bumblebee
+
     def __getattr__(self, name: str) -> Any:
         # ground-truth accessors (contacts(), object_ids(), n_objects, ...) pass through
         return getattr(self.robot, name)

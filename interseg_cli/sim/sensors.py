@@ -206,5 +206,18 @@ class Cameras:
         self._bb.update_scene(data, "bumblebee")
         return self._bb.render().copy()
 
+    def render_bumblebee_instances(self, data, *, visible: np.ndarray | None = None) -> np.ndarray:
+        """(768, 1024) uint16 ground-truth object id per pixel of the Bumblebee image (0 = none;
+        ``visible`` as in :meth:`render_xtion`). Not published by the robot: for measuring how
+        well masks projected into that camera land."""
+        r = self._bb
+        r.update_scene(data, "bumblebee")
+        _, seg = self._depth_and_segmentation(r)
+        geom = np.where(seg[..., 1] == int(self._mj.mjtObj.mjOBJ_GEOM), seg[..., 0], -1)
+        inst = self._geom_object[geom]
+        if visible is not None:
+            inst = np.where(visible[inst], inst, 0).astype(np.uint16)
+        return inst
+
     def close(self) -> None:
         self._finalizer()
