@@ -171,7 +171,8 @@ def load_episode(path: str | Path, *, profile: TopicProfile | None = None, recov
         observations.append(Observation(
             stamp_ns=t, rgb=rgb, depth=depth, camera_info=info, base_T_camera=base_T_cam,
             base_frame=base_frame, cloud=cloud, bumblebee=bb, bumblebee_info=bb_info,
-            base_T_bumblebee=base_T_bb, bumblebee_rectified=bb_rectified, instances=inst, contacts=cont, index=len(observations)))
+            base_T_bumblebee=base_T_bb, bumblebee_rectified=bb_rectified, instances=inst,
+            contacts=cont, index=len(observations)))
     contacts: list[ObjectContacts] = s.get("gt_contacts")
     actions = sorted(s.actions, key=lambda a: a.stamp_ns)
     return Episode(path=str(path), observations=observations, actions=actions, tf=tf,

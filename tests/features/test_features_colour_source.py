@@ -117,3 +117,12 @@ def test_extract_features_records_the_colour_source(fixture_bags):
     res2 = extract_recording(path, replace(settings, loader=without_bumblebee))
     assert {r["colour_source"] for r in res2.rows} == {"xtion"}
     assert {r["target_colour_source"] for r in res2.rows} == {"xtion"}
+
+
+def test_rectified_topics_by_their_image_proc_names():
+    from interseg_cli.io.episode import is_rectified_topic
+
+    assert is_rectified_topic("/bumblebee/left/image_rect_color")
+    assert is_rectified_topic("/bumblebee/left/image_rect/")
+    assert not is_rectified_topic("/bumblebee/left/image_color")
+    assert not is_rectified_topic("/bumblebee/left/image_raw")
