@@ -1,18 +1,17 @@
-"""Helpers shared by the command modules: error mapping, atomic writes, consoles."""
+"""Helpers shared by the command modules: the one place that turns errors into ``error: ...``,
+the ``--config``/``--set`` options every command takes, and ``warning: ...`` lines."""
 
 from __future__ import annotations
 
 import functools
-import os
-import tempfile
-from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import Annotated, Any, Optional, TypeVar
 
 import typer
 
 from interseg_cli.errors import InterSegError
+from interseg_cli.jobs.pipeline import PipelineConfig, load_pipeline
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -31,23 +30,18 @@ def user_errors(fn: F) -> F:
     return wrapper  # type: ignore[return-value]
 
 
-@contextmanager
-def atomic_path(target: str | Path, suffix: str | None = None) -> Iterator[Path]:
-    """Yield a temporary path next to ``target``; rename it onto ``target`` only on success,
-    so a failed job never leaves a half-written output."""
-    target = Path(target)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(
-        prefix=f".{target.name}.", suffix=suffix or target.suffix or ".tmp", dir=target.parent
-    )
-    os.close(fd)
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; outputs get the usual file mode
-    tmp_path = Path(tmp)
-    try:
-        yield tmp_path
-        os.replace(tmp_path, target)
-    finally:
-        if tmp_path.exists():
-            tmp_path.unlink()
+ConfigOption = Annotated[Optional[Path], typer.Option(
+    "--config", help="Pipeline TOML (default: pipelines/default.toml).")]
+SetOption = Annotated[Optional[list[str]], typer.Option(
+    "--set", help="Override one config key, TABLE.KEY=VALUE (e.g. sim.friction=0.5); repeatable.")]
+
+
+def pipeline_config(config: Path | None, overrides: list[str] | None) -> PipelineConfig:
+    """The effective pipeline config of a command: ``--config`` (or the default) + ``--set``."""
+    return load_pipeline(config, overrides or ())
+
+
+def print_warnings(lines: list[str] | None) -> None:
+    """Print each warning of a job as one ``warning: ...`` line on stderr."""
+    for line in lines or ():
+        typer.echo(f"warning: {line}", err=True)

@@ -9,7 +9,7 @@ import numpy as np
 
 from interseg_cli.io.types import Image
 from interseg_cli.online.config import OnlineConfig
-from interseg_cli.online.drive import RecordedView
+from interseg_cli.jobs.drive import RecordedView
 from interseg_cli.online.loop import OnlineLoop
 from interseg_cli.online.sources import RobotSource
 

@@ -6,9 +6,10 @@ import numpy as np
 import pytest
 
 from interseg_cli.errors import ConfigError
-from interseg_cli.online.config import OnlineConfig, Priority, load_online_config
+from interseg_cli.jobs.pipeline import load_pipeline
+from interseg_cli.online.config import OnlineConfig, Priority
 from interseg_cli.online.feature_gradient import FeatureGradient, regression_gradient
-from interseg_cli.online.policies import HeuristicChooser, push_away
+from interseg_cli.online.choosers import HeuristicChooser, push_away
 from interseg_cli.online.queue import GraphQueue
 from interseg_cli.online.reward import expected_reward, observed_reward, spectral_norm
 from interseg_cli.io.types import PRIMITIVES
@@ -135,16 +136,16 @@ def test_heuristic_pushes_away_from_cluster_centroid() -> None:
 
 
 def test_config_validation_names_the_key(tmp_path) -> None:
-    assert load_online_config().reward.value == "bounded"
+    assert load_pipeline().online.reward.value == "bounded"
     with pytest.raises(ConfigError, match="online.temperature"):
         OnlineConfig(temperature=0.0)
     bad = tmp_path / "p.toml"
     bad.write_text('[online]\nreward = "wild"\n')
     with pytest.raises(ConfigError, match="online.reward"):
-        load_online_config(bad)
+        load_pipeline(bad).online
     bad.write_text('[online]\nalphaa = 1.0\n')
     with pytest.raises(ConfigError, match="alphaa"):
-        load_online_config(bad)
+        load_pipeline(bad).online
 
 
 def test_subsample_tracking_frames_keeps_last_and_order() -> None:
@@ -161,7 +162,7 @@ def test_recorded_view_reads_poses_back_through_tf() -> None:
     from interseg_cli.io.geometry import matrix_to_quat
     from interseg_cli.io.tf import TfBuffer
     from interseg_cli.io.types import CameraInfo, Observation, Transform
-    from interseg_cli.online.drive import RecordedView
+    from interseg_cli.jobs.drive import RecordedView
 
     R = np.array([[0.0, -1, 0], [0.6, 0, -0.8], [0.8, 0, 0.6]])  # not exactly representable
     statics = [Transform(0, "base_link", "head", np.array([0.1, 0.2, 1.3]),
@@ -187,7 +188,7 @@ def test_recorded_view_reads_poses_back_through_tf() -> None:
 
 def test_random_chooser_is_uniform_and_seeded() -> None:
     from interseg_cli.io.types import PRIMITIVES
-    from interseg_cli.online.policies import RandomChooser
+    from interseg_cli.online.choosers import RandomChooser
 
     chooser = RandomChooser()
 

@@ -9,7 +9,8 @@ import pytest
 
 from interseg_cli.errors import ConfigError
 from interseg_cli.io.types import PRIMITIVES
-from interseg_cli.online.config import OnlineConfig, Priority, load_online_config
+from interseg_cli.jobs.pipeline import load_pipeline
+from interseg_cli.online.config import OnlineConfig, Priority
 from interseg_cli.online.loop import Association, OnlineLoop
 from interseg_cli.online.queue import GraphQueue, graph_priority
 from interseg_cli.online.sources import RobotSource
@@ -125,11 +126,13 @@ def test_the_loop_acts_first_on_the_graph_the_priority_puts_on_top():
 def test_priority_and_rigid_count_come_from_the_online_table(tmp_path):
     p = tmp_path / "p.toml"
     p.write_text('[online]\npriority = "spectral_norm"\nrigid_primitives = 3\n')
-    cfg = load_online_config(p)
+    cfg = load_pipeline(p).online
     assert cfg.priority is Priority.SPECTRAL_NORM and cfg.rigid_primitives == 3
+    assert load_pipeline(None, ["online.priority=\"spectral_norm\""]).online.priority is \
+        Priority.SPECTRAL_NORM
     p.write_text('[online]\npriority = "norm"\n')
     with pytest.raises(ConfigError, match="online.priority"):
-        load_online_config(p)
+        load_pipeline(p)
     p.write_text('[online]\nrigid_primitives = 0\n')
     with pytest.raises(ConfigError, match="online.rigid_primitives"):
-        load_online_config(p)
+        load_pipeline(p)

@@ -9,7 +9,8 @@ import pytest
 
 from interseg_cli.errors import ConfigError, PerceptionError
 from interseg_cli.perception import synthetic as sy
-from interseg_cli.perception.config import PerceptionConfig, load_perception_config
+from interseg_cli.jobs.pipeline import load_pipeline
+from interseg_cli.perception.config import PerceptionConfig
 from interseg_cli.perception.graph import object_hypotheses
 from interseg_cli.perception.pipeline import perceive, project_masks_to_camera
 from interseg_cli.perception.superpixels import merge_small
@@ -72,7 +73,7 @@ def test_object_hypotheses_labels_start_at_one(demo):
     assert lab.shape == scene.superpixels.shape
     assert lab.min() == -1 and lab[lab != -1].min() == 1
     assert ((lab > 0) == (scene.superpixels >= 0)).all()
-    assert np.array_equal(scene.object_labels(), lab)
+    assert np.array_equal(object_hypotheses(scene), lab)
 
 
 def test_perceive_is_deterministic(demo):
@@ -133,7 +134,7 @@ def test_empty_table_gives_no_graph():
     obs = sy.observation([], np.random.default_rng(3))
     scene = perceive(obs)
     assert scene.graphs == [] and (scene.superpixels == -1).all()
-    assert (scene.object_labels() == -1).all()
+    assert (object_hypotheses(scene) == -1).all()
 
 
 def test_merge_small_joins_tiny_segment_to_its_longest_border():
@@ -153,8 +154,8 @@ def test_config_validation_names_the_key(tmp_path):
     p = tmp_path / "x.toml"
     p.write_text("[perception]\nvoxel_sise = 0.01\n")
     with pytest.raises(ConfigError, match="voxel_sise"):
-        load_perception_config(p)
+        load_pipeline(p).perception
     p.write_text("[perception]\ndbscan_eps = 'big'\n")
     with pytest.raises(ConfigError, match="perception.dbscan_eps"):
-        load_perception_config(p)
-    assert load_perception_config() == PerceptionConfig()
+        load_pipeline(p).perception
+    assert load_pipeline().perception == PerceptionConfig()
