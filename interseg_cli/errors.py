@@ -1,7 +1,10 @@
-"""One root error for the whole package, one subclass per layer.
+"""The root error of the package and the configuration error every layer may raise.
 
-Only the CLI turns these into ``error: ...`` on stderr and exit code 2; library code raises them
-with a message that names the file/topic/key and what is wrong.
+Each layer owns its errors in ``<layer>/errors.py`` (``io.errors.RecordingError``,
+``perception.errors.PerceptionError`` ...), all subclasses of :class:`InterSegError`. Only the CLI
+turns them into ``error: ...`` on stderr and exit code 2; library code raises them with a message
+that names the file/topic/key and what is wrong, converting the errors of the libraries it calls
+(rosbags, mcap, open3d, MuJoCo) at its edge.
 """
 
 
@@ -11,43 +14,3 @@ class InterSegError(Exception):
 
 class ConfigError(InterSegError):
     """A pipeline TOML / option value is invalid (the message names the key)."""
-
-
-class RecordingError(InterSegError):
-    """A recording cannot be opened or decoded (the message names the file)."""
-
-
-class TruncatedRecordingError(RecordingError):
-    """A recording was cut short; ``readable`` complete messages can be recovered."""
-
-    def __init__(self, message: str, readable: int = 0) -> None:
-        super().__init__(message)
-        self.readable = readable
-
-
-class DecodeError(RecordingError):
-    """One message could not be decoded (unknown encoding, bad field layout...)."""
-
-
-class MissingTopicError(RecordingError):
-    """A role of the topic profile has no topic in the recording."""
-
-
-class SimError(InterSegError):
-    """The simulator could not build or render a scene."""
-
-
-class PerceptionError(InterSegError):
-    """Perception could not process an observation (e.g. no valid depth)."""
-
-
-class FeatureError(InterSegError):
-    """A feature artifact (layout, codebook, table) is missing or inconsistent."""
-
-
-class LearningError(InterSegError):
-    """Labels / training data / weight files are missing or inconsistent."""
-
-
-class RobotError(InterSegError):
-    """A robot (simulated or real) failed to observe or execute."""

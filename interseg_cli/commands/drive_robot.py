@@ -20,7 +20,8 @@ import typer
 
 from interseg_cli.atomic import atomic_path
 from interseg_cli.commands._common import ConfigOption, SetOption, pipeline_config, print_warnings, user_errors
-from interseg_cli.errors import ConfigError, RobotError
+from interseg_cli.errors import ConfigError
+from interseg_cli.robot.errors import RobotError
 from interseg_cli.jobs.pipeline import PipelineConfig
 from interseg_cli.seeds import derive_seed, derived_rng
 

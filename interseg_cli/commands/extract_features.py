@@ -34,7 +34,8 @@ def extract_features(
     from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-    from interseg_cli.errors import FeatureError, RecordingError
+    from interseg_cli.features.errors import FeatureError
+    from interseg_cli.io.errors import RecordingError
     from interseg_cli.features.job import JobSettings, fit_codebook_from_recordings, job_meta, run_pool
     from interseg_cli.features.table import read_meta, read_rows, rows_to_table, write_table
     from interseg_cli.features.textons import TextonCodebook

@@ -10,7 +10,7 @@ from typing import Annotated, Optional
 import typer
 
 from interseg_cli.commands._common import ConfigOption, SetOption, pipeline_config, user_errors
-from interseg_cli.errors import LearningError
+from interseg_cli.learning.errors import LearningError
 
 
 def _ask(prompt: str) -> str | None:

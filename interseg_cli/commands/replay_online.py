@@ -50,7 +50,7 @@ def replay_cmd(
                                         "config (a warning instead of an error).")] = False,
 ) -> None:
     """Replay a recorded episode through the online loop and report its decisions."""
-    from interseg_cli.errors import RecordingError
+    from interseg_cli.io.errors import RecordingError
     from interseg_cli.jobs.replay import replay_online
     from interseg_cli.online.report import write_report
 

@@ -13,7 +13,8 @@ from typing import Annotated, Any, Optional
 import typer
 
 from interseg_cli.commands._common import ConfigOption, SetOption, pipeline_config, user_errors
-from interseg_cli.errors import InterSegError, RecordingError
+from interseg_cli.errors import InterSegError
+from interseg_cli.io.errors import RecordingError
 from interseg_cli.jobs.pipeline import PipelineConfig
 
 

@@ -48,7 +48,7 @@ def train_cmd(
     from rich.console import Console
     from rich.table import Table
 
-    from interseg_cli.errors import LearningError
+    from interseg_cli.learning.errors import LearningError
     from interseg_cli.learning.table import read_table
     from interseg_cli.learning.train import train
     from interseg_cli.learning.weights import LEARNERS

@@ -20,6 +20,7 @@ from interseg_cli.io.types import Observation
 from interseg_cli.jsonsafe import jsonable
 from interseg_cli.perception.graph import object_hypotheses
 from interseg_cli.perception.types import PerceivedScene
+from interseg_cli.eval.errors import EvalError
 
 
 @dataclass(frozen=True)
@@ -49,7 +50,7 @@ def _relabel(lab: np.ndarray) -> tuple[np.ndarray, int]:
 
 def _check(pred: np.ndarray, gt: np.ndarray) -> None:
     if np.shape(pred) != np.shape(gt):
-        raise ValueError(f"prediction {np.shape(pred)} and ground truth {np.shape(gt)} differ in shape")
+        raise EvalError(f"prediction {np.shape(pred)} and ground truth {np.shape(gt)} differ in shape")
 
 
 def _hungarian_f(F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

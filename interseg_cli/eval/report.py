@@ -21,6 +21,7 @@ from matplotlib.figure import Figure
 from interseg_cli import __version__
 from interseg_cli.atomic import atomic_path
 from interseg_cli.eval.stats import mean_ci, paired_comparison
+from interseg_cli.eval.errors import EvalError
 
 SUMMARY_METRICS: tuple[str, ...] = (
     "actions", "overlap_f_before", "overlap_f_after", "boundary_f_before", "boundary_f_after",
@@ -42,7 +43,7 @@ LIST_COLUMNS = ("overlap_f_trace", "singulated_trace", "reward_trace", "delta_no
 def rows_to_table(rows: Sequence[dict[str, Any]], meta: dict[str, Any]) -> pa.Table:
     """One row per episode, columns in a fixed order, settings in the schema metadata."""
     if not rows:
-        raise ValueError("no episode results to tabulate")
+        raise EvalError("no episode results to tabulate")
     # wall time varies run to run: it stays in the episode files and summary.json, not here,
     # so that the same seed gives a byte-identical table.
     names = [n for n in rows[0].keys() if n not in NONDETERMINISTIC]

@@ -22,6 +22,7 @@ from interseg_cli.perception.matching import GraphMatch, match, update_scene
 from interseg_cli.perception.pipeline import perceive
 from interseg_cli.perception.tracking import Prediction, track
 from interseg_cli.perception.types import PerceivedScene
+from interseg_cli.eval.errors import EvalError
 
 
 def vertex_instance(scene: PerceivedScene, key: tuple[int, int], instances: np.ndarray) -> int:
@@ -87,7 +88,7 @@ def action_retention(
 ) -> RetentionCase:
     """Perceive before/after, track through ``frames``, match, and score (instances required)."""
     if before.instances is None or after.instances is None:
-        raise ValueError("retention needs ground-truth instance images (simulator recordings)")
+        raise EvalError("retention needs ground-truth instance images (simulator recordings)")
     s0, s1 = perceive(before, config), perceive(after, config)
     pred = track(s0, [f.rgb for f in frames], config, depths=[f.depth for f in frames])
     m = match(pred, s1, config)

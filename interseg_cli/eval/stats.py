@@ -9,6 +9,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 
 import numpy as np
+from interseg_cli.eval.errors import EvalError
 from scipy import stats
 
 
@@ -71,7 +72,7 @@ def paired_comparison(
     a = np.asarray(a, dtype=np.float64)
     b = np.asarray(b, dtype=np.float64)
     if a.shape != b.shape:
-        raise ValueError(f"paired arrays differ in shape: {a.shape} vs {b.shape}")
+        raise EvalError(f"paired arrays differ in shape: {a.shape} vs {b.shape}")
     keep = np.isfinite(a) & np.isfinite(b)
     d = a[keep] - b[keep]
     ci = mean_ci(d)

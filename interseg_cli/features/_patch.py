@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from interseg_cli.errors import FeatureError
+from interseg_cli.features.errors import FeatureError
 
 
 def patch_pixels(image: np.ndarray, mask: np.ndarray | None = None) -> np.ndarray:

@@ -8,6 +8,7 @@ from enum import Enum
 from interseg_cli.config import canonical_hash
 from interseg_cli.features.layout import FeatureLayout
 from interseg_cli.perception.config import PerceptionConfig
+from interseg_cli.errors import ConfigError
 
 FPFH_BINS = 33
 GRASP_POOLED = 34
@@ -68,16 +69,16 @@ class FeatureConfig:
                 "entropy_bins", "push_yaws", "grasp_cells")
         for name in ints:
             if getattr(self, name) < 1:
-                raise ValueError(f"features.{name} must be >= 1, got {getattr(self, name)}")
+                raise ConfigError(f"config key 'features.{name}': must be >= 1, got {getattr(self, name)}")
         if self.gabor_ksize < 3 or self.gabor_ksize % 2 == 0:
-            raise ValueError(f"features.gabor_ksize must be odd and >= 3, got {self.gabor_ksize}")
+            raise ConfigError(f"config key 'features.gabor_ksize': must be odd and >= 3, got {self.gabor_ksize}")
         if self.grasp_cells % 3:
-            raise ValueError(f"features.grasp_cells must be a multiple of 3, got {self.grasp_cells}")
+            raise ConfigError(f"config key 'features.grasp_cells': must be a multiple of 3, got {self.grasp_cells}")
         for name in ("gabor_sigma", "gabor_lambda", "gabor_gamma", "gripper_width",
                      "push_box_length", "void_cell", "void_search_radius", "fpfh_voxel",
                      "fpfh_normal_radius", "fpfh_radius", "grasp_extent", "table_tolerance"):
             if getattr(self, name) <= 0:
-                raise ValueError(f"features.{name} must be > 0, got {getattr(self, name)}")
+                raise ConfigError(f"config key 'features.{name}': must be > 0, got {getattr(self, name)}")
 
     @property
     def layout(self) -> FeatureLayout:

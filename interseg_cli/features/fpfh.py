@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from interseg_cli.features.config import FPFH_BINS, FeatureConfig
+from interseg_cli.features.errors import FeatureError
 
 
 def prepare_cloud(points: np.ndarray, camera_pos: np.ndarray, config: FeatureConfig) -> Any:
@@ -19,12 +20,16 @@ def prepare_cloud(points: np.ndarray, camera_pos: np.ndarray, config: FeatureCon
     import open3d as o3d
 
     pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts))
-    pcd = pcd.voxel_down_sample(config.fpfh_voxel)
-    if len(pcd.points) >= 3:
-        pcd.estimate_normals(
-            o3d.geometry.KDTreeSearchParamHybrid(radius=config.fpfh_normal_radius, max_nn=30))
-        pcd.orient_normals_towards_camera_location(np.asarray(camera_pos, dtype=np.float64))
+    try:
+        pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts))
+        pcd = pcd.voxel_down_sample(config.fpfh_voxel)
+        if len(pcd.points) >= 3:
+            pcd.estimate_normals(
+                o3d.geometry.KDTreeSearchParamHybrid(radius=config.fpfh_normal_radius, max_nn=30))
+            pcd.orient_normals_towards_camera_location(np.asarray(camera_pos, dtype=np.float64))
+    except RuntimeError as err:  # open3d reports bad input as RuntimeError
+        raise FeatureError(f"push template: open3d cannot prepare a cloud of {len(pts)} points "
+                           f"(voxel {config.fpfh_voxel} m): {err}") from err
     return pcd
 
 
@@ -39,9 +44,12 @@ def fpfh_at(pcd: Any, indices: np.ndarray, config: FeatureConfig) -> np.ndarray:
     idx = np.asarray(indices, dtype=np.int64).reshape(-1)
     if len(idx) == 0 or len(pcd.points) < 3:
         return np.zeros((len(idx), FPFH_BINS), dtype=np.float32)
-    feat = o3d.pipelines.registration.compute_fpfh_feature(
-        pcd, o3d.geometry.KDTreeSearchParamHybrid(radius=config.fpfh_radius, max_nn=100),
-        idx.tolist())
+    try:
+        feat = o3d.pipelines.registration.compute_fpfh_feature(
+            pcd, o3d.geometry.KDTreeSearchParamHybrid(radius=config.fpfh_radius, max_nn=100),
+            idx.tolist())
+    except RuntimeError as err:
+        raise FeatureError(f"push template: open3d FPFH of {len(idx)} points failed: {err}") from err
     sub = np.asarray(feat.data, dtype=np.float64).T.reshape(-1, 3, 11)
     sums = sub.sum(axis=2, keepdims=True)  # open3d's scale differs between versions (100, 200)
     f = np.where(sums > 0, sub / np.maximum(sums, 1e-12), 0.0).reshape(-1, FPFH_BINS)

@@ -16,7 +16,10 @@ from typing import Any
 
 import numpy as np
 
-from interseg_cli.errors import FeatureError, InterSegError, MissingTopicError, PerceptionError
+from interseg_cli.errors import InterSegError
+from interseg_cli.features.errors import FeatureError
+from interseg_cli.io.errors import MissingTopicError
+from interseg_cli.perception.errors import PerceptionError
 from interseg_cli.features.config import FeatureConfig, feature_config_hash
 from interseg_cli.features.groundtruth import outcome_columns
 from interseg_cli.features.table import TableMeta

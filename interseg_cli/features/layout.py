@@ -12,7 +12,7 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Any
 
-from interseg_cli.errors import FeatureError
+from interseg_cli.features.errors import FeatureError
 
 FAMILIES: tuple[str, ...] = ("color_hist", "textons", "entropy", "push_template", "grasp_template")
 """The five feature families of Section IV-A, in vector order."""

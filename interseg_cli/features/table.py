@@ -17,7 +17,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from interseg_cli import __version__
-from interseg_cli.errors import FeatureError
+from interseg_cli.features.errors import FeatureError
 from interseg_cli.features.layout import FeatureLayout
 
 SORT_KEYS = ("recording", "episode", "step", "stamp_ns")

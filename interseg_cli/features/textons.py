@@ -19,7 +19,7 @@ from typing import Any
 import cv2
 import numpy as np
 
-from interseg_cli.errors import FeatureError
+from interseg_cli.features.errors import FeatureError
 from interseg_cli.features._patch import patch_pixels
 
 CODEBOOK_FORMAT = "interseg-texton-codebook"

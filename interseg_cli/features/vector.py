@@ -12,7 +12,7 @@ from collections import OrderedDict
 
 import numpy as np
 
-from interseg_cli.errors import FeatureError
+from interseg_cli.features.errors import FeatureError
 from interseg_cli.features._scene import SceneCache
 from interseg_cli.features.color import hs_histogram
 from interseg_cli.features.config import FeatureConfig, PatchMode

@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import bz2
 import struct
+from interseg_cli.io import library_errors
+from interseg_cli.io.errors import DecodeError
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -97,7 +99,7 @@ def _decompress(kind: str, data: bytes | memoryview) -> bytes:
         import lz4.frame
 
         return lz4.frame.decompress(bytes(data))
-    raise ValueError(f"unknown chunk compression {kind!r}")
+    raise DecodeError(f"unknown chunk compression {kind!r}")
 
 
 def _connection(header: dict[str, bytes], data: bytes | memoryview) -> Connection1:
@@ -130,7 +132,7 @@ def scan(path: Path) -> ScanResult:
         elif op == OP_CHUNK:
             try:
                 inner = _decompress(header["compression"].decode(), data)
-            except Exception:  # a corrupt chunk: keep what came before it
+            except (DecodeError, *library_errors.DECOMPRESSION):  # a corrupt chunk: keep what came before it
                 res.complete = False
                 break
             for irec in _records(inner, 0, len(inner)):

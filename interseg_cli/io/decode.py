@@ -11,7 +11,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from interseg_cli.errors import DecodeError
+from interseg_cli.io.errors import DecodeError
 from interseg_cli.io.images import decode_compressed, decode_image
 from interseg_cli.io.typestore import stamp_to_ns
 from interseg_cli.io.types import (

@@ -13,7 +13,7 @@ import cv2
 import numpy as np
 from rosbags.typesys.store import Typestore
 
-from interseg_cli.errors import RecordingError
+from interseg_cli.io.errors import RecordingError
 from interseg_cli.io.typestore import ns_to_sec_nsec
 from interseg_cli.io.types import (
     PRIMITIVES,

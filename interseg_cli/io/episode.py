@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from interseg_cli.errors import MissingTopicError, RecordingError
+from interseg_cli.io.errors import MissingTopicError, RecordingError
 from interseg_cli.io.images import depth_to_metres
 from interseg_cli.io.profile import TopicProfile, load_profile
 from interseg_cli.io.reader import Recording, open_recording

@@ -12,7 +12,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from interseg_cli.errors import DecodeError
+from interseg_cli.io.errors import DecodeError
 from interseg_cli.io.typestore import stamp_to_ns
 from interseg_cli.io.types import Image
 

@@ -13,7 +13,8 @@ from typing import Any
 
 from rosbags.typesys import Stores, get_types_from_idl, get_types_from_msg, get_typestore
 
-from interseg_cli.errors import RecordingError
+from interseg_cli.io import library_errors
+from interseg_cli.io.errors import RecordingError
 from interseg_cli.io.typestore import ros2_name, ros2_store
 
 MAGIC = b"\x89MCAP0\r\n"
@@ -64,7 +65,7 @@ class McapSource:
         try:
             with self.path.open("rb") as fh:
                 return make_reader(fh).get_summary()
-        except Exception as err:  # mcap raises McapError, EndOfFile, struct errors...
+        except library_errors.MCAP as err:
             raise RecordingError(f"{self.path}: not a valid mcap file: {err}") from err
 
     def _stream(self) -> Iterator[Any]:
@@ -79,7 +80,7 @@ class McapSource:
                     rec = next(it)
                 except StopIteration:
                     return
-                except Exception:  # cut record / cut chunk / bad compression: stop here
+                except library_errors.MCAP:  # cut record / cut chunk / bad compression: stop here
                     self._scan_failed = True
                     return
                 yield rec
@@ -126,7 +127,7 @@ class McapSource:
                     types.update(get_types_from_idl(text))
                 else:
                     fallback = True
-            except Exception as err:
+            except library_errors.SCHEMA as err:
                 raise RecordingError(f"{self.path}: schema {sch.name!r} ({sch.encoding}) does not "
                                      f"parse: {err}") from err
         if not self._schemas or fallback:

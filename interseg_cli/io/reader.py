@@ -17,8 +17,9 @@ import warnings
 from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 
-from interseg_cli.errors import DecodeError, InterSegError, RecordingError, TruncatedRecordingError
-from interseg_cli.io import bag1
+from interseg_cli.errors import InterSegError
+from interseg_cli.io.errors import DecodeError, RecordingError, TruncatedRecordingError
+from interseg_cli.io import bag1, library_errors
 from interseg_cli.io.decode import decode
 from interseg_cli.io.typestore import ros2_name, ros2_store
 from interseg_cli.io.types import Message
@@ -69,7 +70,7 @@ class Recording:
                 return
             except InterSegError:
                 raise
-            except Exception as err:  # rosbags SerdeError, struct.error, IndexError on bad bytes
+            except (*library_errors.ROSBAGS, *library_errors.MCAP) as err:
                 raise DecodeError(f"{self.path}: a message does not deserialise: {err}") from err
             yield item
 
@@ -134,7 +135,7 @@ def _anyreader_recording(p: Path, fmt: str) -> Recording:
                       for name, info in r.topics.items()}
             # rosbags' end_time is one past the last message (ROS1 and ROS2 alike)
             start, end = (r.start_time, r.end_time - 1) if r.message_count else (0, 0)
-    except Exception as err:  # rosbags raises a variety of errors on bad input
+    except library_errors.ROSBAGS as err:
         raise RecordingError(f"{p}: cannot read {fmt} recording: {err}") from err
 
     def iterate(wanted: set[str] | None) -> Iterator[RawMessage]:

@@ -100,7 +100,7 @@ def find_problems(rec: Recording, roles: dict[str, str | None], profile: TopicPr
 
 def decode_problems(rec: Recording, roles: dict[str, str | None]) -> list[str]:
     """Decode the first message of every role topic; each failure is one problem line."""
-    from interseg_cli.errors import DecodeError
+    from interseg_cli.io.errors import DecodeError
 
     out = []
     for role, topic in roles.items():

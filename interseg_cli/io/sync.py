@@ -10,6 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from interseg_cli.errors import ConfigError
 
 
 
@@ -29,11 +30,11 @@ class SyncConfig:
 
     def __post_init__(self) -> None:
         if not self.tolerance_ms >= 0:
-            raise ValueError(f"sync.tolerance_ms must be >= 0, got {self.tolerance_ms}")
+            raise ConfigError(f"config key 'sync.tolerance_ms': must be >= 0, got {self.tolerance_ms}")
         if not self.tf_tolerance_ms >= 0:
-            raise ValueError(f"sync.tf_tolerance_ms must be >= 0, got {self.tf_tolerance_ms}")
+            raise ConfigError(f"config key 'sync.tf_tolerance_ms': must be >= 0, got {self.tf_tolerance_ms}")
         if self.stamp not in ("header", "log"):
-            raise ValueError(f"sync.stamp must be 'header' or 'log', got {self.stamp!r}")
+            raise ConfigError(f"config key 'sync.stamp': must be 'header' or 'log', got {self.stamp!r}")
 
     @property
     def tolerance_ns(self) -> int:

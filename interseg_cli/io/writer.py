@@ -15,7 +15,7 @@ from types import TracebackType
 
 import numpy as np
 
-from interseg_cli.errors import RecordingError
+from interseg_cli.io.errors import RecordingError
 from interseg_cli.io import encode
 from interseg_cli.io.geometry import unproject_depth
 from interseg_cli.io.profile import TopicProfile, load_profile

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from interseg_cli.errors import RecordingError
+from interseg_cli.io.errors import RecordingError
 from interseg_cli.io.types import Episode
 from interseg_cli.io.episode import load_episode
 from interseg_cli.io.profile import load_profile

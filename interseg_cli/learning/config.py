@@ -1,6 +1,7 @@
 """Frozen configs of the ``[labels]`` and ``[learning]`` tables of a pipeline TOML."""
 
 from __future__ import annotations
+from interseg_cli.errors import ConfigError
 
 from dataclasses import dataclass
 
@@ -20,7 +21,7 @@ class LabelsConfig:
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.min_relative_drop <= 1.0:
-            raise ValueError(f"min_relative_drop={self.min_relative_drop} must be in [0, 1]")
+            raise ConfigError(f"config key 'labels.min_relative_drop': must be in [0, 1], got {self.min_relative_drop}")
 
 
 @dataclass(frozen=True)
@@ -45,13 +46,13 @@ class LearningConfig:
 
     def __post_init__(self) -> None:
         if self.lam < 0:
-            raise ValueError(f"lam={self.lam} must be >= 0")
+            raise ConfigError(f"config key 'learning.lam': must be >= 0, got {self.lam}")
         if self.heldout_folds < 2:
-            raise ValueError(f"heldout_folds={self.heldout_folds} must be >= 2")
+            raise ConfigError(f"config key 'learning.heldout_folds': must be >= 2, got {self.heldout_folds}")
         if self.lambda_grid < 2:
-            raise ValueError(f"lambda_grid={self.lambda_grid} must be >= 2")
+            raise ConfigError(f"config key 'learning.lambda_grid': must be >= 2, got {self.lambda_grid}")
         if not 0.0 < self.lambda_min_ratio < 1.0:
-            raise ValueError(f"lambda_min_ratio={self.lambda_min_ratio} must be in (0, 1)")
+            raise ConfigError(f"config key 'learning.lambda_min_ratio': must be in (0, 1), got {self.lambda_min_ratio}")
         if self.svm_c <= 0:
-            raise ValueError(f"svm_c={self.svm_c} must be > 0")
+            raise ConfigError(f"config key 'learning.svm_c': must be > 0, got {self.svm_c}")
 

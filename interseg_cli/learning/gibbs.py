@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from interseg_cli.errors import LearningError
+from interseg_cli.learning.errors import LearningError
 from interseg_cli.learning.weights import Weights
 
 MODES = ("sample", "greedy")

@@ -19,7 +19,8 @@ from typing import Any
 import numpy as np
 import pyarrow as pa
 
-from interseg_cli.errors import InterSegError, LearningError
+from interseg_cli.errors import InterSegError
+from interseg_cli.learning.errors import LearningError
 from interseg_cli.io.episode import load_episode
 from interseg_cli.io.profile import TopicProfile
 from interseg_cli.io.sync import SyncConfig

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 import pyarrow as pa
 
-from interseg_cli.errors import LearningError
+from interseg_cli.learning.errors import LearningError
 from interseg_cli.groundtruth.outcome import ActionOutcome, is_good_action
 from interseg_cli.learning.config import LabelsConfig
 from interseg_cli.learning.table import column, set_labels, with_labels
@@ -115,10 +115,7 @@ def label_from_reward(table: pa.Table, cfg: LabelsConfig | None = None, *,
     ``threshold`` overrides ``cfg.min_relative_drop``."""
     cfg = cfg or LabelsConfig()
     if threshold is not None:
-        try:
-            cfg = dataclasses.replace(cfg, min_relative_drop=float(threshold))
-        except ValueError as err:
-            raise LearningError(f"reward threshold: {err}") from err
+        cfg = dataclasses.replace(cfg, min_relative_drop=float(threshold))
     return merge_labels(table, reward_labels(table, cfg), "reward", overwrite=overwrite,
                         note={"config": dataclasses.asdict(cfg or LabelsConfig())})
 

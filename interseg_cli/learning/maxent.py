@@ -18,7 +18,7 @@ from scipy.optimize import minimize
 from scipy.special import expit
 from threadpoolctl import threadpool_limits
 
-from interseg_cli.errors import LearningError
+from interseg_cli.learning.errors import LearningError
 
 
 def _check(X: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

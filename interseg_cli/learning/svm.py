@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from interseg_cli.errors import LearningError
+from interseg_cli.learning.errors import LearningError
 
 
 def fit_linear_svm(X: np.ndarray, y: np.ndarray, C: float, *, seed: int = 0,

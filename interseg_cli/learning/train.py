@@ -17,7 +17,7 @@ import numpy as np
 import pyarrow as pa
 
 from interseg_cli.config import canonical_hash
-from interseg_cli.errors import LearningError
+from interseg_cli.learning.errors import LearningError
 from interseg_cli.io.types import PRIMITIVES
 from interseg_cli.learning import crossval as cvm
 from interseg_cli.learning.config import LearningConfig

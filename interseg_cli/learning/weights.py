@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from interseg_cli import __version__
-from interseg_cli.errors import LearningError
+from interseg_cli.learning.errors import LearningError
 from interseg_cli.io.types import PRIMITIVES
 from interseg_cli.jsonsafe import jsonable
 from interseg_cli.atomic import atomic_path

@@ -18,6 +18,7 @@ from interseg_cli.io.types import Observation
 from interseg_cli.online.loop import Association
 from interseg_cli.online.reward import spectral_norm
 from interseg_cli.perception.types import PerceivedScene, SceneGraph
+from interseg_cli.online.errors import OnlineError
 
 
 def adjacency_without(graph: SceneGraph, removed: np.ndarray) -> np.ndarray:
@@ -57,7 +58,7 @@ class PerceptionBackend:
 
     def features(self, scene: PerceivedScene, graph: SceneGraph, vertex: int) -> np.ndarray:
         if self.extractor is None:
-            raise RuntimeError("this backend was built without features")
+            raise OnlineError("this perception backend was built without features (with_features=False)")
         return self.extractor.at(scene, graph, vertex)
 
     def associate(self, scene: PerceivedScene, keyed: dict[int, SceneGraph],

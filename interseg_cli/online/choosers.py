@@ -13,6 +13,7 @@ import numpy as np
 
 from interseg_cli.io.types import PRIMITIVES
 from interseg_cli.perception.types import SceneGraph
+from interseg_cli.online.errors import OnlineError
 
 # Push directions in the base frame (+x forward, -x backward, +y left, -y right), per primitive.
 PUSH_DIRECTIONS: dict[str, np.ndarray] = {
@@ -48,7 +49,7 @@ class MaxEntChooser:
         from interseg_cli.learning.gibbs import GibbsPolicy
 
         if features is None:
-            raise ValueError("the max-ent policy needs the features of the vertex")
+            raise OnlineError("the max-ent policy needs the features of the vertex (a backend with features)")
         index, probs = GibbsPolicy(weights, self.temperature).choose(features, rng, self.mode)
         return int(index), np.asarray(probs, dtype=np.float64)
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 from collections import deque
 
 import numpy as np
+from interseg_cli.online.errors import OnlineError
 
 
 def regression_gradient(dW: np.ndarray, dJ: np.ndarray, ridge: float) -> np.ndarray:
@@ -23,7 +24,7 @@ def regression_gradient(dW: np.ndarray, dJ: np.ndarray, ridge: float) -> np.ndar
     dW = np.asarray(dW, dtype=np.float64)
     dJ = np.asarray(dJ, dtype=np.float64).reshape(-1)
     if dW.ndim != 2 or dW.shape[0] != dJ.shape[0]:
-        raise ValueError(f"dW {dW.shape} and dJ {dJ.shape} do not match")
+        raise OnlineError(f"feature gradient: dW {dW.shape} and dJ {dJ.shape} do not match")
     n, d = dW.shape
     if n == 0:
         return np.zeros(d)

@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from interseg_cli.errors import RecordingError
+from interseg_cli.io.errors import RecordingError
 from interseg_cli.io.types import PRIMITIVES, ActionEvent, Episode, Observation
 from interseg_cli.online.loop import Decision, Outcome
 

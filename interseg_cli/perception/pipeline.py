@@ -11,7 +11,7 @@ from contextlib import AbstractContextManager
 
 import numpy as np
 
-from interseg_cli.errors import PerceptionError
+from interseg_cli.perception.errors import PerceptionError
 from interseg_cli.io.geometry import project_points, transform_points
 from interseg_cli.io.types import CameraInfo, Observation
 from interseg_cli.perception.clusters import euclidean_clusters

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from interseg_cli.errors import PerceptionError
+from interseg_cli.perception.errors import PerceptionError
 from interseg_cli.io.geometry import unproject_depth
 from interseg_cli.io.types import Observation
 from interseg_cli.perception.config import PerceptionConfig

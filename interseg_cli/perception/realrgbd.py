@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from interseg_cli.errors import RecordingError
+from interseg_cli.io.errors import RecordingError
 from interseg_cli.io.types import CameraInfo, Observation
 
 

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
-from interseg_cli.errors import PerceptionError
+from interseg_cli.perception.errors import PerceptionError
 from interseg_cli.io.geometry import transform_points, unproject_depth
 from interseg_cli.perception.config import PerceptionConfig
 from interseg_cli.perception.types import PerceivedScene

@@ -8,6 +8,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from interseg_cli.perception.errors import PerceptionError
 
 
 @dataclass(frozen=True)
@@ -74,7 +75,7 @@ class SceneGraph:
     def max_degree_vertex(self) -> int:
         """Position of the vertex of maximum degree (ties: the largest superpixel)."""
         if not self.vertices:
-            raise ValueError("empty scene graph has no max-degree vertex")
+            raise PerceptionError("an empty scene graph has no max-degree vertex")
         deg = self.degrees()
         sizes = np.array([len(v.pixels) for v in self.vertices])
         order = np.lexsort((-sizes, -deg))

@@ -15,6 +15,7 @@ from interseg_cli.io.types import PRIMITIVES, ObjectContacts, Observation
 from interseg_cli.groundtruth.contacts import degree
 from interseg_cli.groundtruth.outcome import action_outcome, is_good_action
 from interseg_cli.sim.primitives import DIRECTIONS
+from interseg_cli.robot.errors import RobotError
 
 Choice = tuple[str, np.ndarray, int]
 
@@ -85,7 +86,7 @@ class ExpertPolicy:
         c = obs.contacts if obs.contacts is not None else robot.contacts()
         ids = np.asarray(c.object_ids, int)
         if len(ids) == 0:
-            raise ValueError("expert: no object left in the scene")
+            raise RobotError("expert demonstrator: no object left in the scene")
         degs = {int(k): degree(c.pairs, int(k)) for k in ids}
         if max(degs.values()) == 0:
             k = int(rng.choice(ids))
@@ -108,7 +109,7 @@ class RandomPolicy:
         c = obs.contacts if obs.contacts is not None else robot.contacts()
         ids = np.asarray(c.object_ids, int)
         if len(ids) == 0:
-            raise ValueError("random: no object left in the scene")
+            raise RobotError("random demonstrator: no object left in the scene")
         k = int(rng.choice(ids))
         prim = PRIMITIVES[int(rng.integers(len(PRIMITIVES)))]
         return prim, _pose_of(c, k), k

@@ -11,7 +11,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from interseg_cli.errors import RobotError
+from interseg_cli.robot.errors import RobotError
 from interseg_cli.io.geometry import matrix_to_quat
 from interseg_cli.io.types import PRIMITIVES, Image, ObjectContacts, Observation, Transform
 from interseg_cli.robot.protocol import ExecutionResult

@@ -17,6 +17,7 @@ import mujoco
 import numpy as np
 
 from interseg_cli.sim.config import SimConfig
+from interseg_cli.sim.errors import SimError
 from interseg_cli.sim.scene import Scene, hand_park, settle
 
 DIRECTIONS: dict[str, np.ndarray] = {
@@ -36,7 +37,7 @@ class Outcome:
     removed_object: int = 0
 
 
-class ApproachBlocked(Exception):
+class ApproachBlocked(SimError):
     """The hand touched something while descending onto the target."""
 
 

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from interseg_cli.errors import SimError
+from interseg_cli.sim.errors import SimError
 from interseg_cli.sim.config import SimConfig
 from interseg_cli.sim.groundtruth import touching_pairs
 from interseg_cli.sim.objects import ObjectSpec, generate_object

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from interseg_cli.errors import SimError
+from interseg_cli.sim.errors import SimError
 from interseg_cli.io.types import CameraInfo
 from interseg_cli.sim.config import SimConfig
 

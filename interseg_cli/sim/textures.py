@@ -10,6 +10,7 @@ from collections.abc import Callable
 
 import cv2
 import numpy as np
+from interseg_cli.sim.errors import SimError
 
 Pattern = Callable[[np.random.Generator, int], np.ndarray]
 PATTERNS: dict[str, Pattern] = {}
@@ -71,7 +72,7 @@ def make_texture(rng: np.random.Generator, kind: str | None = None, size: int = 
     img = (255 * (c1 * (1 - mask) + c2 * mask)).clip(0, 255).astype(np.uint8)
     ok, buf = cv2.imencode(".png", cv2.cvtColor(img, cv2.COLOR_RGB2BGR))
     if not ok:  # pragma: no cover - cv2 PNG encoding does not fail on uint8 input
-        raise RuntimeError("PNG encoding failed")
+        raise SimError("texture PNG encoding failed")
     return kind, buf.tobytes()
 
 

@@ -48,7 +48,7 @@ def _save(fig: Figure, path: str | Path) -> None:
     try:
         with atomic_path(target, suffix=".png") as tmp:
             if not cv2.imwrite(str(tmp), bgr, [cv2.IMWRITE_PNG_COMPRESSION, 3]):
-                raise OSError("the PNG encoder failed")
+                raise VizError(f"{target}: cannot write the plot: the PNG encoder failed")
     except OSError as err:
         raise VizError(f"{target}: cannot write the plot: {err}") from err
 

@@ -5,6 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from interseg_cli.eval.errors import EvalError
+
 from interseg_cli.eval.metrics import (
     PRF, boundary_prf, boundary_tolerance, edge_accuracy, f75, overlap_prf, segmentation_metrics,
     singulation,
@@ -74,7 +76,7 @@ def test_boundary_tolerance_counts_near_misses():
 
 
 def test_shape_mismatch_is_reported(gt):
-    with pytest.raises(ValueError, match="differ in shape"):
+    with pytest.raises(EvalError, match="differ in shape"):
         overlap_prf(gt[:5], gt)
 
 

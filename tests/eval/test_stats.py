@@ -2,6 +2,8 @@
 
 import numpy as np
 import pytest
+
+from interseg_cli.eval.errors import EvalError
 from scipy import stats
 
 from interseg_cli.eval.stats import mean_ci, paired_comparison
@@ -34,5 +36,5 @@ def test_paired_comparison_counts_and_sign() -> None:
 
 
 def test_paired_comparison_rejects_misaligned() -> None:
-    with pytest.raises(ValueError, match="differ in shape"):
+    with pytest.raises(EvalError, match="differ in shape"):
         paired_comparison("m", "a", np.zeros(2), "b", np.zeros(3))

@@ -6,6 +6,8 @@ from dataclasses import replace
 
 import pytest
 
+from interseg_cli.eval.errors import EvalError
+
 from interseg_cli.eval.retention import (
     action_retention,
     fragments,
@@ -65,5 +67,5 @@ def test_fragments_counts_graphs_holding_an_object(push):
 
 def test_retention_needs_instances(push):
     obs0, frames = push
-    with pytest.raises(ValueError, match="instance images"):
+    with pytest.raises(EvalError, match="instance images"):
         action_retention(replace(obs0, instances=None), frames[:-1], frames[-1], PUSHED)

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from interseg_cli.errors import MissingTopicError, RecordingError
+from interseg_cli.io.errors import MissingTopicError, RecordingError
 from interseg_cli.io.types import ActionEvent, Episode, ObjectContacts
 from interseg_cli.perception.synthetic import Box, observation
 

@@ -1,6 +1,6 @@
 import pytest
 
-from interseg_cli.errors import FeatureError
+from interseg_cli.features.errors import FeatureError
 from interseg_cli.jobs.pipeline import load_pipeline
 from interseg_cli.features.config import FeatureConfig
 from interseg_cli.features.layout import DEFAULT_LAYOUT, FeatureLayout
@@ -41,7 +41,7 @@ def test_config_validation_names_the_key(tmp_path):
     p = tmp_path / "bad.toml"
     p.write_text("[features]\ngrasp_cells = 31\n")
     from interseg_cli.errors import ConfigError
-    with pytest.raises(ConfigError, match="grasp_cells must be a multiple of 3"):
+    with pytest.raises(ConfigError, match="'features.grasp_cells': must be a multiple of 3"):
         load_pipeline(p).features
     p.write_text("[features]\nhue_binz = 3\n")
     with pytest.raises(ConfigError, match="unknown key.*hue_binz"):

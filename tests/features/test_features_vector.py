@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from interseg_cli.errors import FeatureError
+from interseg_cli.features.errors import FeatureError
 from interseg_cli.features.config import FeatureConfig, PatchMode
 from interseg_cli.features.layout import DEFAULT_LAYOUT
 from interseg_cli.features.synthetic import Box, render

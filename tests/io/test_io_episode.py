@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 from io_fakes import K, camera_info, camera_tf, observation
 
-from interseg_cli.errors import ConfigError, MissingTopicError
+from interseg_cli.errors import ConfigError
+from interseg_cli.io.errors import MissingTopicError
 from interseg_cli.io.episode import load_episode
 from interseg_cli.io.geometry import unproject_depth
 from interseg_cli.io.profile import load_profile, profile_from_dict
@@ -180,5 +181,5 @@ def test_sync_config_from_toml(tmp_path: Path) -> None:
     with pytest.raises(ConfigError, match=r"\[sync\] has unknown key\(s\) tolerance"):
         load_pipeline(p).sync
     p.write_text("[sync]\nstamp = 'wall'\n")
-    with pytest.raises(ConfigError, match="sync.stamp must be 'header' or 'log'"):
+    with pytest.raises(ConfigError, match="'sync.stamp': must be 'header' or 'log'"):
         load_pipeline(p).sync

@@ -11,7 +11,8 @@ from io_fakes import observation
 from typer.testing import CliRunner
 
 from interseg_cli.cli import app
-from interseg_cli.errors import ConfigError, DecodeError, MissingTopicError, RecordingError
+from interseg_cli.errors import ConfigError
+from interseg_cli.io.errors import DecodeError, MissingTopicError, RecordingError
 from interseg_cli.io.encode import header
 from interseg_cli.io.episode import load_episode
 from interseg_cli.io.profile import load_profile, profile_from_dict

@@ -382,7 +382,7 @@ def test_our_types_through_a_ros1_mcap(tmp_path: Path) -> None:
 def test_corrupt_payload_is_a_decode_error(tmp_path: Path) -> None:
     from mcap.writer import Writer
 
-    from interseg_cli.errors import DecodeError
+    from interseg_cli.io.errors import DecodeError
     from interseg_cli.io.typestore import ros2_store
 
     path = tmp_path / "corrupt.mcap"

@@ -13,7 +13,7 @@ from io_fakes import cut, observation
 from typer.testing import CliRunner
 
 from interseg_cli.cli import app
-from interseg_cli.errors import TruncatedRecordingError
+from interseg_cli.io.errors import TruncatedRecordingError
 from interseg_cli.io.reader import TruncationWarning, open_recording
 from interseg_cli.io.writer import RecordingWriter
 

@@ -9,7 +9,7 @@ import pytest
 from learning_helpers import app, labels_of, sources_of, write_features
 from typer.testing import CliRunner
 
-from interseg_cli.errors import LearningError
+from interseg_cli.learning.errors import LearningError
 from interseg_cli.learning.table import feature_layout, read_table
 from interseg_cli.learning.weights import load_weights
 

@@ -9,7 +9,7 @@ import pytest
 from learning_helpers import app, fake_frames, labels_of, sources_of, write_features
 from typer.testing import CliRunner
 
-from interseg_cli.errors import LearningError
+from interseg_cli.learning.errors import LearningError
 from interseg_cli.learning.interactive import interactive_label, pending_rows
 from interseg_cli.learning.table import read_table, with_labels
 

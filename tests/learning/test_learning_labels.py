@@ -8,7 +8,9 @@ import numpy as np
 import pyarrow as pa
 import pytest
 
-from interseg_cli.errors import LearningError
+from interseg_cli.errors import ConfigError
+
+from interseg_cli.learning.errors import LearningError
 from interseg_cli.learning import labels as lab
 from interseg_cli.learning.config import LabelsConfig
 from interseg_cli.learning.synthetic import make_features_table
@@ -131,5 +133,5 @@ def test_label_from_reward_threshold_override():
                     clusters_before=[1] * 4, clusters_after=[1] * 4)
     assert lab.label_from_reward(t, threshold=0.1).column("label").to_pylist() == [1, 1, 0, 0]
     assert lab.label_from_reward(t, threshold=0.2).column("label").to_pylist() == [1, 0, 0, 0]
-    with pytest.raises(LearningError, match="min_relative_drop=2.0 must be in"):
+    with pytest.raises(ConfigError, match=r"'labels.min_relative_drop': must be in \[0, 1\], got 2.0"):
         lab.label_from_reward(t, threshold=2.0)

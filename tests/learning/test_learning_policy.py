@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from interseg_cli.errors import LearningError
+from interseg_cli.learning.errors import LearningError
 from interseg_cli.io.types import PRIMITIVES
 from interseg_cli.learning.gibbs import GibbsPolicy, softmax
 from interseg_cli.learning.synthetic import default_layout

@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from interseg_cli.errors import LearningError
+from interseg_cli.learning.errors import LearningError
 from interseg_cli.io.types import PRIMITIVES
 from interseg_cli.learning.synthetic import default_layout
 from interseg_cli.learning.weights import Weights, load_weights

@@ -7,7 +7,7 @@ import re
 import numpy as np
 import pytest
 
-from interseg_cli.errors import RecordingError
+from interseg_cli.io.errors import RecordingError
 from interseg_cli.perception.pipeline import perceive
 from interseg_cli.perception.realrgbd import load_rgbd_folder
 

@@ -7,7 +7,8 @@ import dataclasses
 import numpy as np
 import pytest
 
-from interseg_cli.errors import ConfigError, PerceptionError
+from interseg_cli.errors import ConfigError
+from interseg_cli.perception.errors import PerceptionError
 from interseg_cli.perception import synthetic as sy
 from interseg_cli.jobs.pipeline import load_pipeline
 from interseg_cli.perception.config import PerceptionConfig

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from interseg_cli.errors import RobotError
+from interseg_cli.robot.errors import RobotError
 from interseg_cli.sim.primitives import DIRECTIONS
 from sim_helpers import robot
 
