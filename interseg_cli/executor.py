@@ -108,7 +108,7 @@ def run_tasks(fn: Callable[[Any], Any], args: Sequence[Any], *, names: Sequence[
     by index and the tasks that failed on every attempt (see the module docstring).
     """
     if len(names) != len(args):
-        raise ValueError(f"{len(args)} tasks but {len(names)} names")
+        raise ConfigError(f"{len(args)} tasks but {len(names)} names")
     report = TaskReport()
     todo = list(range(len(args)))
     errors: dict[int, str] = {}

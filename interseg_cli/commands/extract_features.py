@@ -40,8 +40,8 @@ def extract_features(
     """Compute the action features at the max-degree and target vertices of every ActionEvent."""
     import dataclasses
 
-    from interseg_cli.errors import FeatureError, RecordingError
     from interseg_cli.executor import TaskReport
+    from interseg_cli.features.errors import FeatureError
     from interseg_cli.features.job import (
         JobSettings,
         extract_all,
@@ -55,6 +55,7 @@ def extract_features(
         write_table,
     )
     from interseg_cli.features.textons import TextonCodebook
+    from interseg_cli.io.errors import RecordingError
 
     runner = make_executor(executor, jobs, ray_address)
     pipe = pipeline_config(config, sets)

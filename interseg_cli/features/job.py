@@ -15,21 +15,19 @@ from typing import Any
 
 import numpy as np
 
-from interseg_cli.errors import (
-    FeatureError,
-    MissingTopicError,
-    PerceptionError,
-)
 from interseg_cli.executor import Executor, TaskFailure, TaskReport, run_tasks
 from interseg_cli.features.config import FeatureConfig, feature_config_hash
+from interseg_cli.features.errors import FeatureError
 from interseg_cli.features.groundtruth import outcome_columns
 from interseg_cli.features.table import TableMeta
 from interseg_cli.features.textons import TextonCodebook
 from interseg_cli.features.vector import FeatureExtractor
+from interseg_cli.io.errors import MissingTopicError
 from interseg_cli.io.sync import SyncConfig
 from interseg_cli.io.types import ActionEvent, Episode, Observation
 from interseg_cli.jsonsafe import jsonable
 from interseg_cli.perception.config import PerceptionConfig
+from interseg_cli.perception.errors import PerceptionError
 from interseg_cli.perception.types import PerceivedScene, SceneGraph
 
 Loader = Callable[..., Episode]

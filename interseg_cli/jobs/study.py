@@ -21,7 +21,8 @@ from pathlib import Path
 from typing import Any
 
 from interseg_cli.atomic import atomic_path
-from interseg_cli.errors import ConfigError, InterSegError, RobotError
+from interseg_cli.errors import ConfigError, InterSegError
+from interseg_cli.eval.errors import EvalError
 from interseg_cli.executor import Executor, run_tasks
 from interseg_cli.jobs.pipeline import PipelineConfig
 from interseg_cli.seeds import derive_seed
@@ -183,7 +184,7 @@ def run_jobs(jobs: Sequence[EpisodeJob], out: Path, *, n_jobs: int = 1,
 
     Each episode's row is saved by this process as soon as its task finishes, so an interrupted
     study resumes where it stopped, whichever executor ran it. An episode that fails twice is
-    reported by name (RobotError) after the others ran; its row is missing, so rerunning the
+    reported by name (EvalError) after the others ran; its row is missing, so rerunning the
     command retries only the failed ones.
     """
     rows: dict[int, dict[str, Any]] = {}
@@ -212,7 +213,7 @@ def run_jobs(jobs: Sequence[EpisodeJob], out: Path, *, n_jobs: int = 1,
                        names=[f"{job.policy} episode {job.episode} (scene {job.scene_seed})"
                               for _, job in todo], executor=runner, on_done=done)
     if report.failures:
-        raise RobotError(report.failure_summary("episode") + "; rerun to retry them")
+        raise EvalError(report.failure_summary("episode") + "; rerun to retry them")
     return [rows[i] for i in range(len(jobs))]
 
 

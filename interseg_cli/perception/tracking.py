@@ -14,9 +14,9 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
-from interseg_cli.errors import PerceptionError
 from interseg_cli.io.geometry import transform_points
 from interseg_cli.perception.config import PerceptionConfig
+from interseg_cli.perception.errors import PerceptionError
 from interseg_cli.perception.types import PerceivedScene
 
 

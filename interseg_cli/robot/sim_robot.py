@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from interseg_cli.errors import RobotError
+from interseg_cli.robot.errors import RobotError
 from interseg_cli.io.geometry import matrix_to_quat
 from interseg_cli.io.types import (
     PRIMITIVES,

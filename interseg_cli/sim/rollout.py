@@ -29,6 +29,7 @@ import mujoco
 import numpy as np
 
 from interseg_cli.sim.config import SimConfig
+from interseg_cli.sim.errors import SimError
 from interseg_cli.sim.groundtruth import touching_pairs
 from interseg_cli.sim.primitives import (
     DIRECTIONS,
@@ -96,7 +97,7 @@ class PhysicsRollout:
         """Outcome of ``primitive`` at ``target`` (3,) base frame from ``state`` with the objects
         ``present`` (N + 1,) bool; neither argument is modified."""
         if primitive not in DIRECTIONS and primitive != "grasp":
-            raise ValueError(f"unknown primitive {primitive!r}")
+            raise SimError(f"unknown primitive {primitive!r}; expected one of grasp, {', '.join(DIRECTIONS)}")
         m, d = self.model, self._data
         mujoco.mj_copyData(self._start, m, state)
         mujoco.mj_copyData(d, m, state)
