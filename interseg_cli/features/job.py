@@ -1,8 +1,8 @@
 """`interseg extract-features`: features at the max-degree and target vertices of every action.
 
-One worker call per recording (:func:`extract_recording`), run in a process pool by
-:func:`run_job`, which merges rows with an existing output (resume), sorts them and writes the
-Parquet table atomically. Loading and perception are injectable so tests can drive the job.
+One task per recording (:func:`extract_recording`), run by :func:`extract_all` on an
+:class:`~interseg_cli.executor.Executor` (this process, a process pool or Ray); the command merges
+the rows with an existing output (resume), sorts them and writes the Parquet table atomically. Loading and perception are injectable so tests can drive the job.
 """
 
 from __future__ import annotations
@@ -10,23 +10,25 @@ from __future__ import annotations
 import dataclasses
 from collections import OrderedDict
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-from interseg_cli.errors import FeatureError, InterSegError, MissingTopicError, PerceptionError
+from interseg_cli.executor import Executor, TaskFailure, TaskReport, run_tasks
 from interseg_cli.features.config import FeatureConfig, feature_config_hash
+from interseg_cli.features.errors import FeatureError
 from interseg_cli.features.groundtruth import outcome_columns
 from interseg_cli.features.table import TableMeta
 from interseg_cli.features.textons import TextonCodebook
 from interseg_cli.features.vector import FeatureExtractor
+from interseg_cli.io.errors import MissingTopicError
 from interseg_cli.io.sync import SyncConfig
 from interseg_cli.io.types import ActionEvent, Episode, Observation
-from interseg_cli.perception.config import PerceptionConfig
-from interseg_cli.perception.types import PerceivedScene, SceneGraph
 from interseg_cli.jsonsafe import jsonable
+from interseg_cli.perception.config import PerceptionConfig
+from interseg_cli.perception.errors import PerceptionError
+from interseg_cli.perception.types import PerceivedScene, SceneGraph
 
 Loader = Callable[..., Episode]
 Perceiver = Callable[..., PerceivedScene]
@@ -148,8 +150,8 @@ def event_row(
     gi, tpos = found
     graph = scene.graphs[gi]
     mpos = graph.max_degree_vertex()
-    f_max = fx.at(scene, graph, mpos)
-    f_tgt = f_max if tpos == mpos else fx.at(scene, graph, tpos)
+    f_max, src_max = fx.at_with_source(scene, graph, mpos)
+    f_tgt, src_tgt = (f_max, src_max) if tpos == mpos else fx.at_with_source(scene, graph, tpos)
     after = episode.observation_after(event)
     norm_after, clusters_after = None, None
     if after is not None:
@@ -170,6 +172,7 @@ def event_row(
         "cluster": int(graph.cluster), "maxdeg_vertex": int(graph.vertices[mpos].id),
         "target_vertex": int(graph.vertices[tpos].id),
         "features": f_max, "target_features": f_tgt,
+        "colour_source": src_max, "target_colour_source": src_tgt,
         "graph_vertices": len(graph.vertices), "graph_edges": int(len(graph.edges)),
         "spectral_norm_before": graph.spectral_norm(), "spectral_norm_after": norm_after,
         "clusters_before": len(scene.graphs), "clusters_after": clusters_after,
@@ -229,37 +232,35 @@ def job_meta(settings: JobSettings, provenance: dict[str, Any] | None = None) ->
 
 
 
+def _extract_task(task: tuple[str, JobSettings]) -> RecordingResult:
+    """Executor task: one recording (module level, so it pickles)."""
+    path, settings = task
+    return extract_recording(path, settings)
+
+
+def extract_all(
+    paths: Sequence[str], settings: JobSettings, executor: Executor,
+    on_done: Callable[[RecordingResult], None] | None = None,
+) -> tuple[list[RecordingResult], list[TaskFailure]]:
+    """Extract every recording on ``executor`` (one task per recording, each retried once);
+    returns the results of the recordings that succeeded, in ``paths`` order whatever order the
+    tasks finished in, and the failures by recording path."""
+    report = run_tasks(_extract_task, [(p, settings) for p in paths], names=list(paths),
+                       executor=executor,
+                       on_done=None if on_done is None else (lambda i, r: on_done(r)))
+    return [report.results[i] for i in range(len(paths)) if i in report.results], report.failures
+
+
 def run_pool(
     paths: Sequence[str], settings: JobSettings, jobs: int,
     on_done: Callable[[RecordingResult], None] | None = None,
 ) -> list[RecordingResult]:
-    """Extract every recording (``jobs`` worker processes, spawned; 1 = in this process).
-
-    Results come back in ``paths`` order whatever order workers finish in.
-    """
-    results: dict[str, RecordingResult] = {}
-    if jobs <= 1 or len(paths) <= 1:
-        for p in paths:
-            results[p] = extract_recording(p, settings)
-            if on_done:
-                on_done(results[p])
-    else:
-        import multiprocessing as mp
-        from concurrent.futures import as_completed
-
-        with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn")) as ex:
-            futs = {ex.submit(extract_recording, p, settings): p for p in paths}
-            try:
-                for fut in as_completed(futs):
-                    r = fut.result()
-                    results[futs[fut]] = r
-                    if on_done:
-                        on_done(r)
-            except InterSegError:
-                for f in futs:
-                    f.cancel()
-                raise
-    return [results[p] for p in paths]
+    """Extract every recording on a local process pool (``jobs`` spawned workers; 1 = in this
+    process), in ``paths`` order; a recording that fails twice raises FeatureError naming it."""
+    results, failures = extract_all(paths, settings, Executor("process", max(1, jobs)), on_done)
+    if failures:
+        raise FeatureError(TaskReport(failures=failures).failure_summary("recording"))
+    return results
 
 
 def fit_codebook_from_recordings(

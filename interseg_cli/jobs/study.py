@@ -1,17 +1,18 @@
 """The experiment of the paper's Section VI-B, in simulation: every policy on the same scenes.
 
 One job = one (policy, scene) episode on a fresh :class:`~interseg_cli.robot.sim_robot.SimRobot`,
-run through the online loop (``static`` only perceives the first view). Each finished job is
-written to ``DIR/episodes/<policy>/<k>.json`` at once, so an interrupted study resumes where it
-stopped; ``results.parquet`` is assembled from those files in a fixed order, so the same seed
-gives the same table whatever ``--jobs`` is.
+run through the online loop (``static`` only perceives the first view), as a task of an
+:class:`~interseg_cli.executor.Executor` (process pool or Ray). Each finished job is written to
+``DIR/episodes/<policy>/<k>.json`` at once (by the calling process), so an interrupted study
+resumes where it stopped; ``results.parquet`` is assembled from those files in a fixed order, so
+the same seed gives the same table whatever ``--jobs`` or ``--executor`` is.
 
-With ``carry`` (``evaluate --carry-weights``), the maxent-fg episodes form one session: episode k
-starts from the weights and estimator state episode k - 1 ended with, so they run in order in one
-worker; the session's state after each episode is ``DIR/episodes/<policy>/session.json`` (the
-adapted weights with the trajectory of updates), from which an interrupted study resumes.
-``shift`` names the test scenes' distribution (:mod:`interseg_cli.sim.shifts`); the weights are
-always trained on the default one.
+With ``carry`` (``evaluate --carry-weights``), the adapting policies' episodes form one session
+each: episode k starts from the weights and estimator state episode k - 1 ended with, so a
+session is one task that runs its episodes in order; its state after each episode is
+``DIR/episodes/<policy>/session.json`` (the adapted weights with the trajectory of updates),
+from which an interrupted (or retried) session resumes. ``shift`` names the test scenes'
+distribution (:mod:`interseg_cli.sim.shifts`); the weights are always trained on the default one.
 """
 
 from __future__ import annotations
@@ -28,6 +29,8 @@ from typing import Any
 
 from interseg_cli.atomic import atomic_path
 from interseg_cli.errors import ConfigError, InterSegError
+from interseg_cli.eval.errors import EvalError
+from interseg_cli.executor import Executor, run_tasks
 from interseg_cli.jobs.pipeline import PipelineConfig
 from interseg_cli.seeds import derive_seed
 
@@ -118,7 +121,7 @@ def _static_episode(job: EpisodeJob) -> dict[str, Any]:
 
     backend = perception_backend(job.pipeline, with_features=False)
     with SimRobot(job.scene_seed, objects=job.objects, config=_sim_config(job),
-                  noise=job.noise) as robot:
+                  noise=job.noise, bumblebee=False) as robot:
         obs = robot.observe(bumblebee=False)
         n_objects = robot.n_objects
     scene = backend.perceive(obs)
@@ -133,8 +136,9 @@ def _online_episode(job: EpisodeJob, session: Any = None) -> dict[str, Any]:
 
     policy = ADAPTED.get(job.policy, job.policy)
     pipeline = replace(job.pipeline, online=_online_config(job))
+    # perception reads the Xtion only: the Bumblebee2 is never rendered in the study
     with SimRobot(job.scene_seed, objects=job.objects, config=_sim_config(job),
-                  noise=job.noise) as robot:
+                  noise=job.noise, bumblebee=False) as robot:
         rep = drive_online(robot, policy=policy, weights=Path(job.weights) if job.weights else None,
                            adapt=job.policy in ADAPTING, max_actions=job.max_actions,
                            seed=job.scene_seed, episode=job.episode, recorder=None, rrd=None,
@@ -218,12 +222,10 @@ def episode_row(job: EpisodeJob, rep: dict[str, Any], wall: float) -> dict[str, 
     return row
 
 
-def _run_and_save(job: EpisodeJob, out: str) -> dict[str, Any]:
-    row = run_episode(job)
-    path = job.path(Path(out))
-    with atomic_path(path, suffix=".json") as tmp:
+def save_row(job: EpisodeJob, out: Path, row: dict[str, Any]) -> None:
+    """Write one finished episode's row to ``out/episodes/<policy>/<k>.json`` (atomically)."""
+    with atomic_path(job.path(out), suffix=".json") as tmp:
         tmp.write_text(json.dumps(row, default=float) + "\n")
-    return row
 
 
 def plan_jobs(policies: Sequence[str], episodes: int, *, seed: int, objects: tuple[int, int],
@@ -245,6 +247,21 @@ def plan_jobs(policies: Sequence[str], episodes: int, *, seed: int, objects: tup
                                    pipeline if pipeline is not None else PipelineConfig(),
                                    allow_config_mismatch, shift, carry and p in ADAPTING))
     return jobs
+
+
+@dataclass(frozen=True)
+class SessionTask:
+    """One session's episodes (in episode order) as one task of the executor."""
+
+    jobs: tuple[EpisodeJob, ...]
+    out: str
+
+
+def run_task(task: EpisodeJob | SessionTask) -> Any:
+    """An executor task: one episode's row, or a session's rows (saved as it goes)."""
+    if isinstance(task, SessionTask):
+        return _run_session(list(task.jobs), task.out)
+    return run_episode(task)
 
 
 def _run_session(jobs: Sequence[EpisodeJob], out: str) -> list[dict[str, Any]]:
@@ -270,8 +287,7 @@ def _run_session(jobs: Sequence[EpisodeJob], out: str) -> list[dict[str, Any]]:
             rows.append(json.loads(p.read_text()))
             continue
         row = run_episode(job, session)
-        with atomic_path(p, suffix=".json") as tmp:
-            tmp.write_text(json.dumps(row, default=float) + "\n")
+        save_row(job, outp, row)
         session.save(state)
         rows.append(row)
         print(f"session {job.policy}: episode {job.episode} done ({len(rows)}/{len(jobs)})",
@@ -281,10 +297,17 @@ def _run_session(jobs: Sequence[EpisodeJob], out: str) -> list[dict[str, Any]]:
 
 
 def run_jobs(jobs: Sequence[EpisodeJob], out: Path, *, n_jobs: int = 1,
+             executor: Executor | None = None,
              on_done: Callable[[EpisodeJob, dict[str, Any] | None], None] | None = None
              ) -> list[dict[str, Any]]:
-    """Run the jobs not yet in ``out`` (resumable), ``n_jobs`` worker processes; return all rows
-    in job order."""
+    """Run the jobs not yet in ``out`` (resumable) on ``executor`` (default: a local pool of
+    ``n_jobs`` processes) and return all rows in job order.
+
+    Each episode's row is saved by this process as soon as its task finishes, so an interrupted
+    study resumes where it stopped, whichever executor ran it. An episode that fails twice is
+    reported by name (EvalError) after the others ran; its row is missing, so rerunning the
+    command retries only the failed ones.
+    """
     rows: dict[int, dict[str, Any]] = {}
     todo: list[tuple[int, EpisodeJob]] = []
     sessions: dict[str, list[tuple[int, EpisodeJob]]] = {}
@@ -302,43 +325,37 @@ def run_jobs(jobs: Sequence[EpisodeJob], out: Path, *, n_jobs: int = 1,
             except json.JSONDecodeError:
                 p.unlink()
         todo.append((i, job))
-    def session_done(members: list[tuple[int, EpisodeJob]], result: list[dict[str, Any]]) -> None:
-        for (i, job), row in zip(members, result):
-            rows[i] = row
-            if on_done:
-                on_done(job, row)
+    members = list(sessions.values())
 
-    if n_jobs <= 1:
-        for members in sessions.values():
-            session_done(members, _run_session([j for _, j in members], str(out)))
-        for i, job in todo:
-            rows[i] = _run_and_save(job, str(out))
-            if on_done:
-                on_done(job, rows[i])
-    else:
-        import multiprocessing as mp
-        from concurrent.futures import ProcessPoolExecutor, as_completed
-
-        with ProcessPoolExecutor(max_workers=n_jobs, mp_context=mp.get_context("spawn")) as ex:
-            sfuts = {ex.submit(_run_session, [j for _, j in m], str(out)): m
-                     for m in sessions.values()}
-            futs = {ex.submit(_run_and_save, job, str(out)): (i, job) for i, job in todo}
-            pending: list[Any] = [*futs, *sfuts]
-            for fut in as_completed(pending):
-                if fut in sfuts:
-                    session_done(sfuts[fut], fut.result())
-                    continue
-                i, job = futs[fut]
-                rows[i] = fut.result()
+    def done(k: int, result: Any) -> None:
+        if k < len(members):  # a session: it saved its own rows, in order
+            for (i, job), row in zip(members[k], result):
+                rows[i] = row
                 if on_done:
-                    on_done(job, rows[i])
+                    on_done(job, row)
+            return
+        i, job = todo[k - len(members)]
+        save_row(job, out, result)
+        rows[i] = result
+        if on_done:
+            on_done(job, result)
+
+    tasks: list[Any] = [SessionTask(tuple(j for _, j in m), str(out)) for m in members]
+    tasks += [job for _, job in todo]
+    names = [f"{m[0][1].policy} session ({len(m)} episodes)" for m in members]
+    names += [f"{job.policy} episode {job.episode} (scene {job.scene_seed})" for _, job in todo]
+    runner = executor or Executor("process", max(1, n_jobs))
+    report = run_tasks(run_task, tasks, names=names, executor=runner, on_done=done)
+    if report.failures:
+        raise EvalError(report.failure_summary("episode") + "; rerun to retry them")
     return [rows[i] for i in range(len(jobs))]
 
 
 def train_weights(out: Path, *, episodes: int, seed: int, objects: tuple[int, int],
                   max_actions: int, pipeline: PipelineConfig | None = None,
                   log: Callable[[str], None] = print,
-                  families: Sequence[str] | None = None) -> tuple[Path, Path]:
+                  families: Sequence[str] | None = None,
+                  executor: Executor | None = None) -> tuple[Path, Path]:
     """Train max-ent and SVM weights from expert demonstrations on training scenes (disjoint
     from the evaluation scenes), through the staged CLI jobs run under ``pipeline`` (written
     to ``train/pipeline.toml``); returns (maxent, svm) paths. ``families``: the object families
@@ -370,9 +387,13 @@ def train_weights(out: Path, *, episodes: int, seed: int, objects: tuple[int, in
                 run(["drive-robot", "--policy", policy, "--episodes", str(n), "--seed",
                      str(train_seed + (policy == "random")), "--objects", f"{objects[0]}-{objects[1]}",
                      "--max-actions", str(max_actions), "--record-dir", str(demos / policy),
-                     "--no-bumblebee", "--no-motion-frames"])  # features need the settled views only
+                     "--no-motion-frames"])  # features need the settled views only; with the
+                # Bumblebee2, whose image the online episodes' colour features come from too
     recs = sorted(str(p) for p in demos.glob("*/*.mcap"))
-    run(["extract-features", *recs, "--out", str(train / "features.parquet"), "--jobs", "2"])
+    runner = executor or Executor("process", 2)
+    where = ["--executor", runner.kind] + (["--ray-address", runner.address] if runner.address else [])
+    run(["extract-features", *recs, "--out", str(train / "features.parquet"),
+         "--jobs", str(max(2, runner.workers)), *where])
     run(["label", str(train / "features.parquet"), "--out", str(train / "labeled.parquet"),
          "--from-ground-truth", "--overwrite"])
     # The config lambda, not --cv: on demonstration sets this small, 3-fold CV picks a lambda

@@ -33,6 +33,7 @@ from typing import Any
 
 import numpy as np
 
+from interseg_cli.online.errors import OnlineError
 from interseg_cli.online.feature_gradient import regression_gradient
 
 
@@ -228,7 +229,7 @@ class Estimator:
                 p = self._pending
                 self._pending = None
                 if p is None:
-                    raise RuntimeError("pgpe: update without acting_weights() first")
+                    raise OnlineError("pgpe: update without acting_weights() first")
             else:
                 p = score_function(step.z, step.probabilities, step.executed, self.temperature,
                                    rows=step.rows, n_actions=self.n_actions)
@@ -248,9 +249,9 @@ class Estimator:
                 "buffers": [[[r[0].tolist(), r[1]] for r in b] for b in self._buffers]}
 
     def load_state(self, state: dict[str, Any]) -> None:
-        """Restore :meth:`state` (same kind and sizes; ValueError otherwise)."""
+        """Restore :meth:`state` (same kind and sizes; OnlineError otherwise)."""
         if state.get("kind") != self.kind.value or len(state["buffers"]) != len(self._buffers):
-            raise ValueError(f"estimator state of kind {state.get('kind')!r} does not fit "
+            raise OnlineError(f"estimator state of kind {state.get('kind')!r} does not fit "
                              f"{self.kind.value!r}")
         self.baseline.value = state["baseline"]
         self.baseline.count = int(state["baseline_count"])

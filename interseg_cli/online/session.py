@@ -102,7 +102,8 @@ class Session:
     def resume(cls, path: str | Path, config: OnlineConfig, *, layout: Any = None) -> Session:
         """The session written by :meth:`save` (its weights, offline weights, estimator state,
         episodes and trajectory)."""
-        from interseg_cli.errors import LearningError
+        from interseg_cli.learning.errors import LearningError
+        from interseg_cli.online.errors import OnlineError
         from interseg_cli.learning.weights import load_weights
 
         weights = load_weights(path, layout=layout)
@@ -116,7 +117,7 @@ class Session:
         est = _fresh_estimator(config, weights)
         try:
             est.load_state(block["estimator_state"])
-        except (KeyError, ValueError) as err:
+        except (KeyError, OnlineError) as err:
             raise LearningError(f"{path}: session estimator state does not fit ({err})") from err
         return cls(offline, weights, est, config, bool(block.get("carry", True)),
                    [int(e) for e in block.get("episodes", [])], list(block.get("trajectory", [])))

@@ -145,7 +145,9 @@ def test_estimator_state_round_trip() -> None:
     other.load_state(est.state())
     np.testing.assert_allclose(other.gradient(), est.gradient())
     assert other.baseline.value == est.baseline.value
-    with pytest.raises(ValueError, match="does not fit"):
+    from interseg_cli.online.errors import OnlineError
+
+    with pytest.raises(OnlineError, match="does not fit"):
         make("pgpe").load_state(est.state())
 
 

@@ -38,7 +38,7 @@ def run_session(cfg: OnlineConfig, *, carry: bool, episodes: int = 3) -> tuple[S
     return session, reports
 
 
-CFG = OnlineConfig(max_actions=6, patience=10, alpha=0.3, estimator=Estimator.NATURAL,
+CFG = OnlineConfig(max_actions=6, patience=10, alpha=0.3, estimator=Estimator.NATURAL, buffer_size=64,
                    return_reading="norm_drop", baseline_rate=0.5)
 
 
