@@ -5,11 +5,16 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import Annotated
 
 import typer
 
-from interseg_cli.commands._common import ConfigOption, SetOption, pipeline_config, user_errors
+from interseg_cli.commands._common import (
+    ConfigOption,
+    SetOption,
+    pipeline_config,
+    user_errors,
+)
 from interseg_cli.errors import ConfigError
 
 
@@ -25,8 +30,8 @@ def demonstrate_cmd(
     jobs: Annotated[int, typer.Option("--jobs", help="Worker processes over episodes.")] = 1,
     explore: Annotated[float, typer.Option(
         "--explore", help="Round 0: share of uniform reachable choices mixed into the expert.")] = 0.5,
-    lam: Annotated[Optional[float], typer.Option("--lambda", help="L1 weight (default \\[learning] lam).")] = None,
-    cv: Annotated[Optional[int], typer.Option(
+    lam: Annotated[float | None, typer.Option("--lambda", help="L1 weight (default \\[learning] lam).")] = None,
+    cv: Annotated[int | None, typer.Option(
         "--cv", help="Choose lambda by K-fold CV, folds grouped by episode (default: 4 "
         "unless --lambda).")] = None,
     config: ConfigOption = None,

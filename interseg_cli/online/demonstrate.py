@@ -10,7 +10,6 @@ labelled-table format of ``interseg train-maxent``; the episodes themselves are 
 from __future__ import annotations
 
 import json
-from pathlib import Path
 from typing import Any
 
 import numpy as np

@@ -16,9 +16,9 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from interseg_cli.groundtruth.contacts import degree
 from interseg_cli.io.types import ObjectContacts
 from interseg_cli.robot.demonstrators import ground_truth_label
-from interseg_cli.groundtruth.contacts import degree
 from interseg_cli.sim.primitives import run_primitive
 
 

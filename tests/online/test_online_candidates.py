@@ -17,9 +17,9 @@ from online_fakes import (
 
 from interseg_cli.io.types import PRIMITIVES
 from interseg_cli.online.candidates import Candidate, eligible, queue_locations
+from interseg_cli.online.choosers import MaxEntChooser, OracleChooser, RandomChooser
 from interseg_cli.online.config import ActionSpace, OnlineConfig
 from interseg_cli.online.loop import OnlineLoop
-from interseg_cli.online.choosers import MaxEntChooser, OracleChooser, RandomChooser
 from interseg_cli.online.queue import GraphQueue
 from interseg_cli.online.sources import RecordingSource, RobotSource
 
