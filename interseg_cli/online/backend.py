@@ -18,6 +18,7 @@ from interseg_cli.io.types import Observation
 from interseg_cli.online.loop import Association
 from interseg_cli.online.reward import spectral_norm
 from interseg_cli.perception.types import PerceivedScene, SceneGraph
+from interseg_cli.online.errors import OnlineError
 
 
 def adjacency_without(graph: SceneGraph, removed: np.ndarray) -> np.ndarray:
@@ -42,6 +43,7 @@ class PerceptionBackend:
 
             self.extractor = FeatureExtractor(feature_config, codebook)
         self.last_timings: dict[str, float] = {}
+        self.last_colour_source: str | None = None  # of the last ``features`` call
         from interseg_cli.features.action import HandGeometry
 
         self.hand = hand or HandGeometry()
@@ -59,9 +61,12 @@ class PerceptionBackend:
         return perceive(obs, self.pconfig)
 
     def features(self, scene: PerceivedScene, graph: SceneGraph, vertex: int) -> np.ndarray:
+        """Features at a vertex; the colour source they used is kept in ``last_colour_source``
+        (the Bumblebee2 image when the view has one, as in `extract-features`)."""
         if self.extractor is None:
-            raise RuntimeError("this backend was built without features")
-        return self.extractor.at(scene, graph, vertex)
+            raise OnlineError("this perception backend was built without features (with_features=False)")
+        feats, self.last_colour_source = self.extractor.at_with_source(scene, graph, vertex)
+        return feats
 
     @property
     def candidate_layout(self) -> list[dict[str, Any]] | None:
@@ -92,7 +97,7 @@ class PerceptionBackend:
                 cands.append(Candidate(key, loc, a, ok, why))
             if with_features:
                 if self.extractor is None:
-                    raise RuntimeError("this backend was built without features")
+                    raise OnlineError("this perception backend was built without features (with_features=False)")
                 rows.append(self.extractor.candidate_features(
                     scene, loc, list(PRIMITIVES), scene_queued=scene_queued, hand=self.hand))
         phi = np.concatenate(rows).astype(np.float64) if rows else None

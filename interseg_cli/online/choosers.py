@@ -19,6 +19,7 @@ import numpy as np
 from interseg_cli.io.types import PRIMITIVES
 from interseg_cli.online.candidates import Candidate, eligible
 from interseg_cli.perception.types import SceneGraph
+from interseg_cli.online.errors import OnlineError
 
 # Push directions in the base frame (+x forward, -x backward, +y left, -y right), per primitive.
 PUSH_DIRECTIONS: dict[str, np.ndarray] = {
@@ -81,7 +82,7 @@ class MaxEntChooser:
         from interseg_cli.learning.gibbs import GibbsPolicy
 
         if features is None:
-            raise ValueError("the max-ent policy needs the features of the vertex")
+            raise OnlineError("the max-ent policy needs the features of the vertex (a backend with features)")
         index, probs = GibbsPolicy(weights, self.temperature).choose(features, rng, self.mode)
         return int(index), np.asarray(probs, dtype=np.float64)
 
@@ -91,7 +92,7 @@ class MaxEntChooser:
         """Gibbs policy over the reachable candidates: ``pi(l, a | s) ~ exp(score / T)``;
         greedy takes the highest score (ties: the first candidate)."""
         if features is None:
-            raise ValueError("the max-ent policy needs the features of the candidates")
+            raise OnlineError("the max-ent policy needs the features of the candidates")
         scores = candidate_scores(weights, features, candidates)
         allowed = eligible(candidates)
         probs = gibbs_over(scores, allowed, self.temperature)
@@ -175,18 +176,18 @@ class OracleChooser:
 
     def __init__(self, explore: float = 0.0) -> None:
         if not 0.0 <= explore <= 1.0:
-            raise ValueError(f"expert exploration {explore} must be in [0, 1]")
+            raise OnlineError(f"expert exploration {explore} must be in [0, 1]")
         self.explore = float(explore)
 
     def choose(self, features: np.ndarray | None, rng: np.random.Generator, *, weights: Any,
                graph: SceneGraph, vertex: int) -> tuple[int, np.ndarray]:
-        raise ValueError("the counterfactual expert acts in the candidate action space only")
+        raise OnlineError("the counterfactual expert acts in the candidate action space only")
 
     def choose_candidate(self, features: np.ndarray | None, candidates: list[Candidate],
                          rng: np.random.Generator, *, weights: Any,
                          effects: list[Any] | None = None) -> tuple[int, np.ndarray]:
         if effects is None:
-            raise ValueError("the counterfactual expert needs the candidates' simulated effects")
+            raise OnlineError("the counterfactual expert needs the candidates' simulated effects")
         allowed = eligible(candidates)
         good = np.array([i for i in allowed if effects[i].label == 1], dtype=np.int64)
         pool = good if len(good) else allowed

@@ -401,8 +401,9 @@ class OnlineLoop:
                     self._no_effect.add((entry.key, executed))
             if outcome.success:
                 dwn = self._update_weights(executed, dw, reward)
-                if unchanged and self.queue.in_queue(children[0].key):
-                    self.queue.pop_rigid(children[0].key)
+                if children:  # the first child carries the acted graph's key
+                    self.queue.after_action(children[0].key, executed, unchanged,
+                                            cfg.rigid_primitives)
             else:
                 dwn = 0.0
             for c in children:  # a graph that resists every attempt is an object hypothesis too
@@ -443,6 +444,8 @@ class OnlineLoop:
                 "weight_norms": ([float(np.linalg.norm(r)) for r in np.asarray(self.weights.W)]
                                  if self.weights is not None else []),
                 "timings_ms": {k: round(v, 3) for k, v in timings.items()},
+                "colour_source": (getattr(self.backend, "last_colour_source", None)
+                                  if decision.features is not None else None),
             }
             if decision.candidates is not None:
                 record["candidates"] = {

@@ -8,6 +8,9 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from interseg_cli.perception.errors import PerceptionError
+
+from interseg_cli.io.types import CameraInfo
 
 
 @dataclass(frozen=True)
@@ -74,11 +77,24 @@ class SceneGraph:
     def max_degree_vertex(self) -> int:
         """Position of the vertex of maximum degree (ties: the largest superpixel)."""
         if not self.vertices:
-            raise ValueError("empty scene graph has no max-degree vertex")
+            raise PerceptionError("an empty scene graph has no max-degree vertex")
         deg = self.degrees()
         sizes = np.array([len(v.pixels) for v in self.vertices])
         order = np.lexsort((-sizes, -deg))
         return int(order[0])
+
+
+@dataclass(frozen=True)
+class ColourCamera:
+    """A second colour camera seen with the scene (the Bumblebee2): its image, calibration and
+    pose in the base frame. ``rectified``: the image is the rectified one (ROS ``image_rect*``:
+    pixels follow ``info.P``), else the raw one (pixels follow ``info.K`` and ``info.D``)."""
+
+    name: str
+    rgb: np.ndarray  # (H', W', 3) uint8
+    info: CameraInfo
+    base_T_camera: np.ndarray  # (4, 4)
+    rectified: bool = True
 
 
 @dataclass
@@ -88,7 +104,8 @@ class PerceivedScene:
     ``points``: (H, W, 3) float32 base-frame points, NaN where depth is missing.
     ``cluster_labels``: (H, W) int32, -1 = not an object (table, background, no depth).
     ``superpixels``: (H, W) int32 superpixel id per pixel inside cluster masks, -1 elsewhere;
-    vertex ``id`` values refer to these ids. ``graphs``: one per cluster.
+    vertex ``id`` values refer to these ids. ``graphs``: one per cluster. ``colour_camera``: the
+    Bumblebee2 view of the same moment when the observation had it with a calibration and a pose.
     """
 
     rgb: np.ndarray
@@ -101,3 +118,4 @@ class PerceivedScene:
     K: np.ndarray
     base_T_camera: np.ndarray
     timings_ms: dict[str, float] = field(default_factory=dict)
+    colour_camera: ColourCamera | None = None

@@ -13,7 +13,9 @@ import numpy as np
 
 from interseg_cli.io.types import PRIMITIVES, ObjectContacts, Observation
 from interseg_cli.groundtruth.contacts import degree
+from interseg_cli.groundtruth.outcome import action_outcome, is_good_action
 from interseg_cli.sim.primitives import DIRECTIONS
+from interseg_cli.robot.errors import RobotError
 
 Choice = tuple[str, np.ndarray, int]
 
@@ -26,32 +28,11 @@ class GroundTruthRobot(Protocol):
 
 def ground_truth_label(before: ObjectContacts, after: ObjectContacts, target_object: int, *,
                        grasped: int | None = None) -> int:
-    """1 when the action helped singulation, else 0 (the one good-action rule).
-
-    Bad whenever an object left the scene other than by the grasp (knocked off the table).
-    A grasp that took object ``k`` away is good when ``k`` touched another object before, or when
-    no two objects touched before (the scene was otherwise singulated, clearing it is progress);
-    grasping an isolated object out of a scene that still has touching pairs is not good. Any
-    other action is good when the number of touching object pairs in the scene decreased, or
-    when it singulated the target (touched something before, nothing after) without adding
-    pairs. ``grasped``: the object the grasp removed (0: none); None (unknown) takes a single
-    object removed by the action as grasped and more than one as knocked off.
-    """
-    removed_now = set(np.asarray(after.removed).tolist()) - set(np.asarray(before.removed).tolist())
-    if grasped is None:
-        grasped = next(iter(removed_now)) if len(removed_now) == 1 else 0
-    if removed_now - {int(grasped)}:
-        return 0
-    n_before = len(np.asarray(before.pairs).reshape(-1, 2))
-    n_after = len(np.asarray(after.pairs).reshape(-1, 2))
-    if grasped:
-        return int(degree(before.pairs, int(grasped)) > 0 or n_before == 0)
-    if n_after < n_before:
-        return 1
-    t = int(target_object)
-    if t and degree(before.pairs, t) > 0 and degree(after.pairs, t) == 0 and n_after <= n_before:
-        return 1
-    return 0
+    """1 when the action on ``target_object`` was good by the ground-truth rule
+    (:func:`~interseg_cli.groundtruth.outcome.is_good_action`), else 0. ``grasped``: the object
+    a grasp took away (0: none; None: unknown, see :func:`~interseg_cli.groundtruth.outcome.action_outcome`)."""
+    outcome = action_outcome(before, after, int(target_object), grasped=grasped)
+    return int(bool(is_good_action(outcome)))
 
 
 def singulated(c: ObjectContacts) -> bool:
@@ -108,7 +89,7 @@ class ExpertPolicy:
         c = obs.contacts if obs.contacts is not None else robot.contacts()
         ids = np.asarray(c.object_ids, int)
         if len(ids) == 0:
-            raise ValueError("expert: no object left in the scene")
+            raise RobotError("expert demonstrator: no object left in the scene")
         degs = {int(k): degree(c.pairs, int(k)) for k in ids}
         if max(degs.values()) == 0:
             k = int(rng.choice(ids))
@@ -131,7 +112,7 @@ class RandomPolicy:
         c = obs.contacts if obs.contacts is not None else robot.contacts()
         ids = np.asarray(c.object_ids, int)
         if len(ids) == 0:
-            raise ValueError("random: no object left in the scene")
+            raise RobotError("random demonstrator: no object left in the scene")
         k = int(rng.choice(ids))
         prim = PRIMITIVES[int(rng.integers(len(PRIMITIVES)))]
         return prim, _pose_of(c, k), k
