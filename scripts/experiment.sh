@@ -2,7 +2,8 @@
 # `make experiment`: the full study (>= 1,500 interactions over the policies), then copy its
 # report, summary, table and plots to docs/results/ (the per-episode files stay in $OUT).
 # Env: EPISODES (75), TRAIN_EPISODES (30), CANDIDATE_WEIGHTS (maxent-cand weights from
-# `interseg demonstrate`; default: DAgger rounds inside the study, DAGGER_ROUNDS x DAGGER_EPISODES).
+# `interseg demonstrate`; default: DAgger rounds inside the study, DAGGER_ROUNDS x DAGGER_EPISODES),
+# STUDY_SET (space-separated TABLE.KEY=VALUE overrides, e.g. features.colour_camera=xtion).
 set -euo pipefail
 OUT=${1:-out/experiment}
 EPISODES=${EPISODES:-75}
@@ -14,6 +15,7 @@ if [[ -n "${CANDIDATE_WEIGHTS:-}" ]]; then
 else
   EXTRA+=(--dagger-rounds "${DAGGER_ROUNDS:-3}" --dagger-episodes "${DAGGER_EPISODES:-16}")
 fi
+for kv in ${STUDY_SET:-}; do EXTRA+=(--set "$kv"); done
 "$BIN" evaluate --episodes "$EPISODES" \
   --policies static,random,heuristic,svm,maxent,maxent-fg,maxent-cand \
   --objects 3-8 --max-actions 8 --seed 0 --train-episodes "$TRAIN_EPISODES" --jobs 2 --out "$OUT" \
