@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from bag_walker import cut_offsets, whole_messages
 from io_fakes import cut, observation
 from typer.testing import CliRunner
 
@@ -142,23 +143,60 @@ def test_cli_says_truncated_and_recovers_with_the_flag(intact: dict[str, Path], 
     assert f"only its {n} complete messages" in res.stdout
 
 
-@pytest.mark.parametrize("chunk", [0, 1, 2, 3])
-def test_real_t265_bag_cut_inside_each_chunk(real_bags: Path, tmp_path: Path, chunk: int) -> None:
-    full = real_bags / "realsense_t265_locoffice.bag"
-    chunks = _bag_chunks(full)
-    assert len(chunks) == 4
-    start = chunks[chunk - 1][0] if chunk else 4200
-    offset = (start + chunks[chunk][0]) // 2  # the middle of chunk `chunk`
-    expected = sum(c for _, c in chunks[:chunk])
-    bad = cut(full, tmp_path / "t265_cut.bag", offset)
-    with pytest.raises(TruncatedRecordingError, match=rf"\({expected} messages readable\)"):
-        open_recording(bad)
+REAL_BAGS = ("kinect_pointcloud_track_me.bag", "realsense_t265_locoffice.bag", "ros1_tf_example.bag",
+             "ros1_tf_example_bz2.bag", "ros1_tf_example_lz4.bag")
+
+
+@pytest.mark.parametrize("name", REAL_BAGS)
+def test_real_bag_cuts_recover_every_message_an_independent_walk_finds(
+        real_bags: Path, tmp_path: Path, name: str) -> None:
+    """12 cuts of each real bag: --recover returns exactly the messages an independent record
+    walk (tests/io/bag_walker.py) finds wholly inside the cut file, partly written
+    uncompressed chunks included, each with the payload of the intact file."""
+    full = (real_bags / name).read_bytes()
+    offsets = cut_offsets(len(full))
+    assert len(offsets) >= 10
+    for offset in offsets:
+        bad = tmp_path / f"cut_{offset}.bag"
+        bad.write_bytes(full[:offset])
+        want = whole_messages(full[:offset])
+        with pytest.raises(TruncatedRecordingError, match=rf"\({len(want)} messages readable\)"):
+            open_recording(bad)
+        with pytest.warns(TruncationWarning):
+            rec = open_recording(bad, recover=True)
+        assert rec.message_count == len(want), offset
+        got = [(m.topic, m.stamp_ns) for m in rec.messages()]
+        assert sorted(got) == sorted((t, s) for t, s, _ in want), offset
+        assert [s for _, s in got] == sorted(s for _, s in got)
+        raw = sorted((t, s, bytes(b)) for t, s, b in _raw_payloads(bad))
+        assert raw == sorted(want), offset
+
+
+def _raw_payloads(path: Path) -> list[tuple[str, int, bytes]]:
+    from interseg_cli.io import bag1
+
+    scan = bag1.scan(path)
+    return [(scan.connections[c].topic, t, b) for t, c, b in bag1.iter_messages(path, scan)]
+
+
+def test_cut_inside_a_multi_block_lz4_chunk_keeps_its_whole_blocks(tmp_path: Path) -> None:
+    """A chunk larger than one lz4 block (1 MiB) cut in its third block: the messages of its
+    first two blocks come back."""
+    path = tmp_path / "big.bag"
+    rng = np.random.default_rng(3)
+    with RecordingWriter(path, compression="lz4") as w:
+        w._backend._w.chunk_threshold = 8 << 20  # one 8 MiB chunk
+        for i in range(40):
+            w.write_observation(observation(rng, (i + 1) * 100_000_000, h=120, w=160))
+    full = path.read_bytes()
+    chunks = _bag_chunks(path)
+    bad = tmp_path / "cut.bag"
+    bad.write_bytes(full[: chunks[0][0] * 3 // 4])
+    want = whole_messages(bad.read_bytes())
+    assert 0 < len(want)
     with pytest.warns(TruncationWarning):
         rec = open_recording(bad, recover=True)
-    got = [(m.topic, m.stamp_ns) for m in rec.messages()]
-    want = [(m.topic, m.stamp_ns) for m in open_recording(full).messages()]
-    assert set(got) <= set(want) and len(set(got)) == len(got) == expected
-    assert [t for _, t in got] == sorted(t for _, t in got)
+    assert rec.message_count == len(want)
 
 
 def test_ros2_mcap_directory_with_a_cut_file(tmp_path: Path) -> None:
