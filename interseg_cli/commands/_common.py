@@ -23,12 +23,36 @@ def user_errors(fn: F) -> F:
     @functools.wraps(fn)
     def wrapper(*args: Any, **kwargs: Any) -> Any:
         try:
-            return fn(*args, **kwargs)
+            with warning_lines():
+                return fn(*args, **kwargs)
         except InterSegError as err:
             typer.echo(f"error: {err}", err=True)
             raise typer.Exit(2) from None
 
     return wrapper  # type: ignore[return-value]
+
+
+@contextmanager
+def warning_lines() -> Iterator[None]:
+    """Inside, a TruncationWarning prints as one ``warning: ...`` line on stderr (no source
+    line); other warnings show as Python shows them."""
+    import warnings
+
+    from interseg_cli.io.reader import TruncationWarning
+
+    shown = warnings.showwarning
+
+    def show(message: Any, category: type[Warning], *args: Any, **kwargs: Any) -> None:
+        if issubclass(category, TruncationWarning):
+            typer.echo(f"warning: {message}", err=True)
+        else:
+            shown(message, category, *args, **kwargs)
+
+    warnings.showwarning = show
+    try:
+        yield
+    finally:
+        warnings.showwarning = shown
 
 
 @contextmanager

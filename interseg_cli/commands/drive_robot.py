@@ -20,6 +20,7 @@ import typer
 
 from interseg_cli.commands._common import atomic_path, user_errors
 from interseg_cli.errors import ConfigError, RobotError
+from interseg_cli.jsonsafe import jsonable
 
 POLICIES = ("expert", "random", "heuristic", "maxent", "svm")
 
@@ -69,6 +70,7 @@ def run_episodes(
     motion_frames: bool = True,
     pipeline: Path | None = None,
     progress: Any = None,
+    compression: str | None = None,
 ) -> dict[str, Any]:
     """Run ``episodes`` episodes and return the report (see docs/cli/drive-robot.md)."""
     import numpy as np
@@ -98,9 +100,13 @@ def run_episodes(
         cfg = replace(cfg, motion_frames=False)
     from interseg_cli.io.writer import RecordingWriter
 
+    if compression is not None and (record is None or record.suffix != ".bag"):
+        raise ConfigError("--compression applies to a .bag --record (.mcap files are zstd)")
+    if compression not in (None, "none", "bz2", "lz4"):
+        raise ConfigError(f"--compression {compression!r} is not one of none, bz2, lz4")
+
     def open_writer(path: Path) -> RecordingWriter:
-        # ROS1 bags have no zstd chunks: lz4 keeps them a fraction of the raw size
-        return RecordingWriter(path, compression="lz4" if path.suffix == ".bag" else "zstd")
+        return RecordingWriter(path, compression=compression if path.suffix == ".bag" else None)
 
     shared = open_writer(record) if record is not None else None
     reports: list[dict[str, Any]] = []
@@ -207,6 +213,9 @@ def drive_robot_cmd(
     no_motion_frames: Annotated[bool, typer.Option(
         "--no-motion-frames", help="Record only the settled views, no 10 Hz frames during primitives.")] = False,
     config: Annotated[Optional[Path], typer.Option("--config", help="Pipeline TOML (its \\[sim] table).")] = None,
+    compression: Annotated[Optional[str], typer.Option(
+        "--compression", help="Chunk compression of a .bag --record: none (default, like rosbag "
+                              "record), bz2 or lz4.")] = None,
 ) -> None:
     """Run simulated episodes with a policy, record them, print a summary."""
     from rich.console import Console
@@ -226,11 +235,11 @@ def drive_robot_cmd(
             policy=policy, episodes=episodes, seed=seed, objects=lo_hi, max_actions=max_actions,
             record_dir=record_dir, record=record, rrd=rrd, weights=weights, adapt=not no_adapt,
             noise=not no_noise, cloud=cloud, bumblebee=not no_bumblebee, motion_frames=not no_motion_frames,
-            pipeline=config, progress=progress,
+            pipeline=config, progress=progress, compression=compression,
         )
     if report is not None:
         with atomic_path(report) as tmp:
-            tmp.write_text(json.dumps(result, indent=2, default=float))
+            tmp.write_text(json.dumps(jsonable(result), indent=2, allow_nan=False))
             umask = os.umask(0)
             os.umask(umask)
             tmp.chmod(0o666 & ~umask)  # mkstemp makes 0600; a report is an ordinary file

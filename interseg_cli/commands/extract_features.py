@@ -25,6 +25,7 @@ def extract_features(
     force: Annotated[bool, typer.Option("--force", help="Recompute every recording even if OUT has it.")] = False,
     strict: Annotated[bool, typer.Option("--strict", help="Fail when a recording is skipped.")] = False,
     recover: Annotated[bool, typer.Option("--recover", help="Read what is readable of truncated recordings.")] = False,
+    no_verify: Annotated[bool, typer.Option("--no-verify", help="Do not check the recordings' CRCs (MCAP chunks and summary).")] = False,
 ) -> None:
     """Compute the action features at the max-degree and target vertices of every ActionEvent."""
     import dataclasses
@@ -52,6 +53,7 @@ def extract_features(
         if str(p) not in names:
             names.append(str(p))
     settings = JobSettings(features=fcfg, codebook=book, perception=pcfg, recover=recover,
+                           verify=not no_verify,
                            pipeline=None if config is None else str(config))
     if fit_textons is not None:
         book = fit_codebook_from_recordings(names, settings, seed=0)
@@ -89,6 +91,8 @@ def extract_features(
 
         results = run_pool(todo, settings, jobs, on_done)
     for res in results:
+        for w in res.warnings:
+            typer.echo(f"warning: {w}", err=True)
         if res.skipped is not None:
             skipped.append((res.recording, res.skipped))
             typer.echo(f"skipped {res.recording}: {res.skipped}", err=True)

@@ -24,7 +24,10 @@ def inspect_cmd(
     config: Annotated[Optional[Path], typer.Option(
         "--config", help="Pipeline TOML: its `profile` and [sync] tolerances.")] = None,
     check: Annotated[bool, typer.Option(
-        "--check", help="Decode every message; the first one that cannot be decoded is an error.")] = False,
+        "--check", help="Read every byte (checking every CRC) and decode every message; the first "
+                        "damaged place or undecodable message is an error.")] = False,
+    no_verify: Annotated[bool, typer.Option(
+        "--no-verify", help="Do not check CRCs (MCAP chunks, summary, data section).")] = False,
 ) -> None:
     """Format, duration, topics (type, count), roles of the profile, and problems found."""
     import warnings
@@ -40,10 +43,12 @@ def inspect_cmd(
     sync = load_sync_config(config)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", TruncationWarning)
-        rec = open_recording(path, recover=recover)
+        rec = open_recording(path, recover=recover, verify=not no_verify)
     for w in caught:
         typer.echo(f"warning: {w.message}", err=True)
     if check:
+        if not no_verify:
+            rec.verify()
         for _ in rec.messages():
             pass
     report = summarize(rec, prof, sync)

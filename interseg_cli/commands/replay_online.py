@@ -45,6 +45,8 @@ def replay_cmd(
     seed: Annotated[int, typer.Option("--seed", help="Seed of the policy's sampling and exploration.")] = 0,
     config: Annotated[Optional[Path], typer.Option(
         "--config", help="Pipeline TOML (default pipelines/default.toml).")] = None,
+    recover: Annotated[bool, typer.Option("--recover", help="Read what is readable of a truncated recording.")] = False,
+    no_verify: Annotated[bool, typer.Option("--no-verify", help="Do not check the recording's CRCs (MCAP chunks and summary).")] = False,
 ) -> None:
     """Replay a recorded episode through the online loop and report its decisions."""
     from interseg_cli.errors import RecordingError
@@ -56,7 +58,7 @@ def replay_cmd(
     if rrd is not None and rrd.suffix != ".rrd":
         raise RecordingError(f"--rrd {rrd}: the Rerun log's name must end in .rrd")
     out = replay_online(recording, weights=weights, adapt=not no_adapt, seed=seed, rrd=rrd,
-                        pipeline=config)
+                        pipeline=config, recover=recover, verify=not no_verify)
     if report is not None:
         write_report(out, report)
     for line in summary_lines(out):

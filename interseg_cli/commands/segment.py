@@ -16,7 +16,7 @@ from interseg_cli.commands._common import user_errors
 from interseg_cli.errors import InterSegError, RecordingError
 
 
-def _load_observation(path: Path, frame: int) -> Any:
+def _load_observation(path: Path, frame: int, recover: bool = False, verify: bool = True) -> Any:
     from interseg_cli.perception.realrgbd import load_rgbd_folder
 
     if not path.exists():
@@ -29,7 +29,7 @@ def _load_observation(path: Path, frame: int) -> Any:
         from interseg_cli.io.episode import load_episode
     except ModuleNotFoundError as err:
         raise RecordingError(f"{path}: reading recordings needs interseg_cli.io.episode, not installed: {err}") from err
-    episode = load_episode(path)
+    episode = load_episode(path, recover=recover, verify=verify)
     n = len(episode.observations)
     if n == 0:
         raise RecordingError(f"{path}: the recording holds no synchronised RGB-D observation")
@@ -67,6 +67,8 @@ def register(app: typer.Typer) -> None:
         as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
         rrd: Annotated[Optional[Path], typer.Option("--rrd", help="Also write a Rerun .rrd log.")] = None,
         config: Annotated[Optional[Path], typer.Option("--config", help="Pipeline TOML ([perception]).")] = None,
+        recover: Annotated[bool, typer.Option("--recover", help="Read what is readable of a truncated recording.")] = False,
+        no_verify: Annotated[bool, typer.Option("--no-verify", help="Do not check the recording's CRCs (MCAP chunks and summary).")] = False,
     ) -> None:
         """Static perception of one view: plane, clusters, superpixels, scene graphs, objects."""
         from interseg_cli.perception.config import load_perception_config
@@ -75,7 +77,7 @@ def register(app: typer.Typer) -> None:
         cfg = load_perception_config(config)
         if rrd is not None and rrd.suffix != ".rrd":
             raise InterSegError(f"--rrd {rrd}: the file name must end in .rrd")
-        obs = _load_observation(path, frame)
+        obs = _load_observation(path, frame, recover=recover, verify=not no_verify)
         scene = perceive(obs, cfg)
         info = summary(scene, str(path), frame)
         if rrd is not None:

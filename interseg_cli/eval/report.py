@@ -21,6 +21,7 @@ from matplotlib.figure import Figure
 from interseg_cli import __version__
 from interseg_cli.commands._common import atomic_path
 from interseg_cli.eval.stats import mean_ci, paired_comparison
+from interseg_cli.jsonsafe import jsonable
 
 SUMMARY_METRICS: tuple[str, ...] = (
     "actions", "overlap_f_before", "overlap_f_after", "boundary_f_before", "boundary_f_after",
@@ -294,6 +295,6 @@ def write_plots(rows: Sequence[dict[str, Any]], policies: Sequence[str], out: Pa
 def write_summary(out: Path, summary: dict[str, Any], settings: dict[str, Any]) -> Path:
     target = out / "summary.json"
     with atomic_path(target, suffix=".json") as tmp:
-        tmp.write_text(json.dumps({"settings": settings, **summary}, indent=1, default=float,
-                                  allow_nan=True) + "\n")
+        tmp.write_text(json.dumps(jsonable({"settings": settings, **summary}), indent=1,
+                                  allow_nan=False) + "\n")
     return target

@@ -22,6 +22,7 @@ from interseg_cli.features.groundtruth import outcome_columns
 from interseg_cli.features.table import TableMeta
 from interseg_cli.features.textons import TextonCodebook
 from interseg_cli.features.vector import FeatureExtractor
+from interseg_cli.io.reader import TruncationWarning
 from interseg_cli.io.types import ActionEvent, Episode, Observation
 from interseg_cli.perception.types import PerceivedScene, SceneGraph
 from interseg_cli.jsonsafe import jsonable
@@ -30,7 +31,8 @@ Loader = Callable[..., Episode]
 Perceiver = Callable[..., PerceivedScene]
 
 
-def _default_loader(path: str, recover: bool = False, pipeline: str | None = None) -> Episode:
+def _default_loader(path: str, recover: bool = False, pipeline: str | None = None,
+                    verify: bool = True) -> Episode:
     """io's load_episode with the topic profile and sync table of the pipeline TOML."""
     from interseg_cli.config import load_toml
     from interseg_cli.io.episode import load_episode
@@ -39,7 +41,7 @@ def _default_loader(path: str, recover: bool = False, pipeline: str | None = Non
 
     profile = load_toml(pipeline).get("profile")
     return load_episode(path, profile=load_profile(profile), sync=load_sync_config(pipeline),
-                        recover=recover)
+                        recover=recover, verify=verify)
 
 
 def _default_perceiver(obs: Observation, config: Any = None) -> PerceivedScene:
@@ -56,6 +58,7 @@ class JobSettings:
     codebook: TextonCodebook
     perception: Any = None  # PerceptionConfig or None for its defaults
     recover: bool = False
+    verify: bool = True  # check the recordings' CRCs (MCAP)
     pipeline: str | None = None  # pipeline TOML path (profile, [sync]); None = the default
     loader: Loader | None = None  # None: interseg_cli.io.episode.load_episode
     perceiver: Perceiver | None = None  # None: interseg_cli.perception.pipeline.perceive
@@ -69,6 +72,7 @@ class RecordingResult:
     rows: list[dict[str, Any]] = field(default_factory=list)
     skipped: str | None = None
     notes: list[str] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)  # e.g. "reading a truncated recording"
 
 
 def nearest_graph(graphs: Sequence[SceneGraph], point: np.ndarray) -> tuple[int, int] | None:
@@ -180,7 +184,8 @@ def event_row(
 def _load(path: str, settings: JobSettings) -> Episode:
     if settings.loader is not None:
         return settings.loader(path, recover=settings.recover)
-    return _default_loader(path, recover=settings.recover, pipeline=settings.pipeline)
+    return _default_loader(path, recover=settings.recover, pipeline=settings.pipeline,
+                           verify=settings.verify)
 
 
 def extract_recording(path: str, settings: JobSettings) -> RecordingResult:
@@ -188,9 +193,14 @@ def extract_recording(path: str, settings: JobSettings) -> RecordingResult:
 
     A missing stream or a recording without actions is a skip; other recording errors propagate.
     """
+    import warnings
+
     res = RecordingResult(path)
     try:
-        episode = _load(path, settings)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", TruncationWarning)
+            episode = _load(path, settings)
+        res.warnings = [str(w.message) for w in caught if issubclass(w.category, TruncationWarning)]
     except MissingTopicError as err:
         msg = str(err)
         res.skipped = f"missing stream: {msg[len(path) + 2:] if msg.startswith(path + ': ') else msg}"

@@ -102,13 +102,15 @@ def _pose(tf: TfBuffer, base: str, frame: str, t: int, path: Path) -> np.ndarray
 
 
 def load_episode(path: str | Path, *, profile: TopicProfile | None = None, recover: bool = False,
-                 tolerance_ns: int | None = None, sync: SyncConfig | None = None) -> Episode:
+                 tolerance_ns: int | None = None, sync: SyncConfig | None = None,
+                 verify: bool = True) -> Episode:
     """Read ``path`` into an Episode (see the module docstring). ``tolerance_ns`` overrides
-    ``sync.tolerance_ms``. Raises MissingTopicError when no RGB-D stream can be formed."""
+    ``sync.tolerance_ms``; ``recover``/``verify`` as for :func:`open_recording`. Raises
+    MissingTopicError when no RGB-D stream can be formed."""
     sync = sync or SyncConfig()
     tol = sync.tolerance_ns if tolerance_ns is None else int(tolerance_ns)
     prof = profile or load_profile()
-    rec = open_recording(path, recover=recover)
+    rec = open_recording(path, recover=recover, verify=verify)
     roles = prof.resolve(rec)
     require_roles(rec, roles, prof)
     s = _read_streams(rec, roles, sync.stamp)

@@ -1,13 +1,22 @@
 """Write recordings: ROS2 ``.mcap`` (zstd chunks, ros2msg schemas embedded, cdr) or ROS1 ``.bag``.
 
 The ``.mcap`` files are what every tool of the ROS world reads (rosbags, mcap's own readers,
-Foxglove, ``ros2 bag``), because the full message definitions travel with the data. Writes are
-atomic: data goes to a hidden temp file next to the target, renamed onto it by :meth:`close`.
+Foxglove, ``ros2 bag``), because the full message definitions travel with the data; each channel
+carries the ``offered_qos_profiles`` metadata ``ros2 bag record`` writes (``/tf_static``
+transient local, so a replay latches it). Writes are atomic: data goes to a hidden temp file next
+to the target, renamed onto it by :meth:`RecordingWriter.close`.
+
+Log time: a message's log time is its stamp, or the log time of the message written before it
+when that is later (a message reaches the file after newer ones, as an ActionEvent does: it is
+stamped at the start of its action and written when the action ends). Log times thus never
+decrease, as a recorder's receive times do, and chunks cover disjoint time ranges; the stamp
+itself stays in the message header (and in the MCAP ``publish_time``).
 """
 
 from __future__ import annotations
 
 import os
+import time
 import uuid
 from collections.abc import Sequence
 from pathlib import Path
@@ -31,12 +40,33 @@ from interseg_cli.io.types import (
 )
 
 
+PROCESS_START = time.time()
+"""Temp files older than this were left by earlier runs (this module was not loaded yet)."""
+TEMP_INFIX = ".tmp"
+"""Temp files are ``.<name>.<8 hex>.tmp<suffix>`` next to the target (see :func:`temp_path`)."""
+
+INFINITE = {"sec": 2147483647, "nsec": 4294967295}  # rmw's "infinite" duration as Humble records it
+
+
+def offered_qos_yaml(latched: bool) -> str:
+    """The ``offered_qos_profiles`` YAML ``ros2 bag record`` (Humble) stores per topic: one
+    reliable publisher, transient local for a latched topic (``/tf_static``), else volatile."""
+    from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
+    from rosbags.rosbag2.metadata import dump_qos_v8
+
+    forever = QosTime(INFINITE["sec"], INFINITE["nsec"])
+    qos = Qos(QosHistory.UNKNOWN, 0, QosReliability.RELIABLE,
+              QosDurability.TRANSIENT_LOCAL if latched else QosDurability.VOLATILE,
+              forever, forever, QosLiveliness.AUTOMATIC, forever, False)
+    return dump_qos_v8([qos])
+
+
 class _McapBackend:
     """Bare ROS2 .mcap via the mcap package (profile "ros2", so rosbags accepts it)."""
 
     ros_version = 2
 
-    def __init__(self, path: Path, compression: str) -> None:
+    def __init__(self, path: Path, compression: str, latched: frozenset[str] = frozenset()) -> None:
         from mcap.writer import CompressionType, Writer
 
         self._fh = path.open("wb")
@@ -47,16 +77,19 @@ class _McapBackend:
         self._w.start(profile="ros2", library="interseg")
         self._schemas: dict[str, int] = {}
         self._channels: dict[str, int] = {}
+        self._latched = latched
         self._ts = store_for(2)
 
-    def write(self, topic: str, msgtype: str, stamp_ns: int, msg: object) -> None:
+    def write(self, topic: str, msgtype: str, log_ns: int, stamp_ns: int, msg: object) -> None:
         if topic not in self._channels:
             if msgtype not in self._schemas:
                 text, _ = self._ts.generate_msgdef(msgtype, ros_version=2)
                 self._schemas[msgtype] = self._w.register_schema(msgtype, "ros2msg", text.encode())
-            self._channels[topic] = self._w.register_channel(topic, "cdr", self._schemas[msgtype])
+            meta = {"offered_qos_profiles": offered_qos_yaml(topic in self._latched)}
+            self._channels[topic] = self._w.register_channel(topic, "cdr", self._schemas[msgtype],
+                                                             metadata=meta)
         data = self._ts.serialize_cdr(msg, msgtype)
-        self._w.add_message(self._channels[topic], log_time=stamp_ns, data=bytes(data),
+        self._w.add_message(self._channels[topic], log_time=log_ns, data=bytes(data),
                             publish_time=stamp_ns)
 
     def close(self) -> None:
@@ -67,27 +100,40 @@ class _McapBackend:
         self._fh.close()
 
 
+def lz4_frame(data: bytes) -> bytes:
+    """An lz4 frame as ``rosbag record --lz4`` (roslz4) writes it: independent 1 MiB blocks and a
+    content checksum, so damaged bytes fail to decode instead of decoding silently."""
+    import lz4.frame
+
+    return bytes(lz4.frame.compress(data, block_size=lz4.frame.BLOCKSIZE_MAX1MB,
+                                    content_checksum=True, compression_level=0))
+
+
 class _Bag1Backend:
     """ROS1 .bag via rosbags' rosbag1 Writer, Noetic definitions (optionally bz2/lz4 chunks)."""
 
     ros_version = 1
 
-    def __init__(self, path: Path, compression: str) -> None:
+    def __init__(self, path: Path, compression: str, latched: frozenset[str] = frozenset()) -> None:
         from rosbags.rosbag1 import Writer
 
         self._w = Writer(path)
         if compression in ("bz2", "lz4"):
             self._w.set_compression(getattr(Writer.CompressionFormat, compression.upper()))
-        elif compression not in ("none", "zstd"):  # zstd = "the default", meaningless for ROS1
+            if compression == "lz4":
+                self._w.compressor = lz4_frame
+        elif compression != "none":
             raise RecordingError(f"{path}: unknown bag compression {compression!r} (none, bz2, lz4)")
         self._w.open()
         self._conns: dict[str, object] = {}
+        self._latched = latched
         self._ts = store_for(1)
 
-    def write(self, topic: str, msgtype: str, stamp_ns: int, msg: object) -> None:
+    def write(self, topic: str, msgtype: str, log_ns: int, stamp_ns: int, msg: object) -> None:
         if topic not in self._conns:
-            self._conns[topic] = self._w.add_connection(topic, msgtype, typestore=self._ts)
-        self._w.write(self._conns[topic], stamp_ns, self._ts.serialize_ros1(msg, msgtype))  # type: ignore[arg-type]
+            self._conns[topic] = self._w.add_connection(
+                topic, msgtype, typestore=self._ts, latching=int(topic in self._latched))
+        self._w.write(self._conns[topic], log_ns, self._ts.serialize_ros1(msg, msgtype))  # type: ignore[arg-type]
 
     def close(self) -> None:
         self._w.close()
@@ -102,22 +148,28 @@ class RecordingWriter:
     ROS1 .bag (rosbags rosbag1 Writer, noetic typestore) for *.bag. Atomic: writes to a temp file,
     renamed onto ``path`` by close() (and removed if the ``with`` block raised).
 
-    ``compression``: "zstd" (default; .mcap), "lz4", or "none"; for .bag "none", "bz2", "lz4".
+    ``compression``: for .mcap "zstd" (default), "lz4" or "none"; for .bag "none" (default, like
+    ``rosbag record``), "bz2" or "lz4". Log times never decrease (see the module docstring).
     """
 
     def __init__(self, path: str | Path, *, profile: TopicProfile | None = None,
-                 compression: str = "zstd") -> None:
+                 compression: str | None = None) -> None:
         self.path = Path(path)
         self.profile = profile or load_profile()
         suffix = self.path.suffix
         if suffix not in (".mcap", ".bag"):
             raise RecordingError(f"{self.path}: can only write .mcap or .bag recordings")
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._tmp = self.path.with_name(f".{self.path.name}.{uuid.uuid4().hex[:8]}.tmp{suffix}")
+        for stale in stale_temp_files(self.path, PROCESS_START):  # of runs that were killed
+            stale.unlink(missing_ok=True)
+        self._tmp = temp_path(self.path)
         backend = _McapBackend if suffix == ".mcap" else _Bag1Backend
-        self._backend: _McapBackend | _Bag1Backend = backend(self._tmp, compression)
+        kind = compression or ("zstd" if suffix == ".mcap" else "none")
+        latched = frozenset(self.profile.candidates.get("tf_static", ()))
+        self._backend: _McapBackend | _Bag1Backend = backend(self._tmp, kind, latched)
         self._ts = store_for(self._backend.ros_version)
         self._closed = False
+        self._clock = 0  # log time of the latest message written
         self.count = 0
 
     # -- low level ---------------------------------------------------------------------------
@@ -125,7 +177,8 @@ class RecordingWriter:
         """Write a message object of this writer's typestore (``msgtype`` in ROS2 form)."""
         if self._closed:
             raise RecordingError(f"{self.path}: writer is closed")
-        self._backend.write(topic, msgtype, int(stamp_ns), msg)
+        self._clock = max(self._clock, int(stamp_ns))
+        self._backend.write(topic, msgtype, self._clock, int(stamp_ns), msg)
         self.count += 1
 
     @property
@@ -235,6 +288,27 @@ class RecordingWriter:
             self.abort()
 
 
+def temp_path(target: Path) -> Path:
+    """The hidden temp file a writer of ``target`` writes to: ``.<name>.<8 hex>.tmp<suffix>``."""
+    return target.with_name(f".{target.name}.{uuid.uuid4().hex[:8]}{TEMP_INFIX}{target.suffix}")
+
+
+def stale_temp_files(target: Path, older_than: float) -> list[Path]:
+    """Temp files of writers of ``target`` (see :func:`temp_path`) last modified before
+    ``older_than`` (a time.time() value): left behind by runs that were killed."""
+    import re
+
+    pattern = re.compile(rf"\.{re.escape(target.name)}\.[0-9a-f]{{8}}{re.escape(TEMP_INFIX)}"
+                         rf"{re.escape(target.suffix)}")
+    if not target.parent.is_dir():
+        return []
+    out = []
+    for p in target.parent.iterdir():
+        if pattern.fullmatch(p.name) and p.is_file() and p.stat().st_mtime < older_than:
+            out.append(p)
+    return sorted(out)
+
+
 def depth_to_mm(depth: np.ndarray) -> np.ndarray:
     """(H, W) float metres (NaN = none) -> (H, W) uint16 millimetres, 0 = no reading."""
     d = np.asarray(depth, np.float64)
@@ -242,4 +316,5 @@ def depth_to_mm(depth: np.ndarray) -> np.ndarray:
     return np.clip(mm, 0, 65535).astype(np.uint16)
 
 
-__all__ = ["RecordingWriter", "depth_to_mm", "ros1_name"]
+__all__ = ["RecordingWriter", "depth_to_mm", "lz4_frame", "offered_qos_yaml", "ros1_name",
+           "stale_temp_files", "temp_path"]

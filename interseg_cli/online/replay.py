@@ -95,13 +95,15 @@ def replay_episode(
 
 
 def replay_online(path: str | Path, *, weights: Path, adapt: bool = True, seed: int = 0,
-                  rrd: Path | None = None, pipeline: Path | None = None) -> dict[str, Any]:
-    """Load the recording at ``path`` and replay it (see :func:`replay_episode`)."""
+                  rrd: Path | None = None, pipeline: Path | None = None, recover: bool = False,
+                  verify: bool = True) -> dict[str, Any]:
+    """Load the recording at ``path`` and replay it (see :func:`replay_episode`); ``recover`` /
+    ``verify`` as for :func:`interseg_cli.io.reader.open_recording`."""
     from interseg_cli.io.episode import load_episode
     from interseg_cli.learning.weights import load_weights
 
     load_weights(weights)  # a bad weights file fails before the (slower) recording is read
-    ep = load_episode(path)
+    ep = load_episode(path, recover=recover, verify=verify)
     if not ep.actions:
         raise RecordingError(f"{path}: the recording holds no ActionEvent to replay")
     return replay_episode(ep, weights=weights, adapt=adapt, seed=seed, rrd=rrd,

@@ -16,7 +16,7 @@ from interseg_cli.features.textons import TextonCodebook
 from interseg_cli.features.layout import DEFAULT_LAYOUT
 
 
-def _fake_default_loader(path, recover=False, pipeline=None):
+def _fake_default_loader(path, recover=False, pipeline=None, verify=True):
     return load_fake(path, recover)
 
 
