@@ -22,5 +22,5 @@ run --policy expert --episodes 7 --seed 13 --objects 5-8 --max-actions 8 --no-bu
 run --policy random --episodes 4 --seed 14 --objects 4-6 --max-actions 5 --no-bumblebee \
   --no-motion-frames --record "$OUT/sim_labels_random.mcap" --report "$OUT/sim_labels_random.json"
 run --policy random --episodes 1 --seed 17 --objects 3-3 --max-actions 1 --no-bumblebee \
-  --no-motion-frames --record "$OUT/sim_ros1.bag" --report "$OUT/sim_ros1.json"
+  --no-motion-frames --compression lz4 --record "$OUT/sim_ros1.bag" --report "$OUT/sim_ros1.json"
 du -ch "$OUT"/sim_* | tail -n 1

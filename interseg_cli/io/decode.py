@@ -153,4 +153,4 @@ def decode(msgtype: str, msg: object, topic: str) -> object:
     except DecodeError:
         raise
     except (AttributeError, ValueError, TypeError) as err:
-        raise DecodeError(f"{topic}: cannot decode {msgtype}: {err}") from err
+        raise DecodeError(f"{topic}: cannot decode {msgtype}: {str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__}") from err

@@ -77,7 +77,7 @@ class McapSource:
             with self.path.open("rb") as fh:
                 return make_reader(fh).get_summary()
         except Exception as err:  # mcap raises McapError, EndOfFile, struct errors...
-            raise RecordingError(f"{self.path}: not a valid mcap file: {err}") from err
+            raise RecordingError(f"{self.path}: not a valid mcap file: {_why(err)}") from err
 
     def _check_summary_crc(self) -> None:
         """The footer's CRC of the summary section (0 = not written)."""
@@ -183,7 +183,7 @@ class McapSource:
                     fallback = True
             except Exception as err:
                 raise RecordingError(f"{self.path}: schema {sch.name!r} ({sch.encoding}) does not "
-                                     f"parse: {err}") from err
+                                     f"parse: {_why(err)}") from err
         if not self._schemas or fallback:
             base = dict(ros2_store().fielddefs)
             base.update(types)

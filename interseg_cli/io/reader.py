@@ -37,6 +37,14 @@ MCAP_MAGIC = b"\x89MCAP0\r\n"
 RawMessage = tuple[str, str, int, object]  # topic, ROS2 type, log time ns, rosbags message object
 
 
+def one_line(err: BaseException) -> str:
+    """The first line of an exception's text (rosbags quotes whole message definitions)."""
+    lines = [ln for ln in str(err).strip().splitlines() if ln.strip()]
+    if not lines:
+        return type(err).__name__
+    return lines[0] + (" ..." if len(lines) > 1 else "")
+
+
 class TruncationWarning(UserWarning):
     """A truncated recording is being read in recovery mode: its cut tail is lost."""
 
@@ -87,7 +95,7 @@ class Recording:
             except InterSegError:
                 raise
             except Exception as err:  # rosbags SerdeError, struct.error, IndexError on bad bytes
-                raise DecodeError(f"{self.path}: a message does not deserialise: {err}") from err
+                raise DecodeError(f"{self.path}: a message does not deserialise: {one_line(err)}") from err
             yield item
 
     def messages(self, topics: Iterable[str] | None = None) -> Iterator[Message]:
@@ -153,7 +161,7 @@ def _anyreader_recording(p: Path, fmt: str) -> Recording:
             # rosbags' end_time is one past the last message (ROS1 and ROS2 alike)
             start, end = (r.start_time, r.end_time - 1) if r.message_count else (0, 0)
     except Exception as err:  # rosbags raises a variety of errors on bad input
-        raise RecordingError(f"{p}: cannot read {fmt} recording: {err}") from err
+        raise RecordingError(f"{p}: cannot read {fmt} recording: {one_line(err)}") from err
 
     def iterate(wanted: set[str] | None) -> Iterator[RawMessage]:
         with _anyreader(p) as r:
@@ -178,7 +186,7 @@ def _where_damaged(p: Path, fmt: str, err: Exception) -> str:
     """The place a reading error of rosbags comes from: for a ROS1 bag, the first chunk whose
     data does not decode or whose records do not parse (found by walking the file)."""
     where = bag1.find_damage(p) if fmt == "ros1" else None
-    return where or f"{type(err).__name__}: {err}"
+    return where or f"{type(err).__name__}: {one_line(err)}"
 
 
 def _verify_bag1(p: Path) -> None:
@@ -250,7 +258,7 @@ def _scanned_bag1(p: Path, scan: bag1.ScanResult) -> Recording:
             ts.register(get_types_from_msg(c.msgdef, ros2_name(c.msgtype)))
         except Exception as err:  # rosbags TypesysError on a definition it cannot parse
             raise RecordingError(f"{p}: connection {c.conn} ({c.topic}) has a message definition "
-                                 f"of {c.msgtype or 'no type'} that does not parse: {err}") from err
+                                 f"of {c.msgtype or 'no type'} that does not parse: {one_line(err)}") from err
     counts: dict[str, tuple[str, int]] = {}
     for c in scan.connections.values():
         counts.setdefault(c.topic, (ros2_name(c.msgtype), 0))

@@ -101,12 +101,13 @@ class _McapBackend:
 
 
 def lz4_frame(data: bytes) -> bytes:
-    """An lz4 frame as ``rosbag record --lz4`` (roslz4) writes it: independent 1 MiB blocks and a
-    content checksum, so damaged bytes fail to decode instead of decoding silently."""
+    """An lz4 frame as ``rosbag record --lz4`` (roslz4) writes it: independent blocks of at most
+    1 MiB, a content checksum (damaged bytes fail to decode instead of decoding silently), no
+    content size field (roslz4 rejects frames carrying one)."""
     import lz4.frame
 
-    return bytes(lz4.frame.compress(data, block_size=lz4.frame.BLOCKSIZE_MAX1MB,
-                                    content_checksum=True, compression_level=0))
+    return bytes(lz4.frame.compress(data, block_size=lz4.frame.BLOCKSIZE_MAX1MB, block_linked=False,
+                                    content_checksum=True, store_size=False, compression_level=0))
 
 
 class _Bag1Backend:
