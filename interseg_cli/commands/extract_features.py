@@ -74,10 +74,22 @@ def extract_features(
                 f"now {meta.config_hash} / {book.id}; use --force to recompute"
             )
         existing = read_rows(out)
-    done = {r["recording"] for r in existing}
+        old_prints = old.recordings
+    else:
+        old_prints = {}
+    from interseg_cli.io.fingerprint import recording_fingerprint
+
+    prints = {n: recording_fingerprint(n) for n in names}
+    in_table = {r["recording"] for r in existing}
+    # a recording is done when its rows are there and its content is what they were computed on
+    done = {n for n in in_table if n in prints and old_prints.get(n) == prints[n]}
+    changed = sorted(n for n in in_table & set(prints) if n not in done)
+    for n in changed:
+        typer.echo(f"{n}: content differs from when {out} was written: extracting it again", err=True)
+    existing = [r for r in existing if r["recording"] not in changed]
     todo = [n for n in names if n not in done]
-    if done & set(names):
-        typer.echo(f"resuming: {len(set(names) - set(todo))} recording(s) already in {out}", err=True)
+    if done:
+        typer.echo(f"resuming: {len(done)} recording(s) already in {out}", err=True)
     skipped: list[tuple[str, str]] = []
     new_rows: list[dict] = []
     with Progress(TextColumn("extract-features"), BarColumn(), MofNCompleteColumn(),
@@ -103,6 +115,9 @@ def extract_features(
         new_rows.extend(res.rows)
     if strict and skipped:
         raise FeatureError(f"{skipped[0][0]}: {skipped[0][1]} (--strict; {len(skipped)} skipped)")
+    kept = {r["recording"] for r in existing + new_rows}
+    meta = dataclasses.replace(meta, recordings={
+        n: prints.get(n, old_prints.get(n, "")) for n in sorted(kept)})
     table = rows_to_table(existing + new_rows, meta)
     with atomic_path(out, suffix=".parquet") as tmp:
         write_table(table, tmp)

@@ -8,7 +8,7 @@ give byte-identical Parquet.
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -26,6 +26,7 @@ META_LAYOUT = "interseg.feature_layout"
 META_CONFIG = "interseg.config"
 META_HASH = "interseg.config_hash"
 META_TEXTONS = "interseg.textons"
+META_RECORDINGS = "interseg.recordings"
 
 
 def schema(layout: FeatureLayout) -> pa.Schema:
@@ -56,9 +57,11 @@ class TableMeta:
     config: dict[str, Any]
     config_hash: str
     textons: dict[str, Any]
+    recordings: dict[str, str] = field(default_factory=dict)  # path -> content fingerprint
 
     def to_metadata(self) -> dict[bytes, bytes]:
         return {
+            META_RECORDINGS.encode(): json.dumps(self.recordings, sort_keys=True).encode(),
             META_VERSION.encode(): json.dumps(__version__).encode(),
             META_LAYOUT.encode(): self.layout.to_json().encode(),
             META_CONFIG.encode(): json.dumps(self.config, sort_keys=True, default=str).encode(),
@@ -103,6 +106,7 @@ def read_meta(path: str | Path) -> tuple[TableMeta, pa.Schema]:
             config=json.loads(md[META_CONFIG.encode()]),
             config_hash=json.loads(md[META_HASH.encode()]),
             textons=json.loads(md[META_TEXTONS.encode()]),
+            recordings=json.loads(md.get(META_RECORDINGS.encode(), b"{}")),
         )
     except (KeyError, ValueError) as err:
         raise FeatureError(f"{p}: Parquet file has no interseg feature metadata ({err})") from err

@@ -147,3 +147,32 @@ def test_cli_fit_textons(cli, recordings, tmp_path):
     assert fitted.k == 24
     _, meta = read_features(out)
     assert meta.textons["id"] == fitted.id != TextonCodebook.default().id
+
+
+def test_cli_resume_is_keyed_on_content_not_path(cli, tmp_path):
+    """A recording made again at the same path (other content) is extracted again: its old rows
+    go, the new ones come; an unchanged one is not touched."""
+    from interseg_cli.features.table import read_meta
+    from interseg_cli.io.fingerprint import recording_fingerprint
+
+    d = tmp_path / "recs"
+    d.mkdir()
+    same = str(write_spec(d / "same.json", seed=0, actions=2))
+    redo = str(write_spec(d / "redo.json", seed=1, actions=2))
+    out = tmp_path / "o.parquet"
+    assert cli(same, redo, "--out", out).exit_code == 0
+    before = read_features(out, expect=DEFAULT_LAYOUT)[0]
+    meta, _ = read_meta(out)
+    assert meta.recordings == {same: recording_fingerprint(same), redo: recording_fingerprint(redo)}
+    write_spec(d / "redo.json", seed=7, actions=1)  # re-recorded: one action now, another scene
+    r = cli(same, redo, "--out", out)
+    assert r.exit_code == 0, r.output
+    assert f"{redo}: content differs from when {out} was written" in r.output
+    assert "resuming: 1 recording(s)" in r.output and "1 new" in r.output
+    after = read_features(out, expect=DEFAULT_LAYOUT)[0]
+    recs = after.column("recording").to_pylist()
+    assert recs.count(redo) == 1 and recs.count(same) == 2
+    fresh = tmp_path / "fresh.parquet"
+    assert cli(same, redo, "--out", fresh).exit_code == 0
+    assert _sha(fresh) == _sha(out)  # the same table a first run on today's files writes
+    assert before.num_rows == 4
