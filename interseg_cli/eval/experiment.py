@@ -194,7 +194,10 @@ def run_jobs(jobs: Sequence[EpisodeJob], out: Path, *, n_jobs: int = 1,
         import multiprocessing as mp
         from concurrent.futures import ProcessPoolExecutor, as_completed
 
-        with ProcessPoolExecutor(max_workers=n_jobs, mp_context=mp.get_context("spawn")) as ex:
+        from interseg_cli.procs import pool_kwargs
+
+        with ProcessPoolExecutor(max_workers=n_jobs, mp_context=mp.get_context("spawn"),
+                                 **pool_kwargs()) as ex:  # type: ignore[arg-type]
             futs = {ex.submit(_run_and_save, job, str(out)): (i, job) for i, job in todo}
             for fut in as_completed(futs):
                 i, job = futs[fut]
@@ -216,20 +219,22 @@ def train_weights(out: Path, *, episodes: int, seed: int, objects: tuple[int, in
     cli = [sys.executable, "-m", "interseg_cli.cli"]
     train_seed = scene_seed(TRAIN_STREAM, seed, 0) % 1_000_000
 
+    from interseg_cli.procs import popen_kwargs
+
     def run(args: list[str]) -> None:
         log("$ interseg " + " ".join(args))
-        proc = subprocess.run(cli + args, capture_output=True, text=True)
+        proc = subprocess.run(cli + args, capture_output=True, text=True, **popen_kwargs())  # type: ignore[call-overload]
         if proc.returncode != 0:
             tail = (proc.stderr.strip().splitlines() or ["(no output)"])[-1]
             raise InterSegError(f"training step `interseg {args[0]}` failed: {tail}")
 
-    if not any(demos.glob("*.mcap")):
-        for policy, n in (("expert", episodes - episodes // 3), ("random", episodes // 3)):
-            if n > 0:
-                run(["drive-robot", "--policy", policy, "--episodes", str(n), "--seed",
-                     str(train_seed + (policy == "random")), "--objects", f"{objects[0]}-{objects[1]}",
-                     "--max-actions", str(max_actions), "--record-dir", str(demos / policy),
-                     "--no-bumblebee", "--no-motion-frames"])  # features need the settled views only
+    for policy, n in (("expert", episodes - episodes // 3), ("random", episodes // 3)):
+        # a resumed study reuses the demonstrations of a policy that has all of them
+        if n > 0 and len(list((demos / policy).glob("episode_*.mcap"))) < n:
+            run(["drive-robot", "--policy", policy, "--episodes", str(n), "--seed",
+                 str(train_seed + (policy == "random")), "--objects", f"{objects[0]}-{objects[1]}",
+                 "--max-actions", str(max_actions), "--record-dir", str(demos / policy),
+                 "--no-bumblebee", "--no-motion-frames"])  # features need the settled views only
     recs = sorted(str(p) for p in demos.glob("*/*.mcap"))
     run(["extract-features", *recs, "--out", str(train / "features.parquet"), "--jobs", "2"])
     run(["label", str(train / "features.parquet"), "--out", str(train / "labeled.parquet"),

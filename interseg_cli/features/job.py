@@ -254,7 +254,10 @@ def run_pool(
         import multiprocessing as mp
         from concurrent.futures import as_completed
 
-        with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn")) as ex:
+        from interseg_cli.procs import pool_kwargs
+
+        with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn"),
+                                 **pool_kwargs()) as ex:  # type: ignore[arg-type]
             futs = {ex.submit(extract_recording, p, settings): p for p in paths}
             try:
                 for fut in as_completed(futs):

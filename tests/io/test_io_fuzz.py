@@ -185,6 +185,7 @@ def test_damaged_files_give_clean_errors_or_undamaged_output(targets: dict[str, 
         pytest.skip(f"{name} is absent (run `make fixtures`)")
     flips, cuts = _counts(name, slow=False)
     out = run_cases(targets[name], tmp_path, flips, cuts, seed=NAMES.index(name))
+    print(name, dict(out))
     assert sum(out.values()) == flips + cuts
 
 
