@@ -22,8 +22,11 @@ T = TypeVar("T")
 def pipelines_dir() -> Path:
     """Where the shipped pipeline TOMLs are: ``$INTERSEG_PIPELINES``, else the source checkout's
     ``pipelines/`` (editable install), else the copy a wheel installs as data files under
-    ``<prefix>/share/interseg/pipelines``."""
+    ``<scheme data>/share/interseg/pipelines``: found through the installed distribution's file
+    list, so a ``pip install --user``, ``--prefix`` or ``--target`` install finds its own; then
+    the interpreter's and the user's prefixes."""
     import os
+    import site
     import sys
 
     env = os.environ.get("INTERSEG_PIPELINES")
@@ -32,11 +35,31 @@ def pipelines_dir() -> Path:
     checkout = Path(__file__).resolve().parent.parent / "pipelines"
     if (checkout / "default.toml").exists():
         return checkout
-    for prefix in (sys.prefix, sys.base_prefix):
-        installed = Path(prefix) / "share" / "interseg" / "pipelines"
-        if (installed / "default.toml").exists():
-            return installed
+    installed = _installed_pipelines()
+    if installed is not None:
+        return installed
+    for prefix in (sys.prefix, sys.base_prefix, site.getuserbase()):
+        candidate = Path(prefix) / "share" / "interseg" / "pipelines"
+        if (candidate / "default.toml").exists():
+            return candidate
     return checkout  # missing everywhere: load_toml names this path in its error
+
+
+def _installed_pipelines() -> Path | None:
+    """``share/interseg/pipelines`` of the installed ``interseg`` distribution (from its RECORD,
+    wherever the installer put the data files), or None."""
+    from importlib import metadata
+
+    try:
+        files = metadata.distribution("interseg").files or []
+    except metadata.PackageNotFoundError:
+        return None
+    for f in files:
+        if f.as_posix().endswith("share/interseg/pipelines/default.toml"):
+            path = Path(str(f.locate())).resolve()
+            if path.exists():
+                return path.parent
+    return None
 
 
 PIPELINES_DIR = pipelines_dir()
