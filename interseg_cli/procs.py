@@ -29,12 +29,6 @@ def die_with_parent(parent_pid: int | None = None) -> None:
         os._exit(1)  # the parent died before the request was made
 
 
-def pool_kwargs() -> dict[str, object]:
-    """``initializer`` / ``initargs`` for a ProcessPoolExecutor whose workers die with this
-    process."""
-    return {"initializer": die_with_parent, "initargs": (os.getpid(),)}
-
-
 def popen_kwargs() -> dict[str, object]:
     """``preexec_fn`` for subprocess.run / Popen: the child dies with this process."""
     if not sys.platform.startswith("linux"):

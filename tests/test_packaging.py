@@ -28,7 +28,8 @@ def _lookup(python: str, env: dict[str, str], cwd: Path) -> list[str]:
             "print(c.__file__); print(c.pipelines_dir()); print(c.load_toml().get('profile')); "
             "print(p.load_profile().name)")
     env = {k: v for k, v in env.items() if k != "INTERSEG_PIPELINES"}
-    res = subprocess.run([python, "-c", code], env=env, cwd=cwd, capture_output=True, text=True)
+    res = subprocess.run([python, "-c", code], env=env, cwd=cwd, capture_output=True, text=True,
+                         check=False)
     assert res.returncode == 0, res.stderr
     return res.stdout.split()
 

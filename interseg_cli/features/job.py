@@ -252,12 +252,13 @@ def run_pool(
                 on_done(results[p])
     else:
         import multiprocessing as mp
+        import os
         from concurrent.futures import as_completed
 
-        from interseg_cli.procs import pool_kwargs
+        from interseg_cli.procs import die_with_parent
 
         with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn"),
-                                 **pool_kwargs()) as ex:  # type: ignore[arg-type]
+                                 initializer=die_with_parent, initargs=(os.getpid(),)) as ex:
             futs = {ex.submit(extract_recording, p, settings): p for p in paths}
             try:
                 for fut in as_completed(futs):

@@ -17,7 +17,7 @@ from interseg_cli.errors import RecordingError
 EDGE = 1 << 20
 
 
-def _file_part(h: "hashlib._Hash", path: Path) -> None:
+def _file_part(h: hashlib._Hash, path: Path) -> None:
     size = path.stat().st_size
     h.update(f"{path.name}\0{size}\0".encode())
     with path.open("rb") as fh:

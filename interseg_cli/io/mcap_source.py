@@ -17,7 +17,12 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
-from rosbags.typesys import Stores, get_types_from_idl, get_types_from_msg, get_typestore
+from rosbags.typesys import (
+    Stores,
+    get_types_from_idl,
+    get_types_from_msg,
+    get_typestore,
+)
 
 from interseg_cli.errors import RecordingError
 from interseg_cli.io.typestore import ros2_name, ros2_store
@@ -224,7 +229,11 @@ class McapSource:
     def _damaged_chunk(self, err: Exception) -> str:
         """Which chunk of the index ``err`` came from: the first one that fails to read."""
         from mcap.records import Chunk
-        from mcap.stream_reader import CRCValidationError, ReadDataStream, get_chunk_data_stream
+        from mcap.stream_reader import (
+            CRCValidationError,
+            ReadDataStream,
+            get_chunk_data_stream,
+        )
 
         with self.path.open("rb") as fh:
             for ci in self._chunk_indexes:
@@ -237,7 +246,7 @@ class McapSource:
                 except CRCValidationError as bad:
                     return (f"{place} fails its CRC check (expected {bad.expected:08x}, computed "
                             f"{bad.actual:08x}); --no-verify reads it anyway")
-                except Exception as bad:
+                except Exception as bad:  # noqa: BLE001 - any failure to read it is the damage
                     return f"{place} does not decode: {_why(bad)}"
         return f"a chunk does not read: {_why(err)}"
 
@@ -252,7 +261,7 @@ class McapSource:
             return
         from mcap.records import Message
 
-        records = (r for r in self._stream() if isinstance(r, Message) and r.channel_id in deser
+        records: Iterator[Any] = (r for r in self._stream() if isinstance(r, Message) and r.channel_id in deser
                    and (wanted is None or topic_of[r.channel_id] in wanted))
         if not self._sorted:
             records = iter(sorted(records, key=lambda r: r.log_time))

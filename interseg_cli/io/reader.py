@@ -26,11 +26,16 @@ from pathlib import Path
 
 import numpy as np
 
-from interseg_cli.errors import DecodeError, InterSegError, RecordingError, TruncatedRecordingError
+from interseg_cli.errors import (
+    DecodeError,
+    InterSegError,
+    RecordingError,
+    TruncatedRecordingError,
+)
 from interseg_cli.io import bag1
 from interseg_cli.io.decode import decode
-from interseg_cli.io.typestore import ros2_name, ros2_store
 from interseg_cli.io.types import Message
+from interseg_cli.io.typestore import ros2_name, ros2_store
 
 FORMATS: tuple[str, ...] = ("ros1", "ros2-sqlite3", "ros2-mcap", "mcap")
 MCAP_MAGIC = b"\x89MCAP0\r\n"
@@ -147,7 +152,7 @@ def _truncated(path: Path, readable: int, recover: bool) -> None:
 
 # -- rosbags: ROS1 bags and ROS2 directories ---------------------------------------------------
 
-def _anyreader(p: Path):  # noqa: ANN202
+def _anyreader(p: Path):
     from rosbags.highlevel import AnyReader
 
     return AnyReader([p], default_typestore=ros2_store())

@@ -28,7 +28,6 @@ from interseg_cli.errors import RecordingError
 from interseg_cli.io import encode
 from interseg_cli.io.geometry import unproject_depth
 from interseg_cli.io.profile import TopicProfile, load_profile
-from interseg_cli.io.typestore import ros1_name, store_for
 from interseg_cli.io.types import (
     ActionEvent,
     CameraInfo,
@@ -38,7 +37,7 @@ from interseg_cli.io.types import (
     PointCloud,
     Transform,
 )
-
+from interseg_cli.io.typestore import ros1_name, store_for
 
 PROCESS_START = time.time()
 """Temp files older than this were left by earlier runs (this module was not loaded yet)."""
@@ -51,7 +50,14 @@ INFINITE = {"sec": 2147483647, "nsec": 4294967295}  # rmw's "infinite" duration 
 def offered_qos_yaml(latched: bool) -> str:
     """The ``offered_qos_profiles`` YAML ``ros2 bag record`` (Humble) stores per topic: one
     reliable publisher, transient local for a latched topic (``/tf_static``), else volatile."""
-    from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
+    from rosbags.interfaces import (
+        Qos,
+        QosDurability,
+        QosHistory,
+        QosLiveliness,
+        QosReliability,
+        QosTime,
+    )
     from rosbags.rosbag2.metadata import dump_qos_v8
 
     forever = QosTime(INFINITE["sec"], INFINITE["nsec"])

@@ -193,10 +193,10 @@ def run_jobs(jobs: Sequence[EpisodeJob], out: Path, *, n_jobs: int = 1,
         import multiprocessing as mp
         from concurrent.futures import ProcessPoolExecutor, as_completed
 
-        from interseg_cli.procs import pool_kwargs
+        from interseg_cli.procs import die_with_parent
 
         with ProcessPoolExecutor(max_workers=n_jobs, mp_context=mp.get_context("spawn"),
-                                 **pool_kwargs()) as ex:  # type: ignore[arg-type]
+                                 initializer=die_with_parent, initargs=(os.getpid(),)) as ex:
             futs = {ex.submit(_run_and_save, job, str(out)): (i, job) for i, job in todo}
             for fut in as_completed(futs):
                 i, job = futs[fut]

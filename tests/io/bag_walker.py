@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import bz2
 import struct
-from pathlib import Path
 
 
 def _fields(header: bytes) -> dict[str, bytes]:

@@ -4,6 +4,7 @@ non-decreasing log times, temp files of killed runs."""
 
 from __future__ import annotations
 
+import itertools
 import os
 import time
 from pathlib import Path
@@ -126,7 +127,7 @@ def test_log_times_never_decrease_and_stamps_stay_in_the_header(tmp_path: Path, 
             idx = sorted(make_reader(fh).get_summary().chunk_indexes,  # type: ignore[union-attr]
                          key=lambda c: c.chunk_start_offset)
         assert len(idx) > 2
-        for a, b in zip(idx, idx[1:]):
+        for a, b in itertools.pairwise(idx):
             assert a.message_end_time <= b.message_start_time
     else:
         from rosbags.rosbag1 import Reader
@@ -134,7 +135,7 @@ def test_log_times_never_decrease_and_stamps_stay_in_the_header(tmp_path: Path, 
         with Reader(path) as r:
             infos = sorted(r.chunk_infos, key=lambda c: c.pos)
         assert len(infos) > 2
-        for a, b in zip(infos, infos[1:]):  # rosbags' end_time is one past the last message
+        for a, b in itertools.pairwise(infos):  # rosbags' end_time is one past the last message
             assert a.end_time - 1 <= b.start_time
 
 
