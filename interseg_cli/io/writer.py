@@ -79,7 +79,8 @@ class _McapBackend:
         kind = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
         if compression not in kind:
             raise RecordingError(f"{path}: unknown mcap compression {compression!r} (zstd, lz4, none)")
-        self._w = Writer(self._fh, compression=kind[compression], chunk_size=4 * 1024 * 1024)
+        self._w = Writer(self._fh, compression=kind[compression], chunk_size=4 * 1024 * 1024,
+                         enable_data_crcs=True)  # the DataEnd CRC inspect --check verifies
         self._w.start(profile="ros2", library="interseg")
         self._schemas: dict[str, int] = {}
         self._channels: dict[str, int] = {}

@@ -239,3 +239,44 @@ def test_flipped_payload_byte_in_an_lz4_chunk_is_named(targets: dict[str, Target
     bad.write_bytes(bytes(data))
     with pytest.raises(RecordingError, match=rf"^{bad}: damaged: offset \d+: lz4 data does not decode"):
         read_all(bad)
+
+
+def test_unparsable_definition_in_an_unindexed_bag_is_a_clean_error(tmp_path: Path) -> None:
+    rng = np.random.default_rng(0)
+    path = tmp_path / "u.bag"
+    with RecordingWriter(path) as w:
+        w.write_observation(observation(rng, 100_000_000))
+    data = bytearray(path.read_bytes())
+    at = data.find(b"uint32 height", data.find(b"message_definition="))
+    data[at : at + 6] = b"uint3$"  # a type name no parser accepts
+    at = data.find(b"index_pos=") + len(b"index_pos=")
+    data[at : at + 8] = bytes(8)  # as a recorder that crashed leaves it: no index
+    bad = tmp_path / "bad.bag"
+    bad.write_bytes(bytes(data))
+    with pytest.raises(RecordingError, match=rf"^{bad}: connection 0 \(/camera/rgb/image_raw\) has a "
+                                             r"message definition of sensor_msgs/Image that does not parse"):
+        open_recording(bad, recover=True)
+
+
+def test_inspect_check_verifies_the_data_section_crc(targets: dict[str, Target], tmp_path: Path) -> None:
+    """A flip in a MessageIndex record (covered by no chunk CRC, unused when reading): messages
+    read back identical, but `inspect --check` finds the data-section CRC wrong."""
+    from mcap.reader import make_reader
+    from typer.testing import CliRunner
+
+    from interseg_cli.cli import app
+
+    t = targets["ours.mcap"]
+    with t.path.open("rb") as fh:
+        ci = make_reader(fh).get_summary().chunk_indexes[0]  # type: ignore[union-attr]
+    data = bytearray(t.path.read_bytes())
+    first_index = min(ci.message_index_offsets.values())
+    data[first_index + 1 + 8 + 2 + 4 + 3] ^= 0x01  # inside its first (log time, offset) entry
+    bad = tmp_path / "bad.mcap"
+    bad.write_bytes(bytes(data))
+    assert read_all(bad) == read_all(t.path)
+    res = CliRunner().invoke(app, ["inspect", str(bad), "--check", "--json"])
+    assert res.exit_code == 2
+    assert res.stderr.startswith(f"error: {bad}: damaged: the data section fails its CRC check")
+    assert CliRunner().invoke(app, ["inspect", str(bad), "--check", "--no-verify", "--json"]).exit_code == 0
+    assert CliRunner().invoke(app, ["inspect", str(t.path), "--check", "--json"]).exit_code == 0
