@@ -25,6 +25,7 @@ from rosbags.typesys import (
 )
 
 from interseg_cli.errors import RecordingError
+from interseg_cli.io.libraries import mcap_errors, rosbags_errors
 from interseg_cli.io.typestore import ros2_name, ros2_store
 
 MAGIC = b"\x89MCAP0\r\n"
@@ -81,7 +82,7 @@ class McapSource:
         try:
             with self.path.open("rb") as fh:
                 return make_reader(fh).get_summary()
-        except Exception as err:  # mcap raises McapError, EndOfFile, struct errors...
+        except mcap_errors() as err:
             raise RecordingError(f"{self.path}: not a valid mcap file: {_why(err)}") from err
 
     def _check_summary_crc(self) -> None:
@@ -131,7 +132,7 @@ class McapSource:
                     raise RecordingError(f"{self.path}: damaged: {_crc_place(err, before)} fails its "
                                          f"CRC check (expected {err.expected:08x}, computed "
                                          f"{err.actual:08x}); --no-verify reads it anyway") from err
-                except Exception as err:  # bad opcode, bad compression, garbage lengths
+                except mcap_errors() as err:  # bad opcode, bad compression, garbage lengths
                     raise RecordingError(f"{self.path}: damaged: the record after offset {before} "
                                          f"does not parse: {_why(err)}") from err
                 yield rec
@@ -186,14 +187,18 @@ class McapSource:
                     types.update(get_types_from_idl(text))
                 else:
                     fallback = True
-            except Exception as err:
+            except rosbags_errors() as err:
                 raise RecordingError(f"{self.path}: schema {sch.name!r} ({sch.encoding}) does not "
                                      f"parse: {_why(err)}") from err
         if not self._schemas or fallback:
             base = dict(ros2_store().fielddefs)
             base.update(types)
             types = base
-        ts.register(types)
+        try:
+            ts.register(types)
+        except rosbags_errors() as err:  # a schema naming types no schema defines
+            raise RecordingError(f"{self.path}: its schemas do not form a type system: "
+                                 f"{_why(err)}") from err
         return ts
 
     def _deserializer(self, channel: Any) -> tuple[str, Any]:
@@ -222,7 +227,7 @@ class McapSource:
                     _, ch, msg = next(it)
                 except StopIteration:
                     return
-                except Exception as err:  # CRCValidationError, zstd/lz4 errors, EndOfFile...
+                except mcap_errors() as err:  # CRCValidationError, zstd/lz4 errors, EndOfFile
                     raise RecordingError(f"{self.path}: damaged: {self._damaged_chunk(err)}") from err
                 yield ch, msg
 
@@ -246,7 +251,7 @@ class McapSource:
                 except CRCValidationError as bad:
                     return (f"{place} fails its CRC check (expected {bad.expected:08x}, computed "
                             f"{bad.actual:08x}); --no-verify reads it anyway")
-                except Exception as bad:  # noqa: BLE001 - any failure to read it is the damage
+                except mcap_errors() as bad:
                     return f"{place} does not decode: {_why(bad)}"
         return f"a chunk does not read: {_why(err)}"
 

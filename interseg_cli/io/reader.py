@@ -34,6 +34,7 @@ from interseg_cli.errors import (
 )
 from interseg_cli.io import bag1
 from interseg_cli.io.decode import decode
+from interseg_cli.io.libraries import mcap_errors, rosbags_errors
 from interseg_cli.io.types import Message
 from interseg_cli.io.typestore import ros2_name, ros2_store
 
@@ -99,7 +100,7 @@ class Recording:
                 return
             except InterSegError:
                 raise
-            except Exception as err:  # rosbags SerdeError, struct.error, IndexError on bad bytes
+            except (*rosbags_errors(), *mcap_errors()) as err:  # SerdeError, struct.error...
                 raise DecodeError(f"{self.path}: a message does not deserialise: {one_line(err)}") from err
             yield item
 
@@ -165,7 +166,7 @@ def _anyreader_recording(p: Path, fmt: str) -> Recording:
                       for name, info in r.topics.items()}
             # rosbags' end_time is one past the last message (ROS1 and ROS2 alike)
             start, end = (r.start_time, r.end_time - 1) if r.message_count else (0, 0)
-    except Exception as err:  # rosbags raises a variety of errors on bad input
+    except rosbags_errors() as err:
         raise RecordingError(f"{p}: cannot read {fmt} recording: {one_line(err)}") from err
 
     def iterate(wanted: set[str] | None) -> Iterator[RawMessage]:
@@ -179,7 +180,7 @@ def _anyreader_recording(p: Path, fmt: str) -> Recording:
                     conn, stamp, raw = next(it)
                 except StopIteration:
                     return
-                except Exception as err:  # lz4/bz2 checksum errors, rosbags ReaderError
+                except rosbags_errors() as err:  # lz4/bz2 checksum errors, ReaderError
                     raise RecordingError(f"{p}: damaged: {_where_damaged(p, fmt, err)}") from err
                 yield conn.topic, ros2_name(conn.msgtype), stamp, r.deserialize(raw, conn.msgtype)
 
@@ -261,7 +262,7 @@ def _scanned_bag1(p: Path, scan: bag1.ScanResult) -> Recording:
     for c in scan.connections.values():
         try:
             ts.register(get_types_from_msg(c.msgdef, ros2_name(c.msgtype)))
-        except Exception as err:  # rosbags TypesysError on a definition it cannot parse
+        except rosbags_errors() as err:  # TypesysError on a definition it cannot parse
             raise RecordingError(f"{p}: connection {c.conn} ({c.topic}) has a message definition "
                                  f"of {c.msgtype or 'no type'} that does not parse: {one_line(err)}") from err
     counts: dict[str, tuple[str, int]] = {}
