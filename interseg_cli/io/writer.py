@@ -72,7 +72,8 @@ class _McapBackend:
 
     ros_version = 2
 
-    def __init__(self, path: Path, compression: str, latched: frozenset[str] = frozenset()) -> None:
+    def __init__(self, path: Path, compression: str, latched: frozenset[str] = frozenset(),
+                 metadata: dict[str, str] | None = None) -> None:
         from mcap.writer import CompressionType, Writer
 
         self._fh = path.open("wb")
@@ -82,6 +83,8 @@ class _McapBackend:
         self._w = Writer(self._fh, compression=kind[compression], chunk_size=4 * 1024 * 1024,
                          enable_data_crcs=True)  # the DataEnd CRC inspect --check verifies
         self._w.start(profile="ros2", library="interseg")
+        if metadata:
+            self._w.add_metadata("interseg", {str(k): str(v) for k, v in metadata.items()})
         self._schemas: dict[str, int] = {}
         self._channels: dict[str, int] = {}
         self._latched = latched
@@ -122,7 +125,8 @@ class _Bag1Backend:
 
     ros_version = 1
 
-    def __init__(self, path: Path, compression: str, latched: frozenset[str] = frozenset()) -> None:
+    def __init__(self, path: Path, compression: str, latched: frozenset[str] = frozenset(),
+                 metadata: dict[str, str] | None = None) -> None:
         from rosbags.rosbag1 import Writer
 
         self._w = Writer(path)
@@ -158,10 +162,12 @@ class RecordingWriter:
 
     ``compression``: for .mcap "zstd" (default), "lz4" or "none"; for .bag "none" (default, like
     ``rosbag record``), "bz2" or "lz4". Log times never decrease (see the module docstring).
+    ``metadata``: string pairs written as the .mcap's ``interseg`` metadata record (the run's
+    pipeline config and its hash); ROS1 bags have no metadata record and do not keep them.
     """
 
     def __init__(self, path: str | Path, *, profile: TopicProfile | None = None,
-                 compression: str | None = None) -> None:
+                 compression: str | None = None, metadata: dict[str, str] | None = None) -> None:
         self.path = Path(path)
         self.profile = profile or load_profile()
         suffix = self.path.suffix
@@ -174,7 +180,7 @@ class RecordingWriter:
         backend = _McapBackend if suffix == ".mcap" else _Bag1Backend
         kind = compression or ("zstd" if suffix == ".mcap" else "none")
         latched = frozenset(self.profile.candidates.get("tf_static", ()))
-        self._backend: _McapBackend | _Bag1Backend = backend(self._tmp, kind, latched)
+        self._backend: _McapBackend | _Bag1Backend = backend(self._tmp, kind, latched, metadata)
         self._ts = store_for(self._backend.ros_version)
         self._closed = False
         self._clock = 0  # log time of the latest message written
