@@ -8,7 +8,13 @@ from typing import Annotated, Optional
 import typer
 
 from interseg_cli.atomic import atomic_path
-from interseg_cli.commands._common import ConfigOption, SetOption, pipeline_config, user_errors
+from interseg_cli.commands._common import (
+    ConfigOption,
+    SetOption,
+    pipeline_config,
+    print_warnings,
+    user_errors,
+)
 
 
 def register(app: typer.Typer) -> None:
@@ -100,8 +106,7 @@ def extract_features(
 
         results = run_pool(todo, settings, jobs, on_done)
     for res in results:
-        for w in res.warnings:
-            typer.echo(f"warning: {w}", err=True)
+        print_warnings(res.warnings)
         if res.skipped is not None:
             skipped.append((res.recording, res.skipped))
             typer.echo(f"skipped {res.recording}: {res.skipped}", err=True)
