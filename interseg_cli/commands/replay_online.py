@@ -52,7 +52,7 @@ def replay_cmd(
     no_verify: Annotated[bool, typer.Option("--no-verify", help="Do not check the recording's CRCs (MCAP chunks and summary).")] = False,
 ) -> None:
     """Replay a recorded episode through the online loop and report its decisions."""
-    from interseg_cli.errors import RecordingError
+    from interseg_cli.io.errors import RecordingError
     from interseg_cli.jobs.replay import replay_online
     from interseg_cli.online.report import write_report
 

@@ -24,6 +24,9 @@ from typing import BinaryIO
 
 import numpy as np
 
+from interseg_cli.io import library_errors
+from interseg_cli.io.errors import RecordingError
+
 MAGIC = b"#ROSBAG V2.0\n"
 OP_MSG, OP_BAG_HEADER, OP_INDEX, OP_CHUNK, OP_CHUNK_INFO, OP_CONNECTION = 2, 3, 4, 5, 6, 7
 MAX_HEADER = 1 << 20
@@ -32,8 +35,9 @@ OUTSIDE = -1
 """Chunk id of a message stored outside any chunk (ROS1 bag format 1.2 style)."""
 
 
-class BagDamage(Exception):
-    """The bytes of a bag do not form the records they claim to (message names the offset)."""
+class BagDamage(RecordingError):
+    """The bytes of a bag do not form the records they claim to (the message names the offset;
+    the reader adds the file)."""
 
 
 @dataclass
@@ -175,7 +179,7 @@ def decompress(kind: str, data: bytes, whole: bool) -> bytes:
             if whole:
                 return bytes(lz4.frame.decompress(data))
             return bytes(lz4.frame.LZ4FrameDecompressor().decompress(data))
-    except (OSError, RuntimeError, ValueError, EOFError) as err:  # bz2 / lz4 codec errors
+    except library_errors.DECOMPRESSION as err:
         raise BagDamage(f"{kind} data does not decode ({err})") from err
     raise BagDamage(f"unknown chunk compression {kind!r}")
 

@@ -12,7 +12,7 @@ from __future__ import annotations
 import hashlib
 from pathlib import Path
 
-from interseg_cli.errors import RecordingError
+from interseg_cli.io.errors import RecordingError
 
 EDGE = 1 << 20
 

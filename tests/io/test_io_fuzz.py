@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 from io_fakes import observation
 
-from interseg_cli.errors import RecordingError, TruncatedRecordingError
+from interseg_cli.io.errors import RecordingError, TruncatedRecordingError
 from interseg_cli.io.reader import open_recording
 from interseg_cli.io.writer import RecordingWriter
 
