@@ -24,8 +24,8 @@ from types import TracebackType
 
 import numpy as np
 
-from interseg_cli.io.errors import RecordingError
 from interseg_cli.io import encode
+from interseg_cli.io.errors import RecordingError
 from interseg_cli.io.geometry import unproject_depth
 from interseg_cli.io.profile import TopicProfile, load_profile
 from interseg_cli.io.types import (
