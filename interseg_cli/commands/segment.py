@@ -18,7 +18,8 @@ from interseg_cli.io.errors import RecordingError
 from interseg_cli.jobs.pipeline import PipelineConfig
 
 
-def _load_observation(path: Path, frame: int, pipeline: PipelineConfig) -> Any:
+def _load_observation(path: Path, frame: int, pipeline: PipelineConfig, recover: bool = False,
+                      verify: bool = True) -> Any:
     from interseg_cli.perception.realrgbd import load_rgbd_folder
 
     if not path.exists():
@@ -30,7 +31,8 @@ def _load_observation(path: Path, frame: int, pipeline: PipelineConfig) -> Any:
     from interseg_cli.io.episode import load_episode
     from interseg_cli.io.profile import load_profile
 
-    episode = load_episode(path, profile=load_profile(pipeline.profile), sync=pipeline.sync)
+    episode = load_episode(path, profile=load_profile(pipeline.profile), sync=pipeline.sync,
+                           recover=recover, verify=verify)
     n = len(episode.observations)
     if n == 0:
         raise RecordingError(f"{path}: the recording holds no synchronised RGB-D observation")
@@ -68,7 +70,9 @@ def register(app: typer.Typer) -> None:
         as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
         rrd: Annotated[Optional[Path], typer.Option("--rrd", help="Also write a Rerun .rrd log.")] = None,
         config: ConfigOption = None,
-    sets: SetOption = None,
+        sets: SetOption = None,
+        recover: Annotated[bool, typer.Option("--recover", help="Read what is readable of a truncated recording.")] = False,
+        no_verify: Annotated[bool, typer.Option("--no-verify", help="Do not check the recording's CRCs (MCAP chunks and summary).")] = False,
     ) -> None:
         """Static perception of one view: plane, clusters, superpixels, scene graphs, objects."""
         from interseg_cli.perception.pipeline import perceive
@@ -77,7 +81,7 @@ def register(app: typer.Typer) -> None:
         cfg = pipe.perception
         if rrd is not None and rrd.suffix != ".rrd":
             raise InterSegError(f"--rrd {rrd}: the file name must end in .rrd")
-        obs = _load_observation(path, frame, pipe)
+        obs = _load_observation(path, frame, pipe, recover=recover, verify=not no_verify)
         scene = perceive(obs, cfg)
         info = summary(scene, str(path), frame)
         if rrd is not None:
