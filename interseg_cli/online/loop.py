@@ -19,11 +19,21 @@ from typing import Any, Protocol
 import numpy as np
 
 from interseg_cli.io.types import PRIMITIVES, ActionEvent, Observation
-from interseg_cli.online.candidates import Candidate, primitive_marginals, queue_locations
+from interseg_cli.online.candidates import (
+    Candidate,
+    primitive_marginals,
+    queue_locations,
+)
 from interseg_cli.online.choosers import Chooser
 from interseg_cli.online.config import ActionSpace, OnlineConfig
-from interseg_cli.online.estimator import (Estimator, StepData, augmented, cosine,
-                                           expected_label_direction, label_direction)
+from interseg_cli.online.estimator import (
+    Estimator,
+    StepData,
+    augmented,
+    cosine,
+    expected_label_direction,
+    label_direction,
+)
 from interseg_cli.online.progress import progress_readings
 from interseg_cli.online.queue import GraphQueue, QueueEntry
 from interseg_cli.online.reward import Reward, expected_reward, observed_reward
@@ -325,14 +335,14 @@ class OnlineLoop:
     def _executed_candidate(self, decision: Decision, executed: int) -> int:
         """Index of the executed candidate: the chosen one, or (replay of another choice) the
         candidate of the executed primitive nearest the chosen target; -1 when none."""
-        assert decision.candidates is not None
+        cands = decision.candidates
+        assert cands is not None
         if executed == decision.action:
             return decision.chosen
-        same = [i for i, c in enumerate(decision.candidates) if c.action == executed]
+        same = [i for i, c in enumerate(cands) if c.action == executed]
         if not same:
             return -1
-        return min(same, key=lambda i: float(np.linalg.norm(decision.candidates[i].target
-                                                            - decision.target)))
+        return min(same, key=lambda i: float(np.linalg.norm(cands[i].target - decision.target)))
 
     def _policy_inputs(self, decision: Decision, executed: int
                        ) -> tuple[np.ndarray, np.ndarray, int, np.ndarray | None] | None:

@@ -103,8 +103,8 @@ class Session:
         """The session written by :meth:`save` (its weights, offline weights, estimator state,
         episodes and trajectory)."""
         from interseg_cli.learning.errors import LearningError
-        from interseg_cli.online.errors import OnlineError
         from interseg_cli.learning.weights import load_weights
+        from interseg_cli.online.errors import OnlineError
 
         weights = load_weights(path, layout=layout)
         doc = json.loads(Path(path).read_text())

@@ -4,11 +4,18 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from interseg_cli.online.estimator import (Estimator, RunningMean, StepData, cosine, get_theta,
-                                           label_direction, score_function, with_theta)
-
 from online_fakes import FakeWeights
+
+from interseg_cli.online.estimator import (
+    Estimator,
+    RunningMean,
+    StepData,
+    cosine,
+    get_theta,
+    label_direction,
+    score_function,
+    with_theta,
+)
 
 A, D = 5, 3
 

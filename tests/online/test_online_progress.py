@@ -4,10 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from online_fakes import make_world, pile_graph
 
 from interseg_cli.online.progress import READINGS, progress_readings, relative_motion
-
-from online_fakes import make_world, pile_graph
 
 
 def chain() -> object:

@@ -6,15 +6,14 @@ import json
 
 import numpy as np
 import pytest
+from online_fakes import FakeBackend, FakeRobot, make_world
 
 from interseg_cli.io.types import PRIMITIVES
-from interseg_cli.learning.weights import Weights, load_weights
-from interseg_cli.online.config import Estimator, OnlineConfig
 from interseg_cli.jobs.drive import drive_online
 from interseg_cli.jobs.pipeline import PipelineConfig
+from interseg_cli.learning.weights import Weights, load_weights
+from interseg_cli.online.config import Estimator, OnlineConfig
 from interseg_cli.online.session import Session
-
-from online_fakes import FakeBackend, FakeRobot, make_world
 
 D = 6
 
