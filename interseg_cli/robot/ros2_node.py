@@ -1,0 +1,299 @@
+"""A ROS 2 node over Zenoh as ``rmw_zenoh_cpp`` makes one, without ROS installed.
+
+:class:`ZenohNode` is one Zenoh session (one ROS 2 context) holding one node: it announces the
+node, each publisher and each subscription with rmw_zenoh's liveliness tokens, publishes CDR
+payloads on rmw_zenoh's key expressions with its attachment (sequence number, source timestamp,
+GID), and decodes what it receives (see :mod:`interseg_cli.robot.zenoh_keys`). Transient-local
+topics (``/tf_static``) use Zenoh's advanced publisher cache / history query, as rmw_zenoh does.
+
+The session is a Zenoh *peer* connecting to a router (``rmw_zenohd`` on a robot, or
+:func:`open_router` in tests), with multicast scouting off, like rmw_zenoh's default session.
+Requires the optional extra ``interseg[ros2]`` (``eclipse-zenoh``, ``xxhash``).
+"""
+
+from __future__ import annotations
+
+import json
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from interseg_cli import config as _config
+from interseg_cli.errors import ConfigError, RobotError
+from interseg_cli.robot import zenoh_keys as zk
+
+DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
+
+
+@dataclass(frozen=True)
+class Ros2Config:
+    """``[ros2]`` of the pipeline TOML: how interseg joins a ROS 2 system over Zenoh.
+
+    connect: Zenoh router endpoint (``rmw_zenohd`` listens on ``tcp/[::]:7447``).
+    domain: ROS_DOMAIN_ID. namespace: node namespace (relative topic names join it).
+    node_name: our node's name. connect_timeout_s: how long to try to reach the router.
+    observe_timeout_s: a required topic silent this long is an error.
+    result_timeout_s: a PrimitiveResult not received this long after its request ends the episode
+      (``stopped_because: robot_timeout``).
+    settle_timeout_s: after the result, how long to wait for the settled view (first frame
+      stamped at or after the result's end_stamp).
+    optional_wait_ms: how long a view waits for per-frame optional streams (ground truth) once its
+      colour, depth and camera info are in.
+    request_topic / result_topic: the executor node's PrimitiveRequest / PrimitiveResult topics.
+    push_distance: how far the robot's pushes move (metres), written into ActionEvents.
+    """
+
+    connect: str = DEFAULT_ENDPOINT
+    domain: int = 0
+    namespace: str = ""
+    node_name: str = "interseg"
+    connect_timeout_s: float = 3.0
+    observe_timeout_s: float = 10.0
+    result_timeout_s: float = 120.0
+    settle_timeout_s: float = 10.0
+    optional_wait_ms: float = 250.0
+    request_topic: str = "/interseg/primitive_request"
+    result_topic: str = "/interseg/primitive_result"
+    push_distance: float = 0.08
+
+    def __post_init__(self) -> None:
+        if not 0 <= self.domain <= 232:
+            raise ConfigError(f"config key 'ros2.domain': ROS_DOMAIN_ID must be in 0..232, got {self.domain}")
+        for key in ("connect_timeout_s", "observe_timeout_s", "result_timeout_s", "settle_timeout_s"):
+            if not getattr(self, key) > 0:
+                raise ConfigError(f"config key 'ros2.{key}': must be > 0, got {getattr(self, key)}")
+        if self.optional_wait_ms < 0:
+            raise ConfigError(f"config key 'ros2.optional_wait_ms': must be >= 0, got {self.optional_wait_ms}")
+        if "/" not in self.connect:
+            raise ConfigError(f"config key 'ros2.connect': {self.connect!r} is not a Zenoh endpoint "
+                              "like tcp/HOST:7447")
+        if not self.node_name or "/" in self.node_name:
+            raise ConfigError(f"config key 'ros2.node_name': {self.node_name!r} is not a node name")
+
+
+def load_ros2_config(path: str | Path | None = None) -> Ros2Config:
+    """The ``[ros2]`` table of a pipeline TOML (defaults when absent)."""
+    return _config.section(Ros2Config, "ros2", path)
+
+
+def _zenoh() -> Any:
+    try:
+        import zenoh
+    except ImportError as err:
+        raise RobotError("--robot ros2 needs the optional extra: pip install 'interseg[ros2]' "
+                         f"(eclipse-zenoh): {err}") from err
+    return zenoh
+
+
+def session_config(mode: str, *, connect: str | None = None, listen: str | None = None,
+                   connect_timeout_s: float = 3.0) -> Any:
+    """A zenoh.Config: ``mode`` peer (connecting to ``connect``; fails when it is unreachable
+    after ``connect_timeout_s``) or router (listening on ``listen``); multicast scouting off."""
+    zenoh = _zenoh()
+    c = zenoh.Config()
+    c.insert_json5("mode", json.dumps(mode))
+    c.insert_json5("scouting/multicast/enabled", "false")
+    c.insert_json5("connect/endpoints", json.dumps([connect] if connect else []))
+    c.insert_json5("listen/endpoints", json.dumps([listen] if listen else []))
+    c.insert_json5("timestamping/enabled", "true")  # advanced publishers (transient local) need it
+    if mode == "peer":
+        c.insert_json5("connect/timeout_ms", str(int(connect_timeout_s * 1000)))
+        c.insert_json5("connect/exit_on_failure", "true")
+    return c
+
+
+def open_router(listen: str) -> Any:
+    """A Zenoh router session listening on ``listen`` (stands in for ``rmw_zenohd``)."""
+    zenoh = _zenoh()
+    try:
+        return zenoh.open(session_config("router", listen=listen))
+    except zenoh.ZError as err:
+        raise RobotError(f"cannot start a Zenoh router on {listen}: {err}") from err
+
+
+class Publisher:
+    """One ROS 2 publisher: CDR payload + rmw_zenoh attachment on the topic's key expression."""
+
+    def __init__(self, node: ZenohNode, topic: str, msgtype: str, qos: zk.Qos, entity_id: int) -> None:
+        zenoh = _zenoh()
+        self.topic = topic
+        self.msgtype = msgtype
+        self.keyexpr = zk.topic_keyexpr(node.domain, topic, msgtype, namespace=node.namespace)
+        self.token_keyexpr = zk.entity_token(node.domain, node.zid, node.node_id, entity_id,
+                                             zk.PUBLISHER, node.name, topic, msgtype, qos,
+                                             namespace=node.namespace)
+        self.gid = zk.gid(self.token_keyexpr)
+        self._store = node.store
+        self._seq = 1  # rmw_zenoh starts sequence numbers at 1
+        self._lock = threading.Lock()
+        reliability = zenoh.Reliability.BEST_EFFORT if qos.best_effort else zenoh.Reliability.RELIABLE
+        if qos.transient_local:
+            from zenoh import ext
+
+            self._pub = ext.declare_advanced_publisher(
+                node.session, self.keyexpr, reliability=reliability,
+                congestion_control=zenoh.CongestionControl.DROP,
+                cache=ext.CacheConfig(max_samples=max(qos.depth, 1)), publisher_detection=True)
+        else:
+            self._pub = node.session.declare_publisher(
+                self.keyexpr, reliability=reliability,
+                congestion_control=zenoh.CongestionControl.DROP)
+        self._token = node.session.liveliness().declare_token(self.token_keyexpr)
+
+    def publish(self, msg: object) -> int:
+        """Serialise ``msg`` (a rosbags object of ``msgtype``) and put it; returns the number of
+        payload bytes."""
+        data = self._store.serialize_cdr(msg, self.msgtype)
+        with self._lock:
+            att = zk.Attachment(self._seq, time.time_ns(), self.gid).encode()
+            self._seq += 1
+            self._pub.put(bytes(data), attachment=att)
+        return len(data)
+
+    def close(self) -> None:
+        for ent in (self._token, self._pub):
+            try:
+                ent.undeclare()
+            except Exception:  # noqa: BLE001 - the session may already be closed
+                pass
+
+
+class Subscription:
+    """One ROS 2 subscription: decodes each CDR sample and hands (message, attachment) to
+    ``callback`` (on a Zenoh thread)."""
+
+    def __init__(self, node: ZenohNode, topic: str, msgtype: str, qos: zk.Qos, entity_id: int,
+                 callback: Callable[[object, zk.Attachment | None], None]) -> None:
+        self.topic = topic
+        self.msgtype = msgtype
+        self.keyexpr = zk.topic_keyexpr(node.domain, topic, msgtype, namespace=node.namespace)
+        self.token_keyexpr = zk.entity_token(node.domain, node.zid, node.node_id, entity_id,
+                                             zk.SUBSCRIPTION, node.name, topic, msgtype, qos,
+                                             namespace=node.namespace)
+        self.received = 0
+        self.errors: list[str] = []
+        store = node.store
+
+        def on_sample(sample: Any) -> None:
+            try:
+                msg = store.deserialize_cdr(sample.payload.to_bytes(), msgtype)
+                att = sample.attachment
+                attachment = zk.Attachment.decode(att.to_bytes()) if att is not None else None
+            except Exception as err:  # noqa: BLE001 - a malformed sample must not kill the session
+                self.errors.append(f"{topic}: cannot decode {msgtype} from {self.keyexpr}: {err}")
+                return
+            self.received += 1
+            callback(msg, attachment)
+
+        if qos.transient_local:
+            from zenoh import ext
+
+            self._sub = ext.declare_advanced_subscriber(
+                node.session, self.keyexpr, on_sample,
+                history=ext.HistoryConfig(detect_late_publishers=True, max_samples=max(qos.depth, 1)))
+        else:
+            self._sub = node.session.declare_subscriber(self.keyexpr, on_sample)
+        self._token = node.session.liveliness().declare_token(self.token_keyexpr)
+
+    def close(self) -> None:
+        for ent in (self._token, self._sub):
+            try:
+                ent.undeclare()
+            except Exception:  # noqa: BLE001 - the session may already be closed
+                pass
+
+
+class ZenohNode:
+    """One Zenoh peer session carrying one ROS 2 node named ``name``."""
+
+    def __init__(self, name: str, *, connect: str = DEFAULT_ENDPOINT, domain: int = 0,
+                 namespace: str = "", connect_timeout_s: float = 3.0) -> None:
+        zenoh = _zenoh()
+        self.name = name
+        self.domain = int(domain)
+        self.namespace = namespace
+        self.endpoint = connect
+        self.store = zk.wire_store()
+        try:
+            self.session = zenoh.open(session_config("peer", connect=connect,
+                                                     listen="tcp/127.0.0.1:0" if _is_local(connect) else None,
+                                                     connect_timeout_s=connect_timeout_s))
+        except zenoh.ZError as err:
+            raise RobotError(f"no Zenoh router reachable at {connect} (start one with "
+                             f"`ros2 run rmw_zenoh_cpp rmw_zenohd` or give --zenoh-connect): {err}") from err
+        self.zid = str(self.session.zid())
+        self.node_id = 0
+        self._next_id = 1
+        self.node_token_keyexpr = zk.node_token(self.domain, self.zid, self.node_id, name,
+                                                namespace=namespace)
+        self._node_token = self.session.liveliness().declare_token(self.node_token_keyexpr)
+        self._entities: list[Publisher | Subscription] = []
+        self._closed = False
+
+    def _entity_id(self) -> int:
+        eid = self._next_id
+        self._next_id += 1
+        return eid
+
+    def publisher(self, topic: str, msgtype: str, qos: zk.Qos = zk.DEFAULT) -> Publisher:
+        pub = Publisher(self, topic, msgtype, qos, self._entity_id())
+        self._entities.append(pub)
+        return pub
+
+    def subscription(self, topic: str, msgtype: str, callback: Callable[[object, zk.Attachment | None], None],
+                     qos: zk.Qos = zk.DEFAULT) -> Subscription:
+        sub = Subscription(self, topic, msgtype, qos, self._entity_id(), callback)
+        self._entities.append(sub)
+        return sub
+
+    def graph(self, timeout_s: float = 1.0) -> list[zk.Entity]:
+        """Every rmw_zenoh entity alive in our domain (a liveliness query, as rmw_zenoh's graph
+        cache does when a context starts)."""
+        out = []
+        for reply in self.session.liveliness().get(f"{zk.ADMIN_SPACE}/{self.domain}/**",
+                                                   timeout=timeout_s):
+            if reply.ok is not None:
+                ent = zk.parse_token(str(reply.ok.key_expr))
+                if ent is not None:
+                    out.append(ent)
+        return out
+
+    def publishers_of(self, keyexpr: str, timeout_s: float = 1.0) -> list[zk.Entity]:
+        """Publishers announced on the data key expression ``keyexpr``."""
+        return [e for e in self.graph(timeout_s) if e.kind == zk.PUBLISHER and
+                zk.topic_keyexpr(e.domain, e.topic, _ros_type(e.dds_type)) == keyexpr]
+
+    def close(self) -> None:
+        if self._closed:
+            return
+        self._closed = True
+        for ent in reversed(self._entities):
+            ent.close()
+        try:
+            self._node_token.undeclare()
+        except Exception:  # noqa: BLE001
+            pass
+        self.session.close()
+
+    def __enter__(self) -> ZenohNode:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def _ros_type(dds_type: str) -> str:
+    """``pkg::msg::dds_::Name_`` -> ``pkg/msg/Name``."""
+    parts = dds_type.split("::")
+    if len(parts) != 4 or parts[2] != "dds_" or not parts[3].endswith("_"):
+        return dds_type
+    return f"{parts[0]}/{parts[1]}/{parts[3][:-1]}"
+
+
+def _is_local(endpoint: str) -> bool:
+    """True for a router on this host: then our peer listens on the loopback only."""
+    host = endpoint.split("/", 1)[-1].rsplit(":", 1)[0].strip("[]")
+    return host in ("127.0.0.1", "localhost", "::1")
