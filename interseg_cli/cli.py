@@ -19,6 +19,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "inspect",
     "segment",
     "drive_robot",
+    "sim_node",
     "extract_features",
     "label",
     "train_maxent",

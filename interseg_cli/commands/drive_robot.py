@@ -186,7 +186,7 @@ def run_episodes(
 
 @user_errors
 def drive_robot_cmd(
-    robot: Annotated[str, typer.Option("--robot", help="Robot to drive (sim: the MuJoCo simulator).")] = "sim",
+    robot: Annotated[str, typer.Option("--robot", help="Robot to drive: sim (the MuJoCo simulator in this process) | ros2 (a ROS 2 robot over Zenoh).")] = "sim",
     policy: Annotated[str, typer.Option("--policy", help="expert | random (ground-truth demonstrators) | heuristic | maxent | svm (online loop)")] = "expert",
     episodes: Annotated[int, typer.Option("--episodes", help="Number of episodes.")] = 1,
     seed: Annotated[int, typer.Option("--seed", help="Seed of the run (scenes, policies, noise).")] = 0,
@@ -207,16 +207,29 @@ def drive_robot_cmd(
     no_motion_frames: Annotated[bool, typer.Option(
         "--no-motion-frames", help="Record only the settled views, no 10 Hz frames during primitives.")] = False,
     config: Annotated[Optional[Path], typer.Option("--config", help="Pipeline TOML (its \\[sim] table).")] = None,
+    zenoh_connect: Annotated[Optional[str], typer.Option(
+        "--zenoh-connect", help="--robot ros2: Zenoh router endpoint (default: \\[ros2] connect, tcp/127.0.0.1:7447).")] = None,
+    domain: Annotated[Optional[int], typer.Option(
+        "--domain", help="--robot ros2: ROS_DOMAIN_ID (default: \\[ros2] domain, 0).")] = None,
 ) -> None:
     """Run simulated episodes with a policy, record them, print a summary."""
     from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-    if robot != "sim":
-        raise RobotError(f"--robot {robot!r} is not available (only 'sim'; a lab's own robot plugs in "
+    if robot not in ("sim", "ros2"):
+        raise RobotError(f"--robot {robot!r} is not available (sim or ros2; a lab's own robot plugs in "
                          "through interseg_cli.robot.protocol.Robot)")
     if record_dir is not None and record is not None:
         raise ConfigError("give either --record-dir DIR or --record OUT.mcap, not both")
+    if robot == "ros2":
+        result = _drive_ros2(policy=policy, episodes=episodes, seed=seed, max_actions=max_actions,
+                             record_dir=record_dir, record=record, rrd=rrd, weights=weights,
+                             adapt=not no_adapt, cloud=cloud, bumblebee=not no_bumblebee, pipeline=config,
+                             connect=zenoh_connect, domain=domain)
+        _finish(result, report)
+        return
+    if zenoh_connect is not None or domain is not None:
+        raise ConfigError("--zenoh-connect and --domain apply to --robot ros2 only")
     os.environ.setdefault("MUJOCO_GL", "egl")
     lo_hi = parse_objects(objects) if objects is not None else None
     err = Console(stderr=True)
@@ -228,6 +241,11 @@ def drive_robot_cmd(
             noise=not no_noise, cloud=cloud, bumblebee=not no_bumblebee, motion_frames=not no_motion_frames,
             pipeline=config, progress=progress,
         )
+    _finish(result, report)
+
+
+def _finish(result: dict[str, Any], report: Path | None) -> None:
+    """Write the JSON report (atomically) and print the summary."""
     if report is not None:
         with atomic_path(report) as tmp:
             tmp.write_text(json.dumps(result, indent=2, default=float))
@@ -239,6 +257,34 @@ def drive_robot_cmd(
                f"{s['labels_good']}/{s['labels_bad']}, outcomes {s['outcomes']}")
     for f in result["recordings"]:
         typer.echo(f"recorded {f}")
+
+
+def _drive_ros2(*, episodes: int, record_dir: Path | None, seed: int, **kw: Any) -> dict[str, Any]:
+    """One episode on a ROS 2 robot; the first Ctrl-C stops it after the current primitive."""
+    import signal
+
+    from interseg_cli.online.drive_ros2 import drive_ros2
+
+    if episodes != 1:
+        raise ConfigError("--robot ros2 runs one episode (the lab resets the scene between runs): --episodes 1")
+    if record_dir is not None:
+        raise ConfigError("--robot ros2 records with --record OUT.mcap (one episode), not --record-dir")
+    previous = signal.getsignal(signal.SIGINT)
+
+    def on_robot(robot: Any) -> None:
+        def stop(signum: int, frame: Any) -> None:
+            if robot.stop_requested:  # a second Ctrl-C aborts at once
+                signal.signal(signal.SIGINT, previous)
+                raise KeyboardInterrupt
+            robot.stop_requested = True
+            typer.echo("stopping after the current primitive (Ctrl-C again to abort)", err=True)
+
+        signal.signal(signal.SIGINT, stop)
+
+    try:
+        return drive_ros2(seed=seed, loop_seed=episode_seed(seed, 0), on_robot=on_robot, **kw)
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def register(app: typer.Typer) -> None:

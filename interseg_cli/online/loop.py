@@ -110,6 +110,15 @@ class LoopObserver(Protocol):
         ...
 
 
+class SourceStopped(Exception):
+    """Raised by a source's ``act`` when the episode must end there (e.g. the robot did not
+    answer): the loop stops with ``stopped_because`` = ``reason``."""
+
+    def __init__(self, reason: str, message: str = "") -> None:
+        super().__init__(message or reason)
+        self.reason = reason
+
+
 @dataclass
 class LoopResult:
     steps: list[dict[str, Any]]
@@ -288,7 +297,7 @@ class OnlineLoop:
                 stopped = "max_actions"
                 break
             if not source.has_next(step):
-                stopped = "recording_ended"
+                stopped = getattr(source, "stop_reason", None) or "recording_ended"
                 break
             timings: dict[str, float] = {}
             t = time.perf_counter()
@@ -301,7 +310,11 @@ class OnlineLoop:
             decision = self._decide(step, scene, entry)
             dw = self.fg.perturbation(self.rng) if self.weights is not None else np.zeros(0)
             timings["choose"] = (time.perf_counter() - t) * 1e3
-            outcome = source.act(decision)
+            try:
+                outcome = source.act(decision)
+            except SourceStopped as stop:
+                stopped = stop.reason
+                break
             t = time.perf_counter()
             observed = self.backend.perceive(outcome.after)
             timings["perceive"] = (time.perf_counter() - t) * 1e3

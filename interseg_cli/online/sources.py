@@ -13,9 +13,9 @@ from typing import Any
 
 import numpy as np
 
-from interseg_cli.errors import RecordingError
+from interseg_cli.errors import RecordingError, RobotError
 from interseg_cli.io.types import PRIMITIVES, ActionEvent, Episode, Observation
-from interseg_cli.online.loop import Decision, Outcome
+from interseg_cli.online.loop import Decision, Outcome, SourceStopped
 
 
 def split_frames(frames: list[Observation], start_ns: int,
@@ -46,7 +46,11 @@ def event_summary(event: ActionEvent) -> dict:
 
 class RobotSource:
     """Drive a :class:`~interseg_cli.robot.protocol.Robot`; each executed primitive becomes an
-    ActionEvent (with the policy's probabilities), written to ``recorder`` when given."""
+    ActionEvent (with the policy's probabilities), written to ``recorder`` when given.
+
+    The episode ends early, after the current primitive, when the robot's ``stop_requested`` is
+    set (``stopped_because: interrupted``, e.g. on Ctrl-C), and when a primitive's result does
+    not come in time (the robot raises an error with ``timeout`` True: ``robot_timeout``)."""
 
     def __init__(self, robot: Any, *, policy: str, episode: int = 0, push_distance: float = 0.08,
                  recorder: Any = None, prepare: Any = None) -> None:
@@ -58,16 +62,26 @@ class RobotSource:
         self.prepare = prepare or (lambda o: o)  # e.g. quantise like the recording does
         self.events: list[ActionEvent] = []
         self._view: Observation | None = None  # the view the next decision is made on
+        self.stop_reason: str | None = None
 
     def initial(self) -> Observation:
         self._view = self.prepare(self.robot.observe())
         return self._view
 
     def has_next(self, step: int) -> bool:
+        if getattr(self.robot, "stop_requested", False):
+            self.stop_reason = "interrupted"
+            return False
         return True
 
     def act(self, decision: Decision) -> Outcome:
-        result = self.robot.execute(decision.primitive, decision.target)
+        try:
+            result = self.robot.execute(decision.primitive, decision.target)
+        except RobotError as err:
+            if getattr(err, "timeout", False):
+                self.stop_reason = "robot_timeout"
+                raise SourceStopped("robot_timeout", str(err)) from err
+            raise
         during, after = split_frames(list(result.frames), result.start_stamp_ns,
                                      result.end_stamp_ns)
         if after is None:

@@ -61,7 +61,10 @@ KEEP = 64  # unmatched messages kept per stream
 
 
 class RobotTimeout(RobotError):
-    """The robot did not answer a primitive request in time."""
+    """The robot did not answer a primitive request in time (the online loop ends the episode
+    with ``stopped_because: robot_timeout``)."""
+
+    timeout = True
 
 
 @dataclass

@@ -1,0 +1,107 @@
+"""``drive-robot --robot ros2``: one episode of the online loop on a ROS 2 robot reached over Zenoh.
+
+:func:`drive_ros2` connects a :class:`~interseg_cli.robot.ros2_zenoh.Ros2Robot` (router endpoint,
+domain, namespace, QoS and timeouts from the ``[ros2]`` table, ``connect``/``domain`` overriding
+it), optionally records every view and ActionEvent, runs :func:`~.drive.drive_online` and returns
+the drive-robot report. The recording is closed (valid) whenever the loop returns, including an
+episode ended by ``stop_requested`` (Ctrl-C) or by a primitive result that did not come.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+from interseg_cli.errors import ConfigError
+
+ONLINE_POLICIES = ("heuristic", "maxent", "svm")
+
+
+def drive_ros2(
+    *,
+    policy: str,
+    seed: int,
+    max_actions: int,
+    record: Path | None = None,
+    rrd: Path | None = None,
+    weights: Path | None = None,
+    adapt: bool = True,
+    cloud: bool = False,
+    bumblebee: bool = True,
+    pipeline: Path | None = None,
+    connect: str | None = None,
+    domain: int | None = None,
+    on_robot: Callable[[Any], None] | None = None,
+    loop_seed: int | None = None,
+) -> dict[str, Any]:
+    """Run one episode (see the module docstring). ``on_robot`` receives the connected robot
+    before the loop starts (the CLI uses it to turn Ctrl-C into ``robot.stop_requested``);
+    ``loop_seed`` seeds the loop's choices (default ``seed``)."""
+    from interseg_cli import __version__
+    from interseg_cli.config import config_hash, load_toml
+    from interseg_cli.io.profile import load_profile
+    from interseg_cli.io.sync import load_sync_config
+    from interseg_cli.online.drive import drive_online
+    from interseg_cli.robot.recording import RecordingRobot
+    from interseg_cli.robot.ros2_node import load_ros2_config
+    from interseg_cli.robot.ros2_zenoh import Ros2Robot
+
+    if policy not in ONLINE_POLICIES:
+        raise ConfigError(f"--robot ros2 runs the online loop: --policy must be one of "
+                          f"{', '.join(ONLINE_POLICIES)}, got {policy!r}")
+    if record is not None and record.suffix not in (".mcap", ".bag"):
+        raise ConfigError(f"--record {record}: must end in .mcap or .bag")
+    if weights is not None and not weights.exists():
+        raise ConfigError(f"--weights {weights}: file does not exist")
+    cfg = load_ros2_config(pipeline)
+    if connect is not None:
+        cfg = replace(cfg, connect=connect)
+    if domain is not None:
+        cfg = replace(cfg, domain=int(domain))
+    profile = load_profile(load_toml(pipeline).get("profile"))
+    robot = Ros2Robot(cfg, profile, load_sync_config(pipeline))
+    writer = None
+    try:
+        if on_robot is not None:
+            on_robot(robot)
+        if record is not None:
+            from interseg_cli.io.writer import RecordingWriter
+
+            writer = RecordingWriter(record, compression="lz4" if record.suffix == ".bag" else "zstd")
+        recorder = RecordingRobot(robot, writer, cloud=cloud, bumblebee=bumblebee) if writer else None
+        rep = drive_online(robot, policy=policy, weights=weights, adapt=adapt, max_actions=max_actions,
+                           seed=seed if loop_seed is None else loop_seed, episode=0, recorder=recorder,
+                           rrd=rrd, pipeline=pipeline)
+    except BaseException:
+        if writer is not None:
+            writer.abort()
+        raise
+    finally:
+        robot.close()
+    if writer is not None:
+        writer.close()
+    rep = dict(rep)
+    if record is not None:
+        rep["recording"] = str(record)
+    labels = rep.get("labels", [])
+    return {
+        "interseg_version": __version__,
+        "robot": "ros2",
+        "policy": policy,
+        "seed": seed,
+        "zenoh_connect": cfg.connect,
+        "domain": cfg.domain,
+        "max_actions": max_actions,
+        "ros2_config_hash": config_hash(cfg),
+        "recordings": [str(record)] if record is not None else [],
+        "episodes": [rep],
+        "summary": {
+            "episodes": 1,
+            "actions": len(rep.get("actions", [])),
+            "labels_good": sum(1 for lab in labels if lab == 1),
+            "labels_bad": sum(1 for lab in labels if lab == 0),
+            "outcomes": {str(rep.get("outcome")): 1},
+        },
+    }
