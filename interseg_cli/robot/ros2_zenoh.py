@@ -100,6 +100,7 @@ class Ros2Robot:
         self._next_id = 1
         self._closed = False
         self._failure: RobotError | None = None
+        self._accepting = False  # colour images are taken once the static TF is in
         self.node = node or ZenohNode(config.node_name, connect=config.connect, domain=config.domain,
                                       namespace=config.namespace,
                                       connect_timeout_s=config.connect_timeout_s)
@@ -121,17 +122,18 @@ class Ros2Robot:
                                 namespace=self.config.namespace)
 
     def _subscribe(self) -> None:
+        """Every subscription, the colour image last: a view is only assembled from a colour image
+        whose companions could already be received."""
         self.subscriptions = {}
-        for role, (msgtype, qos) in STREAMS.items():
-            if role not in self.profile.candidates:
-                continue
-            self.subscriptions[role] = self.node.subscription(
-                self.topic(role), msgtype, self._on_stream(role), qos)
-        if "tf" in self.profile.candidates:
-            self.subscriptions["tf"] = self.node.subscription(self.topic("tf"), TF, self._on_tf(False), TF_QOS)
         if "tf_static" in self.profile.candidates:
             self.subscriptions["tf_static"] = self.node.subscription(
                 self.topic("tf_static"), TF, self._on_tf(True), zk.TF_STATIC)
+        if "tf" in self.profile.candidates:
+            self.subscriptions["tf"] = self.node.subscription(self.topic("tf"), TF, self._on_tf(False), TF_QOS)
+        for role, (msgtype, qos) in reversed(STREAMS.items()):
+            if role in self.profile.candidates:
+                self.subscriptions[role] = self.node.subscription(
+                    self.topic(role), msgtype, self._on_stream(role), qos)
         self.results_sub = self.node.subscription(self.config.result_topic, RESULT, self._on_result)
         self.requests = self.node.publisher(self.config.request_topic, REQUEST)
 
@@ -148,6 +150,8 @@ class Ros2Robot:
             with self._cv:
                 self._seen.add(role)
                 if role == "xtion_rgb":
+                    if not self._accepting:
+                        return
                     self._rgb.append(_Pending(item, time.monotonic(), att.source_timestamp_ns if att else 0))
                     del self._rgb[:-KEEP]
                 else:
@@ -300,7 +304,20 @@ class Ros2Robot:
         for the static transforms; and for the executor node's request subscription."""
         timeout = self.config.observe_timeout_s
         deadline = time.monotonic() + timeout
+        static_topic = zk.fully_qualified(self.topic("tf_static"), self.config.namespace) if (
+            "tf_static" in self.subscriptions) else None
+        if static_topic and any(e.kind == zk.PUBLISHER and e.topic == static_topic
+                                for e in self.node.graph(min(timeout, 1.0))):
+            with self._cv:
+                while "tf_static" not in self._seen:
+                    left = deadline - time.monotonic()
+                    if left <= 0:
+                        sub = self.subscriptions["tf_static"]
+                        raise RobotError(f"a publisher of {sub.topic} is announced but nothing came on "
+                                         f"{sub.keyexpr} within {timeout:g} s")
+                    self._cv.wait(min(left, 0.05))
         with self._cv:
+            self._accepting = True
             while not self._ready:
                 left = deadline - time.monotonic()
                 if left <= 0:
