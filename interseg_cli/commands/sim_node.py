@@ -10,7 +10,7 @@ import os
 import threading
 from dataclasses import replace
 from pathlib import Path
-from typing import Annotated, Any, Optional
+from typing import Annotated, Any
 
 import typer
 
@@ -21,20 +21,20 @@ from interseg_cli.errors import ConfigError
 @user_errors
 def sim_node_cmd(
     seed: Annotated[int, typer.Option("--seed", help="Seed of the run: the scene is drive-robot's episode 0 of this seed.")] = 0,
-    objects: Annotated[Optional[str], typer.Option(
+    objects: Annotated[str | None, typer.Option(
         "--objects", help="Objects per scene, MIN-MAX (default: the \\[sim] table, 3-8).")] = None,
     no_noise: Annotated[bool, typer.Option("--no-noise", help="Ideal depth (no sensor noise).")] = False,
-    zenoh_connect: Annotated[Optional[str], typer.Option(
+    zenoh_connect: Annotated[str | None, typer.Option(
         "--zenoh-connect", help="Zenoh router endpoint (default: \\[ros2] connect, tcp/127.0.0.1:7447).")] = None,
-    router: Annotated[Optional[str], typer.Option(
+    router: Annotated[str | None, typer.Option(
         "--router", help="Also be the Zenoh router, listening on this endpoint (e.g. tcp/127.0.0.1:7447); "
                          "then --zenoh-connect defaults to it.")] = None,
-    domain: Annotated[Optional[int], typer.Option("--domain", help="ROS_DOMAIN_ID (default: \\[ros2] domain, 0).")] = None,
+    domain: Annotated[int | None, typer.Option("--domain", help="ROS_DOMAIN_ID (default: \\[ros2] domain, 0).")] = None,
     node_name: Annotated[str, typer.Option("--node-name", help="Name of the node.")] = "interseg_sim",
     idle_rate: Annotated[float, typer.Option("--idle-rate", help="Hz at which the view at rest is republished.")] = 5.0,
-    max_requests: Annotated[Optional[int], typer.Option(
+    max_requests: Annotated[int | None, typer.Option(
         "--max-requests", help="Exit after serving this many primitive requests.")] = None,
-    config: Annotated[Optional[Path], typer.Option("--config", help="Pipeline TOML (\\[sim], \\[ros2], profile).")] = None,
+    config: Annotated[Path | None, typer.Option("--config", help="Pipeline TOML (\\[sim], \\[ros2], profile).")] = None,
 ) -> None:
     """Run the simulated robot as a ROS 2 node over Zenoh: sensor topics out, primitives in."""
     import signal

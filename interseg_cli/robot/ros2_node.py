@@ -13,13 +13,14 @@ Requires the optional extra ``interseg[ros2]`` (``eclipse-zenoh``, ``xxhash``).
 
 from __future__ import annotations
 
+import contextlib
 import json
 import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Self
 
 from interseg_cli import config as _config
 from interseg_cli.errors import ConfigError, RobotError
@@ -133,7 +134,7 @@ class Publisher:
         if qos.transient_local:
             from zenoh import ext
 
-            self._pub = ext.declare_advanced_publisher(
+            self._pub: Any = ext.declare_advanced_publisher(
                 node.session, self.keyexpr, reliability=reliability,
                 congestion_control=zenoh.CongestionControl.DROP,
                 cache=ext.CacheConfig(max_samples=max(qos.depth, 1)), publisher_detection=True)
@@ -142,6 +143,11 @@ class Publisher:
                 self.keyexpr, reliability=reliability,
                 congestion_control=zenoh.CongestionControl.DROP)
         self._token = node.session.liveliness().declare_token(self.token_keyexpr)
+
+    def matched(self) -> bool | None:
+        """True when a subscription matches our key expression (None: this Zenoh cannot tell)."""
+        status = getattr(self._pub, "matching_status", None)
+        return None if status is None else bool(status.matching)
 
     def publish(self, msg: object) -> int:
         """Serialise ``msg`` (a rosbags object of ``msgtype``) and put it; returns the number of
@@ -155,10 +161,8 @@ class Publisher:
 
     def close(self) -> None:
         for ent in (self._token, self._pub):
-            try:
+            with contextlib.suppress(Exception):  # the session may already be closed
                 ent.undeclare()
-            except Exception:  # noqa: BLE001 - the session may already be closed
-                pass
 
 
 class Subscription:
@@ -191,7 +195,7 @@ class Subscription:
         if qos.transient_local:
             from zenoh import ext
 
-            self._sub = ext.declare_advanced_subscriber(
+            self._sub: Any = ext.declare_advanced_subscriber(
                 node.session, self.keyexpr, on_sample,
                 history=ext.HistoryConfig(detect_late_publishers=True, max_samples=max(qos.depth, 1)))
         else:
@@ -200,10 +204,8 @@ class Subscription:
 
     def close(self) -> None:
         for ent in (self._token, self._sub):
-            try:
+            with contextlib.suppress(Exception):  # the session may already be closed
                 ent.undeclare()
-            except Exception:  # noqa: BLE001 - the session may already be closed
-                pass
 
 
 class ZenohNode:
@@ -272,13 +274,11 @@ class ZenohNode:
         self._closed = True
         for ent in reversed(self._entities):
             ent.close()
-        try:
+        with contextlib.suppress(Exception):
             self._node_token.undeclare()
-        except Exception:  # noqa: BLE001
-            pass
         self.session.close()
 
-    def __enter__(self) -> ZenohNode:
+    def __enter__(self) -> Self:
         return self
 
     def __exit__(self, *exc: object) -> None:

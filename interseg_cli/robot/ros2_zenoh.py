@@ -30,8 +30,15 @@ from interseg_cli.io.images import decode_image, depth_to_metres
 from interseg_cli.io.profile import TopicProfile
 from interseg_cli.io.sync import SyncConfig
 from interseg_cli.io.tf import TfBuffer
+from interseg_cli.io.types import (
+    PRIMITIVES,
+    CameraInfo,
+    Image,
+    ObjectContacts,
+    Observation,
+    Transform,
+)
 from interseg_cli.io.typestore import stamp_to_ns
-from interseg_cli.io.types import PRIMITIVES, CameraInfo, Image, ObjectContacts, Observation, Transform
 from interseg_cli.robot import zenoh_keys as zk
 from interseg_cli.robot.protocol import ExecutionResult
 from interseg_cli.robot.ros2_node import Ros2Config, ZenohNode
@@ -230,9 +237,8 @@ class Ros2Robot:
             waiting = [r for r in PER_FRAME_OPTIONAL if r in self._seen and opt[r] < 0]
             if waiting and now - p.arrived < wait_s:
                 return
-            if not self._camera_pose_known(p.image, k):
-                if now - p.arrived < wait_s:
-                    return
+            if not self._camera_pose_known(p.image, k) and now - p.arrived < wait_s:
+                return
             self._rgb.pop(0)
             depth_img = self._streams["xtion_depth"].pop(j)
             obs = self._observation(p.image, depth_img, self._streams["xtion_info"][k], opt)
@@ -325,13 +331,11 @@ class Ros2Robot:
                 self._cv.wait(min(left, 0.05))
                 self._assemble()
                 self._raise_failure()
-        status = getattr(self.requests._pub, "matching_status", None)
-        while status is not None and not status.matching:
+        while self.requests.matched() is False:
             if time.monotonic() > deadline:
                 raise RobotError(f"no executor node subscribed to {self.config.request_topic} (key "
                                  f"expression {self.requests.keyexpr}) within {timeout:g} s")
             time.sleep(0.02)
-            status = self.requests._pub.matching_status
 
     def _take_ready(self, after_stamp: int, arrived_after: float | None = None) -> list[Observation]:
         """Ready views stamped after ``after_stamp`` (and arrived after ``arrived_after``), in
@@ -374,7 +378,7 @@ class Ros2Robot:
         rid = self._next_id
         self._next_id += 1
         tgt = np.asarray(target, np.float64).reshape(3)
-        ts = self.node.store
+        ts: Any = self.node.store
         from interseg_cli.io import encode
 
         with self._cv:
@@ -450,4 +454,4 @@ def _colour(img: Image) -> np.ndarray:
     return a
 
 
-__all__ = ["Ros2Robot", "RobotTimeout", "STREAMS"]
+__all__ = ["STREAMS", "RobotTimeout", "Ros2Robot"]

@@ -86,7 +86,7 @@ class SimNode:
         self.views_published += 1
 
     def _result(self, rid: int, success: bool, start: int, end: int, message: str) -> None:
-        ts = self.ts
+        ts: Any = self.ts
         msg = ts.types[RESULT](  # type: ignore[operator]
             header=encode.header(ts, end, self.profile.base_frame), id=rid, success=success,
             start_stamp=encode.time_msg(ts, start), end_stamp=encode.time_msg(ts, end), message=message)

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import struct
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cache
 
 from rosbags.typesys import Stores, get_typestore
 from rosbags.typesys.store import Typestore
@@ -46,7 +46,7 @@ INFINITE_S = 9223372036  # RMW_DURATION_INFINITE: sec part
 INFINITE_NS = 854775807  # RMW_DURATION_INFINITE: nsec part
 
 
-@lru_cache(maxsize=None)
+@cache
 def wire_store() -> Typestore:
     """Standard types of :data:`ROS_DISTRO` plus ``interseg_msgs`` (CDR and type hashes)."""
     ts = get_typestore(Stores.ROS2_JAZZY)
@@ -121,8 +121,8 @@ class Qos:
             f"{f(self.history, d.history)},{f(self.depth, d.depth)}",
             f"{f(self.deadline[0], d.deadline[0])},{f(self.deadline[1], d.deadline[1])}",
             f"{f(self.lifespan[0], d.lifespan[0])},{f(self.lifespan[1], d.lifespan[1])}",
-            f"{f(self.liveliness, d.liveliness)},{f(self.lease[0], d.lease[0])},"
-            f"{f(self.lease[1], d.lease[1])}",
+            (f"{f(self.liveliness, d.liveliness)},{f(self.lease[0], d.lease[0])},"
+             f"{f(self.lease[1], d.lease[1])}"),
         ])
 
 
@@ -184,9 +184,9 @@ def parse_token(keyexpr: str) -> Entity | None:
     def demangle(s: str) -> str:
         return "" if s == "%" else s.replace("%", "/")
 
-    base = dict(domain=int(parts[1]), zid=parts[2], node_id=parts[3], entity_id=parts[4],
-                kind=parts[5], enclave=demangle(parts[6]), namespace=demangle(parts[7]),
-                node=demangle(parts[8]))
+    base = {"domain": int(parts[1]), "zid": parts[2], "node_id": parts[3], "entity_id": parts[4],
+            "kind": parts[5], "enclave": demangle(parts[6]), "namespace": demangle(parts[7]),
+            "node": demangle(parts[8])}
     if parts[5] == NODE:
         return Entity(**base)  # type: ignore[arg-type]
     if len(parts) < 13:

@@ -13,7 +13,6 @@ import sys
 from pathlib import Path
 
 import pytest
-
 from online_boxes import box_weights
 
 pytest.importorskip("zenoh")
@@ -26,7 +25,7 @@ SEED, OBJECTS, ACTIONS = 3, "4-6", 3
 def interseg(*args: str, **kw) -> subprocess.CompletedProcess:
     env = dict(os.environ, PYTHONPATH=str(REPO))
     return subprocess.run([sys.executable, "-m", "interseg_cli.cli", *args], env=env, capture_output=True,
-                          text=True, timeout=300, **kw)
+                          text=True, timeout=300, check=False, **kw)
 
 
 def strip_timings(x):

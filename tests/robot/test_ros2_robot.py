@@ -14,10 +14,10 @@ import pytest
 
 pytest.importorskip("zenoh")
 
-from interseg_cli.errors import RobotError  # noqa: E402
-from interseg_cli.io.profile import load_profile  # noqa: E402
-from interseg_cli.robot import zenoh_keys as zk  # noqa: E402
-from interseg_cli.robot.ros2_node import Ros2Config, ZenohNode, open_router  # noqa: E402
+from interseg_cli.errors import RobotError
+from interseg_cli.io.profile import load_profile
+from interseg_cli.robot import zenoh_keys as zk
+from interseg_cli.robot.ros2_node import Ros2Config, ZenohNode, open_router
 
 SEED, OBJECTS = 11, (3, 4)
 

@@ -11,7 +11,7 @@ import pytest
 
 pytest.importorskip("zenoh")
 
-from interseg_cli.robot import zenoh_keys as zk  # noqa: E402
+from interseg_cli.robot import zenoh_keys as zk
 
 STRING_HASH = "RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18"
 
