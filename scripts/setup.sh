@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Make the virtualenv and install interseg with its test extras, plus the Debian libraries the
+# Make the virtualenv and install interseg with its test and ros2 (Zenoh) extras, plus the Debian libraries the
 # native wheels need: libusb-1.0-0 (open3d) and Mesa EGL/OSMesa (headless MuJoCo rendering).
 set -euo pipefail
 VENV=${1:-.venv}
@@ -16,5 +16,5 @@ fi
 PYTHON=${PYTHON:-python3}
 [ -x "$VENV/bin/python" ] || "$PYTHON" -m venv "$VENV"
 "$VENV/bin/python" -m pip install -q --upgrade pip
-"$VENV/bin/python" -m pip install -q -e '.[test]'
+"$VENV/bin/python" -m pip install -q -e '.[test,ros2]'
 echo "setup: ready ($VENV)"

@@ -118,7 +118,8 @@ def open_router(listen: str) -> Any:
 class Publisher:
     """One ROS 2 publisher: CDR payload + rmw_zenoh attachment on the topic's key expression."""
 
-    def __init__(self, node: ZenohNode, topic: str, msgtype: str, qos: zk.Qos, entity_id: int) -> None:
+    def __init__(self, node: ZenohNode, topic: str, msgtype: str, qos: zk.Qos, entity_id: int,
+                 *, block: bool = False) -> None:
         zenoh = _zenoh()
         self.topic = topic
         self.msgtype = msgtype
@@ -131,17 +132,19 @@ class Publisher:
         self._seq = 1  # rmw_zenoh starts sequence numbers at 1
         self._lock = threading.Lock()
         reliability = zenoh.Reliability.BEST_EFFORT if qos.best_effort else zenoh.Reliability.RELIABLE
+        # rmw_zenoh blocks only reliable keep-all publishers; ``block`` asks for it regardless
+        congestion = (zenoh.CongestionControl.BLOCK if block or (not qos.best_effort and qos.history == zk.KEEP_ALL)
+                      else zenoh.CongestionControl.DROP)
         if qos.transient_local:
             from zenoh import ext
 
             self._pub: Any = ext.declare_advanced_publisher(
                 node.session, self.keyexpr, reliability=reliability,
-                congestion_control=zenoh.CongestionControl.DROP,
+                congestion_control=congestion,
                 cache=ext.CacheConfig(max_samples=max(qos.depth, 1)), publisher_detection=True)
         else:
             self._pub = node.session.declare_publisher(
-                self.keyexpr, reliability=reliability,
-                congestion_control=zenoh.CongestionControl.DROP)
+                self.keyexpr, reliability=reliability, congestion_control=congestion)
         self._token = node.session.liveliness().declare_token(self.token_keyexpr)
 
     def matched(self) -> bool | None:
@@ -240,8 +243,9 @@ class ZenohNode:
         self._next_id += 1
         return eid
 
-    def publisher(self, topic: str, msgtype: str, qos: zk.Qos = zk.DEFAULT) -> Publisher:
-        pub = Publisher(self, topic, msgtype, qos, self._entity_id())
+    def publisher(self, topic: str, msgtype: str, qos: zk.Qos = zk.DEFAULT, *, block: bool = False) -> Publisher:
+        """A publisher; ``block``: wait when the network is congested instead of dropping samples."""
+        pub = Publisher(self, topic, msgtype, qos, self._entity_id(), block=block)
         self._entities.append(pub)
         return pub
 

@@ -310,10 +310,13 @@ class Ros2Robot:
         for the static transforms; and for the executor node's request subscription."""
         timeout = self.config.observe_timeout_s
         deadline = time.monotonic() + timeout
-        static_topic = zk.fully_qualified(self.topic("tf_static"), self.config.namespace) if (
-            "tf_static" in self.subscriptions) else None
-        if static_topic and any(e.kind == zk.PUBLISHER and e.topic == static_topic
-                                for e in self.node.graph(min(timeout, 1.0))):
+        announced = {e.topic for e in self.node.graph(min(timeout, 1.0)) if e.kind == zk.PUBLISHER}
+        with self._cv:
+            # per-frame optional streams with a publisher: every view waits for them, the first too
+            self._seen.update(r for r in PER_FRAME_OPTIONAL if r in self.subscriptions and
+                              zk.fully_qualified(self.topic(r), self.config.namespace) in announced)
+        if "tf_static" in self.subscriptions and (
+                zk.fully_qualified(self.topic("tf_static"), self.config.namespace) in announced):
             with self._cv:
                 while "tf_static" not in self._seen:
                     left = deadline - time.monotonic()

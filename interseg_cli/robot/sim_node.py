@@ -34,6 +34,10 @@ from interseg_cli.robot.ros2_node import Ros2Config, ZenohNode
 from interseg_cli.robot.ros2_zenoh import REQUEST, RESULT, STREAMS, TF, TF_QOS
 
 
+SIM_SENSOR_QOS = zk.Qos(depth=5)
+"""The simulator's sensor topics: reliable, volatile, keep last 5."""
+
+
 class SimNode:
     """Serve ``robot`` (a SimRobot) on ``node`` with the topics of ``profile``."""
 
@@ -44,9 +48,11 @@ class SimNode:
         self.profile = profile
         self.idle_period_s = 1.0 / idle_rate_hz if idle_rate_hz > 0 else float("inf")
         self.ts = node.store
-        self.pubs = {role: node.publisher(profile.topic(role), msgtype, qos)
-                     for role, (msgtype, qos) in STREAMS.items() if role in profile.candidates}
-        self.tf_pub = node.publisher(profile.topic("tf"), TF, TF_QOS)
+        # reliable and blocking: the simulator must not lose a frame (a camera driver's sensor
+        # data QoS is best effort; frames it drops are then simply missing from the views)
+        self.pubs = {role: node.publisher(profile.topic(role), msgtype, SIM_SENSOR_QOS, block=True)
+                     for role, (msgtype, _) in STREAMS.items() if role in profile.candidates}
+        self.tf_pub = node.publisher(profile.topic("tf"), TF, TF_QOS, block=True)
         self.tf_static_pub = node.publisher(profile.topic("tf_static"), TF, zk.TF_STATIC)
         self.results = node.publisher(config.result_topic, RESULT)
         self._requests: queue.Queue[Any] = queue.Queue()

@@ -15,7 +15,6 @@ from pathlib import Path
 import pytest
 from online_boxes import box_weights
 
-pytest.importorskip("zenoh")
 pytestmark = pytest.mark.slow
 
 REPO = Path(__file__).resolve().parents[2]

@@ -116,7 +116,10 @@ def test_the_graph_shows_both_nodes_with_rmw_zenoh_tokens(served: Served) -> Non
                 for e in ents if e.zid in zids}
         assert mine <= seen  # every token we declared is seen by a liveliness query, re-derivable
         pubs = {(e.topic, e.qos) for e in ents if e.kind == "MP" and e.node == "interseg_sim"}
-        assert ("/camera/rgb/image_raw", "2::,5:,:,:,,") in pubs
+        assert ("/camera/rgb/image_raw", "::,5:,:,:,,") in pubs  # the simulator's: reliable, keep last 5
+        subs = {(e.topic, e.qos) for e in ents if e.kind == "MS" and e.node == "interseg"}
+        assert ("/camera/rgb/image_raw", "2::,5:,:,:,,") in subs  # ours: sensor data, best effort
+        assert ("/tf", "::,100:,:,:,,") in subs
         assert ("/tf_static", ":1:,1:,:,:,,") in pubs
         assert ("/interseg/primitive_request", "::,10:,:,:,,") in {
             (e.topic, e.qos) for e in ents if e.kind == "MP" and e.node == "interseg"}
