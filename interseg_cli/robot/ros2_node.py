@@ -234,9 +234,15 @@ class ZenohNode:
         self._next_id = 1
         self.node_token_keyexpr = zk.node_token(self.domain, self.zid, self.node_id, name,
                                                 namespace=namespace)
-        self._node_token = self.session.liveliness().declare_token(self.node_token_keyexpr)
         self._entities: list[Publisher | Subscription] = []
         self._closed = False
+        # the graph cache: every rmw_zenoh entity of the domain, kept by a liveliness subscriber
+        # (history: the tokens alive when we join, then their comings and goings)
+        self._graph: dict[str, zk.Entity] = {}
+        self._graph_lock = threading.Lock()
+        self._graph_sub = self.session.liveliness().declare_subscriber(
+            f"{zk.ADMIN_SPACE}/{self.domain}/**", self._on_token, history=True)
+        self._node_token = self.session.liveliness().declare_token(self.node_token_keyexpr)
 
     def _entity_id(self) -> int:
         eid = self._next_id
@@ -255,22 +261,34 @@ class ZenohNode:
         self._entities.append(sub)
         return sub
 
-    def graph(self, timeout_s: float = 1.0) -> list[zk.Entity]:
-        """Every rmw_zenoh entity alive in our domain (a liveliness query, as rmw_zenoh's graph
-        cache does when a context starts)."""
-        out = []
-        for reply in self.session.liveliness().get(f"{zk.ADMIN_SPACE}/{self.domain}/**",
-                                                   timeout=timeout_s):
-            if reply.ok is not None:
-                ent = zk.parse_token(str(reply.ok.key_expr))
-                if ent is not None:
-                    out.append(ent)
-        return out
+    def _on_token(self, sample: Any) -> None:
+        key = str(sample.key_expr)
+        ent = zk.parse_token(key)
+        if ent is None:
+            return
+        with self._graph_lock:
+            if sample.kind == _zenoh().SampleKind.DELETE:
+                self._graph.pop(key, None)
+            else:
+                self._graph[key] = ent
 
-    def publishers_of(self, keyexpr: str, timeout_s: float = 1.0) -> list[zk.Entity]:
-        """Publishers announced on the data key expression ``keyexpr``."""
-        return [e for e in self.graph(timeout_s) if e.kind == zk.PUBLISHER and
-                zk.topic_keyexpr(e.domain, e.topic, _ros_type(e.dds_type)) == keyexpr]
+    def graph(self) -> list[zk.Entity]:
+        """Every rmw_zenoh entity alive in our domain, as the graph cache knows it now."""
+        with self._graph_lock:
+            return list(self._graph.values())
+
+    def wait_graph(self, predicate: Callable[[list[zk.Entity]], bool], timeout_s: float) -> bool:
+        """Wait until ``predicate(graph())`` holds (True) or ``timeout_s`` passes (False)."""
+        deadline = time.monotonic() + timeout_s
+        while not predicate(self.graph()):
+            if time.monotonic() >= deadline:
+                return False
+            time.sleep(0.02)
+        return True
+
+    def publishes(self, topic: str) -> bool:
+        """True when the graph holds a publisher of ``topic`` (a fully qualified name)."""
+        return any(e.kind == zk.PUBLISHER and e.topic == topic for e in self.graph())
 
     def close(self) -> None:
         if self._closed:
@@ -280,6 +298,8 @@ class ZenohNode:
             ent.close()
         with contextlib.suppress(Exception):
             self._node_token.undeclare()
+        with contextlib.suppress(Exception):
+            self._graph_sub.undeclare()
         self.session.close()
 
     def __enter__(self) -> Self:
@@ -287,14 +307,6 @@ class ZenohNode:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
-
-
-def _ros_type(dds_type: str) -> str:
-    """``pkg::msg::dds_::Name_`` -> ``pkg/msg/Name``."""
-    parts = dds_type.split("::")
-    if len(parts) != 4 or parts[2] != "dds_" or not parts[3].endswith("_"):
-        return dds_type
-    return f"{parts[0]}/{parts[1]}/{parts[3][:-1]}"
 
 
 def _is_local(endpoint: str) -> bool:

@@ -28,7 +28,7 @@ from interseg_cli.errors import RobotError
 from interseg_cli.io.decode import decode_camera_info, decode_contacts, decode_tf
 from interseg_cli.io.images import decode_image, depth_to_metres
 from interseg_cli.io.profile import TopicProfile
-from interseg_cli.io.sync import SyncConfig
+from interseg_cli.io.sync import SyncConfig, match_nearest
 from interseg_cli.io.tf import TfBuffer
 from interseg_cli.io.types import (
     PRIMITIVES,
@@ -197,14 +197,13 @@ class Ros2Robot:
 
     # -- assembling views (called with the lock held) ------------------------------------------
     def _nearest(self, role: str, t: int) -> int:
-        """Index of the message of ``role`` nearest to stamp ``t`` within the tolerance, or -1."""
+        """Index of the message of ``role`` nearest to stamp ``t`` within the tolerance, or -1
+        (:func:`interseg_cli.io.sync.match_nearest` for one anchor; used messages are removed)."""
         buf = self._streams.get(role, [])
-        best, best_dt = -1, self.tolerance_ns + 1
-        for i, item in enumerate(buf):
-            dt = abs(int(item.stamp_ns) - t)
-            if dt < best_dt:
-                best, best_dt = i, dt
-        return best
+        if not buf:
+            return -1
+        stamps = np.fromiter((int(x.stamp_ns) for x in buf), np.int64, len(buf))
+        return int(match_nearest(np.array([t], np.int64), stamps, self.tolerance_ns, exclusive=False)[0])
 
     def _assemble(self) -> None:
         """Turn every complete pending colour image (oldest first) into an Observation. Runs on
@@ -310,13 +309,9 @@ class Ros2Robot:
         for the static transforms; and for the executor node's request subscription."""
         timeout = self.config.observe_timeout_s
         deadline = time.monotonic() + timeout
-        announced = {e.topic for e in self.node.graph(min(timeout, 1.0)) if e.kind == zk.PUBLISHER}
-        with self._cv:
-            # per-frame optional streams with a publisher: every view waits for them, the first too
-            self._seen.update(r for r in PER_FRAME_OPTIONAL if r in self.subscriptions and
-                              zk.fully_qualified(self.topic(r), self.config.namespace) in announced)
-        if "tf_static" in self.subscriptions and (
-                zk.fully_qualified(self.topic("tf_static"), self.config.namespace) in announced):
+        fq = {r: zk.fully_qualified(self.topic(r), self.config.namespace) for r in self.subscriptions}
+        if "tf_static" in self.subscriptions and self.node.wait_graph(
+                lambda g: any(e.kind == zk.PUBLISHER and e.topic == fq["tf_static"] for e in g), 1.0):
             with self._cv:
                 while "tf_static" not in self._seen:
                     left = deadline - time.monotonic()
@@ -327,13 +322,24 @@ class Ros2Robot:
                     self._cv.wait(min(left, 0.05))
         with self._cv:
             self._accepting = True
-            while not self._ready:
-                left = deadline - time.monotonic()
-                if left <= 0:
-                    raise self._silent(timeout)
-                self._cv.wait(min(left, 0.05))
-                self._assemble()
-                self._raise_failure()
+        for first in (True, False):
+            with self._cv:
+                while not self._ready:
+                    left = deadline - time.monotonic()
+                    if left <= 0:
+                        raise self._silent(timeout)
+                    self._cv.wait(min(left, 0.05))
+                    self._assemble()
+                    self._raise_failure()
+                if not first:
+                    break
+                # the camera's data flows, so its companions' tokens are known by now: per-frame
+                # optional streams with a publisher are waited for from the next view on
+                expected = {r for r in PER_FRAME_OPTIONAL if r in fq and self.node.publishes(fq[r])}
+                if not expected - self._seen:
+                    break
+                self._seen |= expected
+                self._ready.clear()
         while self.requests.matched() is False:
             if time.monotonic() > deadline:
                 raise RobotError(f"no executor node subscribed to {self.config.request_topic} (key "

@@ -33,7 +33,6 @@ from interseg_cli.robot import zenoh_keys as zk
 from interseg_cli.robot.ros2_node import Ros2Config, ZenohNode
 from interseg_cli.robot.ros2_zenoh import REQUEST, RESULT, STREAMS, TF, TF_QOS
 
-
 SIM_SENSOR_QOS = zk.Qos(depth=5)
 """The simulator's sensor topics: reliable, volatile, keep last 5."""
 

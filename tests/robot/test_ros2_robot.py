@@ -102,6 +102,9 @@ def test_a_silent_topic_is_an_error_naming_it_and_its_key_expression() -> None:
 def test_the_graph_shows_both_nodes_with_rmw_zenoh_tokens(served: Served) -> None:
     robot = robot_of(served)
     try:
+        mine_known = robot.node.wait_graph(lambda g: sum(e.zid == robot.node.zid for e in g) >= 1 + len(
+            robot.subscriptions) + 2, 5.0)
+        assert mine_known, "our tokens did not come back through the router"
         ents = robot.node.graph()
         zids = {robot.node.zid, served.node.node.zid}
         nodes = {(e.node, e.zid) for e in ents if e.kind == "NN"}
