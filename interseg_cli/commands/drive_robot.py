@@ -263,7 +263,7 @@ def _drive_ros2(*, episodes: int, record_dir: Path | None, seed: int, **kw: Any)
     """One episode on a ROS 2 robot; the first Ctrl-C stops it after the current primitive."""
     import signal
 
-    from interseg_cli.online.drive_ros2 import drive_ros2
+    from interseg_cli.jobs.drive_ros2 import drive_ros2
 
     if episodes != 1:
         raise ConfigError("--robot ros2 runs one episode (the lab resets the scene between runs): --episodes 1")

@@ -39,12 +39,13 @@ def sim_node_cmd(
     """Run the simulated robot as a ROS 2 node over Zenoh: sensor topics out, primitives in."""
     import signal
 
-    from interseg_cli.commands.drive_robot import episode_seed, parse_objects
+    from interseg_cli.commands.drive_robot import parse_objects
     from interseg_cli.config import load_toml
     from interseg_cli.io.profile import load_profile
     from interseg_cli.robot.ros2_node import ZenohNode, load_ros2_config, open_router
     from interseg_cli.robot.sim_node import SimNode
     from interseg_cli.robot.sim_robot import SimRobot
+    from interseg_cli.seeds import derive_seed
     from interseg_cli.sim.config import load_sim_config
 
     if idle_rate <= 0:
@@ -59,7 +60,7 @@ def sim_node_cmd(
         cfg = replace(cfg, domain=int(domain))
     lo_hi = parse_objects(objects) if objects is not None else None
     profile = load_profile(load_toml(config).get("profile"))
-    robot = SimRobot(episode_seed(seed, 0), objects=lo_hi, config=load_sim_config(config), noise=not no_noise)
+    robot = SimRobot(derive_seed(seed, 0), objects=lo_hi, config=load_sim_config(config), noise=not no_noise)
     router_session: Any = open_router(router) if router is not None else None
     try:
         node = ZenohNode(node_name, connect=cfg.connect, domain=cfg.domain, namespace=cfg.namespace,

@@ -76,11 +76,11 @@ def test_the_episode_over_zenoh_decides_as_the_in_process_simulator(runs) -> Non
 
 
 def test_the_zenoh_recording_replays_with_parity(runs, tmp_path) -> None:
-    from interseg_cli.commands.drive_robot import episode_seed
+    from interseg_cli.seeds import derive_seed
 
     w, live, rec, _ = runs
     out = tmp_path / "replay.json"
-    res = interseg("replay-online", str(rec), "--weights", str(w), "--seed", str(episode_seed(SEED, 0)),
+    res = interseg("replay-online", str(rec), "--weights", str(w), "--seed", str(derive_seed(SEED, 0)),
                    "--report", str(out))
     assert res.returncode == 0, res.stderr
     rep = json.loads(out.read_text())

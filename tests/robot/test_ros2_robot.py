@@ -157,7 +157,7 @@ def test_samples_carry_the_rmw_zenoh_attachment(served: Served) -> None:
 
 
 def test_views_over_zenoh_are_the_simulators_views(served: Served) -> None:
-    from interseg_cli.online.drive import as_recorded
+    from interseg_cli.jobs.drive import as_recorded
     from interseg_cli.robot.sim_robot import SimRobot
 
     robot = robot_of(served)
@@ -194,7 +194,7 @@ def test_views_over_zenoh_are_the_simulators_views(served: Served) -> None:
 
 def test_a_result_that_never_comes_ends_the_episode_with_a_valid_recording(tmp_path: Path) -> None:
     from interseg_cli.io.episode import load_episode
-    from interseg_cli.online.drive_ros2 import drive_ros2
+    from interseg_cli.jobs.drive_ros2 import drive_ros2
 
     s = Served(answer=False)
     try:

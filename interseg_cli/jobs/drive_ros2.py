@@ -2,9 +2,10 @@
 
 :func:`drive_ros2` connects a :class:`~interseg_cli.robot.ros2_zenoh.Ros2Robot` (router endpoint,
 domain, namespace, QoS and timeouts from the ``[ros2]`` table, ``connect``/``domain`` overriding
-it), optionally records every view and ActionEvent, runs :func:`~.drive.drive_online` and returns
-the drive-robot report. The recording is closed (valid) whenever the loop returns, including an
-episode ended by ``stop_requested`` (Ctrl-C) or by a primitive result that did not come.
+it), optionally records every view and ActionEvent, runs
+:func:`~interseg_cli.jobs.drive.drive_online` and returns the drive-robot report. The recording is
+closed (valid) whenever the loop returns, including an episode ended by ``stop_requested``
+(Ctrl-C) or by a primitive result that did not come.
 """
 
 from __future__ import annotations
@@ -43,7 +44,7 @@ def drive_ros2(
     from interseg_cli.config import config_hash, load_toml
     from interseg_cli.io.profile import load_profile
     from interseg_cli.io.sync import load_sync_config
-    from interseg_cli.online.drive import drive_online
+    from interseg_cli.jobs.drive import drive_online
     from interseg_cli.robot.recording import RecordingRobot
     from interseg_cli.robot.ros2_node import load_ros2_config
     from interseg_cli.robot.ros2_zenoh import Ros2Robot
