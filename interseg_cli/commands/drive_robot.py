@@ -222,6 +222,8 @@ def drive_robot_cmd(
     if record_dir is not None and record is not None:
         raise ConfigError("give either --record-dir DIR or --record OUT.mcap, not both")
     if robot == "ros2":
+        if objects is not None or no_noise or no_motion_frames:
+            raise ConfigError("--objects, --no-noise and --no-motion-frames apply to --robot sim only")
         result = _drive_ros2(policy=policy, episodes=episodes, seed=seed, max_actions=max_actions,
                              record_dir=record_dir, record=record, rrd=rrd, weights=weights,
                              adapt=not no_adapt, cloud=cloud, bumblebee=not no_bumblebee, pipeline=config,

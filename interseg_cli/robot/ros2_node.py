@@ -55,7 +55,7 @@ class Ros2Config:
     observe_timeout_s: float = 10.0
     result_timeout_s: float = 120.0
     settle_timeout_s: float = 10.0
-    optional_wait_ms: float = 250.0
+    optional_wait_ms: float = 1000.0
     request_topic: str = "/interseg/primitive_request"
     result_topic: str = "/interseg/primitive_result"
     push_distance: float = 0.08

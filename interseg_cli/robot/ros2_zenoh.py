@@ -322,7 +322,7 @@ class Ros2Robot:
                     self._cv.wait(min(left, 0.05))
         with self._cv:
             self._accepting = True
-        for first in (True, False):
+        while True:
             with self._cv:
                 while not self._ready:
                     left = deadline - time.monotonic()
@@ -331,14 +331,12 @@ class Ros2Robot:
                     self._cv.wait(min(left, 0.05))
                     self._assemble()
                     self._raise_failure()
-                if not first:
-                    break
                 # the camera's data flows, so its companions' tokens are known by now: per-frame
-                # optional streams with a publisher are waited for from the next view on
-                expected = {r for r in PER_FRAME_OPTIONAL if r in fq and self.node.publishes(fq[r])}
-                if not expected - self._seen:
+                # optional streams with a publisher are waited for; the first view has them all
+                self._seen |= {r for r in PER_FRAME_OPTIONAL if r in fq and self.node.publishes(fq[r])}
+                last = self._ready[-1][1]
+                if all(r not in self._seen or _has(last, r) for r in PER_FRAME_OPTIONAL):
                     break
-                self._seen |= expected
                 self._ready.clear()
         while self.requests.matched() is False:
             if time.monotonic() > deadline:
@@ -453,6 +451,11 @@ class Ros2Robot:
         if not self._closed:
             self._closed = True
             self.node.close()
+
+
+def _has(obs: Observation, role: str) -> bool:
+    """Whether ``obs`` carries the per-frame optional stream ``role``."""
+    return (obs.instances if role == "gt_instances" else obs.contacts) is not None
 
 
 def _colour(img: Image) -> np.ndarray:
