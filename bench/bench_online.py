@@ -3,7 +3,7 @@
 Runs the max-ent loop with feature-gradient adaptation on a simulated pile (640x480 Xtion) and
 takes the loop's own per-step timings, which exclude the robot (simulation and rendering). The
 baseline is ``perceive()`` alone on the same views in the same process, so the ratio says how
-many perceptions one loop step costs. Goal: step median < 250 ms.
+many perceptions one loop step costs. Goal: step median <= 120 ms.
 """
 
 from __future__ import annotations
@@ -61,21 +61,22 @@ def _weights(path: Path) -> Path:
 def run(quick: bool = False) -> dict:
     os.environ.setdefault("MUJOCO_GL", "egl")
     from interseg_cli.online.backend import PerceptionBackend
-    from interseg_cli.online.config import load_online_config
+    from interseg_cli.jobs.pipeline import PipelineConfig
+    from interseg_cli.online.config import OnlineConfig
     from interseg_cli.jobs.drive import as_recorded, drive_online
     from interseg_cli.perception.pipeline import perceive
     from interseg_cli.robot.sim_robot import SimRobot
 
     n_steps = 2 if quick else 6
     backend = PerceptionBackend()
-    cfg = replace(load_online_config(), patience=n_steps + 1, max_actions_per_graph=n_steps + 1)
+    cfg = replace(OnlineConfig(), patience=n_steps + 1, max_actions_per_graph=n_steps + 1)
     with tempfile.TemporaryDirectory() as tmp:
         wpath = _weights(Path(tmp) / "w.json")
         robot = _Keep(SimRobot(4242, objects=(5, 7)))
         try:
             rep = drive_online(robot.robot, policy="maxent", weights=wpath, adapt=True,
                                max_actions=n_steps, seed=1, episode=0, recorder=robot,
-                               config=cfg, backend=backend)
+                               pipeline=PipelineConfig(online=cfg), backend=backend)
         finally:
             robot.close()
     steps = rep["steps"]
@@ -102,8 +103,8 @@ def run(quick: bool = False) -> dict:
     rows = [{
         "metric": "loop step median (perceive+choose+track+match+update)", "value": med,
         "unit": "ms", "baseline": base_med, "ratio": med / base_med,
-        "note": f"{len(steps)} steps, goal < 250 ms; baseline = perceive() alone "
-                f"({len(base)} views); {'under' if med < 250 else 'over'} goal",
+        "note": f"{len(steps)} steps, goal <= 120 ms; baseline = perceive() alone "
+                f"({len(base)} views); {'under' if med <= 120 else 'over'} goal",
     }]
     rows.append({
         "metric": "perceive() with the process's default BLAS threads", "value": default_threads,

@@ -24,7 +24,8 @@ def _endpoint() -> str:
 def run(quick: bool = False) -> dict:
     from interseg_cli.io import encode
     from interseg_cli.io.profile import load_profile
-    from interseg_cli.robot.ros2_node import Ros2Config, ZenohNode, open_router
+    from interseg_cli.robot.config import Ros2Config
+    from interseg_cli.robot.ros2_node import ZenohNode, open_router
     from interseg_cli.robot.ros2_zenoh import Ros2Robot
     from interseg_cli.robot.sim_node import SimNode
     from interseg_cli.robot.sim_robot import SimRobot
@@ -76,7 +77,7 @@ def run(quick: bool = False) -> dict:
         node.close()
         sim.close()
         router.close()
-    med = lambda xs: statistics.median(xs) / 1e6  # noqa: E731
+    med = lambda xs: statistics.median(xs) / 1e6
     base = med(t_render)
     rows = [
         {"metric": "in-process SimRobot.observe() -> Observation", "value": base, "unit": "ms",

@@ -1,14 +1,17 @@
-"""Helpers shared by the command modules: the one place that turns errors into ``error: ...``."""
+"""Helpers shared by the command modules: the one place that turns errors into ``error: ...``,
+the ``--config``/``--set`` options every command takes, and ``warning: ...`` lines."""
 
 from __future__ import annotations
 
 import functools
 from collections.abc import Callable
-from typing import Any, TypeVar
+from pathlib import Path
+from typing import Annotated, Any, Optional, TypeVar
 
 import typer
 
 from interseg_cli.errors import InterSegError
+from interseg_cli.jobs.pipeline import PipelineConfig, load_pipeline
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -25,3 +28,50 @@ def user_errors(fn: F) -> F:
             raise typer.Exit(2) from None
 
     return wrapper  # type: ignore[return-value]
+
+
+ConfigOption = Annotated[Optional[Path], typer.Option(
+    "--config", help="Pipeline TOML (default: pipelines/default.toml).")]
+SetOption = Annotated[Optional[list[str]], typer.Option(
+    "--set", help="Override one config key, TABLE.KEY=VALUE (e.g. sim.friction=0.5); repeatable.")]
+
+
+def pipeline_config(config: Path | None, overrides: list[str] | None) -> PipelineConfig:
+    """The effective pipeline config of a command: ``--config`` (or the default) + ``--set``."""
+    return load_pipeline(config, overrides or ())
+
+
+def print_warnings(lines: list[str] | None) -> None:
+    """Print each warning of a job as one ``warning: ...`` line on stderr."""
+    for line in lines or ():
+        typer.echo(f"warning: {line}", err=True)
+
+
+def task_progress(label: str, total: int) -> Any:
+    """A rich progress bar on stderr for ``total`` tasks: done/total, elapsed and the ETA rich
+    derives from the completion rate so far (``bar.advance(task)`` once per finished task)."""
+    from rich.console import Console
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
+
+    return Progress(TextColumn(label), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                    TextColumn("eta"), TimeRemainingColumn(), TextColumn("{task.description}"),
+                    console=Console(stderr=True), transient=False, disable=total == 0)
+
+
+def make_executor(kind: str, jobs: int, ray_address: str | None) -> Any:
+    """The :class:`~interseg_cli.executor.Executor` of ``--executor/--jobs/--ray-address``
+    (ConfigError, a one-line user error, for a bad combination or Ray missing)."""
+    from interseg_cli.errors import ConfigError
+    from interseg_cli.executor import Executor, ray_available
+
+    ex = Executor(kind, jobs, ray_address)
+    if ex.kind == "ray" and not ray_available():
+        raise ConfigError("--executor ray: Ray is not installed (pip install 'interseg[ray]')")
+    return ex

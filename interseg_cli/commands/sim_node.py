@@ -9,12 +9,16 @@ from __future__ import annotations
 import os
 import threading
 from dataclasses import replace
-from pathlib import Path
 from typing import Annotated, Any
 
 import typer
 
-from interseg_cli.commands._common import user_errors
+from interseg_cli.commands._common import (
+    ConfigOption,
+    SetOption,
+    pipeline_config,
+    user_errors,
+)
 from interseg_cli.errors import ConfigError
 
 
@@ -34,33 +38,33 @@ def sim_node_cmd(
     idle_rate: Annotated[float, typer.Option("--idle-rate", help="Hz at which the view at rest is republished.")] = 5.0,
     max_requests: Annotated[int | None, typer.Option(
         "--max-requests", help="Exit after serving this many primitive requests.")] = None,
-    config: Annotated[Path | None, typer.Option("--config", help="Pipeline TOML (\\[sim], \\[ros2], profile).")] = None,
+    config: ConfigOption = None,
+    sets: SetOption = None,
 ) -> None:
     """Run the simulated robot as a ROS 2 node over Zenoh: sensor topics out, primitives in."""
     import signal
 
     from interseg_cli.commands.drive_robot import parse_objects
-    from interseg_cli.config import load_toml
     from interseg_cli.io.profile import load_profile
-    from interseg_cli.robot.ros2_node import ZenohNode, load_ros2_config, open_router
+    from interseg_cli.robot.ros2_node import ZenohNode, open_router
     from interseg_cli.robot.sim_node import SimNode
     from interseg_cli.robot.sim_robot import SimRobot
     from interseg_cli.seeds import derive_seed
-    from interseg_cli.sim.config import load_sim_config
 
     if idle_rate <= 0:
         raise ConfigError(f"--idle-rate {idle_rate}: must be > 0")
     if max_requests is not None and max_requests < 0:
         raise ConfigError(f"--max-requests {max_requests}: must be >= 0")
     os.environ.setdefault("MUJOCO_GL", "egl")
-    cfg = load_ros2_config(config)
+    pipeline = pipeline_config(config, sets)  # its [sim], [ros2] tables and profile
+    cfg = pipeline.ros2
     if zenoh_connect is not None or router is not None:
         cfg = replace(cfg, connect=zenoh_connect or str(router))
     if domain is not None:
         cfg = replace(cfg, domain=int(domain))
     lo_hi = parse_objects(objects) if objects is not None else None
-    profile = load_profile(load_toml(config).get("profile"))
-    robot = SimRobot(derive_seed(seed, 0), objects=lo_hi, config=load_sim_config(config), noise=not no_noise)
+    profile = load_profile(pipeline.profile)
+    robot = SimRobot(derive_seed(seed, 0), objects=lo_hi, config=pipeline.sim, noise=not no_noise)
     router_session: Any = open_router(router) if router is not None else None
     try:
         node = ZenohNode(node_name, connect=cfg.connect, domain=cfg.domain, namespace=cfg.namespace,

@@ -22,6 +22,7 @@ from interseg_cli.perception.matching import GraphMatch, match, update_scene
 from interseg_cli.perception.pipeline import perceive
 from interseg_cli.perception.tracking import Prediction, track
 from interseg_cli.perception.types import PerceivedScene
+from interseg_cli.eval.errors import EvalError
 
 
 def vertex_instance(scene: PerceivedScene, key: tuple[int, int], instances: np.ndarray) -> int:
@@ -87,7 +88,7 @@ def action_retention(
 ) -> RetentionCase:
     """Perceive before/after, track through ``frames``, match, and score (instances required)."""
     if before.instances is None or after.instances is None:
-        raise ValueError("retention needs ground-truth instance images (simulator recordings)")
+        raise EvalError("retention needs ground-truth instance images (simulator recordings)")
     s0, s1 = perceive(before, config), perceive(after, config)
     pred = track(s0, [f.rgb for f in frames], config, depths=[f.depth for f in frames])
     m = match(pred, s1, config)
@@ -110,9 +111,9 @@ def sim_push_retention(
     from interseg_cli.online.loop import subsample
     from interseg_cli.robot.demonstrators import ExpertPolicy
     from interseg_cli.robot.sim_robot import SimRobot
-    from interseg_cli.sim.config import load_sim_config
+    from interseg_cli.sim.config import SimConfig
 
-    sim_cfg = sim_config if sim_config is not None else load_sim_config()
+    sim_cfg = sim_config if sim_config is not None else SimConfig()
     cases: list[dict[str, Any]] = []
     for seed in seeds:
         rng = np.random.default_rng(seed)

@@ -8,11 +8,10 @@ observation and a dropped frame leaves its partner unmatched instead of pairing 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
+from interseg_cli.errors import ConfigError
 
-from interseg_cli import config
 
 
 @dataclass(frozen=True)
@@ -31,11 +30,11 @@ class SyncConfig:
 
     def __post_init__(self) -> None:
         if not self.tolerance_ms >= 0:
-            raise ValueError(f"sync.tolerance_ms must be >= 0, got {self.tolerance_ms}")
+            raise ConfigError(f"config key 'sync.tolerance_ms': must be >= 0, got {self.tolerance_ms}")
         if not self.tf_tolerance_ms >= 0:
-            raise ValueError(f"sync.tf_tolerance_ms must be >= 0, got {self.tf_tolerance_ms}")
+            raise ConfigError(f"config key 'sync.tf_tolerance_ms': must be >= 0, got {self.tf_tolerance_ms}")
         if self.stamp not in ("header", "log"):
-            raise ValueError(f"sync.stamp must be 'header' or 'log', got {self.stamp!r}")
+            raise ConfigError(f"config key 'sync.stamp': must be 'header' or 'log', got {self.stamp!r}")
 
     @property
     def tolerance_ns(self) -> int:
@@ -44,11 +43,6 @@ class SyncConfig:
     @property
     def tf_tolerance_ns(self) -> int:
         return int(round(self.tf_tolerance_ms * 1e6))
-
-
-def load_sync_config(path: str | Path | None = None) -> SyncConfig:
-    """The ``[sync]`` table of a pipeline TOML (the shipped default when ``path`` is None)."""
-    return config.section(SyncConfig, "sync", path)
 
 
 def match_nearest(anchor: np.ndarray, other: np.ndarray, tolerance_ns: int,

@@ -1,8 +1,9 @@
 """``drive-robot --robot ros2``: one episode of the online loop on a ROS 2 robot reached over Zenoh.
 
 :func:`drive_ros2` connects a :class:`~interseg_cli.robot.ros2_zenoh.Ros2Robot` (router endpoint,
-domain, namespace, QoS and timeouts from the ``[ros2]`` table, ``connect``/``domain`` overriding
-it), optionally records every view and ActionEvent, runs
+domain, namespace, QoS and timeouts from the run's ``pipeline.ros2``, ``connect``/``domain``
+overriding it; topic profile and sync from ``pipeline``), optionally records every view and
+ActionEvent, runs
 :func:`~interseg_cli.jobs.drive.drive_online` and returns the drive-robot report. The recording is
 closed (valid) whenever the loop returns, including an episode ended by ``stop_requested``
 (Ctrl-C) or by a primitive result that did not come.
@@ -16,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from interseg_cli.errors import ConfigError
+from interseg_cli.jobs.pipeline import PipelineConfig
 
 ONLINE_POLICIES = ("heuristic", "maxent", "svm")
 
@@ -31,7 +33,8 @@ def drive_ros2(
     adapt: bool = True,
     cloud: bool = False,
     bumblebee: bool = True,
-    pipeline: Path | None = None,
+    pipeline: PipelineConfig | None = None,
+    allow_config_mismatch: bool = False,
     connect: str | None = None,
     domain: int | None = None,
     on_robot: Callable[[Any], None] | None = None,
@@ -39,14 +42,14 @@ def drive_ros2(
 ) -> dict[str, Any]:
     """Run one episode (see the module docstring). ``on_robot`` receives the connected robot
     before the loop starts (the CLI uses it to turn Ctrl-C into ``robot.stop_requested``);
-    ``loop_seed`` seeds the loop's choices (default ``seed``)."""
+    ``loop_seed`` seeds the loop's choices (default ``seed``); ``pipeline``: the run's
+    configuration (default: the shipped one); ``allow_config_mismatch``: apply weights trained
+    under another perception/features config (a warning in the report)."""
     from interseg_cli import __version__
-    from interseg_cli.config import config_hash, load_toml
+    from interseg_cli.config import canonical_hash
     from interseg_cli.io.profile import load_profile
-    from interseg_cli.io.sync import load_sync_config
     from interseg_cli.jobs.drive import drive_online
     from interseg_cli.robot.recording import RecordingRobot
-    from interseg_cli.robot.ros2_node import load_ros2_config
     from interseg_cli.robot.ros2_zenoh import Ros2Robot
 
     if policy not in ONLINE_POLICIES:
@@ -56,13 +59,15 @@ def drive_ros2(
         raise ConfigError(f"--record {record}: must end in .mcap or .bag")
     if weights is not None and not weights.exists():
         raise ConfigError(f"--weights {weights}: file does not exist")
-    cfg = load_ros2_config(pipeline)
+    pipeline = pipeline if pipeline is not None else PipelineConfig()
+    cfg = pipeline.ros2
     if connect is not None:
         cfg = replace(cfg, connect=connect)
     if domain is not None:
         cfg = replace(cfg, domain=int(domain))
-    profile = load_profile(load_toml(pipeline).get("profile"))
-    robot = Ros2Robot(cfg, profile, load_sync_config(pipeline))
+    pipeline = replace(pipeline, ros2=cfg)  # the effective configuration, as recorded
+    profile = load_profile(pipeline.profile)
+    robot = Ros2Robot(cfg, profile, pipeline.sync)
     writer = None
     try:
         if on_robot is not None:
@@ -70,11 +75,13 @@ def drive_ros2(
         if record is not None:
             from interseg_cli.io.writer import RecordingWriter
 
-            writer = RecordingWriter(record, compression="lz4" if record.suffix == ".bag" else "zstd")
+            writer = RecordingWriter(record, compression="lz4" if record.suffix == ".bag" else "zstd",
+                                     metadata={"pipeline_hash": pipeline.hash(),
+                                               "pipeline": pipeline.to_toml()})
         recorder = RecordingRobot(robot, writer, cloud=cloud, bumblebee=bumblebee) if writer else None
         rep = drive_online(robot, policy=policy, weights=weights, adapt=adapt, max_actions=max_actions,
                            seed=seed if loop_seed is None else loop_seed, episode=0, recorder=recorder,
-                           rrd=rrd, pipeline=pipeline)
+                           rrd=rrd, pipeline=pipeline, allow_config_mismatch=allow_config_mismatch)
     except BaseException:
         if writer is not None:
             writer.abort()
@@ -95,7 +102,9 @@ def drive_ros2(
         "zenoh_connect": cfg.connect,
         "domain": cfg.domain,
         "max_actions": max_actions,
-        "ros2_config_hash": config_hash(cfg),
+        "ros2_config_hash": canonical_hash(cfg),
+        "pipeline_hash": pipeline.hash(),
+        "warnings": sorted(set(rep.get("warnings", []))),
         "recordings": [str(record)] if record is not None else [],
         "episodes": [rep],
         "summary": {

@@ -1,10 +1,11 @@
 """The experiment of the paper's Section VI-B, in simulation: every policy on the same scenes.
 
 One job = one (policy, scene) episode on a fresh :class:`~interseg_cli.robot.sim_robot.SimRobot`,
-run through the online loop (``static`` only perceives the first view). Each finished job is
-written to ``DIR/episodes/<policy>/<k>.json`` at once, so an interrupted study resumes where it
-stopped; ``results.parquet`` is assembled from those files in a fixed order, so the same seed
-gives the same table whatever ``--jobs`` is.
+run through the online loop (``static`` only perceives the first view), as a task of an
+:class:`~interseg_cli.executor.Executor` (process pool or Ray). Each finished job is written to
+``DIR/episodes/<policy>/<k>.json`` at once (by the calling process), so an interrupted study
+resumes where it stopped; ``results.parquet`` is assembled from those files in a fixed order, so
+the same seed gives the same table whatever ``--jobs`` or ``--executor`` is.
 """
 
 from __future__ import annotations
@@ -15,12 +16,15 @@ import subprocess
 import sys
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from interseg_cli.atomic import atomic_path
 from interseg_cli.errors import ConfigError, InterSegError
+from interseg_cli.eval.errors import EvalError
+from interseg_cli.executor import Executor, run_tasks
+from interseg_cli.jobs.pipeline import PipelineConfig
 from interseg_cli.seeds import derive_seed
 
 POLICIES: tuple[str, ...] = ("static", "random", "heuristic", "svm", "maxent", "maxent-fg")
@@ -59,7 +63,8 @@ class EpisodeJob:
     max_actions: int
     weights: str | None
     noise: bool = True
-    pipeline: str | None = None
+    pipeline: PipelineConfig = field(default_factory=PipelineConfig)
+    allow_config_mismatch: bool = False
 
     def path(self, out: Path) -> Path:
         return out / "episodes" / self.policy / f"{self.episode:04d}.json"
@@ -77,8 +82,9 @@ def _static_episode(job: EpisodeJob) -> dict[str, Any]:
     from interseg_cli.jobs.drive import perception_backend
     from interseg_cli.robot.sim_robot import SimRobot
 
-    backend = perception_backend(Path(job.pipeline) if job.pipeline else None, with_features=False)
-    with SimRobot(job.scene_seed, objects=job.objects, noise=job.noise) as robot:
+    backend = perception_backend(job.pipeline, with_features=False)
+    with SimRobot(job.scene_seed, objects=job.objects, config=job.pipeline.sim,
+                  noise=job.noise, bumblebee=False) as robot:
         obs = robot.observe(bumblebee=False)
         n_objects = robot.n_objects
     scene = backend.perceive(obs)
@@ -92,11 +98,13 @@ def _online_episode(job: EpisodeJob) -> dict[str, Any]:
     from interseg_cli.robot.sim_robot import SimRobot
 
     policy = {"maxent-fg": "maxent"}.get(job.policy, job.policy)
-    with SimRobot(job.scene_seed, objects=job.objects, noise=job.noise) as robot:
+    # perception reads the Xtion only: the Bumblebee2 is never rendered in the study
+    with SimRobot(job.scene_seed, objects=job.objects, config=job.pipeline.sim,
+                  noise=job.noise, bumblebee=False) as robot:
         rep = drive_online(robot, policy=policy, weights=Path(job.weights) if job.weights else None,
                            adapt=job.policy == "maxent-fg", max_actions=job.max_actions,
                            seed=job.scene_seed, episode=job.episode, recorder=None, rrd=None,
-                           pipeline=Path(job.pipeline) if job.pipeline else None)
+                           pipeline=job.pipeline, allow_config_mismatch=job.allow_config_mismatch)
         rep["n_objects"] = robot.n_objects
     return rep
 
@@ -145,32 +153,40 @@ def run_episode(job: EpisodeJob) -> dict[str, Any]:
     return row
 
 
-def _run_and_save(job: EpisodeJob, out: str) -> dict[str, Any]:
-    row = run_episode(job)
-    path = job.path(Path(out))
-    with atomic_path(path, suffix=".json") as tmp:
+def save_row(job: EpisodeJob, out: Path, row: dict[str, Any]) -> None:
+    """Write one finished episode's row to ``out/episodes/<policy>/<k>.json`` (atomically)."""
+    with atomic_path(job.path(out), suffix=".json") as tmp:
         tmp.write_text(json.dumps(row, default=float) + "\n")
-    return row
 
 
 def plan_jobs(policies: Sequence[str], episodes: int, *, seed: int, objects: tuple[int, int],
               max_actions: int, weights: str | None, svm_weights: str | None, noise: bool = True,
-              pipeline: str | None = None) -> list[EpisodeJob]:
+              pipeline: PipelineConfig | None = None,
+              allow_config_mismatch: bool = False) -> list[EpisodeJob]:
     """Every (policy, scene) job, scenes shared by all policies."""
     jobs = []
     for k in range(episodes):
         s = scene_seed(EVAL_STREAM, seed, k)
         for p in policies:
             w = weights if p in NEEDS_MAXENT else svm_weights if p in NEEDS_SVM else None
-            jobs.append(EpisodeJob(p, k, s, tuple(objects), max_actions, w, noise, pipeline))
+            jobs.append(EpisodeJob(p, k, s, tuple(objects), max_actions, w, noise,
+                                   pipeline if pipeline is not None else PipelineConfig(),
+                                   allow_config_mismatch))
     return jobs
 
 
 def run_jobs(jobs: Sequence[EpisodeJob], out: Path, *, n_jobs: int = 1,
+             executor: Executor | None = None,
              on_done: Callable[[EpisodeJob, dict[str, Any] | None], None] | None = None
              ) -> list[dict[str, Any]]:
-    """Run the jobs not yet in ``out`` (resumable), ``n_jobs`` worker processes; return all rows
-    in job order."""
+    """Run the jobs not yet in ``out`` (resumable) on ``executor`` (default: a local pool of
+    ``n_jobs`` processes) and return all rows in job order.
+
+    Each episode's row is saved by this process as soon as its task finishes, so an interrupted
+    study resumes where it stopped, whichever executor ran it. An episode that fails twice is
+    reported by name (EvalError) after the others ran; its row is missing, so rerunning the
+    command retries only the failed ones.
+    """
     rows: dict[int, dict[str, Any]] = {}
     todo: list[tuple[int, EpisodeJob]] = []
     for i, job in enumerate(jobs):
@@ -184,40 +200,44 @@ def run_jobs(jobs: Sequence[EpisodeJob], out: Path, *, n_jobs: int = 1,
             except json.JSONDecodeError:
                 p.unlink()
         todo.append((i, job))
-    if n_jobs <= 1:
-        for i, job in todo:
-            rows[i] = _run_and_save(job, str(out))
-            if on_done:
-                on_done(job, rows[i])
-    else:
-        import multiprocessing as mp
-        from concurrent.futures import ProcessPoolExecutor, as_completed
 
-        with ProcessPoolExecutor(max_workers=n_jobs, mp_context=mp.get_context("spawn")) as ex:
-            futs = {ex.submit(_run_and_save, job, str(out)): (i, job) for i, job in todo}
-            for fut in as_completed(futs):
-                i, job = futs[fut]
-                rows[i] = fut.result()
-                if on_done:
-                    on_done(job, rows[i])
+    def done(k: int, row: dict[str, Any]) -> None:
+        i, job = todo[k]
+        save_row(job, out, row)
+        rows[i] = row
+        if on_done:
+            on_done(job, row)
+
+    runner = executor or Executor("process", max(1, n_jobs))
+    report = run_tasks(run_episode, [job for _, job in todo],
+                       names=[f"{job.policy} episode {job.episode} (scene {job.scene_seed})"
+                              for _, job in todo], executor=runner, on_done=done)
+    if report.failures:
+        raise EvalError(report.failure_summary("episode") + "; rerun to retry them")
     return [rows[i] for i in range(len(jobs))]
 
 
 def train_weights(out: Path, *, episodes: int, seed: int, objects: tuple[int, int],
-                  max_actions: int, log: Callable[[str], None] = print) -> tuple[Path, Path]:
+                  max_actions: int, pipeline: PipelineConfig | None = None,
+                  log: Callable[[str], None] = print,
+                  executor: Executor | None = None) -> tuple[Path, Path]:
     """Train max-ent and SVM weights from expert demonstrations on training scenes (disjoint
-    from the evaluation scenes), through the staged CLI jobs; returns (maxent, svm) paths."""
+    from the evaluation scenes), through the staged CLI jobs run under ``pipeline`` (written
+    to ``train/pipeline.toml``); returns (maxent, svm) paths."""
     train = out / "train"
     maxent, svm = train / "weights_maxent.json", train / "weights_svm.json"
     if maxent.exists() and svm.exists():
         return maxent, svm
     demos = train / "demos"
+    toml = train / "pipeline.toml"
+    with atomic_path(toml) as tmp:
+        tmp.write_text((pipeline if pipeline is not None else PipelineConfig()).to_toml())
     cli = [sys.executable, "-m", "interseg_cli.cli"]
     train_seed = scene_seed(TRAIN_STREAM, seed, 0) % 1_000_000
 
     def run(args: list[str]) -> None:
         log("$ interseg " + " ".join(args))
-        proc = subprocess.run(cli + args, capture_output=True, text=True)
+        proc = subprocess.run(cli + args + ["--config", str(toml)], capture_output=True, text=True)
         if proc.returncode != 0:
             tail = (proc.stderr.strip().splitlines() or ["(no output)"])[-1]
             raise InterSegError(f"training step `interseg {args[0]}` failed: {tail}")
@@ -228,9 +248,13 @@ def train_weights(out: Path, *, episodes: int, seed: int, objects: tuple[int, in
                 run(["drive-robot", "--policy", policy, "--episodes", str(n), "--seed",
                      str(train_seed + (policy == "random")), "--objects", f"{objects[0]}-{objects[1]}",
                      "--max-actions", str(max_actions), "--record-dir", str(demos / policy),
-                     "--no-bumblebee", "--no-motion-frames"])  # features need the settled views only
+                     "--no-motion-frames"])  # features need the settled views only; with the
+                # Bumblebee2, whose image the online episodes' colour features come from too
     recs = sorted(str(p) for p in demos.glob("*/*.mcap"))
-    run(["extract-features", *recs, "--out", str(train / "features.parquet"), "--jobs", "2"])
+    runner = executor or Executor("process", 2)
+    where = ["--executor", runner.kind] + (["--ray-address", runner.address] if runner.address else [])
+    run(["extract-features", *recs, "--out", str(train / "features.parquet"),
+         "--jobs", str(max(2, runner.workers)), *where])
     run(["label", str(train / "features.parquet"), "--out", str(train / "labeled.parquet"),
          "--from-ground-truth", "--overwrite"])
     # The config lambda, not --cv: on demonstration sets this small, 3-fold CV picks a lambda
@@ -249,17 +273,13 @@ def job_settings(**kwargs: Any) -> dict[str, Any]:
 MANIFEST = "study.json"
 
 
-def study_manifest(settings: dict[str, Any], pipeline: str | Path | None) -> dict[str, Any]:
-    """What a study's results depend on: its settings (without ``jobs``) and the sha256 of the
-    pipeline TOML it ran with, so a resumed study never mixes episodes of two pipelines."""
-    import hashlib
-
-    from interseg_cli.config import DEFAULT_PIPELINE
-
-    path = Path(pipeline) if pipeline else DEFAULT_PIPELINE
+def study_manifest(settings: dict[str, Any], pipeline: PipelineConfig) -> dict[str, Any]:
+    """What a study's results depend on: its settings (without ``jobs``) and the hash of the
+    effective pipeline config it runs with (``--config`` plus ``--set``), so a resumed study
+    never mixes episodes of two pipelines."""
     return {
         "settings": {k: v for k, v in settings.items() if k != "jobs"},
-        "pipeline_sha256": hashlib.sha256(path.read_bytes()).hexdigest(),
+        "pipeline_hash": pipeline.hash(),
     }
 
 
@@ -278,8 +298,8 @@ def claim_study_dir(out: Path, manifest: dict[str, Any], *, fresh: bool = False)
         except json.JSONDecodeError:
             old = None
         if old != manifest:
-            what = ("pipeline TOML" if old and old.get("settings") == manifest["settings"]
-                    else "settings or pipeline TOML")
+            what = ("pipeline config" if old and old.get("settings") == manifest["settings"]
+                    else "settings or pipeline config")
             raise ConfigError(f"{out}: holds a study run with different {what}; resuming would mix "
                               f"the two (pass --fresh to start it over, or choose another --out)")
     elif not path.exists() and not fresh and (out / "episodes").exists():
@@ -295,4 +315,4 @@ def claim_study_dir(out: Path, manifest: dict[str, Any], *, fresh: bool = False)
 
 
 __all__ = ["POLICIES", "study_manifest", "claim_study_dir", "MANIFEST", "EpisodeJob", "plan_jobs", "run_jobs", "run_episode", "train_weights",
-           "parse_policies", "scene_seed", "job_settings", "asdict"]
+           "parse_policies", "scene_seed", "job_settings"]

@@ -13,9 +13,10 @@ from typing import Any
 
 import numpy as np
 
-from interseg_cli.errors import RecordingError, RobotError
+from interseg_cli.io.errors import RecordingError
 from interseg_cli.io.types import PRIMITIVES, ActionEvent, Episode, Observation
 from interseg_cli.online.loop import Decision, Outcome, SourceStopped
+from interseg_cli.robot.errors import RobotError
 
 
 def split_frames(frames: list[Observation], start_ns: int,
@@ -44,6 +45,16 @@ def event_summary(event: ActionEvent) -> dict:
             "label": int(event.label), "policy": event.policy, "message": event.message}
 
 
+def _accepts(fn: Any, name: str) -> bool:
+    """Whether callable ``fn`` takes keyword argument ``name``."""
+    import inspect
+
+    try:
+        return name in inspect.signature(fn).parameters
+    except (TypeError, ValueError):
+        return False
+
+
 class RobotSource:
     """Drive a :class:`~interseg_cli.robot.protocol.Robot`; each executed primitive becomes an
     ActionEvent (with the policy's probabilities), written to ``recorder`` when given.
@@ -53,8 +64,15 @@ class RobotSource:
     not come in time (the robot raises an error with ``timeout`` True: ``robot_timeout``)."""
 
     def __init__(self, robot: Any, *, policy: str, episode: int = 0, push_distance: float = 0.08,
-                 recorder: Any = None, prepare: Any = None) -> None:
+                 recorder: Any = None, prepare: Any = None, max_frames: int | None = None) -> None:
         self.robot = robot
+        # a robot that can render only some motion frames (SimRobot) renders those tracking
+        # uses; the others are never drawn (``max_frames`` None: every frame)
+        self._hints: dict[str, Any] = {}
+        if max_frames is not None and _accepts(robot.execute, "max_frames"):
+            self._hints = {"max_frames": int(max_frames)}
+            if _accepts(robot.execute, "frame_instances"):
+                self._hints["frame_instances"] = False
         self.policy = policy
         self.episode = episode
         self.push_distance = push_distance
@@ -76,7 +94,7 @@ class RobotSource:
 
     def act(self, decision: Decision) -> Outcome:
         try:
-            result = self.robot.execute(decision.primitive, decision.target)
+            result = self.robot.execute(decision.primitive, decision.target, **self._hints)
         except RobotError as err:
             if getattr(err, "timeout", False):
                 self.stop_reason = "robot_timeout"

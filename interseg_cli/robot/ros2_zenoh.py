@@ -24,7 +24,6 @@ from typing import Any
 
 import numpy as np
 
-from interseg_cli.errors import RobotError
 from interseg_cli.io.decode import decode_camera_info, decode_contacts, decode_tf
 from interseg_cli.io.images import decode_image, depth_to_metres
 from interseg_cli.io.profile import TopicProfile
@@ -40,8 +39,10 @@ from interseg_cli.io.types import (
 )
 from interseg_cli.io.typestore import stamp_to_ns
 from interseg_cli.robot import zenoh_keys as zk
+from interseg_cli.robot.config import Ros2Config
+from interseg_cli.robot.errors import RobotError, RobotTimeout
 from interseg_cli.robot.protocol import ExecutionResult
-from interseg_cli.robot.ros2_node import Ros2Config, ZenohNode
+from interseg_cli.robot.ros2_node import ZenohNode
 
 IMAGE = "sensor_msgs/msg/Image"
 CAMERA_INFO = "sensor_msgs/msg/CameraInfo"
@@ -65,13 +66,6 @@ PER_FRAME_OPTIONAL = ("gt_instances", "gt_contacts")
 """Optional streams published with every frame when published at all: a view waits for them."""
 TF_QOS = zk.Qos(depth=100)  # tf2_ros listener: reliable, volatile, keep last 100
 KEEP = 64  # unmatched messages kept per stream
-
-
-class RobotTimeout(RobotError):
-    """The robot did not answer a primitive request in time (the online loop ends the episode
-    with ``stopped_because: robot_timeout``)."""
-
-    timeout = True
 
 
 @dataclass

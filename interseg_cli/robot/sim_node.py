@@ -30,7 +30,8 @@ from interseg_cli.io.profile import TopicProfile
 from interseg_cli.io.types import PRIMITIVES, CameraInfo, Image, Observation
 from interseg_cli.io.writer import depth_to_mm
 from interseg_cli.robot import zenoh_keys as zk
-from interseg_cli.robot.ros2_node import Ros2Config, ZenohNode
+from interseg_cli.robot.config import Ros2Config
+from interseg_cli.robot.ros2_node import ZenohNode
 from interseg_cli.robot.ros2_zenoh import REQUEST, RESULT, STREAMS, TF, TF_QOS
 
 SIM_SENSOR_QOS = zk.Qos(depth=5)

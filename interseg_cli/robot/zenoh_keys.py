@@ -28,6 +28,7 @@ from rosbags.typesys import Stores, get_typestore
 from rosbags.typesys.store import Typestore
 
 from interseg_cli.io.typestore import our_types, ros2_name
+from interseg_cli.robot.errors import RobotError
 
 ROS_DISTRO = "jazzy"
 """ROS 2 distribution whose standard message definitions (and so RIHS01 hashes) are used."""
@@ -149,7 +150,7 @@ def entity_token(domain: int, zid: str, node_id: int, entity_id: int, kind: str,
                  store: Typestore | None = None) -> str:
     """Liveliness key expression announcing a publisher (``MP``) or subscription (``MS``)."""
     if kind not in (PUBLISHER, SUBSCRIPTION):
-        raise ValueError(f"entity kind {kind!r}: expected {PUBLISHER} or {SUBSCRIPTION}")
+        raise RobotError(f"entity kind {kind!r}: expected {PUBLISHER} or {SUBSCRIPTION}")
     ns = "/" + namespace.strip("/") if namespace.strip("/") else ""
     return "/".join([ADMIN_SPACE, str(int(domain)), zid, str(node_id), str(entity_id), kind,
                      mangle(enclave), mangle(ns), mangle(node),
@@ -214,15 +215,15 @@ class Attachment:
 
     def encode(self) -> bytes:
         if len(self.gid) != GID_SIZE:
-            raise ValueError(f"GID must be {GID_SIZE} bytes, got {len(self.gid)}")
+            raise RobotError(f"GID must be {GID_SIZE} bytes, got {len(self.gid)}")
         return _ATTACHMENT.pack(int(self.sequence), int(self.source_timestamp_ns), GID_SIZE,
                                 bytes(self.gid))
 
     @staticmethod
     def decode(data: bytes) -> Attachment:
         if len(data) != _ATTACHMENT.size:
-            raise ValueError(f"attachment of {len(data)} bytes, expected {_ATTACHMENT.size}")
+            raise RobotError(f"attachment of {len(data)} bytes, expected {_ATTACHMENT.size}")
         seq, ts, n, g = _ATTACHMENT.unpack(data)
         if n != GID_SIZE:
-            raise ValueError(f"attachment GID length {n}, expected {GID_SIZE}")
+            raise RobotError(f"attachment GID length {n}, expected {GID_SIZE}")
         return Attachment(seq, ts, g)

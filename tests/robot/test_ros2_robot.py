@@ -14,10 +14,12 @@ import pytest
 
 pytest.importorskip("zenoh")
 
-from interseg_cli.errors import RobotError
 from interseg_cli.io.profile import load_profile
+from interseg_cli.jobs.pipeline import PipelineConfig
 from interseg_cli.robot import zenoh_keys as zk
-from interseg_cli.robot.ros2_node import Ros2Config, ZenohNode, open_router
+from interseg_cli.robot.config import Ros2Config
+from interseg_cli.robot.errors import RobotError
+from interseg_cli.robot.ros2_node import ZenohNode, open_router
 
 SEED, OBJECTS = 11, (3, 4)
 
@@ -69,19 +71,35 @@ def robot_of(served: Served, **kw):
     return Ros2Robot(replace(served.config, **kw), served.profile)
 
 
-def test_no_router_is_one_error_line_naming_the_endpoint(tmp_path: Path) -> None:
+@pytest.mark.parametrize("via", ["--config", "--set"])
+def test_no_router_is_one_error_line_naming_the_endpoint(tmp_path: Path, via: str) -> None:
     from typer.testing import CliRunner
 
     from interseg_cli.cli import app
 
     ep = free_endpoint()
-    cfg = tmp_path / "p.toml"
-    cfg.write_text("[ros2]\nconnect_timeout_s = 0.5\n")
+    if via == "--config":
+        cfg = tmp_path / "p.toml"
+        cfg.write_text("[ros2]\nconnect_timeout_s = 0.5\n")
+        options = ["--config", str(cfg)]
+    else:
+        options = ["--set", "ros2.connect_timeout_s=0.5"]
     res = CliRunner().invoke(app, ["drive-robot", "--robot", "ros2", "--policy", "heuristic",
-                                   "--zenoh-connect", ep, "--config", str(cfg)])
+                                   "--zenoh-connect", ep, *options])
     assert res.exit_code == 2
     assert res.output.startswith(f"error: no Zenoh router reachable at {ep} ")
     assert "Traceback" not in res.output
+
+
+def test_a_bad_ros2_key_is_one_error_line_naming_it() -> None:
+    from typer.testing import CliRunner
+
+    from interseg_cli.cli import app
+
+    res = CliRunner().invoke(app, ["drive-robot", "--robot", "ros2", "--policy", "heuristic",
+                                   "--set", "ros2.domain=300"])
+    assert res.exit_code == 2
+    assert res.output == "error: config key 'ros2.domain': ROS_DOMAIN_ID must be in 0..232, got 300\n"
 
 
 def test_a_silent_topic_is_an_error_naming_it_and_its_key_expression() -> None:
@@ -198,10 +216,9 @@ def test_a_result_that_never_comes_ends_the_episode_with_a_valid_recording(tmp_p
 
     s = Served(answer=False)
     try:
-        cfg = tmp_path / "p.toml"
-        cfg.write_text(f'[ros2]\nconnect = "{s.endpoint}"\nresult_timeout_s = 1.0\n')
+        pipeline = PipelineConfig(ros2=Ros2Config(connect=s.endpoint, result_timeout_s=1.0))
         rec = tmp_path / "run.mcap"
-        report = drive_ros2(policy="heuristic", seed=0, max_actions=3, record=rec, pipeline=cfg)
+        report = drive_ros2(policy="heuristic", seed=0, max_actions=3, record=rec, pipeline=pipeline)
     finally:
         s.close()
     ep = report["episodes"][0]
@@ -218,8 +235,7 @@ def test_ctrl_c_stops_after_the_current_primitive(served: Served, tmp_path: Path
     from interseg_cli.commands.drive_robot import _drive_ros2
     from interseg_cli.io.episode import load_episode
 
-    cfg = tmp_path / "p.toml"
-    cfg.write_text(f'[ros2]\nconnect = "{served.endpoint}"\n')
+    pipeline = PipelineConfig(ros2=Ros2Config(connect=served.endpoint))
     rec = tmp_path / "run.mcap"
     done = served.node.served
 
@@ -233,7 +249,7 @@ def test_ctrl_c_stops_after_the_current_primitive(served: Served, tmp_path: Path
     t.start()
     report = _drive_ros2(policy="heuristic", episodes=1, seed=0, max_actions=10, record_dir=None,
                          record=rec, rrd=None, weights=None, adapt=True, cloud=False, bumblebee=True,
-                         pipeline=cfg, connect=None, domain=None)
+                         pipeline=pipeline, connect=None, domain=None)
     t.join()
     ep = report["episodes"][0]
     assert ep["stopped_because"] == "interrupted", ep["stopped_because"]

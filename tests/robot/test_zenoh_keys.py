@@ -12,6 +12,7 @@ import pytest
 pytest.importorskip("zenoh")
 
 from interseg_cli.robot import zenoh_keys as zk
+from interseg_cli.robot.errors import RobotError
 
 STRING_HASH = "RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18"
 
@@ -122,5 +123,5 @@ def test_attachment_layout_is_the_design_documents() -> None:
     # what zenoh's own serializer makes of (int64, int64, 16 bytes): zenoh-cpp's does the same
     assert data == ext.z_serialize((ext.Int64(7), ext.Int64(1_700_000_000_123_456_789), gid)).to_bytes()
     assert zk.Attachment.decode(data) == att
-    with pytest.raises(ValueError, match="GID length"):
+    with pytest.raises(RobotError, match="GID length"):
         zk.Attachment.decode(data[:16] + bytes([8]) + data[17:])
