@@ -156,12 +156,16 @@ def _run_here(fn: Callable[[Any], Any], args: Sequence[Any], todo: list[int],
 def _run_pool(fn: Callable[[Any], Any], args: Sequence[Any], todo: list[int], workers: int,
               ok: Callable[[int, Any], None], bad: Callable[[int, str], None]) -> None:
     """A fresh spawned pool per attempt, so a worker that died (BrokenProcessPool) only costs
-    the tasks it took down, which the next attempt reruns."""
+    the tasks it took down, which the next attempt reruns. Workers die with this process
+    (:func:`interseg_cli.procs.die_with_parent`)."""
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
+    from interseg_cli.procs import die_with_parent
+
     with ProcessPoolExecutor(max_workers=min(workers, len(todo)),
-                             mp_context=mp.get_context("spawn")) as pool:
+                             mp_context=mp.get_context("spawn"),
+                             initializer=die_with_parent, initargs=(os.getpid(),)) as pool:
         futs = {pool.submit(fn, args[i]): i for i in todo}
         for fut in as_completed(futs):
             i = futs[fut]

@@ -23,6 +23,7 @@ from interseg_cli.commands._common import ConfigOption, SetOption, pipeline_conf
 from interseg_cli.errors import ConfigError
 from interseg_cli.robot.errors import RobotError
 from interseg_cli.jobs.pipeline import PipelineConfig
+from interseg_cli.jsonsafe import jsonable
 from interseg_cli.seeds import derive_seed, derived_rng
 
 POLICIES = ("expert", "random", "heuristic", "maxent", "svm")
@@ -64,6 +65,7 @@ def run_episodes(
     pipeline: PipelineConfig | None = None,
     allow_config_mismatch: bool = False,
     progress: Any = None,
+    compression: str | None = None,
 ) -> dict[str, Any]:
     """Run ``episodes`` episodes under ``pipeline`` and return the report (see
     docs/cli/drive-robot.md)."""
@@ -94,9 +96,13 @@ def run_episodes(
         cfg = replace(cfg, motion_frames=False)
     from interseg_cli.io.writer import RecordingWriter
 
+    if compression is not None and (record is None or record.suffix != ".bag"):
+        raise ConfigError("--compression applies to a .bag --record (.mcap files are zstd)")
+    if compression not in (None, "none", "bz2", "lz4"):
+        raise ConfigError(f"--compression {compression!r} is not one of none, bz2, lz4")
+
     def open_writer(path: Path) -> RecordingWriter:
-        # ROS1 bags have no zstd chunks: lz4 keeps them a fraction of the raw size
-        return RecordingWriter(path, compression="lz4" if path.suffix == ".bag" else "zstd",
+        return RecordingWriter(path, compression=compression if path.suffix == ".bag" else None,
                                metadata={"pipeline_hash": pipeline.hash(),
                                          "pipeline": pipeline.to_toml()})
 
@@ -213,6 +219,9 @@ def drive_robot_cmd(
     allow_config_mismatch: Annotated[bool, typer.Option(
         "--allow-config-mismatch", help="Apply weights trained under another perception/features "
                                         "config (a warning instead of an error).")] = False,
+    compression: Annotated[Optional[str], typer.Option(
+        "--compression", help="Chunk compression of a .bag --record: none (default, like rosbag "
+                              "record), bz2 or lz4.")] = None,
     zenoh_connect: Annotated[Optional[str], typer.Option(
         "--zenoh-connect", help="--robot ros2: Zenoh router endpoint (default: \\[ros2] connect, tcp/127.0.0.1:7447).")] = None,
     domain: Annotated[Optional[int], typer.Option(
@@ -234,7 +243,7 @@ def drive_robot_cmd(
                              record_dir=record_dir, record=record, rrd=rrd, weights=weights,
                              adapt=not no_adapt, cloud=cloud, bumblebee=not no_bumblebee,
                              pipeline=pipeline_config(config, sets),
-                             allow_config_mismatch=allow_config_mismatch,
+                             allow_config_mismatch=allow_config_mismatch, compression=compression,
                              connect=zenoh_connect, domain=domain)
         _finish(result, report)
         return
@@ -250,7 +259,7 @@ def drive_robot_cmd(
             record_dir=record_dir, record=record, rrd=rrd, weights=weights, adapt=not no_adapt,
             noise=not no_noise, cloud=cloud, bumblebee=not no_bumblebee, motion_frames=not no_motion_frames,
             pipeline=pipeline_config(config, sets), allow_config_mismatch=allow_config_mismatch,
-            progress=progress,
+            progress=progress, compression=compression,
         )
     _finish(result, report)
 
@@ -260,7 +269,7 @@ def _finish(result: dict[str, Any], report: Path | None) -> None:
     print_warnings(result["warnings"])
     if report is not None:
         with atomic_path(report) as tmp:
-            tmp.write_text(json.dumps(result, indent=2, default=float))
+            tmp.write_text(json.dumps(jsonable(result), indent=2, allow_nan=False))
             umask = os.umask(0)
             os.umask(umask)
             tmp.chmod(0o666 & ~umask)  # mkstemp makes 0600; a report is an ordinary file

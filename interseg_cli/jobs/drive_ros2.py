@@ -35,6 +35,7 @@ def drive_ros2(
     bumblebee: bool = True,
     pipeline: PipelineConfig | None = None,
     allow_config_mismatch: bool = False,
+    compression: str | None = None,
     connect: str | None = None,
     domain: int | None = None,
     on_robot: Callable[[Any], None] | None = None,
@@ -44,7 +45,8 @@ def drive_ros2(
     before the loop starts (the CLI uses it to turn Ctrl-C into ``robot.stop_requested``);
     ``loop_seed`` seeds the loop's choices (default ``seed``); ``pipeline``: the run's
     configuration (default: the shipped one); ``allow_config_mismatch``: apply weights trained
-    under another perception/features config (a warning in the report)."""
+    under another perception/features config (a warning in the report); ``compression``: of a
+    ``.bag`` ``record`` (none, bz2, lz4; default none), ``.mcap`` files are zstd."""
     from interseg_cli import __version__
     from interseg_cli.config import canonical_hash
     from interseg_cli.io.profile import load_profile
@@ -57,6 +59,10 @@ def drive_ros2(
                           f"{', '.join(ONLINE_POLICIES)}, got {policy!r}")
     if record is not None and record.suffix not in (".mcap", ".bag"):
         raise ConfigError(f"--record {record}: must end in .mcap or .bag")
+    if compression is not None and (record is None or record.suffix != ".bag"):
+        raise ConfigError("--compression applies to a .bag --record (.mcap files are zstd)")
+    if compression not in (None, "none", "bz2", "lz4"):
+        raise ConfigError(f"--compression {compression!r} is not one of none, bz2, lz4")
     if weights is not None and not weights.exists():
         raise ConfigError(f"--weights {weights}: file does not exist")
     pipeline = pipeline if pipeline is not None else PipelineConfig()
@@ -75,7 +81,7 @@ def drive_ros2(
         if record is not None:
             from interseg_cli.io.writer import RecordingWriter
 
-            writer = RecordingWriter(record, compression="lz4" if record.suffix == ".bag" else "zstd",
+            writer = RecordingWriter(record, compression=compression if record.suffix == ".bag" else None,
                                      metadata={"pipeline_hash": pipeline.hash(),
                                                "pipeline": pipeline.to_toml()})
         recorder = RecordingRobot(robot, writer, cloud=cloud, bumblebee=bumblebee) if writer else None

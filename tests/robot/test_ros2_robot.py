@@ -226,6 +226,29 @@ def test_a_result_that_never_comes_ends_the_episode_with_a_valid_recording(tmp_p
     assert ep["actions"] == []
     episode = load_episode(rec)
     assert len(episode.observations) >= 1 and episode.actions == []
+    # the recording carries the run's effective configuration, [ros2] included
+    from mcap.reader import make_reader
+
+    from interseg_cli.jobs.pipeline import load_pipeline
+
+    with rec.open("rb") as fh:
+        meta = {m.name: m.metadata for m in make_reader(fh).iter_metadata()}
+    recorded = tmp_path / "recorded.toml"
+    recorded.write_text(meta["interseg"]["pipeline"])
+    assert load_pipeline(recorded) == pipeline
+    assert meta["interseg"]["pipeline_hash"] == report["pipeline_hash"] == pipeline.hash()
+
+
+def test_compression_is_for_a_bag_record_only(tmp_path: Path) -> None:
+    from interseg_cli.errors import ConfigError
+    from interseg_cli.jobs.drive_ros2 import drive_ros2
+
+    with pytest.raises(ConfigError, match=r"^--compression applies to a .bag --record"):
+        drive_ros2(policy="heuristic", seed=0, max_actions=1, record=tmp_path / "r.mcap",
+                   compression="lz4")
+    with pytest.raises(ConfigError, match=r"^--compression 'gzip' is not one of none, bz2, lz4$"):
+        drive_ros2(policy="heuristic", seed=0, max_actions=1, record=tmp_path / "r.bag",
+                   compression="gzip")
 
 
 def test_ctrl_c_stops_after_the_current_primitive(served: Served, tmp_path: Path) -> None:
