@@ -1,17 +1,16 @@
-"""``interseg evaluate``: the experiment the paper planned, every policy on the same scenes."""
+"""``interseg evaluate``: the experiment the paper planned, every policy on the same scenes (the
+job is :func:`interseg_cli.jobs.study.run_study`)."""
 
 from __future__ import annotations
 
 import shlex
 import sys
-import time
 from pathlib import Path
 from typing import Annotated, Optional
 
 import typer
 
 from interseg_cli.commands._common import ConfigOption, SetOption, pipeline_config, print_warnings, user_errors
-from interseg_cli.errors import ConfigError
 
 
 @user_errors
@@ -46,61 +45,24 @@ def evaluate_cmd(
     from rich.progress import (BarColumn, MofNCompleteColumn, Progress, TextColumn,
                                TimeElapsedColumn, TimeRemainingColumn)
 
-    from interseg_cli.commands.drive_robot import parse_objects
-    from interseg_cli.jobs import study as ex
-    from interseg_cli.jobs.drive import check_weights_config
-    from interseg_cli.learning.weights import load_weights
-    from interseg_cli.eval import report as rp
+    from interseg_cli.jobs.study import run_study
 
-    if episodes < 1 or jobs < 1 or max_actions < 1:
-        raise ConfigError("--episodes, --jobs and --max-actions must be >= 1")
-    names = ex.parse_policies(policies)
-    lo_hi = parse_objects(objects)
-    for flag, p in (("--weights", weights), ("--svm-weights", svm_weights), ("--config", config)):
-        if p is not None and not p.exists():
-            raise ConfigError(f"{flag} {p}: file does not exist")
     pipe = pipeline_config(config, sets)
-    for p in (weights, svm_weights):
-        if p is not None:
-            print_warnings(check_weights_config(load_weights(p), pipe, str(p), allow_config_mismatch))
     err = Console(stderr=True)
-    asked = ex.job_settings(episodes=episodes, policies=names, objects=lo_hi, seed=seed,
-                            max_actions=max_actions, weights=str(weights) if weights else None,
-                            svm_weights=str(svm_weights) if svm_weights else None,
-                            noise=not no_noise, config=str(config) if config else None,
-                            set=list(sets or []), train_episodes=train_episodes)
-    ex.claim_study_dir(out, ex.study_manifest(asked, pipe), fresh=fresh)
-    t0 = time.perf_counter()
-    need_me = any(p in ex.NEEDS_MAXENT for p in names) and weights is None
-    need_svm = any(p in ex.NEEDS_SVM for p in names) and svm_weights is None
-    if need_me or need_svm:
-        err.print(f"evaluate: training weights on {train_episodes} demonstration episodes")
-        me, sv = ex.train_weights(out, episodes=train_episodes, seed=seed, objects=lo_hi,
-                                  max_actions=max_actions, pipeline=pipe,
-                                  log=lambda s: err.print(s, style="dim"))
-        weights = weights or me
-        svm_weights = svm_weights or sv
-    plan = ex.plan_jobs(names, episodes, seed=seed, objects=lo_hi, max_actions=max_actions,
-                        weights=str(weights) if weights else None,
-                        svm_weights=str(svm_weights) if svm_weights else None, noise=not no_noise,
-                        pipeline=pipe, allow_config_mismatch=allow_config_mismatch)
+    command = "interseg evaluate " + " ".join(shlex.quote(a) for a in sys.argv[2:])
     with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
                   TimeElapsedColumn(), TimeRemainingColumn(), console=err) as progress:
-        task = progress.add_task("episodes", total=len(plan))
-        rows = ex.run_jobs(plan, out, n_jobs=jobs,
-                           on_done=lambda job, row: progress.advance(task))
-    settings = ex.job_settings(episodes=episodes, policies=names, objects=lo_hi, seed=seed,
-                               max_actions=max_actions, weights=str(weights) if weights else None,
-                               svm_weights=str(svm_weights) if svm_weights else None,
-                               noise=not no_noise, config=str(config) if config else None,
-                               set=list(sets or []), pipeline_hash=pipe.hash())
-    rp.write_results(rows, out, settings)
-    summary = rp.summarize(rows, names, max_actions=max_actions)
-    rp.write_summary(out, summary, settings)
-    plots = rp.write_plots(rows, names, out, max_actions=max_actions)
-    command = "interseg evaluate " + " ".join(shlex.quote(a) for a in sys.argv[2:])
-    wall = time.perf_counter() - t0
-    rp.write_report(out, summary, settings, command, wall, plots)
+        task = progress.add_task("episodes", total=None, visible=False)
+        result = run_study(
+            out, pipe, episodes=episodes, policies=policies, objects=objects, seed=seed, jobs=jobs,
+            max_actions=max_actions, weights=weights, svm_weights=svm_weights,
+            train_episodes=train_episodes, no_noise=no_noise, config_path=config,
+            overrides=list(sets or []), fresh=fresh, allow_config_mismatch=allow_config_mismatch,
+            command=command, log=lambda line: err.print(line, style="dim"),
+            on_plan=lambda n: progress.update(task, total=n, visible=True),
+            on_done=lambda job, row: progress.advance(task))
+    print_warnings(result.warnings)
+    summary, names, wall = result.summary, result.policies, result.wall_s
     typer.echo(f"evaluate: {summary['episodes']} episodes, {summary['interactions']} interactions "
                f"in {wall / 60:.1f} min -> {out / 'report.md'}")
     for p in names:

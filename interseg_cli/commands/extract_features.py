@@ -1,13 +1,16 @@
-"""`interseg extract-features PATH... --out FEATURES.parquet`: the 112-d features of every action."""
+"""`interseg extract-features PATH... --out FEATURES.parquet`: the 112-d features of every action
+(the job is :func:`interseg_cli.jobs.extract.extract_features`)."""
 
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import TYPE_CHECKING, Annotated, Optional
 
 import typer
 
-from interseg_cli.atomic import atomic_path
+if TYPE_CHECKING:
+    from interseg_cli.features.job import RecordingResult
+
 from interseg_cli.commands._common import ConfigOption, SetOption, pipeline_config, user_errors
 
 
@@ -29,77 +32,35 @@ def extract_features(
     recover: Annotated[bool, typer.Option("--recover", help="Read what is readable of truncated recordings.")] = False,
 ) -> None:
     """Compute the action features at the max-degree and target vertices of every ActionEvent."""
-    import dataclasses
-
     from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-    from interseg_cli.features.errors import FeatureError
-    from interseg_cli.io.errors import RecordingError
-    from interseg_cli.features.job import JobSettings, fit_codebook_from_recordings, job_meta, run_pool
-    from interseg_cli.features.table import read_meta, read_rows, rows_to_table, write_table
-    from interseg_cli.features.textons import TextonCodebook
+    from interseg_cli.jobs.extract import extract_features as run
 
-    console = Console(stderr=True)
     pipe = pipeline_config(config, sets)
-    fcfg, pcfg = pipe.features, pipe.perception
-    book = TextonCodebook.load(textons) if textons is not None else TextonCodebook.default()
-    names: list[str] = []
-    for p in paths:
-        if not p.exists():
-            raise RecordingError(f"{p}: recording does not exist")
-        if str(p) not in names:
-            names.append(str(p))
-    settings = JobSettings(features=fcfg, codebook=book, perception=pcfg, recover=recover,
-                           profile=pipe.profile, sync=pipe.sync)
-    if fit_textons is not None:
-        book = fit_codebook_from_recordings(names, settings, seed=0)
-        with atomic_path(fit_textons, suffix=".json") as tmp:
-            book.save(tmp)
-        typer.echo(f"texton codebook {book.id} ({book.fitted_on}) written to {fit_textons}", err=True)
-        settings = dataclasses.replace(settings, codebook=book)
-    if book.k != fcfg.texton_k:
-        raise FeatureError(f"texton codebook {book.id} has k={book.k} but features.texton_k is {fcfg.texton_k}")
-    meta = job_meta(settings, {"pipeline": pipe.to_dict(), "pipeline_hash": pipe.hash()})
-    existing: list[dict] = []
-    if out.exists() and not force:
-        old, _ = read_meta(out)
-        meta.layout.check(old.layout, what=f"{out} (use --force to recompute)")
-        if old.config_hash != meta.config_hash or old.textons.get("id") != book.id:
-            raise FeatureError(
-                f"{out}: was written with config {old.config_hash} / textons {old.textons.get('id')}, "
-                f"now {meta.config_hash} / {book.id}; use --force to recompute"
-            )
-        existing = read_rows(out)
-    done = {r["recording"] for r in existing}
-    todo = [n for n in names if n not in done]
-    if done & set(names):
-        typer.echo(f"resuming: {len(set(names) - set(todo))} recording(s) already in {out}", err=True)
-    skipped: list[tuple[str, str]] = []
-    new_rows: list[dict] = []
+    console = Console(stderr=True)
     with Progress(TextColumn("extract-features"), BarColumn(), MofNCompleteColumn(),
                   TimeElapsedColumn(), TextColumn("{task.description}"), console=console,
-                  transient=False, disable=not todo) as bar:
-        task = bar.add_task("", total=len(todo))
+                  transient=False) as bar:
+        task = bar.add_task("", total=None)
 
-        def on_done(res) -> None:  # noqa: ANN001
+        def on_todo(n: int) -> None:
+            bar.update(task, total=n, visible=n > 0)
+
+        def on_done(res: RecordingResult) -> None:
             bar.advance(task)
             bar.update(task, description=Path(res.recording).name)
 
-        results = run_pool(todo, settings, jobs, on_done)
-    for res in results:
-        if res.skipped is not None:
-            skipped.append((res.recording, res.skipped))
-            typer.echo(f"skipped {res.recording}: {res.skipped}", err=True)
-            continue
-        if res.notes:
-            typer.echo(f"{res.recording}: {len(res.notes)} action(s) without features "
-                       f"(first: {res.notes[0]})", err=True)
-        new_rows.extend(res.rows)
-    if strict and skipped:
-        raise FeatureError(f"{skipped[0][0]}: {skipped[0][1]} (--strict; {len(skipped)} skipped)")
-    table = rows_to_table(existing + new_rows, meta)
-    with atomic_path(out, suffix=".parquet") as tmp:
-        write_table(table, tmp)
-    typer.echo(f"wrote {table.num_rows} row(s) ({len(new_rows)} new, {len(todo) - len(skipped)} "
-               f"recording(s) processed, {len(skipped)} skipped) to {out}")
+        result = run([str(p) for p in paths], out, pipe, textons=textons, fit_textons=fit_textons,
+                     jobs=jobs, force=force, strict=strict, recover=recover, on_todo=on_todo,
+                     on_done=on_done)
+    if result.codebook:
+        typer.echo(f"texton codebook {result.codebook}", err=True)
+    if result.resumed:
+        typer.echo(f"resuming: {result.resumed} recording(s) already in {out}", err=True)
+    for rec, why in result.skipped:
+        typer.echo(f"skipped {rec}: {why}", err=True)
+    for note in result.notes:
+        typer.echo(note, err=True)
+    typer.echo(f"wrote {result.rows} row(s) ({result.new_rows} new, {result.processed} "
+               f"recording(s) processed, {len(result.skipped)} skipped) to {out}")

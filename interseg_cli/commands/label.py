@@ -5,12 +5,15 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import TYPE_CHECKING, Annotated, Any, Optional
 
 import typer
 
 from interseg_cli.commands._common import ConfigOption, SetOption, pipeline_config, user_errors
 from interseg_cli.learning.errors import LearningError
+
+if TYPE_CHECKING:
+    from interseg_cli.jobs.pipeline import PipelineConfig
 
 
 def _ask(prompt: str) -> str | None:
@@ -23,6 +26,32 @@ def _ask(prompt: str) -> str | None:
     if not sys.stdin.isatty():
         typer.echo(line.strip())  # piped answers: show them so the transcript reads well
     return line
+
+
+def _interactive(features: Path, out: Path, pipe: PipelineConfig, *, review_dir: Path | None,
+                 rrd: bool, overwrite: bool) -> tuple[Any, Any]:
+    """--interactive: ask good/bad/skip/quit per row (resuming an earlier ``out``), saving the
+    table after every answer; returns the tables before and after."""
+    from interseg_cli.io.profile import load_profile
+    from interseg_cli.learning.interactive import episode_frames, interactive_label
+    from interseg_cli.learning.table import read_table, with_labels
+
+    table = read_table(features)
+    if out.exists() and out.resolve() != features.resolve():
+        resumed = read_table(out)
+        if resumed.num_rows != table.num_rows or "label" not in resumed.column_names or \
+                resumed.column("step").to_pylist() != table.column("step").to_pylist():
+            raise LearningError(f"{out}: exists but is not a labelling of {features}; "
+                                "remove it or choose another --out")
+        typer.echo(f"resuming from {out}")
+        table = resumed
+    before = with_labels(table)
+    rdir = review_dir or out.with_name(out.stem + ".review")
+    after, s = interactive_label(before, out, ask=_ask, frames=episode_frames(load_profile(pipe.profile), pipe.sync),
+                                 review_dir=rdir, overwrite=overwrite, rrd=rrd, echo=typer.echo)
+    typer.echo(f"answered good {s.good}, bad {s.bad}, skip {s.skipped}; {s.pending} pending"
+               + (" (quit: rerun the same command to resume)" if s.quit else ""))
+    return before, after
 
 
 @user_errors
@@ -51,8 +80,8 @@ def label_cmd(
     from rich.console import Console
     from rich.table import Table
 
+    from interseg_cli.jobs.label import label_table
     from interseg_cli.learning import labels as lab
-    from interseg_cli.learning.table import read_table, with_labels, write_table
 
     modes = [m for m, on in (("--from-ground-truth", from_ground_truth), ("--from-reward", from_reward),
                               ("--from-csv", from_csv is not None), ("--interactive", interactive)) if on]
@@ -61,35 +90,14 @@ def label_cmd(
                             f"FILE, --interactive (got {', '.join(modes) or 'none'})")
     pipe = pipeline_config(config, sets)
     console = Console(width=120)
-    table = read_table(features)
-    if interactive and out.exists() and out.resolve() != features.resolve():
-        resumed = read_table(out)
-        if resumed.num_rows != table.num_rows or "label" not in resumed.column_names or \
-                resumed.column("step").to_pylist() != table.column("step").to_pylist():
-            raise LearningError(f"{out}: exists but is not a labelling of {features}; "
-                                "remove it or choose another --out")
-        typer.echo(f"resuming from {out}")
-        table = resumed
-    before = with_labels(table)
     unmatched: list[dict] = []
-    if from_ground_truth:
-        after = lab.label_from_ground_truth(before, overwrite=overwrite)
-    elif from_reward:
-        after = lab.label_from_reward(before, pipe.labels, overwrite=overwrite)
-    elif from_csv is not None:
-        after, unmatched = lab.label_from_csv(before, from_csv, overwrite=overwrite)
+    if interactive:
+        before, after = _interactive(features, out, pipe, review_dir=review_dir, rrd=not no_rrd,
+                                     overwrite=overwrite)
     else:
-        from interseg_cli.io.profile import load_profile
-        from interseg_cli.learning.interactive import episode_frames, interactive_label
-
-        rdir = review_dir or out.with_name(out.stem + ".review")
-        after, s = interactive_label(before, out, ask=_ask, frames=episode_frames(load_profile(pipe.profile), pipe.sync),
-                                     review_dir=rdir, overwrite=overwrite, rrd=not no_rrd,
-                                     echo=typer.echo)
-        typer.echo(f"answered good {s.good}, bad {s.bad}, skip {s.skipped}; {s.pending} pending"
-                   + (" (quit: rerun the same command to resume)" if s.quit else ""))
-    if not interactive:
-        write_table(after, out)
+        mode = "ground-truth" if from_ground_truth else "reward" if from_reward else "csv"
+        res = label_table(features, out, pipe, mode=mode, csv=from_csv, overwrite=overwrite)
+        before, after, unmatched = res.before, res.after, res.unmatched
     summ = lab.summarize(before, after)
     typer.echo(f"labelled {summ.labelled} rows ({summ.kept} existing labels kept, "
                f"{summ.unlabelled} unlabelled); good {summ.good}, bad {summ.bad} -> {out}")

@@ -48,21 +48,10 @@ def train_cmd(
     from rich.console import Console
     from rich.table import Table
 
-    from interseg_cli.learning.errors import LearningError
-    from interseg_cli.learning.table import read_table
-    from interseg_cli.learning.train import train
-    from interseg_cli.learning.weights import LEARNERS
+    from interseg_cli.jobs.train import train_weights_file
 
-    if learner not in LEARNERS:
-        raise LearningError(f"--learner {learner!r} is not one of {', '.join(LEARNERS)}")
-    pipe = pipeline_config(config, sets)
-    cfg = pipe.learning
-    table = read_table(labeled)
-    if "label" not in table.column_names:
-        raise LearningError(f"{labeled}: no 'label' column; run `interseg label` first")
-    weights = train(table, lam=lam, cv=cv, learner=learner, seed=seed, config=cfg,
-                    provenance={"pipeline_hash": pipe.hash()})
-    weights.save(out)
+    weights = train_weights_file(labeled, out, pipeline_config(config, sets), lam=lam, cv=cv,
+                                 learner=learner, seed=seed)
     rows = summary_rows(weights)
     pol = weights.heldout.get("policy", {})
     if as_json:

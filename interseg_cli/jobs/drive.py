@@ -22,7 +22,7 @@ from interseg_cli.jobs.pipeline import PipelineConfig, check_feature_config
 from interseg_cli.learning.weights import Weights, load_weights
 from interseg_cli.online.backend import PerceptionBackend
 from interseg_cli.online.config import OnlineConfig
-from interseg_cli.online.loop import OnlineLoop
+from interseg_cli.online.loop import LoopResult, OnlineLoop
 from interseg_cli.online.choosers import Chooser, HeuristicChooser, MaxEntChooser, RandomChooser
 from interseg_cli.eval.metrics import segmentation_against_truth
 from interseg_cli.online.report import build_report
@@ -152,17 +152,8 @@ def drive_online(
     actor = recorder if recorder is not None else robot
     source = RobotSource(actor, policy=label, episode=episode, push_distance=cfg.push_distance,
                          recorder=recorder, prepare=RecordedView(actor))
-    observers: list[Any] = []
-    viz = None
-    if rrd is not None:
-        from interseg_cli.online.rerun_observer import RerunObserver
-
-        viz = RerunObserver(rrd, recording_id=f"{label}-{seed}-{episode}")
-        observers.append(viz)
-    loop = OnlineLoop(backend, chooser, w, cfg, adapt=adapt, seed=seed, observers=observers,
-                      evaluate=segmentation_against_truth)
-    with viz if viz is not None else contextlib.nullcontext():  # a failed run leaves no .rrd
-        result = loop.run(source)
+    result = run_online_loop(source, backend, chooser, w, cfg, adapt=adapt, seed=seed, rrd=rrd,
+                             recording_id=f"{label}-{seed}-{episode}")
     actions = [event_summary(e) for e in source.events]
     extra = {"episode": int(episode), "weights_path": None if weights is None else str(weights),
              "rrd": None if rrd is None else str(rrd), "actions": actions,
@@ -171,6 +162,25 @@ def drive_online(
              "warnings": warnings}
     return build_report(result, policy=label, adapt=adapt, seed=seed, config=cfg,
                         pipeline_hash=pipeline.hash(), extra=extra)
+
+
+def run_online_loop(source: Any, backend: Any, chooser: Chooser, weights: Weights | None,
+                    config: OnlineConfig, *, adapt: bool, seed: int, rrd: Path | None,
+                    recording_id: str) -> LoopResult:
+    """The loop wiring shared by the live run and the replay: :class:`OnlineLoop` over
+    ``source``, segmentation against ground truth after every step, and a Rerun log to ``rrd``
+    (none left behind by a failed run)."""
+    observers: list[Any] = []
+    viz = None
+    if rrd is not None:
+        from interseg_cli.online.rerun_observer import RerunObserver
+
+        viz = RerunObserver(rrd, recording_id=recording_id)
+        observers.append(viz)
+    loop = OnlineLoop(backend, chooser, weights, config, adapt=adapt, seed=seed,
+                      observers=observers, evaluate=segmentation_against_truth)
+    with viz if viz is not None else contextlib.nullcontext():
+        return loop.run(source)
 
 
 def perception_backend(pipeline: PipelineConfig, *, with_features: bool) -> PerceptionBackend:

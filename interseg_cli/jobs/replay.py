@@ -9,7 +9,6 @@ decisions equal the recorded ones (parity): ``report["parity"]`` says whether th
 
 from __future__ import annotations
 
-import contextlib
 
 from dataclasses import replace
 from pathlib import Path
@@ -23,10 +22,9 @@ from interseg_cli.io.episode import load_episode
 from interseg_cli.io.profile import load_profile
 from interseg_cli.jobs.pipeline import PipelineConfig
 from interseg_cli.learning.weights import load_weights
-from interseg_cli.jobs.drive import check_weights_config, perception_backend, policy_label
-from interseg_cli.online.loop import OnlineLoop
+from interseg_cli.jobs.drive import (check_weights_config, perception_backend, policy_label,
+                                     run_online_loop)
 from interseg_cli.online.choosers import MaxEntChooser
-from interseg_cli.eval.metrics import segmentation_against_truth
 from interseg_cli.online.report import build_report
 from interseg_cli.online.sources import RecordingSource, event_summary
 
@@ -73,18 +71,9 @@ def replay_episode(
     w = load_weights(weights, layout=getattr(backend, "layout", None))
     warnings = check_weights_config(w, pipeline, str(weights), allow_config_mismatch)
     source = RecordingSource(episode)
-    observers: list[Any] = []
-    viz = None
-    if rrd is not None:
-        from interseg_cli.online.rerun_observer import RerunObserver
-
-        viz = RerunObserver(rrd, recording_id=f"replay-{Path(episode.path).name}-{seed}")
-        observers.append(viz)
-    loop = OnlineLoop(backend, MaxEntChooser(cfg.temperature, cfg.mode.value), w, cfg,
-                      adapt=adapt, seed=seed, observers=observers,
-                      evaluate=segmentation_against_truth)
-    with viz if viz is not None else contextlib.nullcontext():  # a failed run leaves no .rrd
-        result = loop.run(source)
+    result = run_online_loop(source, backend, MaxEntChooser(cfg.temperature, cfg.mode.value), w,
+                             cfg, adapt=adapt, seed=seed, rrd=rrd,
+                             recording_id=f"replay-{Path(episode.path).name}-{seed}")
     recorded_policy = sorted({a.policy for a in episode.actions})
     extra = {
         "recording": str(episode.path),

@@ -1,4 +1,5 @@
-"""The experiment of the paper's Section VI-B, in simulation: every policy on the same scenes.
+"""The job of ``interseg evaluate``, the experiment of the paper's Section VI-B in simulation:
+every policy on the same scenes.
 
 One job = one (policy, scene) episode on a fresh :class:`~interseg_cli.robot.sim_robot.SimRobot`,
 run through the online loop (``static`` only perceives the first view). Each finished job is
@@ -11,8 +12,6 @@ from __future__ import annotations
 
 import json
 import os
-import subprocess
-import sys
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -20,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from interseg_cli.atomic import atomic_path
-from interseg_cli.errors import ConfigError, InterSegError
+from interseg_cli.errors import ConfigError
 from interseg_cli.jobs.pipeline import PipelineConfig
 from interseg_cli.seeds import derive_seed
 
@@ -214,43 +213,118 @@ def train_weights(out: Path, *, episodes: int, seed: int, objects: tuple[int, in
                   max_actions: int, pipeline: PipelineConfig | None = None,
                   log: Callable[[str], None] = print) -> tuple[Path, Path]:
     """Train max-ent and SVM weights from expert demonstrations on training scenes (disjoint
-    from the evaluation scenes), through the staged CLI jobs run under ``pipeline`` (written
-    to ``train/pipeline.toml``); returns (maxent, svm) paths."""
+    from the evaluation scenes): the record, extract, label and train jobs, in this process,
+    under ``pipeline`` (written to ``train/pipeline.toml``); returns (maxent, svm) paths."""
+    from interseg_cli.jobs.extract import extract_features
+    from interseg_cli.jobs.label import label_table
+    from interseg_cli.jobs.record import run_episodes
+    from interseg_cli.jobs.train import train_weights_file
+
+    pipeline = pipeline if pipeline is not None else PipelineConfig()
     train = out / "train"
     maxent, svm = train / "weights_maxent.json", train / "weights_svm.json"
     if maxent.exists() and svm.exists():
         return maxent, svm
     demos = train / "demos"
-    toml = train / "pipeline.toml"
-    with atomic_path(toml) as tmp:
-        tmp.write_text((pipeline if pipeline is not None else PipelineConfig()).to_toml())
-    cli = [sys.executable, "-m", "interseg_cli.cli"]
+    with atomic_path(train / "pipeline.toml") as tmp:
+        tmp.write_text(pipeline.to_toml())
     train_seed = scene_seed(TRAIN_STREAM, seed, 0) % 1_000_000
-
-    def run(args: list[str]) -> None:
-        log("$ interseg " + " ".join(args))
-        proc = subprocess.run(cli + args + ["--config", str(toml)], capture_output=True, text=True)
-        if proc.returncode != 0:
-            tail = (proc.stderr.strip().splitlines() or ["(no output)"])[-1]
-            raise InterSegError(f"training step `interseg {args[0]}` failed: {tail}")
-
     if not any(demos.glob("*.mcap")):
         for policy, n in (("expert", episodes - episodes // 3), ("random", episodes // 3)):
             if n > 0:
-                run(["drive-robot", "--policy", policy, "--episodes", str(n), "--seed",
-                     str(train_seed + (policy == "random")), "--objects", f"{objects[0]}-{objects[1]}",
-                     "--max-actions", str(max_actions), "--record-dir", str(demos / policy),
-                     "--no-bumblebee", "--no-motion-frames"])  # features need the settled views only
+                log(f"training: {n} {policy} demonstration episode(s)")
+                # features need the settled views only: no Bumblebee, no frames during motions
+                run_episodes(policy=policy, episodes=n, seed=train_seed + (policy == "random"),
+                             objects=objects, max_actions=max_actions, record_dir=demos / policy,
+                             bumblebee=False, motion_frames=False, pipeline=pipeline)
     recs = sorted(str(p) for p in demos.glob("*/*.mcap"))
-    run(["extract-features", *recs, "--out", str(train / "features.parquet"), "--jobs", "2"])
-    run(["label", str(train / "features.parquet"), "--out", str(train / "labeled.parquet"),
-         "--from-ground-truth", "--overwrite"])
+    log(f"training: features of {len(recs)} recording(s)")
+    extract_features(recs, train / "features.parquet", pipeline, jobs=2)
+    label_table(train / "features.parquet", train / "labeled.parquet", pipeline,
+                mode="ground-truth", overwrite=True)
     # The config lambda, not --cv: on demonstration sets this small, 3-fold CV picks a lambda
     # that zeroes every max-ent weight (a bias-only policy); see docs/cli/train-maxent.md.
-    run(["train-maxent", str(train / "labeled.parquet"), "--out", str(maxent), "--seed", str(seed)])
-    run(["train-maxent", str(train / "labeled.parquet"), "--out", str(svm), "--learner", "svm",
-         "--seed", str(seed)])
+    log("training: max-ent and SVM weights")
+    train_weights_file(train / "labeled.parquet", maxent, pipeline, seed=seed)
+    train_weights_file(train / "labeled.parquet", svm, pipeline, learner="svm", seed=seed)
     return maxent, svm
+
+
+@dataclass
+class StudyResult:
+    """What :func:`run_study` wrote: the summary (see :func:`interseg_cli.eval.report.summarize`),
+    the wall time in seconds and the warnings to print."""
+
+    summary: dict[str, Any]
+    policies: list[str]
+    wall_s: float
+    warnings: list[str]
+
+
+def run_study(out: Path, pipe: PipelineConfig, *, episodes: int, policies: str, objects: str,
+              seed: int, jobs: int, max_actions: int, weights: Path | None,
+              svm_weights: Path | None, train_episodes: int, no_noise: bool,
+              config_path: Path | None, overrides: Sequence[str], fresh: bool,
+              allow_config_mismatch: bool, command: str,
+              log: Callable[[str], None] = print,
+              on_plan: Callable[[int], None] | None = None,
+              on_done: Callable[[EpisodeJob, dict[str, Any] | None], None] | None = None,
+              ) -> StudyResult:
+    """Every policy on the same simulated scenes under ``pipe``: claim ``out`` (resume or
+    refuse another study), train the weights when none are given, run the episodes (``jobs``
+    worker processes), then write results.parquet, summary.json, the PNG plots and report.md.
+    ``config_path``/``overrides`` are recorded with the settings; ``command`` in the report."""
+    from interseg_cli.eval import report as rp
+    from interseg_cli.jobs.drive import check_weights_config
+    from interseg_cli.jobs.record import parse_objects
+    from interseg_cli.learning.weights import load_weights
+
+    if episodes < 1 or jobs < 1 or max_actions < 1:
+        raise ConfigError("--episodes, --jobs and --max-actions must be >= 1")
+    names = parse_policies(policies)
+    lo_hi = parse_objects(objects)
+    for flag, p in (("--weights", weights), ("--svm-weights", svm_weights), ("--config", config_path)):
+        if p is not None and not p.exists():
+            raise ConfigError(f"{flag} {p}: file does not exist")
+    warnings: list[str] = []
+    for p in (weights, svm_weights):
+        if p is not None:
+            warnings += check_weights_config(load_weights(p), pipe, str(p), allow_config_mismatch)
+    asked = job_settings(episodes=episodes, policies=names, objects=lo_hi, seed=seed,
+                            max_actions=max_actions, weights=str(weights) if weights else None,
+                            svm_weights=str(svm_weights) if svm_weights else None,
+                            noise=not no_noise, config=str(config_path) if config_path else None,
+                            set=list(overrides), train_episodes=train_episodes)
+    claim_study_dir(out, study_manifest(asked, pipe), fresh=fresh)
+    t0 = time.perf_counter()
+    need_me = any(p in NEEDS_MAXENT for p in names) and weights is None
+    need_svm = any(p in NEEDS_SVM for p in names) and svm_weights is None
+    if need_me or need_svm:
+        log(f"evaluate: training weights on {train_episodes} demonstration episodes")
+        me, sv = train_weights(out, episodes=train_episodes, seed=seed, objects=lo_hi,
+                                  max_actions=max_actions, pipeline=pipe,
+                                  log=log)
+        weights = weights or me
+        svm_weights = svm_weights or sv
+    plan = plan_jobs(names, episodes, seed=seed, objects=lo_hi, max_actions=max_actions,
+                        weights=str(weights) if weights else None,
+                        svm_weights=str(svm_weights) if svm_weights else None, noise=not no_noise,
+                        pipeline=pipe, allow_config_mismatch=allow_config_mismatch)
+    if on_plan is not None:
+        on_plan(len(plan))
+    rows = run_jobs(plan, out, n_jobs=jobs, on_done=on_done)
+    settings = job_settings(episodes=episodes, policies=names, objects=lo_hi, seed=seed,
+                               max_actions=max_actions, weights=str(weights) if weights else None,
+                               svm_weights=str(svm_weights) if svm_weights else None,
+                               noise=not no_noise, config=str(config_path) if config_path else None,
+                               set=list(overrides), pipeline_hash=pipe.hash())
+    rp.write_results(rows, out, settings)
+    summary = rp.summarize(rows, names, max_actions=max_actions)
+    rp.write_summary(out, summary, settings)
+    plots = rp.write_plots(rows, names, out, max_actions=max_actions)
+    wall = time.perf_counter() - t0
+    rp.write_report(out, summary, settings, command, wall, plots)
+    return StudyResult(summary, names, wall, warnings)
 
 
 def job_settings(**kwargs: Any) -> dict[str, Any]:

@@ -1,0 +1,101 @@
+"""The job of ``interseg extract-features``: the action features of recordings into one table.
+
+Resumable: rows of recordings already in ``out`` are kept (when the table was written under the
+same feature config and texton codebook); the table is written atomically.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from interseg_cli.atomic import atomic_path
+from interseg_cli.features.errors import FeatureError
+from interseg_cli.features.job import (JobSettings, RecordingResult, fit_codebook_from_recordings,
+                                       job_meta, run_pool)
+from interseg_cli.features.table import read_meta, read_rows, rows_to_table, write_table
+from interseg_cli.features.textons import TextonCodebook
+from interseg_cli.io.errors import RecordingError
+from interseg_cli.jobs.pipeline import PipelineConfig
+
+
+@dataclass
+class ExtractResult:
+    """What :func:`extract_features` did (the command prints it)."""
+
+    out: Path
+    rows: int = 0
+    new_rows: int = 0
+    processed: int = 0
+    resumed: int = 0
+    skipped: list[tuple[str, str]] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)  # one line per recording with feature-less actions
+    codebook: str | None = None  # a codebook fitted here: "<id> (<fitted on>) written to <path>"
+
+
+def extract_features(
+    paths: Sequence[str | Path], out: Path, pipeline: PipelineConfig, *,
+    textons: Path | None = None, fit_textons: Path | None = None, jobs: int = 1,
+    force: bool = False, strict: bool = False, recover: bool = False,
+    on_todo: Callable[[int], None] | None = None, on_done: Callable[[RecordingResult], None] | None = None,
+) -> ExtractResult:
+    """Compute the features of every ActionEvent of ``paths`` into ``out`` (Parquet).
+
+    ``on_todo(n)`` is told how many recordings will be processed, ``on_done(result)`` after each.
+    """
+    fcfg, pcfg = pipeline.features, pipeline.perception
+    book = TextonCodebook.load(textons) if textons is not None else TextonCodebook.default()
+    names: list[str] = []
+    for p in paths:
+        if not Path(p).exists():
+            raise RecordingError(f"{p}: recording does not exist")
+        if str(p) not in names:
+            names.append(str(p))
+    result = ExtractResult(out=out)
+    settings = JobSettings(features=fcfg, codebook=book, perception=pcfg, recover=recover,
+                           profile=pipeline.profile, sync=pipeline.sync)
+    if fit_textons is not None:
+        book = fit_codebook_from_recordings(names, settings, seed=0)
+        with atomic_path(fit_textons, suffix=".json") as tmp:
+            book.save(tmp)
+        result.codebook = f"{book.id} ({book.fitted_on}) written to {fit_textons}"
+        settings = dataclasses.replace(settings, codebook=book)
+    if book.k != fcfg.texton_k:
+        raise FeatureError(f"texton codebook {book.id} has k={book.k} but features.texton_k is {fcfg.texton_k}")
+    meta = job_meta(settings, {"pipeline": pipeline.to_dict(), "pipeline_hash": pipeline.hash()})
+    existing: list[dict[str, Any]] = []
+    if out.exists() and not force:
+        old, _ = read_meta(out)
+        meta.layout.check(old.layout, what=f"{out} (use --force to recompute)")
+        if old.config_hash != meta.config_hash or old.textons.get("id") != book.id:
+            raise FeatureError(
+                f"{out}: was written with config {old.config_hash} / textons {old.textons.get('id')}, "
+                f"now {meta.config_hash} / {book.id}; use --force to recompute"
+            )
+        existing = read_rows(out)
+    done = {r["recording"] for r in existing}
+    todo = [n for n in names if n not in done]
+    result.resumed = len(set(names) - set(todo))
+    if on_todo is not None:
+        on_todo(len(todo))
+    new_rows: list[dict[str, Any]] = []
+    for res in run_pool(todo, settings, jobs, on_done):
+        if res.skipped is not None:
+            result.skipped.append((res.recording, res.skipped))
+            continue
+        if res.notes:
+            result.notes.append(f"{res.recording}: {len(res.notes)} action(s) without features "
+                                f"(first: {res.notes[0]})")
+        new_rows.extend(res.rows)
+    if strict and result.skipped:
+        first = result.skipped[0]
+        raise FeatureError(f"{first[0]}: {first[1]} (--strict; {len(result.skipped)} skipped)")
+    table = rows_to_table(existing + new_rows, meta)
+    with atomic_path(out, suffix=".parquet") as tmp:
+        write_table(table, tmp)
+    result.rows, result.new_rows = table.num_rows, len(new_rows)
+    result.processed = len(todo) - len(result.skipped)
+    return result
