@@ -10,7 +10,14 @@ from typing import Annotated, Optional
 
 import typer
 
-from interseg_cli.commands._common import ConfigOption, SetOption, pipeline_config, print_warnings, user_errors
+from interseg_cli.commands._common import (
+    ConfigOption,
+    SetOption,
+    make_executor,
+    pipeline_config,
+    print_warnings,
+    user_errors,
+)
 
 
 @user_errors
@@ -22,7 +29,9 @@ def evaluate_cmd(
     out: Annotated[Path, typer.Option("--out", help="Output folder (resumable).")] = Path("out/evaluate"),
     objects: Annotated[str, typer.Option("--objects", help="Objects per scene, MIN-MAX.")] = "3-8",
     seed: Annotated[int, typer.Option("--seed", help="Seed of the study (scene seeds derive from it).")] = 0,
-    jobs: Annotated[int, typer.Option("--jobs", help="Worker processes over episodes.")] = 1,
+    jobs: Annotated[int, typer.Option("--jobs", help="Workers over episodes (process pool size, or CPUs of a local Ray runtime).")] = 1,
+    executor: Annotated[str, typer.Option("--executor", help="Where episodes run: process (local pool) or ray.")] = "process",
+    ray_address: Annotated[Optional[str], typer.Option("--ray-address", help="Ray cluster to join (auto, ray://HOST:10001); default: a local runtime.")] = None,
     max_actions: Annotated[int, typer.Option("--max-actions", help="Actions per episode at most.")] = 10,
     weights: Annotated[Optional[Path], typer.Option(
         "--weights", help="Max-ent weights (default: train them first on disjoint scenes).")] = None,
@@ -47,6 +56,7 @@ def evaluate_cmd(
 
     from interseg_cli.jobs.study import run_study
 
+    runner = make_executor(executor, jobs, ray_address)
     pipe = pipeline_config(config, sets)
     err = Console(stderr=True)
     command = "interseg evaluate " + " ".join(shlex.quote(a) for a in sys.argv[2:])
@@ -58,7 +68,7 @@ def evaluate_cmd(
             max_actions=max_actions, weights=weights, svm_weights=svm_weights,
             train_episodes=train_episodes, no_noise=no_noise, config_path=config,
             overrides=list(sets or []), fresh=fresh, allow_config_mismatch=allow_config_mismatch,
-            command=command, log=lambda line: err.print(line, style="dim"),
+            command=command, executor=runner, log=lambda line: err.print(line, style="dim"),
             on_plan=lambda n: progress.update(task, total=n, visible=True),
             on_done=lambda job, row: progress.advance(task))
     print_warnings(result.warnings)

@@ -11,7 +11,13 @@ import typer
 if TYPE_CHECKING:
     from interseg_cli.features.job import RecordingResult
 
-from interseg_cli.commands._common import ConfigOption, SetOption, pipeline_config, user_errors
+from interseg_cli.commands._common import (
+    ConfigOption,
+    SetOption,
+    make_executor,
+    pipeline_config,
+    user_errors,
+)
 
 
 def register(app: typer.Typer) -> None:
@@ -26,7 +32,9 @@ def extract_features(
     sets: SetOption = None,
     textons: Annotated[Optional[Path], typer.Option("--textons", help="Texton codebook JSON (default: the shipped one).")] = None,
     fit_textons: Annotated[Optional[Path], typer.Option("--fit-textons", help="Fit a codebook on these recordings, save it here and use it.")] = None,
-    jobs: Annotated[int, typer.Option("--jobs", min=1, help="Worker processes (one recording each).")] = 1,
+    jobs: Annotated[int, typer.Option("--jobs", min=1, help="Workers (process pool size, or CPUs of a local Ray runtime); one recording per task.")] = 1,
+    executor: Annotated[str, typer.Option("--executor", help="Where tasks run: process (local pool) or ray.")] = "process",
+    ray_address: Annotated[Optional[str], typer.Option("--ray-address", help="Ray cluster to join (auto, ray://HOST:10001); default: a local runtime. Recordings are read on the workers.")] = None,
     force: Annotated[bool, typer.Option("--force", help="Recompute every recording even if OUT has it.")] = False,
     strict: Annotated[bool, typer.Option("--strict", help="Fail when a recording is skipped.")] = False,
     recover: Annotated[bool, typer.Option("--recover", help="Read what is readable of truncated recordings.")] = False,
@@ -37,6 +45,7 @@ def extract_features(
 
     from interseg_cli.jobs.extract import extract_features as run
 
+    runner = make_executor(executor, jobs, ray_address)
     pipe = pipeline_config(config, sets)
     console = Console(stderr=True)
     with Progress(TextColumn("extract-features"), BarColumn(), MofNCompleteColumn(),
@@ -52,7 +61,7 @@ def extract_features(
             bar.update(task, description=Path(res.recording).name)
 
         result = run([str(p) for p in paths], out, pipe, textons=textons, fit_textons=fit_textons,
-                     jobs=jobs, force=force, strict=strict, recover=recover, on_todo=on_todo,
+                     executor=runner, force=force, strict=strict, recover=recover, on_todo=on_todo,
                      on_done=on_done)
     if result.codebook:
         typer.echo(f"texton codebook {result.codebook}", err=True)

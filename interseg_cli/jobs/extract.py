@@ -14,8 +14,9 @@ from typing import Any
 
 from interseg_cli.atomic import atomic_path
 from interseg_cli.features.errors import FeatureError
-from interseg_cli.features.job import (JobSettings, RecordingResult, fit_codebook_from_recordings,
-                                       job_meta, run_pool)
+from interseg_cli.executor import Executor, TaskReport
+from interseg_cli.features.job import (JobSettings, RecordingResult, extract_all,
+                                       fit_codebook_from_recordings, job_meta)
 from interseg_cli.features.table import read_meta, read_rows, rows_to_table, write_table
 from interseg_cli.features.textons import TextonCodebook
 from interseg_cli.io.errors import RecordingError
@@ -38,13 +39,15 @@ class ExtractResult:
 
 def extract_features(
     paths: Sequence[str | Path], out: Path, pipeline: PipelineConfig, *,
-    textons: Path | None = None, fit_textons: Path | None = None, jobs: int = 1,
+    executor: Executor, textons: Path | None = None, fit_textons: Path | None = None,
     force: bool = False, strict: bool = False, recover: bool = False,
     on_todo: Callable[[int], None] | None = None, on_done: Callable[[RecordingResult], None] | None = None,
 ) -> ExtractResult:
     """Compute the features of every ActionEvent of ``paths`` into ``out`` (Parquet).
 
-    ``on_todo(n)`` is told how many recordings will be processed, ``on_done(result)`` after each.
+    One task per recording on ``executor``; ``on_todo(n)`` is told how many recordings will be
+    processed, ``on_done(result)`` after each. Recordings whose task failed are named in a
+    FeatureError raised after the table of the others is written (a rerun resumes with them).
     """
     fcfg, pcfg = pipeline.features, pipeline.perception
     book = TextonCodebook.load(textons) if textons is not None else TextonCodebook.default()
@@ -82,7 +85,8 @@ def extract_features(
     if on_todo is not None:
         on_todo(len(todo))
     new_rows: list[dict[str, Any]] = []
-    for res in run_pool(todo, settings, jobs, on_done):
+    results, failures = extract_all(todo, settings, executor, on_done)
+    for res in results:
         if res.skipped is not None:
             result.skipped.append((res.recording, res.skipped))
             continue
@@ -93,9 +97,14 @@ def extract_features(
     if strict and result.skipped:
         first = result.skipped[0]
         raise FeatureError(f"{first[0]}: {first[1]} (--strict; {len(result.skipped)} skipped)")
+    if failures and not new_rows:
+        raise FeatureError(TaskReport(failures=failures).failure_summary("recording"))
     table = rows_to_table(existing + new_rows, meta)
     with atomic_path(out, suffix=".parquet") as tmp:
         write_table(table, tmp)
     result.rows, result.new_rows = table.num_rows, len(new_rows)
-    result.processed = len(todo) - len(result.skipped)
+    result.processed = len(results) - len(result.skipped)
+    if failures:
+        raise FeatureError(TaskReport(failures=failures).failure_summary("recording")
+                           + f"; {out} holds the others, rerun to retry them")
     return result

@@ -2,10 +2,11 @@
 every policy on the same scenes.
 
 One job = one (policy, scene) episode on a fresh :class:`~interseg_cli.robot.sim_robot.SimRobot`,
-run through the online loop (``static`` only perceives the first view). Each finished job is
-written to ``DIR/episodes/<policy>/<k>.json`` at once, so an interrupted study resumes where it
-stopped; ``results.parquet`` is assembled from those files in a fixed order, so the same seed
-gives the same table whatever ``--jobs`` is.
+run through the online loop (``static`` only perceives the first view), as a task of an
+:class:`~interseg_cli.executor.Executor` (process pool or Ray). Each finished job is written to
+``DIR/episodes/<policy>/<k>.json`` at once (by the calling process), so an interrupted study
+resumes where it stopped; ``results.parquet`` is assembled from those files in a fixed order, so
+the same seed gives the same table whatever ``--jobs`` or ``--executor`` is.
 """
 
 from __future__ import annotations
@@ -20,6 +21,8 @@ from typing import Any
 
 from interseg_cli.atomic import atomic_path
 from interseg_cli.errors import ConfigError
+from interseg_cli.eval.errors import EvalError
+from interseg_cli.executor import Executor, run_tasks
 from interseg_cli.jobs.pipeline import PipelineConfig
 from interseg_cli.seeds import derive_seed
 
@@ -80,7 +83,7 @@ def _static_episode(job: EpisodeJob) -> dict[str, Any]:
 
     backend = perception_backend(job.pipeline, with_features=False)
     with SimRobot(job.scene_seed, objects=job.objects, config=job.pipeline.sim,
-                  noise=job.noise) as robot:
+                  noise=job.noise, bumblebee=False) as robot:
         obs = robot.observe(bumblebee=False)
         n_objects = robot.n_objects
     scene = backend.perceive(obs)
@@ -94,8 +97,9 @@ def _online_episode(job: EpisodeJob) -> dict[str, Any]:
     from interseg_cli.robot.sim_robot import SimRobot
 
     policy = {"maxent-fg": "maxent"}.get(job.policy, job.policy)
+    # perception reads the Xtion only: the Bumblebee2 is never rendered in the study
     with SimRobot(job.scene_seed, objects=job.objects, config=job.pipeline.sim,
-                  noise=job.noise) as robot:
+                  noise=job.noise, bumblebee=False) as robot:
         rep = drive_online(robot, policy=policy, weights=Path(job.weights) if job.weights else None,
                            adapt=job.policy == "maxent-fg", max_actions=job.max_actions,
                            seed=job.scene_seed, episode=job.episode, recorder=None, rrd=None,
@@ -148,12 +152,10 @@ def run_episode(job: EpisodeJob) -> dict[str, Any]:
     return row
 
 
-def _run_and_save(job: EpisodeJob, out: str) -> dict[str, Any]:
-    row = run_episode(job)
-    path = job.path(Path(out))
-    with atomic_path(path, suffix=".json") as tmp:
+def save_row(job: EpisodeJob, out: Path, row: dict[str, Any]) -> None:
+    """Write one finished episode's row to ``out/episodes/<policy>/<k>.json`` (atomically)."""
+    with atomic_path(job.path(out), suffix=".json") as tmp:
         tmp.write_text(json.dumps(row, default=float) + "\n")
-    return row
 
 
 def plan_jobs(policies: Sequence[str], episodes: int, *, seed: int, objects: tuple[int, int],
@@ -173,10 +175,17 @@ def plan_jobs(policies: Sequence[str], episodes: int, *, seed: int, objects: tup
 
 
 def run_jobs(jobs: Sequence[EpisodeJob], out: Path, *, n_jobs: int = 1,
+             executor: Executor | None = None,
              on_done: Callable[[EpisodeJob, dict[str, Any] | None], None] | None = None
              ) -> list[dict[str, Any]]:
-    """Run the jobs not yet in ``out`` (resumable), ``n_jobs`` worker processes; return all rows
-    in job order."""
+    """Run the jobs not yet in ``out`` (resumable) on ``executor`` (default: a local pool of
+    ``n_jobs`` processes) and return all rows in job order.
+
+    Each episode's row is saved by this process as soon as its task finishes, so an interrupted
+    study resumes where it stopped, whichever executor ran it. An episode that fails twice is
+    reported by name (EvalError) after the others ran; its row is missing, so rerunning the
+    command retries only the failed ones.
+    """
     rows: dict[int, dict[str, Any]] = {}
     todo: list[tuple[int, EpisodeJob]] = []
     for i, job in enumerate(jobs):
@@ -190,28 +199,27 @@ def run_jobs(jobs: Sequence[EpisodeJob], out: Path, *, n_jobs: int = 1,
             except json.JSONDecodeError:
                 p.unlink()
         todo.append((i, job))
-    if n_jobs <= 1:
-        for i, job in todo:
-            rows[i] = _run_and_save(job, str(out))
-            if on_done:
-                on_done(job, rows[i])
-    else:
-        import multiprocessing as mp
-        from concurrent.futures import ProcessPoolExecutor, as_completed
 
-        with ProcessPoolExecutor(max_workers=n_jobs, mp_context=mp.get_context("spawn")) as ex:
-            futs = {ex.submit(_run_and_save, job, str(out)): (i, job) for i, job in todo}
-            for fut in as_completed(futs):
-                i, job = futs[fut]
-                rows[i] = fut.result()
-                if on_done:
-                    on_done(job, rows[i])
+    def done(k: int, row: dict[str, Any]) -> None:
+        i, job = todo[k]
+        save_row(job, out, row)
+        rows[i] = row
+        if on_done:
+            on_done(job, row)
+
+    runner = executor or Executor("process", max(1, n_jobs))
+    report = run_tasks(run_episode, [job for _, job in todo],
+                       names=[f"{job.policy} episode {job.episode} (scene {job.scene_seed})"
+                              for _, job in todo], executor=runner, on_done=done)
+    if report.failures:
+        raise EvalError(report.failure_summary("episode") + "; rerun to retry them")
     return [rows[i] for i in range(len(jobs))]
 
 
 def train_weights(out: Path, *, episodes: int, seed: int, objects: tuple[int, int],
                   max_actions: int, pipeline: PipelineConfig | None = None,
-                  log: Callable[[str], None] = print) -> tuple[Path, Path]:
+                  log: Callable[[str], None] = print,
+                  executor: Executor | None = None) -> tuple[Path, Path]:
     """Train max-ent and SVM weights from expert demonstrations on training scenes (disjoint
     from the evaluation scenes): the record, extract, label and train jobs, in this process,
     under ``pipeline`` (written to ``train/pipeline.toml``); returns (maxent, svm) paths."""
@@ -233,13 +241,15 @@ def train_weights(out: Path, *, episodes: int, seed: int, objects: tuple[int, in
         for policy, n in (("expert", episodes - episodes // 3), ("random", episodes // 3)):
             if n > 0:
                 log(f"training: {n} {policy} demonstration episode(s)")
-                # features need the settled views only: no Bumblebee, no frames during motions
+                # features need the settled views only; with the Bumblebee2, whose image the
+                # online episodes' colour features come from too
                 run_episodes(policy=policy, episodes=n, seed=train_seed + (policy == "random"),
                              objects=objects, max_actions=max_actions, record_dir=demos / policy,
-                             bumblebee=False, motion_frames=False, pipeline=pipeline)
+                             motion_frames=False, pipeline=pipeline)
     recs = sorted(str(p) for p in demos.glob("*/*.mcap"))
     log(f"training: features of {len(recs)} recording(s)")
-    extract_features(recs, train / "features.parquet", pipeline, jobs=2)
+    extract_features(recs, train / "features.parquet", pipeline,
+                     executor=executor or Executor("process", 2))
     label_table(train / "features.parquet", train / "labeled.parquet", pipeline,
                 mode="ground-truth", overwrite=True)
     # The config lambda, not --cv: on demonstration sets this small, 3-fold CV picks a lambda
@@ -265,7 +275,7 @@ def run_study(out: Path, pipe: PipelineConfig, *, episodes: int, policies: str, 
               seed: int, jobs: int, max_actions: int, weights: Path | None,
               svm_weights: Path | None, train_episodes: int, no_noise: bool,
               config_path: Path | None, overrides: Sequence[str], fresh: bool,
-              allow_config_mismatch: bool, command: str,
+              allow_config_mismatch: bool, command: str, executor: Executor | None = None,
               log: Callable[[str], None] = print,
               on_plan: Callable[[int], None] | None = None,
               on_done: Callable[[EpisodeJob, dict[str, Any] | None], None] | None = None,
@@ -303,7 +313,7 @@ def run_study(out: Path, pipe: PipelineConfig, *, episodes: int, policies: str, 
         log(f"evaluate: training weights on {train_episodes} demonstration episodes")
         me, sv = train_weights(out, episodes=train_episodes, seed=seed, objects=lo_hi,
                                   max_actions=max_actions, pipeline=pipe,
-                                  log=log)
+                                  log=log, executor=executor)
         weights = weights or me
         svm_weights = svm_weights or sv
     plan = plan_jobs(names, episodes, seed=seed, objects=lo_hi, max_actions=max_actions,
@@ -312,7 +322,7 @@ def run_study(out: Path, pipe: PipelineConfig, *, episodes: int, policies: str, 
                         pipeline=pipe, allow_config_mismatch=allow_config_mismatch)
     if on_plan is not None:
         on_plan(len(plan))
-    rows = run_jobs(plan, out, n_jobs=jobs, on_done=on_done)
+    rows = run_jobs(plan, out, executor=executor, n_jobs=jobs, on_done=on_done)
     settings = job_settings(episodes=episodes, policies=names, objects=lo_hi, seed=seed,
                                max_actions=max_actions, weights=str(weights) if weights else None,
                                svm_weights=str(svm_weights) if svm_weights else None,
