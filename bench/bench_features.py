@@ -51,7 +51,7 @@ def _vertex_rows(quick: bool) -> list[dict]:
             warm_cpu.append((time.process_time() - c) * 1e3)
             for k in fam:
                 fam[k].append(fx.timings_ms[k] - before[k])
-        naive, naive_cpu, cold, cold_cpu = [], [], [], []
+        naive, naive_cpu = [], []
         for g, p in targets[: 3 if quick else 6]:
             t, c = time.perf_counter(), time.process_time()
             compute_features(scene, g, p, codebook=book)

@@ -54,7 +54,10 @@ def main(argv: list[str] | None = None) -> int:
             continue
         lines += ["| metric | value | unit | baseline | ratio | note |", "|---|---|---|---|---|---|"]
         for r in res.get("rows", []):
-            fmt = lambda x: "" if x is None else (f"{x:.4g}" if isinstance(x, float) else str(x))
+
+            def fmt(x: object) -> str:
+                return "" if x is None else (f"{x:.4g}" if isinstance(x, float) else str(x))
+
             lines.append(
                 f"| {r['metric']} | {fmt(r.get('value'))} | {r.get('unit', '')} | "
                 f"{fmt(r.get('baseline'))} | {fmt(r.get('ratio'))} | {r.get('note', '')} |"

@@ -60,6 +60,15 @@ ConfigOption = Annotated[Optional[Path], typer.Option(
 SetOption = Annotated[Optional[list[str]], typer.Option(
     "--set", help="Override one config key, TABLE.KEY=VALUE (e.g. sim.friction=0.5); repeatable.")]
 
+AllowMismatchOption = Annotated[
+    bool,
+    typer.Option(
+        "--allow-config-mismatch",
+        help="Apply weights trained under another perception/features config "
+        "(a warning instead of an error).",
+    ),
+]
+
 
 def pipeline_config(config: Path | None, overrides: list[str] | None) -> PipelineConfig:
     """The effective pipeline config of a command: ``--config`` (or the default) + ``--set``."""

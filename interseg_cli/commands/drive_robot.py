@@ -11,7 +11,14 @@ from typing import Annotated, Optional
 import typer
 
 from interseg_cli.atomic import atomic_path
-from interseg_cli.commands._common import ConfigOption, SetOption, pipeline_config, print_warnings, user_errors
+from interseg_cli.commands._common import (
+    AllowMismatchOption,
+    ConfigOption,
+    SetOption,
+    pipeline_config,
+    print_warnings,
+    user_errors,
+)
 from interseg_cli.errors import ConfigError
 from interseg_cli.jsonsafe import jsonable
 from interseg_cli.robot.errors import RobotError
@@ -40,9 +47,7 @@ def drive_robot_cmd(
         "--no-motion-frames", help="Record only the settled views, no 10 Hz frames during primitives.")] = False,
     config: ConfigOption = None,
     sets: SetOption = None,
-    allow_config_mismatch: Annotated[bool, typer.Option(
-        "--allow-config-mismatch", help="Apply weights trained under another perception/features "
-                                        "config (a warning instead of an error).")] = False,
+    allow_config_mismatch: AllowMismatchOption = False,
     compression: Annotated[Optional[str], typer.Option(
         "--compression", help="Chunk compression of a .bag --record: none (default, like rosbag "
                               "record), bz2 or lz4.")] = None,

@@ -11,6 +11,7 @@ from typing import Annotated, Optional
 import typer
 
 from interseg_cli.commands._common import (
+    AllowMismatchOption,
     ConfigOption,
     SetOption,
     make_executor,
@@ -42,11 +43,10 @@ def evaluate_cmd(
     no_noise: Annotated[bool, typer.Option("--no-noise", help="Ideal depth (no sensor noise).")] = False,
     config: ConfigOption = None,
     sets: SetOption = None,
-    allow_config_mismatch: Annotated[bool, typer.Option(
-        "--allow-config-mismatch", help="Apply --weights/--svm-weights trained under another "
-                                        "perception/features config (a warning, not an error).")] = False,
-    fresh: Annotated[bool, typer.Option(
-        "--fresh", help="Start over: delete the episodes and training already in --out.")] = False,
+    allow_config_mismatch: AllowMismatchOption = False,
+    fresh: Annotated[
+        bool, typer.Option("--fresh", help="Start over: delete the episodes and training already in --out.")
+    ] = False,
 ) -> None:
     """Run every policy on the same simulated scenes; write results.parquet, summary.json,
     report.md and PNG plots to --out."""

@@ -9,7 +9,14 @@ from typing import Annotated, Any, Optional
 
 import typer
 
-from interseg_cli.commands._common import ConfigOption, SetOption, pipeline_config, print_warnings, user_errors
+from interseg_cli.commands._common import (
+    AllowMismatchOption,
+    ConfigOption,
+    SetOption,
+    pipeline_config,
+    print_warnings,
+    user_errors,
+)
 
 
 def summary_lines(report: dict[str, Any]) -> list[str]:
@@ -45,9 +52,7 @@ def replay_cmd(
     seed: Annotated[int, typer.Option("--seed", help="Seed of the policy's sampling and exploration.")] = 0,
     config: ConfigOption = None,
     sets: SetOption = None,
-    allow_config_mismatch: Annotated[bool, typer.Option(
-        "--allow-config-mismatch", help="Apply weights trained under another perception/features "
-                                        "config (a warning instead of an error).")] = False,
+    allow_config_mismatch: AllowMismatchOption = False,
     recover: Annotated[bool, typer.Option("--recover", help="Read what is readable of a truncated recording.")] = False,
     no_verify: Annotated[bool, typer.Option("--no-verify", help="Do not check the recording's CRCs (MCAP chunks and summary).")] = False,
 ) -> None:

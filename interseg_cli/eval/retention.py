@@ -1,4 +1,4 @@
-"""How well tracking + matching keep a pushed object's vertices on that object (issue 4).
+"""How well tracking + matching keep a pushed object's vertices on that object.
 
 For one action with ground-truth instance images before and after: the vertices of the old
 scene whose majority instance is the target object, and how many of them the matching maps
@@ -148,7 +148,10 @@ def summarise(cases: Sequence[dict[str, Any]]) -> dict[str, float | int]:
     with_obj = [c for c in cases if c["total"]]
     kept, total = sum(c["kept"] for c in cases), sum(c["total"] for c in cases)
     kept_v, total_v = sum(c["kept"] for c in seen), sum(c["total"] for c in seen)
-    mean = (lambda xs: float(np.mean(xs)) if len(xs) else float("nan"))
+
+    def mean(xs: Sequence[float]) -> float:
+        return float(np.mean(xs)) if len(xs) else float("nan")
+
     return {
         "actions": len(cases), "kept": kept, "total": total, "share": kept / total if total else float("nan"),
         "kept_visible": kept_v, "total_visible": total_v,

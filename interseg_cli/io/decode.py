@@ -8,6 +8,7 @@ Types with no decoder here are passed through as the raw rosbags object.
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -27,7 +28,7 @@ from interseg_cli.io.types import (
 _FIELD_TYPES = {1: "i1", 2: "u1", 3: "i2", 4: "u2", 5: "i4", 6: "u4", 7: "f4", 8: "f8"}
 
 
-def decode_cloud(msg: object, where: str = "cloud") -> PointCloud:
+def decode_cloud(msg: Any, where: str = "cloud") -> PointCloud:
     """PointCloud2 -> PointCloud: any field order, point_step/row_step padding, either byte order,
     x/y/z of any float type, colour from a packed ``rgb``/``rgba`` (float32 or uint32 bits) field or
     separate ``r``, ``g``, ``b`` fields. Organised (height > 1) clouds keep their (H, W) grid."""
@@ -78,7 +79,7 @@ def decode_cloud(msg: object, where: str = "cloud") -> PointCloud:
     return PointCloud(stamp_to_ns(m.header.stamp), m.header.frame_id, xyz, rgb)  # type: ignore[attr-defined]
 
 
-def decode_camera_info(msg: object, where: str = "camera_info") -> CameraInfo:
+def decode_camera_info(msg: Any, where: str = "camera_info") -> CameraInfo:
     """CameraInfo (either spelling) -> CameraInfo with K (3, 3), D (n,), R (3, 3), P (3, 4)."""
     def get(name: str, size: int | None) -> np.ndarray:
         v = getattr(msg, name, None)
@@ -95,7 +96,7 @@ def decode_camera_info(msg: object, where: str = "camera_info") -> CameraInfo:
                       get("D", None), get("R", 9).reshape(3, 3), get("P", 12).reshape(3, 4))
 
 
-def decode_tf(msg: object, static: bool = False) -> list[Transform]:
+def decode_tf(msg: Any, static: bool = False) -> list[Transform]:
     """tf/tfMessage or tf2_msgs/TFMessage -> one Transform (parent_T_child) per entry."""
     out = []
     for t in msg.transforms:  # type: ignore[attr-defined]
@@ -106,7 +107,7 @@ def decode_tf(msg: object, static: bool = False) -> list[Transform]:
     return out
 
 
-def decode_action(msg: object) -> ActionEvent:
+def decode_action(msg: Any) -> ActionEvent:
     """interseg_msgs/msg/ActionEvent -> ActionEvent, probabilities reordered to PRIMITIVES."""
     m = msg
     probs = np.asarray(m.probabilities, np.float64).reshape(-1)  # type: ignore[attr-defined]
@@ -121,7 +122,7 @@ def decode_action(msg: object) -> ActionEvent:
                        bool(m.success), int(m.target_object), str(m.message))  # type: ignore[attr-defined]
 
 
-def decode_contacts(msg: object) -> ObjectContacts:
+def decode_contacts(msg: Any) -> ObjectContacts:
     m = msg
     poses = np.array([[p.position.x, p.position.y, p.position.z, p.orientation.x, p.orientation.y,
                        p.orientation.z, p.orientation.w] for p in m.poses], np.float64).reshape(-1, 7)  # type: ignore[attr-defined]

@@ -9,6 +9,8 @@ fresh, writable, native-endian copies: they never alias the recording's buffers.
 
 from __future__ import annotations
 
+from typing import Any
+
 import cv2
 import numpy as np
 
@@ -69,7 +71,7 @@ def decode_pixels(encoding: str, height: int, width: int, step: int, bigendian: 
     return out
 
 
-def decode_image(msg: object, where: str = "image") -> Image:
+def decode_image(msg: Any, where: str = "image") -> Image:
     """A rosbags ``sensor_msgs/Image`` object -> :class:`Image` (array in decoded form)."""
     m = msg  # duck-typed: header, height, width, encoding, is_bigendian, step, data
     arr = decode_pixels(m.encoding, int(m.height), int(m.width), int(m.step),  # type: ignore[attr-defined]
@@ -77,7 +79,7 @@ def decode_image(msg: object, where: str = "image") -> Image:
     return Image(stamp_to_ns(m.header.stamp), m.header.frame_id, m.encoding, arr)  # type: ignore[attr-defined]
 
 
-def decode_compressed(msg: object, where: str = "image") -> Image:
+def decode_compressed(msg: Any, where: str = "image") -> Image:
     """A ``sensor_msgs/CompressedImage`` (jpeg, png, or compressedDepth with its 12-byte header)
     -> :class:`Image` whose ``encoding`` is the decoded raw equivalent: rgb8 (colour), mono8,
     mono16, or for compressedDepth the original 16UC1 / 32FC1 (float metres, NaN = none)."""

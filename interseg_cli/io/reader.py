@@ -80,10 +80,6 @@ class Recording:
     def message_count(self) -> int:
         return sum(c for _, c in self.topics.values())
 
-    def topics_of_type(self, *msgtypes: str) -> list[str]:
-        """Topics whose type (ROS2 form) is one of ``msgtypes``."""
-        return [t for t, (ty, _) in self.topics.items() if ty in msgtypes]
-
     def raw_messages(self, topics: Iterable[str] | None = None) -> Iterator[RawMessage]:
         """(topic, type, log time ns, rosbags object) in log-time order, not decoded further.
         A payload that does not deserialise raises DecodeError naming the file and topic."""

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from interseg_cli.io.types import ActionEvent
-from interseg_cli.robot.demonstrators import ExpertPolicy, RandomPolicy, ground_truth_label, singulated
+from interseg_cli.robot.demonstrators import ExpertPolicy, RandomPolicy, ground_truth_label, no_object_touches
 
 
 def make_policy(name: str, table_z: float) -> ExpertPolicy | RandomPolicy:
@@ -55,7 +55,7 @@ def run_demo_episode(
         if len(before.object_ids) == 0:
             outcome = "cleared"
             break
-        if singulated(before):
+        if no_object_touches(before):
             outcome = "singulated"
             break
         prim, target, obj = policy.choose(obs, robot, rng)
@@ -102,7 +102,7 @@ def run_demo_episode(
         c = obs.contacts
         if len(c.object_ids) == 0:
             outcome = "cleared"
-        elif singulated(c):
+        elif no_object_touches(c):
             outcome = "singulated"
     return {
         "episode": int(episode),

@@ -32,7 +32,7 @@ def ground_truth_label(before: ObjectContacts, after: ObjectContacts, target_obj
     return int(bool(is_good_action(action_outcome(before, after, int(target_object)))))
 
 
-def singulated(c: ObjectContacts) -> bool:
+def no_object_touches(c: ObjectContacts) -> bool:
     """True when no two objects in the scene touch (or the scene is empty)."""
     return len(np.asarray(c.pairs).reshape(-1, 2)) == 0
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -81,7 +82,7 @@ def _as_rgb(image: np.ndarray, what: str) -> np.ndarray:
     )
 
 
-def _image_figure(h: int, w: int, title: str | None) -> tuple[Figure, object]:
+def _image_figure(h: int, w: int, title: str | None) -> tuple[Figure, Any]:
     """A figure of exactly w x (h + title band) pixels with an axes covering the image area."""
     band = TITLE_PX if title else 0
     fig = Figure(figsize=(w / DPI, (h + band) / DPI), dpi=DPI)

@@ -57,7 +57,7 @@ def load_fake(path: str, recover: bool = False) -> Episode:
     rng = np.random.default_rng(seed)
     boxes = boxes_for(seed)
     removed: set[int] = set()
-    obs_list, actions, contacts = [], [], []
+    obs_list, actions = [], []
 
     def snap(k: int) -> None:
         o = observation([b if i + 1 not in removed else b.moved(5.0, 5.0) for i, b in enumerate(boxes)],

@@ -33,7 +33,9 @@ def test_huge_scores_stay_finite():
 
 
 def test_temperature_flattens_and_sharpens():
-    pol = lambda T: GibbsPolicy(linear_weights(np.array([0.0, 1.0, 2.0, 0.5, -1.0])), T)
+    def pol(T: float) -> GibbsPolicy:
+        return GibbsPolicy(linear_weights(np.array([0.0, 1.0, 2.0, 0.5, -1.0])), T)
+
     f = np.zeros(112)
     assert pol(1000.0).probabilities(f).max() < 0.21
     assert pol(0.01).probabilities(f)[2] > 0.999

@@ -39,10 +39,9 @@ def test_loop_terminates_with_empty_queue_and_pops_rigid_graphs() -> None:
     assert res.steps and len(res.steps) < 40
     popped = [k for s in res.steps for k in s["popped"]]
     assert popped, "rigid graphs leave the queue"
-    # every object still on the table ends up as its own hypothesis (one per remaining pile)
+    # one hypothesis per pile left on the table (a pile that resisted stays one hypothesis)
     remaining = [o for p in robot.world.piles for o in p]
     assert res.hypotheses == len(robot.world.piles)
-    assert all(len(p) == 1 for p in robot.world.piles) or res.hypotheses >= 1
     assert len(remaining) + len(robot.world.removed) == 5
     for s in res.steps:
         assert abs(sum(s["probabilities"]) - 1) < 1e-9

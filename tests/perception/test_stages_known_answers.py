@@ -1,0 +1,78 @@
+"""Known answers of the static perception stages on inputs built by hand: plane, clusters,
+superpixel neighbours and merging, graph components."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from interseg_cli.perception.clusters import euclidean_clusters
+from interseg_cli.perception.config import PerceptionConfig
+from interseg_cli.perception.graph import graph_components
+from interseg_cli.perception.plane import fit_support_plane
+from interseg_cli.perception.superpixels import merge_small, neighbour_pairs
+from interseg_cli.perception.types import SceneGraph, Vertex
+
+CFG = PerceptionConfig()
+
+
+def _table_cloud(h: int = 60, w: int = 80, z: float = 0.72, noise: float = 0.002):
+    """A table top at height ``z`` (x 0.4..0.8, y -0.2..0.2) with a box 6 cm tall on it."""
+    rng = np.random.default_rng(0)
+    xs, ys = np.meshgrid(np.linspace(0.4, 0.8, w), np.linspace(-0.2, 0.2, h))
+    zs = z + rng.normal(0, noise, (h, w))
+    box = (np.abs(xs - 0.6) < 0.03) & (np.abs(ys) < 0.03)
+    zs[box] = z + 0.06
+    return np.stack([xs, ys, zs], axis=-1), box
+
+
+def test_plane_is_the_table_top():
+    pts, box = _table_cloud()
+    valid = np.ones(pts.shape[:2], bool)
+    camera = np.eye(4)
+    camera[:3, 3] = [0.0, 0.0, 1.42]  # the head camera above the table
+    plane = fit_support_plane(pts, valid, camera, CFG)
+    assert plane.normal @ np.array([0.0, 0.0, 1.0]) > 0.999  # up, towards the camera
+    assert abs(float(plane.signed_distance(np.array([0.6, 0.0, 0.72])))) < 0.003
+    assert abs(float(plane.signed_distance(np.array([0.6, 0.0, 0.78]))) - 0.06) < 0.003
+
+
+def test_two_separated_blobs_are_two_clusters():
+    h, w = 40, 80
+    pts = np.zeros((h, w, 3))
+    xs, ys = np.meshgrid(np.linspace(0.0, 0.4, w), np.linspace(0.0, 0.2, h))
+    pts[..., 0], pts[..., 1], pts[..., 2] = xs, ys, 0.05
+    cand = np.zeros((h, w), bool)
+    cand[5:35, 5:30] = True  # x 0.025..0.15
+    cand[5:35, 50:75] = True  # x 0.25..0.38: 10 cm away
+    labels = euclidean_clusters(pts, cand, CFG)
+    assert labels[~cand].max() == -1
+    assert len(np.unique(labels[cand])) == 2
+    assert labels[20, 10] != labels[20, 60]
+
+
+def test_neighbour_pairs_and_merging_of_small_segments():
+    lab = np.array([[0, 0, 1, 1], [0, 0, 1, 1], [2, 2, 2, 3]])
+    pairs, border = neighbour_pairs(lab)
+    got = {tuple(p): int(b) for p, b in zip(pairs.tolist(), border.tolist())}
+    assert got == {(0, 1): 2, (0, 2): 2, (1, 2): 1, (1, 3): 1, (2, 3): 1}
+    # segment 3 (one pixel) joins the neighbour it shares the longest border with, in its group
+    merged = merge_small(lab, group=np.zeros(lab.shape, int), min_pixels=2)
+    assert merged[2, 3] in (1, 2) and (merged == 3).sum() == 0
+    assert (merged[:2, :2] == 0).all()
+
+
+def test_graph_components_follow_the_edges():
+    def v(i: int) -> Vertex:
+        return Vertex(
+            id=i,
+            pixels=np.array([i]),
+            bbox=(0, 0, 1, 1),
+            centroid=np.zeros(3),
+            extent=np.zeros(3),
+            hist=np.zeros(4),
+        )
+
+    g = SceneGraph(cluster=0, vertices=[v(i) for i in range(5)], edges=np.array([[0, 1], [1, 2], [3, 4]]))
+    comp = graph_components(g)
+    assert comp[0] == comp[1] == comp[2] and comp[3] == comp[4] and comp[0] != comp[3]
+    assert sorted(set(comp.tolist())) == [0, 1]
