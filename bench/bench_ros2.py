@@ -77,7 +77,10 @@ def run(quick: bool = False) -> dict:
         node.close()
         sim.close()
         router.close()
-    med = lambda xs: statistics.median(xs) / 1e6
+
+    def med(xs: list[int]) -> float:
+        return statistics.median(xs) / 1e6
+
     base = med(t_render)
     rows = [
         {"metric": "in-process SimRobot.observe() -> Observation", "value": base, "unit": "ms",

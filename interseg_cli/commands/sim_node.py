@@ -1,14 +1,11 @@
-"""``interseg sim-node``: the MuJoCo robot as a ROS 2-style node over Zenoh.
-
-Serves :class:`interseg_cli.robot.sim_node.SimNode` until Ctrl-C / SIGTERM (finishing the
-primitive being executed) or ``--max-requests``; see docs/cli/sim-node.md.
-"""
+"""``interseg sim-node``: parse the options, run :func:`interseg_cli.jobs.sim_node.serve_sim_node`
+until Ctrl-C / SIGTERM (finishing the primitive being executed) or ``--max-requests``; see
+docs/cli/sim-node.md."""
 
 from __future__ import annotations
 
 import os
 import threading
-from dataclasses import replace
 from typing import Annotated, Any
 
 import typer
@@ -19,7 +16,6 @@ from interseg_cli.commands._common import (
     pipeline_config,
     user_errors,
 )
-from interseg_cli.errors import ConfigError
 
 
 @user_errors
@@ -44,50 +40,25 @@ def sim_node_cmd(
     """Run the simulated robot as a ROS 2 node over Zenoh: sensor topics out, primitives in."""
     import signal
 
-    from interseg_cli.commands.drive_robot import parse_objects
-    from interseg_cli.io.profile import load_profile
-    from interseg_cli.robot.ros2_node import ZenohNode, open_router
-    from interseg_cli.robot.sim_node import SimNode
-    from interseg_cli.robot.sim_robot import SimRobot
-    from interseg_cli.seeds import derive_seed
+    from interseg_cli.jobs.record import parse_objects
+    from interseg_cli.jobs.sim_node import serve_sim_node
 
-    if idle_rate <= 0:
-        raise ConfigError(f"--idle-rate {idle_rate}: must be > 0")
-    if max_requests is not None and max_requests < 0:
-        raise ConfigError(f"--max-requests {max_requests}: must be >= 0")
     os.environ.setdefault("MUJOCO_GL", "egl")
-    pipeline = pipeline_config(config, sets)  # its [sim], [ros2] tables and profile
-    cfg = pipeline.ros2
-    if zenoh_connect is not None or router is not None:
-        cfg = replace(cfg, connect=zenoh_connect or str(router))
-    if domain is not None:
-        cfg = replace(cfg, domain=int(domain))
-    lo_hi = parse_objects(objects) if objects is not None else None
-    profile = load_profile(pipeline.profile)
-    robot = SimRobot(derive_seed(seed, 0), objects=lo_hi, config=pipeline.sim, noise=not no_noise)
-    router_session: Any = open_router(router) if router is not None else None
-    try:
-        node = ZenohNode(node_name, connect=cfg.connect, domain=cfg.domain, namespace=cfg.namespace,
-                         connect_timeout_s=cfg.connect_timeout_s)
-        sim = SimNode(robot, node, profile, cfg, idle_rate_hz=idle_rate)
-        stop = threading.Event()
+    stop = threading.Event()
 
-        def on_signal(signum: int, frame: Any) -> None:
-            stop.set()
+    def on_signal(signum: int, frame: Any) -> None:
+        stop.set()
 
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            signal.signal(sig, on_signal)
-        typer.echo(f"sim-node {node_name}: serving on {cfg.connect}, domain {cfg.domain} "
-                   f"(node token {node.node_token_keyexpr})", err=True)
-        try:
-            sim.serve(stop, max_requests=max_requests)
-        finally:
-            sim.close()
-        typer.echo(f"served {sim.served} primitive request(s), published {sim.views_published} view(s)")
-    finally:
-        robot.close()
-        if router_session is not None:
-            router_session.close()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, on_signal)
+    result = serve_sim_node(
+        seed=seed, stop=stop, objects=parse_objects(objects) if objects is not None else None,
+        noise=not no_noise, pipeline=pipeline_config(config, sets), connect=zenoh_connect,
+        router=router, domain=domain, node_name=node_name, idle_rate=idle_rate,
+        max_requests=max_requests, on_ready=lambda line: typer.echo(line, err=True),
+    )
+    typer.echo(f"served {result['served']} primitive request(s), published "
+               f"{result['views_published']} view(s)")
 
 
 def register(app: typer.Typer) -> None:
