@@ -11,6 +11,7 @@ import socket
 import statistics
 import threading
 import time
+from typing import Any
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
@@ -21,7 +22,7 @@ def _endpoint() -> str:
         return f"tcp/127.0.0.1:{s.getsockname()[1]}"
 
 
-def run(quick: bool = False) -> dict:
+def run(quick: bool = False) -> dict[str, Any]:
     from interseg_cli.io import encode
     from interseg_cli.io.profile import load_profile
     from interseg_cli.robot.config import Ros2Config

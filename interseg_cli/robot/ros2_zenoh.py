@@ -385,9 +385,9 @@ class Ros2Robot:
         with self._cv:
             self._take_ready(self._last_stamp)  # rest views republished before the request
             since = self._last_stamp
-        req = ts.types[REQUEST](  # type: ignore[operator]
+        req = ts.types[REQUEST](
             header=encode.header(ts, max(since, 0), self.base_frame), id=rid, primitive=primitive,
-            target=ts.types["geometry_msgs/msg/Point"](x=tgt[0], y=tgt[1], z=tgt[2]))  # type: ignore[operator]
+            target=ts.types["geometry_msgs/msg/Point"](x=tgt[0], y=tgt[1], z=tgt[2]))
         self.requests.publish(req)
         frames: list[Observation] = []
         deadline = time.monotonic() + self.config.result_timeout_s

@@ -93,7 +93,7 @@ class SimNode:
 
     def _result(self, rid: int, success: bool, start: int, end: int, message: str) -> None:
         ts: Any = self.ts
-        msg = ts.types[RESULT](  # type: ignore[operator]
+        msg = ts.types[RESULT](
             header=encode.header(ts, end, self.profile.base_frame), id=rid, success=success,
             start_stamp=encode.time_msg(ts, start), end_stamp=encode.time_msg(ts, end), message=message)
         self.results.publish(msg)
