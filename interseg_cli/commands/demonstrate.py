@@ -41,8 +41,8 @@ def demonstrate_cmd(
     physics, label it, retrain after each round; print a summary per round."""
     from rich.console import Console
 
-    from interseg_cli.commands.drive_robot import parse_objects
     from interseg_cli.jobs.dagger import dagger
+    from interseg_cli.jobs.record import parse_objects
 
     if episodes < 1 or rounds < 1 or jobs < 1 or max_actions < 1:
         raise ConfigError("--episodes, --rounds, --jobs and --max-actions must be >= 1")

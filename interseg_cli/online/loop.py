@@ -144,6 +144,15 @@ class LoopObserver(Protocol):
         ...
 
 
+class SourceStopped(Exception):
+    """Raised by a source's ``act`` when the episode must end there (e.g. the robot did not
+    answer): the loop stops with ``stopped_because`` = ``reason``."""
+
+    def __init__(self, reason: str, message: str = "") -> None:
+        super().__init__(message or reason)
+        self.reason = reason
+
+
 @dataclass
 class LoopResult:
     steps: list[dict[str, Any]]
@@ -462,7 +471,7 @@ class OnlineLoop:
                 stopped = "max_actions"
                 break
             if not source.has_next(step):
-                stopped = "recording_ended"
+                stopped = getattr(source, "stop_reason", None) or "recording_ended"
                 break
             timings: dict[str, float] = {}
             t = time.perf_counter()
@@ -481,7 +490,11 @@ class OnlineLoop:
             if decision.effects is not None:  # the oracle's simulation is not the policy's cost
                 timings["choose"] -= self._oracle_ms
                 timings["counterfactual"] = self._oracle_ms
-            outcome = source.act(decision)
+            try:
+                outcome = source.act(decision)
+            except SourceStopped as stop:
+                stopped = stop.reason
+                break
             acted = self.queue.get(self._acted_key(decision, outcome))
             entry = acted if acted is not None else entry
             t = time.perf_counter()
