@@ -51,18 +51,14 @@ def drive_ros2(
     from interseg_cli.config import canonical_hash
     from interseg_cli.io.profile import load_profile
     from interseg_cli.jobs.drive import drive_online
+    from interseg_cli.jobs.record import check_record_target, open_recording_writer
     from interseg_cli.robot.recording import RecordingRobot
     from interseg_cli.robot.ros2_zenoh import Ros2Robot
 
     if policy not in ONLINE_POLICIES:
         raise ConfigError(f"--robot ros2 runs the online loop: --policy must be one of "
                           f"{', '.join(ONLINE_POLICIES)}, got {policy!r}")
-    if record is not None and record.suffix not in (".mcap", ".bag"):
-        raise ConfigError(f"--record {record}: must end in .mcap or .bag")
-    if compression is not None and (record is None or record.suffix != ".bag"):
-        raise ConfigError("--compression applies to a .bag --record (.mcap files are zstd)")
-    if compression not in (None, "none", "bz2", "lz4"):
-        raise ConfigError(f"--compression {compression!r} is not one of none, bz2, lz4")
+    check_record_target(record, compression)
     if weights is not None and not weights.exists():
         raise ConfigError(f"--weights {weights}: file does not exist")
     pipeline = pipeline if pipeline is not None else PipelineConfig()
@@ -79,11 +75,7 @@ def drive_ros2(
         if on_robot is not None:
             on_robot(robot)
         if record is not None:
-            from interseg_cli.io.writer import RecordingWriter
-
-            writer = RecordingWriter(record, compression=compression if record.suffix == ".bag" else None,
-                                     metadata={"pipeline_hash": pipeline.hash(),
-                                               "pipeline": pipeline.to_toml()})
+            writer = open_recording_writer(record, pipeline, compression)
         recorder = RecordingRobot(robot, writer, cloud=cloud, bumblebee=bumblebee) if writer else None
         rep = drive_online(robot, policy=policy, weights=weights, adapt=adapt, max_actions=max_actions,
                            seed=seed if loop_seed is None else loop_seed, episode=0, recorder=recorder,

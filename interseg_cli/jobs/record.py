@@ -40,6 +40,26 @@ def episode_seed(seed: int, k: int) -> int:
     return derive_seed(seed, k)
 
 
+def check_record_target(record: Path | None, compression: str | None) -> None:
+    """Refuse a ``--record`` path that is not ``.mcap``/``.bag`` and a ``--compression`` that is
+    unknown or given for anything but a ``.bag`` recording (ConfigError)."""
+    if record is not None and record.suffix not in (".mcap", ".bag"):
+        raise ConfigError(f"--record {record}: must end in .mcap or .bag")
+    if compression is not None and (record is None or record.suffix != ".bag"):
+        raise ConfigError("--compression applies to a .bag --record (.mcap files are zstd)")
+    if compression not in (None, "none", "bz2", "lz4"):
+        raise ConfigError(f"--compression {compression!r} is not one of none, bz2, lz4")
+
+
+def open_recording_writer(path: Path, pipeline: PipelineConfig, compression: str | None) -> Any:
+    """A RecordingWriter for ``path`` whose metadata carries the pipeline and its hash
+    (``compression`` applies to ``.bag`` files; ``.mcap`` chunks are zstd)."""
+    from interseg_cli.io.writer import RecordingWriter
+
+    return RecordingWriter(path, compression=compression if path.suffix == ".bag" else None,
+                           metadata={"pipeline_hash": pipeline.hash(), "pipeline": pipeline.to_toml()})
+
+
 def run_episodes(
     *,
     policy: str,
@@ -74,8 +94,7 @@ def run_episodes(
         raise ConfigError(f"--policy {policy!r} is not one of {', '.join(POLICIES)}")
     if episodes < 1 or max_actions < 0:
         raise ConfigError("--episodes must be >= 1 and --max-actions >= 0")
-    if record is not None and record.suffix not in (".mcap", ".bag"):
-        raise ConfigError(f"--record {record}: must end in .mcap or .bag")
+    check_record_target(record, compression)
     pipeline = pipeline if pipeline is not None else PipelineConfig()
     online = policy in ("heuristic", "maxent", "svm")
     if policy in ("maxent", "svm") and weights is None:
@@ -87,17 +106,8 @@ def run_episodes(
         from dataclasses import replace
 
         cfg = replace(cfg, motion_frames=False)
-    from interseg_cli.io.writer import RecordingWriter
-
-    if compression is not None and (record is None or record.suffix != ".bag"):
-        raise ConfigError("--compression applies to a .bag --record (.mcap files are zstd)")
-    if compression not in (None, "none", "bz2", "lz4"):
-        raise ConfigError(f"--compression {compression!r} is not one of none, bz2, lz4")
-
-    def open_writer(path: Path) -> RecordingWriter:
-        return RecordingWriter(path, compression=compression if path.suffix == ".bag" else None,
-                               metadata={"pipeline_hash": pipeline.hash(),
-                                         "pipeline": pipeline.to_toml()})
+    def open_writer(path: Path) -> Any:
+        return open_recording_writer(path, pipeline, compression)
 
     shared = open_writer(record) if record is not None else None
     reports: list[dict[str, Any]] = []
