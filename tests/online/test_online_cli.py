@@ -77,3 +77,19 @@ def test_drive_online_user_errors(tmp_path) -> None:
         drive_online(BoxRobot(), policy="oracle", weights=None, adapt=True, max_actions=1,
                      seed=0, episode=0, backend=object())
     assert np.isfinite(box_weights().W).all()
+
+
+def test_session_and_shift_options_user_errors(tmp_path) -> None:
+    """--carry-weights/--weights-out need an adapting weighted policy on the simulator, and an
+    unknown --shift is refused before any scene runs: one error line, exit 2."""
+    runner = CliRunner()
+    res = runner.invoke(app, ["drive-robot", "--policy", "heuristic", "--carry-weights"])
+    assert res.exit_code == 2
+    assert "--carry-weights / --weights-out need --policy maxent or svm" in res.output
+    res = runner.invoke(app, ["drive-robot", "--robot", "ros2", "--policy", "heuristic",
+                              "--weights-out", str(tmp_path / "w.json")])
+    assert res.exit_code == 2 and "apply to --robot sim only" in res.output
+    assert not (tmp_path / "w.json").exists()
+    res = runner.invoke(app, ["evaluate", "--shift", "sideways", "--out", str(tmp_path / "ev")])
+    assert res.exit_code == 2 and "sideways" in res.output
+    assert not (tmp_path / "ev" / "study.json").exists()
