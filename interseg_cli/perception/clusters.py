@@ -1,15 +1,34 @@
-"""Euclidean clusters of the points above the support plane (DBSCAN, open3d, on a voxel grid).
+"""Euclidean clusters of the points above the support plane (DBSCAN on a voxel grid).
 
 DBSCAN runs on voxel centroids (one point per occupied ``voxel_size`` cell) and every pixel takes
 its voxel's label: the same clusters as on the full cloud for eps >> voxel size, at a fraction of
-the cost (measured in bench/bench_perception.py).
+the cost (measured in bench/bench_perception.py). Two implementations of the same DBSCAN:
+``dbscan_grid`` (numpy, neighbours found through a grid of eps-sized cells; the default: no
+open3d import, whose start-up alone costs more than a warm frame) and ``dbscan_open3d`` (open3d's
+``cluster_dbscan``, the reference the tests compare against; ``geometry_backend = "open3d"``).
 """
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 
 from interseg_cli.perception.config import PerceptionConfig
+
+
+@lru_cache(maxsize=8)
+def _half_offsets(reach: int, cell: float, eps: float) -> np.ndarray:
+    """Cell offsets (dx, dy, dz) > (0, 0, 0) lexicographically, |d| <= reach per axis, whose cells
+    can hold two points closer than ``eps`` (the gap between the cells is at most eps): with the
+    cell itself they visit every unordered pair of cells that can hold a pair once."""
+    r = range(-reach, reach + 1)
+    out = []
+    for d in ((dx, dy, dz) for dx in r for dy in r for dz in r):
+        gap = cell * np.sqrt(sum(max(abs(c) - 1, 0) ** 2 for c in d))
+        if d > (0, 0, 0) and gap <= eps:
+            out.append(d)
+    return np.array(out, dtype=np.int64).reshape(-1, 3)
 
 
 def voxelize(pts: np.ndarray, voxel: float) -> tuple[np.ndarray, np.ndarray]:
@@ -27,7 +46,141 @@ def voxelize(pts: np.ndarray, voxel: float) -> tuple[np.ndarray, np.ndarray]:
     return cent / counts[:, None], inverse
 
 
-def dbscan(points: np.ndarray, eps: float, min_points: int) -> np.ndarray:
+def _expand_pairs(first: np.ndarray, n_first: np.ndarray, second: np.ndarray, n_second: np.ndarray
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """Every (i, j) with i in [first[k], first[k] + n_first[k]) and j in [second[k], ... + n_second[k])
+    for each cell pair k, as two flat index arrays."""
+    reps = n_first * n_second
+    total = int(reps.sum())
+    if total == 0:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    pair = np.repeat(np.arange(len(reps)), reps)
+    within = np.arange(total) - np.repeat(np.cumsum(reps) - reps, reps)
+    return first[pair] + within // n_second[pair], second[pair] + within % n_second[pair]
+
+
+def neighbour_pairs(points: np.ndarray, eps: float, cell: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """All unordered pairs (i, j), i != j, of (N, 3) points at most ``eps`` apart (two index arrays).
+
+    Points are bucketed into cubic cells of side ``cell`` (default ``eps``); a pair can only join a
+    cell to itself or to a cell within ``ceil(eps / cell)`` cells, so only those offsets are
+    visited. With voxel centroids and ``cell`` = the voxel size every cell holds one point and the
+    cell lookups are the pairs. Cells are found in a dense table when the grid is small, else by
+    binary search of the sorted cell keys."""
+    n = len(points)
+    if n < 2:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    cell = float(eps if cell is None else cell)
+    reach = int(np.ceil(eps / cell - 1e-9))
+    cidx = np.floor(points / cell).astype(np.int64)
+    cidx -= np.array([cidx[:, k].min() for k in range(3)]) - reach  # margin: offsets stay inside
+    dims = np.array([cidx[:, k].max() for k in range(3)]) + reach + 1
+    key = (cidx[:, 0] * dims[1] + cidx[:, 1]) * dims[2] + cidx[:, 2]
+    order = np.argsort(key, kind="stable")
+    skey = key[order]
+    ukeys, starts, counts = np.unique(skey, return_index=True, return_counts=True)
+    spts = points[order]
+    n_cells = int(dims.prod())
+    lut = None
+    if n_cells <= 32 * n + (1 << 22):  # dense cell -> position table: one gather per offset
+        lut = np.full(n_cells, -1, dtype=np.int32 if n_cells < 2**31 else np.int64)
+        lut[ukeys] = np.arange(len(ukeys))
+    I, J = [], []
+    if counts.max() > 1:  # pairs inside one cell (i < j)
+        a, b = _expand_pairs(starts, counts, starts, counts)
+        keep = a < b
+        I.append(a[keep])
+        J.append(b[keep])
+    offsets = _half_offsets(reach, cell, eps)
+    off_keys = (offsets[:, 0] * dims[1] + offsets[:, 1]) * dims[2] + offsets[:, 2]
+    single = counts.max() == 1
+    if single and lut is not None:  # every offset at once: one (cells, offsets) gather
+        pos = lut[ukeys[:, None] + off_keys[None, :]]
+        rows, cols = np.nonzero(pos >= 0)
+        I.append(starts[rows])
+        J.append(starts[pos[rows, cols]])
+        offsets = offsets[:0]
+    for dx, dy, dz in offsets:
+        nk = ukeys + (dx * dims[1] + dy) * dims[2] + dz
+        if lut is not None:
+            pos = lut[nk]
+            hit = np.flatnonzero(pos >= 0)
+        else:
+            pos = np.minimum(np.searchsorted(ukeys, nk), len(ukeys) - 1)
+            hit = np.flatnonzero(ukeys[pos] == nk)
+        if len(hit) == 0:
+            continue
+        if single:
+            I.append(starts[hit])
+            J.append(starts[pos[hit]])
+        else:
+            a, b = _expand_pairs(starts[hit], counts[hit], starts[pos[hit]], counts[pos[hit]])
+            I.append(a)
+            J.append(b)
+    if not I:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    i, j = np.concatenate(I), np.concatenate(J)
+    d = spts[i] - spts[j]
+    close = (d[:, 0] ** 2 + d[:, 1] ** 2 + d[:, 2] ** 2) <= eps * eps
+    return order[i[close]], order[j[close]]
+
+
+def connected_labels(n: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(n,) component id (the smallest member index) of each node of the graph with edges (a, b):
+    hooking of roots onto the smaller root, then pointer jumping, until no edge joins two roots."""
+    parent = np.arange(n, dtype=np.int64)
+    if len(a) == 0:
+        return parent
+    while True:
+        ra, rb = parent[a], parent[b]
+        diff = ra != rb
+        if not diff.any():
+            return parent
+        lo, hi = np.minimum(ra[diff], rb[diff]), np.maximum(ra[diff], rb[diff])
+        np.minimum.at(parent, hi, lo)
+        while True:  # pointer jumping: every node points at its root
+            nxt = parent[parent]
+            if np.array_equal(nxt, parent):
+                break
+            parent = nxt
+
+
+def dbscan_grid(points: np.ndarray, eps: float, min_points: int, cell: float | None = None) -> np.ndarray:
+    """(N,) int labels of DBSCAN over (N, 3) points, -1 = noise (numpy).
+
+    A point is a core point when at least ``min_points`` points (itself included) lie within
+    ``eps``; clusters are the connected components of core points linked within ``eps``; a
+    non-core point within ``eps`` of a core point joins that core point's cluster (the one with
+    the smallest label when several reach it). Labels are 0..K-1 in order of each cluster's
+    first point. ``cell``: bucket size of the neighbour search (``neighbour_pairs``)."""
+    n = len(points)
+    if n == 0:
+        return np.zeros(0, dtype=np.int64)
+    i, j = neighbour_pairs(np.asarray(points, dtype=np.float64), eps, cell)
+    count = 1 + np.bincount(i, minlength=n) + np.bincount(j, minlength=n)
+    core = count >= min_points
+    both = core[i] & core[j]
+    root = connected_labels(n, i[both], j[both])
+    labels = np.where(core, root, -1)
+    # border points: the smallest root among their core neighbours
+    big = np.iinfo(np.int64).max
+    border = np.full(n, big, dtype=np.int64)
+    for x, y in ((i, j), (j, i)):
+        sel = core[y] & ~core[x]
+        np.minimum.at(border, x[sel], root[y[sel]])
+    reach = (~core) & (border < big)
+    labels[reach] = border[reach]
+    # renumber 0..K-1 by first appearance
+    ok = labels >= 0
+    uniq, first = np.unique(labels[ok], return_index=True)
+    rank = np.empty(len(uniq), dtype=np.int64)
+    rank[np.argsort(first, kind="stable")] = np.arange(len(uniq))
+    out = np.full(n, -1, dtype=np.int64)
+    out[ok] = rank[np.searchsorted(uniq, labels[ok])]
+    return out
+
+
+def dbscan_open3d(points: np.ndarray, eps: float, min_points: int) -> np.ndarray:
     """(N,) int labels of open3d DBSCAN over (N, 3) points, -1 = noise."""
     import open3d as o3d
 
@@ -36,6 +189,14 @@ def dbscan(points: np.ndarray, eps: float, min_points: int) -> np.ndarray:
     o3d.utility.set_verbosity_level(o3d.utility.VerbosityLevel.Error)
     pc = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points.astype(np.float64)))
     return np.asarray(pc.cluster_dbscan(eps, min_points, print_progress=False), dtype=np.int64)
+
+
+def dbscan(points: np.ndarray, eps: float, min_points: int, backend: str = "numpy",
+           cell: float | None = None) -> np.ndarray:
+    """(N,) DBSCAN labels (-1 = noise) from the chosen implementation ("numpy" or "open3d")."""
+    if backend == "open3d":
+        return dbscan_open3d(points, eps, min_points)
+    return dbscan_grid(points, eps, min_points, cell)
 
 
 def relabel_by_size(labels: np.ndarray, min_size: int) -> np.ndarray:
@@ -67,11 +228,13 @@ def euclidean_clusters(
     if len(idx) == 0:
         return out.reshape(candidates.shape)
     p = np.take(pts.reshape(-1, 3), idx, axis=0).astype(np.float64)
+    backend = config.geometry_backend
     if voxelized:
         cent, inverse = voxelize(p, config.voxel_size)
-        labels = dbscan(cent, config.dbscan_eps, config.dbscan_min_points)[inverse]
+        # one centroid per voxel: the voxel grid is the neighbour-search grid
+        labels = dbscan(cent, config.dbscan_eps, config.dbscan_min_points, backend, cell=config.voxel_size)[inverse]
     else:
-        labels = dbscan(p, config.dbscan_eps, config.dbscan_min_points)
+        labels = dbscan(p, config.dbscan_eps, config.dbscan_min_points, "open3d")
     # sizes and ids from the candidate pixels only (the others are -1 anyway)
     out[idx] = relabel_by_size(labels, config.min_cluster_points)
     return out.reshape(candidates.shape)

@@ -29,15 +29,41 @@ class PerceptionConfig:
     plane_max_planes: int = 3  # planes tried when looking for one whose normal is the base z axis
     plane_up_max_angle: float = 20.0  # with TF: the table normal is within this of base +z
     plane_min_support: float = 0.3  # a candidate plane needs this share of the biggest's inliers
-    min_height: float = 0.015  # object points are at least this far above the plane
+    table_plane: str = "nearest"  # the table: "nearest" plane to the camera or the "largest"
+    # --- the table's extent on its plane (perception/table.py) ---
+    hull_crop: bool = True  # keep only points whose foot lies on the table region
+    table_cell: float = 0.01  # grid cell of the table region on the plane
+    table_close: float = 0.03  # gaps in the plane inliers up to this wide are closed
+    table_min_share: float = 0.2  # an inlier region needs this share of the largest's area
+    table_margin: float = 0.02  # the table region's convex hull grown by this
+    table_inset: float = 0.02  # half a cluster's footprint must lie this far inside the hull
+    stack_overlap: float = 0.5  # clusters sharing this much footprint are one stack (0 = off)
+    # --- object candidates: height above the plane against the sensor noise ---
+    min_height: float = 0.006  # object points are at least this far above the plane ...
+    height_noise_k: float = 3.0  # ... and this many axial noise sigmas at their range
     max_height: float = 0.5  # ... and at most this far (drops walls, people)
-    hull_crop: bool = True  # keep only points whose foot lies on the plane's convex hull
     max_range: float = 3.0  # depth beyond this is ignored (metres, along the optical axis)
+    # --- depth artefacts (perception/artefacts.py) ---
+    flying_radius: int = 3  # window radius (pixels) of the flying-pixel test (0 = off)
+    flying_angle: float = 75.0  # a ramp steeper than a surface at this angle to the ray, both ways
+    fill_share: float = 0.5  # depth holes join a cluster when their colour segment is this much in it
+    smear_color_distance: float = 3.0  # candidates this close to the table colour are smear (0 = off)
+    # --- thin objects by colour on the table (perception/thin.py) ---
+    thin_objects: bool = True
+    thin_scale: float = 0.5  # the colour test runs on the image resized by this factor
+    thin_color_distance: float = 5.0  # Mahalanobis distance (Lab) from the table colour model
+    thin_min_solidity: float = 0.75  # blob area / convex hull area
+    thin_min_width: float = 0.008  # blob's short side on the table, metres
+    thin_max_length: float = 0.3  # blob's long side on the table, metres
+    thin_max_height: float = 0.03  # pixels measured higher than this are not thin
+    thin_exclusion_px: int = 6  # pixels this close to a cluster are not searched
+    thin_min_depth_share: float = 0.5  # share of a blob's pixels with depth near the plane
     # --- Euclidean clusters (DBSCAN, open3d, on a voxel grid) ---
     voxel_size: float = 0.006
     dbscan_eps: float = 0.015
     dbscan_min_points: int = 4
     min_cluster_points: int = 200  # clusters with fewer pixels are dropped (a 4x3 cm face at 1.1 m is ~250)
+    geometry_backend: str = "numpy"  # RANSAC plane + DBSCAN: "numpy" (no open3d start-up) or "open3d"
     # --- superpixels (Felzenszwalb, OpenCV contrib ximgproc) ---
     felzenszwalb_sigma: float = 0.8
     felzenszwalb_k: float = 100.0
@@ -81,6 +107,8 @@ class PerceptionConfig:
             "ransac_distance", "plane_refit_distance", "voxel_size", "dbscan_eps",
             "felzenszwalb_sigma", "felzenszwalb_k", "adjacency_distance", "max_height",
             "max_range", "match_distance_max", "motion_threshold", "motion_threshold_px",
+            "table_cell", "table_close", "flying_angle", "thin_color_distance", "thin_max_length",
+            "thin_max_height",
         )
         for key in positive:
             if not getattr(self, key) > 0:
@@ -95,7 +123,7 @@ class PerceptionConfig:
         for key in at_least_one:
             if getattr(self, key) < 1:
                 raise ConfigError(f"config key 'perception.{key}': must be >= 1, got {getattr(self, key)!r}")
-        for key in ("superpixel_scale", "flow_scale"):
+        for key in ("superpixel_scale", "flow_scale", "thin_scale", "table_min_share", "fill_share", "thin_min_solidity", "thin_min_depth_share"):
             if not 0 < getattr(self, key) <= 1:
                 raise ConfigError(f"config key 'perception.{key}': must be in (0, 1], got {getattr(self, key)!r}")
         if not 0 < self.farneback_pyr_scale < 1:
@@ -116,6 +144,15 @@ class PerceptionConfig:
             raise ConfigError("config keys 'perception.match_recover_distance' / 'match_recover_bhattacharyya': must be >= 0")
         if self.flow_roi_pad < 0:
             raise ConfigError(f"config key 'perception.flow_roi_pad': must be >= 0, got {self.flow_roi_pad!r}")
+        if self.table_plane not in ("nearest", "largest"):
+            raise ConfigError(f"config key 'perception.table_plane': must be 'nearest' or 'largest', got {self.table_plane!r}")
+        if not 0 < self.flying_angle < 90:
+            raise ConfigError(f"config key 'perception.flying_angle': must be in (0, 90), got {self.flying_angle!r}")
+        for key in ("stack_overlap", "table_inset", "smear_color_distance", "table_margin", "height_noise_k", "flying_radius", "thin_min_width", "thin_exclusion_px"):
+            if getattr(self, key) < 0:
+                raise ConfigError(f"config key 'perception.{key}': must be >= 0, got {getattr(self, key)!r}")
+        if self.geometry_backend not in ("numpy", "open3d"):
+            raise ConfigError(f"config key 'perception.geometry_backend': must be 'numpy' or 'open3d', got {self.geometry_backend!r}")
         if self.match_distance_weight < 0:
             raise ConfigError("config key 'perception.match_distance_weight': must be >= 0")
 

@@ -187,17 +187,17 @@ def build_graphs(
 
 
 def graph_components(graph: SceneGraph) -> np.ndarray:
-    """(V,) component index of each vertex of one graph (0..C-1)."""
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
+    """(V,) component index of each vertex of one graph (0..C-1, in order of each component's
+    first vertex)."""
+    from interseg_cli.perception.clusters import connected_labels
 
     n = len(graph.vertices)
     if n == 0:
         return np.zeros(0, dtype=np.int64)
-    e = graph.edges
-    A = coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(n, n))
-    _, comp = connected_components(A, directed=False)
-    return comp.astype(np.int64)
+    e = np.asarray(graph.edges, dtype=np.int64).reshape(-1, 2)
+    root = connected_labels(n, e[:, 0], e[:, 1])
+    _, comp = np.unique(root, return_inverse=True)  # roots are smallest members: order kept
+    return comp.ravel().astype(np.int64)
 
 
 def object_hypotheses(scene: PerceivedScene) -> np.ndarray:

@@ -14,11 +14,21 @@ import numpy as np
 from interseg_cli.errors import PerceptionError
 from interseg_cli.io.geometry import project_points, transform_points
 from interseg_cli.io.types import CameraInfo, Observation
-from interseg_cli.perception.clusters import euclidean_clusters
+from interseg_cli.perception.artefacts import flying_pixels
+from interseg_cli.perception.clusters import euclidean_clusters, relabel_by_size
 from interseg_cli.perception.config import PerceptionConfig
 from interseg_cli.perception.graph import build_graphs
-from interseg_cli.perception.plane import fit_support_plane, object_candidates, observation_points
+from interseg_cli.perception.plane import (
+    fit_support_plane,
+    height_threshold,
+    heights,
+    noise_scale,
+    object_candidates,
+    observation_points,
+)
 from interseg_cli.perception.superpixels import superpixels as compute_superpixels
+from interseg_cli.perception.table import merge_stacked, on_table_clusters, table_region
+from interseg_cli.perception.thin import TableColour, table_coloured, thin_objects
 from interseg_cli.perception.types import PerceivedScene
 
 
@@ -62,31 +72,71 @@ def _perceive(obs: Observation, config: PerceptionConfig | None, baseline: bool)
         raise PerceptionError(f"observation colour image must be (H, W, 3) uint8, got {shape}")
     t: dict[str, float] = {}
     t0 = time.perf_counter()
-    pts, valid = observation_points(obs, cfg)
+    K = np.asarray(obs.camera_info.K, dtype=np.float64)
+    T = np.asarray(obs.base_T_camera, dtype=np.float64)
+    pts, valid, z = observation_points(obs, cfg)
     t1 = time.perf_counter()
     t["cloud"] = (t1 - t0) * 1e3
-    plane = fit_support_plane(pts, valid, obs.base_T_camera, cfg)
-    cand = object_candidates(pts, valid, plane, cfg)
+    flying = flying_pixels(z, float(K[0, 0]), cfg)
+    if flying.any():
+        valid &= ~flying
+        pts.reshape(-1, 3)[np.flatnonzero(flying)] = np.nan
     t2 = time.perf_counter()
-    t["plane"] = (t2 - t1) * 1e3
-    clusters = euclidean_clusters(pts, cand, cfg, voxelized=not baseline)
+    t["artefacts"] = (t2 - t1) * 1e3
+    plane = fit_support_plane(pts, valid, T, cfg)
+    height = heights(pts, plane)
+    with np.errstate(invalid="ignore"):
+        on_plane = np.abs(height) < np.float32(cfg.ransac_distance)
+    table = table_region(pts, on_plane, plane, np.zeros(3), cfg) if cfg.hull_crop else None
+    scale = noise_scale(height, z, on_plane)
+    threshold = height_threshold(z, scale, cfg)
+    cand = object_candidates(pts, height, threshold, table, cfg)
+    colour = None
+    if table is not None and not baseline and (cfg.thin_objects or cfg.smear_color_distance > 0):
+        colour = TableColour(obs.rgb, height, threshold, valid, cand, plane, table, K, T, cfg)
+        cand &= ~table_coloured(colour, cand, cfg)
     t3 = time.perf_counter()
-    t["clusters"] = (t3 - t2) * 1e3
+    t["plane"] = (t3 - t2) * 1e3
+    clusters = euclidean_clusters(pts, cand, cfg, voxelized=not baseline)
+    if table is not None and not baseline:
+        keep = on_table_clusters(clusters, pts, table)
+        clusters = np.where(clusters >= 0, np.where(keep[np.maximum(clusters, 0)], clusters, -1), -1).astype(np.int32)
+    t4 = time.perf_counter()
+    t["clusters"] = (t4 - t3) * 1e3
+    fillable = ~valid
+    if cfg.thin_objects and colour is not None and table is not None:
+        thin, thin_pts = thin_objects(colour, height, valid, clusters >= 0, plane, table, K, T, cfg)
+        sel = np.flatnonzero(thin.ravel() >= 0)
+        if len(sel):
+            n_cl = int(clusters.max()) + 1 if (clusters >= 0).any() else 0
+            clusters.ravel()[sel] = thin.ravel()[sel] + n_cl
+            pts.reshape(-1, 3)[sel] = thin_pts.reshape(-1, 3)[sel]
+            valid.ravel()[sel] = True
+            fillable.ravel()[sel] = False
+    parts = clusters
+    links: list[tuple[int, int]] = []
+    if table is not None and not baseline:
+        merged, links = merge_stacked(clusters, pts, table, cfg.stack_overlap)
+        clusters = relabel_by_size(merged, cfg.min_cluster_points)
+    t5 = time.perf_counter()
+    t["thin"] = (t5 - t4) * 1e3
     if baseline:
         from dataclasses import replace
 
         plain = replace(cfg, superpixel_scale=1.0, superpixel_per_cluster=False)
         sp = compute_superpixels(obs.rgb, clusters, plain, use_skimage=True)
     else:
-        sp = compute_superpixels(obs.rgb, clusters, cfg)
-    # pixels of dropped fragments leave their cluster too, so masks and vertices agree
-    clusters = np.where(sp >= 0, clusters, -1).astype(np.int32)
-    t4 = time.perf_counter()
-    t["superpixels"] = (t4 - t3) * 1e3
+        sp = compute_superpixels(obs.rgb, clusters, cfg, fillable=fillable)
+    clusters = _clusters_of_superpixels(sp, clusters, valid)
+    sp = np.where(clusters >= 0, sp, -1).astype(np.int32)
+    t6 = time.perf_counter()
+    t["superpixels"] = (t6 - t5) * 1e3
     graphs = build_graphs(obs.rgb, pts, clusters, sp, cfg)
-    t5 = time.perf_counter()
-    t["graph"] = (t5 - t4) * 1e3
-    t["total"] = (t5 - t0) * 1e3
+    if links:
+        link_stacks(graphs, parts, links)
+    t7 = time.perf_counter()
+    t["graph"] = (t7 - t6) * 1e3
+    t["total"] = (t7 - t0) * 1e3
     return PerceivedScene(
         rgb=obs.rgb,
         points=pts,
@@ -95,10 +145,65 @@ def _perceive(obs: Observation, config: PerceptionConfig | None, baseline: bool)
         cluster_labels=clusters,
         superpixels=sp,
         graphs=graphs,
-        K=np.asarray(obs.camera_info.K, dtype=np.float64),
-        base_T_camera=np.asarray(obs.base_T_camera, dtype=np.float64),
+        K=K,
+        base_T_camera=T,
         timings_ms=t,
+        table=table,
+        noise_scale=scale,
     )
+
+
+def link_stacks(graphs: list, parts: np.ndarray, links: list[tuple[int, int]]) -> None:
+    """Join stacked parts in the graphs (in place): for every stacked pair (a, b) of clusters
+    before the merge (``parts``: their labels per pixel), an edge between the two vertices of a
+    and b whose 3-D centroids are nearest, unless they are already connected. The occlusion
+    that split a bowl's rim from its foot also keeps their superpixels from touching in 3-D."""
+    from interseg_cli.perception.graph import graph_components
+
+    flat = parts.ravel()
+    for g in graphs:
+        if len(g.vertices) < 2:
+            continue
+        part = np.array([np.bincount(np.maximum(flat[v.pixels], 0) + 1).argmax() - 1 for v in g.vertices])
+        cent = np.array([v.centroid for v in g.vertices], dtype=np.float64)
+        new = []
+        for a, b in links:
+            ia, ib = np.flatnonzero(part == a), np.flatnonzero(part == b)
+            if len(ia) == 0 or len(ib) == 0:
+                continue
+            d = np.linalg.norm(cent[ia][:, None, :] - cent[ib][None, :, :], axis=2)
+            d = np.where(np.isfinite(d), d, np.inf)
+            i, j = np.unravel_index(int(np.argmin(d)), d.shape)
+            new.append(tuple(sorted((int(ia[i]), int(ib[j])))))
+        if not new:
+            continue
+        comp = graph_components(g)
+        e = [tuple(x) for x in np.asarray(g.edges).reshape(-1, 2).tolist()]
+        for u, v in new:
+            if comp[u] != comp[v] and (u, v) not in e:
+                e.append((u, v))
+                comp = np.where(comp == comp[v], comp[u], comp)
+        arr = np.array(sorted(set(e)), dtype=np.int64).reshape(-1, 2)
+        g.edges = arr
+
+
+def _clusters_of_superpixels(sp: np.ndarray, clusters: np.ndarray, valid: np.ndarray) -> np.ndarray:
+    """Cluster labels that agree with the superpixels: every superpixel pixel takes its
+    superpixel's cluster (mask holes filled from colour segments join it), pixels without a
+    superpixel (dropped fragments) leave their cluster, and a superpixel without one valid 3-D
+    point (only filled pixels: it would have no centroid) is dropped."""
+    out = np.full(sp.shape, -1, dtype=np.int32)
+    on = sp >= 0
+    if not on.any():
+        return out
+    n = int(sp.max()) + 1
+    both = on & (clusters >= 0)
+    sp_cluster = np.full(n, -1, dtype=np.int32)
+    sp_cluster[sp[both]] = clusters[both]
+    has_point = np.bincount(sp[on & valid], minlength=n) > 0
+    sp_cluster[~has_point] = -1
+    out[on] = sp_cluster[sp[on]]
+    return out
 
 
 def project_masks_to_camera(

@@ -1,7 +1,10 @@
-"""Base-frame point cloud of an observation and its dominant support plane (RANSAC, open3d).
+"""Base-frame point cloud of an observation, its support plane (RANSAC) and the object
+candidates above it.
 
 Paper Section VI-A: "the dominant supporting plane is removed from the pointcloud and only the
-clusters corresponding to the points above the plane are extracted".
+clusters corresponding to the points above the plane are extracted". Candidates are the points
+higher above the plane than the sensor's noise at their range (``height_threshold``) whose foot
+lies on the table (``table.TableRegion``).
 """
 
 from __future__ import annotations
@@ -9,9 +12,11 @@ from __future__ import annotations
 import numpy as np
 
 from interseg_cli.errors import PerceptionError
+from interseg_cli.io.depth_noise import axial_sigma
 from interseg_cli.io.geometry import unproject_depth
 from interseg_cli.io.types import Observation
 from interseg_cli.perception.config import PerceptionConfig
+from interseg_cli.perception.table import TableRegion
 from interseg_cli.perception.types import Plane
 
 
@@ -20,8 +25,21 @@ def has_tf(base_T_camera: np.ndarray) -> bool:
     return not np.allclose(base_T_camera, np.eye(4))
 
 
-def observation_points(obs: Observation, config: PerceptionConfig) -> tuple[np.ndarray, np.ndarray]:
-    """(H, W, 3) float32 base-frame points and (H, W) bool validity of one observation.
+def transform_cloud(cam: np.ndarray, T: np.ndarray) -> np.ndarray:
+    """(..., 3) float32 points ``T @ p`` computed channel by channel (no BLAS: threads only
+    contend on a (300k, 3) x (3, 3) product)."""
+    R = np.asarray(T, dtype=np.float64)[:3, :3].astype(np.float32)
+    t = np.asarray(T, dtype=np.float64)[:3, 3].astype(np.float32)
+    x, y, z = cam[..., 0], cam[..., 1], cam[..., 2]
+    out = np.empty(cam.shape, dtype=np.float32)
+    for k in range(3):
+        out[..., k] = x * R[k, 0] + y * R[k, 1] + z * R[k, 2] + t[k]
+    return out
+
+
+def observation_points(obs: Observation, config: PerceptionConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(H, W, 3) float32 base-frame points, (H, W) bool validity and (H, W) float32 range along
+    the optical axis (NaN where invalid) of one observation.
 
     Uses the depth image when present, else the organised PointCloud2 (camera frame). Depth
     beyond ``config.max_range`` is treated as missing.
@@ -36,19 +54,28 @@ def observation_points(obs: Observation, config: PerceptionConfig) -> tuple[np.n
         cam = obs.cloud.xyz.astype(np.float32)
         if cam.shape[:2] != (h, w):
             raise PerceptionError(f"point cloud is {cam.shape[:2]}, colour image is {(h, w)}")
-        z = cam[..., 2]
+        z = np.ascontiguousarray(cam[..., 2])
     else:
         raise PerceptionError("observation has neither a depth image nor an organised point cloud")
-    valid = np.isfinite(z) & (z > 0) & (z < config.max_range)
+    with np.errstate(invalid="ignore"):
+        valid = np.isfinite(z) & (z > 0) & (z < config.max_range)
     T = np.asarray(obs.base_T_camera, dtype=np.float64)
     if np.allclose(T, np.eye(4)):
         pts = cam.astype(np.float32, copy=False)  # cam is a fresh array: no second copy
     else:  # float32 throughout: the cloud is 300k points, precision is the sensor's anyway
-        pts = (cam.reshape(-1, 3) @ T[:3, :3].T.astype(np.float32) + T[:3, 3].astype(np.float32))
-        pts = pts.reshape(cam.shape)
+        pts = transform_cloud(cam, T)
     # flat row indices: much faster than a (H, W) boolean mask on the (H, W, 3) array
-    pts.reshape(-1, 3)[np.flatnonzero(~valid)] = np.nan
-    return pts, valid
+    bad = np.flatnonzero(~valid)
+    pts.reshape(-1, 3)[bad] = np.nan
+    rng_z = np.array(z, dtype=np.float32, copy=True)
+    rng_z.ravel()[bad] = np.nan
+    return pts, valid, rng_z
+
+
+def heights(pts: np.ndarray, plane: Plane) -> np.ndarray:
+    """Signed height above ``plane`` of (..., 3) float32 points, float32 (NaN stays NaN)."""
+    n = plane.normal.astype(np.float32)
+    return pts[..., 0] * n[0] + pts[..., 1] * n[1] + pts[..., 2] * n[2] + np.float32(plane.offset)
 
 
 def _fit_lsq(pts: np.ndarray) -> tuple[np.ndarray, float]:
@@ -59,20 +86,58 @@ def _fit_lsq(pts: np.ndarray) -> tuple[np.ndarray, float]:
     return n, float(-n @ c)
 
 
+def ransac_plane(points: np.ndarray, distance: float, iterations: int, rng: np.random.Generator
+                 ) -> tuple[np.ndarray, float, np.ndarray]:
+    """RANSAC plane of (N, 3) float64 points: ``iterations`` random triples, the plane with the
+    most points within ``distance`` wins (ties: the first drawn). Returns (unit normal, offset,
+    (M,) inlier indices)."""
+    n = len(points)
+    tri = rng.integers(0, n, size=(iterations, 3))
+    a, b, c = points[tri[:, 0]], points[tri[:, 1]], points[tri[:, 2]]
+    nrm = np.cross(b - a, c - a)
+    length = np.sqrt((nrm**2).sum(axis=1))
+    ok = length > 1e-12
+    if not ok.any():
+        raise PerceptionError(f"RANSAC found no plane through {n} points (all collinear?)")
+    nrm = nrm[ok] / length[ok, None]
+    off = -(nrm * a[ok]).sum(axis=1)
+    best_count, best = -1, 0
+    chunk = max(1, 2_000_000 // max(n, 1))
+    for s in range(0, len(nrm), chunk):  # (N, chunk) distances at a time
+        dist = np.abs(points @ nrm[s:s + chunk].T + off[s:s + chunk])
+        counts = (dist < distance).sum(axis=0)
+        k = int(np.argmax(counts))
+        if counts[k] > best_count:
+            best_count, best = int(counts[k]), s + k
+    inliers = np.flatnonzero(np.abs(points @ nrm[best] + off[best]) < distance)
+    return nrm[best], float(off[best]), inliers
+
+
+def _ransac_open3d(points: np.ndarray, distance: float, iterations: int) -> tuple[np.ndarray, float, np.ndarray]:
+    """open3d's ``segment_plane`` with the same contract as ``ransac_plane``."""
+    import open3d as o3d
+
+    o3d.utility.set_verbosity_level(o3d.utility.VerbosityLevel.Error)
+    pc = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points))
+    model, inliers = pc.segment_plane(distance, 3, iterations)
+    norm = np.linalg.norm(model[:3])
+    return np.asarray(model[:3], dtype=np.float64) / norm, float(model[3]) / norm, np.asarray(inliers, dtype=np.int64)
+
+
 def fit_support_plane(
     pts: np.ndarray, valid: np.ndarray, base_T_camera: np.ndarray, config: PerceptionConfig
 ) -> Plane:
-    """Dominant support plane of a (H, W, 3) base-frame cloud.
+    """The table's plane in a (H, W, 3) base-frame cloud.
 
-    Up to ``plane_max_planes`` RANSAC planes are extracted one after the other. Candidates face
-    the right way: with TF within ``plane_up_max_angle`` of base +z (a table, not a wall),
-    without TF parallel to the largest plane. Of the candidates holding at least
-    ``plane_min_support`` x the inliers of the biggest one, the highest (closest to the camera)
-    wins: a table seen standing on a larger floor. The model is refit by least squares on its
-    inliers; the normal points towards the camera.
+    Up to ``plane_max_planes`` RANSAC planes are extracted one after the other (numpy, or
+    open3d's ``segment_plane`` with ``geometry_backend = "open3d"``). Candidates face the right
+    way: with TF within ``plane_up_max_angle`` of base +z (a table, not a wall), without TF
+    parallel to the largest plane, and the camera looks down on them (it is on the side the
+    normal points to). Of the candidates holding at least ``plane_min_support`` x the inliers of
+    the biggest one, ``table_plane = "nearest"`` takes the one nearest the camera (a table seen
+    standing on a larger floor), ``"largest"`` the one with most inliers. The model is refit by
+    least squares on its inliers; the normal points towards the camera.
     """
-    import open3d as o3d
-
     idx = np.flatnonzero(valid)
     if len(idx) < 100:
         raise PerceptionError(f"only {len(idx)} valid depth points: cannot find a support plane")
@@ -80,9 +145,11 @@ def fit_support_plane(
     if len(idx) > config.ransac_max_points:  # subsample the indices, copy only those points
         idx = idx[rng.choice(len(idx), config.ransac_max_points, replace=False)]
     flat = np.take(pts.reshape(-1, 3), idx, axis=0).astype(np.float64)
-    o3d.utility.random.seed(config.ransac_seed)
-    o3d.utility.set_verbosity_level(o3d.utility.VerbosityLevel.Error)
-    cam_pos = base_T_camera[:3, 3]
+    if config.geometry_backend == "open3d":
+        import open3d as o3d
+
+        o3d.utility.random.seed(config.ransac_seed)
+    cam_pos = np.asarray(base_T_camera, dtype=np.float64)[:3, 3]
     up = np.array([0.0, 0.0, 1.0]) if has_tf(base_T_camera) else None
     cos_max = np.cos(np.deg2rad(config.plane_up_max_angle))
     remaining = flat
@@ -90,20 +157,20 @@ def fit_support_plane(
     for _ in range(config.plane_max_planes):
         if len(remaining) < 50:
             break
-        pc = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(remaining))
-        model, inliers = pc.segment_plane(config.ransac_distance, 3, config.ransac_iterations)
-        norm = np.linalg.norm(model[:3])
-        n, d = np.asarray(model[:3], dtype=np.float64) / norm, float(model[3]) / norm
+        if config.geometry_backend == "open3d":
+            n, d, inliers = _ransac_open3d(remaining, config.ransac_distance, config.ransac_iterations)
+        else:
+            n, d, inliers = ransac_plane(remaining, config.ransac_distance, config.ransac_iterations, rng)
         if n @ cam_pos + d < 0:
             n, d = -n, -d
         found.append((n, d, len(inliers)))
         mask = np.ones(len(remaining), dtype=bool)
-        mask[np.asarray(inliers, dtype=np.int64)] = False
+        mask[inliers] = False
         remaining = remaining[mask]
-    # the support plane: facing the right way (base +z with TF, else the largest plane's
-    # normal), big enough, and the highest of those (a table stands on the floor)
     ref = up if up is not None else (found[0][0] if found else None)
     ok = [f for f in found if ref is not None and abs(f[0] @ ref) >= cos_max]
+    if up is not None:  # with TF the normal towards the camera must point up: the camera is above
+        ok = [f for f in ok if f[0] @ up > 0]
     if ok:
         biggest = max(f[2] for f in ok)
         ok = [f for f in ok if f[2] >= config.plane_min_support * biggest]
@@ -112,65 +179,51 @@ def fit_support_plane(
             f"no plane within {config.plane_up_max_angle} deg of the base z axis "
             f"(tried {config.plane_max_planes}): is base_T_camera right?"
         )
-    best = min(ok, key=lambda f: f[0] @ cam_pos + f[1])
-    chosen = (best[0], best[1])
-    n, d = chosen
+    if config.table_plane == "largest":
+        best = max(ok, key=lambda f: f[2])
+    else:
+        best = min(ok, key=lambda f: f[0] @ cam_pos + f[1])
+    n, d = best[0], best[1]
     near = np.abs(flat @ n + d) < config.plane_refit_distance
     if near.sum() >= 3:
-        n2, d2 = _fit_lsq(flat[near])
-        n, d = n2, d2
+        n, d = _fit_lsq(flat[near])
     if n @ cam_pos + d < 0:
         n, d = -n, -d
-    return Plane(normal=n.astype(np.float64), offset=float(d))
+    return Plane(normal=np.asarray(n, dtype=np.float64), offset=float(d))
 
 
-def plane_basis(plane: Plane) -> np.ndarray:
-    """(3, 2) orthonormal in-plane axes, for 2-D coordinates of points on the plane."""
-    n = plane.normal
-    a = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    u = np.cross(n, a)
-    u /= np.linalg.norm(u)
-    v = np.cross(n, u)
-    return np.stack((u, v), axis=1)
+def noise_scale(height: np.ndarray, z: np.ndarray, on_plane: np.ndarray) -> float:
+    """How much noisier the table's depth is than ``axial_sigma`` predicts (>= 1).
+
+    Uses the plane inliers *below* the plane (object bases and thin objects only add heights
+    above it): for a zero-mean Gaussian, median(|h| / sigma(z)) = 0.6745 x the true ratio."""
+    sel = on_plane & (height < 0)
+    if sel.sum() < 200:
+        return 1.0
+    r = -height[sel] / axial_sigma(z[sel])
+    return float(max(1.0, np.median(r) / 0.6745))
+
+
+def height_threshold(z: np.ndarray, scale: float, config: PerceptionConfig) -> np.ndarray:
+    """(H, W) float32 minimum object height at range ``z``: ``max(min_height,
+    height_noise_k x scale x axial_sigma(z))``."""
+    return np.maximum(np.float32(config.min_height),
+                      np.float32(config.height_noise_k * scale) * axial_sigma(z.astype(np.float32, copy=False)))
 
 
 def object_candidates(
-    pts: np.ndarray, valid: np.ndarray, plane: Plane, config: PerceptionConfig
+    pts: np.ndarray, height: np.ndarray, threshold: np.ndarray, table: TableRegion | None,
+    config: PerceptionConfig,
 ) -> np.ndarray:
-    """(H, W) bool: points between ``min_height`` and ``max_height`` above the plane whose foot
-    lies inside the convex hull of the plane's inliers (``hull_crop``), i.e. on the table."""
+    """(H, W) bool: points higher above the plane than ``threshold`` (and below ``max_height``)
+    whose foot lies on the table (``table``; every such point when it is None)."""
     # invalid points are NaN: their height is NaN and every comparison below is False
-    height = pts @ plane.normal.astype(np.float32) + np.float32(plane.offset)
     with np.errstate(invalid="ignore"):
-        above = (height > config.min_height) & (height < config.max_height)
-        on_plane = np.abs(height) < config.ransac_distance
-    if not config.hull_crop or on_plane.sum() < 10 or not above.any():
+        above = (height > threshold) & (height < np.float32(config.max_height))
+    if table is None or not config.hull_crop or not above.any():
         return above
-    import cv2
-    from scipy.spatial import ConvexHull, QhullError
-
-    B = plane_basis(plane)
-    on_idx = np.flatnonzero(on_plane)
-    flat = pts.reshape(-1, 3)
-    table2d = np.take(flat, on_idx[:: max(1, len(on_idx) // 5000)], axis=0) @ B
-    try:
-        hull = table2d[ConvexHull(table2d).vertices]
-    except QhullError:
-        return above
-    # rasterise the hull on a 5 mm grid of the plane and look the candidates up in it
-    cell = 0.005
-    lo = hull.min(axis=0) - cell
-    size = np.ceil((hull.max(axis=0) + cell - lo) / cell).astype(int) + 1
-    if size.prod() > 4e7:  # absurdly large plane (outliers): keep every candidate
-        return above
-    grid = np.zeros((size[1], size[0]), dtype=np.uint8)
-    cv2.fillConvexPoly(grid, np.round((hull - lo) / cell).astype(np.int32), 1)
     idx = np.flatnonzero(above)
-    q = np.floor((np.take(flat, idx, axis=0) @ B - lo) / cell).astype(np.int64)
-    qx, qy = q[:, 0], q[:, 1]
-    ok = (qx >= 0) & (qx < size[0]) & (qy >= 0) & (qy < size[1])
-    cells = np.clip(qy, 0, size[1] - 1) * size[0] + np.clip(qx, 0, size[0] - 1)  # flat, in the grid
-    inside = ok & (grid.ravel()[cells] > 0)
+    inside = table.contains(np.take(pts.reshape(-1, 3), idx, axis=0))
     out = np.zeros(above.size, dtype=bool)
     out[idx[inside]] = True
     return out.reshape(above.shape)

@@ -3,14 +3,15 @@
 Paper Section V-A: "we oversegment these image patches in to superpixels using the graph based
 segmentation approach". Segments never straddle two clusters (each segment is split by cluster
 label), and segments below ``min_superpixel_pixels`` are merged into the touching superpixel of
-the same cluster with which they share the longest border.
+the same cluster with which they share the longest border. Pixels without usable depth (holes,
+flying pixels) inside a colour segment that lies mostly in one cluster join that cluster's mask
+(``fill_share``): the mask is filled, the geometry is not (their points stay NaN).
 """
 
 from __future__ import annotations
 
 import cv2
 import numpy as np
-from scipy import ndimage
 
 from interseg_cli.perception.config import PerceptionConfig
 
@@ -140,11 +141,32 @@ def compact(labels: np.ndarray) -> np.ndarray:
     return out
 
 
+def label_boxes(labels: np.ndarray, n: int) -> list[tuple[slice, slice] | None]:
+    """Bounding box (row slice, column slice) of each label 0..n-1 of a (H, W) image (None when a
+    label is absent)."""
+    ys, xs = np.nonzero(labels >= 0)
+    lab = labels[ys, xs].astype(np.int64)
+    big = np.iinfo(np.int64).max
+    y0, x0 = np.full(n, big), np.full(n, big)
+    y1, x1 = np.full(n, -1), np.full(n, -1)
+    np.minimum.at(y0, lab, ys)
+    np.minimum.at(x0, lab, xs)
+    np.maximum.at(y1, lab, ys)
+    np.maximum.at(x1, lab, xs)
+    return [None if y1[k] < 0 else (slice(int(y0[k]), int(y1[k]) + 1), slice(int(x0[k]), int(x1[k]) + 1))
+            for k in range(n)]
+
+
 def superpixels(
-    rgb: np.ndarray, cluster_labels: np.ndarray, config: PerceptionConfig, *, use_skimage: bool = False
+    rgb: np.ndarray, cluster_labels: np.ndarray, config: PerceptionConfig, *, use_skimage: bool = False,
+    fillable: np.ndarray | None = None,
 ) -> np.ndarray:
     """(H, W) int32 superpixel ids inside the cluster masks (-1 elsewhere; isolated fragments
     below ``min_superpixel_pixels`` are dropped, see the pipeline).
+
+    ``fillable``: (H, W) bool pixels without usable depth; with ``superpixel_per_cluster`` one
+    outside every cluster joins cluster c when its colour segment (in c's box) has at least
+    ``fill_share`` of its pixels with depth in c (the superpixel then covers it).
 
     ``rgb``: (H, W, 3) uint8; ``cluster_labels``: (H, W) int32 (-1 = no cluster). The
     segmentation runs on each cluster's bounding box (``superpixel_per_cluster``, else once on
@@ -163,13 +185,21 @@ def superpixels(
         joint = np.full(cl.shape, -1, dtype=np.int64)
         offset = 0
         h, w = cl.shape
-        for c, box in enumerate(ndimage.find_objects(cl + 1)):  # box of label c, None if absent
+        fill = fillable[rs, cs] if fillable is not None else None
+        for c, box in enumerate(label_boxes(cl, int(cl.max()) + 1)):  # box of label c, None if absent
             if box is None:
                 continue
             r2 = slice(max(0, box[0].start - 4), min(h, box[0].stop + 4))
             c2 = slice(max(0, box[1].start - 4), min(w, box[1].stop + 4))
             seg = _segment(crop[r2, c2], fn, config)
             sub = cl[r2, c2] == c
+            if fill is not None:
+                holes = fill[r2, c2]
+                n_seg = int(seg.max()) + 1
+                n_in = np.bincount(seg[sub], minlength=n_seg)
+                n_out = np.bincount(seg[~sub & ~holes], minlength=n_seg)
+                ok = (n_in > 0) & (n_in >= config.fill_share * (n_in + n_out))
+                sub = sub | (holes & (cl[r2, c2] < 0) & (joint[r2, c2] < 0) & ok[seg])
             joint[r2, c2][sub] = seg[sub] + offset
             offset += int(seg.max()) + 1
     else:
@@ -203,7 +233,16 @@ def _segment(crop: np.ndarray, fn, config: PerceptionConfig) -> np.ndarray:
 
 
 def _split_components(labels: np.ndarray) -> np.ndarray:
-    """Give every 4-connected piece of each label its own id (labels >= 0), ids compacted."""
-    from skimage.measure import label
+    """Give every 4-connected piece of each label its own id (labels >= 0), ids compacted.
 
-    return compact(label(labels + 1, background=0, connectivity=1).astype(np.int64) - 1)
+    OpenCV labels binary images only, so the pixels go on a grid of twice the resolution where
+    the cell between two 4-neighbours is set when they carry the same label: a component of
+    that grid is a 4-connected piece of one label."""
+    h, w = labels.shape
+    g = np.zeros((2 * h - 1, 2 * w - 1), dtype=np.uint8)
+    on = labels >= 0
+    g[::2, ::2] = on
+    g[::2, 1::2] = (labels[:, :-1] == labels[:, 1:]) & on[:, :-1]
+    g[1::2, ::2] = (labels[:-1, :] == labels[1:, :]) & on[:-1, :]
+    _, cc = cv2.connectedComponents(g, connectivity=4, ltype=cv2.CV_32S)
+    return compact(cc[::2, ::2].astype(np.int64) - 1)

@@ -6,8 +6,12 @@ Shared by features, online loop, viz and eval. Arrays are never mutated after co
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from interseg_cli.perception.table import TableRegion
 
 
 @dataclass(frozen=True)
@@ -88,7 +92,9 @@ class PerceivedScene:
     ``points``: (H, W, 3) float32 base-frame points, NaN where depth is missing.
     ``cluster_labels``: (H, W) int32, -1 = not an object (table, background, no depth).
     ``superpixels``: (H, W) int32 superpixel id per pixel inside cluster masks, -1 elsewhere;
-    vertex ``id`` values refer to these ids. ``graphs``: one per cluster.
+    vertex ``id`` values refer to these ids. ``graphs``: one per cluster. ``table``: the
+    table's extent on the plane (None when it could not be told); ``noise_scale``: the table's
+    depth noise over the sensor model's (>= 1, scales the height threshold).
     """
 
     rgb: np.ndarray
@@ -101,6 +107,8 @@ class PerceivedScene:
     K: np.ndarray
     base_T_camera: np.ndarray
     timings_ms: dict[str, float] = field(default_factory=dict)
+    table: TableRegion | None = None
+    noise_scale: float = 1.0
 
     def object_labels(self) -> np.ndarray:
         """(H, W) int32 object-hypothesis image: one label per connected component of each

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from interseg_cli.errors import SimError
+from interseg_cli.io.depth_noise import axial_sigma
 from interseg_cli.io.types import CameraInfo
 from interseg_cli.sim.config import SimConfig
 
@@ -55,7 +56,7 @@ def bumblebee_info(cfg: SimConfig, stamp_ns: int = 0) -> CameraInfo:
 def depth_noise(depth: np.ndarray, K: np.ndarray, cfg: SimConfig, rng: np.random.Generator) -> np.ndarray:
     """Structured-light depth from ideal ``depth`` (H, W) float32 metres; NaN = no reading.
 
-    Axial Gaussian noise sigma_z = 0.0012 + 0.0019 (z - 0.4)^2, disparity d = f b / z quantised
+    Axial Gaussian noise sigma_z = 0.0012 + 0.0019 (z - 0.4)^2 (``io.depth_noise.axial_sigma``), disparity d = f b / z quantised
     to ``disparity_step`` px, readings dropped outside the range, at grazing angles and, with
     probability ``edge_dropout``, next to depth discontinuities. For P = z (x, y, 1) the normal
     is n = (-fx z_u, -fy z_v, (u - cx) z_u + (v - cy) z_v + z) and n . (x, y, 1) = z, so the
@@ -89,7 +90,7 @@ def depth_noise(depth: np.ndarray, K: np.ndarray, cfg: SimConfig, rng: np.random
     # the neighbours of invalid pixels are gradients of garbage: their grazing test is skipped
     grazing &= ~jump
     edge_drop = jump & (rng.random((h, w), dtype=np.float32) < cfg.edge_dropout)
-    sigma = np.float32(0.0012) + np.float32(0.0019) * (zv - np.float32(0.4)) ** 2
+    sigma = axial_sigma(zv)
     noisy = zv + rng.standard_normal((h, w), dtype=np.float32) * sigma
     fb = np.float32(cfg.disparity_focal * cfg.disparity_baseline)
     step = np.float32(cfg.disparity_step)

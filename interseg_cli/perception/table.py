@@ -1,0 +1,192 @@
+"""The table's extent on its plane: which points stand on the table, which lie beyond it.
+
+The support plane is infinite; the table is not. Plane inliers are rasterised on a grid of the
+plane (``table_cell`` metres), closed morphologically (gaps of wood seams, noise), split into
+8-connected regions; regions with at least ``table_min_share`` of the largest one's area are
+candidates, and the table is the one nearest the robot (the base origin, i.e. the camera when
+there is no TF). Its extent is that region's convex hull (objects hide the table behind them, so
+the hull, not the visible inliers, bounds their footprints) grown by ``table_margin``: a point
+whose foot lies outside it is not an object. A cluster stands on the table when at least half
+of its feet lie inside the hull shrunk by ``table_inset`` (things behind the far edge, like a
+chair back or a trolley rising above the table's height, reach only the edge band).
+
+Clusters stacked on each other (a bowl's rim and its foot ring, split by the occlusion between
+them; the floor inside a bowl) share their footprint on the table: ``merge_stacked`` joins
+clusters whose footprints overlap by ``stack_overlap`` of the smaller one.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from interseg_cli.perception.config import PerceptionConfig
+from interseg_cli.perception.types import Plane
+
+
+def plane_basis(plane: Plane) -> np.ndarray:
+    """(3, 2) orthonormal in-plane axes, for 2-D coordinates of points on the plane."""
+    n = plane.normal
+    a = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    u = np.cross(n, a)
+    u /= np.linalg.norm(u)
+    v = np.cross(n, u)
+    return np.stack((u, v), axis=1)
+
+
+def plane_coords(points: np.ndarray, basis: np.ndarray) -> np.ndarray:
+    """(N, 2) in-plane coordinates of (N, 3) points (their feet on the plane), float32, without
+    BLAS (tall-thin products only contend for threads)."""
+    p = points.astype(np.float32, copy=False)
+    b = basis.astype(np.float32)
+    u = p[:, 0] * b[0, 0] + p[:, 1] * b[1, 0] + p[:, 2] * b[2, 0]
+    v = p[:, 0] * b[0, 1] + p[:, 1] * b[1, 1] + p[:, 2] * b[2, 1]
+    return np.stack((u, v), axis=1)
+
+
+@dataclass(frozen=True)
+class TableRegion:
+    """The table's extent: ``mask`` (rows, cols) uint8 on a grid of the plane with cell ``cell``
+    metres whose cell (0, 0) starts at in-plane coordinates ``origin``; ``basis`` (3, 2) in-plane
+    axes. ``hull`` (K, 2) in-plane vertices of the table region's convex hull (before the margin)."""
+
+    basis: np.ndarray
+    origin: np.ndarray
+    cell: float
+    mask: np.ndarray
+    hull: np.ndarray
+    inner: np.ndarray  # the hull shrunk by ``table_inset``: where an object's footprint must be
+
+    def contains(self, points: np.ndarray, *, inner: bool = False) -> np.ndarray:
+        """(N,) bool: the foot of each (N, 3) point lies on the table (grown by the margin; or
+        ``inner``: inside the hull shrunk by the inset). NaN points: False."""
+        grid = self.inner if inner else self.mask
+        q = np.floor((plane_coords(points, self.basis) - self.origin.astype(np.float32)) / np.float32(self.cell))
+        rows, cols = grid.shape
+        with np.errstate(invalid="ignore"):
+            ok = (q[:, 0] >= 0) & (q[:, 0] < cols) & (q[:, 1] >= 0) & (q[:, 1] < rows)
+        out = np.zeros(len(points), dtype=bool)
+        i = np.flatnonzero(ok)
+        out[i] = grid[q[i, 1].astype(np.int64), q[i, 0].astype(np.int64)] > 0
+        return out
+
+    def cells_of(self, points: np.ndarray) -> np.ndarray:
+        """(N,) flat grid cell of the foot of each (N, 3) finite point, clipped to the grid."""
+        q = np.floor((plane_coords(points, self.basis) - self.origin.astype(np.float32)) / np.float32(self.cell))
+        rows, cols = self.mask.shape
+        c = np.clip(q[:, 0], 0, cols - 1).astype(np.int64)
+        r = np.clip(q[:, 1], 0, rows - 1).astype(np.int64)
+        return r * cols + c
+
+
+def table_region(
+    points: np.ndarray, on_plane: np.ndarray, plane: Plane, robot: np.ndarray, config: PerceptionConfig
+) -> TableRegion | None:
+    """The table region of a (H, W, 3) base-frame cloud given its (H, W) plane-inlier mask, or
+    None when the plane has too few inliers to say (then nothing is cropped).
+
+    ``robot``: (3,) base-frame point the table must be nearest to (the base origin)."""
+    idx = np.flatnonzero(on_plane)
+    if len(idx) < 50:
+        return None
+    step = max(1, len(idx) // 60000)  # ~60k inliers are plenty for a 1 cm grid
+    basis = plane_basis(plane)
+    q = plane_coords(np.take(points.reshape(-1, 3), idx[::step], axis=0), basis)
+    cell = float(config.table_cell)
+    margin = int(np.ceil(config.table_margin / cell))
+    close = max(1, int(round(config.table_close / cell)))
+    pad = margin + close + 1
+    lo = np.array([q[:, 0].min(), q[:, 1].min()], dtype=np.float64) - pad * cell
+    hi = np.array([q[:, 0].max(), q[:, 1].max()], dtype=np.float64) + pad * cell
+    size = np.ceil((hi - lo) / cell).astype(np.int64) + 1
+    if size.prod() > 2e7:  # absurdly large plane (outliers): no crop
+        return None
+    cells = np.floor((q - lo.astype(np.float32)) / np.float32(cell)).astype(np.int64)
+    occ = np.zeros(int(size[1] * size[0]), dtype=np.uint8)
+    occ[cells[:, 1] * size[0] + cells[:, 0]] = 1
+    occ = occ.reshape(int(size[1]), int(size[0]))
+    kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * close + 1, 2 * close + 1))
+    occ = cv2.morphologyEx(occ, cv2.MORPH_CLOSE, kernel)
+    n, comp, stats, _ = cv2.connectedComponentsWithStats(occ, connectivity=8)
+    if n < 2:
+        return None
+    areas = stats[1:, cv2.CC_STAT_AREA]
+    keep = np.flatnonzero(areas >= config.table_min_share * areas.max()) + 1
+    r2 = (np.asarray(robot, dtype=np.float64) @ basis - lo) / cell  # robot foot, grid units
+    best, best_d = int(keep[0]), np.inf
+    for k in keep:  # the candidate nearest the robot
+        ys, xs = np.nonzero(comp == k)
+        d = float(np.min((xs - r2[0]) ** 2 + (ys - r2[1]) ** 2))
+        if d < best_d:
+            best, best_d = int(k), d
+    ys, xs = np.nonzero(comp == best)
+    hull = cv2.convexHull(np.stack((xs, ys), axis=1).astype(np.int32))
+    mask = np.zeros_like(occ)
+    cv2.fillConvexPoly(mask, hull, 1)
+    inset = int(round(config.table_inset / cell))
+    inner = cv2.erode(mask, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * inset + 1, 2 * inset + 1))) if inset > 0 else mask.copy()
+    if margin > 0:
+        mask = cv2.dilate(mask, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * margin + 1, 2 * margin + 1)))
+    hull_xy = (hull.reshape(-1, 2).astype(np.float64) + 0.5) * cell + lo
+    return TableRegion(basis=basis, origin=lo, cell=cell, mask=mask, hull=hull_xy, inner=inner)
+
+
+def on_table_clusters(labels: np.ndarray, points: np.ndarray, table: TableRegion) -> np.ndarray:
+    """(K,) bool per cluster 0..K-1 of ``labels``: at least half of its finite points' feet lie
+    inside the table's inner region."""
+    n = int(labels.max()) + 1 if (labels >= 0).any() else 0
+    idx = np.flatnonzero(labels.ravel() >= 0)
+    p = np.take(points.reshape(-1, 3), idx, axis=0)
+    fin = np.isfinite(p[:, 0])
+    lab = labels.ravel()[idx][fin]
+    inside = table.contains(p[fin], inner=True)
+    total = np.bincount(lab, minlength=n)
+    good = np.bincount(lab[inside], minlength=n)
+    return good * 2 >= np.maximum(total, 1)
+
+
+def merge_stacked(labels: np.ndarray, points: np.ndarray, table: TableRegion, overlap: float
+                  ) -> tuple[np.ndarray, list[tuple[int, int]]]:
+    """Cluster labels with clusters whose table footprints overlap joined (labels of the merged
+    clusters: the smaller id), and the joined pairs (a, b) of input labels. A footprint is the
+    set of grid cells under a cluster's points, grown by one cell; two clusters are joined when
+    the cells shared cover at least ``overlap`` of the smaller footprint."""
+    n = int(labels.max()) + 1 if (labels >= 0).any() else 0
+    if n < 2 or overlap <= 0:
+        return labels, []
+    idx = np.flatnonzero(labels.ravel() >= 0)
+    p = np.take(points.reshape(-1, 3), idx, axis=0)
+    fin = np.isfinite(p[:, 0])
+    lab = labels.ravel()[idx][fin]
+    cells = table.cells_of(p[fin])
+    rows, cols = table.mask.shape
+    k3 = np.ones((3, 3), np.uint8)
+    prints, grown = [], []
+    for c in range(n):
+        g = np.zeros(rows * cols, dtype=np.uint8)
+        g[cells[lab == c]] = 1
+        g = g.reshape(rows, cols)
+        prints.append(g)
+        grown.append(cv2.dilate(g, k3))
+    area = np.array([int(g.sum()) for g in prints])
+    from interseg_cli.perception.clusters import connected_labels
+
+    a, b = [], []
+    for i in range(n):
+        for j in range(i + 1, n):
+            small = min(area[i], area[j])
+            if small == 0:
+                continue
+            shared = int(np.count_nonzero(grown[i] & prints[j])) if area[j] <= area[i] else int(np.count_nonzero(grown[j] & prints[i]))
+            if shared >= overlap * small:
+                a.append(i)
+                b.append(j)
+    if not a:
+        return labels, []
+    root = connected_labels(n, np.array(a), np.array(b))
+    out = labels.copy()
+    on = out >= 0
+    out[on] = root[out[on]]
+    return out, list(zip(a, b))
