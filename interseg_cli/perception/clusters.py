@@ -1,11 +1,13 @@
 """Euclidean clusters of the points above the support plane (DBSCAN on a voxel grid).
 
-DBSCAN runs on voxel centroids (one point per occupied ``voxel_size`` cell) and every pixel takes
-its voxel's label: the same clusters as on the full cloud for eps >> voxel size, at a fraction of
-the cost (measured in bench/bench_perception.py). Two implementations of the same DBSCAN:
-``dbscan_grid`` (numpy, neighbours found through a grid of eps-sized cells; the default: no
-open3d import, whose start-up alone costs more than a warm frame) and ``dbscan_open3d`` (open3d's
-``cluster_dbscan``, the reference the tests compare against; ``geometry_backend = "open3d"``).
+DBSCAN runs on the occupied voxels of a ``voxel_size`` grid (two voxels are neighbours when
+their centres are within ``dbscan_eps``) and every pixel takes its voxel's label: the same
+clusters as on the full cloud for eps >> voxel size, at a fraction of the cost (measured in
+bench/bench_perception.py). Two implementations of the same DBSCAN: numpy (``voxel_pairs``: one
+dense-table lookup per voxel and neighbour offset, then ``dbscan_from_pairs``; the default: no
+open3d import, whose start-up alone costs more than a warm frame) and open3d's
+``cluster_dbscan`` on the voxel centres (``geometry_backend = "open3d"``; the tests check both
+agree). ``dbscan_grid`` is the numpy DBSCAN of arbitrary points (cells of eps, exact distances).
 """
 
 from __future__ import annotations
@@ -31,19 +33,24 @@ def _half_offsets(reach: int, cell: float, eps: float) -> np.ndarray:
     return np.array(out, dtype=np.int64).reshape(-1, 3)
 
 
-def voxelize(pts: np.ndarray, voxel: float) -> tuple[np.ndarray, np.ndarray]:
-    """Voxel centroids (V, 3) of (N, 3) points and, per point, the index of its voxel (N,)."""
+def voxelize(pts: np.ndarray, voxel: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Voxel centroids (V, 3) of (N, 3) points, per point the index of its voxel (N,), and the
+    integer grid coordinates of every voxel (V, 3); voxels in order of their grid key."""
     keys = np.floor(pts / voxel).astype(np.int64)
     # per-column min / max: numpy's axis-0 reductions over (N, 3) are ~15x slower
     keys -= np.array([keys[:, k].min() for k in range(3)])
     dims = np.array([keys[:, k].max() for k in range(3)]) + 1
     flat = (keys[:, 0] * dims[1] + keys[:, 1]) * dims[2] + keys[:, 2]
+    if dims.prod() < 2**31:  # int32 keys sort twice as fast
+        flat = flat.astype(np.int32)
     _, inverse = np.unique(flat, return_inverse=True)
     inverse = inverse.ravel()
     n_vox = int(inverse.max()) + 1 if len(inverse) else 0
     counts = np.bincount(inverse, minlength=n_vox).astype(np.float64)
     cent = np.stack([np.bincount(inverse, weights=pts[:, k], minlength=n_vox) for k in range(3)], 1)
-    return cent / counts[:, None], inverse
+    coords = np.zeros((n_vox, 3), dtype=np.int64)
+    coords[inverse] = keys
+    return cent / counts[:, None], inverse, coords
 
 
 def _expand_pairs(first: np.ndarray, n_first: np.ndarray, second: np.ndarray, n_second: np.ndarray
@@ -157,6 +164,36 @@ def dbscan_grid(points: np.ndarray, eps: float, min_points: int, cell: float | N
     if n == 0:
         return np.zeros(0, dtype=np.int64)
     i, j = neighbour_pairs(np.asarray(points, dtype=np.float64), eps, cell)
+    return dbscan_from_pairs(n, i, j, min_points)
+
+
+def voxel_pairs(coords: np.ndarray, reach: float) -> tuple[np.ndarray, np.ndarray]:
+    """All unordered pairs of occupied voxels (integer grid coordinates (V, 3)) whose centres are
+    at most ``reach`` voxel sizes apart: one dense-table gather per voxel and offset."""
+    n = len(coords)
+    if n < 2:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    r = int(np.floor(reach + 1e-9))
+    offsets = np.array([(dx, dy, dz) for dx in range(-r, r + 1) for dy in range(-r, r + 1) for dz in range(-r, r + 1)
+                        if (dx, dy, dz) > (0, 0, 0) and dx * dx + dy * dy + dz * dz <= reach * reach + 1e-9],
+                       dtype=np.int64).reshape(-1, 3)
+    c = coords - np.array([coords[:, k].min() for k in range(3)]) + r
+    dims = np.array([c[:, k].max() for k in range(3)]) + r + 1
+    key = (c[:, 0] * dims[1] + c[:, 1]) * dims[2] + c[:, 2]
+    n_cells = int(dims.prod())
+    if n_cells > 64 * n + (1 << 24):  # sparse huge grid: the general search
+        return neighbour_pairs(coords.astype(np.float64), float(reach) + 1e-6, 1.0)
+    kt = np.int32 if n_cells < 2**31 else np.int64
+    lut = np.full(n_cells, -1, dtype=kt)
+    lut[key] = np.arange(n, dtype=kt)
+    off = ((offsets[:, 0] * dims[1] + offsets[:, 1]) * dims[2] + offsets[:, 2]).astype(kt)
+    pos = lut[key.astype(kt)[:, None] + off[None, :]]
+    rows, cols = np.nonzero(pos >= 0)
+    return rows.astype(np.int64), pos[rows, cols].astype(np.int64)
+
+
+def dbscan_from_pairs(n: int, i: np.ndarray, j: np.ndarray, min_points: int) -> np.ndarray:
+    """DBSCAN labels of n points from their neighbour pairs (i, j) (see ``dbscan_grid``)."""
     count = 1 + np.bincount(i, minlength=n) + np.bincount(j, minlength=n)
     core = count >= min_points
     both = core[i] & core[j]
@@ -228,11 +265,15 @@ def euclidean_clusters(
     if len(idx) == 0:
         return out.reshape(candidates.shape)
     p = np.take(pts.reshape(-1, 3), idx, axis=0).astype(np.float64)
-    backend = config.geometry_backend
     if voxelized:
-        cent, inverse = voxelize(p, config.voxel_size)
-        # one centroid per voxel: the voxel grid is the neighbour-search grid
-        labels = dbscan(cent, config.dbscan_eps, config.dbscan_min_points, backend, cell=config.voxel_size)[inverse]
+        cent, inverse, coords = voxelize(p, config.voxel_size)
+        if config.geometry_backend == "open3d":  # open3d on the voxel centres: the same neighbourhoods
+            centres = (coords.astype(np.float64) + 0.5) * config.voxel_size
+            vox = dbscan_open3d(centres, config.dbscan_eps, config.dbscan_min_points)
+        else:
+            i, j = voxel_pairs(coords, config.dbscan_eps / config.voxel_size)
+            vox = dbscan_from_pairs(len(coords), i, j, config.dbscan_min_points)
+        labels = vox[inverse]
     else:
         labels = dbscan(p, config.dbscan_eps, config.dbscan_min_points, "open3d")
     # sizes and ids from the candidate pixels only (the others are -1 anyway)

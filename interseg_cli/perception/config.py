@@ -36,7 +36,7 @@ class PerceptionConfig:
     table_close: float = 0.03  # gaps in the plane inliers up to this wide are closed
     table_min_share: float = 0.2  # an inlier region needs this share of the largest's area
     table_margin: float = 0.02  # the table region's convex hull grown by this
-    table_inset: float = 0.02  # half a cluster's footprint must lie this far inside the hull
+    table_inset: float = 0.04  # half a cluster's footprint must lie this far inside the hull
     stack_overlap: float = 0.5  # clusters sharing this much footprint are one stack (0 = off)
     # --- object candidates: height above the plane against the sensor noise ---
     min_height: float = 0.006  # object points are at least this far above the plane ...

@@ -98,9 +98,6 @@ def _perceive(obs: Observation, config: PerceptionConfig | None, baseline: bool)
     t3 = time.perf_counter()
     t["plane"] = (t3 - t2) * 1e3
     clusters = euclidean_clusters(pts, cand, cfg, voxelized=not baseline)
-    if table is not None and not baseline:
-        keep = on_table_clusters(clusters, pts, table)
-        clusters = np.where(clusters >= 0, np.where(keep[np.maximum(clusters, 0)], clusters, -1), -1).astype(np.int32)
     t4 = time.perf_counter()
     t["clusters"] = (t4 - t3) * 1e3
     fillable = ~valid
@@ -116,6 +113,8 @@ def _perceive(obs: Observation, config: PerceptionConfig | None, baseline: bool)
     parts = clusters
     links: list[tuple[int, int]] = []
     if table is not None and not baseline:
+        keep = on_table_clusters(clusters, pts, table)
+        clusters = np.where(clusters >= 0, np.where(keep[np.maximum(clusters, 0)], clusters, -1), -1).astype(np.int32)
         merged, links = merge_stacked(clusters, pts, table, cfg.stack_overlap)
         clusters = relabel_by_size(merged, cfg.min_cluster_points)
     t5 = time.perf_counter()

@@ -26,15 +26,11 @@ def has_tf(base_T_camera: np.ndarray) -> bool:
 
 
 def transform_cloud(cam: np.ndarray, T: np.ndarray) -> np.ndarray:
-    """(..., 3) float32 points ``T @ p`` computed channel by channel (no BLAS: threads only
-    contend on a (300k, 3) x (3, 3) product)."""
-    R = np.asarray(T, dtype=np.float64)[:3, :3].astype(np.float32)
-    t = np.asarray(T, dtype=np.float64)[:3, 3].astype(np.float32)
-    x, y, z = cam[..., 0], cam[..., 1], cam[..., 2]
-    out = np.empty(cam.shape, dtype=np.float32)
-    for k in range(3):
-        out[..., k] = x * R[k, 0] + y * R[k, 1] + z * R[k, 2] + t[k]
-    return out
+    """(..., 3) float32 points ``T @ p`` (float32: the cloud is 300k points, precision is the
+    sensor's anyway; run under ``pipeline.one_blas_thread``)."""
+    T = np.asarray(T, dtype=np.float64)
+    flat = cam.reshape(-1, 3) @ T[:3, :3].T.astype(np.float32) + T[:3, 3].astype(np.float32)
+    return flat.reshape(cam.shape)
 
 
 def observation_points(obs: Observation, config: PerceptionConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -74,8 +70,8 @@ def observation_points(obs: Observation, config: PerceptionConfig) -> tuple[np.n
 
 def heights(pts: np.ndarray, plane: Plane) -> np.ndarray:
     """Signed height above ``plane`` of (..., 3) float32 points, float32 (NaN stays NaN)."""
-    n = plane.normal.astype(np.float32)
-    return pts[..., 0] * n[0] + pts[..., 1] * n[1] + pts[..., 2] * n[2] + np.float32(plane.offset)
+    flat = pts.reshape(-1, 3) @ plane.normal.astype(np.float32) + np.float32(plane.offset)
+    return flat.reshape(pts.shape[:-1])
 
 
 def _fit_lsq(pts: np.ndarray) -> tuple[np.ndarray, float]:
@@ -88,8 +84,9 @@ def _fit_lsq(pts: np.ndarray) -> tuple[np.ndarray, float]:
 
 def ransac_plane(points: np.ndarray, distance: float, iterations: int, rng: np.random.Generator
                  ) -> tuple[np.ndarray, float, np.ndarray]:
-    """RANSAC plane of (N, 3) float64 points: ``iterations`` random triples, the plane with the
-    most points within ``distance`` wins (ties: the first drawn). Returns (unit normal, offset,
+    """RANSAC plane of (N, 3) float64 points: ``iterations`` random triples; each plane is
+    scored on every fifth point, the best tenth again on all points, and the one with the most
+    points within ``distance`` wins (ties: the better first score, then the first drawn). Returns (unit normal, offset,
     (M,) inlier indices)."""
     n = len(points)
     tri = rng.integers(0, n, size=(iterations, 3))
@@ -101,14 +98,12 @@ def ransac_plane(points: np.ndarray, distance: float, iterations: int, rng: np.r
         raise PerceptionError(f"RANSAC found no plane through {n} points (all collinear?)")
     nrm = nrm[ok] / length[ok, None]
     off = -(nrm * a[ok]).sum(axis=1)
-    best_count, best = -1, 0
-    chunk = max(1, 2_000_000 // max(n, 1))
-    for s in range(0, len(nrm), chunk):  # (N, chunk) distances at a time
-        dist = np.abs(points @ nrm[s:s + chunk].T + off[s:s + chunk])
-        counts = (dist < distance).sum(axis=0)
-        k = int(np.argmax(counts))
-        if counts[k] > best_count:
-            best_count, best = int(counts[k]), s + k
+    # preemptive scoring: every hypothesis on a fixed 1/5 of the points, the best 10 % on all
+    probe = points[:: 5] if n >= 2000 else points
+    counts = (np.abs(probe @ nrm.T + off) < distance).sum(axis=0)
+    top = np.argsort(-counts, kind="stable")[: max(1, len(nrm) // 10)]
+    full = (np.abs(points @ nrm[top].T + off[top]) < distance).sum(axis=0)
+    best = int(top[int(np.argmax(full))])
     inliers = np.flatnonzero(np.abs(points @ nrm[best] + off[best]) < distance)
     return nrm[best], float(off[best]), inliers
 

@@ -200,14 +200,16 @@ def superpixels(
                 n_out = np.bincount(seg[~sub & ~holes], minlength=n_seg)
                 ok = (n_in > 0) & (n_in >= config.fill_share * (n_in + n_out))
                 sub = sub | (holes & (cl[r2, c2] < 0) & (joint[r2, c2] < 0) & ok[seg])
-            joint[r2, c2][sub] = seg[sub] + offset
-            offset += int(seg.max()) + 1
+            # the cluster cuts segments into pieces: each 4-connected piece is its own id
+            piece = _split_components(np.where(sub, seg, -1))
+            joint[r2, c2][sub] = piece[sub] + offset
+            offset += int(piece.max()) + 1
     else:
         seg = _segment(crop, fn, config)
         n_seg = int(seg.max()) + 1
         joint = np.where(cl >= 0, cl * n_seg + seg, -1)
-    # a cut-out piece of one segment can fall apart into pieces: split it into components
-    joint = _split_components(joint)
+        # a cut-out piece of one segment can fall apart into pieces: split it into components
+        joint = _split_components(joint)
     joint = merge_small(joint, np.where(cl >= 0, cl, -1), config.min_superpixel_pixels)
     # what is still tiny is isolated from its cluster's other segments (depth speckle, a pixel
     # touching only diagonally): dropped, it would only make a junk vertex

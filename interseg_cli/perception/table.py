@@ -37,13 +37,8 @@ def plane_basis(plane: Plane) -> np.ndarray:
 
 
 def plane_coords(points: np.ndarray, basis: np.ndarray) -> np.ndarray:
-    """(N, 2) in-plane coordinates of (N, 3) points (their feet on the plane), float32, without
-    BLAS (tall-thin products only contend for threads)."""
-    p = points.astype(np.float32, copy=False)
-    b = basis.astype(np.float32)
-    u = p[:, 0] * b[0, 0] + p[:, 1] * b[1, 0] + p[:, 2] * b[2, 0]
-    v = p[:, 0] * b[0, 1] + p[:, 1] * b[1, 1] + p[:, 2] * b[2, 1]
-    return np.stack((u, v), axis=1)
+    """(N, 2) float32 in-plane coordinates of (N, 3) points (their feet on the plane)."""
+    return points.astype(np.float32, copy=False) @ basis.astype(np.float32)
 
 
 @dataclass(frozen=True)

@@ -27,17 +27,18 @@ def rays_on_plane(u: np.ndarray, v: np.ndarray, K: np.ndarray, base_T_camera: np
                   ) -> np.ndarray:
     """(N, 3) float32 base-frame points where the rays of pixels (u, v) meet the plane (NaN for a
     ray parallel to it or meeting it behind the camera)."""
-    R = np.asarray(base_T_camera, dtype=np.float64)[:3, :3]
-    o = np.asarray(base_T_camera, dtype=np.float64)[:3, 3]
-    x = (u.astype(np.float64) - K[0, 2]) / K[0, 0]
-    y = (v.astype(np.float64) - K[1, 2]) / K[1, 1]
-    d = np.stack((x, y, np.ones_like(x)), axis=1) @ R.T
-    n = plane.normal
-    denom = d @ n
+    T = np.asarray(base_T_camera, dtype=np.float64)
+    R, o = T[:3, :3], T[:3, 3]
+    n = np.asarray(plane.normal, dtype=np.float64)
+    x = ((u - K[0, 2]) / K[0, 0]).astype(np.float32)
+    y = ((v - K[1, 2]) / K[1, 1]).astype(np.float32)
+    cam = np.stack((x, y, np.ones_like(x)), axis=1)
+    d = cam @ R.T.astype(np.float32)  # ray directions in the base frame
+    denom = cam @ (R.T @ n).astype(np.float32)
     with np.errstate(divide="ignore", invalid="ignore"):
-        t = -(o @ n + plane.offset) / denom
-    t = np.where(t > 0, t, np.nan)
-    return (o[None, :] + t[:, None] * d).astype(np.float32)
+        t = np.float32(-(o @ n + plane.offset)) / denom
+    t[~(t > 0)] = np.nan
+    return o.astype(np.float32)[None, :] + t[:, None] * d
 
 
 def table_color_model(lab: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
@@ -53,7 +54,8 @@ def table_color_model(lab: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
         mean = core.mean(axis=0)
         cov = np.cov(core.T) + np.eye(3) * 1.0  # 1 Lab unit^2 floor: flat-shaded tables
         inv = np.linalg.inv(cov)
-        m2 = np.einsum("ij,jk,ik->i", x - mean, inv, x - mean)
+        dx = x - mean
+        m2 = ((dx @ inv) * dx).sum(axis=1)
         core = x[m2 < 9.35]
         if len(core) < 20:
             break
@@ -88,23 +90,20 @@ class TableColour:
             flat = valid.ravel()[self.full] & (np.abs(height.ravel()[self.full]) <= threshold.ravel()[self.full])
         sample = self.on_table & flat & ~candidates.ravel()[self.full]
         sel = np.flatnonzero(sample)
-        model = table_color_model(self.lab[sel[:: max(1, len(sel) // 20000)]])
+        model = table_color_model(self.lab[sel[:: max(1, len(sel) // 6000)]])
         self.m2: np.ndarray | None = None
         if model is not None:
             mean, inv = model
-            dlt = self.lab.astype(np.float64) - mean
-            self.m2 = np.einsum("ij,jk,ik->i", dlt, inv, dlt)
+            dlt = self.lab - mean.astype(np.float32)
+            self.m2 = ((dlt @ inv.astype(np.float32)) * dlt).sum(axis=1)
+            self._m2_full = cv2.resize(self.m2.reshape(hs, ws), (w, h), interpolation=cv2.INTER_NEAREST).ravel()
 
     def distance_at(self, pixels: np.ndarray) -> np.ndarray:
         """Squared Mahalanobis distance from the table colour of full-resolution flat
         ``pixels`` (their small-image sample; +inf without a model)."""
         if self.m2 is None:
             return np.full(len(pixels), np.inf)
-        h, w = self.shape
-        hs, ws = self.shape_small
-        r = np.minimum((pixels // w) * hs // h, hs - 1)
-        c = np.minimum((pixels % w) * ws // w, ws - 1)
-        return self.m2[r * ws + c]
+        return self._m2_full[pixels]
 
 
 def table_coloured(colour: TableColour, candidates: np.ndarray, config: PerceptionConfig) -> np.ndarray:
