@@ -109,10 +109,3 @@ class PerceivedScene:
     timings_ms: dict[str, float] = field(default_factory=dict)
     table: TableRegion | None = None
     noise_scale: float = 1.0
-
-    def object_labels(self) -> np.ndarray:
-        """(H, W) int32 object-hypothesis image: one label per connected component of each
-        graph (components are what the graph says now), -1 = none."""
-        from interseg_cli.perception.graph import object_hypotheses
-
-        return object_hypotheses(self)
