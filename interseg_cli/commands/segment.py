@@ -1,7 +1,8 @@
-"""`interseg segment PATH`: static perception of one view (plane, clusters, superpixels, graphs).
+"""`interseg segment PATH...`: static perception of RGB-D views (plane, clusters, superpixels,
+graphs, object hypotheses); the work is ``interseg_cli.jobs.segment``.
 
-PATH is a recording (frame K of its synchronised observations) or a folder holding rgb.png,
-depth.png and camera.json (the layout of ../shared/real-rgbd/scene_NN).
+PATH: a recording, an RGB-D frame folder (rgb.png, depth.png, camera.json: the layout of
+../shared/real-rgbd/scene_NN), a folder of such folders, or a glob pattern of these.
 """
 
 from __future__ import annotations
@@ -13,92 +14,84 @@ from typing import Annotated, Any, Optional
 import typer
 
 from interseg_cli.commands._common import user_errors
-from interseg_cli.errors import InterSegError, RecordingError
+from interseg_cli.errors import InterSegError
 
 
-def _load_observation(path: Path, frame: int) -> Any:
-    from interseg_cli.perception.realrgbd import load_rgbd_folder
-
-    if not path.exists():
-        raise RecordingError(f"{path}: no such file or folder")
-    if path.is_dir() and (path / "rgb.png").exists():
-        if frame != 0:
-            raise InterSegError(f"--frame {frame}: {path} is a single RGB-D frame (use --frame 0)")
-        return load_rgbd_folder(path)
-    try:
-        from interseg_cli.io.episode import load_episode
-    except ModuleNotFoundError as err:
-        raise RecordingError(f"{path}: reading recordings needs interseg_cli.io.episode, not installed: {err}") from err
-    episode = load_episode(path)
-    n = len(episode.observations)
-    if n == 0:
-        raise RecordingError(f"{path}: the recording holds no synchronised RGB-D observation")
-    if not -n <= frame < n:
-        raise InterSegError(f"--frame {frame}: {path} has {n} observation(s) (0..{n - 1})")
-    return episode.observations[frame]
-
-
-def summary(scene: Any, source: str, frame: int) -> dict[str, Any]:
-    """The JSON object `segment --json` prints for one perceived scene."""
-    from interseg_cli.perception.graph import graph_stats, object_hypotheses
-
-    labels = object_hypotheses(scene)
-    graphs = [graph_stats(g) for g in scene.graphs]
-    return {
-        "source": source,
-        "frame": frame,
-        "image": {"width": int(scene.rgb.shape[1]), "height": int(scene.rgb.shape[0])},
-        "plane": {"normal": [float(x) for x in scene.plane.normal], "offset": float(scene.plane.offset)},
-        "clusters": len(scene.graphs),
-        "superpixels": int(scene.superpixels.max()) + 1 if (scene.superpixels >= 0).any() else 0,
-        "edges": int(sum(g["edges"] for g in graphs)),
-        "objects": int(labels.max()) if (labels > 0).any() else 0,
-        "graphs": graphs,
-        "timings_ms": {k: round(float(v), 2) for k, v in scene.timings_ms.items()},
-    }
+def _print_text(info: dict[str, Any]) -> None:
+    p = info["plane"]
+    typer.echo(f"{info['source']} frame {info['frame']}: {info['image']['width']}x{info['image']['height']}")
+    typer.echo(f"plane: normal ({p['normal'][0]:.3f}, {p['normal'][1]:.3f}, {p['normal'][2]:.3f}) offset {p['offset']:.3f} m")
+    typer.echo(f"clusters: {info['clusters']}  superpixels: {info['superpixels']}  edges: {info['edges']}  objects: {info['objects']}")
+    for g in info["graphs"]:
+        typer.echo(
+            f"  cluster {g['cluster']}: {g['vertices']} vertices, {g['edges']} edges, "
+            f"||A|| {g['spectral_norm']:.2f}, max-degree vertex {g['max_degree_vertex']}, {g['components']} component(s)"
+        )
+    for o in info["object_list"]:
+        c = o["centroid"]
+        where = f"centroid ({c[0]:.3f}, {c[1]:.3f}, {c[2]:.3f}) m" if c else "no depth"
+        typer.echo(f"  object {o['id']}: cluster {o['cluster']}, {o['pixels']} px, {where}, bbox {o['bbox_px']}")
+    typer.echo("timings (ms): " + ", ".join(f"{k} {v:.1f}" for k, v in info["timings_ms"].items()))
+    for kind, value in info.get("outputs", {}).items():
+        for path in value if isinstance(value, list) else [value]:
+            typer.echo(f"wrote {path}")
 
 
 def register(app: typer.Typer) -> None:
     @app.command("segment")
     @user_errors
     def segment(
-        path: Annotated[Path, typer.Argument(help="Recording (.bag, .mcap, ROS2 bag dir) or RGB-D folder.")],
-        frame: Annotated[int, typer.Option("--frame", help="Observation index in the recording.")] = 0,
-        as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
-        rrd: Annotated[Optional[Path], typer.Option("--rrd", help="Also write a Rerun .rrd log.")] = None,
-        config: Annotated[Optional[Path], typer.Option("--config", help="Pipeline TOML ([perception]).")] = None,
+        paths: Annotated[list[str], typer.Argument(
+            help="Recordings (.bag, .mcap, ROS2 bag dir), RGB-D folders, folders of them, or glob patterns.")],
+        frame: Annotated[int, typer.Option("--frame", help="Observation index in each recording.")] = 0,
+        all_frames: Annotated[bool, typer.Option("--all-frames", help="Every observation of each recording.")] = False,
+        as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object per frame (one per line).")] = False,
+        png: Annotated[Optional[Path], typer.Option("--png", help="Overlay PNG: clusters, superpixel edges, graph "
+                                                    "(several frames: OUT_<source>_<frame>.png).")] = None,
+        masks: Annotated[Optional[Path], typer.Option("--masks", help="Folder for 16-bit label PNGs per frame "
+                                                      "(<source>_<frame>_objects.png, _clusters.png).")] = None,
+        rrd: Annotated[Optional[Path], typer.Option("--rrd", help="Also write a Rerun .rrd log (one frame).")] = None,
+        config: Annotated[Optional[Path], typer.Option("--config", help="Pipeline TOML (its perception table).")] = None,
     ) -> None:
-        """Static perception of one view: plane, clusters, superpixels, scene graphs, objects."""
+        """Static perception of views: plane, clusters, superpixels, scene graphs, objects."""
+        from interseg_cli.jobs import segment as job
         from interseg_cli.perception.config import load_perception_config
-        from interseg_cli.perception.pipeline import perceive
 
         cfg = load_perception_config(config)
         if rrd is not None and rrd.suffix != ".rrd":
             raise InterSegError(f"--rrd {rrd}: the file name must end in .rrd")
-        obs = _load_observation(path, frame)
-        scene = perceive(obs, cfg)
-        info = summary(scene, str(path), frame)
+        source = job.FrameSource(job.expand_inputs(paths), frame=frame, all_frames=all_frames)
+        if rrd is not None and len(source.refs) != 1:
+            raise InterSegError(f"--rrd {rrd}: logs one frame, got {len(source.refs)}")
+        frames = job.segment_frames(source, cfg, png=png, masks=masks)
+        if len(source.refs) == 1:
+            results = list(frames)
+        else:
+            from rich.console import Console
+            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+            results = []
+            with Progress(TextColumn("segment"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                          TextColumn("{task.description}"), console=Console(stderr=True), transient=True) as bar:
+                task = bar.add_task("", total=len(source.refs))
+                for item in frames:
+                    results.append(item)
+                    bar.update(task, advance=1, description=item[0].name)
         if rrd is not None:
             try:
                 from interseg_cli.viz import RerunLog
             except (ImportError, AttributeError) as err:
                 raise InterSegError(f"--rrd: Rerun logging (interseg_cli.viz) is unavailable: {err}") from err
+            ref, scene, _ = results[0]
+            obs = source.observation(ref)
             with RerunLog(rrd) as log:
-                log.set_frame(frame, obs.stamp_ns)
-                log.log_observation(obs, frame=frame)
+                log.set_frame(ref.frame, obs.stamp_ns)
+                log.log_observation(obs, frame=ref.frame)
                 log.log_scene(scene)
-        if as_json:
-            typer.echo(json.dumps(info))
-            return
-        p = info["plane"]
-        typer.echo(f"{path} frame {frame}: {info['image']['width']}x{info['image']['height']}")
-        typer.echo(f"plane: normal ({p['normal'][0]:.3f}, {p['normal'][1]:.3f}, {p['normal'][2]:.3f}) offset {p['offset']:.3f} m")
-        typer.echo(f"clusters: {info['clusters']}  superpixels: {info['superpixels']}  edges: {info['edges']}  objects: {info['objects']}")
-        for g in info["graphs"]:
-            typer.echo(
-                f"  cluster {g['cluster']}: {g['vertices']} vertices, {g['edges']} edges, "
-                f"||A|| {g['spectral_norm']:.2f}, max-degree vertex {g['max_degree_vertex']}, {g['components']} component(s)"
-            )
-        typer.echo("timings (ms): " + ", ".join(f"{k} {v:.1f}" for k, v in info["timings_ms"].items()))
-        if rrd is not None:
+        for _, _, info in results:
+            if as_json:
+                typer.echo(json.dumps(info))
+            else:
+                _print_text(info)
+        if rrd is not None and not as_json:
             typer.echo(f"wrote {rrd}")

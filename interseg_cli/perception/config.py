@@ -51,7 +51,7 @@ class PerceptionConfig:
     # --- thin objects by colour on the table (perception/thin.py) ---
     thin_objects: bool = True
     thin_scale: float = 0.5  # the colour test runs on the image resized by this factor
-    thin_color_distance: float = 5.0  # Mahalanobis distance (Lab) from the table colour model
+    thin_color_distance: float = 5.0  # Mahalanobis distance (RGB) from the table colour model
     thin_min_solidity: float = 0.75  # blob area / convex hull area
     thin_min_width: float = 0.008  # blob's short side on the table, metres
     thin_max_length: float = 0.3  # blob's long side on the table, metres

@@ -82,14 +82,35 @@ def _fit_lsq(pts: np.ndarray) -> tuple[np.ndarray, float]:
     return n, float(-n @ c)
 
 
-def ransac_plane(points: np.ndarray, distance: float, iterations: int, rng: np.random.Generator
+def hashed_integers(seed: int, stream: int, count: int, high: int) -> np.ndarray:
+    """(count,) int64 pseudo-random integers in [0, high): SplitMix64 of (seed, stream, k).
+
+    Deterministic per seed like a numpy Generator, without importing ``numpy.random`` (tens of
+    milliseconds at start-up, more than a warm RANSAC)."""
+    k = np.arange(count, dtype=np.uint64)
+    with np.errstate(over="ignore"):
+        z = (k + np.uint64((seed * 0x632BE59BD9B4E019 + stream * 0x9E3779B97F4A7C15) & 0xFFFFFFFFFFFFFFFF)) * np.uint64(0x9E3779B97F4A7C15)
+        z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+        z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+        z = z ^ (z >> np.uint64(31))
+    return (z % np.uint64(max(high, 1))).astype(np.int64)
+
+
+def median(x: np.ndarray) -> float:
+    """Median of a 1-D array by partition (``np.median`` imports ``numpy.ma`` on first use)."""
+    n = len(x)
+    part = np.partition(x, [(n - 1) // 2, n // 2])
+    return float(0.5 * (part[(n - 1) // 2] + part[n // 2]))
+
+
+def ransac_plane(points: np.ndarray, distance: float, iterations: int, seed: int, stream: int = 0
                  ) -> tuple[np.ndarray, float, np.ndarray]:
     """RANSAC plane of (N, 3) float64 points: ``iterations`` random triples; each plane is
     scored on every fifth point, the best tenth again on all points, and the one with the most
     points within ``distance`` wins (ties: the better first score, then the first drawn). Returns (unit normal, offset,
-    (M,) inlier indices)."""
+    (M,) inlier indices). The triples come from ``hashed_integers(seed, stream)``."""
     n = len(points)
-    tri = rng.integers(0, n, size=(iterations, 3))
+    tri = hashed_integers(seed, stream, iterations * 3, n).reshape(iterations, 3)
     a, b, c = points[tri[:, 0]], points[tri[:, 1]], points[tri[:, 2]]
     nrm = np.cross(b - a, c - a)
     length = np.sqrt((nrm**2).sum(axis=1))
@@ -124,7 +145,8 @@ def fit_support_plane(
 ) -> Plane:
     """The table's plane in a (H, W, 3) base-frame cloud.
 
-    Up to ``plane_max_planes`` RANSAC planes are extracted one after the other (numpy, or
+    RANSAC runs on ``ransac_max_points`` evenly spaced valid pixels. Up to
+    ``plane_max_planes`` planes are extracted one after the other (numpy, or
     open3d's ``segment_plane`` with ``geometry_backend = "open3d"``). Candidates face the right
     way: with TF within ``plane_up_max_angle`` of base +z (a table, not a wall), without TF
     parallel to the largest plane, and the camera looks down on them (it is on the side the
@@ -136,9 +158,10 @@ def fit_support_plane(
     idx = np.flatnonzero(valid)
     if len(idx) < 100:
         raise PerceptionError(f"only {len(idx)} valid depth points: cannot find a support plane")
-    rng = np.random.default_rng(config.ransac_seed)
-    if len(idx) > config.ransac_max_points:  # subsample the indices, copy only those points
-        idx = idx[rng.choice(len(idx), config.ransac_max_points, replace=False)]
+    if len(idx) > config.ransac_max_points:  # evenly spaced valid pixels from a seeded start
+        step = len(idx) / config.ransac_max_points
+        start = float(hashed_integers(config.ransac_seed, 99, 1, 1 << 20)[0]) / (1 << 20) * step
+        idx = idx[(start + step * np.arange(config.ransac_max_points)).astype(np.int64)]
     flat = np.take(pts.reshape(-1, 3), idx, axis=0).astype(np.float64)
     if config.geometry_backend == "open3d":
         import open3d as o3d
@@ -149,13 +172,14 @@ def fit_support_plane(
     cos_max = np.cos(np.deg2rad(config.plane_up_max_angle))
     remaining = flat
     found: list[tuple[np.ndarray, float, int]] = []  # (normal to camera, offset, inliers)
-    for _ in range(config.plane_max_planes):
+    for attempt in range(config.plane_max_planes):
         if len(remaining) < 50:
             break
         if config.geometry_backend == "open3d":
             n, d, inliers = _ransac_open3d(remaining, config.ransac_distance, config.ransac_iterations)
         else:
-            n, d, inliers = ransac_plane(remaining, config.ransac_distance, config.ransac_iterations, rng)
+            n, d, inliers = ransac_plane(remaining, config.ransac_distance, config.ransac_iterations,
+                                         config.ransac_seed, attempt)
         if n @ cam_pos + d < 0:
             n, d = -n, -d
         found.append((n, d, len(inliers)))
@@ -196,7 +220,7 @@ def noise_scale(height: np.ndarray, z: np.ndarray, on_plane: np.ndarray) -> floa
     if sel.sum() < 200:
         return 1.0
     r = -height[sel] / axial_sigma(z[sel])
-    return float(max(1.0, np.median(r) / 0.6745))
+    return float(max(1.0, median(r) / 0.6745))
 
 
 def height_threshold(z: np.ndarray, scale: float, config: PerceptionConfig) -> np.ndarray:

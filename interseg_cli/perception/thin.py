@@ -2,7 +2,7 @@
 
 A marker or a lid 1-3 cm tall is within a few noise sigmas of the plane, so the height test
 misses part or all of it. On the table region, a robust colour model of the table (mean and
-covariance of the table pixels in CIE Lab after trimming the outliers, two passes) scores every
+covariance of the table pixels' RGB after trimming the outliers, two passes) scores every
 pixel by its Mahalanobis distance; pixels further than ``thin_color_distance`` form blobs
 (opened and closed with a 3x3 square at ``thin_scale``); a blob is a thin object when it is
 compact (solidity >= ``thin_min_solidity``), at least ``thin_min_width`` wide and at most
@@ -19,6 +19,7 @@ import cv2
 import numpy as np
 
 from interseg_cli.perception.config import PerceptionConfig
+from interseg_cli.perception.plane import median as _median
 from interseg_cli.perception.table import TableRegion, plane_coords
 from interseg_cli.perception.types import Plane
 
@@ -42,17 +43,18 @@ def rays_on_plane(u: np.ndarray, v: np.ndarray, K: np.ndarray, base_T_camera: np
 
 
 def table_color_model(lab: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
-    """Robust (mean (3,), inverse covariance (3, 3)) of (N, 3) Lab table samples: pass 1 keeps
+    """Robust (mean (3,), inverse covariance (3, 3)) of (N, 3) RGB table samples: pass 1 keeps
     the 80 % nearest the median, pass 2 those within a chi-square 97.5 % Mahalanobis ball."""
     if len(lab) < 50:
         return None
     x = lab.astype(np.float64)
-    med = np.median(x, axis=0)
+    med = np.array([_median(x[:, k]) for k in range(3)])
     d = ((x - med) ** 2).sum(axis=1)
-    core = x[d <= np.quantile(d, 0.8)]
+    cut = int(0.8 * (len(d) - 1))
+    core = x[d <= np.partition(d, cut)[cut]]
     for _ in range(2):
         mean = core.mean(axis=0)
-        cov = np.cov(core.T) + np.eye(3) * 1.0  # 1 Lab unit^2 floor: flat-shaded tables
+        cov = np.cov(core.T) + np.eye(3) * 4.0  # 2 grey levels of spread at least: flat-shaded tables
         inv = np.linalg.inv(cov)
         dx = x - mean
         m2 = ((dx @ inv) * dx).sum(axis=1)
@@ -63,8 +65,8 @@ def table_color_model(lab: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
 
 
 class TableColour:
-    """The table's colour model on the image resized by ``thin_scale``: per small pixel its Lab
-    colour, the full-resolution pixel it samples (``full``), its ray's foot on the plane
+    """The table's colour model on the image resized by ``thin_scale``: per small pixel its RGB
+    colour (``lab``), the full-resolution pixel it samples (``full``), its ray's foot on the plane
     (``foot``), whether that foot is on the table (``on_table``) and its squared Mahalanobis
     distance from the table colour (``m2``; None when the table showed too few pixels)."""
 
@@ -77,7 +79,9 @@ class TableColour:
         self.shape_small = (hs, ws)
         self.shape = (h, w)
         small = cv2.resize(rgb, (ws, hs), interpolation=cv2.INTER_AREA)
-        self.lab = cv2.cvtColor(small.astype(np.float32) / np.float32(255.0), cv2.COLOR_RGB2Lab).reshape(-1, 3)
+        # Mahalanobis distances are affine invariant, so plain RGB serves as well as any linear
+        # colour space (and needs no conversion tables, whose first use costs ~100 ms)
+        self.lab = small.reshape(-1, 3).astype(np.float32)
         us = (np.arange(ws, dtype=np.float64) + 0.5) * (w / ws) - 0.5  # small pixel centres, full res
         vs = (np.arange(hs, dtype=np.float64) + 0.5) * (h / hs) - 0.5
         uu, vv = np.meshgrid(us, vs)
