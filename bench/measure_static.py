@@ -6,7 +6,7 @@ Usage: python -m bench.measure_static [--sim 20] [--seed 0] [--objects 3-8] [--n
 - real frames (../shared/real-rgbd): clusters and object hypotheses per scene next to the eye
   count of its README;
 - fixtures (fixtures/bags/*.mcap with ground truth): overlap F of the first view's hypotheses;
-- simulator: the study's first views (scene seeds of ``eval.experiment.scene_seed(EVAL_STREAM,
+- simulator: the study's first views (scene seeds of ``jobs.study.scene_seed(EVAL_STREAM,
   seed, k)``, k < --sim), static overlap / boundary F and %F75 of the hypotheses.
 """
 
@@ -81,7 +81,7 @@ def fixture_scores(cfg: Any) -> list[dict[str, Any]]:
 
 def sim_scores(cfg: Any, n: int, seed: int, objects: tuple[int, int]) -> list[dict[str, Any]]:
     """Static segmentation metrics of the study's first views (EVAL_STREAM scene seeds)."""
-    from interseg_cli.eval.experiment import EVAL_STREAM, scene_seed
+    from interseg_cli.jobs.study import EVAL_STREAM, scene_seed
     from interseg_cli.robot.sim_robot import SimRobot
 
     rows = []

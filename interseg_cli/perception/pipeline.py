@@ -110,12 +110,12 @@ def _perceive(obs: Observation, config: PerceptionConfig | None, baseline: bool)
             pts.reshape(-1, 3)[sel] = thin_pts.reshape(-1, 3)[sel]
             valid.ravel()[sel] = True
             fillable.ravel()[sel] = False
-    parts = clusters
     links: list[tuple[int, int]] = []
-    if table is not None and not baseline:
+    if table is not None and not baseline and (clusters >= 0).any():
         keep = on_table_clusters(clusters, pts, table)
         clusters = np.where(clusters >= 0, np.where(keep[np.maximum(clusters, 0)], clusters, -1), -1).astype(np.int32)
         merged, links = merge_stacked(clusters, pts, table, cfg.stack_overlap)
+        parts = clusters
         clusters = relabel_by_size(merged, cfg.min_cluster_points)
     t5 = time.perf_counter()
     t["thin"] = (t5 - t4) * 1e3

@@ -193,15 +193,12 @@ def superpixels(
             c2 = slice(max(0, box[1].start - 4), min(w, box[1].stop + 4))
             seg = _segment(crop[r2, c2], fn, config)
             sub = cl[r2, c2] == c
-            if fill is not None:
-                holes = fill[r2, c2]
-                n_seg = int(seg.max()) + 1
-                n_in = np.bincount(seg[sub], minlength=n_seg)
-                n_out = np.bincount(seg[~sub & ~holes], minlength=n_seg)
-                ok = (n_in > 0) & (n_in >= config.fill_share * (n_in + n_out))
-                sub = sub | (holes & (cl[r2, c2] < 0) & (joint[r2, c2] < 0) & ok[seg])
             # the cluster cuts segments into pieces: each 4-connected piece is its own id
             piece = _split_components(np.where(sub, seg, -1))
+            if fill is not None:
+                holes = fill[r2, c2] & (cl[r2, c2] < 0) & (joint[r2, c2] < 0)
+                piece = _fill_holes(piece, seg, sub, holes, fill[r2, c2], config.fill_share)
+                sub = piece >= 0
             joint[r2, c2][sub] = piece[sub] + offset
             offset += int(piece.max()) + 1
     else:
@@ -218,6 +215,42 @@ def superpixels(
     joint = np.where(valid & (sizes[np.maximum(joint, 0)] >= config.min_superpixel_pixels), joint, -1)
     out = np.full(cluster_labels.shape, -1, dtype=np.int32)
     out[rs, cs] = compact(joint)
+    return out
+
+
+def _fill_holes(piece: np.ndarray, seg: np.ndarray, inside: np.ndarray, holes: np.ndarray,
+                no_depth: np.ndarray, share: float, rounds: int = 12) -> np.ndarray:
+    """Grow the superpixel pieces of one cluster box into pixels without depth (``holes``).
+
+    A hole pixel is a candidate when its colour segment has at least ``share`` of its pixels
+    with depth inside the cluster. Candidates are taken one ring at a time (3x3), each by the
+    single piece of its own segment around it; a candidate between two pieces stays empty, so
+    filling never joins two pieces (two objects of one colour stay apart)."""
+    n_seg = int(seg.max()) + 1
+    n_in = np.bincount(seg[inside], minlength=n_seg)
+    n_out = np.bincount(seg[~inside & ~no_depth], minlength=n_seg)
+    ok = (n_in > 0) & (n_in >= share * (n_in + n_out))
+    todo = holes & ok[seg]
+    if not todo.any() or not (piece >= 0).any():
+        return piece
+    out = piece.astype(np.int64).copy()
+    piece_seg = np.full(int(out.max()) + 1, -1, dtype=np.int64)
+    on = out >= 0
+    piece_seg[out[on]] = seg[on]
+    k3 = np.ones((3, 3), np.uint8)
+    big = np.float32(2**24)
+    for _ in range(rounds):
+        lab = out.astype(np.float32)
+        hi = cv2.dilate(lab, k3)  # -1 = none, so the max is a piece when any is near
+        lo = cv2.erode(np.where(out >= 0, lab, big), k3)
+        take = todo & (out < 0) & (hi >= 0) & (hi == lo)
+        if not take.any():
+            break
+        cand = hi[take].astype(np.int64)
+        same = piece_seg[cand] == seg[take]
+        ys, xs = np.nonzero(take)
+        out[ys[same], xs[same]] = cand[same]
+        todo[ys, xs] = False
     return out
 
 
