@@ -223,13 +223,31 @@ def _fill_holes(piece: np.ndarray, seg: np.ndarray, inside: np.ndarray, holes: n
     """Grow the superpixel pieces of one cluster box into pixels without depth (``holes``).
 
     A hole pixel is a candidate when its colour segment has at least ``share`` of its pixels
-    with depth inside the cluster. Candidates are taken one ring at a time (3x3), each by the
-    single piece of its own segment around it; a candidate between two pieces stays empty, so
-    filling never joins two pieces (two objects of one colour stay apart)."""
+    with depth inside the cluster, or when its segment has no depth at all and is enclosed by the
+    cluster (>= 90 % of its border: a specular patch). Candidates are taken one ring at a time
+    (3x3), each by the single piece around it (of its own segment, unless enclosed); a candidate
+    between two pieces stays empty, so filling never joins two pieces (two objects of one
+    colour stay apart)."""
     n_seg = int(seg.max()) + 1
     n_in = np.bincount(seg[inside], minlength=n_seg)
     n_out = np.bincount(seg[~inside & ~no_depth], minlength=n_seg)
     ok = (n_in > 0) & (n_in >= share * (n_in + n_out))
+    # a segment without any depth (a specular patch) enclosed by the cluster: its border
+    # pixels (4-neighbours in other segments) are >= 90 % in the cluster
+    blind = (n_in + n_out) == 0
+    if blind.any():
+        border_in = np.zeros(n_seg, np.int64)
+        border_all = np.zeros(n_seg, np.int64)
+        for a, b, ia, ib in ((seg[:, :-1], seg[:, 1:], inside[:, :-1], inside[:, 1:]),
+                             (seg[:-1, :], seg[1:, :], inside[:-1, :], inside[1:, :])):
+            diff = a != b
+            for s_, other in ((a[diff], ib[diff]), (b[diff], ia[diff])):
+                border_all += np.bincount(s_, minlength=n_seg)
+                border_in += np.bincount(s_[other], minlength=n_seg)
+        enclosed = blind & (border_all > 0) & (border_in >= 0.9 * border_all)
+        ok |= enclosed
+    else:
+        enclosed = blind
     todo = holes & ok[seg]
     if not todo.any() or not (piece >= 0).any():
         return piece
@@ -247,10 +265,12 @@ def _fill_holes(piece: np.ndarray, seg: np.ndarray, inside: np.ndarray, holes: n
         if not take.any():
             break
         cand = hi[take].astype(np.int64)
-        same = piece_seg[cand] == seg[take]
+        same = (piece_seg[cand] == seg[take]) | enclosed[seg[take]]
+        if not same.any():
+            break
         ys, xs = np.nonzero(take)
         out[ys[same], xs[same]] = cand[same]
-        todo[ys, xs] = False
+        todo[ys[same], xs[same]] = False
     return out
 
 
