@@ -8,8 +8,11 @@ Ratios are ours / baseline (< 1 = faster). Goals: <= 100 ms static, <= 33 ms per
 from __future__ import annotations
 
 import dataclasses
+import json
 import os
 import statistics
+import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -28,6 +31,48 @@ STAGES = ("cloud", "plane", "clusters", "superpixels", "graph", "total")
 def _stage_medians(obs, cfg: PerceptionConfig, repeats: int, baseline: bool) -> dict[str, float]:
     runs = [perceive(obs, cfg, baseline=baseline).timings_ms for _ in range(repeats)]
     return {k: statistics.median(r[k] for r in runs) for k in STAGES}
+
+
+_COLD_FRAME = """
+import json, sys, time
+t0 = time.perf_counter()
+from pathlib import Path
+from interseg_cli.perception.pipeline import perceive
+from interseg_cli.perception.realrgbd import load_rgbd_folder
+t1 = time.perf_counter()
+obs = load_rgbd_folder(Path(sys.argv[1]))
+first = perceive(obs).timings_ms["total"]
+second = perceive(obs).timings_ms["total"]
+print(json.dumps({"import_ms": (t1 - t0) * 1e3, "first_ms": first, "second_ms": second}))
+"""
+
+
+def cold_start(frame: Path, repeats: int) -> list[dict]:
+    """Rows for a fresh process: the first frame against the second (perception only), and a
+    whole `interseg segment FRAME --json` call (interpreter start, imports, reading, perception,
+    output) against a warm frame."""
+    env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parent.parent))
+    runs = [json.loads(subprocess.run([sys.executable, "-c", _COLD_FRAME, str(frame)], env=env, check=True,
+                                      capture_output=True, text=True).stdout) for _ in range(repeats)]
+    first = statistics.median(r["first_ms"] for r in runs)
+    second = statistics.median(r["second_ms"] for r in runs)
+    imports = statistics.median(r["import_ms"] for r in runs)
+    walls = []
+    cli = "import sys; from interseg_cli.cli import main; sys.argv[0] = 'interseg'; sys.exit(main())"
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        subprocess.run([sys.executable, "-c", cli, "segment", str(frame), "--json"], env=env, check=True,
+                       capture_output=True)
+        walls.append((time.perf_counter() - t0) * 1e3)
+    wall = statistics.median(walls)
+    return [
+        {"metric": f"{frame.name}: first frame of a process (goal <= 2x warm)", "value": round(first, 2),
+         "unit": "ms", "baseline": round(second, 2), "ratio": round(first / second, 3),
+         "note": f"fresh process, median of {repeats}; baseline = its second frame; perception imports {imports:.0f} ms"},
+        {"metric": f"{frame.name}: cold `interseg segment --json` (goal <= 500 ms)", "value": round(wall, 1),
+         "unit": "ms", "baseline": round(second, 2), "ratio": round(wall / second, 3),
+         "note": f"process start to exit, median of {repeats}; baseline = a warm frame"},
+    ]
 
 
 def run(quick: bool = False) -> dict:
@@ -59,6 +104,8 @@ def run(quick: bool = False) -> dict:
                 "baseline": round(base[k], 2), "ratio": round(ours[k] / base[k], 3) if base[k] > 0 else None,
                 "note": "median of %d" % repeats,
             })
+    if REAL.is_dir():
+        rows += cold_start(REAL, 2 if quick else 5)
     # tracking: per frame, ours (flow at flow_scale) vs full-resolution Farneback
     n_frames = 4 if quick else 8
     obs0, frames = sy.push_sequence(n_frames)

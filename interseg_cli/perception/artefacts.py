@@ -6,7 +6,9 @@ chains objects (or an object and the table) into one Euclidean cluster. A pixel 
 artefact when, within ``flying_radius`` pixels, the depth both falls and rises by more than a
 surface seen at ``flying_angle`` degrees from the ray could: a continuous surface is monotonic
 over a small window, a step edge is flat on one side, only a ramp between two surfaces is steep
-on both sides.
+on both sides. Artefacts are kept out of the support-plane fit and the clustering (so they
+chain nothing); afterwards those standing next to exactly one cluster rejoin its mask
+(``pipeline.attach_artefacts``), so object masks keep their silhouettes.
 """
 
 from __future__ import annotations

@@ -39,7 +39,7 @@ class PerceptionConfig:
     table_inset: float = 0.04  # half a cluster's footprint must lie this far inside the hull
     stack_overlap: float = 0.5  # clusters sharing this much footprint are one stack (0 = off)
     # --- object candidates: height above the plane against the sensor noise ---
-    min_height: float = 0.006  # object points are at least this far above the plane ...
+    min_height: float = 0.012  # object points are at least this far above the plane ...
     height_noise_k: float = 3.0  # ... and this many axial noise sigmas at their range
     max_height: float = 0.5  # ... and at most this far (drops walls, people)
     max_range: float = 3.0  # depth beyond this is ignored (metres, along the optical axis)

@@ -78,12 +78,9 @@ def _perceive(obs: Observation, config: PerceptionConfig | None, baseline: bool)
     t1 = time.perf_counter()
     t["cloud"] = (t1 - t0) * 1e3
     flying = flying_pixels(z, float(K[0, 0]), cfg)
-    if flying.any():
-        valid &= ~flying
-        pts.reshape(-1, 3)[np.flatnonzero(flying)] = np.nan
     t2 = time.perf_counter()
     t["artefacts"] = (t2 - t1) * 1e3
-    plane = fit_support_plane(pts, valid, T, cfg)
+    plane = fit_support_plane(pts, valid & ~flying, T, cfg)
     height = heights(pts, plane)
     with np.errstate(invalid="ignore"):
         on_plane = np.abs(height) < np.float32(cfg.ransac_distance)
@@ -97,7 +94,9 @@ def _perceive(obs: Observation, config: PerceptionConfig | None, baseline: bool)
         cand &= ~table_coloured(colour, cand, cfg)
     t3 = time.perf_counter()
     t["plane"] = (t3 - t2) * 1e3
-    clusters = euclidean_clusters(pts, cand, cfg, voxelized=not baseline)
+    clusters = euclidean_clusters(pts, cand & ~flying, cfg, voxelized=not baseline)
+    if flying.any():
+        clusters = attach_artefacts(clusters, cand & flying, cfg.flying_radius + 1)
     t4 = time.perf_counter()
     t["clusters"] = (t4 - t3) * 1e3
     fillable = ~valid
@@ -150,6 +149,29 @@ def _perceive(obs: Observation, config: PerceptionConfig | None, baseline: bool)
         table=table,
         noise_scale=scale,
     )
+
+
+def attach_artefacts(clusters: np.ndarray, pixels: np.ndarray, rings: int) -> np.ndarray:
+    """Cluster labels with the artefact ``pixels`` (kept out of the clustering, so they chain
+    nothing) given back to the mask of the one cluster around them: ring by ring (3x3), a
+    pixel whose labelled neighbours all carry one cluster takes it; one between two clusters
+    stays out."""
+    import cv2
+
+    out = clusters.copy()
+    todo = pixels & (out < 0)
+    k3 = np.ones((3, 3), np.uint8)
+    big = np.float32(2**24)
+    for _ in range(max(rings, 0)):
+        lab = out.astype(np.float32)
+        hi = cv2.dilate(lab, k3)
+        lo = cv2.erode(np.where(out >= 0, lab, big), k3)
+        take = todo & (hi >= 0) & (hi == lo)
+        if not take.any():
+            break
+        out[take] = hi[take].astype(np.int32)
+        todo &= ~take
+    return out
 
 
 def link_stacks(graphs: list, parts: np.ndarray, links: list[tuple[int, int]]) -> None:

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from interseg_cli.errors import RecordingError
+from interseg_cli.perception.graph import object_hypotheses
 from interseg_cli.perception.pipeline import perceive
 from interseg_cli.perception.realrgbd import load_rgbd_folder
 
@@ -32,8 +33,29 @@ def test_every_real_frame_finds_the_table_and_sane_clusters(real_rgbd):
         assert (d < 0.015).mean() > 0.2, name
         k = len(scene.graphs)
         # touching objects merge into one cluster, so fewer clusters than objects is fine
-        assert 1 <= k <= eye + 3, f"{name}: {k} clusters for {eye} objects"
+        assert 1 <= k <= eye + 1, f"{name}: {k} clusters for {eye} objects"
         assert all(len(g.vertices) >= 1 for g in scene.graphs)
+        # no cluster outside the table: each one's points stand on the table region
+        assert scene.table is not None
+        for c in (g.cluster for g in scene.graphs):
+            p = scene.points[(scene.cluster_labels == c) & scene.valid]
+            assert scene.table.contains(p).mean() > 0.9, f"{name}: cluster {c} off the table"
+
+
+# hypotheses counted by eye (README); scenes where every object stands apart from the others
+# must match within one; scenes with touching pairs (02, 03) merge or split a few
+APART = ("scene_00", "scene_01", "scene_05")
+
+
+def test_object_hypotheses_match_the_eye_counts(real_rgbd):
+    counts = eye_counts((real_rgbd / "README.md").read_text())
+    for name in APART:
+        scene = perceive(load_rgbd_folder(real_rgbd / name))
+        n = int(object_hypotheses(scene).max(initial=0))
+        assert abs(n - counts[name]) <= 1, f"{name}: {n} hypotheses, {counts[name]} by eye"
+    for name in sorted(set(counts) - set(APART)):
+        n = int(object_hypotheses(perceive(load_rgbd_folder(real_rgbd / name))).max(initial=0))
+        assert counts[name] - 3 <= n <= counts[name] + 4, f"{name}: {n} hypotheses, {counts[name]} by eye"
 
 
 def test_loader_errors_name_the_file(tmp_path, real_rgbd):
