@@ -13,7 +13,7 @@ from typing import Annotated, Any, Optional
 
 import typer
 
-from interseg_cli.commands._common import user_errors
+from interseg_cli.commands._common import ConfigOption, SetOption, pipeline_config, user_errors
 from interseg_cli.errors import InterSegError
 
 
@@ -51,16 +51,17 @@ def register(app: typer.Typer) -> None:
         masks: Annotated[Optional[Path], typer.Option("--masks", help="Folder for 16-bit label PNGs per frame "
                                                       "(<source>_<frame>_objects.png, _clusters.png).")] = None,
         rrd: Annotated[Optional[Path], typer.Option("--rrd", help="Also write a Rerun .rrd log (one frame).")] = None,
-        config: Annotated[Optional[Path], typer.Option("--config", help="Pipeline TOML (its perception table).")] = None,
+        config: ConfigOption = None,
+        sets: SetOption = None,
     ) -> None:
         """Static perception of views: plane, clusters, superpixels, scene graphs, objects."""
         from interseg_cli.jobs import segment as job
-        from interseg_cli.perception.config import load_perception_config
 
-        cfg = load_perception_config(config)
+        pipe = pipeline_config(config, sets)
+        cfg = pipe.perception
         if rrd is not None and rrd.suffix != ".rrd":
             raise InterSegError(f"--rrd {rrd}: the file name must end in .rrd")
-        source = job.FrameSource(job.expand_inputs(paths), frame=frame, all_frames=all_frames)
+        source = job.FrameSource(job.expand_inputs(paths), frame=frame, all_frames=all_frames, pipeline=pipe)
         if rrd is not None and len(source.refs) != 1:
             raise InterSegError(f"--rrd {rrd}: logs one frame, got {len(source.refs)}")
         frames = job.segment_frames(source, cfg, png=png, masks=masks)

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from enum import Enum
-from pathlib import Path
 
-from interseg_cli import config as _config
+from interseg_cli.config import canonical_hash
 from interseg_cli.features.layout import FeatureLayout
+from interseg_cli.perception.config import PerceptionConfig
 
 FPFH_BINS = 33
 GRASP_POOLED = 34
@@ -18,6 +18,13 @@ class PatchMode(str, Enum):
 
     SUPERPIXEL = "superpixel"  # the vertex's own pixels (default)
     BBOX = "bbox"  # every cluster pixel inside the vertex bounding box
+
+
+class ColourSource(str, Enum):
+    """Which image the colour, texton and entropy blocks come from."""
+
+    AUTO = "auto"  # the Bumblebee2 image when the view has it with a pose, else the Xtion's
+    XTION = "xtion"  # always the Xtion image
 
 
 class GraspYaw(str, Enum):
@@ -32,6 +39,10 @@ class FeatureConfig:
     """Feature parameters; lengths in metres, angles in bins. Validated on construction."""
 
     patch: PatchMode = PatchMode.SUPERPIXEL
+    # colour source (paper VI: the Bumblebee2 RGB image); a patch covering fewer Bumblebee2
+    # pixels than colour_min_pixels (out of its view, hidden from it) uses the Xtion image
+    colour_camera: ColourSource = ColourSource.AUTO
+    colour_min_pixels: int = 20
     # colour histogram (HSV): hue bins are centred on red, green, blue when hue_bins == 3
     hue_bins: int = 3
     sat_bins: int = 6
@@ -65,7 +76,7 @@ class FeatureConfig:
 
     def __post_init__(self) -> None:
         ints = ("hue_bins", "sat_bins", "texton_k", "gabor_orientations", "gabor_scales",
-                "entropy_bins", "push_yaws", "grasp_cells")
+                "entropy_bins", "push_yaws", "grasp_cells", "colour_min_pixels")
         for name in ints:
             if getattr(self, name) < 1:
                 raise ValueError(f"features.{name} must be >= 1, got {getattr(self, name)}")
@@ -87,7 +98,8 @@ class FeatureConfig:
              ("entropy", 3), ("push_template", FPFH_BINS), ("grasp_template", GRASP_POOLED)]
         )
 
-    @classmethod
-    def load(cls, path: str | Path | None = None) -> FeatureConfig:
-        """Read the ``[features]`` table of a pipeline TOML (the shipped default when None)."""
-        return _config.section(cls, "features", path)
+
+def feature_config_hash(perception: PerceptionConfig, features: FeatureConfig) -> str:
+    """Hash of the two tables a feature vector depends on: recorded in a features table and in
+    the weights trained on it, compared where the weights are applied."""
+    return canonical_hash({"perception": perception, "features": features})

@@ -21,6 +21,7 @@ import numpy as np
 from interseg_cli.atomic import atomic_path
 from interseg_cli.errors import InterSegError, RecordingError
 from interseg_cli.io.types import Observation
+from interseg_cli.jobs.pipeline import PipelineConfig
 from interseg_cli.perception.config import PerceptionConfig
 from interseg_cli.perception.graph import graph_stats, object_hypotheses
 from interseg_cli.perception.pipeline import perceive
@@ -72,9 +73,12 @@ def _is_bag_dir(path: Path) -> bool:
 
 class FrameSource:
     """Observations of the inputs: every frame with ``all_frames``, else frame ``frame`` of each
-    input. Recordings are opened once, when ``refs`` lists them."""
+    input. Recordings are opened once, when ``refs`` lists them, with the topic profile and
+    ``[sync]`` of ``pipeline`` (the defaults without one)."""
 
-    def __init__(self, paths: list[Path], *, frame: int = 0, all_frames: bool = False) -> None:
+    def __init__(self, paths: list[Path], *, frame: int = 0, all_frames: bool = False,
+                 pipeline: PipelineConfig | None = None) -> None:
+        self._pipeline = pipeline
         self._episodes: dict[Path, Any] = {}
         self.refs: list[FrameRef] = []
         for path in paths:
@@ -99,8 +103,13 @@ class FrameSource:
     def _episode(self, path: Path) -> Any:
         if path not in self._episodes:
             from interseg_cli.io.episode import load_episode
+            from interseg_cli.io.profile import load_profile
 
-            self._episodes[path] = load_episode(path)
+            if self._pipeline is None:
+                self._episodes[path] = load_episode(path)
+            else:
+                self._episodes[path] = load_episode(path, profile=load_profile(self._pipeline.profile),
+                                                    sync=self._pipeline.sync)
         return self._episodes[path]
 
     def observation(self, ref: FrameRef) -> Observation:

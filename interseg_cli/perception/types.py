@@ -10,6 +10,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from interseg_cli.io.types import CameraInfo
+
 if TYPE_CHECKING:
     from interseg_cli.perception.table import TableRegion
 
@@ -85,6 +87,19 @@ class SceneGraph:
         return int(order[0])
 
 
+@dataclass(frozen=True)
+class ColourCamera:
+    """A second colour camera seen with the scene (the Bumblebee2): its image, calibration and
+    pose in the base frame. ``rectified``: the image is the rectified one (ROS ``image_rect*``:
+    pixels follow ``info.P``), else the raw one (pixels follow ``info.K`` and ``info.D``)."""
+
+    name: str
+    rgb: np.ndarray  # (H', W', 3) uint8
+    info: CameraInfo
+    base_T_camera: np.ndarray  # (4, 4)
+    rectified: bool = True
+
+
 @dataclass
 class PerceivedScene:
     """Everything static perception knows about one observation.
@@ -94,7 +109,9 @@ class PerceivedScene:
     ``superpixels``: (H, W) int32 superpixel id per pixel inside cluster masks, -1 elsewhere;
     vertex ``id`` values refer to these ids. ``graphs``: one per cluster. ``table``: the
     table's extent on the plane (None when it could not be told); ``noise_scale``: the table's
-    depth noise over the sensor model's (>= 1, scales the height threshold).
+    depth noise over the sensor model's (>= 1, scales the height threshold). ``colour_camera``:
+    the Bumblebee2 view of the same moment when the observation had it with a calibration and a
+    pose.
     """
 
     rgb: np.ndarray
@@ -109,3 +126,4 @@ class PerceivedScene:
     timings_ms: dict[str, float] = field(default_factory=dict)
     table: TableRegion | None = None
     noise_scale: float = 1.0
+    colour_camera: ColourCamera | None = None
