@@ -1,7 +1,7 @@
 """Static perception quality: real-frame counts and simulator overlap F against ground truth.
 
 Usage: python -m bench.measure_static [--sim 20] [--seed 0] [--objects 3-8] [--no-fixtures]
-       [--no-real] [--set perception_key=value ...] [--json OUT]
+       [--no-real] [--set TABLE.KEY=VALUE ...] [--json OUT]
 
 - real frames (../shared/real-rgbd): clusters and object hypotheses per scene next to the eye
   count of its README;
@@ -18,27 +18,19 @@ import os
 import re
 import statistics
 import time
-from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from interseg_cli.eval.metrics import segmentation_metrics
-from interseg_cli.perception.config import load_perception_config
+from interseg_cli.jobs.pipeline import load_pipeline
 from interseg_cli.perception.graph import object_hypotheses
 from interseg_cli.perception.pipeline import perceive
 
 ROOT = Path(__file__).resolve().parent.parent
 REAL = ROOT.parent / "shared" / "real-rgbd"
 FIXTURES = ROOT / "fixtures" / "bags"
-
-
-def _parse(current: object, text: str) -> object:
-    """A --set value typed like the current one (bools from true/false)."""
-    if isinstance(current, bool):
-        return text.lower() in ("1", "true", "yes")
-    return type(current)(text)
 
 
 def eye_counts(readme: str) -> dict[str, int]:
@@ -102,12 +94,11 @@ def main() -> None:
     ap.add_argument("--objects", default="3-8")
     ap.add_argument("--no-fixtures", action="store_true")
     ap.add_argument("--no-real", action="store_true")
-    ap.add_argument("--set", action="append", default=[], help="perception key=value override")
+    ap.add_argument("--set", action="append", default=[], help="override TABLE.KEY=VALUE (e.g. perception.min_height=0.01)")
     ap.add_argument("--json", default=None)
     a = ap.parse_args()
     os.environ.setdefault("MUJOCO_GL", "egl")
-    base = load_perception_config()
-    cfg = replace(base, **{k: _parse(getattr(base, k), v) for k, v in (kv.split("=", 1) for kv in a.set)})
+    cfg = load_pipeline(None, a.set).perception
     lo, hi = (int(x) for x in a.objects.split("-"))
     out: dict[str, Any] = {}
     t0 = time.perf_counter()

@@ -11,8 +11,9 @@ of its feet lie inside the hull shrunk by ``table_inset`` (things behind the far
 chair back or a trolley rising above the table's height, reach only the edge band).
 
 Clusters stacked on each other (a bowl's rim and its foot ring, split by the occlusion between
-them; the floor inside a bowl) share their footprint on the table: ``merge_stacked`` joins
-clusters whose footprints overlap by ``stack_overlap`` of the smaller one.
+them; the floor inside a bowl) share their footprint on the table: ``merge_stacked`` joins two
+clusters when ``stack_overlap`` of the smaller one's footprint lies inside the larger one's
+footprint hull.
 """
 
 from __future__ import annotations
@@ -144,10 +145,11 @@ def on_table_clusters(labels: np.ndarray, points: np.ndarray, table: TableRegion
 
 def merge_stacked(labels: np.ndarray, points: np.ndarray, table: TableRegion, overlap: float
                   ) -> tuple[np.ndarray, list[tuple[int, int]]]:
-    """Cluster labels with clusters whose table footprints overlap joined (labels of the merged
-    clusters: the smaller id), and the joined pairs (a, b) of input labels. A footprint is the
-    set of grid cells under a cluster's points, grown by one cell; two clusters are joined when
-    the cells shared cover at least ``overlap`` of the smaller footprint."""
+    """Cluster labels with stacked clusters joined (labels of the merged clusters: the smaller
+    id), and the joined pairs (a, b) of input labels. A footprint is the set of grid cells under
+    a cluster's points; two clusters are joined when at least ``overlap`` of the smaller one's
+    footprint lies inside the convex hull (grown one cell) of the larger one's: a bowl's floor
+    inside its rim, its foot under it."""
     n = int(labels.max()) + 1 if (labels >= 0).any() else 0
     if n < 2 or overlap <= 0:
         return labels, []
@@ -158,24 +160,28 @@ def merge_stacked(labels: np.ndarray, points: np.ndarray, table: TableRegion, ov
     cells = table.cells_of(p[fin])
     rows, cols = table.mask.shape
     k3 = np.ones((3, 3), np.uint8)
-    prints, grown = [], []
+    prints, hulls = [], []
     for c in range(n):
         g = np.zeros(rows * cols, dtype=np.uint8)
         g[cells[lab == c]] = 1
         g = g.reshape(rows, cols)
         prints.append(g)
-        grown.append(cv2.dilate(g, k3))
+        hull = np.zeros_like(g)
+        ys, xs = np.nonzero(g)
+        if len(ys):
+            cv2.fillConvexPoly(hull, cv2.convexHull(np.stack((xs, ys), axis=1).astype(np.int32)), 1)
+        hulls.append(cv2.dilate(hull, k3))
     area = np.array([int(g.sum()) for g in prints])
     from interseg_cli.perception.clusters import connected_labels
 
     a, b = [], []
     for i in range(n):
         for j in range(i + 1, n):
-            small = min(area[i], area[j])
-            if small == 0:
+            if min(area[i], area[j]) == 0:
                 continue
-            shared = int(np.count_nonzero(grown[i] & prints[j])) if area[j] <= area[i] else int(np.count_nonzero(grown[j] & prints[i]))
-            if shared >= overlap * small:
+            big, small = (i, j) if area[i] >= area[j] else (j, i)
+            shared = int(np.count_nonzero(hulls[big] & prints[small]))
+            if shared >= overlap * area[small]:
                 a.append(i)
                 b.append(j)
     if not a:
