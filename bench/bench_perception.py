@@ -102,7 +102,7 @@ def run(quick: bool = False) -> dict:
             rows.append({
                 "metric": f"{name}: {label}", "value": round(ours[k], 2), "unit": "ms",
                 "baseline": round(base[k], 2), "ratio": round(ours[k] / base[k], 3) if base[k] > 0 else None,
-                "note": "median of %d" % repeats,
+                "note": f"median of {repeats}",
             })
     if REAL.is_dir():
         rows += cold_start(REAL, 2 if quick else 5)

@@ -36,10 +36,10 @@ def tile(scene, title: str) -> np.ndarray:
     d = graph_drawing(scene)
     for seg in d.edges_px:
         (x0, y0), (x1, y1) = seg
-        cv2.line(img, (int(round(x0)), int(round(y0))), (int(round(x1)), int(round(y1))), (255, 255, 255), 1, cv2.LINE_AA)
+        cv2.line(img, (round(x0), round(y0)), (round(x1), round(y1)), (255, 255, 255), 1, cv2.LINE_AA)
     for x, y in d.nodes_px:
-        cv2.circle(img, (int(round(x)), int(round(y))), 3, (0, 0, 0), -1, cv2.LINE_AA)
-        cv2.circle(img, (int(round(x)), int(round(y))), 2, (255, 255, 255), -1, cv2.LINE_AA)
+        cv2.circle(img, (round(x), round(y)), 3, (0, 0, 0), -1, cv2.LINE_AA)
+        cv2.circle(img, (round(x), round(y)), 2, (255, 255, 255), -1, cv2.LINE_AA)
     out = cv2.resize(img, TILE, interpolation=cv2.INTER_AREA)
     cv2.rectangle(out, (0, 0), (TILE[0], 26), (0, 0, 0), -1)
     cv2.putText(out, title, (6, 19), cv2.FONT_HERSHEY_SIMPLEX, 0.6, (255, 255, 255), 1, cv2.LINE_AA)

@@ -9,11 +9,16 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Annotated, Any, Optional
+from typing import Annotated, Any
 
 import typer
 
-from interseg_cli.commands._common import ConfigOption, SetOption, pipeline_config, user_errors
+from interseg_cli.commands._common import (
+    ConfigOption,
+    SetOption,
+    pipeline_config,
+    user_errors,
+)
 from interseg_cli.errors import InterSegError
 
 
@@ -32,7 +37,7 @@ def _print_text(info: dict[str, Any]) -> None:
         where = f"centroid ({c[0]:.3f}, {c[1]:.3f}, {c[2]:.3f}) m" if c else "no depth"
         typer.echo(f"  object {o['id']}: cluster {o['cluster']}, {o['pixels']} px, {where}, bbox {o['bbox_px']}")
     typer.echo("timings (ms): " + ", ".join(f"{k} {v:.1f}" for k, v in info["timings_ms"].items()))
-    for kind, value in info.get("outputs", {}).items():
+    for value in info.get("outputs", {}).values():
         for path in value if isinstance(value, list) else [value]:
             typer.echo(f"wrote {path}")
 
@@ -46,11 +51,11 @@ def register(app: typer.Typer) -> None:
         frame: Annotated[int, typer.Option("--frame", help="Observation index in each recording.")] = 0,
         all_frames: Annotated[bool, typer.Option("--all-frames", help="Every observation of each recording.")] = False,
         as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object per frame (one per line).")] = False,
-        png: Annotated[Optional[Path], typer.Option("--png", help="Overlay PNG: clusters, superpixel edges, graph "
+        png: Annotated[Path | None, typer.Option("--png", help="Overlay PNG: clusters, superpixel edges, graph "
                                                     "(several frames: OUT_<source>_<frame>.png).")] = None,
-        masks: Annotated[Optional[Path], typer.Option("--masks", help="Folder for 16-bit label PNGs per frame "
+        masks: Annotated[Path | None, typer.Option("--masks", help="Folder for 16-bit label PNGs per frame "
                                                       "(<source>_<frame>_objects.png, _clusters.png).")] = None,
-        rrd: Annotated[Optional[Path], typer.Option("--rrd", help="Also write a Rerun .rrd log (one frame).")] = None,
+        rrd: Annotated[Path | None, typer.Option("--rrd", help="Also write a Rerun .rrd log (one frame).")] = None,
         config: ConfigOption = None,
         sets: SetOption = None,
     ) -> None:
@@ -69,7 +74,13 @@ def register(app: typer.Typer) -> None:
             results = list(frames)
         else:
             from rich.console import Console
-            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+            from rich.progress import (
+                BarColumn,
+                MofNCompleteColumn,
+                Progress,
+                TextColumn,
+                TimeElapsedColumn,
+            )
 
             results = []
             with Progress(TextColumn("segment"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),

@@ -266,7 +266,7 @@ def euclidean_clusters(
         return out.reshape(candidates.shape)
     p = np.take(pts.reshape(-1, 3), idx, axis=0).astype(np.float64)
     if voxelized:
-        cent, inverse, coords = voxelize(p, config.voxel_size)
+        _, inverse, coords = voxelize(p, config.voxel_size)
         if config.geometry_backend == "open3d":  # open3d on the voxel centres: the same neighbourhoods
             centres = (coords.astype(np.float64) + 0.5) * config.voxel_size
             vox = dbscan_open3d(centres, config.dbscan_eps, config.dbscan_min_points)

@@ -221,7 +221,7 @@ def graph_stats(graph: SceneGraph) -> dict[str, float | int]:
     return {
         "cluster": graph.cluster,
         "vertices": len(graph.vertices),
-        "edges": int(len(graph.edges)),
+        "edges": len(graph.edges),
         "spectral_norm": graph.spectral_norm(),
         "max_degree_vertex": graph.vertices[graph.max_degree_vertex()].id if graph.vertices else -1,
         "components": int(comp.max()) + 1 if len(comp) else 0,

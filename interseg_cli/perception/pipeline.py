@@ -31,7 +31,6 @@ from interseg_cli.perception.table import merge_stacked, on_table_clusters, tabl
 from interseg_cli.perception.thin import TableColour, table_coloured, thin_objects
 from interseg_cli.perception.types import ColourCamera, PerceivedScene
 
-
 _blas = None  # threadpoolctl controller, made on first use (it scans the loaded libraries)
 
 
@@ -97,6 +96,9 @@ def _perceive(obs: Observation, config: PerceptionConfig | None, baseline: bool)
     clusters = euclidean_clusters(pts, cand & ~flying, cfg, voxelized=not baseline)
     if flying.any():
         clusters = attach_artefacts(clusters, cand & flying, cfg.flying_radius + 1)
+        # their depth is the sensor's guess between two surfaces: no geometry from it
+        valid &= ~flying
+        pts.reshape(-1, 3)[np.flatnonzero(flying)] = np.nan
     t4 = time.perf_counter()
     t["clusters"] = (t4 - t3) * 1e3
     fillable = ~valid

@@ -277,7 +277,7 @@ def _fill_holes(piece: np.ndarray, seg: np.ndarray, inside: np.ndarray, holes: n
 def _segment(crop: np.ndarray, fn, config: PerceptionConfig) -> np.ndarray:
     """Felzenszwalb segment ids of a (h, w, 3) crop at ``superpixel_scale``, back at (h, w)."""
     s = config.superpixel_scale
-    min_size = max(1, int(round(config.felzenszwalb_min_size * s * s)))
+    min_size = max(1, round(config.felzenszwalb_min_size * s * s))
     small = cv2.resize(crop, None, fx=s, fy=s, interpolation=cv2.INTER_AREA) if s < 1.0 else crop
     if min(small.shape[:2]) < 2:
         small = crop

@@ -25,7 +25,7 @@ class Box:
     color: tuple[int, int, int]
     stripes: float = 0.0  # stripe period in metres (0 = plain)
 
-    def moved(self, dx: float, dy: float) -> "Box":
+    def moved(self, dx: float, dy: float) -> Box:
         return replace(self, center=(self.center[0] + dx, self.center[1] + dy))
 
 

@@ -92,7 +92,7 @@ def table_region(
     q = plane_coords(np.take(points.reshape(-1, 3), idx[::step], axis=0), basis)
     cell = float(config.table_cell)
     margin = int(np.ceil(config.table_margin / cell))
-    close = max(1, int(round(config.table_close / cell)))
+    close = max(1, round(config.table_close / cell))
     pad = margin + close + 1
     lo = np.array([q[:, 0].min(), q[:, 1].min()], dtype=np.float64) - pad * cell
     hi = np.array([q[:, 0].max(), q[:, 1].max()], dtype=np.float64) + pad * cell
@@ -121,7 +121,7 @@ def table_region(
     hull = cv2.convexHull(np.stack((xs, ys), axis=1).astype(np.int32))
     mask = np.zeros_like(occ)
     cv2.fillConvexPoly(mask, hull, 1)
-    inset = int(round(config.table_inset / cell))
+    inset = round(config.table_inset / cell)
     inner = cv2.erode(mask, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * inset + 1, 2 * inset + 1))) if inset > 0 else mask.copy()
     if margin > 0:
         mask = cv2.dilate(mask, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * margin + 1, 2 * margin + 1)))

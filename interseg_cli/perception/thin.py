@@ -75,7 +75,7 @@ class TableColour:
                  base_T_camera: np.ndarray, config: PerceptionConfig) -> None:
         h, w = height.shape
         s = float(config.thin_scale)
-        hs, ws = max(1, int(round(h * s))), max(1, int(round(w * s)))
+        hs, ws = max(1, round(h * s)), max(1, round(w * s))
         self.shape_small = (hs, ws)
         self.shape = (h, w)
         small = cv2.resize(rgb, (ws, hs), interpolation=cv2.INTER_AREA)

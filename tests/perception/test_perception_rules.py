@@ -14,7 +14,12 @@ from interseg_cli.io.depth_noise import axial_sigma
 from interseg_cli.io.types import Observation
 from interseg_cli.perception import synthetic as sy
 from interseg_cli.perception.artefacts import flying_pixels
-from interseg_cli.perception.clusters import dbscan_from_pairs, dbscan_grid, dbscan_open3d, voxel_pairs
+from interseg_cli.perception.clusters import (
+    dbscan_from_pairs,
+    dbscan_grid,
+    dbscan_open3d,
+    voxel_pairs,
+)
 from interseg_cli.perception.config import PerceptionConfig
 from interseg_cli.perception.graph import object_hypotheses
 from interseg_cli.perception.pipeline import perceive
