@@ -13,12 +13,7 @@ from typing import Annotated, Any
 
 import typer
 
-from interseg_cli.commands._common import (
-    ConfigOption,
-    SetOption,
-    pipeline_config,
-    user_errors,
-)
+from interseg_cli.commands._common import ConfigOption, SetOption, pipeline_config, user_errors
 from interseg_cli.errors import InterSegError
 
 

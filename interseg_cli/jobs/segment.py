@@ -19,7 +19,8 @@ from typing import Any
 import numpy as np
 
 from interseg_cli.atomic import atomic_path
-from interseg_cli.errors import InterSegError, RecordingError
+from interseg_cli.errors import InterSegError
+from interseg_cli.io.errors import RecordingError
 from interseg_cli.io.types import Observation
 from interseg_cli.jobs.pipeline import PipelineConfig
 from interseg_cli.perception.config import PerceptionConfig

@@ -15,8 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from interseg_cli.errors import SimError
 from interseg_cli.io.depth_noise import axial_sigma
+from interseg_cli.sim.errors import SimError
 from interseg_cli.io.types import CameraInfo
 from interseg_cli.sim.config import SimConfig
 
