@@ -187,8 +187,9 @@ def write_label_png(path: Path, labels: np.ndarray) -> None:
     img = (np.maximum(labels, -1) + 1).astype(np.uint16)
     try:
         with atomic_path(path, suffix=".png") as tmp:
-            if not cv2.imwrite(str(tmp), img):
-                raise OSError("the PNG encoder failed")
+            written = cv2.imwrite(str(tmp), img)
+            if not written:
+                raise InterSegError(f"{path}: cannot write the label image: the PNG encoder failed")
     except OSError as err:
         raise InterSegError(f"{path}: cannot write the label image: {err}") from err
 
