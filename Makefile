@@ -7,7 +7,7 @@ export MUJOCO_GL ?= egl
 export PYOPENGL_PLATFORM ?= egl
 OUT ?= out
 
-.PHONY: setup test test-fast demo bench measure-tracking fixtures contact-sheet train experiment experiment-small clean
+.PHONY: setup test test-fast demo bench measure-tracking measure-static fixtures contact-sheet real-contact-sheet train experiment experiment-small clean
 
 setup: $(VENV)/.installed
 
@@ -35,6 +35,12 @@ fixtures: setup
 
 contact-sheet: setup
 	$(PY) scripts/contact_sheet.py fixtures/bags/sim_6obj_motion.mcap docs/contact_sheet.png
+
+real-contact-sheet: setup
+	$(PY) scripts/real_contact_sheet.py ../shared/real-rgbd docs/real_rgbd_overlays.png
+
+measure-static: setup
+	mkdir -p $(OUT) && $(PY) -m bench.measure_static --sim 20 --json $(OUT)/static.json
 
 train: setup
 	bash scripts/train.sh $(OUT)/train
