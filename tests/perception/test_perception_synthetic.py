@@ -87,7 +87,8 @@ def test_perceive_is_deterministic(demo):
 def test_project_masks_into_the_same_camera_reproduces_clusters(demo):
     obs, scene = demo
     lab = project_masks_to_camera(scene, obs.camera_info, obs.base_T_camera)
-    inside = scene.cluster_labels >= 0
+    # mask pixels without geometry (depth holes and artefacts filled for the mask) project nowhere
+    inside = (scene.cluster_labels >= 0) & scene.valid
     assert (lab[inside] == scene.cluster_labels[inside]).mean() > 0.99
 
 
