@@ -13,6 +13,7 @@ from interseg_cli.commands._common import (
     SetOption,
     make_executor,
     pipeline_config,
+    print_warnings,
     task_progress,
     user_errors,
 )
@@ -36,6 +37,7 @@ def extract_features(
     force: Annotated[bool, typer.Option("--force", help="Recompute every recording even if OUT has it.")] = False,
     strict: Annotated[bool, typer.Option("--strict", help="Fail when a recording is skipped.")] = False,
     recover: Annotated[bool, typer.Option("--recover", help="Read what is readable of truncated recordings.")] = False,
+    no_verify: Annotated[bool, typer.Option("--no-verify", help="Do not check the recordings' CRCs (MCAP chunks and summary).")] = False,
 ) -> None:
     """Compute the action features at the max-degree and target vertices of every ActionEvent."""
     import dataclasses
@@ -68,7 +70,7 @@ def extract_features(
         if str(p) not in names:
             names.append(str(p))
     settings = JobSettings(features=fcfg, codebook=book, perception=pcfg, recover=recover,
-                           profile=pipe.profile, sync=pipe.sync)
+                           verify=not no_verify, profile=pipe.profile, sync=pipe.sync)
     if fit_textons is not None:
         book = fit_codebook_from_recordings(names, settings, seed=0)
         with atomic_path(fit_textons, suffix=".json") as tmp:
@@ -88,10 +90,22 @@ def extract_features(
                 f"now {meta.config_hash} / {book.id}; use --force to recompute"
             )
         existing = read_rows(out)
-    done = {r["recording"] for r in existing}
+        old_prints = old.recordings
+    else:
+        old_prints = {}
+    from interseg_cli.io.fingerprint import recording_fingerprint
+
+    prints = {n: recording_fingerprint(n) for n in names}
+    in_table = {r["recording"] for r in existing}
+    # a recording is done when its rows are there and its content is what they were computed on
+    done = {n for n in in_table if n in prints and old_prints.get(n) == prints[n]}
+    changed = sorted(n for n in in_table & set(prints) if n not in done)
+    for n in changed:
+        typer.echo(f"{n}: content differs from when {out} was written: extracting it again", err=True)
+    existing = [r for r in existing if r["recording"] not in changed]
     todo = [n for n in names if n not in done]
-    if done & set(names):
-        typer.echo(f"resuming: {len(set(names) - set(todo))} recording(s) already in {out}", err=True)
+    if done:
+        typer.echo(f"resuming: {len(done)} recording(s) already in {out}", err=True)
     skipped: list[tuple[str, str]] = []
     new_rows: list[dict] = []
     with task_progress("extract-features", len(todo)) as bar:
@@ -103,6 +117,7 @@ def extract_features(
 
         results, failures = extract_all(todo, settings, runner, on_done)
     for res in results:
+        print_warnings(res.warnings)
         if res.skipped is not None:
             skipped.append((res.recording, res.skipped))
             typer.echo(f"skipped {res.recording}: {res.skipped}", err=True)
@@ -115,6 +130,9 @@ def extract_features(
         raise FeatureError(f"{skipped[0][0]}: {skipped[0][1]} (--strict; {len(skipped)} skipped)")
     if failures and not new_rows:
         raise FeatureError(TaskReport(failures=failures).failure_summary("recording"))
+    kept = {r["recording"] for r in existing + new_rows}
+    meta = dataclasses.replace(meta, recordings={
+        n: prints.get(n, old_prints.get(n, "")) for n in sorted(kept)})
     table = rows_to_table(existing + new_rows, meta)
     with atomic_path(out, suffix=".parquet") as tmp:
         write_table(table, tmp)

@@ -53,6 +53,8 @@ def register(app: typer.Typer) -> None:
         rrd: Annotated[Path | None, typer.Option("--rrd", help="Also write a Rerun .rrd log (one frame).")] = None,
         config: ConfigOption = None,
         sets: SetOption = None,
+        recover: Annotated[bool, typer.Option("--recover", help="Read what is readable of a truncated recording.")] = False,
+        no_verify: Annotated[bool, typer.Option("--no-verify", help="Do not check the recording's CRCs (MCAP chunks and summary).")] = False,
     ) -> None:
         """Static perception of views: plane, clusters, superpixels, scene graphs, objects."""
         from interseg_cli.jobs import segment as job
@@ -61,7 +63,8 @@ def register(app: typer.Typer) -> None:
         cfg = pipe.perception
         if rrd is not None and rrd.suffix != ".rrd":
             raise InterSegError(f"--rrd {rrd}: the file name must end in .rrd")
-        source = job.FrameSource(job.expand_inputs(paths), frame=frame, all_frames=all_frames, pipeline=pipe)
+        source = job.FrameSource(job.expand_inputs(paths), frame=frame, all_frames=all_frames, pipeline=pipe,
+                                 recover=recover, verify=not no_verify)
         if rrd is not None and len(source.refs) != 1:
             raise InterSegError(f"--rrd {rrd}: logs one frame, got {len(source.refs)}")
         frames = job.segment_frames(source, cfg, png=png, masks=masks)

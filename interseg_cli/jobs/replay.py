@@ -102,12 +102,15 @@ def replay_episode(
 
 def replay_online(path: str | Path, *, weights: Path, adapt: bool = True, seed: int = 0,
                   rrd: Path | None = None, pipeline: PipelineConfig | None = None,
-                  allow_config_mismatch: bool = False) -> dict[str, Any]:
+                  allow_config_mismatch: bool = False, recover: bool = False,
+                  verify: bool = True) -> dict[str, Any]:
     """Load the recording at ``path`` with the pipeline's topic profile and ``[sync]`` table
-    and replay it (see :func:`replay_episode`)."""
+    and replay it (see :func:`replay_episode`); ``recover`` / ``verify`` as for
+    :func:`interseg_cli.io.reader.open_recording`."""
     pipeline = pipeline if pipeline is not None else PipelineConfig()
     load_weights(weights)  # a bad weights file fails before the (slower) recording is read
-    ep = load_episode(path, profile=load_profile(pipeline.profile), sync=pipeline.sync)
+    ep = load_episode(path, profile=load_profile(pipeline.profile), sync=pipeline.sync,
+                      recover=recover, verify=verify)
     if not ep.actions:
         raise RecordingError(f"{path}: the recording holds no ActionEvent to replay")
     return replay_episode(ep, weights=weights, adapt=adapt, seed=seed, rrd=rrd,

@@ -75,11 +75,13 @@ def _is_bag_dir(path: Path) -> bool:
 class FrameSource:
     """Observations of the inputs: every frame with ``all_frames``, else frame ``frame`` of each
     input. Recordings are opened once, when ``refs`` lists them, with the topic profile and
-    ``[sync]`` of ``pipeline`` (the defaults without one)."""
+    ``[sync]`` of ``pipeline`` (the defaults without one); ``recover`` reads what is whole of a
+    truncated recording, ``verify`` checks its CRCs."""
 
     def __init__(self, paths: list[Path], *, frame: int = 0, all_frames: bool = False,
-                 pipeline: PipelineConfig | None = None) -> None:
+                 pipeline: PipelineConfig | None = None, recover: bool = False, verify: bool = True) -> None:
         self._pipeline = pipeline
+        self._read = {"recover": recover, "verify": verify}
         self._episodes: dict[Path, Any] = {}
         self.refs: list[FrameRef] = []
         for path in paths:
@@ -107,10 +109,10 @@ class FrameSource:
             from interseg_cli.io.profile import load_profile
 
             if self._pipeline is None:
-                self._episodes[path] = load_episode(path)
+                self._episodes[path] = load_episode(path, **self._read)
             else:
                 self._episodes[path] = load_episode(path, profile=load_profile(self._pipeline.profile),
-                                                    sync=self._pipeline.sync)
+                                                    sync=self._pipeline.sync, **self._read)
         return self._episodes[path]
 
     def observation(self, ref: FrameRef) -> Observation:

@@ -235,21 +235,24 @@ def train_weights(out: Path, *, episodes: int, seed: int, objects: tuple[int, in
     cli = [sys.executable, "-m", "interseg_cli.cli"]
     train_seed = scene_seed(TRAIN_STREAM, seed, 0) % 1_000_000
 
+    from interseg_cli.procs import popen_kwargs
+
     def run(args: list[str]) -> None:
         log("$ interseg " + " ".join(args))
-        proc = subprocess.run(cli + args + ["--config", str(toml)], capture_output=True, text=True)
+        proc = subprocess.run(cli + args + ["--config", str(toml)], capture_output=True, text=True,
+                              **popen_kwargs())  # type: ignore[call-overload]
         if proc.returncode != 0:
             tail = (proc.stderr.strip().splitlines() or ["(no output)"])[-1]
             raise InterSegError(f"training step `interseg {args[0]}` failed: {tail}")
 
-    if not any(demos.glob("*.mcap")):
-        for policy, n in (("expert", episodes - episodes // 3), ("random", episodes // 3)):
-            if n > 0:
-                run(["drive-robot", "--policy", policy, "--episodes", str(n), "--seed",
-                     str(train_seed + (policy == "random")), "--objects", f"{objects[0]}-{objects[1]}",
-                     "--max-actions", str(max_actions), "--record-dir", str(demos / policy),
-                     "--no-motion-frames"])  # features need the settled views only; with the
-                # Bumblebee2, whose image the online episodes' colour features come from too
+    for policy, n in (("expert", episodes - episodes // 3), ("random", episodes // 3)):
+        # a resumed study reuses the demonstrations of a policy that has all of them
+        if n > 0 and len(list((demos / policy).glob("episode_*.mcap"))) < n:
+            run(["drive-robot", "--policy", policy, "--episodes", str(n), "--seed",
+                 str(train_seed + (policy == "random")), "--objects", f"{objects[0]}-{objects[1]}",
+                 "--max-actions", str(max_actions), "--record-dir", str(demos / policy),
+                 "--no-motion-frames"])  # features need the settled views only; with the
+            # Bumblebee2, whose image the online episodes' colour features come from too
     recs = sorted(str(p) for p in demos.glob("*/*.mcap"))
     runner = executor or Executor("process", 2)
     where = ["--executor", runner.kind] + (["--ray-address", runner.address] if runner.address else [])
