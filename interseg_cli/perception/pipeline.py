@@ -102,6 +102,8 @@ def _perceive(obs: Observation, config: PerceptionConfig | None, baseline: bool)
     t4 = time.perf_counter()
     t["clusters"] = (t4 - t3) * 1e3
     fillable = ~valid
+    if colour is not None:  # a hole with the table's colour is the table beside an edge, not the object
+        fillable &= ~table_coloured(colour, fillable, cfg, obs.rgb)
     if cfg.thin_objects and colour is not None and table is not None:
         thin, thin_pts = thin_objects(colour, height, valid, clusters >= 0, plane, table, K, T, cfg)
         sel = np.flatnonzero(thin.ravel() >= 0)

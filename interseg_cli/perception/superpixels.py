@@ -183,6 +183,7 @@ def superpixels(
     if config.superpixel_per_cluster:
         # one segmentation per cluster box: fewer pixels than the union box of spread clusters
         joint = np.full(cl.shape, -1, dtype=np.int64)
+        group = np.full(cl.shape, -1, dtype=np.int64)  # the cluster of each joint pixel (filled ones too)
         offset = 0
         h, w = cl.shape
         fill = fillable[rs, cs] if fillable is not None else None
@@ -200,6 +201,7 @@ def superpixels(
                 piece = _fill_holes(piece, seg, sub, holes, fill[r2, c2], config.fill_share)
                 sub = piece >= 0
             joint[r2, c2][sub] = piece[sub] + offset
+            group[r2, c2][sub] = c
             offset += int(piece.max()) + 1
     else:
         seg = _segment(crop, fn, config)
@@ -207,7 +209,8 @@ def superpixels(
         joint = np.where(cl >= 0, cl * n_seg + seg, -1)
         # a cut-out piece of one segment can fall apart into pieces: split it into components
         joint = _split_components(joint)
-    joint = merge_small(joint, np.where(cl >= 0, cl, -1), config.min_superpixel_pixels)
+        group = np.where(cl >= 0, cl, -1)
+    joint = merge_small(joint, group, config.min_superpixel_pixels)
     # what is still tiny is isolated from its cluster's other segments (depth speckle, a pixel
     # touching only diagonally): dropped, it would only make a junk vertex
     valid = joint >= 0

@@ -96,6 +96,7 @@ class TableColour:
         sel = np.flatnonzero(sample)
         model = table_color_model(self.lab[sel[:: max(1, len(sel) // 6000)]])
         self.m2: np.ndarray | None = None
+        self.model = model
         if model is not None:
             mean, inv = model
             dlt = self.lab - mean.astype(np.float32)
@@ -109,15 +110,30 @@ class TableColour:
             return np.full(len(pixels), np.inf)
         return self._m2_full[pixels]
 
+    def distance_of(self, colours: np.ndarray) -> np.ndarray:
+        """Squared Mahalanobis distance from the table colour of (N, 3) RGB ``colours`` (+inf
+        without a model)."""
+        if self.model is None:
+            return np.full(len(colours), np.inf)
+        mean, inv = self.model
+        d = colours.astype(np.float32) - mean.astype(np.float32)
+        return ((d @ inv.astype(np.float32)) * d).sum(axis=1)
 
-def table_coloured(colour: TableColour, candidates: np.ndarray, config: PerceptionConfig) -> np.ndarray:
+
+def table_coloured(colour: TableColour, candidates: np.ndarray, config: PerceptionConfig,
+                   rgb: np.ndarray | None = None) -> np.ndarray:
     """(H, W) bool: candidate pixels whose colour is the table's (squared distance below
-    ``smear_color_distance``^2): depth smear and fattened silhouettes over the table."""
+    ``smear_color_distance``^2): depth smear and fattened silhouettes over the table.
+
+    Each pixel is scored by its sample in the small image, or with ``rgb`` (the (H, W, 3)
+    full-resolution image) by its own colour: for a one-pixel ring along a silhouette, whose
+    small-image samples blend the object's colour with the table's."""
     out = np.zeros(candidates.shape, dtype=bool)
     if config.smear_color_distance <= 0 or colour.m2 is None:
         return out
     idx = np.flatnonzero(candidates)
-    out.ravel()[idx[colour.distance_at(idx) < config.smear_color_distance**2]] = True
+    d2 = colour.distance_at(idx) if rgb is None else colour.distance_of(rgb.reshape(-1, 3)[idx])
+    out.ravel()[idx[d2 < config.smear_color_distance**2]] = True
     return out
 
 
