@@ -74,3 +74,23 @@ def test_loader_errors_name_the_file(tmp_path, real_rgbd):
     (tmp_path / "depth.png").write_bytes(b"garbage")
     with pytest.raises(RecordingError, match="depth.png"):
         load_rgbd_folder(tmp_path)
+
+
+def test_numpy_geometry_matches_open3d_on_real_frames(real_rgbd):
+    """The default numpy RANSAC + voxel DBSCAN against open3d's segment_plane + cluster_dbscan
+    (the reference): the same table plane and the same clusters on every real frame."""
+    pytest.importorskip("open3d")
+    from dataclasses import replace
+
+    from interseg_cli.perception.config import PerceptionConfig
+
+    counts = eye_counts((real_rgbd / "README.md").read_text())
+    for name in sorted(counts):
+        obs = load_rgbd_folder(real_rgbd / name)
+        ours = perceive(obs, PerceptionConfig())
+        ref = perceive(obs, replace(PerceptionConfig(), geometry_backend="open3d"))
+        angle = np.degrees(np.arccos(np.clip(abs(ours.plane.normal @ ref.plane.normal), -1, 1)))
+        assert angle < 1.5 and abs(ours.plane.offset - ref.plane.offset) < 0.005, (name, angle)
+        assert len(ours.graphs) == len(ref.graphs), name
+        a, b = ours.cluster_labels >= 0, ref.cluster_labels >= 0
+        assert (a & b).sum() / max((a | b).sum(), 1) > 0.95, name  # clustered pixels agree (RANSAC draws differ: planes within a degree)
