@@ -165,16 +165,22 @@ def attach_artefacts(clusters: np.ndarray, pixels: np.ndarray, rings: int) -> np
 
     out = clusters.copy()
     todo = pixels & (out < 0)
+    if rings <= 0 or not todo.any():
+        return out
+    # only the box of the artefact pixels (and one pixel around) can change
+    rows, cols = np.flatnonzero(todo.any(axis=1)), np.flatnonzero(todo.any(axis=0))
+    win = (slice(max(rows[0] - 1, 0), rows[-1] + 2), slice(max(cols[0] - 1, 0), cols[-1] + 2))
+    sub, todo = out[win], todo[win]
     k3 = np.ones((3, 3), np.uint8)
     big = np.float32(2**24)
-    for _ in range(max(rings, 0)):
-        lab = out.astype(np.float32)
+    for _ in range(rings):
+        lab = sub.astype(np.float32)
         hi = cv2.dilate(lab, k3)
-        lo = cv2.erode(np.where(out >= 0, lab, big), k3)
+        lo = cv2.erode(np.where(sub >= 0, lab, big), k3)
         take = todo & (hi >= 0) & (hi == lo)
         if not take.any():
             break
-        out[take] = hi[take].astype(np.int32)
+        sub[take] = hi[take].astype(np.int32)
         todo &= ~take
     return out
 

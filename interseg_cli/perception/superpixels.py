@@ -258,13 +258,17 @@ def _fill_holes(piece: np.ndarray, seg: np.ndarray, inside: np.ndarray, holes: n
     piece_seg = np.full(int(out.max()) + 1, -1, dtype=np.int64)
     on = out >= 0
     piece_seg[out[on]] = seg[on]
+    # only the box of the candidates (and one pixel around) can change
+    rows, cols = np.flatnonzero(todo.any(axis=1)), np.flatnonzero(todo.any(axis=0))
+    win = (slice(max(rows[0] - 1, 0), rows[-1] + 2), slice(max(cols[0] - 1, 0), cols[-1] + 2))
+    sub, todo, seg = out[win], todo[win], seg[win]
     k3 = np.ones((3, 3), np.uint8)
     big = np.float32(2**24)
     for _ in range(rounds):
-        lab = out.astype(np.float32)
+        lab = sub.astype(np.float32)
         hi = cv2.dilate(lab, k3)  # -1 = none, so the max is a piece when any is near
-        lo = cv2.erode(np.where(out >= 0, lab, big), k3)
-        take = todo & (out < 0) & (hi >= 0) & (hi == lo)
+        lo = cv2.erode(np.where(sub >= 0, lab, big), k3)
+        take = todo & (sub < 0) & (hi >= 0) & (hi == lo)
         if not take.any():
             break
         cand = hi[take].astype(np.int64)
@@ -272,7 +276,7 @@ def _fill_holes(piece: np.ndarray, seg: np.ndarray, inside: np.ndarray, holes: n
         if not same.any():
             break
         ys, xs = np.nonzero(take)
-        out[ys[same], xs[same]] = cand[same]
+        sub[ys[same], xs[same]] = cand[same]
         todo[ys[same], xs[same]] = False
     return out
 
