@@ -42,6 +42,28 @@ def rays_on_plane(u: np.ndarray, v: np.ndarray, K: np.ndarray, base_T_camera: np
     return o.astype(np.float32)[None, :] + t[:, None] * d
 
 
+def grid_rays_on_plane(us: np.ndarray, vs: np.ndarray, K: np.ndarray, base_T_camera: np.ndarray, plane: Plane
+                       ) -> np.ndarray:
+    """``rays_on_plane`` of the pixel grid (columns ``us`` (W',), rows ``vs`` (H',)), row-major
+    (H' x W', 3): a ray's direction is linear in its pixel's x and y, so every term is an outer
+    sum of a row and a column."""
+    T = np.asarray(base_T_camera, dtype=np.float64)
+    R, o = T[:3, :3], T[:3, 3]
+    n = np.asarray(plane.normal, dtype=np.float64)
+    x = ((us - K[0, 2]) / K[0, 0]).astype(np.float32)[None, :]
+    y = ((vs - K[1, 2]) / K[1, 1]).astype(np.float32)[:, None]
+    a = (R.T @ n).astype(np.float32)
+    denom = x * a[0] + (y * a[1] + a[2])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.float32(-(o @ n + plane.offset)) / denom
+    t[~(t > 0)] = np.nan
+    Rf, of = R.astype(np.float32), o.astype(np.float32)
+    out = np.empty((len(vs), len(us), 3), dtype=np.float32)
+    for k in range(3):
+        out[..., k] = of[k] + t * (x * Rf[k, 0] + (y * Rf[k, 1] + Rf[k, 2]))
+    return out.reshape(-1, 3)
+
+
 def table_color_model(lab: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
     """Robust (mean (3,), inverse covariance (3, 3)) of (N, 3) RGB table samples: pass 1 keeps
     the 80 % nearest the median, pass 2 those within a chi-square 97.5 % Mahalanobis ball."""
@@ -88,7 +110,7 @@ class TableColour:
         iu = np.clip(np.round(uu).astype(np.int64), 0, w - 1).ravel()
         iv = np.clip(np.round(vv).astype(np.int64), 0, h - 1).ravel()
         self.full = iv * w + iu
-        self.foot = rays_on_plane(uu.ravel(), vv.ravel(), K, base_T_camera, plane)
+        self.foot = grid_rays_on_plane(us, vs, K, base_T_camera, plane)
         self.on_table = table.contains(self.foot)
         with np.errstate(invalid="ignore"):
             flat = valid.ravel()[self.full] & (np.abs(height.ravel()[self.full]) <= threshold.ravel()[self.full])
