@@ -170,6 +170,33 @@ def test_depth_holes_inside_a_colour_segment_fill_the_mask_not_the_geometry():
     assert np.isnan(scene.points[hole]).all()  # the mask is filled, not the geometry
 
 
+def test_depth_dropouts_beside_a_silhouette_stay_table():
+    # the sensor drops readings on both sides of a depth edge: the table pixels in a 2-pixel
+    # ring around the box have no depth, but they have the table's colour, so no mask takes them
+    import cv2
+
+    box = sy.Box((0.0, 0.0), (0.10, 0.08, 0.10), 0.0, (200, 40, 40))
+
+    def around(inst):
+        obj = (inst == 1).astype(np.uint8)
+        return (cv2.dilate(obj, np.ones((5, 5), np.uint8)) > 0) & (obj == 0)
+
+    def ring(depth, inst):
+        d = depth.copy()
+        d[around(inst)] = np.nan
+        return d
+
+    obs = _obs([box], depth=ring)
+    dropped = around(obs.instances)
+    assert dropped.sum() > 200 and np.isnan(obs.depth[dropped]).all()
+    scene = perceive(obs, CFG)
+    assert (scene.cluster_labels[dropped] >= 0).mean() < 0.03
+    assert _share_found(scene, obs.instances, 1) > 0.9
+    # without the colour test the ring is taken by the box's mask
+    loose = perceive(obs, replace(CFG, smear_color_distance=0.0))
+    assert (loose.cluster_labels[dropped] >= 0).mean() > 0.1
+
+
 def test_stacked_parts_are_one_object():
     # a wide lid on a narrow stem, the stem hidden behind a gap of missing depth: two clusters
     # for DBSCAN, one stack on the table
