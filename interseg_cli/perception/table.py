@@ -158,25 +158,20 @@ def merge_stacked(labels: np.ndarray, points: np.ndarray, table: TableRegion, ov
     fin = np.isfinite(p[:, 0])
     lab = labels.ravel()[idx][fin]
     cells = table.cells_of(p[fin])
-    cols = table.mask.shape[1]
+    rows, cols = table.mask.shape
     k3 = np.ones((3, 3), np.uint8)
-    order = np.argsort(lab, kind="stable")
-    bounds = np.searchsorted(lab[order], np.arange(n + 1))
-    prints, hulls, origins = [], [], []  # footprint cells (rows, cols); hull grid on its box; box origin
+    prints, hulls = [], []
     for c in range(n):
-        uc = np.unique(cells[order[bounds[c]:bounds[c + 1]]])
-        r, q = uc // cols, uc % cols
-        prints.append((r, q))
-        if len(uc) == 0:
-            hulls.append(np.zeros((1, 1), np.uint8))
-            origins.append((0, 0))
-            continue
-        r0, q0 = int(r.min()) - 1, int(q.min()) - 1  # one cell of room for the dilation
-        hull = np.zeros((int(r.max()) - r0 + 2, int(q.max()) - q0 + 2), np.uint8)
-        cv2.fillConvexPoly(hull, cv2.convexHull(np.stack((q - q0, r - r0), axis=1).astype(np.int32)), 1)
+        g = np.zeros(rows * cols, dtype=np.uint8)
+        g[cells[lab == c]] = 1
+        g = g.reshape(rows, cols)
+        prints.append(g)
+        hull = np.zeros_like(g)
+        ys, xs = np.nonzero(g)
+        if len(ys):
+            cv2.fillConvexPoly(hull, cv2.convexHull(np.stack((xs, ys), axis=1).astype(np.int32)), 1)
         hulls.append(cv2.dilate(hull, k3))
-        origins.append((r0, q0))
-    area = np.array([len(r) for r, _ in prints])
+    area = np.array([int(g.sum()) for g in prints])
     from interseg_cli.perception.clusters import connected_labels
 
     a, b = [], []
@@ -185,10 +180,7 @@ def merge_stacked(labels: np.ndarray, points: np.ndarray, table: TableRegion, ov
             if min(area[i], area[j]) == 0:
                 continue
             big, small = (i, j) if area[i] >= area[j] else (j, i)
-            (r0, q0), hull = origins[big], hulls[big]
-            rs, qs = prints[small][0] - r0, prints[small][1] - q0
-            inside = (rs >= 0) & (rs < hull.shape[0]) & (qs >= 0) & (qs < hull.shape[1])
-            shared = int(np.count_nonzero(hull[rs[inside], qs[inside]]))
+            shared = int(np.count_nonzero(hulls[big] & prints[small]))
             if shared >= overlap * area[small]:
                 a.append(i)
                 b.append(j)
