@@ -1,24 +1,33 @@
-"""``interseg drive-robot``: parse the options, run :func:`interseg_cli.jobs.record.run_episodes`,
-write the report, print the summary."""
+"""``interseg drive-robot``: parse the options, run :func:`interseg_cli.jobs.record.run_episodes`
+(``--robot sim``) or :func:`interseg_cli.jobs.drive_ros2.drive_ros2` (``--robot ros2``), write the
+report, print the summary."""
 
 from __future__ import annotations
 
 import json
 import os
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import Annotated, Any, Optional
 
 import typer
 
 from interseg_cli.atomic import atomic_path
-from interseg_cli.commands._common import ConfigOption, SetOption, pipeline_config, print_warnings, user_errors
+from interseg_cli.commands._common import (
+    AllowMismatchOption,
+    ConfigOption,
+    SetOption,
+    pipeline_config,
+    print_warnings,
+    user_errors,
+)
 from interseg_cli.errors import ConfigError
 from interseg_cli.jsonsafe import jsonable
 from interseg_cli.robot.errors import RobotError
 
+
 @user_errors
 def drive_robot_cmd(
-    robot: Annotated[str, typer.Option("--robot", help="Robot to drive (sim: the MuJoCo simulator).")] = "sim",
+    robot: Annotated[str, typer.Option("--robot", help="Robot to drive: sim (the MuJoCo simulator in this process) | ros2 (a ROS 2 robot over Zenoh).")] = "sim",
     policy: Annotated[str, typer.Option("--policy", help="expert | random (ground-truth demonstrators) | heuristic | maxent | svm (online loop)")] = "expert",
     episodes: Annotated[int, typer.Option("--episodes", help="Number of episodes.")] = 1,
     seed: Annotated[int, typer.Option("--seed", help="Seed of the run (scenes, policies, noise).")] = 0,
@@ -40,12 +49,14 @@ def drive_robot_cmd(
         "--no-motion-frames", help="Record only the settled views, no 10 Hz frames during primitives.")] = False,
     config: ConfigOption = None,
     sets: SetOption = None,
-    allow_config_mismatch: Annotated[bool, typer.Option(
-        "--allow-config-mismatch", help="Apply weights trained under another perception/features "
-                                        "config (a warning instead of an error).")] = False,
+    allow_config_mismatch: AllowMismatchOption = False,
     compression: Annotated[Optional[str], typer.Option(
         "--compression", help="Chunk compression of a .bag --record: none (default, like rosbag "
                               "record), bz2 or lz4.")] = None,
+    zenoh_connect: Annotated[Optional[str], typer.Option(
+        "--zenoh-connect", help="--robot ros2: Zenoh router endpoint (default: \\[ros2] connect, tcp/127.0.0.1:7447).")] = None,
+    domain: Annotated[Optional[int], typer.Option(
+        "--domain", help="--robot ros2: ROS_DOMAIN_ID (default: \\[ros2] domain, 0).")] = None,
 ) -> None:
     """Run simulated episodes with a policy, record them, print a summary."""
     from rich.console import Console
@@ -53,11 +64,24 @@ def drive_robot_cmd(
 
     from interseg_cli.jobs.record import parse_objects, run_episodes
 
-    if robot != "sim":
-        raise RobotError(f"--robot {robot!r} is not available (only 'sim'; a lab's own robot plugs in "
+    if robot not in ("sim", "ros2"):
+        raise RobotError(f"--robot {robot!r} is not available (sim or ros2; a lab's own robot plugs in "
                          "through interseg_cli.robot.protocol.Robot)")
     if record_dir is not None and record is not None:
         raise ConfigError("give either --record-dir DIR or --record OUT.mcap, not both")
+    if robot == "ros2":
+        if objects is not None or no_noise or no_motion_frames:
+            raise ConfigError("--objects, --no-noise and --no-motion-frames apply to --robot sim only")
+        result = _drive_ros2(policy=policy, episodes=episodes, seed=seed, max_actions=max_actions,
+                             record_dir=record_dir, record=record, rrd=rrd, weights=weights,
+                             adapt=not no_adapt, cloud=cloud, bumblebee=not no_bumblebee,
+                             pipeline=pipeline_config(config, sets),
+                             allow_config_mismatch=allow_config_mismatch, compression=compression,
+                             connect=zenoh_connect, domain=domain)
+        _finish(result, report)
+        return
+    if zenoh_connect is not None or domain is not None:
+        raise ConfigError("--zenoh-connect and --domain apply to --robot ros2 only")
     os.environ.setdefault("MUJOCO_GL", "egl")
     lo_hi = parse_objects(objects) if objects is not None else None
     err = Console(stderr=True)
@@ -70,6 +94,11 @@ def drive_robot_cmd(
             pipeline=pipeline_config(config, sets), allow_config_mismatch=allow_config_mismatch,
             progress=progress, compression=compression,
         )
+    _finish(result, report)
+
+
+def _finish(result: dict[str, Any], report: Path | None) -> None:
+    """Print the warnings, write the JSON report (atomically) and print the summary."""
     print_warnings(result["warnings"])
     if report is not None:
         with atomic_path(report) as tmp:
@@ -82,6 +111,35 @@ def drive_robot_cmd(
                f"{s['labels_good']}/{s['labels_bad']}, outcomes {s['outcomes']}")
     for f in result["recordings"]:
         typer.echo(f"recorded {f}")
+
+
+def _drive_ros2(*, episodes: int, record_dir: Path | None, seed: int, **kw: Any) -> dict[str, Any]:
+    """One episode on a ROS 2 robot; the first Ctrl-C stops it after the current primitive."""
+    import signal
+
+    from interseg_cli.jobs.drive_ros2 import drive_ros2
+    from interseg_cli.jobs.record import episode_seed
+
+    if episodes != 1:
+        raise ConfigError("--robot ros2 runs one episode (the lab resets the scene between runs): --episodes 1")
+    if record_dir is not None:
+        raise ConfigError("--robot ros2 records with --record OUT.mcap (one episode), not --record-dir")
+    previous = signal.getsignal(signal.SIGINT)
+
+    def on_robot(robot: Any) -> None:
+        def stop(signum: int, frame: Any) -> None:
+            if robot.stop_requested:  # a second Ctrl-C aborts at once
+                signal.signal(signal.SIGINT, previous)
+                raise KeyboardInterrupt
+            robot.stop_requested = True
+            typer.echo("stopping after the current primitive (Ctrl-C again to abort)", err=True)
+
+        signal.signal(signal.SIGINT, stop)
+
+    try:
+        return drive_ros2(seed=seed, loop_seed=episode_seed(seed, 0), on_robot=on_robot, **kw)
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def register(app: typer.Typer) -> None:

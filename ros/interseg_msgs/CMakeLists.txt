@@ -5,7 +5,7 @@
 cmake_minimum_required(VERSION 3.8)
 project(interseg_msgs)
 
-set(MSG_FILES ActionEvent.msg ObjectContacts.msg)
+set(MSG_FILES ActionEvent.msg ObjectContacts.msg PrimitiveRequest.msg PrimitiveResult.msg)
 
 if("$ENV{ROS_VERSION}" STREQUAL "1")
   find_package(catkin REQUIRED COMPONENTS message_generation std_msgs geometry_msgs)
