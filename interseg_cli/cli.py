@@ -9,8 +9,12 @@ from __future__ import annotations
 
 import importlib
 import sys
+from collections.abc import Sequence
+from typing import Any
 
 import typer
+from typer import _click
+from typer.core import TyperArgument, TyperGroup, TyperOption
 
 from interseg_cli import __version__
 from interseg_cli.errors import InterSegError
@@ -27,11 +31,93 @@ COMMAND_MODULES: tuple[str, ...] = (
     "config",
 )
 
+class _Argument(TyperArgument):
+    """A positional argument shown the usual way in the usage line: NAME, [NAME], NAME..."""
+
+    def _usage_display_name(self) -> str:
+        name = self.display_name_raw if self.required else f"[{self.display_name_raw}]"
+        return name + ("..." if self.nargs != 1 else "")
+
+
+_VALUE_NAMES = {"path": "PATH", "int": "INTEGER", "float": "FLOAT", "str": "TEXT",
+                "list[str]": "TEXT", "list[path]": "PATH"}
+
+
+def _tidy(command: _click.Command) -> None:
+    """Help conventions of every command: flags show no value placeholder, valued options show
+    an upper-case value name (PATH, INTEGER...), arguments their upper-case name."""
+    for param in command.params:
+        if isinstance(param, TyperArgument) and param.metavar is None:
+            param.metavar = (param.name or "ARG").upper()
+            param.__class__ = _Argument
+        elif isinstance(param, TyperOption) and param.metavar is None:
+            if param.is_flag or param.count:
+                param.metavar = ""
+            else:
+                label = param.display_type(_click.Context(command)).strip("<>")
+                param.metavar = _VALUE_NAMES.get(label, label.upper())
+
+
+class InterSegGroup(TyperGroup):
+    """The interseg command group: every error a user can cause ends as one ``error: ...`` line.
+
+    Usage errors (a missing option, a value of the wrong type, an unknown command) print as
+    ``error: <message> (see '<command> -h')`` with click's exit code 2 instead of a usage
+    panel; an :class:`InterSegError` that escapes a command prints as ``error: <message>`` with
+    exit 2. Subcommands get the help conventions of :func:`_tidy`."""
+
+    def get_command(self, ctx: _click.Context, cmd_name: str) -> _click.Command | None:
+        command = super().get_command(ctx, cmd_name)
+        if command is not None and not getattr(command, "_interseg_tidy", False):
+            _tidy(command)
+            help_option = command.get_help_option(ctx)
+            if help_option is not None:
+                help_option.metavar = ""
+            if isinstance(command, TyperGroup) and not isinstance(command, InterSegGroup):
+                command.__class__ = InterSegGroup
+            command._interseg_tidy = True  # type: ignore[attr-defined]
+        return command
+
+    def get_params(self, ctx: _click.Context) -> list[_click.Parameter]:
+        if not getattr(self, "_interseg_tidy", False):
+            _tidy(self)
+            self._interseg_tidy = True
+        return super().get_params(ctx)
+
+    def get_help_option(self, ctx: _click.Context) -> Any:
+        option = super().get_help_option(ctx)
+        if option is not None:
+            option.metavar = ""
+        return option
+
+    def main(self, args: Sequence[str] | None = None, prog_name: str | None = None,
+             complete_var: str | None = None, standalone_mode: bool = True, **extra: Any) -> Any:
+        if not standalone_mode:
+            return super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
+        try:
+            rv = super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
+        except _click.exceptions.UsageError as err:
+            where = f" (see '{err.ctx.command_path} -h')" if err.ctx is not None else ""
+            typer.echo(f"error: {err.format_message()}{where}", err=True)
+            sys.exit(2)
+        except _click.exceptions.ClickException as err:
+            typer.echo(f"error: {err.format_message()}", err=True)
+            sys.exit(2)
+        except typer.Abort:
+            typer.echo("aborted", err=True)
+            sys.exit(130)
+        except InterSegError as err:
+            typer.echo(f"error: {err}", err=True)
+            sys.exit(2)
+        sys.exit(rv if isinstance(rv, int) else 0)
+
+
 app = typer.Typer(
     name="interseg",
+    cls=InterSegGroup,
     help="Interactive segmentation of cluttered piles: recordings -> features -> weights -> robot.",
     no_args_is_help=True,
-    add_completion=False,
+    context_settings={"help_option_names": ["-h", "--help"]},
     pretty_exceptions_enable=False,
 )
 
@@ -44,7 +130,7 @@ def _version(value: bool) -> None:
 
 @app.callback()
 def _root(
-    version: bool = typer.Option(False, "--version", callback=_version, is_eager=True,
+    version: bool = typer.Option(False, "--version", "-V", callback=_version, is_eager=True,
                                  help="Print the version and exit."),
 ) -> None:
     """interseg: segment a pile of unknown objects by interacting with it."""

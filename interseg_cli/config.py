@@ -50,9 +50,19 @@ def load_toml(path: str | Path | None = None) -> dict[str, Any]:
     p = Path(path) if path is not None else DEFAULT_PIPELINE
     if not p.exists():
         raise ConfigError(f"{p}: config file does not exist")
+    if p.is_dir():
+        raise ConfigError(f"{p}: config is a directory, not a TOML file")
     try:
-        with p.open("rb") as fh:
-            return tomllib.load(fh)
+        raw = p.read_bytes()
+    except OSError as err:
+        raise ConfigError(f"{p}: config cannot be read ({err.strerror})") from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as err:
+        raise ConfigError(f"{p}: config is not UTF-8 text (byte 0x{raw[err.start]:02x} at offset "
+                          f"{err.start})") from None
+    try:
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         raise ConfigError(f"{p}: not valid TOML: {err}") from err
 

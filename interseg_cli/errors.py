@@ -51,3 +51,7 @@ class LearningError(InterSegError):
 
 class RobotError(InterSegError):
     """A robot (simulated or real) failed to observe or execute."""
+
+
+class OutputError(InterSegError):
+    """An output path cannot be written, or would overwrite one of the command's inputs."""

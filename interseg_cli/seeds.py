@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from interseg_cli.errors import ConfigError
+
 
 def derive_seed(*keys: int) -> int:
     """A 32-bit seed determined by ``keys`` (order matters)."""
@@ -17,3 +19,9 @@ def derive_seed(*keys: int) -> int:
 def derived_rng(*keys: int) -> np.random.Generator:
     """A generator seeded by the SeedSequence of ``keys``."""
     return np.random.default_rng(np.random.SeedSequence([int(k) for k in keys]))
+
+
+def check_seed(seed: int | None, flag: str = "--seed") -> None:
+    """Refuse a negative seed (numpy's SeedSequence takes non-negative integers only)."""
+    if seed is not None and seed < 0:
+        raise ConfigError(f"{flag} {seed}: must be >= 0")

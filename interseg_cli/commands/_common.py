@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Annotated, Any, Optional, TypeVar
 
 import typer
+from rich.console import Console
 
 from interseg_cli.errors import InterSegError
 from interseg_cli.jobs.pipeline import PipelineConfig, load_pipeline
@@ -39,6 +40,15 @@ SetOption = Annotated[Optional[list[str]], typer.Option(
 def pipeline_config(config: Path | None, overrides: list[str] | None) -> PipelineConfig:
     """The effective pipeline config of a command: ``--config`` (or the default) + ``--set``."""
     return load_pipeline(config, overrides or ())
+
+
+def table_console() -> Console:
+    """Console for result tables: the terminal's width on a terminal; when stdout is piped or
+    redirected, wide enough that no table wraps (rows stay one line each for grep/awk)."""
+    console = Console()
+    if not console.is_terminal:
+        console = Console(width=10_000, no_color=True)
+    return console
 
 
 def print_warnings(lines: list[str] | None) -> None:

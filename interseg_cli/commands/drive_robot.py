@@ -22,7 +22,8 @@ from interseg_cli.atomic import atomic_path
 from interseg_cli.commands._common import ConfigOption, SetOption, pipeline_config, print_warnings, user_errors
 from interseg_cli.errors import ConfigError, RobotError
 from interseg_cli.jobs.pipeline import PipelineConfig
-from interseg_cli.seeds import derive_seed, derived_rng
+from interseg_cli.outputs import check_outputs
+from interseg_cli.seeds import check_seed, derive_seed, derived_rng
 
 POLICIES = ("expert", "random", "heuristic", "maxent", "svm")
 
@@ -37,6 +38,11 @@ def parse_objects(text: str) -> tuple[int, int]:
     if not 1 <= lo <= hi <= 20:
         raise ConfigError(f"--objects {text!r}: need 1 <= MIN <= MAX <= 20")
     return lo, hi
+
+
+def episode_rrd(rrd: Path, k: int) -> Path:
+    """The Rerun log of episode ``k`` of a run of several episodes: ``<stem>_<k>.rrd``."""
+    return rrd.with_name(f"{rrd.stem}_{k}{rrd.suffix}")
 
 
 def episode_seed(seed: int, k: int) -> int:
@@ -113,7 +119,7 @@ def run_episodes(
                 path = record_dir / f"episode_{seed}_{k}.mcap"
                 writer = open_writer(path)
             recorder = RecordingRobot(robot, writer, cloud=cloud, bumblebee=bumblebee) if writer else None
-            ep_rrd = rrd if (rrd is None or episodes == 1) else rrd.with_name(f"{rrd.stem}_{k}{rrd.suffix}")
+            ep_rrd = rrd if (rrd is None or episodes == 1) else episode_rrd(rrd, k)
             step_task = progress.add_task(f"episode {k}", total=max_actions) if progress is not None else None
             try:
                 if online:
@@ -222,6 +228,13 @@ def drive_robot_cmd(
                          "through interseg_cli.robot.protocol.Robot)")
     if record_dir is not None and record is not None:
         raise ConfigError("give either --record-dir DIR or --record OUT.mcap, not both")
+    check_seed(seed)
+    rrds = None
+    if rrd is not None:
+        rrds = [rrd] if episodes == 1 else [episode_rrd(rrd, k) for k in range(max(episodes, 0))]
+    check_outputs(inputs={"--weights": weights, "--config": config},
+                  files={"--record": record, "--report": report, "--rrd": rrds},
+                  dirs={"--record-dir": record_dir})
     os.environ.setdefault("MUJOCO_GL", "egl")
     lo_hi = parse_objects(objects) if objects is not None else None
     err = Console(stderr=True)

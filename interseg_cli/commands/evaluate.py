@@ -12,6 +12,8 @@ import typer
 
 from interseg_cli.commands._common import ConfigOption, SetOption, pipeline_config, print_warnings, user_errors
 from interseg_cli.errors import ConfigError
+from interseg_cli.outputs import check_outputs
+from interseg_cli.seeds import check_seed
 
 
 @user_errors
@@ -54,6 +56,9 @@ def evaluate_cmd(
 
     if episodes < 1 or jobs < 1 or max_actions < 1:
         raise ConfigError("--episodes, --jobs and --max-actions must be >= 1")
+    check_seed(seed)
+    check_outputs(inputs={"--weights": weights, "--svm-weights": svm_weights, "--config": config},
+                  dirs={"--out": out})
     names = ex.parse_policies(policies)
     lo_hi = parse_objects(objects)
     for flag, p in (("--weights", weights), ("--svm-weights", svm_weights), ("--config", config)):

@@ -9,6 +9,7 @@ import typer
 
 from interseg_cli.atomic import atomic_path
 from interseg_cli.commands._common import ConfigOption, SetOption, pipeline_config, user_errors
+from interseg_cli.outputs import check_outputs
 
 
 def register(app: typer.Typer) -> None:
@@ -39,6 +40,8 @@ def extract_features(
     from interseg_cli.features.table import read_meta, read_rows, rows_to_table, write_table
     from interseg_cli.features.textons import TextonCodebook
 
+    check_outputs(inputs={"PATHS": paths, "--textons": textons, "--config": config},
+                  files={"--out": out, "--fit-textons": fit_textons})
     console = Console(stderr=True)
     pipe = pipeline_config(config, sets)
     fcfg, pcfg = pipe.features, pipe.perception

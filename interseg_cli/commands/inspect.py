@@ -9,7 +9,8 @@ from typing import Annotated, Any, Optional
 
 import typer
 
-from interseg_cli.commands._common import ConfigOption, SetOption, pipeline_config, user_errors
+from interseg_cli.commands._common import (ConfigOption, SetOption, pipeline_config, table_console,
+                                           user_errors)
 
 
 @user_errors
@@ -52,10 +53,9 @@ def inspect_cmd(
 
 
 def _print_tables(path: str, report: dict[str, Any]) -> None:
-    from rich.console import Console
     from rich.table import Table
 
-    console = Console()
+    console = table_console()
     console.print(f"[bold]{path}[/bold]  format [cyan]{report['format']}[/cyan]  "
                   f"duration {report['duration_s']:.3f} s")
     role_of = {t: r for r, t in report["roles"].items() if t}

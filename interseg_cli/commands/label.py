@@ -9,8 +9,10 @@ from typing import Annotated, Optional
 
 import typer
 
-from interseg_cli.commands._common import ConfigOption, SetOption, pipeline_config, user_errors
+from interseg_cli.commands._common import (ConfigOption, SetOption, pipeline_config, table_console,
+                                           user_errors)
 from interseg_cli.errors import LearningError
+from interseg_cli.outputs import check_outputs
 
 
 def _ask(prompt: str) -> str | None:
@@ -48,7 +50,6 @@ def label_cmd(
     no_rrd: Annotated[bool, typer.Option("--no-rrd", help="--interactive: PNGs only.")] = False,
 ) -> None:
     """Label every action of a features table good (1) or bad (0), one mode per call."""
-    from rich.console import Console
     from rich.table import Table
 
     from interseg_cli.learning import labels as lab
@@ -59,8 +60,12 @@ def label_cmd(
     if len(modes) != 1:
         raise LearningError("give exactly one of --from-ground-truth, --from-reward, --from-csv "
                             f"FILE, --interactive (got {', '.join(modes) or 'none'})")
+    check_outputs(inputs={"FEATURES": features, "--from-csv": from_csv, "--config": config},
+                  files={"--out": out},
+                  dirs={"--review-dir": (review_dir or out.with_name(out.stem + ".review"))
+                        if interactive else None})
     pipe = pipeline_config(config, sets)
-    console = Console(width=120)
+    console = table_console()
     table = read_table(features)
     if interactive and out.exists() and out.resolve() != features.resolve():
         resumed = read_table(out)

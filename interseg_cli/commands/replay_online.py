@@ -10,6 +10,8 @@ from typing import Annotated, Any, Optional
 import typer
 
 from interseg_cli.commands._common import ConfigOption, SetOption, pipeline_config, print_warnings, user_errors
+from interseg_cli.outputs import check_outputs
+from interseg_cli.seeds import check_seed
 
 
 def summary_lines(report: dict[str, Any]) -> list[str]:
@@ -58,6 +60,9 @@ def replay_cmd(
         raise RecordingError(f"{recording}: recording does not exist")
     if rrd is not None and rrd.suffix != ".rrd":
         raise RecordingError(f"--rrd {rrd}: the Rerun log's name must end in .rrd")
+    check_seed(seed)
+    check_outputs(inputs={"RECORDING": recording, "--weights": weights, "--config": config},
+                  files={"--report": report, "--rrd": rrd})
     out = replay_online(recording, weights=weights, adapt=not no_adapt, seed=seed, rrd=rrd,
                         pipeline=pipeline_config(config, sets),
                         allow_config_mismatch=allow_config_mismatch)

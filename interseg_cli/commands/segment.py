@@ -15,6 +15,7 @@ import typer
 from interseg_cli.commands._common import ConfigOption, SetOption, pipeline_config, user_errors
 from interseg_cli.errors import InterSegError, RecordingError
 from interseg_cli.jobs.pipeline import PipelineConfig
+from interseg_cli.outputs import check_outputs
 
 
 def _load_observation(path: Path, frame: int, pipeline: PipelineConfig) -> Any:
@@ -76,6 +77,7 @@ def register(app: typer.Typer) -> None:
         cfg = pipe.perception
         if rrd is not None and rrd.suffix != ".rrd":
             raise InterSegError(f"--rrd {rrd}: the file name must end in .rrd")
+        check_outputs(inputs={"PATH": path, "--config": config}, files={"--rrd": rrd})
         obs = _load_observation(path, frame, pipe)
         scene = perceive(obs, cfg)
         info = summary(scene, str(path), frame)

@@ -9,7 +9,10 @@ from typing import Annotated, Any, Optional
 
 import typer
 
-from interseg_cli.commands._common import ConfigOption, SetOption, pipeline_config, user_errors
+from interseg_cli.commands._common import (ConfigOption, SetOption, pipeline_config, table_console,
+                                           user_errors)
+from interseg_cli.outputs import check_outputs
+from interseg_cli.seeds import check_seed
 
 
 def _fmt(v: Any) -> str:
@@ -45,7 +48,6 @@ def train_cmd(
     sets: SetOption = None,
 ) -> None:
     """Fit the per-primitive weights and print examples, positives, non-zeros, held-out metrics."""
-    from rich.console import Console
     from rich.table import Table
 
     from interseg_cli.errors import LearningError
@@ -55,6 +57,8 @@ def train_cmd(
 
     if learner not in LEARNERS:
         raise LearningError(f"--learner {learner!r} is not one of {', '.join(LEARNERS)}")
+    check_seed(seed)
+    check_outputs(inputs={"LABELED": labeled, "--config": config}, files={"--out": out})
     pipe = pipeline_config(config, sets)
     cfg = pipe.learning
     table = read_table(labeled)
@@ -78,7 +82,7 @@ def train_cmd(
     for r in rows:
         t.add_row(*(_fmt(r[c]) for c in ("primitive", "examples", "positives", "nonzero",
                                          "accuracy", "auc", "log_loss", "status")))
-    Console(width=120).print(t)
+    table_console().print(t)
     typer.echo(f"held-out: {weights.heldout['method']}")
     skipped = weights.training.get("cv", {}).get("skipped")
     if skipped:

@@ -225,6 +225,9 @@ class TextonCodebook:
                        fitted_on=str(data.get("fitted_on", "")))
         except (KeyError, TypeError, ValueError) as err:
             raise FeatureError(f"{p}: texton codebook is malformed: {err}") from err
+        bad = np.flatnonzero(~np.isfinite(book.centers).all(axis=tuple(range(1, book.centers.ndim))))
+        if bad.size:
+            raise FeatureError(f"{p}: texton codebook centre {int(bad[0])} is not finite")
         if int(data.get("k", book.k)) != book.k:
             raise FeatureError(f"{p}: texton codebook says k={data.get('k')} but has {book.k} centers")
         return book

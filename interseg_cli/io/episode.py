@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from interseg_cli.errors import MissingTopicError, RecordingError
+from interseg_cli.io.geometry import intrinsics_problem
 from interseg_cli.io.images import depth_to_metres
 from interseg_cli.io.profile import TopicProfile, load_profile
 from interseg_cli.io.reader import Recording, open_recording
@@ -155,6 +156,9 @@ def load_episode(path: str | Path, *, profile: TopicProfile | None = None, recov
                                  f"{depth.shape[1]}x{depth.shape[0]} differ: depth is not registered "
                                  "to the colour camera")
         info = _info_at(infos, info_st, t) or _info_from_cloud(cloud, t, rec.path)
+        problem = intrinsics_problem(info.K)
+        if problem is not None:
+            raise RecordingError(f"{rec.path}: camera intrinsics at t={t} ns: {problem}")
         cam_frame = info.frame_id or (rgb_img.frame_id if rgb_img else "")
         if len(tf) == 0:
             base_T_cam, base_frame = np.eye(4), cam_frame

@@ -48,3 +48,17 @@ def project_points(pts_cam: np.ndarray, K: np.ndarray) -> np.ndarray:
     u = K[0, 0] * pts_cam[:, 0] / z + K[0, 2]
     v = K[1, 1] * pts_cam[:, 1] / z + K[1, 2]
     return np.stack((u, v), axis=1)
+
+
+def intrinsics_problem(K: np.ndarray) -> str | None:
+    """What makes the pinhole matrix ``K`` (3, 3) unusable for unprojection, or None: the focal
+    lengths fx = K[0, 0] and fy = K[1, 1] must be finite and > 0, the principal point cx = K[0, 2],
+    cy = K[1, 2] finite."""
+    K = np.asarray(K, dtype=np.float64)
+    for name, v in (("fx", K[0, 0]), ("fy", K[1, 1])):
+        if not (np.isfinite(v) and v > 0):
+            return f"{name} = {float(v)!r} must be a finite number > 0"
+    for name, v in (("cx", K[0, 2]), ("cy", K[1, 2])):
+        if not np.isfinite(v):
+            return f"{name} = {float(v)!r} must be a finite number"
+    return None

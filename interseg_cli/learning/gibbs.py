@@ -15,10 +15,20 @@ MODES = ("sample", "greedy")
 
 
 def softmax(scores: np.ndarray, temperature: float = 1.0) -> np.ndarray:
-    """Numerically stable softmax of ``scores`` (A,) or (N, A) along the last axis."""
+    """Numerically stable softmax of ``scores`` (A,) or (N, A) along the last axis.
+
+    The largest score is subtracted before exponentiating, so finite scores of any magnitude give
+    finite probabilities; scores of +inf share the whole mass equally, -inf get 0 (a row of only
+    -inf is uniform). NaN scores raise LearningError."""
     s = np.asarray(scores, dtype=np.float64) / temperature
-    s = s - s.max(axis=-1, keepdims=True)
-    e = np.exp(s)
+    if np.isnan(s).any():
+        raise LearningError("policy scores contain NaN (non-finite features or weights)")
+    top = s.max(axis=-1, keepdims=True)
+    with np.errstate(invalid="ignore"):
+        shifted = s - top
+    shifted = np.where(np.isposinf(top), np.where(np.isposinf(s), 0.0, -np.inf), shifted)
+    shifted = np.where(np.isneginf(top), 0.0, shifted)
+    e = np.exp(shifted)
     return e / e.sum(axis=-1, keepdims=True)
 
 

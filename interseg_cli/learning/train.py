@@ -184,8 +184,8 @@ def _train(data: pa.Table | LabeledArrays | tuple[Any, ...], lam: float | None,
     cfg = config or LearningConfig()
     if lam is not None and cv is not None:
         raise LearningError("give either a lambda or --cv K, not both")
-    if lam is not None and lam < 0:
-        raise LearningError(f"--lambda {lam} must be >= 0")
+    if lam is not None and not (np.isfinite(lam) and lam >= 0):
+        raise LearningError(f"--lambda {lam}: must be a finite number >= 0")
     if cv is not None and cv < 2:
         raise LearningError(f"--cv {cv} must be >= 2")
     fit = _fitter(learner, cfg)

@@ -24,6 +24,9 @@ from interseg_cli.atomic import atomic_path
 FORMAT = "interseg.weights"
 FORMAT_VERSION = 1
 LEARNERS = ("maxent", "svm")
+MAX_ABS_WEIGHT = 1e100
+"""Largest |W|, |b| accepted: a score sums D = 112 products with standardised features, which
+stays far from float64 overflow (1.8e308) for any feature within 1e100 standard deviations."""
 
 
 
@@ -88,10 +91,16 @@ class Weights:
             )
         if self.learner not in LEARNERS:
             raise LearningError(f"weights: learner {self.learner!r} is not one of {LEARNERS}")
-        if not np.all(np.isfinite(self.W)) or not np.all(np.isfinite(self.b)):
-            raise LearningError("weights: W and b must be finite")
+        for name in ("W", "b", "mean", "std"):
+            if not np.all(np.isfinite(getattr(self, name))):
+                raise LearningError(f"weights {name} must be finite")
         if np.any(self.std <= 0):
-            raise LearningError("weights: std must be > 0")
+            raise LearningError("weights std must be > 0")
+        for name in ("W", "b"):
+            top = float(np.max(np.abs(getattr(self, name)), initial=0.0))
+            if top > MAX_ABS_WEIGHT:
+                raise LearningError(f"weights {name} has |value| up to {top:.3g}; scores would "
+                                    f"overflow (at most {MAX_ABS_WEIGHT:.0e})")
 
     @property
     def dim(self) -> int:

@@ -1,5 +1,9 @@
 """Read a real RGB-D frame folder (``rgb.png``, ``depth.png`` 16-bit mm, ``camera.json``).
 
+The depth PNG must be single-channel 16-bit unsigned (value times ``depth_unit_m``, default
+0.001, is metres; 0 = no reading): an 8-bit PNG cannot hold millimetre depth and is refused.
+``fx``/``fy`` must be finite and > 0, ``cx``/``cy`` finite.
+
 The layout of ../shared/real-rgbd/scene_NN. There is no TF, so the base frame is the camera
 optical frame (``base_T_camera`` = identity); the support plane normal then points to the camera.
 """
@@ -7,11 +11,13 @@ optical frame (``base_T_camera`` = identity); the support plane normal then poin
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import numpy as np
 
 from interseg_cli.errors import RecordingError
+from interseg_cli.io.geometry import intrinsics_problem
 from interseg_cli.io.types import CameraInfo, Observation
 
 
@@ -32,26 +38,44 @@ def load_rgbd_folder(path: str | Path) -> Observation:
     for name in ("rgb.png", "depth.png", "camera.json"):
         if not (p / name).is_file():
             raise RecordingError(f"{p}: missing {name} (expected rgb.png, depth.png, camera.json)")
+    cam_path = p / "camera.json"
     try:
-        cam = json.loads((p / "camera.json").read_text())
+        cam = json.loads(cam_path.read_bytes().decode("utf-8"))
+    except UnicodeDecodeError:
+        raise RecordingError(f"{cam_path}: not UTF-8 text") from None
     except json.JSONDecodeError as err:
-        raise RecordingError(f"{p / 'camera.json'}: not valid JSON: {err}") from err
-    missing = [k for k in ("fx", "fy", "cx", "cy") if not isinstance(cam.get(k), (int, float))]
+        raise RecordingError(f"{cam_path}: not valid JSON: {err}") from err
+    if not isinstance(cam, dict):
+        raise RecordingError(f"{cam_path}: expected a JSON object with fx, fy, cx, cy")
+    missing = [k for k in ("fx", "fy", "cx", "cy")
+               if isinstance(cam.get(k), bool) or not isinstance(cam.get(k), (int, float))]
     if missing:
-        raise RecordingError(f"{p / 'camera.json'}: missing or non-numeric key(s) {', '.join(missing)}")
+        raise RecordingError(f"{cam_path}: missing or non-numeric key(s) {', '.join(missing)}")
+    K = np.array([[cam["fx"], 0, cam["cx"]], [0, cam["fy"], cam["cy"]], [0, 0, 1]], dtype=np.float64)
+    problem = intrinsics_problem(K)
+    if problem is not None:
+        raise RecordingError(f"{cam_path}: {problem}")
+    unit = cam.get("depth_unit_m", 0.001)
+    if isinstance(unit, bool) or not isinstance(unit, (int, float)) or not (math.isfinite(unit) and unit > 0):
+        raise RecordingError(f"{cam_path}: depth_unit_m = {unit!r} must be a finite number > 0")
     bgr = cv2.imread(str(p / "rgb.png"), cv2.IMREAD_COLOR)
     if bgr is None:
         raise RecordingError(f"{p / 'rgb.png'}: cannot be decoded as an image")
     raw = cv2.imread(str(p / "depth.png"), cv2.IMREAD_UNCHANGED)
-    if raw is None or raw.ndim != 2:
-        raise RecordingError(f"{p / 'depth.png'}: not a single-channel 16-bit depth image")
+    if raw is None:
+        raise RecordingError(f"{p / 'depth.png'}: cannot be decoded as an image")
+    if raw.ndim != 2:
+        raise RecordingError(f"{p / 'depth.png'}: {raw.shape[2]} channels; a depth PNG must be "
+                             "single-channel 16-bit")
+    if raw.dtype != np.uint16:
+        bits = 8 * raw.dtype.itemsize
+        raise RecordingError(f"{p / 'depth.png'}: {bits}-bit image; a depth PNG must be 16-bit "
+                             "unsigned (millimetres times depth_unit_m)")
     if raw.shape != bgr.shape[:2]:
         raise RecordingError(f"{p / 'depth.png'}: size {raw.shape} differs from rgb.png {bgr.shape[:2]}")
-    unit = float(cam.get("depth_unit_m", 0.001))
-    depth = raw.astype(np.float32) * unit
+    depth = raw.astype(np.float32) * np.float32(unit)
     depth[raw == 0] = np.nan
     h, w = raw.shape
-    K = np.array([[cam["fx"], 0, cam["cx"]], [0, cam["fy"], cam["cy"]], [0, 0, 1]], dtype=np.float64)
     P = np.hstack((K, np.zeros((3, 1))))
     info = CameraInfo(0, "camera", w, h, "plumb_bob", K, np.zeros(5), np.eye(3), P)
     return Observation(
