@@ -12,6 +12,7 @@ import sys
 from collections.abc import Sequence
 from typing import Any
 
+import rich.markup
 import typer
 from typer import _click
 from typer.core import TyperArgument, TyperGroup, TyperOption
@@ -43,10 +44,20 @@ _VALUE_NAMES = {"path": "PATH", "int": "INTEGER", "float": "FLOAT", "str": "TEXT
                 "list[str]": "TEXT", "list[path]": "PATH"}
 
 
+def _literal(text: str) -> str:
+    """Help text shown as written: square brackets ("[sim] table", "label[,episode]") are
+    escaped for rich's markup (an already escaped ``\\[`` is kept as one escape)."""
+    return rich.markup.escape(text.replace("\\[", "["))
+
+
 def _tidy(command: _click.Command) -> None:
-    """Help conventions of every command: flags show no value placeholder, valued options show
+    """Help conventions of every command: help text literal (no rich markup), flags show no value placeholder, valued options show
     an upper-case value name (PATH, INTEGER...), arguments their upper-case name."""
+    if command.help:
+        command.help = _literal(command.help)
     for param in command.params:
+        if getattr(param, "help", None):
+            param.help = _literal(param.help)  # type: ignore[attr-defined]
         if isinstance(param, TyperArgument) and param.metavar is None:
             param.metavar = (param.name or "ARG").upper()
             param.__class__ = _Argument

@@ -156,7 +156,7 @@ def _cases() -> list[Case]:
            "--rrd": ".rrd"}
     for key, (argv, flag) in outputs.items():
         command = key.split("-record")[0].split("-fit")[0]
-        e = ext[flag] if not (command == "train-maxent") else ".json"
+        e = ext[flag] if command != "train-maxent" else ".json"
         if command == "evaluate":
             add(command, "out-is-file", f"{argv} {flag} {{ws}}/plain.txt",
                 f"{flag} {{ws}}/plain.txt: exists and is not a directory")
@@ -304,6 +304,59 @@ def _cases() -> list[Case]:
     add("inspect", "missing", "inspect {ws}/nope.bag", "{ws}/nope.bag: no such file or directory")
     add("inspect", "profile-unknown", "inspect {ws}/rec.mcap --profile nope",
         f"topic profile 'nope': {REPO}/pipelines/profiles/nope.toml does not exist (known: xtion_openni2)")
+    # -- what else a careful user tries ----------------------------------------------------------
+    for command, argv in (("inspect", "inspect {ws}/plain.txt"), ("segment", "segment {ws}/plain.txt"),
+                          ("replay-online", "replay-online {ws}/plain.txt --weights {ws}/W.json"),
+                          ("extract-features", "extract-features {ws}/plain.txt --out {ws}/o.parquet "
+                                               "--strict")):
+        add(command, "not-a-recording", argv, "{ws}/plain.txt: not a recording (expected a ROS1 "
+            ".bag, a .mcap or a ROS2 bag directory)")
+    add("inspect", "empty-dir", "inspect {ws}/cfgdir", "{ws}/cfgdir: directory has no metadata.yaml, "
+        "not a ROS2 bag")
+    add("segment", "frame-past-end", "segment {ws}/rec.mcap --frame 99",
+        "--frame 99: {ws}/rec.mcap has 20 observation(s) (0..19)")
+    add("extract-features", "jobs-zero", "extract-features {ws}/rec.mcap --out {ws}/o.parquet --jobs 0",
+        "Invalid value for '--jobs': Input should be greater than or equal to 1 "
+        "(see 'interseg extract-features -h')")
+    add("extract-features", "textons-is-dir", "extract-features {ws}/rec.mcap --out {ws}/o.parquet "
+        "--textons {ws}/somedir", "{ws}/somedir: not a texton codebook (unreadable JSON: [Errno 21] "
+        "Is a directory: '{ws}/somedir')")
+    add("drive-robot", "robot-unknown", "drive-robot --robot ur5",
+        "--robot 'ur5' is not available (only 'sim'; a lab's own robot plugs in through "
+        "interseg_cli.robot.protocol.Robot)")
+    add("drive-robot", "policy-unknown", "drive-robot --policy nope",
+        "--policy 'nope' is not one of expert, random, heuristic, maxent, svm")
+    add("drive-robot", "maxent-without-weights", "drive-robot --policy maxent",
+        "--policy maxent needs --weights W.json (from `interseg train-maxent`)")
+    add("drive-robot", "objects-text", "drive-robot --objects abc", "--objects 'abc': expected "
+        "MIN-MAX, e.g. 3-8")
+    add("drive-robot", "rrd-suffix", "drive-robot --episodes 2 --rrd {ws}/a.txt",
+        "--rrd {ws}/a.txt: the file name must end in .rrd")
+    add("drive-robot", "max-actions-negative", "drive-robot --max-actions -1",
+        "--episodes must be >= 1 and --max-actions >= 0")
+    add("evaluate", "jobs-zero", "evaluate --jobs 0 --out {ws}/study",
+        "--episodes, --jobs and --max-actions must be >= 1")
+    add("label", "two-modes", "label {ws}/F.parquet --out {ws}/o.parquet --from-reward --from-ground-truth",
+        "give exactly one of --from-ground-truth, --from-reward, --from-csv FILE, --interactive "
+        "(got --from-ground-truth, --from-reward)")
+    add("label", "csv-missing", "label {ws}/F.parquet --out {ws}/o.parquet --from-csv {ws}/nope.csv",
+        "{ws}/nope.csv: label CSV does not exist")
+    add("label", "features-not-parquet", "label {ws}/plain.txt --out {ws}/o.parquet --from-ground-truth",
+        "{ws}/plain.txt: not a readable Parquet table (Could not open Parquet input source "
+        "'{ws}/plain.txt': Parquet magic bytes not found in footer. Either the file is corrupted or "
+        "this is not a parquet file.)")
+    add("train-maxent", "lambda-and-cv", "train-maxent {ws}/L.parquet --out {ws}/o.json --cv 3 --lambda 1",
+        "give either a lambda or --cv K, not both")
+    add("train-maxent", "lambda-text", "train-maxent {ws}/L.parquet --out {ws}/o.json --lambda abc",
+        "Invalid value for '--lambda': Input should be a valid number, unable to parse string as a "
+        "number (see 'interseg train-maxent -h')")
+    add("train-maxent", "missing-out", "train-maxent {ws}/L.parquet",
+        "Missing option '--out'. (see 'interseg train-maxent -h')")
+    add("replay-online", "rrd-suffix", "replay-online {ws}/rec.mcap --weights {ws}/W.json --rrd {ws}/x.txt",
+        "--rrd {ws}/x.txt: the Rerun log's name must end in .rrd")
+    add("config", "set-bad-value", "config show --set sim.friction=abc",
+        "config key 'sim.friction': expected float, got 'abc'")
+    add("config", "unknown-command", "nope-command", "No such command 'nope-command'. (see 'interseg -h')")
     return cases
 
 

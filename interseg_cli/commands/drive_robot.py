@@ -229,6 +229,8 @@ def drive_robot_cmd(
     if record_dir is not None and record is not None:
         raise ConfigError("give either --record-dir DIR or --record OUT.mcap, not both")
     check_seed(seed)
+    if rrd is not None and rrd.suffix != ".rrd":
+        raise ConfigError(f"--rrd {rrd}: the file name must end in .rrd")
     rrds = None
     if rrd is not None:
         rrds = [rrd] if episodes == 1 else [episode_rrd(rrd, k) for k in range(max(episodes, 0))]

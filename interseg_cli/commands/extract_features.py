@@ -81,7 +81,7 @@ def extract_features(
     new_rows: list[dict] = []
     with Progress(TextColumn("extract-features"), BarColumn(), MofNCompleteColumn(),
                   TimeElapsedColumn(), TextColumn("{task.description}"), console=console,
-                  transient=False, disable=not todo) as bar:
+                  transient=False, disable=not todo or not console.is_terminal) as bar:
         task = bar.add_task("", total=len(todo))
 
         def on_done(res) -> None:  # noqa: ANN001
