@@ -24,7 +24,7 @@ def softmax(scores: np.ndarray, temperature: float = 1.0) -> np.ndarray:
     if np.isnan(s).any():
         raise LearningError("policy scores contain NaN (non-finite features or weights)")
     top = s.max(axis=-1, keepdims=True)
-    with np.errstate(invalid="ignore"):
+    with np.errstate(invalid="ignore", over="ignore"):
         shifted = s - top
     shifted = np.where(np.isposinf(top), np.where(np.isposinf(s), 0.0, -np.inf), shifted)
     shifted = np.where(np.isneginf(top), 0.0, shifted)

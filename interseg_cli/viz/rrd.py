@@ -38,6 +38,27 @@ def rerun_executable() -> Path:
     )
 
 
+def rerun_cli_env() -> dict[str, str]:
+    """Environment of the package's own runs of the ``rerun`` CLI, with Rerun's usage analytics
+    off and the user's own Rerun settings untouched.
+
+    rerun-sdk 0.41 documents one opt-out, ``rerun analytics disable``, which writes
+    ``analytics.json`` under ``$XDG_CONFIG_HOME/rerun``. These runs point ``XDG_CONFIG_HOME`` at
+    a private folder (``$XDG_CACHE_HOME/interseg/rerun-config``, default ``~/.cache/...``) in
+    which that command has been run once."""
+    cache = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+    config_home = cache / "interseg" / "rerun-config"
+    env = {**os.environ, "NO_COLOR": "1", "XDG_CONFIG_HOME": str(config_home)}
+    if not (config_home / "rerun" / "analytics.json").is_file():
+        try:
+            config_home.mkdir(parents=True, exist_ok=True)
+            subprocess.run([str(rerun_executable()), "analytics", "disable"], env=env,
+                           capture_output=True, timeout=60, check=False)
+        except (OSError, subprocess.TimeoutExpired) as err:
+            raise VizError(f"cannot switch Rerun analytics off in {config_home}: {err}") from err
+    return env
+
+
 def _existing(path: str | Path) -> Path:
     p = Path(path)
     if not p.is_file():
@@ -49,7 +70,7 @@ def verify_rrd(path: str | Path) -> None:
     """Run ``rerun rrd verify PATH``; raise VizError with its stderr when the file does not load."""
     p = _existing(path)
     cmd = [str(rerun_executable()), "rrd", "verify", str(p)]
-    env = {**os.environ, "NO_COLOR": "1"}
+    env = rerun_cli_env()
     try:
         res = subprocess.run(
             cmd, capture_output=True, text=True, timeout=VERIFY_TIMEOUT_S, check=False, env=env
@@ -122,7 +143,7 @@ def rrd_differences(a: str | Path, b: str | Path) -> str:
     For parity checks, e.g. a live run and its replay logged with the same recording id."""
     pa, pb = _existing(a), _existing(b)
     cmd = [str(rerun_executable()), "rrd", "compare", "--unordered", str(pa), str(pb)]
-    env = {**os.environ, "NO_COLOR": "1"}
+    env = rerun_cli_env()
     try:
         res = subprocess.run(
             cmd, capture_output=True, text=True, timeout=VERIFY_TIMEOUT_S, check=False, env=env

@@ -80,3 +80,20 @@ def test_differences_between_logs(tmp_path: Path) -> None:
     junk.write_bytes(b"nope" * 100)
     with pytest.raises(VizError, match=r"junk\.rrd: cannot read"):
         rrd_differences(a, junk)
+
+
+def test_the_packages_rerun_cli_runs_have_analytics_off(tmp_path, monkeypatch) -> None:
+    """rerun_cli_env() gives the CLI a private config in which `rerun analytics disable` ran."""
+    import json
+    import subprocess
+
+    from interseg_cli.viz.rrd import rerun_cli_env, rerun_executable
+
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    env = rerun_cli_env()
+    assert env["XDG_CONFIG_HOME"] == str(tmp_path / "interseg" / "rerun-config")
+    saved = json.loads((tmp_path / "interseg" / "rerun-config" / "rerun" / "analytics.json").read_text())
+    assert saved["analytics_enabled"] is False
+    out = subprocess.run([str(rerun_executable()), "analytics", "config"], env=env,
+                         capture_output=True, text=True, timeout=60, check=True).stdout
+    assert json.loads(out[out.index("{"):])["analytics_enabled"] is False
