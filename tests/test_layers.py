@@ -16,7 +16,7 @@ PACKAGE = Path(__file__).resolve().parent.parent / "interseg_cli"
 
 # Lowest first. Components of one layer may not import each other (except in the base layer).
 LAYERS: list[set[str]] = [
-    {"interseg_cli", "errors", "jsonsafe", "config", "_lazy", "atomic", "seeds", "msg"},
+    {"interseg_cli", "errors", "jsonsafe", "config", "_lazy", "atomic", "outputs", "seeds", "msg"},
     {"io"},
     {"groundtruth"},
     {"sim", "perception"},

@@ -76,13 +76,14 @@ def train_cmd(
                                "cv": weights.training.get("cv"), "primitives": rows},
                               default=lambda x: None))
         return
-    t = Table(title=f"{learner} weights, lambda={weights.lam:.4g} -> {out}")
+    t = Table(title=f"{learner} weights, lambda={weights.lam:.4g}")
     for c in ("primitive", "examples", "positives", "nonzero", "accuracy", "auc", "log_loss", "status"):
         t.add_column(c, justify="left" if c in ("primitive", "status") else "right", no_wrap=True)
     for r in rows:
         t.add_row(*(_fmt(r[c]) for c in ("primitive", "examples", "positives", "nonzero",
                                          "accuracy", "auc", "log_loss", "status")))
     table_console().print(t)
+    typer.echo(f"weights written to {out}")
     typer.echo(f"held-out: {weights.heldout['method']}")
     skipped = weights.training.get("cv", {}).get("skipped")
     if skipped:
