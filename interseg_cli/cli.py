@@ -102,11 +102,13 @@ class InterSegGroup(TyperGroup):
         return option
 
     def main(self, args: Sequence[str] | None = None, prog_name: str | None = None,
-             complete_var: str | None = None, standalone_mode: bool = True, **extra: Any) -> Any:
+             complete_var: str | None = None, standalone_mode: bool = True,
+             windows_expand_args: bool = True, **extra: Any) -> Any:
+        run = super().main
         if not standalone_mode:
-            return super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
+            return run(args, prog_name, complete_var, False, windows_expand_args, **extra)
         try:
-            rv = super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
+            rv = run(args, prog_name, complete_var, False, windows_expand_args, **extra)
         except _click.exceptions.UsageError as err:
             where = f" (see '{err.ctx.command_path} -h')" if err.ctx is not None else ""
             typer.echo(f"error: {err.format_message()}{where}", err=True)

@@ -307,8 +307,8 @@ def _cases() -> list[Case]:
     # -- what else a careful user tries ----------------------------------------------------------
     for command, argv in (("inspect", "inspect {ws}/plain.txt"), ("segment", "segment {ws}/plain.txt"),
                           ("replay-online", "replay-online {ws}/plain.txt --weights {ws}/W.json"),
-                          ("extract-features", "extract-features {ws}/plain.txt --out {ws}/o.parquet "
-                                               "--strict")):
+                          ("extract-features",
+                           "extract-features {ws}/plain.txt --out {ws}/o.parquet --strict")):
         add(command, "not-a-recording", argv, "{ws}/plain.txt: not a recording (expected a ROS1 "
             ".bag, a .mcap or a ROS2 bag directory)")
     add("inspect", "empty-dir", "inspect {ws}/cfgdir", "{ws}/cfgdir: directory has no metadata.yaml, "

@@ -66,3 +66,18 @@ def test_piped_table_keeps_one_row_per_line(tmp_path: Path) -> None:
     assert len(rows) == 2  # each primitive's row on one line, however narrow the terminal
     assert all(len(r.split()) >= 8 for r in rows)
     assert str(out) in res.stdout  # the title with the output path is not cut
+
+
+def test_the_installed_entry_point_prints_one_line(tmp_path: Path) -> None:
+    """Through the real console entry point (not CliRunner): one error line, exit 2."""
+    import subprocess
+    import sys
+
+    src = Path(__file__).resolve().parent.parent
+    res = subprocess.run([sys.executable, "-c", "from interseg_cli.cli import main; main()",
+                          "train-maxent", str(tmp_path / "L.parquet"), "--out", "/proc/w.json"],
+                         capture_output=True, text=True, timeout=120, check=False,
+                         env={"PYTHONPATH": str(src), "PATH": "/usr/bin:/bin"})
+    assert res.returncode == 2
+    assert res.stderr == "error: --out /proc/w.json: cannot write in /proc (No such file or directory)\n"
+    assert res.stdout == ""

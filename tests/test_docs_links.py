@@ -18,7 +18,7 @@ EXTERNAL = ("http://", "https://", "mailto:", "#")
 def relative_links(md: Path) -> list[str]:
     """Targets of the markdown links and images of ``md`` that are paths (no URL, no anchor),
     outside fenced code blocks."""
-    text = re.sub(r"```.*?```", "", md.read_text(), flags=re.S)
+    text = re.sub(r"```.*?```", "", md.read_text(), flags=re.DOTALL)
     out = []
     for m in LINK.finditer(text):
         target = m.group(1) or m.group(2)
@@ -29,7 +29,8 @@ def relative_links(md: Path) -> list[str]:
 
 REPO_DIRS = ("fixtures/", "docs/", "pipelines/", "interseg_cli/", "tests/", "scripts/", "bench/",
              "ros/")
-CODE_PATH = re.compile(r"`((?:%s)[A-Za-z0-9_./-]*[A-Za-z0-9_])`" % "|".join(map(re.escape, REPO_DIRS)))
+_DIRS = "|".join(map(re.escape, REPO_DIRS))
+CODE_PATH = re.compile(rf"`((?:{_DIRS})[A-Za-z0-9_./-]*[A-Za-z0-9_])`")
 DOC_NAME = re.compile(r"(?<![\w./-])([A-Z][A-Za-z_]*\.md)\b")
 
 

@@ -123,7 +123,7 @@ def test_train_maxent_user_errors(feats, tmp_path):
     r = run("train-maxent", lab, "--out", tmp_path / "w.json", "--lambda", "1", "--cv", "3")
     assert r.exit_code == 2 and "either a lambda or --cv" in r.stderr
     r = run("train-maxent", lab, "--out", tmp_path / "w.json", "--lambda", "-1")
-    assert r.exit_code == 2 and "--lambda -1.0 must be >= 0" in r.stderr
+    assert r.exit_code == 2 and "--lambda -1.0: must be a finite number >= 0" in r.stderr
     assert not (tmp_path / "w.json").exists()
 
 

@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 
 from interseg_cli.errors import LearningError
+from interseg_cli.io.types import PRIMITIVES
 from interseg_cli.learning.gibbs import GibbsPolicy, softmax
 from interseg_cli.learning.synthetic import default_layout
 from interseg_cli.learning.weights import MAX_ABS_WEIGHT, Weights, load_weights
-from interseg_cli.io.types import PRIMITIVES
 
 
 def _weights(W: float = 0.1, b: float = 0.0) -> Weights:
