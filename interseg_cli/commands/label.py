@@ -11,7 +11,7 @@ import typer
 
 from interseg_cli.commands._common import (ConfigOption, SetOption, pipeline_config, table_console,
                                            user_errors)
-from interseg_cli.errors import LearningError
+from interseg_cli.learning.errors import LearningError
 from interseg_cli.outputs import check_outputs
 
 

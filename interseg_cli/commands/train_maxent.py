@@ -50,7 +50,7 @@ def train_cmd(
     """Fit the per-primitive weights and print examples, positives, non-zeros, held-out metrics."""
     from rich.table import Table
 
-    from interseg_cli.errors import LearningError
+    from interseg_cli.learning.errors import LearningError
     from interseg_cli.learning.table import read_table
     from interseg_cli.learning.train import train
     from interseg_cli.learning.weights import LEARNERS

@@ -18,6 +18,7 @@ from interseg_cli.io.types import Observation
 from interseg_cli.online.loop import Association
 from interseg_cli.online.reward import spectral_norm
 from interseg_cli.perception.types import PerceivedScene, SceneGraph
+from interseg_cli.online.errors import OnlineError
 
 
 def adjacency_without(graph: SceneGraph, removed: np.ndarray) -> np.ndarray:
@@ -60,7 +61,7 @@ class PerceptionBackend:
         """Features at a vertex; the colour source they used is kept in ``last_colour_source``
         (the Bumblebee2 image when the view has one, as in `extract-features`)."""
         if self.extractor is None:
-            raise RuntimeError("this backend was built without features")
+            raise OnlineError("this perception backend was built without features (with_features=False)")
         feats, self.last_colour_source = self.extractor.at_with_source(scene, graph, vertex)
         return feats
 

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from interseg_cli.errors import RecordingError
+from interseg_cli.io.errors import RecordingError
 from interseg_cli.io.geometry import intrinsics_problem
 from interseg_cli.io.types import CameraInfo, Observation
 
