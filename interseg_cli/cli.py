@@ -1,8 +1,9 @@
 """The ``interseg`` command: a thin typer app assembling one module per command.
 
 Each module in :mod:`interseg_cli.commands` exposes ``register(app)``. Library errors
-(:class:`~interseg_cli.errors.InterSegError`) become one ``error: ...`` line and exit code 2 here,
-and nowhere else.
+(:class:`~interseg_cli.errors.InterSegError`) and usage errors become one ``error: ...`` line and
+exit code 2 here (:class:`InterSegGroup`), and nowhere else. ``-h`` is ``--help``; shell
+completion is installable (``--install-completion``).
 """
 
 from __future__ import annotations
