@@ -309,8 +309,10 @@ def _cases() -> list[Case]:
                           ("replay-online", "replay-online {ws}/plain.txt --weights {ws}/W.json"),
                           ("extract-features",
                            "extract-features {ws}/plain.txt --out {ws}/o.parquet --strict")):
-        add(command, "not-a-recording", argv, "{ws}/plain.txt: not a recording (expected a ROS1 "
-            ".bag, a .mcap or a ROS2 bag directory)")
+        why = "{ws}/plain.txt: not a recording (expected a ROS1 .bag, a .mcap or a ROS2 bag directory)"
+        if command == "extract-features":  # the executor retries a failed recording once
+            why = f"1 recording(s) failed after 2 attempt(s): {{ws}}/plain.txt: {why}"
+        add(command, "not-a-recording", argv, why)
     add("inspect", "empty-dir", "inspect {ws}/cfgdir", "{ws}/cfgdir: directory has no metadata.yaml, "
         "not a ROS2 bag")
     add("segment", "frame-past-end", "segment {ws}/rec.mcap --frame 99",
