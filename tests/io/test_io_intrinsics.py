@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 from io_fakes import observation
 
-from interseg_cli.io.errors import RecordingError
 from interseg_cli.io.episode import load_episode
+from interseg_cli.io.errors import RecordingError
 from interseg_cli.io.geometry import intrinsics_problem
 from interseg_cli.io.writer import RecordingWriter
 

@@ -10,8 +10,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from interseg_cli.learning.errors import LearningError
 from interseg_cli.io.types import PRIMITIVES
+from interseg_cli.learning.errors import LearningError
 from interseg_cli.learning.gibbs import GibbsPolicy, softmax
 from interseg_cli.learning.synthetic import default_layout
 from interseg_cli.learning.weights import MAX_ABS_WEIGHT, Weights, load_weights
