@@ -16,8 +16,8 @@ PACKAGE = Path(__file__).resolve().parent.parent / "interseg_cli"
 
 # Lowest first. Components of one layer may not import each other (except in the base layer).
 LAYERS: list[set[str]] = [
-    {"interseg_cli", "errors", "jsonsafe", "config", "_lazy", "atomic", "outputs", "seeds", "msg",
-     "executor"},
+    {"interseg_cli", "errors", "jsonsafe", "config", "_lazy", "atomic", "outputs", "seeds", "procs",
+     "msg", "executor"},
     {"io"},
     {"groundtruth"},
     {"sim", "perception"},

@@ -4,7 +4,8 @@ the ``--config``/``--set`` options every command takes, and ``warning: ...`` lin
 from __future__ import annotations
 
 import functools
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Annotated, Any, Optional, TypeVar
 
@@ -23,12 +24,36 @@ def user_errors(fn: F) -> F:
     @functools.wraps(fn)
     def wrapper(*args: Any, **kwargs: Any) -> Any:
         try:
-            return fn(*args, **kwargs)
+            with warning_lines():
+                return fn(*args, **kwargs)
         except InterSegError as err:
             typer.echo(f"error: {err}", err=True)
             raise typer.Exit(2) from None
 
     return wrapper  # type: ignore[return-value]
+
+
+@contextmanager
+def warning_lines() -> Iterator[None]:
+    """Inside, a TruncationWarning prints as one ``warning: ...`` line on stderr (no source
+    line); other warnings show as Python shows them."""
+    import warnings
+
+    from interseg_cli.io.reader import TruncationWarning
+
+    shown = warnings.showwarning
+
+    def show(message: Any, category: type[Warning], *args: Any, **kwargs: Any) -> None:
+        if issubclass(category, TruncationWarning):
+            typer.echo(f"warning: {message}", err=True)
+        else:
+            shown(message, category, *args, **kwargs)
+
+    warnings.showwarning = show
+    try:
+        yield
+    finally:
+        warnings.showwarning = shown
 
 
 ConfigOption = Annotated[Optional[Path], typer.Option(

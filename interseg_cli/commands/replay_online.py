@@ -50,6 +50,8 @@ def replay_cmd(
     allow_config_mismatch: Annotated[bool, typer.Option(
         "--allow-config-mismatch", help="Apply weights trained under another perception/features "
                                         "config (a warning instead of an error).")] = False,
+    recover: Annotated[bool, typer.Option("--recover", help="Read what is readable of a truncated recording.")] = False,
+    no_verify: Annotated[bool, typer.Option("--no-verify", help="Do not check the recording's CRCs (MCAP chunks and summary).")] = False,
 ) -> None:
     """Replay a recorded episode through the online loop and report its decisions."""
     from interseg_cli.io.errors import RecordingError
@@ -65,7 +67,8 @@ def replay_cmd(
                   files={"--report": report, "--rrd": rrd})
     out = replay_online(recording, weights=weights, adapt=not no_adapt, seed=seed, rrd=rrd,
                         pipeline=pipeline_config(config, sets),
-                        allow_config_mismatch=allow_config_mismatch)
+                        allow_config_mismatch=allow_config_mismatch, recover=recover,
+                        verify=not no_verify)
     print_warnings(out.get("warnings"))
     if report is not None:
         write_report(out, report)

@@ -23,6 +23,7 @@ from interseg_cli.features.table import TableMeta
 from interseg_cli.features.textons import TextonCodebook
 from interseg_cli.features.vector import FeatureExtractor
 from interseg_cli.io.errors import MissingTopicError
+from interseg_cli.io.reader import TruncationWarning
 from interseg_cli.io.sync import SyncConfig
 from interseg_cli.io.types import ActionEvent, Episode, Observation
 from interseg_cli.jsonsafe import jsonable
@@ -35,13 +36,13 @@ Perceiver = Callable[..., PerceivedScene]
 
 
 def _default_loader(path: str, recover: bool = False, profile: str | None = None,
-                    sync: SyncConfig | None = None) -> Episode:
+                    sync: SyncConfig | None = None, verify: bool = True) -> Episode:
     """io's load_episode with the run's topic profile (name or path) and ``[sync]`` table."""
     from interseg_cli.io.episode import load_episode
     from interseg_cli.io.profile import load_profile
 
     return load_episode(path, profile=load_profile(profile), sync=sync or SyncConfig(),
-                        recover=recover)
+                        recover=recover, verify=verify)
 
 
 def _default_perceiver(obs: Observation, config: Any = None) -> PerceivedScene:
@@ -58,6 +59,7 @@ class JobSettings:
     codebook: TextonCodebook
     perception: Any = None  # PerceptionConfig or None for its defaults
     recover: bool = False
+    verify: bool = True  # check the recordings' CRCs (MCAP)
     profile: str | None = None  # topic profile (name or path); None = the default profile
     sync: SyncConfig = field(default_factory=SyncConfig)
     loader: Loader | None = None  # None: interseg_cli.io.episode.load_episode
@@ -72,6 +74,7 @@ class RecordingResult:
     rows: list[dict[str, Any]] = field(default_factory=list)
     skipped: str | None = None
     notes: list[str] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)  # e.g. "reading a truncated recording"
 
 
 def nearest_graph(graphs: Sequence[SceneGraph], point: np.ndarray) -> tuple[int, int] | None:
@@ -185,7 +188,7 @@ def _load(path: str, settings: JobSettings) -> Episode:
     if settings.loader is not None:
         return settings.loader(path, recover=settings.recover)
     return _default_loader(path, recover=settings.recover, profile=settings.profile,
-                           sync=settings.sync)
+                           sync=settings.sync, verify=settings.verify)
 
 
 def extract_recording(path: str, settings: JobSettings) -> RecordingResult:
@@ -193,9 +196,14 @@ def extract_recording(path: str, settings: JobSettings) -> RecordingResult:
 
     A missing stream or a recording without actions is a skip; other recording errors propagate.
     """
+    import warnings
+
     res = RecordingResult(path)
     try:
-        episode = _load(path, settings)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", TruncationWarning)
+            episode = _load(path, settings)
+        res.warnings = [str(w.message) for w in caught if issubclass(w.category, TruncationWarning)]
     except MissingTopicError as err:
         msg = str(err)
         res.skipped = f"missing stream: {msg[len(path) + 2:] if msg.startswith(path + ': ') else msg}"
