@@ -9,8 +9,7 @@ from typing import Annotated, Any, Optional
 
 import typer
 
-from interseg_cli.commands._common import (ConfigOption, SetOption, pipeline_config, table_console,
-                                           user_errors)
+from interseg_cli.commands._common import ConfigOption, SetOption, pipeline_config, table_console, user_errors
 
 
 @user_errors

@@ -19,7 +19,6 @@ from interseg_cli.jobs.drive import drive_online
 from interseg_cli.jobs.pipeline import PipelineConfig
 from interseg_cli.seeds import derive_seed, derived_rng
 
-
 POLICIES = ("expert", "random", "heuristic", "maxent", "svm")
 
 
@@ -71,9 +70,9 @@ def run_episodes(
 
     from interseg_cli import __version__
     from interseg_cli.config import canonical_hash
+    from interseg_cli.robot.demonstration import make_policy, run_demo_episode
     from interseg_cli.robot.recording import RecordingRobot
     from interseg_cli.robot.sim_robot import SimRobot
-    from interseg_cli.robot.demonstration import make_policy, run_demo_episode
 
     if policy not in POLICIES:
         raise ConfigError(f"--policy {policy!r} is not one of {', '.join(POLICIES)}")
