@@ -130,7 +130,6 @@ def _cases() -> list[Case]:
         add(command, "config-latin1", f"{argv} --config {{ws}}/latin1.toml",
             "{ws}/latin1.toml: config is not UTF-8 text (byte 0xe9 at offset 5)")
         add(command, "config-missing", f"{argv} --config {{ws}}/nope.toml",
-            "--config {ws}/nope.toml: file does not exist" if command == "evaluate" else
             "{ws}/nope.toml: config file does not exist")
         add(command, "config-bad-toml", f"{argv} --config {{ws}}/bad.toml",
             "{ws}/bad.toml: not valid TOML: Expected ']' at the end of a table declaration "
@@ -336,8 +335,7 @@ def _cases() -> list[Case]:
         "--rrd {ws}/a.txt: the file name must end in .rrd")
     add("drive-robot", "max-actions-negative", "drive-robot --max-actions -1",
         "--episodes must be >= 1 and --max-actions >= 0")
-    add("evaluate", "jobs-zero", "evaluate --jobs 0 --out {ws}/study",
-        "--episodes, --jobs and --max-actions must be >= 1")
+    add("evaluate", "jobs-zero", "evaluate --jobs 0 --out {ws}/study", "--jobs 0: must be >= 1")
     add("label", "two-modes", "label {ws}/F.parquet --out {ws}/o.parquet --from-reward --from-ground-truth",
         "give exactly one of --from-ground-truth, --from-reward, --from-csv FILE, --interactive "
         "(got --from-ground-truth, --from-reward)")
