@@ -323,7 +323,7 @@ def _cases() -> list[Case]:
         "--textons {ws}/somedir", "{ws}/somedir: not a texton codebook (unreadable JSON: [Errno 21] "
         "Is a directory: '{ws}/somedir')")
     add("drive-robot", "robot-unknown", "drive-robot --robot ur5",
-        "--robot 'ur5' is not available (only 'sim'; a lab's own robot plugs in through "
+        "--robot 'ur5' is not available (sim or ros2; a lab's own robot plugs in through "
         "interseg_cli.robot.protocol.Robot)")
     add("drive-robot", "policy-unknown", "drive-robot --policy nope",
         "--policy 'nope' is not one of expert, random, heuristic, maxent, svm")

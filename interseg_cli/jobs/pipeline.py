@@ -27,9 +27,11 @@ from interseg_cli.jsonsafe import jsonable
 from interseg_cli.learning.config import LabelsConfig, LearningConfig
 from interseg_cli.online.config import OnlineConfig
 from interseg_cli.perception.config import PerceptionConfig
+from interseg_cli.robot.config import Ros2Config
 from interseg_cli.sim.config import SimConfig
 
-TABLES: tuple[str, ...] = ("sync", "perception", "features", "labels", "learning", "online", "sim")
+TABLES: tuple[str, ...] = ("sync", "perception", "features", "labels", "learning", "online", "sim",
+                           "ros2")
 
 
 @dataclass(frozen=True)
@@ -44,6 +46,7 @@ class PipelineConfig:
     learning: LearningConfig = field(default_factory=LearningConfig)
     online: OnlineConfig = field(default_factory=OnlineConfig)
     sim: SimConfig = field(default_factory=SimConfig)
+    ros2: Ros2Config = field(default_factory=Ros2Config)
 
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON-safe dict of every table (enums by value, tuples as lists)."""
