@@ -136,7 +136,7 @@ def _cases() -> list[Case]:
             "(at line 1, column 5)")
         add(command, "set-unknown-table", f"{argv} --set nope.x=1",
             "--set 'nope.x=1': no table [nope]; tables: sync, perception, features, labels, "
-            "learning, online, sim")
+            "learning, online, sim, ros2")
 
     # -- outputs that cannot be written, refused before any work --------------------------------
     outputs = {
