@@ -27,7 +27,6 @@ from interseg_cli.robot.errors import RobotError
 from interseg_cli.seeds import check_seed
 
 
-
 @user_errors
 def drive_robot_cmd(
     robot: Annotated[str, typer.Option("--robot", help="Robot to drive: sim (the MuJoCo simulator in this process) | ros2 (a ROS 2 robot over Zenoh).")] = "sim",
