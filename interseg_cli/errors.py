@@ -14,3 +14,8 @@ class InterSegError(Exception):
 
 class ConfigError(InterSegError):
     """A pipeline TOML / option value is invalid (the message names the key)."""
+
+
+class OutputError(InterSegError):
+    """An output path cannot be written, or would overwrite one of the command's inputs (base
+    layer: raised by :mod:`interseg_cli.outputs` and :mod:`interseg_cli.atomic`)."""

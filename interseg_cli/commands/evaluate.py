@@ -19,6 +19,8 @@ from interseg_cli.commands._common import (
     print_warnings,
     user_errors,
 )
+from interseg_cli.outputs import check_outputs
+from interseg_cli.seeds import check_seed
 
 
 @user_errors
@@ -51,11 +53,20 @@ def evaluate_cmd(
     """Run every policy on the same simulated scenes; write results.parquet, summary.json,
     report.md and PNG plots to --out."""
     from rich.console import Console
-    from rich.progress import (BarColumn, MofNCompleteColumn, Progress, TextColumn,
-                               TimeElapsedColumn, TimeRemainingColumn)
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
 
     from interseg_cli.jobs.study import run_study
 
+    check_seed(seed)
+    check_outputs(inputs={"--weights": weights, "--svm-weights": svm_weights, "--config": config},
+                  dirs={"--out": out})
     runner = make_executor(executor, jobs, ray_address)
     pipe = pipeline_config(config, sets)
     err = Console(stderr=True)

@@ -15,6 +15,7 @@ import typer
 
 from interseg_cli.commands._common import ConfigOption, SetOption, pipeline_config, user_errors
 from interseg_cli.errors import InterSegError
+from interseg_cli.outputs import check_outputs
 
 
 def _print_text(info: dict[str, Any]) -> None:
@@ -63,6 +64,8 @@ def register(app: typer.Typer) -> None:
         cfg = pipe.perception
         if rrd is not None and rrd.suffix != ".rrd":
             raise InterSegError(f"--rrd {rrd}: the file name must end in .rrd")
+        check_outputs(inputs={"PATH": paths, "--config": config}, files={"--rrd": rrd, "--png": png},
+                      dirs={"--masks": masks})
         source = job.FrameSource(job.expand_inputs(paths), frame=frame, all_frames=all_frames, pipeline=pipe,
                                  recover=recover, verify=not no_verify)
         if rrd is not None and len(source.refs) != 1:

@@ -9,7 +9,9 @@ from typing import Annotated, Any, Optional
 
 import typer
 
-from interseg_cli.commands._common import ConfigOption, SetOption, pipeline_config, user_errors
+from interseg_cli.commands._common import ConfigOption, SetOption, pipeline_config, table_console, user_errors
+from interseg_cli.outputs import check_outputs
+from interseg_cli.seeds import check_seed
 
 
 def _fmt(v: Any) -> str:
@@ -45,11 +47,12 @@ def train_cmd(
     sets: SetOption = None,
 ) -> None:
     """Fit the per-primitive weights and print examples, positives, non-zeros, held-out metrics."""
-    from rich.console import Console
     from rich.table import Table
 
     from interseg_cli.jobs.train import train_weights_file
 
+    check_seed(seed)
+    check_outputs(inputs={"LABELED": labeled, "--config": config}, files={"--out": out})
     weights = train_weights_file(labeled, out, pipeline_config(config, sets), lam=lam, cv=cv,
                                  learner=learner, seed=seed)
     rows = summary_rows(weights)
@@ -61,13 +64,14 @@ def train_cmd(
                                "cv": weights.training.get("cv"), "primitives": rows},
                               default=lambda x: None))
         return
-    t = Table(title=f"{learner} weights, lambda={weights.lam:.4g} -> {out}")
+    t = Table(title=f"{learner} weights, lambda={weights.lam:.4g}")
     for c in ("primitive", "examples", "positives", "nonzero", "accuracy", "auc", "log_loss", "status"):
         t.add_column(c, justify="left" if c in ("primitive", "status") else "right", no_wrap=True)
     for r in rows:
         t.add_row(*(_fmt(r[c]) for c in ("primitive", "examples", "positives", "nonzero",
                                          "accuracy", "auc", "log_loss", "status")))
-    Console(width=120).print(t)
+    table_console().print(t)
+    typer.echo(f"weights written to {out}")
     typer.echo(f"held-out: {weights.heldout['method']}")
     skipped = weights.training.get("cv", {}).get("skipped")
     if skipped:
