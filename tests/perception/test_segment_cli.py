@@ -89,5 +89,5 @@ def test_segment_new_user_errors(real_rgbd, tmp_path):
     assert res.exit_code == 2 and "--png" in res.stderr and ".png" in res.stderr
     (tmp_path / "file").write_text("x")
     res = runner.invoke(app, ["segment", str(real_rgbd / "scene_00"), "--masks", str(tmp_path / "file")])
-    assert res.exit_code == 2 and "not a folder" in res.stderr
+    assert res.exit_code == 2 and "--masks" in res.stderr and "is not a directory" in res.stderr
     assert not list(tmp_path.glob("*.png"))
