@@ -22,7 +22,9 @@ from interseg_cli.commands._common import (
 )
 from interseg_cli.errors import ConfigError
 from interseg_cli.jsonsafe import jsonable
+from interseg_cli.outputs import check_outputs
 from interseg_cli.robot.errors import RobotError
+from interseg_cli.seeds import check_seed
 
 
 @user_errors
@@ -67,13 +69,23 @@ def drive_robot_cmd(
     from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-    from interseg_cli.jobs.record import parse_objects, run_episodes
+    from interseg_cli.jobs.record import episode_rrd, parse_objects, run_episodes
 
     if robot not in ("sim", "ros2"):
         raise RobotError(f"--robot {robot!r} is not available (sim or ros2; a lab's own robot plugs in "
                          "through interseg_cli.robot.protocol.Robot)")
     if record_dir is not None and record is not None:
         raise ConfigError("give either --record-dir DIR or --record OUT.mcap, not both")
+    check_seed(seed)
+    if rrd is not None and rrd.suffix != ".rrd":
+        raise ConfigError(f"--rrd {rrd}: the file name must end in .rrd")
+    rrds = None
+    if rrd is not None:
+        rrds = [rrd] if episodes == 1 else [episode_rrd(rrd, k) for k in range(max(episodes, 0))]
+    check_outputs(inputs={"--weights": weights, "--config": config},
+                  files={"--record": record, "--report": report, "--rrd": rrds,
+                         "--weights-out": weights_out},
+                  dirs={"--record-dir": record_dir})
     if robot == "ros2":
         if objects is not None or no_noise or no_motion_frames:
             raise ConfigError("--objects, --no-noise and --no-motion-frames apply to --robot sim only")

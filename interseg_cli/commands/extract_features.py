@@ -20,6 +20,7 @@ from interseg_cli.commands._common import (
     task_progress,
     user_errors,
 )
+from interseg_cli.outputs import check_outputs
 
 
 def register(app: typer.Typer) -> None:
@@ -45,6 +46,8 @@ def extract_features(
     """Compute the action features at the max-degree and target vertices of every ActionEvent."""
     from interseg_cli.jobs.extract import extract_features as run
 
+    check_outputs(inputs={"PATHS": paths, "--textons": textons, "--config": config},
+                  files={"--out": out, "--fit-textons": fit_textons})
     runner = make_executor(executor, jobs, ray_address)
     pipe = pipeline_config(config, sets)
     with task_progress("extract-features", len(paths)) as bar:

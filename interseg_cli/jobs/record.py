@@ -19,7 +19,6 @@ from interseg_cli.jobs.drive import drive_online
 from interseg_cli.jobs.pipeline import PipelineConfig
 from interseg_cli.seeds import derive_seed, derived_rng
 
-
 POLICIES = ("expert", "random", "heuristic", "maxent", "svm")
 
 
@@ -38,6 +37,11 @@ def parse_objects(text: str) -> tuple[int, int]:
 def episode_seed(seed: int, k: int) -> int:
     """Scene seed of episode ``k`` of a run seeded ``seed`` (independent streams per episode)."""
     return derive_seed(seed, k)
+
+
+def episode_rrd(rrd: Path, k: int) -> Path:
+    """The Rerun log of episode ``k`` of a run of several episodes: ``<stem>_<k>.rrd``."""
+    return rrd.with_name(f"{rrd.stem}_{k}{rrd.suffix}")
 
 
 def check_record_target(record: Path | None, compression: str | None) -> None:
@@ -90,9 +94,9 @@ def run_episodes(
 
     from interseg_cli import __version__
     from interseg_cli.config import canonical_hash
+    from interseg_cli.robot.demonstration import make_policy, run_demo_episode
     from interseg_cli.robot.recording import RecordingRobot
     from interseg_cli.robot.sim_robot import SimRobot
-    from interseg_cli.robot.demonstration import make_policy, run_demo_episode
 
     if policy not in POLICIES:
         raise ConfigError(f"--policy {policy!r} is not one of {', '.join(POLICIES)}")
@@ -137,7 +141,7 @@ def run_episodes(
                 path = record_dir / f"episode_{seed}_{k}.mcap"
                 writer = open_writer(path)
             recorder = RecordingRobot(robot, writer, cloud=cloud, bumblebee=bumblebee) if writer else None
-            ep_rrd = rrd if (rrd is None or episodes == 1) else rrd.with_name(f"{rrd.stem}_{k}{rrd.suffix}")
+            ep_rrd = rrd if (rrd is None or episodes == 1) else episode_rrd(rrd, k)
             step_task = progress.add_task(f"episode {k}", total=max_actions) if progress is not None else None
             try:
                 if online:

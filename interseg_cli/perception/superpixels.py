@@ -3,14 +3,15 @@
 Paper Section V-A: "we oversegment these image patches in to superpixels using the graph based
 segmentation approach". Segments never straddle two clusters (each segment is split by cluster
 label), and segments below ``min_superpixel_pixels`` are merged into the touching superpixel of
-the same cluster with which they share the longest border.
+the same cluster with which they share the longest border. Pixels without usable depth (holes,
+flying pixels) inside a colour segment that lies mostly in one cluster join that cluster's mask
+(``fill_share``): the mask is filled, the geometry is not (their points stay NaN).
 """
 
 from __future__ import annotations
 
 import cv2
 import numpy as np
-from scipy import ndimage
 
 from interseg_cli.perception.config import PerceptionConfig
 
@@ -140,11 +141,32 @@ def compact(labels: np.ndarray) -> np.ndarray:
     return out
 
 
+def label_boxes(labels: np.ndarray, n: int) -> list[tuple[slice, slice] | None]:
+    """Bounding box (row slice, column slice) of each label 0..n-1 of a (H, W) image (None when a
+    label is absent)."""
+    ys, xs = np.nonzero(labels >= 0)
+    lab = labels[ys, xs].astype(np.int64)
+    big = np.iinfo(np.int64).max
+    y0, x0 = np.full(n, big), np.full(n, big)
+    y1, x1 = np.full(n, -1), np.full(n, -1)
+    np.minimum.at(y0, lab, ys)
+    np.minimum.at(x0, lab, xs)
+    np.maximum.at(y1, lab, ys)
+    np.maximum.at(x1, lab, xs)
+    return [None if y1[k] < 0 else (slice(int(y0[k]), int(y1[k]) + 1), slice(int(x0[k]), int(x1[k]) + 1))
+            for k in range(n)]
+
+
 def superpixels(
-    rgb: np.ndarray, cluster_labels: np.ndarray, config: PerceptionConfig, *, use_skimage: bool = False
+    rgb: np.ndarray, cluster_labels: np.ndarray, config: PerceptionConfig, *, use_skimage: bool = False,
+    fillable: np.ndarray | None = None,
 ) -> np.ndarray:
     """(H, W) int32 superpixel ids inside the cluster masks (-1 elsewhere; isolated fragments
     below ``min_superpixel_pixels`` are dropped, see the pipeline).
+
+    ``fillable``: (H, W) bool pixels without usable depth; with ``superpixel_per_cluster`` one
+    outside every cluster joins cluster c when its colour segment (in c's box) has at least
+    ``fill_share`` of its pixels with depth in c (the superpixel then covers it).
 
     ``rgb``: (H, W, 3) uint8; ``cluster_labels``: (H, W) int32 (-1 = no cluster). The
     segmentation runs on each cluster's bounding box (``superpixel_per_cluster``, else once on
@@ -161,24 +183,34 @@ def superpixels(
     if config.superpixel_per_cluster:
         # one segmentation per cluster box: fewer pixels than the union box of spread clusters
         joint = np.full(cl.shape, -1, dtype=np.int64)
+        group = np.full(cl.shape, -1, dtype=np.int64)  # the cluster of each joint pixel (filled ones too)
         offset = 0
         h, w = cl.shape
-        for c, box in enumerate(ndimage.find_objects(cl + 1)):  # box of label c, None if absent
+        fill = fillable[rs, cs] if fillable is not None else None
+        for c, box in enumerate(label_boxes(cl, int(cl.max()) + 1)):  # box of label c, None if absent
             if box is None:
                 continue
             r2 = slice(max(0, box[0].start - 4), min(h, box[0].stop + 4))
             c2 = slice(max(0, box[1].start - 4), min(w, box[1].stop + 4))
             seg = _segment(crop[r2, c2], fn, config)
             sub = cl[r2, c2] == c
-            joint[r2, c2][sub] = seg[sub] + offset
-            offset += int(seg.max()) + 1
+            # the cluster cuts segments into pieces: each 4-connected piece is its own id
+            piece = _split_components(np.where(sub, seg, -1))
+            if fill is not None:
+                holes = fill[r2, c2] & (cl[r2, c2] < 0) & (joint[r2, c2] < 0)
+                piece = _fill_holes(piece, seg, sub, holes, fill[r2, c2], config.fill_share)
+                sub = piece >= 0
+            joint[r2, c2][sub] = piece[sub] + offset
+            group[r2, c2][sub] = c
+            offset += int(piece.max()) + 1
     else:
         seg = _segment(crop, fn, config)
         n_seg = int(seg.max()) + 1
         joint = np.where(cl >= 0, cl * n_seg + seg, -1)
-    # a cut-out piece of one segment can fall apart into pieces: split it into components
-    joint = _split_components(joint)
-    joint = merge_small(joint, np.where(cl >= 0, cl, -1), config.min_superpixel_pixels)
+        # a cut-out piece of one segment can fall apart into pieces: split it into components
+        joint = _split_components(joint)
+        group = np.where(cl >= 0, cl, -1)
+    joint = merge_small(joint, group, config.min_superpixel_pixels)
     # what is still tiny is isolated from its cluster's other segments (depth speckle, a pixel
     # touching only diagonally): dropped, it would only make a junk vertex
     valid = joint >= 0
@@ -189,10 +221,70 @@ def superpixels(
     return out
 
 
+def _fill_holes(piece: np.ndarray, seg: np.ndarray, inside: np.ndarray, holes: np.ndarray,
+                no_depth: np.ndarray, share: float, rounds: int = 12) -> np.ndarray:
+    """Grow the superpixel pieces of one cluster box into pixels without depth (``holes``).
+
+    A hole pixel is a candidate when its colour segment has at least ``share`` of its pixels
+    with depth inside the cluster, or when its segment has no depth at all and is enclosed by the
+    cluster (>= 90 % of its border: a specular patch). Candidates are taken one ring at a time
+    (3x3), each by the single piece around it (of its own segment, unless enclosed); a candidate
+    between two pieces stays empty, so filling never joins two pieces (two objects of one
+    colour stay apart)."""
+    n_seg = int(seg.max()) + 1
+    n_in = np.bincount(seg[inside], minlength=n_seg)
+    n_out = np.bincount(seg[~inside & ~no_depth], minlength=n_seg)
+    ok = (n_in > 0) & (n_in >= share * (n_in + n_out))
+    # a segment without any depth (a specular patch) enclosed by the cluster: its border
+    # pixels (4-neighbours in other segments) are >= 90 % in the cluster
+    blind = (n_in + n_out) == 0
+    if blind.any():
+        border_in = np.zeros(n_seg, np.int64)
+        border_all = np.zeros(n_seg, np.int64)
+        for a, b, ia, ib in ((seg[:, :-1], seg[:, 1:], inside[:, :-1], inside[:, 1:]),
+                             (seg[:-1, :], seg[1:, :], inside[:-1, :], inside[1:, :])):
+            diff = a != b
+            for s_, other in ((a[diff], ib[diff]), (b[diff], ia[diff])):
+                border_all += np.bincount(s_, minlength=n_seg)
+                border_in += np.bincount(s_[other], minlength=n_seg)
+        enclosed = blind & (border_all > 0) & (border_in >= 0.9 * border_all)
+        ok |= enclosed
+    else:
+        enclosed = blind
+    todo = holes & ok[seg]
+    if not todo.any() or not (piece >= 0).any():
+        return piece
+    out = piece.astype(np.int64).copy()
+    piece_seg = np.full(int(out.max()) + 1, -1, dtype=np.int64)
+    on = out >= 0
+    piece_seg[out[on]] = seg[on]
+    # only the box of the candidates (and one pixel around) can change
+    rows, cols = np.flatnonzero(todo.any(axis=1)), np.flatnonzero(todo.any(axis=0))
+    win = (slice(max(rows[0] - 1, 0), rows[-1] + 2), slice(max(cols[0] - 1, 0), cols[-1] + 2))
+    sub, todo, seg = out[win], todo[win], seg[win]
+    k3 = np.ones((3, 3), np.uint8)
+    big = np.float32(2**24)
+    for _ in range(rounds):
+        lab = sub.astype(np.float32)
+        hi = cv2.dilate(lab, k3)  # -1 = none, so the max is a piece when any is near
+        lo = cv2.erode(np.where(sub >= 0, lab, big), k3)
+        take = todo & (sub < 0) & (hi >= 0) & (hi == lo)
+        if not take.any():
+            break
+        cand = hi[take].astype(np.int64)
+        same = (piece_seg[cand] == seg[take]) | enclosed[seg[take]]
+        if not same.any():
+            break
+        ys, xs = np.nonzero(take)
+        sub[ys[same], xs[same]] = cand[same]
+        todo[ys[same], xs[same]] = False
+    return out
+
+
 def _segment(crop: np.ndarray, fn, config: PerceptionConfig) -> np.ndarray:
     """Felzenszwalb segment ids of a (h, w, 3) crop at ``superpixel_scale``, back at (h, w)."""
     s = config.superpixel_scale
-    min_size = max(1, int(round(config.felzenszwalb_min_size * s * s)))
+    min_size = max(1, round(config.felzenszwalb_min_size * s * s))
     small = cv2.resize(crop, None, fx=s, fy=s, interpolation=cv2.INTER_AREA) if s < 1.0 else crop
     if min(small.shape[:2]) < 2:
         small = crop
@@ -203,7 +295,16 @@ def _segment(crop: np.ndarray, fn, config: PerceptionConfig) -> np.ndarray:
 
 
 def _split_components(labels: np.ndarray) -> np.ndarray:
-    """Give every 4-connected piece of each label its own id (labels >= 0), ids compacted."""
-    from skimage.measure import label
+    """Give every 4-connected piece of each label its own id (labels >= 0), ids compacted.
 
-    return compact(label(labels + 1, background=0, connectivity=1).astype(np.int64) - 1)
+    OpenCV labels binary images only, so the pixels go on a grid of twice the resolution where
+    the cell between two 4-neighbours is set when they carry the same label: a component of
+    that grid is a 4-connected piece of one label."""
+    h, w = labels.shape
+    g = np.zeros((2 * h - 1, 2 * w - 1), dtype=np.uint8)
+    on = labels >= 0
+    g[::2, ::2] = on
+    g[::2, 1::2] = (labels[:, :-1] == labels[:, 1:]) & on[:, :-1]
+    g[1::2, ::2] = (labels[:-1, :] == labels[1:, :]) & on[:-1, :]
+    _, cc = cv2.connectedComponents(g, connectivity=4, ltype=cv2.CV_32S)
+    return compact(cc[::2, ::2].astype(np.int64) - 1)
