@@ -4,7 +4,8 @@ the ``--config``/``--set`` options every command takes, and ``warning: ...`` lin
 from __future__ import annotations
 
 import functools
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Annotated, Any, Optional, TypeVar
 
@@ -22,12 +23,36 @@ def user_errors(fn: F) -> F:
     @functools.wraps(fn)
     def wrapper(*args: Any, **kwargs: Any) -> Any:
         try:
-            return fn(*args, **kwargs)
+            with warning_lines():
+                return fn(*args, **kwargs)
         except InterSegError as err:
             typer.echo(f"error: {err}", err=True)
             raise typer.Exit(2) from None
 
     return wrapper  # type: ignore[return-value]
+
+
+@contextmanager
+def warning_lines() -> Iterator[None]:
+    """Inside, a TruncationWarning prints as one ``warning: ...`` line on stderr (no source
+    line); other warnings show as Python shows them."""
+    import warnings
+
+    from interseg_cli.io.reader import TruncationWarning
+
+    shown = warnings.showwarning
+
+    def show(message: Any, category: type[Warning], *args: Any, **kwargs: Any) -> None:
+        if issubclass(category, TruncationWarning):
+            typer.echo(f"warning: {message}", err=True)
+        else:
+            shown(message, category, *args, **kwargs)
+
+    warnings.showwarning = show
+    try:
+        yield
+    finally:
+        warnings.showwarning = shown
 
 
 ConfigOption = Annotated[Optional[Path], typer.Option(
@@ -45,3 +70,33 @@ def print_warnings(lines: list[str] | None) -> None:
     """Print each warning of a job as one ``warning: ...`` line on stderr."""
     for line in lines or ():
         typer.echo(f"warning: {line}", err=True)
+
+
+def task_progress(label: str, total: int) -> Any:
+    """A rich progress bar on stderr for ``total`` tasks: done/total, elapsed and the ETA rich
+    derives from the completion rate so far (``bar.advance(task)`` once per finished task)."""
+    from rich.console import Console
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
+
+    return Progress(TextColumn(label), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                    TextColumn("eta"), TimeRemainingColumn(), TextColumn("{task.description}"),
+                    console=Console(stderr=True), transient=False, disable=total == 0)
+
+
+def make_executor(kind: str, jobs: int, ray_address: str | None) -> Any:
+    """The :class:`~interseg_cli.executor.Executor` of ``--executor/--jobs/--ray-address``
+    (ConfigError, a one-line user error, for a bad combination or Ray missing)."""
+    from interseg_cli.errors import ConfigError
+    from interseg_cli.executor import Executor, ray_available
+
+    ex = Executor(kind, jobs, ray_address)
+    if ex.kind == "ray" and not ray_available():
+        raise ConfigError("--executor ray: Ray is not installed (pip install 'interseg[ray]')")
+    return ex

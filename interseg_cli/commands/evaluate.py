@@ -10,7 +10,15 @@ from typing import Annotated, Any, Optional
 
 import typer
 
-from interseg_cli.commands._common import ConfigOption, SetOption, pipeline_config, print_warnings, user_errors
+from interseg_cli.commands._common import (
+    ConfigOption,
+    SetOption,
+    make_executor,
+    pipeline_config,
+    print_warnings,
+    task_progress,
+    user_errors,
+)
 from interseg_cli.errors import ConfigError
 
 
@@ -23,7 +31,9 @@ def evaluate_cmd(
     out: Annotated[Path, typer.Option("--out", help="Output folder (resumable).")] = Path("out/evaluate"),
     objects: Annotated[str, typer.Option("--objects", help="Objects per scene, MIN-MAX.")] = "3-8",
     seed: Annotated[int, typer.Option("--seed", help="Seed of the study (scene seeds derive from it).")] = 0,
-    jobs: Annotated[int, typer.Option("--jobs", help="Worker processes over episodes.")] = 1,
+    jobs: Annotated[int, typer.Option("--jobs", help="Workers over episodes (process pool size, or CPUs of a local Ray runtime).")] = 1,
+    executor: Annotated[str, typer.Option("--executor", help="Where episodes run: process (local pool) or ray.")] = "process",
+    ray_address: Annotated[Optional[str], typer.Option("--ray-address", help="Ray cluster to join (auto, ray://HOST:10001); default: a local runtime.")] = None,
     max_actions: Annotated[int, typer.Option("--max-actions", help="Actions per episode at most.")] = 10,
     weights: Annotated[Optional[Path], typer.Option(
         "--weights", help="Max-ent weights (default: train them first on disjoint scenes).")] = None,
@@ -55,8 +65,6 @@ def evaluate_cmd(
     """Run every policy on the same simulated scenes; write results.parquet, summary.json,
     report.md and PNG plots to --out (with --counterfactual: the counterfactual diagnostic)."""
     from rich.console import Console
-    from rich.progress import (BarColumn, MofNCompleteColumn, Progress, TextColumn,
-                               TimeElapsedColumn, TimeRemainingColumn)
 
     from interseg_cli.commands.drive_robot import parse_objects
     from interseg_cli.jobs import study as ex
@@ -66,6 +74,7 @@ def evaluate_cmd(
 
     if episodes < 1 or jobs < 1 or max_actions < 1:
         raise ConfigError("--episodes, --jobs and --max-actions must be >= 1")
+    runner = make_executor(executor, jobs, ray_address)
     names = ex.parse_policies(policies)
     lo_hi = parse_objects(objects)
     for flag, path in (("--weights", weights), ("--svm-weights", svm_weights),
@@ -106,7 +115,7 @@ def evaluate_cmd(
         err.print(f"evaluate: training weights on {train_episodes} demonstration episodes")
         me, sv = ex.train_weights(out, episodes=train_episodes, seed=seed, objects=lo_hi,
                                   max_actions=max_actions, pipeline=pipe,
-                                  log=lambda s: err.print(s, style="dim"))
+                                  log=lambda s: err.print(s, style="dim"), executor=runner)
         weights = weights or me
         svm_weights = svm_weights or sv
     plan = ex.plan_jobs(names, episodes, seed=seed, objects=lo_hi, max_actions=max_actions,
@@ -114,10 +123,9 @@ def evaluate_cmd(
                         svm_weights=str(svm_weights) if svm_weights else None, noise=not no_noise,
                         pipeline=pipe, allow_config_mismatch=allow_config_mismatch,
                         candidate_weights=str(candidate_weights) if candidate_weights else None)
-    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
-                  TimeElapsedColumn(), TimeRemainingColumn(), console=err) as progress:
-        task = progress.add_task("episodes", total=len(plan))
-        rows = ex.run_jobs(plan, out, n_jobs=jobs,
+    with task_progress("episodes", len(plan)) as progress:
+        task = progress.add_task("", total=len(plan))
+        rows = ex.run_jobs(plan, out, executor=runner,
                            on_done=lambda job, row: progress.advance(task))
     settings = ex.job_settings(episodes=episodes, policies=names, objects=lo_hi, seed=seed,
                                max_actions=max_actions, weights=str(weights) if weights else None,

@@ -54,8 +54,9 @@ def run_demo_job(job: DemoJob) -> tuple[list[dict[str, Any]], dict[str, Any]]:
         from interseg_cli.online.choosers import OracleChooser
 
         chooser = OracleChooser(job.explore)
+    # as in the study: perception reads the Xtion only, the Bumblebee2 is not rendered
     with SimRobot(job.scene_seed, objects=job.objects, config=pipeline.sim,
-                  noise=job.noise) as robot:
+                  noise=job.noise, bumblebee=False) as robot:
         rep = drive_online(robot, policy=job.driver,
                            weights=Path(job.weights) if job.weights else None, adapt=False,
                            max_actions=job.max_actions, seed=job.scene_seed, episode=job.episode,

@@ -74,7 +74,7 @@ class OnlineConfig:
     # a graph is popped as rigid once this many different primitives left it unchanged (1: the
     # first unchanging action, the paper's literal rule); any change restarts the count
     rigid_primitives: int = 2
-    max_track_frames: int = 6  # frames of a motion used for tracking (evenly spaced, last kept)
+    max_track_frames: int = 3  # frames of a motion used for tracking (evenly spaced, last kept)
     gate_m: float = 0.05  # 3-D gate: a new graph is matched only against queue graphs this close
     push_distance: float = 0.08  # metres, recorded with each push (the robot decides its own)
     blas_threads: int = 1  # BLAS threads while the loop runs (0: leave the process setting)
