@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Make the virtualenv and install interseg with its test extras (plus those in $INTERSEG_EXTRAS,
-# e.g. "ray"), and the Debian libraries the native wheels need: libusb-1.0-0 (open3d) and Mesa
-# EGL/OSMesa (headless MuJoCo rendering).
+# e.g. "ray,ros2": the Ray executor, ROS 2 over Zenoh), and the Debian libraries the native wheels
+# need: libusb-1.0-0 (open3d) and Mesa EGL/OSMesa (headless MuJoCo rendering).
 set -euo pipefail
 VENV=${1:-.venv}
 need=()

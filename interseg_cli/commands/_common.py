@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import Annotated, Any, Optional, TypeVar
 
 import typer
+from rich.console import Console
 
 from interseg_cli.errors import InterSegError
 from interseg_cli.jobs.pipeline import PipelineConfig, load_pipeline
@@ -60,10 +61,28 @@ ConfigOption = Annotated[Optional[Path], typer.Option(
 SetOption = Annotated[Optional[list[str]], typer.Option(
     "--set", help="Override one config key, TABLE.KEY=VALUE (e.g. sim.friction=0.5); repeatable.")]
 
+AllowMismatchOption = Annotated[
+    bool,
+    typer.Option(
+        "--allow-config-mismatch",
+        help="Apply weights trained under another perception/features config "
+        "(a warning instead of an error).",
+    ),
+]
+
 
 def pipeline_config(config: Path | None, overrides: list[str] | None) -> PipelineConfig:
     """The effective pipeline config of a command: ``--config`` (or the default) + ``--set``."""
     return load_pipeline(config, overrides or ())
+
+
+def table_console() -> Console:
+    """Console for result tables: the terminal's width on a terminal; when stdout is piped or
+    redirected, wide enough that no table wraps (rows stay one line each for grep/awk)."""
+    console = Console()
+    if not console.is_terminal:
+        console = Console(width=10_000, no_color=True)
+    return console
 
 
 def print_warnings(lines: list[str] | None) -> None:
@@ -75,7 +94,6 @@ def print_warnings(lines: list[str] | None) -> None:
 def task_progress(label: str, total: int) -> Any:
     """A rich progress bar on stderr for ``total`` tasks: done/total, elapsed and the ETA rich
     derives from the completion rate so far (``bar.advance(task)`` once per finished task)."""
-    from rich.console import Console
     from rich.progress import (
         BarColumn,
         MofNCompleteColumn,
@@ -85,9 +103,10 @@ def task_progress(label: str, total: int) -> Any:
         TimeRemainingColumn,
     )
 
+    console = Console(stderr=True)  # drawn on a terminal only: piped stderr keeps error lines alone
     return Progress(TextColumn(label), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
                     TextColumn("eta"), TimeRemainingColumn(), TextColumn("{task.description}"),
-                    console=Console(stderr=True), transient=False, disable=total == 0)
+                    console=console, transient=False, disable=total == 0 or not console.is_terminal)
 
 
 def make_executor(kind: str, jobs: int, ray_address: str | None) -> Any:

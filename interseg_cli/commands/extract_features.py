@@ -1,13 +1,16 @@
-"""`interseg extract-features PATH... --out FEATURES.parquet`: the 112-d features of every action."""
+"""`interseg extract-features PATH... --out FEATURES.parquet`: the 112-d features of every action
+(the job is :func:`interseg_cli.jobs.extract.extract_features`)."""
 
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import TYPE_CHECKING, Annotated, Optional
 
 import typer
 
-from interseg_cli.atomic import atomic_path
+if TYPE_CHECKING:
+    from interseg_cli.features.job import RecordingResult
+
 from interseg_cli.commands._common import (
     ConfigOption,
     SetOption,
@@ -17,6 +20,7 @@ from interseg_cli.commands._common import (
     task_progress,
     user_errors,
 )
+from interseg_cli.outputs import check_outputs
 
 
 def register(app: typer.Typer) -> None:
@@ -40,105 +44,35 @@ def extract_features(
     no_verify: Annotated[bool, typer.Option("--no-verify", help="Do not check the recordings' CRCs (MCAP chunks and summary).")] = False,
 ) -> None:
     """Compute the action features at the max-degree and target vertices of every ActionEvent."""
-    import dataclasses
+    from interseg_cli.jobs.extract import extract_features as run
 
-    from interseg_cli.executor import TaskReport
-    from interseg_cli.features.errors import FeatureError
-    from interseg_cli.features.job import (
-        JobSettings,
-        extract_all,
-        fit_codebook_from_recordings,
-        job_meta,
-    )
-    from interseg_cli.features.table import (
-        read_meta,
-        read_rows,
-        rows_to_table,
-        write_table,
-    )
-    from interseg_cli.features.textons import TextonCodebook
-    from interseg_cli.io.errors import RecordingError
-
+    check_outputs(inputs={"PATHS": paths, "--textons": textons, "--config": config},
+                  files={"--out": out, "--fit-textons": fit_textons})
     runner = make_executor(executor, jobs, ray_address)
     pipe = pipeline_config(config, sets)
-    fcfg, pcfg = pipe.features, pipe.perception
-    book = TextonCodebook.load(textons) if textons is not None else TextonCodebook.default()
-    names: list[str] = []
-    for p in paths:
-        if not p.exists():
-            raise RecordingError(f"{p}: recording does not exist")
-        if str(p) not in names:
-            names.append(str(p))
-    settings = JobSettings(features=fcfg, codebook=book, perception=pcfg, recover=recover,
-                           verify=not no_verify, profile=pipe.profile, sync=pipe.sync)
-    if fit_textons is not None:
-        book = fit_codebook_from_recordings(names, settings, seed=0)
-        with atomic_path(fit_textons, suffix=".json") as tmp:
-            book.save(tmp)
-        typer.echo(f"texton codebook {book.id} ({book.fitted_on}) written to {fit_textons}", err=True)
-        settings = dataclasses.replace(settings, codebook=book)
-    if book.k != fcfg.texton_k:
-        raise FeatureError(f"texton codebook {book.id} has k={book.k} but features.texton_k is {fcfg.texton_k}")
-    meta = job_meta(settings, {"pipeline": pipe.to_dict(), "pipeline_hash": pipe.hash()})
-    existing: list[dict] = []
-    if out.exists() and not force:
-        old, _ = read_meta(out)
-        meta.layout.check(old.layout, what=f"{out} (use --force to recompute)")
-        if old.config_hash != meta.config_hash or old.textons.get("id") != book.id:
-            raise FeatureError(
-                f"{out}: was written with config {old.config_hash} / textons {old.textons.get('id')}, "
-                f"now {meta.config_hash} / {book.id}; use --force to recompute"
-            )
-        existing = read_rows(out)
-        old_prints = old.recordings
-    else:
-        old_prints = {}
-    from interseg_cli.io.fingerprint import recording_fingerprint
+    with task_progress("extract-features", len(paths)) as bar:
+        task = bar.add_task("", total=None)
 
-    prints = {n: recording_fingerprint(n) for n in names}
-    in_table = {r["recording"] for r in existing}
-    # a recording is done when its rows are there and its content is what they were computed on
-    done = {n for n in in_table if n in prints and old_prints.get(n) == prints[n]}
-    changed = sorted(n for n in in_table & set(prints) if n not in done)
-    for n in changed:
-        typer.echo(f"{n}: content differs from when {out} was written: extracting it again", err=True)
-    existing = [r for r in existing if r["recording"] not in changed]
-    todo = [n for n in names if n not in done]
-    if done:
-        typer.echo(f"resuming: {len(done)} recording(s) already in {out}", err=True)
-    skipped: list[tuple[str, str]] = []
-    new_rows: list[dict] = []
-    with task_progress("extract-features", len(todo)) as bar:
-        task = bar.add_task("", total=len(todo))
+        def on_todo(n: int) -> None:
+            bar.update(task, total=n, visible=n > 0)
 
-        def on_done(res) -> None:  # noqa: ANN001
+        def on_done(res: RecordingResult) -> None:
             bar.advance(task)
             bar.update(task, description=Path(res.recording).name)
 
-        results, failures = extract_all(todo, settings, runner, on_done)
-    for res in results:
-        print_warnings(res.warnings)
-        if res.skipped is not None:
-            skipped.append((res.recording, res.skipped))
-            typer.echo(f"skipped {res.recording}: {res.skipped}", err=True)
-            continue
-        if res.notes:
-            typer.echo(f"{res.recording}: {len(res.notes)} action(s) without features "
-                       f"(first: {res.notes[0]})", err=True)
-        new_rows.extend(res.rows)
-    if strict and skipped:
-        raise FeatureError(f"{skipped[0][0]}: {skipped[0][1]} (--strict; {len(skipped)} skipped)")
-    if failures and not new_rows:
-        raise FeatureError(TaskReport(failures=failures).failure_summary("recording"))
-    kept = {r["recording"] for r in existing + new_rows}
-    meta = dataclasses.replace(meta, recordings={
-        n: prints.get(n, old_prints.get(n, "")) for n in sorted(kept)})
-    table = rows_to_table(existing + new_rows, meta)
-    with atomic_path(out, suffix=".parquet") as tmp:
-        write_table(table, tmp)
-    typer.echo(f"wrote {table.num_rows} row(s) ({len(new_rows)} new, {len(results) - len(skipped)} "
-               f"recording(s) processed, {len(skipped)} skipped) to {out}")
-    if failures:
-        # the table holds the recordings that succeeded: a rerun resumes with the failed ones
-        raise FeatureError(TaskReport(failures=failures).failure_summary("recording")
-                           + "; rerun to retry them")
+        result = run([str(p) for p in paths], out, pipe, textons=textons, fit_textons=fit_textons,
+                     executor=runner, force=force, strict=strict, recover=recover, verify=not no_verify, on_todo=on_todo,
+                     on_done=on_done)
+    print_warnings(result.warnings)
+    for rec in result.changed:
+        typer.echo(f"{rec}: content differs from when {out} was written: extracted it again", err=True)
+    if result.codebook:
+        typer.echo(f"texton codebook {result.codebook}", err=True)
+    if result.resumed:
+        typer.echo(f"resuming: {result.resumed} recording(s) already in {out}", err=True)
+    for rec, why in result.skipped:
+        typer.echo(f"skipped {rec}: {why}", err=True)
+    for note in result.notes:
+        typer.echo(note, err=True)
+    typer.echo(f"wrote {result.rows} row(s) ({result.new_rows} new, {result.processed} "
+               f"recording(s) processed, {len(result.skipped)} skipped) to {out}")

@@ -16,6 +16,7 @@ from interseg_cli.commands._common import ConfigOption, SetOption, pipeline_conf
 from interseg_cli.errors import InterSegError
 from interseg_cli.io.errors import RecordingError
 from interseg_cli.jobs.pipeline import PipelineConfig
+from interseg_cli.outputs import check_outputs
 
 
 def _load_observation(path: Path, frame: int, pipeline: PipelineConfig, recover: bool = False,
@@ -81,6 +82,7 @@ def register(app: typer.Typer) -> None:
         cfg = pipe.perception
         if rrd is not None and rrd.suffix != ".rrd":
             raise InterSegError(f"--rrd {rrd}: the file name must end in .rrd")
+        check_outputs(inputs={"PATH": path, "--config": config}, files={"--rrd": rrd})
         obs = _load_observation(path, frame, pipe, recover=recover, verify=not no_verify)
         scene = perceive(obs, cfg)
         info = summary(scene, str(path), frame)

@@ -18,9 +18,9 @@ import numpy as np
 
 from interseg_cli.io.types import PRIMITIVES, ActionEvent, Observation
 from interseg_cli.online.candidates import Candidate, primitive_marginals, queue_locations
+from interseg_cli.online.choosers import Chooser
 from interseg_cli.online.config import ActionSpace, OnlineConfig
 from interseg_cli.online.feature_gradient import FeatureGradient
-from interseg_cli.online.choosers import Chooser
 from interseg_cli.online.queue import GraphQueue, QueueEntry
 from interseg_cli.online.reward import Reward, expected_reward, observed_reward
 from interseg_cli.perception.types import PerceivedScene, SceneGraph
@@ -125,6 +125,15 @@ class LoopObserver(Protocol):
         """``before``: the view the decision was made on; ``dynamic``: per graph index of
         ``before.graphs``, (E,) bool, the edges the action broke."""
         ...
+
+
+class SourceStopped(Exception):
+    """Raised by a source's ``act`` when the episode must end there (e.g. the robot did not
+    answer): the loop stops with ``stopped_because`` = ``reason``."""
+
+    def __init__(self, reason: str, message: str = "") -> None:
+        super().__init__(message or reason)
+        self.reason = reason
 
 
 @dataclass
@@ -353,7 +362,7 @@ class OnlineLoop:
                 stopped = "max_actions"
                 break
             if not source.has_next(step):
-                stopped = "recording_ended"
+                stopped = getattr(source, "stop_reason", None) or "recording_ended"
                 break
             timings: dict[str, float] = {}
             t = time.perf_counter()
@@ -369,7 +378,11 @@ class OnlineLoop:
             if decision.effects is not None:  # the oracle's simulation is not the policy's cost
                 timings["choose"] -= self._oracle_ms
                 timings["counterfactual"] = self._oracle_ms
-            outcome = source.act(decision)
+            try:
+                outcome = source.act(decision)
+            except SourceStopped as stop:
+                stopped = stop.reason
+                break
             acted = self.queue.get(self._acted_key(decision, outcome))
             entry = acted if acted is not None else entry
             t = time.perf_counter()

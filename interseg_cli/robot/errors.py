@@ -7,3 +7,10 @@ from interseg_cli.errors import InterSegError
 
 class RobotError(InterSegError):
     """A robot (simulated or real) failed to observe or execute."""
+
+
+class RobotTimeout(RobotError):
+    """The robot did not answer a primitive request in time (the online loop ends the episode
+    with ``stopped_because: robot_timeout``)."""
+
+    timeout = True
