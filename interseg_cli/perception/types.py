@@ -6,11 +6,15 @@ Shared by features, online loop, viz and eval. Arrays are never mutated after co
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 from interseg_cli.perception.errors import PerceptionError
 
 from interseg_cli.io.types import CameraInfo
+
+if TYPE_CHECKING:
+    from interseg_cli.perception.table import TableRegion
 
 
 @dataclass(frozen=True)
@@ -104,8 +108,11 @@ class PerceivedScene:
     ``points``: (H, W, 3) float32 base-frame points, NaN where depth is missing.
     ``cluster_labels``: (H, W) int32, -1 = not an object (table, background, no depth).
     ``superpixels``: (H, W) int32 superpixel id per pixel inside cluster masks, -1 elsewhere;
-    vertex ``id`` values refer to these ids. ``graphs``: one per cluster. ``colour_camera``: the
-    Bumblebee2 view of the same moment when the observation had it with a calibration and a pose.
+    vertex ``id`` values refer to these ids. ``graphs``: one per cluster. ``table``: the
+    table's extent on the plane (None when it could not be told); ``noise_scale``: the table's
+    depth noise over the sensor model's (>= 1, scales the height threshold). ``colour_camera``:
+    the Bumblebee2 view of the same moment when the observation had it with a calibration and a
+    pose.
     """
 
     rgb: np.ndarray
@@ -118,4 +125,6 @@ class PerceivedScene:
     K: np.ndarray
     base_T_camera: np.ndarray
     timings_ms: dict[str, float] = field(default_factory=dict)
+    table: TableRegion | None = None
+    noise_scale: float = 1.0
     colour_camera: ColourCamera | None = None

@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from interseg_cli.io.depth_noise import axial_sigma
 from interseg_cli.sim.errors import SimError
 from interseg_cli.io.types import CameraInfo
 from interseg_cli.sim.config import SimConfig
@@ -70,7 +71,7 @@ def _ray_geometry(h: int, w: int, fx: float, fy: float, cx: float, cy: float) ->
 def depth_noise(depth: np.ndarray, K: np.ndarray, cfg: SimConfig, rng: np.random.Generator) -> np.ndarray:
     """Structured-light depth from ideal ``depth`` (H, W) float32 metres; NaN = no reading.
 
-    Axial Gaussian noise sigma_z = 0.0012 + 0.0019 (z - 0.4)^2, disparity d = f b / z quantised
+    Axial Gaussian noise sigma_z = 0.0012 + 0.0019 (z - 0.4)^2 (``io.depth_noise.axial_sigma``), disparity d = f b / z quantised
     to ``disparity_step`` px, readings dropped outside the range, at grazing angles and, with
     probability ``edge_dropout``, next to depth discontinuities. For P = z (x, y, 1) the normal
     is n = (-fx z_u, -fy z_v, (u - cx) z_u + (v - cy) z_v + z) and n . (x, y, 1) = z, so the
@@ -124,10 +125,7 @@ def depth_noise(depth: np.ndarray, K: np.ndarray, cfg: SimConfig, rng: np.random
     grazing &= ~jump
     edge_drop = rng.random((h, w), dtype=np.float32) < cfg.edge_dropout
     edge_drop &= jump
-    sigma = zv - np.float32(0.4)
-    np.square(sigma, out=sigma)
-    sigma *= np.float32(0.0019)
-    sigma += np.float32(0.0012)
+    sigma = axial_sigma(zv)
     noisy = rng.standard_normal((h, w), dtype=np.float32)
     noisy *= sigma
     noisy += zv
