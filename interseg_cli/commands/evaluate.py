@@ -91,10 +91,14 @@ def evaluate_cmd(
     pipe = pipeline_config(config, sets)
     err = Console(stderr=True)
     if counterfactual:
-        _counterfactual(out, drivers=drivers, episodes=episodes, seed=seed, objects=objects,
-                        max_actions=max_actions, jobs=jobs, weights=weights,
-                        candidate_weights=candidate_weights, pipeline=pipe,
-                        allow_config_mismatch=allow_config_mismatch, err=err)
+        from interseg_cli.jobs.record import parse_objects
+
+        if episodes < 1 or jobs < 1 or max_actions < 1:
+            raise ConfigError("--episodes, --jobs and --max-actions must be >= 1")
+        _counterfactual(out, drivers=drivers, episodes=episodes, seed=seed,
+                        objects=parse_objects(objects), max_actions=max_actions, jobs=jobs,
+                        weights=weights, candidate_weights=candidate_weights, pipeline=pipe,
+                        err=err)
         return
     command = "interseg evaluate " + " ".join(shlex.quote(a) for a in sys.argv[2:])
     with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
@@ -106,10 +110,10 @@ def evaluate_cmd(
             train_episodes=train_episodes, no_noise=no_noise, config_path=config,
             overrides=list(sets or []), fresh=fresh, allow_config_mismatch=allow_config_mismatch,
             command=command, executor=runner, log=lambda line: err.print(line, style="dim"),
-            shift=shift, carry_weights=carry_weights, candidate_weights=candidate_weights,
-            dagger_rounds=dagger_rounds, dagger_episodes=dagger_episodes,
             on_plan=lambda n: progress.update(task, total=n, visible=True),
-            on_done=lambda job, row: progress.advance(task))
+            on_done=lambda job, row: progress.advance(task), candidate_weights=candidate_weights,
+            dagger_rounds=dagger_rounds, dagger_episodes=dagger_episodes, shift=shift,
+            carry_weights=carry_weights)
     print_warnings(result.warnings)
     summary, names, wall = result.summary, result.policies, result.wall_s
     typer.echo(f"evaluate: {summary['episodes']} episodes, {summary['interactions']} interactions "
@@ -130,26 +134,12 @@ DRIVERS = {  # name -> (policy, action space of its choice, Gibbs mode override)
 }
 
 
-def _counterfactual(out: Path, *, drivers: str, episodes: int, seed: int, objects: str,
-                    max_actions: int, jobs: int, weights: Path | None,
-                    candidate_weights: Path | None, pipeline: Any, allow_config_mismatch: bool,
-                    err: Any) -> None:
+def _counterfactual(out: Path, *, drivers: str, episodes: int, seed: int,
+                    objects: tuple[int, int], max_actions: int, jobs: int, weights: Path | None,
+                    candidate_weights: Path | None, pipeline: Any, err: Any) -> None:
     """``evaluate --counterfactual``: the diagnostic on the study's evaluation scenes."""
     from interseg_cli.jobs import study as ex
     from interseg_cli.jobs.counterfactual import run_diagnostic
-    from interseg_cli.jobs.drive import check_weights_config
-    from interseg_cli.jobs.record import parse_objects
-    from interseg_cli.learning.weights import load_weights
-
-    if episodes < 1 or jobs < 1 or max_actions < 1:
-        raise ConfigError("--episodes, --jobs and --max-actions must be >= 1")
-    lo_hi = parse_objects(objects)
-    for flag, path in (("--weights", weights), ("--candidate-weights", candidate_weights)):
-        if path is not None and not path.exists():
-            raise ConfigError(f"{flag} {path}: file does not exist")
-    if weights is not None:
-        print_warnings(check_weights_config(load_weights(weights), pipeline, str(weights),
-                                            allow_config_mismatch))
 
     names = [d.strip() for d in drivers.split(",") if d.strip()]
     bad = [d for d in names if d not in DRIVERS]
@@ -162,7 +152,7 @@ def _counterfactual(out: Path, *, drivers: str, episodes: int, seed: int, object
         raise ConfigError("--drivers maxent needs --weights W.json (the paper-mode weights)")
     scenes = [ex.scene_seed(ex.EVAL_STREAM, seed, k) for k in range(episodes)]
     rep = run_diagnostic(out, drivers=[(d, *DRIVERS[d]) for d in names], scenes=scenes,
-                         objects=lo_hi, max_actions=max_actions,
+                         objects=objects, max_actions=max_actions,
                          candidate_weights=candidate_weights, paper_weights=weights, jobs=jobs,
                          pipeline=pipeline, log=lambda s: err.print(s, style="dim"))
     typer.echo(f"evaluate --counterfactual: {out / 'counterfactual.json'}")

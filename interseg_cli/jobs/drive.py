@@ -9,7 +9,6 @@ Rerun; returns the report dict.
 from __future__ import annotations
 
 import contextlib
-
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -17,14 +16,14 @@ from typing import Any
 import numpy as np
 
 from interseg_cli.errors import ConfigError
+from interseg_cli.eval.metrics import segmentation_against_truth
 from interseg_cli.io.types import Image, Observation
 from interseg_cli.jobs.pipeline import PipelineConfig, check_feature_config
 from interseg_cli.learning.weights import Weights, load_weights
 from interseg_cli.online.backend import PerceptionBackend
+from interseg_cli.online.choosers import Chooser, HeuristicChooser, MaxEntChooser, RandomChooser
 from interseg_cli.online.config import ActionSpace, OnlineConfig
 from interseg_cli.online.loop import LoopResult, OnlineLoop
-from interseg_cli.online.choosers import Chooser, HeuristicChooser, MaxEntChooser, RandomChooser
-from interseg_cli.eval.metrics import segmentation_against_truth
 from interseg_cli.online.report import build_report
 from interseg_cli.online.sources import RobotSource, event_summary
 

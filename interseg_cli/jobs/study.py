@@ -428,13 +428,12 @@ def run_study(out: Path, pipe: PipelineConfig, *, episodes: int, policies: str, 
               svm_weights: Path | None, train_episodes: int, no_noise: bool,
               config_path: Path | None, overrides: Sequence[str], fresh: bool,
               allow_config_mismatch: bool, command: str, executor: Executor | None = None,
-              shift: str = "none", carry_weights: bool = False,
-              candidate_weights: Path | None = None, dagger_rounds: int = 3,
-              dagger_episodes: int = 16,
               log: Callable[[str], None] = print,
               on_plan: Callable[[int], None] | None = None,
               on_done: Callable[[EpisodeJob, dict[str, Any] | None], None] | None = None,
-              ) -> StudyResult:
+              candidate_weights: Path | None = None, dagger_rounds: int = 3,
+              dagger_episodes: int = 16, shift: str = "none",
+              carry_weights: bool = False) -> StudyResult:
     """Every policy on the same simulated scenes under ``pipe``: claim ``out`` (resume or
     refuse another study), train the weights when none are given, run the episodes (``jobs``
     worker processes), then write results.parquet, summary.json, the PNG plots and report.md.
@@ -462,12 +461,18 @@ def run_study(out: Path, pipe: PipelineConfig, *, episodes: int, policies: str, 
     for p in (weights, svm_weights):
         if p is not None:
             warnings += check_weights_config(load_weights(p), pipe, str(p), allow_config_mismatch)
+    # recorded only when not the default, so a default study's manifest (and resume) is unchanged
+    variant: dict[str, Any] = {}
+    if shift != "none":
+        variant["shift"] = shift
+    if carry_weights:
+        variant["carry_weights"] = True
     asked = job_settings(episodes=episodes, policies=names, objects=lo_hi, seed=seed,
                             max_actions=max_actions, weights=str(weights) if weights else None,
                             svm_weights=str(svm_weights) if svm_weights else None,
                             noise=not no_noise, config=str(config_path) if config_path else None,
-                            set=list(overrides), train_episodes=train_episodes, shift=shift,
-                            carry_weights=carry_weights)
+                            set=list(overrides), train_episodes=train_episodes,
+                            **variant)
     if candidate_weights is not None:
         asked["candidate_weights"] = str(candidate_weights)
     elif any(p in NEEDS_CANDIDATES for p in names):
@@ -503,8 +508,7 @@ def run_study(out: Path, pipe: PipelineConfig, *, episodes: int, policies: str, 
                                max_actions=max_actions, weights=str(weights) if weights else None,
                                svm_weights=str(svm_weights) if svm_weights else None,
                                noise=not no_noise, config=str(config_path) if config_path else None,
-                               set=list(overrides), pipeline_hash=pipe.hash(),
-                               shift=shift, carry_weights=carry_weights)
+                               set=list(overrides), pipeline_hash=pipe.hash(), **variant)
     rp.write_results(rows, out, settings)
     summary = rp.summarize(rows, names, max_actions=max_actions)
     rp.write_summary(out, summary, settings)
