@@ -59,19 +59,39 @@ def _vertex_rows(quick: bool) -> list[dict]:
             naive_cpu.append((time.process_time() - c) * 1e3)
         med = statistics.median
         m_warm, m_naive = med(warm), med(naive)
-        rows.append({"metric": f"vector at a vertex, cached ({name}, {len(targets)} vertices)",
-                     "value": m_warm, "unit": "ms", "baseline": m_naive,
-                     "ratio": m_naive / m_warm,
-                     "note": "wall median; baseline = compute_features without the per-scene cache "
-                             f"(= the first vector of a new scene); goal <= 50 ms: "
-                             f"{'met' if m_warm <= 50 else 'NOT met'}"})
-        rows.append({"metric": f"  same, CPU time of this process ({name})", "value": med(warm_cpu),
-                     "unit": "ms", "baseline": med(naive_cpu), "ratio": med(naive_cpu) / med(warm_cpu),
-                     "note": "process_time medians: less sensitive to other jobs on the machine"})
+        rows.append(
+            {
+                "metric": f"vector at a vertex, cached ({name}, {len(targets)} vertices)",
+                "value": m_warm,
+                "unit": "ms",
+                "baseline": m_naive,
+                "ratio": m_naive / m_warm,
+                "note": "wall median; baseline = compute_features without the per-scene cache "
+                f"(= the first vector of a new scene); goal <= 50 ms: "
+                f"{'met' if m_warm <= 50 else 'NOT met'}",
+            }
+        )
+        rows.append(
+            {
+                "metric": f"  same, CPU time of this process ({name})",
+                "value": med(warm_cpu),
+                "unit": "ms",
+                "baseline": med(naive_cpu),
+                "ratio": med(naive_cpu) / med(warm_cpu),
+                "note": "process_time medians: less sensitive to other jobs on the machine",
+            }
+        )
         for k, v in fam.items():
-            rows.append({"metric": f"  {k} ({name})", "value": med(v), "unit": "ms",
-                         "baseline": m_warm, "ratio": med(v) / m_warm,
-                         "note": "wall median per cached vector; ratio = share of the cached vector"})
+            rows.append(
+                {
+                    "metric": f"  {k} ({name})",
+                    "value": med(v),
+                    "unit": "ms",
+                    "baseline": m_warm,
+                    "ratio": med(v) / m_warm,
+                    "note": "wall median per cached vector; ratio = share of the cached vector",
+                }
+            )
     return rows
 
 
@@ -88,7 +108,7 @@ def _colour_source_rows(quick: bool) -> list[dict]:
     if not path.exists():
         return []
     ep = load_episode(path)
-    obs = [o for o in ep.observations if o.bumblebee is not None][:1 if quick else 2]
+    obs = [o for o in ep.observations if o.bumblebee is not None][: 1 if quick else 2]
     scenes = [perceive(o) for o in obs]
     book = TextonCodebook.default()
     med = statistics.median
@@ -109,10 +129,17 @@ def _colour_source_rows(quick: bool) -> list[dict]:
     rows = []
     for what, d in (("first vector of a scene", cold), ("cached vector", warm)):
         b, x = med(d["bumblebee"]), med(d["xtion"])
-        rows.append({"metric": f"colour from the Bumblebee2: {what} (sim fixture)", "value": b,
-                     "unit": "ms", "baseline": x, "ratio": b / x,
-                     "note": "CPU-time median; baseline = the same scene with colour_camera = "
-                             "\"xtion\" (same process)"})
+        rows.append(
+            {
+                "metric": f"colour from the Bumblebee2: {what} (sim fixture)",
+                "value": b,
+                "unit": "ms",
+                "baseline": x,
+                "ratio": b / x,
+                "note": "CPU-time median; baseline = the same scene with colour_camera = "
+                '"xtion" (same process)',
+            }
+        )
     return rows
 
 
@@ -131,8 +158,19 @@ def _synthetic_loader(path: str, recover: bool = False):
         obs.append(o)
         if k < 2:
             b = boxes[k]
-            acts.append(ActionEvent(k * 10**9 + 1, k * 10**9 + 5 * 10**8, "base_link", "push_left",
-                                    np.array([*b.center, b.size[2]]), 0.05, "expert", seed, k))
+            acts.append(
+                ActionEvent(
+                    k * 10**9 + 1,
+                    k * 10**9 + 5 * 10**8,
+                    "base_link",
+                    "push_left",
+                    np.array([*b.center, b.size[2]]),
+                    0.05,
+                    "expert",
+                    seed,
+                    k,
+                )
+            )
             boxes[k] = b.moved(-0.05, 0.0)
     return Episode(path=path, observations=obs, actions=acts)
 
@@ -143,33 +181,55 @@ def _job_rows(quick: bool) -> list[dict]:
     from interseg_cli.features.textons import TextonCodebook
 
     fix = REPO / "fixtures" / "bags"
-    fixtures = sorted([*fix.glob("*.mcap"), *fix.glob("*.bag"), *(m.parent for m in fix.glob("*/metadata.yaml"))])
+    fixtures = sorted(
+        [*fix.glob("*.mcap"), *fix.glob("*.bag"), *(m.parent for m in fix.glob("*/metadata.yaml"))]
+    )
     if fixtures:
         paths, loader, what = [str(p) for p in fixtures[: 2 if quick else None]], None, "fixture recordings"
     else:
-        paths, loader, what = [f"synthetic_{i}" for i in range(1 if quick else 2)], _synthetic_loader, "synthetic episodes"
+        paths, loader, what = (
+            [f"synthetic_{i}" for i in range(1 if quick else 2)],
+            _synthetic_loader,
+            "synthetic episodes",
+        )
     settings = JobSettings(features=FeatureConfig(), codebook=TextonCodebook.default(), loader=loader)
     t = time.perf_counter()
     res = run_pool(paths, settings, jobs=1)
     dt = time.perf_counter() - t
     events = sum(len(r.rows) for r in res)
-    rows = [{"metric": f"extract-features job over {len(paths)} {what}", "value": events / dt,
-             "unit": "events/s", "baseline": None, "ratio": None,
-             "note": f"{events} events in {dt:.1f} s, --jobs 1, including loading and perception"}]
+    rows = [
+        {
+            "metric": f"extract-features job over {len(paths)} {what}",
+            "value": events / dt,
+            "unit": "events/s",
+            "baseline": None,
+            "ratio": None,
+            "note": f"{events} events in {dt:.1f} s, --jobs 1, including loading and perception",
+        }
+    ]
     if loader is None and len(paths) > 1 and not quick:  # the pool needs importable loaders
         t = time.perf_counter()
         res2 = run_pool(paths, settings, jobs=2)
         dt2 = time.perf_counter() - t
         ev2 = sum(len(r.rows) for r in res2)
-        rows.append({"metric": "  same, --jobs 2", "value": ev2 / dt2, "unit": "events/s",
-                     "baseline": events / dt, "ratio": (ev2 / dt2) / (events / dt),
-                     "note": f"{ev2} events in {dt2:.1f} s; baseline = --jobs 1 (2 cores, shared)"})
+        rows.append(
+            {
+                "metric": "  same, --jobs 2",
+                "value": ev2 / dt2,
+                "unit": "events/s",
+                "baseline": events / dt,
+                "ratio": (ev2 / dt2) / (events / dt),
+                "note": f"{ev2} events in {dt2:.1f} s; baseline = --jobs 1 (2 cores, shared)",
+            }
+        )
     return rows
 
 
 def run(quick: bool = False) -> dict:
-    return {"title": "features (112-d vector, extract-features)",
-            "rows": _vertex_rows(quick) + _colour_source_rows(quick) + _job_rows(quick)}
+    return {
+        "title": "features (112-d vector, extract-features)",
+        "rows": _vertex_rows(quick) + _colour_source_rows(quick) + _job_rows(quick),
+    }
 
 
 if __name__ == "__main__":

@@ -41,8 +41,17 @@ def write_image_heavy(path: Path, frames: int, seed: int = 0) -> int:
     """Write ``frames`` rgb+depth frames; returns the payload bytes written."""
     rng = np.random.default_rng(seed)
     K = np.array([[570.3, 0, 319.5], [0, 570.3, 239.5], [0, 0, 1.0]])
-    info = CameraInfo(0, "xtion_rgb_optical_frame", 640, 480, "plumb_bob", K, np.zeros(5), np.eye(3),
-                      np.hstack([K, np.zeros((3, 1))]))
+    info = CameraInfo(
+        0,
+        "xtion_rgb_optical_frame",
+        640,
+        480,
+        "plumb_bob",
+        K,
+        np.zeros(5),
+        np.eye(3),
+        np.hstack([K, np.zeros((3, 1))]),
+    )
     with RecordingWriter(path) as w:
         for i in range(frames):
             rgb, depth = _scene(rng)
@@ -106,16 +115,38 @@ def run(quick: bool = False) -> dict:
         "frames": frames,
         "file_mb": round(size_mb, 2),
         "rows": [
-            {"metric": "mcap raw iteration", "value": payload_mb / t["mcap"], "unit": "MB/s",
-             "baseline": None, "ratio": None, "note": f"{frames} frames, {size_mb:.1f} MB file"},
-            {"metric": "open_recording().messages() decoded", "value": payload_mb / t["ours"],
-             "unit": "MB/s", "baseline": payload_mb / t["mcap"], "ratio": ratio,
-             "note": f"time ratio to mcap raw (goal < 1.25); {decoded_mb:.0f} MB of numpy arrays"},
-            {"metric": "overhead vs mcap raw", "value": (ratio - 1) * 100, "unit": "%",
-             "baseline": 25.0, "ratio": (ratio - 1) * 100 / 25.0, "note": "goal < 25 %"},
-            {"metric": "rosbags AnyReader + deserialize", "value": payload_mb / t["rosbags"],
-             "unit": "MB/s", "baseline": payload_mb / t["mcap"], "ratio": t["rosbags"] / t["mcap"],
-             "note": "reference: no pixel decoding"},
+            {
+                "metric": "mcap raw iteration",
+                "value": payload_mb / t["mcap"],
+                "unit": "MB/s",
+                "baseline": None,
+                "ratio": None,
+                "note": f"{frames} frames, {size_mb:.1f} MB file",
+            },
+            {
+                "metric": "open_recording().messages() decoded",
+                "value": payload_mb / t["ours"],
+                "unit": "MB/s",
+                "baseline": payload_mb / t["mcap"],
+                "ratio": ratio,
+                "note": f"time ratio to mcap raw (goal < 1.25); {decoded_mb:.0f} MB of numpy arrays",
+            },
+            {
+                "metric": "overhead vs mcap raw",
+                "value": (ratio - 1) * 100,
+                "unit": "%",
+                "baseline": 25.0,
+                "ratio": (ratio - 1) * 100 / 25.0,
+                "note": "goal < 25 %",
+            },
+            {
+                "metric": "rosbags AnyReader + deserialize",
+                "value": payload_mb / t["rosbags"],
+                "unit": "MB/s",
+                "baseline": payload_mb / t["mcap"],
+                "ratio": t["rosbags"] / t["mcap"],
+                "note": "reference: no pixel decoding",
+            },
         ],
     }
 

@@ -42,36 +42,85 @@ def run(quick: bool = False) -> dict:
         def lib():
             with warnings.catch_warnings(), threadpool_limits(1, user_api="blas"):
                 warnings.simplefilter("ignore")
-                m = LogisticRegression(solver="liblinear", l1_ratio=1.0, C=1 / lam,
-                                       intercept_scaling=1000.0, tol=1e-6, max_iter=100000)
+                m = LogisticRegression(
+                    solver="liblinear",
+                    l1_ratio=1.0,
+                    C=1 / lam,
+                    intercept_scaling=1000.0,
+                    tol=1e-6,
+                    max_iter=100000,
+                )
                 return m.fit(X, y)
 
         t_lib, m = _best_of(lib, repeats)
         ours, theirs = objective(X, y, w, b, lam), objective(X, y, m.coef_[0], m.intercept_[0], lam)
         same = bool(np.array_equal(np.flatnonzero(w), np.flatnonzero(m.coef_[0])))
-        rows.append({"metric": f"L1 logistic fit, n={n} D={D} lambda={lam:g}", "value": t_ours * 1e3,
-                     "unit": "ms", "baseline": t_lib * 1e3, "ratio": t_ours / t_lib,
-                     "note": "baseline: sklearn liblinear (l1_ratio=1, C=1/lambda, "
-                             "intercept_scaling=1000, tol=1e-6)"})
-        rows.append({"metric": f"objective gap vs liblinear, lambda={lam:g}",
-                     "value": (ours - theirs) / theirs, "unit": "relative", "baseline": None,
-                     "ratio": None, "note": f"same non-zero pattern: {same}; nnz {np.count_nonzero(w)}"})
+        rows.append(
+            {
+                "metric": f"L1 logistic fit, n={n} D={D} lambda={lam:g}",
+                "value": t_ours * 1e3,
+                "unit": "ms",
+                "baseline": t_lib * 1e3,
+                "ratio": t_ours / t_lib,
+                "note": "baseline: sklearn liblinear (l1_ratio=1, C=1/lambda, "
+                "intercept_scaling=1000, tol=1e-6)",
+            }
+        )
+        rows.append(
+            {
+                "metric": f"objective gap vs liblinear, lambda={lam:g}",
+                "value": (ours - theirs) / theirs,
+                "unit": "relative",
+                "baseline": None,
+                "ratio": None,
+                "note": f"same non-zero pattern: {same}; nnz {np.count_nonzero(w)}",
+            }
+        )
     r2 = np.random.default_rng(1)
     W, bb = sparse_weights(r2, 112)
     table = label_from_ground_truth(make_features_table(300 if quick else 800, r2, W=W, b=bb))
     t_fixed, wf = _best_of(lambda: train(table, lam=5.0, seed=0), 1 if quick else 2)
     t_cv, wc = _best_of(lambda: train(table, cv=5, seed=0), 1)
     t_svm, ws = _best_of(lambda: train(table, learner="svm", lam=10.0, seed=0), 1)
-    rows.append({"metric": f"train() fixed lambda, {table.num_rows} rows, 5 primitives + 5-fold held-out",
-                 "value": t_fixed, "unit": "s", "baseline": None, "ratio": None, "note": ""})
-    rows.append({"metric": "train() --cv 5 (12 lambdas, warm-started path)", "value": t_cv,
-                 "unit": "s", "baseline": t_fixed, "ratio": t_cv / t_fixed,
-                 "note": "baseline: train() at a fixed lambda"})
-    rows.append({"metric": "train() --learner svm", "value": t_svm, "unit": "s",
-                 "baseline": t_fixed, "ratio": t_svm / t_fixed, "note": "baseline: max-ent train()"})
+    rows.append(
+        {
+            "metric": f"train() fixed lambda, {table.num_rows} rows, 5 primitives + 5-fold held-out",
+            "value": t_fixed,
+            "unit": "s",
+            "baseline": None,
+            "ratio": None,
+            "note": "",
+        }
+    )
+    rows.append(
+        {
+            "metric": "train() --cv 5 (12 lambdas, warm-started path)",
+            "value": t_cv,
+            "unit": "s",
+            "baseline": t_fixed,
+            "ratio": t_cv / t_fixed,
+            "note": "baseline: train() at a fixed lambda",
+        }
+    )
+    rows.append(
+        {
+            "metric": "train() --learner svm",
+            "value": t_svm,
+            "unit": "s",
+            "baseline": t_fixed,
+            "ratio": t_svm / t_fixed,
+            "note": "baseline: max-ent train()",
+        }
+    )
     for name, wt in (("maxent fixed", wf), ("maxent cv", wc), ("svm", ws)):
-        rows.append({"metric": f"held-out policy AUC ({name}, synthetic)",
-                     "value": wt.heldout["policy"]["auc"], "unit": "AUC", "baseline": 0.5,
-                     "ratio": wt.heldout["policy"]["auc"] / 0.5,
-                     "note": "pi(executed action given s) vs its label, out-of-fold; baseline = chance"})
+        rows.append(
+            {
+                "metric": f"held-out policy AUC ({name}, synthetic)",
+                "value": wt.heldout["policy"]["auc"],
+                "unit": "AUC",
+                "baseline": 0.5,
+                "ratio": wt.heldout["policy"]["auc"] / 0.5,
+                "note": "pi(executed action given s) vs its label, out-of-fold; baseline = chance",
+            }
+        )
     return {"title": "learning: max-ent by L-BFGS-B vs liblinear", "rows": rows}

@@ -52,9 +52,16 @@ def _weights(path: Path) -> Path:
     layout = FeatureConfig().layout
     rng = np.random.default_rng(0)
     d = layout.total
-    w = Weights(PRIMITIVES, rng.normal(scale=0.2, size=(len(PRIMITIVES), d)),
-                np.array([-3.0, 0, 0, 0, 0]), np.full(d, 0.05), np.full(d, 0.1), 0.0, "maxent",
-                layout.to_list())
+    w = Weights(
+        PRIMITIVES,
+        rng.normal(scale=0.2, size=(len(PRIMITIVES), d)),
+        np.array([-3.0, 0, 0, 0, 0]),
+        np.full(d, 0.05),
+        np.full(d, 0.1),
+        0.0,
+        "maxent",
+        layout.to_list(),
+    )
     return w.save(path)
 
 
@@ -66,9 +73,16 @@ def _candidate_weights(path: Path) -> Path:
     layout = candidate_layout()
     rng = np.random.default_rng(0)
     d = layout.total
-    w = Weights(PRIMITIVES, rng.normal(scale=0.2, size=(len(PRIMITIVES), d)),
-                np.zeros(len(PRIMITIVES)), np.full(d, 0.05), np.full(d, 0.1), 0.0, "maxent",
-                layout.to_list())
+    w = Weights(
+        PRIMITIVES,
+        rng.normal(scale=0.2, size=(len(PRIMITIVES), d)),
+        np.zeros(len(PRIMITIVES)),
+        np.full(d, 0.05),
+        np.full(d, 0.1),
+        0.0,
+        "maxent",
+        layout.to_list(),
+    )
     return w.save(path)
 
 
@@ -83,18 +97,30 @@ def _candidate_rows(n_steps: int, base_med: float) -> list[dict]:
     from interseg_cli.online.demonstrate import candidate_oracle
     from interseg_cli.robot.sim_robot import SimRobot
 
-    cfg = replace(OnlineConfig(), patience=n_steps + 1, max_actions_per_graph=n_steps + 1,
-                  action_space=ActionSpace.CANDIDATES, mode=PolicyMode.GREEDY)
+    cfg = replace(
+        OnlineConfig(),
+        patience=n_steps + 1,
+        max_actions_per_graph=n_steps + 1,
+        action_space=ActionSpace.CANDIDATES,
+        mode=PolicyMode.GREEDY,
+    )
     rows: list[dict] = []
     with tempfile.TemporaryDirectory() as tmp:
         wpath = _candidate_weights(Path(tmp) / "wc.json")
         for oracle in (False, True):
             with SimRobot(4242, objects=(5, 7)) as robot:
-                rep = drive_online(robot, policy="maxent", weights=wpath, adapt=False,
-                                   max_actions=n_steps, seed=1, episode=0,
-                                   pipeline=PipelineConfig(online=cfg),
-                                   backend=PerceptionBackend(),
-                                   oracle=candidate_oracle(robot) if oracle else None)
+                rep = drive_online(
+                    robot,
+                    policy="maxent",
+                    weights=wpath,
+                    adapt=False,
+                    max_actions=n_steps,
+                    seed=1,
+                    episode=0,
+                    pipeline=PipelineConfig(online=cfg),
+                    backend=PerceptionBackend(),
+                    oracle=candidate_oracle(robot) if oracle else None,
+                )
             steps = rep["steps"]
             if not steps:
                 continue
@@ -104,31 +130,52 @@ def _candidate_rows(n_steps: int, base_med: float) -> list[dict]:
                 choose = [s["timings_ms"]["choose"] for s in steps]
                 med = statistics.median(step_ms)
                 per = statistics.median([c / n for c, n in zip(choose, counts)])
-                rows.append({"metric": "candidates: loop step median", "value": med, "unit": "ms",
-                             "baseline": base_med, "ratio": med / base_med,
-                             "note": f"{len(steps)} steps, median {statistics.median(counts):.0f} "
-                                     f"candidates; goal < 250 ms; "
-                                     f"{'under' if med < 250 else 'over'} goal"})
-                rows.append({"metric": "candidates: choose per candidate", "value": per,
-                             "unit": "ms", "baseline": base_med, "ratio": per / base_med,
-                             "note": "phi(s, l, a) (vertex features cached per scene and vertex) "
-                                     "+ reachability + score, divided by the candidates"})
+                rows.append(
+                    {
+                        "metric": "candidates: loop step median",
+                        "value": med,
+                        "unit": "ms",
+                        "baseline": base_med,
+                        "ratio": med / base_med,
+                        "note": f"{len(steps)} steps, median {statistics.median(counts):.0f} "
+                        f"candidates; goal < 250 ms; "
+                        f"{'under' if med < 250 else 'over'} goal",
+                    }
+                )
+                rows.append(
+                    {
+                        "metric": "candidates: choose per candidate",
+                        "value": per,
+                        "unit": "ms",
+                        "baseline": base_med,
+                        "ratio": per / base_med,
+                        "note": "phi(s, l, a) (vertex features cached per scene and vertex) "
+                        "+ reachability + score, divided by the candidates",
+                    }
+                )
             else:
                 cf = [s["timings_ms"].get("counterfactual", 0.0) / n for s, n in zip(steps, counts)]
                 m = statistics.median(cf)
-                rows.append({"metric": "counterfactual label per candidate", "value": m,
-                             "unit": "ms", "baseline": base_med, "ratio": m / base_med,
-                             "note": "MuJoCo state copied, primitive run physics-only (no "
-                                     "rendering), ground truth read, state restored"})
+                rows.append(
+                    {
+                        "metric": "counterfactual label per candidate",
+                        "value": m,
+                        "unit": "ms",
+                        "baseline": base_med,
+                        "ratio": m / base_med,
+                        "note": "MuJoCo state copied, primitive run physics-only (no "
+                        "rendering), ground truth read, state restored",
+                    }
+                )
     return rows
 
 
 def run(quick: bool = False) -> dict:
     os.environ.setdefault("MUJOCO_GL", "egl")
-    from interseg_cli.online.backend import PerceptionBackend
-    from interseg_cli.jobs.pipeline import PipelineConfig
-    from interseg_cli.online.config import OnlineConfig
     from interseg_cli.jobs.drive import as_recorded, drive_online
+    from interseg_cli.jobs.pipeline import PipelineConfig
+    from interseg_cli.online.backend import PerceptionBackend
+    from interseg_cli.online.config import OnlineConfig
     from interseg_cli.perception.pipeline import perceive
     from interseg_cli.robot.sim_robot import SimRobot
 
@@ -139,14 +186,22 @@ def run(quick: bool = False) -> dict:
         wpath = _weights(Path(tmp) / "w.json")
         robot = _Keep(SimRobot(4242, objects=(5, 7)))
         try:
-            rep = drive_online(robot.robot, policy="maxent", weights=wpath, adapt=True,
-                               max_actions=n_steps, seed=1, episode=0, recorder=robot,
-                               pipeline=PipelineConfig(online=cfg), backend=backend)
+            rep = drive_online(
+                robot.robot,
+                policy="maxent",
+                weights=wpath,
+                adapt=True,
+                max_actions=n_steps,
+                seed=1,
+                episode=0,
+                recorder=robot,
+                pipeline=PipelineConfig(online=cfg),
+                backend=backend,
+            )
         finally:
             robot.close()
     steps = rep["steps"]
-    parts = {k: [s["timings_ms"][k] for s in steps] for k in ("choose", "perceive", "associate",
-                                                                "update")}
+    parts = {k: [s["timings_ms"][k] for s in steps] for k in ("choose", "perceive", "associate", "update")}
     step_ms = [sum(s["timings_ms"].values()) for s in steps]
     from threadpoolctl import threadpool_limits
 
@@ -165,28 +220,50 @@ def run(quick: bool = False) -> dict:
     default_threads = statistics.median(perceive_ms())
     base_med = statistics.median(base)
     med = statistics.median(step_ms)
-    rows = [{
-        "metric": "loop step median (perceive+choose+track+match+update)", "value": med,
-        "unit": "ms", "baseline": base_med, "ratio": med / base_med,
-        "note": f"{len(steps)} steps, goal <= 120 ms; baseline = perceive() alone "
-                f"({len(base)} views); {'under' if med <= 120 else 'over'} goal",
-    }]
-    rows.append({
-        "metric": "perceive() with the process's default BLAS threads", "value": default_threads,
-        "unit": "ms", "baseline": base_med, "ratio": default_threads / base_med,
-        "note": f"the loop runs with blas_threads={cfg.blas_threads} (threadpoolctl)",
-    })
+    rows = [
+        {
+            "metric": "loop step median (perceive+choose+track+match+update)",
+            "value": med,
+            "unit": "ms",
+            "baseline": base_med,
+            "ratio": med / base_med,
+            "note": f"{len(steps)} steps, goal <= 120 ms; baseline = perceive() alone "
+            f"({len(base)} views); {'under' if med <= 120 else 'over'} goal",
+        }
+    ]
+    rows.append(
+        {
+            "metric": "perceive() with the process's default BLAS threads",
+            "value": default_threads,
+            "unit": "ms",
+            "baseline": base_med,
+            "ratio": default_threads / base_med,
+            "note": f"the loop runs with blas_threads={cfg.blas_threads} (threadpoolctl)",
+        }
+    )
     for k, v in parts.items():
         m = statistics.median(v)
-        rows.append({"metric": f"step part: {k}", "value": m, "unit": "ms", "baseline": base_med,
-                     "ratio": m / base_med,
-                     "note": {"choose": "features at the max-degree vertex + Gibbs policy",
-                              "perceive": "static perception of the new view",
-                              "associate": "Farneback tracking + matching + graph update",
-                              "update": "reward + feature-gradient step"}[k]})
+        rows.append(
+            {
+                "metric": f"step part: {k}",
+                "value": m,
+                "unit": "ms",
+                "baseline": base_med,
+                "ratio": m / base_med,
+                "note": {
+                    "choose": "features at the max-degree vertex + Gibbs policy",
+                    "perceive": "static perception of the new view",
+                    "associate": "Farneback tracking + matching + graph update",
+                    "update": "reward + feature-gradient step",
+                }[k],
+            }
+        )
     rows += _candidate_rows(n_steps, base_med)
-    return {"title": "Online loop step (sim pile, 640x480)", "rows": rows,
-            "stopped_because": rep["stopped_because"]}
+    return {
+        "title": "Online loop step (sim pile, 640x480)",
+        "rows": rows,
+        "stopped_because": rep["stopped_because"],
+    }
 
 
 if __name__ == "__main__":

@@ -52,8 +52,18 @@ def cold_start(frame: Path, repeats: int) -> list[dict]:
     whole `interseg segment FRAME --json` call (interpreter start, imports, reading, perception,
     output) against a warm frame."""
     env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parent.parent))
-    runs = [json.loads(subprocess.run([sys.executable, "-c", _COLD_FRAME, str(frame)], env=env, check=True,
-                                      capture_output=True, text=True).stdout) for _ in range(repeats)]
+    runs = [
+        json.loads(
+            subprocess.run(
+                [sys.executable, "-c", _COLD_FRAME, str(frame)],
+                env=env,
+                check=True,
+                capture_output=True,
+                text=True,
+            ).stdout
+        )
+        for _ in range(repeats)
+    ]
     first = statistics.median(r["first_ms"] for r in runs)
     second = statistics.median(r["second_ms"] for r in runs)
     imports = statistics.median(r["import_ms"] for r in runs)
@@ -61,17 +71,31 @@ def cold_start(frame: Path, repeats: int) -> list[dict]:
     cli = "import sys; from interseg_cli.cli import main; sys.argv[0] = 'interseg'; sys.exit(main())"
     for _ in range(repeats):
         t0 = time.perf_counter()
-        subprocess.run([sys.executable, "-c", cli, "segment", str(frame), "--json"], env=env, check=True,
-                       capture_output=True)
+        subprocess.run(
+            [sys.executable, "-c", cli, "segment", str(frame), "--json"],
+            env=env,
+            check=True,
+            capture_output=True,
+        )
         walls.append((time.perf_counter() - t0) * 1e3)
     wall = statistics.median(walls)
     return [
-        {"metric": f"{frame.name}: first frame of a process (goal <= 2x warm)", "value": round(first, 2),
-         "unit": "ms", "baseline": round(second, 2), "ratio": round(first / second, 3),
-         "note": f"fresh process, median of {repeats}; baseline = its second frame; perception imports {imports:.0f} ms"},
-        {"metric": f"{frame.name}: cold `interseg segment --json` (goal <= 500 ms)", "value": round(wall, 1),
-         "unit": "ms", "baseline": round(second, 2), "ratio": round(wall / second, 3),
-         "note": f"process start to exit, median of {repeats}; baseline = a warm frame"},
+        {
+            "metric": f"{frame.name}: first frame of a process (goal <= 2x warm)",
+            "value": round(first, 2),
+            "unit": "ms",
+            "baseline": round(second, 2),
+            "ratio": round(first / second, 3),
+            "note": f"fresh process, median of {repeats}; baseline = its second frame; perception imports {imports:.0f} ms",
+        },
+        {
+            "metric": f"{frame.name}: cold `interseg segment --json` (goal <= 500 ms)",
+            "value": round(wall, 1),
+            "unit": "ms",
+            "baseline": round(second, 2),
+            "ratio": round(wall / second, 3),
+            "note": f"process start to exit, median of {repeats}; baseline = a warm frame",
+        },
     ]
 
 
@@ -99,11 +123,16 @@ def run(quick: bool = False) -> dict:
         base = _stage_medians(obs, cfg, max(2, repeats // 3), baseline=True)
         for k in STAGES:
             label = "static total (goal <= 100 ms)" if k == "total" else k
-            rows.append({
-                "metric": f"{name}: {label}", "value": round(ours[k], 2), "unit": "ms",
-                "baseline": round(base[k], 2), "ratio": round(ours[k] / base[k], 3) if base[k] > 0 else None,
-                "note": f"median of {repeats}",
-            })
+            rows.append(
+                {
+                    "metric": f"{name}: {label}",
+                    "value": round(ours[k], 2),
+                    "unit": "ms",
+                    "baseline": round(base[k], 2),
+                    "ratio": round(ours[k] / base[k], 3) if base[k] > 0 else None,
+                    "note": f"median of {repeats}",
+                }
+            )
     if REAL.is_dir():
         rows += cold_start(REAL, 2 if quick else 5)
     # tracking: per frame, ours (flow at flow_scale) vs full-resolution Farneback
@@ -117,9 +146,16 @@ def run(quick: bool = False) -> dict:
         per_ours += track(scene, rgbs, cfg, depths=depths).timings_ms
         per_base += track(scene, rgbs, dataclasses.replace(cfg, flow_scale=1.0), depths=depths).timings_ms
     mo, mb = statistics.median(per_ours), statistics.median(per_base)
-    rows.append({"metric": "tracked frame (goal <= 33 ms)", "value": round(mo, 2), "unit": "ms",
-                 "baseline": round(mb, 2), "ratio": round(mo / mb, 3),
-                 "note": f"Farneback at flow_scale={cfg.flow_scale} vs 1.0, {len(scene.graphs)} graphs"})
+    rows.append(
+        {
+            "metric": "tracked frame (goal <= 33 ms)",
+            "value": round(mo, 2),
+            "unit": "ms",
+            "baseline": round(mb, 2),
+            "ratio": round(mo / mb, 3),
+            "note": f"Farneback at flow_scale={cfg.flow_scale} vs 1.0, {len(scene.graphs)} graphs",
+        }
+    )
     pred = track(scene, rgbs, cfg, depths=depths)
     observed = perceive(frames[-1], cfg)
     t = []
@@ -128,8 +164,16 @@ def run(quick: bool = False) -> dict:
         match(pred, observed, cfg)
         t.append((time.perf_counter() - t0) * 1e3)
     n_v = sum(len(g.vertices) for g in scene.graphs)
-    rows.append({"metric": "matching (once per action)", "value": round(statistics.median(t), 2),
-                 "unit": "ms", "baseline": None, "ratio": None, "note": f"{n_v} x {sum(len(g.vertices) for g in observed.graphs)} vertices"})
+    rows.append(
+        {
+            "metric": "matching (once per action)",
+            "value": round(statistics.median(t), 2),
+            "unit": "ms",
+            "baseline": None,
+            "ratio": None,
+            "note": f"{n_v} x {sum(len(g.vertices) for g in observed.graphs)} vertices",
+        }
+    )
     return {"title": "perception (640x480)", "rows": rows}
 
 

@@ -84,14 +84,37 @@ def run(quick: bool = False) -> dict[str, Any]:
 
     base = med(t_render)
     rows = [
-        {"metric": "in-process SimRobot.observe() -> Observation", "value": base, "unit": "ms",
-         "baseline": None, "ratio": None, "note": f"median of {reps}; VGA Xtion + Bumblebee render, noise"},
-        {"metric": "zenoh: publish view -> Ros2Robot Observation", "value": med(t_bridge), "unit": "ms",
-         "baseline": base, "ratio": med(t_bridge) / base,
-         "note": "CDR + attachment, router on 127.0.0.1, decode, sync; ratio = bridge cost / in-process observe"},
-        {"metric": "zenoh: render + publish -> Observation", "value": med(t_total), "unit": "ms",
-         "baseline": base, "ratio": med(t_total) / base, "note": "what the loop waits for over Zenoh"},
-        {"metric": "zenoh: bridge latency p90", "value": sorted(t_bridge)[int(0.9 * (reps - 1))] / 1e6,
-         "unit": "ms", "baseline": None, "ratio": None, "note": f"{payload} samples received in all"},
+        {
+            "metric": "in-process SimRobot.observe() -> Observation",
+            "value": base,
+            "unit": "ms",
+            "baseline": None,
+            "ratio": None,
+            "note": f"median of {reps}; VGA Xtion + Bumblebee render, noise",
+        },
+        {
+            "metric": "zenoh: publish view -> Ros2Robot Observation",
+            "value": med(t_bridge),
+            "unit": "ms",
+            "baseline": base,
+            "ratio": med(t_bridge) / base,
+            "note": "CDR + attachment, router on 127.0.0.1, decode, sync; ratio = bridge cost / in-process observe",
+        },
+        {
+            "metric": "zenoh: render + publish -> Observation",
+            "value": med(t_total),
+            "unit": "ms",
+            "baseline": base,
+            "ratio": med(t_total) / base,
+            "note": "what the loop waits for over Zenoh",
+        },
+        {
+            "metric": "zenoh: bridge latency p90",
+            "value": sorted(t_bridge)[int(0.9 * (reps - 1))] / 1e6,
+            "unit": "ms",
+            "baseline": None,
+            "ratio": None,
+            "note": f"{payload} samples received in all",
+        },
     ]
     return {"title": "ROS 2 over Zenoh: frame latency", "rows": rows}

@@ -44,8 +44,15 @@ def _ms(fn, reps: int) -> float:
     return statistics.median(times)
 
 
-def _episode(seed: int, *, record: bool, motion_frames_max: int, max_actions: int,
-             bumblebee: bool = True, frame_instances: bool = True) -> dict:
+def _episode(
+    seed: int,
+    *,
+    record: bool,
+    motion_frames_max: int,
+    max_actions: int,
+    bumblebee: bool = True,
+    frame_instances: bool = True,
+) -> dict:
     """One expert episode at 10 Hz; returns sim seconds, wall seconds, frames and bytes."""
     from dataclasses import replace
 
@@ -71,9 +78,14 @@ def _episode(seed: int, *, record: bool, motion_frames_max: int, max_actions: in
         writer = RecordingWriter(path) if record else None
         rec = RecordingRobot(robot, writer) if writer else None
         t0 = time.perf_counter()
-        rep = run_demo_episode(robot, make_policy("expert", robot.config.table_center[2]),
-                               max_actions=max_actions, rng=np.random.default_rng(0), episode=0,
-                               recorder=rec)
+        rep = run_demo_episode(
+            robot,
+            make_policy("expert", robot.config.table_center[2]),
+            max_actions=max_actions,
+            rng=np.random.default_rng(0),
+            episode=0,
+            recorder=rec,
+        )
         if writer:
             writer.close()
         wall = time.perf_counter() - t0
@@ -81,8 +93,7 @@ def _episode(seed: int, *, record: bool, motion_frames_max: int, max_actions: in
     sim_s = robot.scene.data.time
     robot.close()
     frames = sum(a["frames"] for a in rep["actions"]) + 1
-    return {"sim_s": sim_s, "wall_s": wall, "frames": frames, "bytes": size,
-            "actions": len(rep["actions"])}
+    return {"sim_s": sim_s, "wall_s": wall, "frames": frames, "bytes": size, "actions": len(rep["actions"])}
 
 
 def _rollouts(quick: bool) -> dict:
@@ -109,8 +120,10 @@ def _rollouts(quick: bool) -> dict:
                     out[f"{mode}_sim"].append(r.sim_seconds)
                     res[mode] = r
                 total += 1
-                agree += int(res["fast"].success == res["exact"].success
-                             and np.array_equal(res["fast"].pairs_after, res["exact"].pairs_after))
+                agree += int(
+                    res["fast"].success == res["exact"].success
+                    and np.array_equal(res["fast"].pairs_after, res["exact"].pairs_after)
+                )
         robot.close()
     return {k: statistics.median(v) for k, v in out.items()} | {"agree": agree, "total": total}
 
@@ -144,56 +157,132 @@ def run(quick: bool = False) -> dict:
     n_act = 2 if quick else 5
     full = _episode(22, record=True, motion_frames_max=0, max_actions=n_act)
     needed = _episode(22, record=True, motion_frames_max=track_frames, max_actions=n_act)
-    online = _episode(22, record=False, motion_frames_max=track_frames, max_actions=n_act,
-                      bumblebee=False, frame_instances=False)
+    online = _episode(
+        22,
+        record=False,
+        motion_frames_max=track_frames,
+        max_actions=n_act,
+        bumblebee=False,
+        frame_instances=False,
+    )
     roll = _rollouts(quick)
     rate = lambda e: e["sim_s"] / e["wall_s"]  # noqa: E731
     per_frame = lambda e: 1000 * e["wall_s"] / max(e["frames"], 1)  # noqa: E731
     rows += [
-        {"metric": "GL renderer", "value": None, "unit": "", "baseline": None, "ratio": None,
-         "note": renderer},
-        {"metric": "physics alone (6 objects + hand)", "value": phys, "unit": "sim s / wall s",
-         "baseline": None, "ratio": None, "note": "baseline"},
-        {"metric": "part: physics of one 0.1 s frame", "value": phys_frame_ms, "unit": "ms/frame",
-         "baseline": phys_frame_ms, "ratio": 1.0, "note": "baseline of the parts below"},
-        {"metric": "part: Xtion colour + depth (one pass)", "value": colour, "unit": "ms/frame",
-         "baseline": phys_frame_ms, "ratio": colour / phys_frame_ms, "note": "ideal depth"},
-        {"metric": "part: Xtion instance ids (segmentation pass)", "value": with_seg - colour,
-         "unit": "ms/frame", "baseline": phys_frame_ms, "ratio": (with_seg - colour) / phys_frame_ms,
-         "note": "settled views and recorded frames only"},
-        {"metric": "part: depth noise model", "value": noise, "unit": "ms/frame",
-         "baseline": phys_frame_ms, "ratio": noise / phys_frame_ms,
-         "note": "of which ~3.5 ms are the two (480, 640) random draws a frame"},
-        {"metric": "part: Bumblebee2 1024x768 render", "value": bb, "unit": "ms/frame",
-         "baseline": phys_frame_ms, "ratio": bb / phys_frame_ms, "note": "settled views only"},
-        {"metric": "recorded episode, every 10 Hz frame", "value": rate(full),
-         "unit": "sim s / wall s", "baseline": phys, "ratio": rate(full) / phys,
-         "note": f"{full['actions']} actions, {full['frames']} frames, {full['sim_s']:.1f} sim s, "
-                 f"{per_frame(full):.0f} ms/frame"},
-        {"metric": f"recorded episode, {track_frames} motion frames per primitive",
-         "value": rate(needed), "unit": "sim s / wall s", "baseline": phys,
-         "ratio": rate(needed) / phys,
-         "note": f"what tracking uses (online.max_track_frames); {needed['frames']} frames, "
-                 f"noise on, Bumblebee on settled views; goal >= 5x real time"},
-        {"metric": "unrecorded online-loop episode (evaluate's consumer)", "value": rate(online),
-         "unit": "sim s / wall s", "baseline": phys, "ratio": rate(online) / phys,
-         "note": f"{track_frames} frames per primitive without instances, no Bumblebee"},
-        {"metric": "recording size", "value": full["bytes"] / max(full["frames"], 1) / 1e3,
-         "unit": "kB/frame", "baseline": 640 * 480 * 5 / 1e3,
-         "ratio": full["bytes"] / max(full["frames"], 1) / (640 * 480 * 5),
-         "note": "baseline: raw rgb8 + 16UC1 bytes"},
-        {"metric": "physics-only rollout of one primitive (fast)", "value": roll["fast"],
-         "unit": "ms", "baseline": 1000 * roll["fast_sim"] / phys,
-         "ratio": roll["fast"] / (1000 * roll["fast_sim"] / phys),
-         "note": f"median over {roll['total']} candidates, {roll['fast_sim']:.2f} sim s each; "
-                 f"baseline: bare physics of that sim time; goal <= 50 ms"},
-        {"metric": "physics-only rollout of one primitive (exact)", "value": roll["exact"],
-         "unit": "ms", "baseline": roll["fast"], "ratio": roll["exact"] / roll["fast"],
-         "note": f"{roll['exact_sim']:.2f} sim s; fast and exact agree on success and touching "
-                 f"pairs in {roll['agree']}/{roll['total']}"},
+        {
+            "metric": "GL renderer",
+            "value": None,
+            "unit": "",
+            "baseline": None,
+            "ratio": None,
+            "note": renderer,
+        },
+        {
+            "metric": "physics alone (6 objects + hand)",
+            "value": phys,
+            "unit": "sim s / wall s",
+            "baseline": None,
+            "ratio": None,
+            "note": "baseline",
+        },
+        {
+            "metric": "part: physics of one 0.1 s frame",
+            "value": phys_frame_ms,
+            "unit": "ms/frame",
+            "baseline": phys_frame_ms,
+            "ratio": 1.0,
+            "note": "baseline of the parts below",
+        },
+        {
+            "metric": "part: Xtion colour + depth (one pass)",
+            "value": colour,
+            "unit": "ms/frame",
+            "baseline": phys_frame_ms,
+            "ratio": colour / phys_frame_ms,
+            "note": "ideal depth",
+        },
+        {
+            "metric": "part: Xtion instance ids (segmentation pass)",
+            "value": with_seg - colour,
+            "unit": "ms/frame",
+            "baseline": phys_frame_ms,
+            "ratio": (with_seg - colour) / phys_frame_ms,
+            "note": "settled views and recorded frames only",
+        },
+        {
+            "metric": "part: depth noise model",
+            "value": noise,
+            "unit": "ms/frame",
+            "baseline": phys_frame_ms,
+            "ratio": noise / phys_frame_ms,
+            "note": "of which ~3.5 ms are the two (480, 640) random draws a frame",
+        },
+        {
+            "metric": "part: Bumblebee2 1024x768 render",
+            "value": bb,
+            "unit": "ms/frame",
+            "baseline": phys_frame_ms,
+            "ratio": bb / phys_frame_ms,
+            "note": "settled views only",
+        },
+        {
+            "metric": "recorded episode, every 10 Hz frame",
+            "value": rate(full),
+            "unit": "sim s / wall s",
+            "baseline": phys,
+            "ratio": rate(full) / phys,
+            "note": f"{full['actions']} actions, {full['frames']} frames, {full['sim_s']:.1f} sim s, "
+            f"{per_frame(full):.0f} ms/frame",
+        },
+        {
+            "metric": f"recorded episode, {track_frames} motion frames per primitive",
+            "value": rate(needed),
+            "unit": "sim s / wall s",
+            "baseline": phys,
+            "ratio": rate(needed) / phys,
+            "note": f"what tracking uses (online.max_track_frames); {needed['frames']} frames, "
+            f"noise on, Bumblebee on settled views; goal >= 5x real time",
+        },
+        {
+            "metric": "unrecorded online-loop episode (evaluate's consumer)",
+            "value": rate(online),
+            "unit": "sim s / wall s",
+            "baseline": phys,
+            "ratio": rate(online) / phys,
+            "note": f"{track_frames} frames per primitive without instances, no Bumblebee",
+        },
+        {
+            "metric": "recording size",
+            "value": full["bytes"] / max(full["frames"], 1) / 1e3,
+            "unit": "kB/frame",
+            "baseline": 640 * 480 * 5 / 1e3,
+            "ratio": full["bytes"] / max(full["frames"], 1) / (640 * 480 * 5),
+            "note": "baseline: raw rgb8 + 16UC1 bytes",
+        },
+        {
+            "metric": "physics-only rollout of one primitive (fast)",
+            "value": roll["fast"],
+            "unit": "ms",
+            "baseline": 1000 * roll["fast_sim"] / phys,
+            "ratio": roll["fast"] / (1000 * roll["fast_sim"] / phys),
+            "note": f"median over {roll['total']} candidates, {roll['fast_sim']:.2f} sim s each; "
+            f"baseline: bare physics of that sim time; goal <= 50 ms",
+        },
+        {
+            "metric": "physics-only rollout of one primitive (exact)",
+            "value": roll["exact"],
+            "unit": "ms",
+            "baseline": roll["fast"],
+            "ratio": roll["exact"] / roll["fast"],
+            "note": f"{roll['exact_sim']:.2f} sim s; fast and exact agree on success and touching "
+            f"pairs in {roll['agree']}/{roll['total']}",
+        },
     ]
-    return {"title": "Simulator (MuJoCo): cost per frame by part, episodes, rollouts", "rows": rows,
-            "renderer": renderer}
+    return {
+        "title": "Simulator (MuJoCo): cost per frame by part, episodes, rollouts",
+        "rows": rows,
+        "renderer": renderer,
+    }
 
 
 if __name__ == "__main__":

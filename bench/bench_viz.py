@@ -17,9 +17,9 @@ import cv2
 import numpy as np
 
 from interseg_cli.io.types import Observation
-from interseg_cli.perception.types import PerceivedScene
 from interseg_cli.perception.pipeline import perceive
 from interseg_cli.perception.synthetic import demo_boxes, observation
+from interseg_cli.perception.types import PerceivedScene
 from interseg_cli.viz.plots import save_graph_overlay, save_segmentation_overlay
 from interseg_cli.viz.rerun_log import RerunLog
 from interseg_cli.viz.rrd import verify_rrd
@@ -54,6 +54,7 @@ def _run(tmp: Path, obs: Observation, scene: PerceivedScene, frames: int, repeat
                     log.log_observation(obs, frame=f)
                     log.log_scene(scene, dynamic_edges=dyn)
                     log.log_segmentation("hypotheses", scene.cluster_labels)
+
         return go
 
     def raw_dump() -> None:
@@ -69,25 +70,68 @@ def _run(tmp: Path, obs: Observation, scene: PerceivedScene, frames: int, repeat
     size_lossless = (tmp / "lossless.rrd").stat().st_size / frames
     t_verify = _median_s(lambda: verify_rrd(tmp / "default.rrd"), repeats)
     t_graph = _median_s(lambda: save_graph_overlay(tmp / "g.png", scene, dyn), repeats)
-    t_seg = _median_s(lambda: save_segmentation_overlay(tmp / "s.png", obs.rgb, scene.cluster_labels, "t"), repeats)
+    t_seg = _median_s(
+        lambda: save_segmentation_overlay(tmp / "s.png", obs.rgb, scene.cluster_labels, "t"), repeats
+    )
     t_png = _median_s(lambda: cv2.imwrite(str(tmp / "plain.png"), obs.rgb), repeats)
     ms = 1e3
     rows = [
-        {"metric": "rrd log per view (default: jpeg 90, points stride 4)", "value": t_default * ms,
-         "unit": "ms", "baseline": t_raw * ms, "ratio": t_default / t_raw,
-         "note": "observation + scene + hypotheses; baseline np.save of rgb+depth"},
-        {"metric": "rrd log per view (lossless, every point)", "value": t_lossless * ms, "unit": "ms",
-         "baseline": t_default * ms, "ratio": t_lossless / t_default, "note": "baseline: default settings"},
-        {"metric": "rrd bytes per view (default)", "value": size_default / 1e3, "unit": "kB",
-         "baseline": raw_bytes / 1e3, "ratio": size_default / raw_bytes, "note": "baseline: raw rgb+depth .npy"},
-        {"metric": "rrd bytes per view (lossless)", "value": size_lossless / 1e3, "unit": "kB",
-         "baseline": size_default / 1e3, "ratio": size_lossless / size_default, "note": "baseline: default settings"},
-        {"metric": f"rerun rrd verify ({frames} views)", "value": t_verify * ms, "unit": "ms",
-         "baseline": None, "ratio": None, "note": "subprocess of the wheel's rerun CLI"},
-        {"metric": "graph overlay PNG", "value": t_graph * ms, "unit": "ms", "baseline": t_png * ms,
-         "ratio": t_graph / t_png, "note": "baseline: cv2.imwrite of the bare image"},
-        {"metric": "segmentation overlay PNG", "value": t_seg * ms, "unit": "ms", "baseline": t_png * ms,
-         "ratio": t_seg / t_png, "note": "baseline: cv2.imwrite of the bare image"},
+        {
+            "metric": "rrd log per view (default: jpeg 90, points stride 4)",
+            "value": t_default * ms,
+            "unit": "ms",
+            "baseline": t_raw * ms,
+            "ratio": t_default / t_raw,
+            "note": "observation + scene + hypotheses; baseline np.save of rgb+depth",
+        },
+        {
+            "metric": "rrd log per view (lossless, every point)",
+            "value": t_lossless * ms,
+            "unit": "ms",
+            "baseline": t_default * ms,
+            "ratio": t_lossless / t_default,
+            "note": "baseline: default settings",
+        },
+        {
+            "metric": "rrd bytes per view (default)",
+            "value": size_default / 1e3,
+            "unit": "kB",
+            "baseline": raw_bytes / 1e3,
+            "ratio": size_default / raw_bytes,
+            "note": "baseline: raw rgb+depth .npy",
+        },
+        {
+            "metric": "rrd bytes per view (lossless)",
+            "value": size_lossless / 1e3,
+            "unit": "kB",
+            "baseline": size_default / 1e3,
+            "ratio": size_lossless / size_default,
+            "note": "baseline: default settings",
+        },
+        {
+            "metric": f"rerun rrd verify ({frames} views)",
+            "value": t_verify * ms,
+            "unit": "ms",
+            "baseline": None,
+            "ratio": None,
+            "note": "subprocess of the wheel's rerun CLI",
+        },
+        {
+            "metric": "graph overlay PNG",
+            "value": t_graph * ms,
+            "unit": "ms",
+            "baseline": t_png * ms,
+            "ratio": t_graph / t_png,
+            "note": "baseline: cv2.imwrite of the bare image",
+        },
+        {
+            "metric": "segmentation overlay PNG",
+            "value": t_seg * ms,
+            "unit": "ms",
+            "baseline": t_png * ms,
+            "ratio": t_seg / t_png,
+            "note": "baseline: cv2.imwrite of the bare image",
+        },
     ]
     return {"title": "viz: Rerun log and PNG overlays (640x480)", "rows": rows}
 

@@ -49,9 +49,15 @@ def real_counts(cfg: Any) -> list[dict[str, Any]]:
         scene = perceive(obs, cfg)
         times = [perceive(obs, cfg).timings_ms["total"] for _ in range(3)]
         lab = object_hypotheses(scene)
-        rows.append({"scene": name, "eye": eye[name], "clusters": len(scene.graphs),
-                     "objects": int(lab.max()) if (lab > 0).any() else 0,
-                     "warm_ms": round(statistics.median(times), 1)})
+        rows.append(
+            {
+                "scene": name,
+                "eye": eye[name],
+                "clusters": len(scene.graphs),
+                "objects": int(lab.max()) if (lab > 0).any() else 0,
+                "warm_ms": round(statistics.median(times), 1),
+            }
+        )
     return rows
 
 
@@ -66,8 +72,13 @@ def fixture_scores(cfg: Any) -> list[dict[str, Any]]:
         if obs is None:
             continue
         m = segmentation_metrics(object_hypotheses(perceive(obs, cfg)), np.asarray(obs.instances))
-        rows.append({"fixture": path.name, "overlap_f": round(float(m["overlap_f"]), 4),
-                     "boundary_f": round(float(m["boundary_f"]), 4)})
+        rows.append(
+            {
+                "fixture": path.name,
+                "overlap_f": round(float(m["overlap_f"]), 4),
+                "boundary_f": round(float(m["boundary_f"]), 4),
+            }
+        )
     return rows
 
 
@@ -82,8 +93,13 @@ def sim_scores(cfg: Any, n: int, seed: int, objects: tuple[int, int]) -> list[di
         with SimRobot(s, objects=objects, noise=True) as robot:
             obs = robot.observe(bumblebee=False)
         m = segmentation_metrics(object_hypotheses(perceive(obs, cfg)), np.asarray(obs.instances))
-        rows.append({"k": k, "scene_seed": s, **{key: round(float(m[key]), 4)
-                                                 for key in ("overlap_f", "boundary_f", "f75")}})
+        rows.append(
+            {
+                "k": k,
+                "scene_seed": s,
+                **{key: round(float(m[key]), 4) for key in ("overlap_f", "boundary_f", "f75")},
+            }
+        )
     return rows
 
 
@@ -94,7 +110,12 @@ def main() -> None:
     ap.add_argument("--objects", default="3-8")
     ap.add_argument("--no-fixtures", action="store_true")
     ap.add_argument("--no-real", action="store_true")
-    ap.add_argument("--set", action="append", default=[], help="override TABLE.KEY=VALUE (e.g. perception.min_height=0.01)")
+    ap.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        help="override TABLE.KEY=VALUE (e.g. perception.min_height=0.01)",
+    )
     ap.add_argument("--json", default=None)
     a = ap.parse_args()
     os.environ.setdefault("MUJOCO_GL", "egl")
@@ -105,7 +126,9 @@ def main() -> None:
     if not a.no_real and REAL.is_dir():
         out["real"] = real_counts(cfg)
         for r in out["real"]:
-            print(f"{r['scene']}: eye {r['eye']}  clusters {r['clusters']}  objects {r['objects']}  warm {r['warm_ms']} ms")
+            print(
+                f"{r['scene']}: eye {r['eye']}  clusters {r['clusters']}  objects {r['objects']}  warm {r['warm_ms']} ms"
+            )
     if not a.no_fixtures and FIXTURES.is_dir():
         out["fixtures"] = fixture_scores(cfg)
         for r in out["fixtures"]:

@@ -1,2 +1,3 @@
 """interseg: interactive segmentation of cluttered piles (Sankaran et al.)."""
+
 __version__ = "0.1.0"

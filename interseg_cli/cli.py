@@ -35,6 +35,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "config",
 )
 
+
 class _Argument(TyperArgument):
     """A positional argument shown the usual way in the usage line: NAME, [NAME], NAME..."""
 
@@ -43,8 +44,14 @@ class _Argument(TyperArgument):
         return name + ("..." if self.nargs != 1 else "")
 
 
-_VALUE_NAMES = {"path": "PATH", "int": "INTEGER", "float": "FLOAT", "str": "TEXT",
-                "list[str]": "TEXT", "list[path]": "PATH"}
+_VALUE_NAMES = {
+    "path": "PATH",
+    "int": "INTEGER",
+    "float": "FLOAT",
+    "str": "TEXT",
+    "list[str]": "TEXT",
+    "list[path]": "PATH",
+}
 
 
 def _literal(text: str) -> str:
@@ -104,9 +111,15 @@ class InterSegGroup(TyperGroup):
             option.metavar = ""
         return option
 
-    def main(self, args: Sequence[str] | None = None, prog_name: str | None = None,
-             complete_var: str | None = None, standalone_mode: bool = True,
-             windows_expand_args: bool = True, **extra: Any) -> Any:
+    def main(
+        self,
+        args: Sequence[str] | None = None,
+        prog_name: str | None = None,
+        complete_var: str | None = None,
+        standalone_mode: bool = True,
+        windows_expand_args: bool = True,
+        **extra: Any,
+    ) -> Any:
         run = super().main
         if not standalone_mode:
             return run(args, prog_name, complete_var, False, windows_expand_args, **extra)
@@ -146,8 +159,9 @@ def _version(value: bool) -> None:
 
 @app.callback()
 def _root(
-    version: bool = typer.Option(False, "--version", "-V", callback=_version, is_eager=True,
-                                 help="Print the version and exit."),
+    version: bool = typer.Option(
+        False, "--version", "-V", callback=_version, is_eager=True, help="Print the version and exit."
+    ),
 ) -> None:
     """interseg: segment a pile of unknown objects by interacting with it."""
 

@@ -21,6 +21,7 @@ from interseg_cli.jsonsafe import jsonable
 
 T = TypeVar("T")
 
+
 def pipelines_dir() -> Path:
     """Where the shipped pipeline TOMLs are: ``$INTERSEG_PIPELINES``, else the source checkout's
     ``pipelines/`` (editable install), else the copy a wheel installs as data files under
@@ -82,8 +83,9 @@ def load_toml(path: str | Path | None = None) -> dict[str, Any]:
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as err:
-        raise ConfigError(f"{p}: config is not UTF-8 text (byte 0x{raw[err.start]:02x} at offset "
-                          f"{err.start})") from None
+        raise ConfigError(
+            f"{p}: config is not UTF-8 text (byte 0x{raw[err.start]:02x} at offset {err.start})"
+        ) from None
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
@@ -123,9 +125,7 @@ def _coerce(value: Any, annotation: Any, key: str) -> Any:
             raise ConfigError(f"config key {key!r}: {value!r} is not one of {choices}") from err
     if annotation in (int, float, str, bool):
         if annotation is int and isinstance(value, bool) or not isinstance(value, annotation):
-            raise ConfigError(
-                f"config key {key!r}: expected {annotation.__name__}, got {value!r}"
-            )
+            raise ConfigError(f"config key {key!r}: expected {annotation.__name__}, got {value!r}")
     return value
 
 
@@ -139,9 +139,7 @@ def from_dict(cls: type[T], data: dict[str, Any], prefix: str = "") -> T:
         raise ConfigError(
             f"config {where}has unknown key(s) {', '.join(unknown)}; known: {', '.join(sorted(names))}"
         )
-    kwargs = {
-        k: _coerce(v, hints[k], f"{prefix}.{k}" if prefix else k) for k, v in data.items()
-    }
+    kwargs = {k: _coerce(v, hints[k], f"{prefix}.{k}" if prefix else k) for k, v in data.items()}
     try:
         return cls(**kwargs)
     except (TypeError, ValueError) as err:

@@ -76,10 +76,16 @@ class TaskReport:
         if not self.failures:
             return ""
         first = self.failures[0]
-        more = f" (and {len(self.failures) - 1} more: " + ", ".join(
-            f.name for f in self.failures[1:6]) + (", ..." if len(self.failures) > 6 else "") + ")"
-        return (f"{len(self.failures)} {what}(s) failed after {first.attempts} attempt(s): "
-                f"{first.name}: {first.error}" + (more if len(self.failures) > 1 else ""))
+        more = (
+            f" (and {len(self.failures) - 1} more: "
+            + ", ".join(f.name for f in self.failures[1:6])
+            + (", ..." if len(self.failures) > 6 else "")
+            + ")"
+        )
+        return (
+            f"{len(self.failures)} {what}(s) failed after {first.attempts} attempt(s): "
+            f"{first.name}: {first.error}" + (more if len(self.failures) > 1 else "")
+        )
 
 
 def ray_available() -> bool:
@@ -99,9 +105,14 @@ def _one_line(err: BaseException) -> str:
     return text if isinstance(err, InterSegError) and text else f"{type(err).__name__}: {text}".rstrip(": ")
 
 
-def run_tasks(fn: Callable[[Any], Any], args: Sequence[Any], *, names: Sequence[str],
-              executor: Executor,
-              on_done: Callable[[int, Any], None] | None = None) -> TaskReport:
+def run_tasks(
+    fn: Callable[[Any], Any],
+    args: Sequence[Any],
+    *,
+    names: Sequence[str],
+    executor: Executor,
+    on_done: Callable[[int, Any], None] | None = None,
+) -> TaskReport:
     """Run ``fn(args[i])`` for every i; ``names[i]`` names task i in failure reports.
 
     ``on_done(i, result)`` is called in this process as each task succeeds. Returns the results
@@ -114,6 +125,7 @@ def run_tasks(fn: Callable[[Any], Any], args: Sequence[Any], *, names: Sequence[
     errors: dict[int, str] = {}
     attempts = 0
     backend = _RayBackend(executor) if executor.kind == "ray" and todo else None
+
     def ok(i: int, result: Any) -> None:
         report.results[i] = result
         if on_done is not None:
@@ -142,8 +154,13 @@ def run_tasks(fn: Callable[[Any], Any], args: Sequence[Any], *, names: Sequence[
     return report
 
 
-def _run_here(fn: Callable[[Any], Any], args: Sequence[Any], todo: list[int],
-              ok: Callable[[int, Any], None], bad: Callable[[int, str], None]) -> None:
+def _run_here(
+    fn: Callable[[Any], Any],
+    args: Sequence[Any],
+    todo: list[int],
+    ok: Callable[[int, Any], None],
+    bad: Callable[[int, str], None],
+) -> None:
     for i in todo:
         try:
             result = fn(args[i])
@@ -153,8 +170,14 @@ def _run_here(fn: Callable[[Any], Any], args: Sequence[Any], todo: list[int],
         ok(i, result)
 
 
-def _run_pool(fn: Callable[[Any], Any], args: Sequence[Any], todo: list[int], workers: int,
-              ok: Callable[[int, Any], None], bad: Callable[[int, str], None]) -> None:
+def _run_pool(
+    fn: Callable[[Any], Any],
+    args: Sequence[Any],
+    todo: list[int],
+    workers: int,
+    ok: Callable[[int, Any], None],
+    bad: Callable[[int, str], None],
+) -> None:
     """A fresh spawned pool per attempt, so a worker that died (BrokenProcessPool) only costs
     the tasks it took down, which the next attempt reruns. Workers die with this process
     (:func:`interseg_cli.procs.die_with_parent`)."""
@@ -163,9 +186,12 @@ def _run_pool(fn: Callable[[Any], Any], args: Sequence[Any], todo: list[int], wo
 
     from interseg_cli.procs import die_with_parent
 
-    with ProcessPoolExecutor(max_workers=min(workers, len(todo)),
-                             mp_context=mp.get_context("spawn"),
-                             initializer=die_with_parent, initargs=(os.getpid(),)) as pool:
+    with ProcessPoolExecutor(
+        max_workers=min(workers, len(todo)),
+        mp_context=mp.get_context("spawn"),
+        initializer=die_with_parent,
+        initargs=(os.getpid(),),
+    ) as pool:
         futs = {pool.submit(fn, args[i]): i for i in todo}
         for fut in as_completed(futs):
             i = futs[fut]
@@ -189,8 +215,11 @@ class _RayBackend:
         self.ray = ray
         self.started = False
         if not ray.is_initialized():
-            kwargs: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False,
-                                      "logging_level": "ERROR"}
+            kwargs: dict[str, Any] = {
+                "include_dashboard": False,
+                "log_to_driver": False,
+                "logging_level": "ERROR",
+            }
             if executor.address is None:
                 # a local runtime: as many CPUs as workers asked for, a small object store (task
                 # arguments and results are small: paths, settings, result rows)
@@ -206,8 +235,14 @@ class _RayBackend:
                 raise ConfigError(f"--executor ray: cannot start or reach {where}: {_one_line(err)}") from err
             self.started = True
 
-    def run(self, fn: Callable[[Any], Any], args: Sequence[Any], todo: list[int],
-            ok: Callable[[int, Any], None], bad: Callable[[int, str], None]) -> None:
+    def run(
+        self,
+        fn: Callable[[Any], Any],
+        args: Sequence[Any],
+        todo: list[int],
+        ok: Callable[[int, Any], None],
+        bad: Callable[[int, str], None],
+    ) -> None:
         ray = self.ray
         # retries are ours (by name, after the other tasks); Ray must not retry on its own
         remote = ray.remote(num_cpus=1, max_retries=0, retry_exceptions=False)(fn)
@@ -233,5 +268,9 @@ class _RayBackend:
 def describe(executor: Executor) -> str:
     """``process pool (2 workers)`` / ``ray (local runtime, 2 CPUs)`` / ``ray (auto)``."""
     if executor.kind == "ray":
-        return f"ray ({executor.address})" if executor.address else f"ray (local runtime, {executor.workers} CPUs)"
+        return (
+            f"ray ({executor.address})"
+            if executor.address
+            else f"ray (local runtime, {executor.workers} CPUs)"
+        )
     return "this process" if executor.workers <= 1 else f"process pool ({executor.workers} workers)"

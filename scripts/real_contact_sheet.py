@@ -57,8 +57,14 @@ def main(argv: list[str] | None = None) -> int:
     from interseg_cli.perception.realrgbd import is_rgbd_folder, load_rgbd_folder
 
     readme = a.folder / "README.md"
-    eye = {m.group(1): int(m.group(2)) for m in re.finditer(r"\|\s*(scene_\d+)\s*\|\s*(\d+)\s*\|",
-                                                          readme.read_text())} if readme.exists() else {}
+    eye = (
+        {
+            m.group(1): int(m.group(2))
+            for m in re.finditer(r"\|\s*(scene_\d+)\s*\|\s*(\d+)\s*\|", readme.read_text())
+        }
+        if readme.exists()
+        else {}
+    )
     tiles = []
     for frame in sorted(p for p in a.folder.iterdir() if is_rgbd_folder(p)):
         scene = perceive(load_rgbd_folder(frame))
@@ -71,7 +77,7 @@ def main(argv: list[str] | None = None) -> int:
     cols = 2
     while len(tiles) % cols:
         tiles.append(np.zeros_like(tiles[0]))
-    sheet = np.vstack([np.hstack(tiles[i:i + cols]) for i in range(0, len(tiles), cols)])
+    sheet = np.vstack([np.hstack(tiles[i : i + cols]) for i in range(0, len(tiles), cols)])
     with atomic_path(a.out, suffix=".png") as tmp:
         cv2.imwrite(str(tmp), sheet[:, :, ::-1], [cv2.IMWRITE_PNG_COMPRESSION, 6])
     print(f"wrote {a.out}")

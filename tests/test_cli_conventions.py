@@ -16,8 +16,17 @@ from interseg_cli.learning.labels import label_from_ground_truth
 from interseg_cli.learning.synthetic import make_features_table
 from interseg_cli.learning.table import with_labels
 
-COMMANDS = ["inspect", "segment", "drive-robot", "extract-features", "label", "train-maxent",
-            "replay-online", "evaluate", "config show"]
+COMMANDS = [
+    "inspect",
+    "segment",
+    "drive-robot",
+    "extract-features",
+    "label",
+    "train-maxent",
+    "replay-online",
+    "evaluate",
+    "config show",
+]
 
 
 @pytest.mark.parametrize("command", ["", *COMMANDS])
@@ -31,13 +40,16 @@ def test_dash_h_is_help_without_placeholders(command: str) -> None:
     assert not re.search(r"\{[a-z_]+\}", short.stdout), short.stdout  # usage shows NAME, not {name}
 
 
-@pytest.mark.parametrize("command, text", [
-    ("train-maxent", "Default: [learning] lam."),
-    ("label", "recording,step,label[,episode]"),
-    ("label", "(thresholds: [labels] of the pipeline TOML)"),
-    ("drive-robot", "(default: the [sim] table, 3-8)"),
-    ("segment", "Pipeline TOML (default: pipelines/default.toml)."),
-])
+@pytest.mark.parametrize(
+    "command, text",
+    [
+        ("train-maxent", "Default: [learning] lam."),
+        ("label", "recording,step,label[,episode]"),
+        ("label", "(thresholds: [labels] of the pipeline TOML)"),
+        ("drive-robot", "(default: the [sim] table, 3-8)"),
+        ("segment", "Pipeline TOML (default: pipelines/default.toml)."),
+    ],
+)
 def test_square_brackets_in_help_are_shown(command: str, text: str) -> None:
     res = CliRunner().invoke(app, [command, "-h"], env={"COLUMNS": "300"})
     assert text in " ".join(res.stdout.split()), res.stdout
@@ -59,8 +71,9 @@ def test_piped_table_keeps_one_row_per_line(tmp_path: Path) -> None:
     table = make_features_table(60, np.random.default_rng(0))
     pq.write_table(label_from_ground_truth(with_labels(table)), tmp_path / "L.parquet")
     out = tmp_path / "a-rather-long-folder-name-for-the-weights" / "weights.json"
-    res = CliRunner().invoke(app, ["train-maxent", str(tmp_path / "L.parquet"), "--out", str(out)],
-                             env={"COLUMNS": "80"})
+    res = CliRunner().invoke(
+        app, ["train-maxent", str(tmp_path / "L.parquet"), "--out", str(out)], env={"COLUMNS": "80"}
+    )
     assert res.exit_code == 0, res.output
     rows = [ln for ln in res.stdout.splitlines() if "push_forward" in ln or "pull_backward" in ln]
     assert len(rows) == 2  # each primitive's row on one line, however narrow the terminal
@@ -74,10 +87,22 @@ def test_the_installed_entry_point_prints_one_line(tmp_path: Path) -> None:
     import sys
 
     src = Path(__file__).resolve().parent.parent
-    res = subprocess.run([sys.executable, "-c", "from interseg_cli.cli import main; main()",
-                          "train-maxent", str(tmp_path / "L.parquet"), "--out", "/proc/w.json"],
-                         capture_output=True, text=True, timeout=120, check=False,
-                         env={"PYTHONPATH": str(src), "PATH": "/usr/bin:/bin"})
+    res = subprocess.run(
+        [
+            sys.executable,
+            "-c",
+            "from interseg_cli.cli import main; main()",
+            "train-maxent",
+            str(tmp_path / "L.parquet"),
+            "--out",
+            "/proc/w.json",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+        env={"PYTHONPATH": str(src), "PATH": "/usr/bin:/bin"},
+    )
     assert res.returncode == 2
     assert res.stderr == "error: --out /proc/w.json: cannot write in /proc (No such file or directory)\n"
     assert res.stdout == ""

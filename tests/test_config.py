@@ -14,8 +14,13 @@ from typer.testing import CliRunner
 from interseg_cli import config
 from interseg_cli.cli import app
 from interseg_cli.errors import ConfigError
-from interseg_cli.jobs.pipeline import (TABLES, PipelineConfig, check_feature_config,
-                                        load_pipeline, parse_override)
+from interseg_cli.jobs.pipeline import (
+    TABLES,
+    PipelineConfig,
+    check_feature_config,
+    load_pipeline,
+    parse_override,
+)
 from interseg_cli.jsonsafe import jsonable
 
 REPO = Path(__file__).resolve().parent.parent
@@ -68,8 +73,14 @@ def test_missing_and_broken_files_name_the_path(tmp_path):
 
 
 def test_overrides_are_typed_validated_and_named():
-    cfg = load_pipeline(overrides=["sim.friction=0.5", "online.mode=\"greedy\"",
-                                   "sim.objects=[2, 4]", "labels.split_is_good=false"])
+    cfg = load_pipeline(
+        overrides=[
+            "sim.friction=0.5",
+            'online.mode="greedy"',
+            "sim.objects=[2, 4]",
+            "labels.split_is_good=false",
+        ]
+    )
     assert cfg.sim.friction == 0.5 and cfg.online.mode.value == "greedy"
     assert cfg.sim.objects == (2, 4) and cfg.labels.split_is_good is False
     assert parse_override("online.mode=greedy") == (["online", "mode"], "greedy")  # bare string
@@ -100,8 +111,11 @@ def test_feature_config_mismatch_is_an_error_or_a_warning():
     cfg = PipelineConfig()
     assert check_feature_config(cfg.feature_hash(), cfg, what="weights w.json") is None
     assert check_feature_config(None, cfg, what="weights w.json") is None
-    with pytest.raises(ConfigError, match="weights w.json was trained on features computed under "
-                                          "another perception/features config.*--allow-config-mismatch"):
+    with pytest.raises(
+        ConfigError,
+        match="weights w.json was trained on features computed under "
+        "another perception/features config.*--allow-config-mismatch",
+    ):
         check_feature_config("0" * 64, cfg, what="weights w.json")
     line = check_feature_config("0" * 64, cfg, what="weights w.json", allow_mismatch=True)
     assert line is not None and line.endswith("applying it anyway (--allow-config-mismatch)")

@@ -27,8 +27,7 @@ def relative_links(md: Path) -> list[str]:
     return out
 
 
-REPO_DIRS = ("fixtures/", "docs/", "pipelines/", "interseg_cli/", "tests/", "scripts/", "bench/",
-             "ros/")
+REPO_DIRS = ("fixtures/", "docs/", "pipelines/", "interseg_cli/", "tests/", "scripts/", "bench/", "ros/")
 _DIRS = "|".join(map(re.escape, REPO_DIRS))
 CODE_PATH = re.compile(rf"`((?:{_DIRS})[A-Za-z0-9_./-]*[A-Za-z0-9_])`")
 DOC_NAME = re.compile(r"(?<![\w./-])([A-Z][A-Za-z_]*\.md)\b")
@@ -39,8 +38,7 @@ def missing_mentions(md: Path) -> list[str]:
     nowhere: paths are taken from the repository root; a document name must be a file next to
     ``md``, in docs/ or at the root, or be written in the same file as a ``../shared/`` path."""
     text = md.read_text()
-    out = [p for p in CODE_PATH.findall(text)
-           if "<" not in p and "*" not in p and not (REPO / p).exists()]
+    out = [p for p in CODE_PATH.findall(text) if "<" not in p and "*" not in p and not (REPO / p).exists()]
     for name in sorted(set(DOC_NAME.findall(text))):
         places = (md.parent / name, REPO / "docs" / name, REPO / name)
         if not any(p.exists() for p in places) and f"/{name}" not in text:
@@ -61,8 +59,10 @@ def test_relative_links_resolve(md: Path) -> None:
 
 def test_mentions_of_missing_files_are_found(tmp_path: Path) -> None:
     md = tmp_path / "a.md"
-    md.write_text("see DESIGN.md, `fixtures/bags/nope.mcap`, `fixtures/bags/` and "
-                  "`../shared/design/METHOD.md` then METHOD.md\n")
+    md.write_text(
+        "see DESIGN.md, `fixtures/bags/nope.mcap`, `fixtures/bags/` and "
+        "`../shared/design/METHOD.md` then METHOD.md\n"
+    )
     assert missing_mentions(md) == ["fixtures/bags/nope.mcap", "DESIGN.md"]
 
 

@@ -18,13 +18,13 @@ PACKAGE = Path(__file__).resolve().parent.parent / "interseg_cli"
 CLI = ("commands", "cli.py")
 # module __getattr__ must raise AttributeError (the import system relies on it)
 ALLOWED = {("_lazy.py", "AttributeError")}
-BUILTIN_ERRORS = {n for n, v in vars(builtins).items()
-                  if isinstance(v, type) and issubclass(v, BaseException)}
+BUILTIN_ERRORS = {
+    n for n, v in vars(builtins).items() if isinstance(v, type) and issubclass(v, BaseException)
+}
 
 
 def library_files() -> list[Path]:
-    return [p for p in sorted(PACKAGE.rglob("*.py"))
-            if p.relative_to(PACKAGE).parts[0] not in CLI]
+    return [p for p in sorted(PACKAGE.rglob("*.py")) if p.relative_to(PACKAGE).parts[0] not in CLI]
 
 
 def raised_builtins(path: Path) -> list[tuple[str, int]]:
@@ -38,9 +38,12 @@ def raised_builtins(path: Path) -> list[tuple[str, int]]:
 
 
 def test_no_library_module_raises_a_builtin_error():
-    bad = [f"{p.relative_to(PACKAGE)}:{line} raises {name}"
-           for p in library_files() for name, line in raised_builtins(p)
-           if (str(p.relative_to(PACKAGE)), name) not in ALLOWED]
+    bad = [
+        f"{p.relative_to(PACKAGE)}:{line} raises {name}"
+        for p in library_files()
+        for name, line in raised_builtins(p)
+        if (str(p.relative_to(PACKAGE)), name) not in ALLOWED
+    ]
     assert bad == []
 
 
@@ -61,8 +64,9 @@ def test_io_converts_library_errors_by_name():
     assert blanket == []
 
 
-@pytest.mark.parametrize("layer", ["io", "sim", "perception", "features", "learning", "robot",
-                                   "online", "eval", "viz"])
+@pytest.mark.parametrize(
+    "layer", ["io", "sim", "perception", "features", "learning", "robot", "online", "eval", "viz"]
+)
 def test_each_layer_owns_its_errors(layer):
     mod = importlib.import_module(f"interseg_cli.{layer}.errors")
     classes = [c for _, c in inspect.getmembers(mod, inspect.isclass) if c.__module__ == mod.__name__]

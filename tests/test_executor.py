@@ -35,25 +35,31 @@ def fails_once(arg: tuple[str, int]) -> int:
 
 def test_results_by_task_and_a_failing_task_is_retried_once_then_named() -> None:
     done: list[int] = []
-    report = run_tasks(square_or_fail, [0, 1, 2, 3, 4], names=[f"t{i}" for i in range(5)],
-                       executor=Executor("process", 1), on_done=lambda i, r: done.append(i))
+    report = run_tasks(
+        square_or_fail,
+        [0, 1, 2, 3, 4],
+        names=[f"t{i}" for i in range(5)],
+        executor=Executor("process", 1),
+        on_done=lambda i, r: done.append(i),
+    )
     assert report.results == {0: 0, 1: 1, 2: 4, 4: 16}
     assert sorted(done) == [0, 1, 2, 4]
     assert [(f.name, f.attempts) for f in report.failures] == [("t3", 2)]
     assert report.failures[0].error == "ValueError: three is not allowed"
     assert report.failure_summary("episode") == (
-        "1 episode(s) failed after 2 attempt(s): t3: ValueError: three is not allowed")
+        "1 episode(s) failed after 2 attempt(s): t3: ValueError: three is not allowed"
+    )
 
 
 def test_process_pool_retries_a_transient_failure_and_keeps_task_order(tmp_path: Path) -> None:
     marker = str(tmp_path / "m")
     args = [(marker, i) for i in range(4)]
-    report = run_tasks(fails_once, args, names=[str(i) for i in range(4)],
-                       executor=Executor("process", 2))
+    report = run_tasks(fails_once, args, names=[str(i) for i in range(4)], executor=Executor("process", 2))
     assert report.failures == []
     assert [report.results[i] for i in range(4)] == [0, 1, 2, 3]
-    no_retry = run_tasks(fails_once, [(str(tmp_path / "n"), 7)], names=["seven"],
-                         executor=Executor("process", 1, retries=0))
+    no_retry = run_tasks(
+        fails_once, [(str(tmp_path / "n"), 7)], names=["seven"], executor=Executor("process", 1, retries=0)
+    )
     assert no_retry.results == {} and no_retry.failures[0].name == "seven"
 
 
@@ -71,8 +77,20 @@ def test_evaluate_with_ray_missing_says_how_to_install_it(monkeypatch, tmp_path:
     from interseg_cli.cli import app
 
     monkeypatch.setattr(executor_mod, "ray_available", lambda: False)
-    r = CliRunner().invoke(app, ["evaluate", "--episodes", "1", "--policies", "static",
-                                 "--executor", "ray", "--out", str(tmp_path / "s")])
+    r = CliRunner().invoke(
+        app,
+        [
+            "evaluate",
+            "--episodes",
+            "1",
+            "--policies",
+            "static",
+            "--executor",
+            "ray",
+            "--out",
+            str(tmp_path / "s"),
+        ],
+    )
     assert r.exit_code == 2
     assert "error: --executor ray: Ray is not installed (pip install 'interseg[ray]')" in r.output
 
@@ -82,11 +100,11 @@ def test_ray_retries_once_and_names_the_task_that_keeps_failing(monkeypatch) -> 
     # the workers import this module's task functions: put the tests folder on their path
     here = str(Path(__file__).parent)
     monkeypatch.setenv("PYTHONPATH", os.pathsep.join(filter(None, [os.environ.get("PYTHONPATH"), here])))
-    report = run_tasks(square_or_fail, [1, 2, 3], names=["one", "two", "three"],
-                       executor=Executor("ray", 2))
+    report = run_tasks(square_or_fail, [1, 2, 3], names=["one", "two", "three"], executor=Executor("ray", 2))
     assert report.results == {0: 1, 1: 4}
     assert [(f.name, f.attempts, f.error) for f in report.failures] == [
-        ("three", 2, "ValueError: three is not allowed")]
+        ("three", 2, "ValueError: three is not allowed")
+    ]
 
 
 @pytest.mark.slow
@@ -95,8 +113,20 @@ def test_evaluate_on_ray_writes_the_same_results_as_the_process_pool(tmp_path: P
     from interseg_cli.cli import app
 
     os.environ.setdefault("MUJOCO_GL", "egl")
-    study = ["evaluate", "--episodes", "2", "--policies", "static,heuristic", "--objects", "3-3",
-             "--max-actions", "1", "--no-noise", "--jobs", "2"]
+    study = [
+        "evaluate",
+        "--episodes",
+        "2",
+        "--policies",
+        "static,heuristic",
+        "--objects",
+        "3-3",
+        "--max-actions",
+        "1",
+        "--no-noise",
+        "--jobs",
+        "2",
+    ]
     runner = CliRunner()
     proc = runner.invoke(app, [*study, "--out", str(tmp_path / "process")])
     assert proc.exit_code == 0, proc.output

@@ -16,8 +16,19 @@ PACKAGE = Path(__file__).resolve().parent.parent / "interseg_cli"
 
 # Lowest first. Components of one layer may not import each other (except in the base layer).
 LAYERS: list[set[str]] = [
-    {"interseg_cli", "errors", "jsonsafe", "config", "_lazy", "atomic", "outputs", "seeds", "procs",
-     "msg", "executor"},
+    {
+        "interseg_cli",
+        "errors",
+        "jsonsafe",
+        "config",
+        "_lazy",
+        "atomic",
+        "outputs",
+        "seeds",
+        "procs",
+        "msg",
+        "executor",
+    },
     {"io"},
     {"groundtruth"},
     {"sim", "perception"},
@@ -156,7 +167,10 @@ def test_the_cycle_finder_finds_a_hidden_cycle():
         ("def f():\n    from interseg_cli.eval import metrics\n", "interseg_cli.eval.metrics"),
         ("from ..jobs import study\n", "interseg_cli.jobs.study"),
         ("import interseg_cli.eval.metrics as m\n", "interseg_cli.eval.metrics"),
-        ("from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n    from interseg_cli.jobs import study\n", None),
+        (
+            "from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n    from interseg_cli.jobs import study\n",
+            None,
+        ),
     ],
 )
 def test_the_walk_sees_imports_at_any_depth(tmp_path, source, expected):

@@ -34,17 +34,22 @@ def test_two_outputs_on_one_path_are_refused(tmp_path: Path) -> None:
 
 def test_writable_outputs_pass_and_nothing_is_created(tmp_path: Path) -> None:
     before = _tree(tmp_path)
-    check_outputs(inputs={"IN": tmp_path / "a"}, files={"--out": tmp_path / "new" / "deep" / "o.json",
-                                                        "--rrd": None},
-                  dirs={"--record-dir": tmp_path / "runs"})
+    check_outputs(
+        inputs={"IN": tmp_path / "a"},
+        files={"--out": tmp_path / "new" / "deep" / "o.json", "--rrd": None},
+        dirs={"--record-dir": tmp_path / "runs"},
+    )
     assert _tree(tmp_path) == before  # missing folders checked creatable, not made
 
 
-@pytest.mark.parametrize("make, message", [
-    (lambda d: (d / "o.json").mkdir(), "is a directory, not a file"),
-    (lambda d: (d / "o.json").symlink_to("/dev/null"), "exists and is not a regular file"),
-    (lambda d: (d / "f").write_text("x"), "is not a directory"),
-])
+@pytest.mark.parametrize(
+    "make, message",
+    [
+        (lambda d: (d / "o.json").mkdir(), "is a directory, not a file"),
+        (lambda d: (d / "o.json").symlink_to("/dev/null"), "exists and is not a regular file"),
+        (lambda d: (d / "f").write_text("x"), "is not a directory"),
+    ],
+)
 def test_unwritable_files_are_refused(tmp_path: Path, make, message: str) -> None:
     make(tmp_path)
     target = tmp_path / "f" / "o.json" if message == "is not a directory" else tmp_path / "o.json"
@@ -65,6 +70,8 @@ def test_a_folder_without_write_permission_is_refused(tmp_path: Path) -> None:
 
 def test_atomic_path_reports_an_unwritable_target_as_output_error(tmp_path: Path) -> None:
     (tmp_path / "f").write_text("x")
-    with pytest.raises(OutputError, match=r"f/o\.json: cannot write \(File exists\)"), \
-            atomic_path(tmp_path / "f" / "o.json") as tmp:
+    with (
+        pytest.raises(OutputError, match=r"f/o\.json: cannot write \(File exists\)"),
+        atomic_path(tmp_path / "f" / "o.json") as tmp,
+    ):
         tmp.write_text("never")

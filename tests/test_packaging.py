@@ -17,19 +17,23 @@ REPO = Path(__file__).resolve().parent.parent
 @pytest.fixture(scope="module")
 def wheel(tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("wheel")
-    subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", str(out), str(REPO)],
-                   check=True, capture_output=True)
+    subprocess.run(
+        [sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", str(out), str(REPO)],
+        check=True,
+        capture_output=True,
+    )
     (whl,) = out.glob("interseg-*.whl")
     return whl
 
 
 def _lookup(python: str, env: dict[str, str], cwd: Path) -> list[str]:
-    code = ("import interseg_cli.config as c, interseg_cli.io.profile as p; "
-            "print(c.__file__); print(c.pipelines_dir()); print(c.load_toml().get('profile')); "
-            "print(p.load_profile().name)")
+    code = (
+        "import interseg_cli.config as c, interseg_cli.io.profile as p; "
+        "print(c.__file__); print(c.pipelines_dir()); print(c.load_toml().get('profile')); "
+        "print(p.load_profile().name)"
+    )
     env = {k: v for k, v in env.items() if k != "INTERSEG_PIPELINES"}
-    res = subprocess.run([python, "-c", code], env=env, cwd=cwd, capture_output=True, text=True,
-                         check=False)
+    res = subprocess.run([python, "-c", code], env=env, cwd=cwd, capture_output=True, text=True, check=False)
     assert res.returncode == 0, res.stderr
     return res.stdout.split()
 
@@ -40,8 +44,22 @@ def test_user_install_finds_its_pipelines(wheel: Path, tmp_path: Path) -> None:
     userbase = tmp_path / "home" / ".local"
     env = dict(os.environ, HOME=str(tmp_path / "home"), PYTHONUSERBASE=str(userbase))
     env.pop("PYTHONPATH", None)
-    subprocess.run([str(base), "-m", "pip", "install", "--user", "--no-deps", "-q",
-                    "--no-warn-script-location", str(wheel)], env=env, check=True, capture_output=True)
+    subprocess.run(
+        [
+            str(base),
+            "-m",
+            "pip",
+            "install",
+            "--user",
+            "--no-deps",
+            "-q",
+            "--no-warn-script-location",
+            str(wheel),
+        ],
+        env=env,
+        check=True,
+        capture_output=True,
+    )
     mod, where, profile, name = _lookup(str(base), env, tmp_path)
     assert mod.startswith(str(userbase)) and where == str(userbase / "share" / "interseg" / "pipelines")
     assert (profile, name) == ("xtion_openni2", "xtion_openni2")
@@ -50,8 +68,23 @@ def test_user_install_finds_its_pipelines(wheel: Path, tmp_path: Path) -> None:
 @pytest.mark.slow
 def test_prefix_install_finds_its_pipelines(wheel: Path, tmp_path: Path) -> None:
     prefix = tmp_path / "pfx"
-    subprocess.run([sys.executable, "-m", "pip", "install", "--prefix", str(prefix), "--no-deps", "--ignore-installed", "-q",
-                    "--no-warn-script-location", str(wheel)], check=True, capture_output=True)
+    subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "install",
+            "--prefix",
+            str(prefix),
+            "--no-deps",
+            "--ignore-installed",
+            "-q",
+            "--no-warn-script-location",
+            str(wheel),
+        ],
+        check=True,
+        capture_output=True,
+    )
     site = prefix / "lib" / f"python{sys.version_info.major}.{sys.version_info.minor}" / "site-packages"
     env = dict(os.environ, PYTHONPATH=str(site))
     mod, where, profile, name = _lookup(sys.executable, env, tmp_path)

@@ -56,10 +56,15 @@ def warning_lines() -> Iterator[None]:
         warnings.showwarning = shown
 
 
-ConfigOption = Annotated[Optional[Path], typer.Option(
-    "--config", help="Pipeline TOML (default: pipelines/default.toml).")]
-SetOption = Annotated[Optional[list[str]], typer.Option(
-    "--set", help="Override one config key, TABLE.KEY=VALUE (e.g. sim.friction=0.5); repeatable.")]
+ConfigOption = Annotated[
+    Optional[Path], typer.Option("--config", help="Pipeline TOML (default: pipelines/default.toml).")
+]
+SetOption = Annotated[
+    Optional[list[str]],
+    typer.Option(
+        "--set", help="Override one config key, TABLE.KEY=VALUE (e.g. sim.friction=0.5); repeatable."
+    ),
+]
 
 AllowMismatchOption = Annotated[
     bool,
@@ -104,9 +109,18 @@ def task_progress(label: str, total: int) -> Any:
     )
 
     console = Console(stderr=True)  # drawn on a terminal only: piped stderr keeps error lines alone
-    return Progress(TextColumn(label), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
-                    TextColumn("eta"), TimeRemainingColumn(), TextColumn("{task.description}"),
-                    console=console, transient=False, disable=total == 0 or not console.is_terminal)
+    return Progress(
+        TextColumn(label),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        TextColumn("eta"),
+        TimeRemainingColumn(),
+        TextColumn("{task.description}"),
+        console=console,
+        transient=False,
+        disable=total == 0 or not console.is_terminal,
+    )
 
 
 def make_executor(kind: str, jobs: int, ray_address: str | None) -> Any:

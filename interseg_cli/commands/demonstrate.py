@@ -22,18 +22,26 @@ from interseg_cli.errors import ConfigError
 def demonstrate_cmd(
     out: Annotated[Path, typer.Option("--out", help="Output folder (resumable).")],
     episodes: Annotated[int, typer.Option("--episodes", help="Episodes per round.")] = 16,
-    rounds: Annotated[int, typer.Option(
-        "--rounds", help="DAgger rounds (round 0: expert; then the policy trained so far).")] = 3,
+    rounds: Annotated[
+        int, typer.Option("--rounds", help="DAgger rounds (round 0: expert; then the policy trained so far).")
+    ] = 3,
     seed: Annotated[int, typer.Option("--seed", help="Seed (scene seeds derive from it).")] = 0,
     objects: Annotated[str, typer.Option("--objects", help="Objects per scene, MIN-MAX.")] = "3-8",
     max_actions: Annotated[int, typer.Option("--max-actions", help="Actions per episode at most.")] = 8,
     jobs: Annotated[int, typer.Option("--jobs", help="Worker processes over episodes.")] = 1,
-    explore: Annotated[float, typer.Option(
-        "--explore", help="Round 0: share of uniform reachable choices mixed into the expert.")] = 0.5,
-    lam: Annotated[float | None, typer.Option("--lambda", help="L1 weight (default \\[learning] lam).")] = None,
-    cv: Annotated[int | None, typer.Option(
-        "--cv", help="Choose lambda by K-fold CV, folds grouped by episode (default: 4 "
-        "unless --lambda).")] = None,
+    explore: Annotated[
+        float,
+        typer.Option("--explore", help="Round 0: share of uniform reachable choices mixed into the expert."),
+    ] = 0.5,
+    lam: Annotated[
+        float | None, typer.Option("--lambda", help="L1 weight (default \\[learning] lam).")
+    ] = None,
+    cv: Annotated[
+        int | None,
+        typer.Option(
+            "--cv", help="Choose lambda by K-fold CV, folds grouped by episode (default: 4 unless --lambda)."
+        ),
+    ] = None,
     config: ConfigOption = None,
     sets: SetOption = None,
 ) -> None:
@@ -52,16 +60,28 @@ def demonstrate_cmd(
         raise ConfigError("give either --lambda or --cv, not both")
     pipe = pipeline_config(config, sets)
     err = Console(stderr=True)
-    weights = dagger(out, rounds=rounds, episodes=episodes, seed=seed,
-                     objects=parse_objects(objects), max_actions=max_actions, jobs=jobs, lam=lam,
-                     cv=cv, pipeline=pipe, explore=explore,
-                     log=lambda s: err.print(s, style="dim"))
+    weights = dagger(
+        out,
+        rounds=rounds,
+        episodes=episodes,
+        seed=seed,
+        objects=parse_objects(objects),
+        max_actions=max_actions,
+        jobs=jobs,
+        lam=lam,
+        cv=cv,
+        pipeline=pipe,
+        explore=explore,
+        log=lambda s: err.print(s, style="dim"),
+    )
     hist = out / "dagger.json"
     if hist.exists():
         for r in json.loads(hist.read_text()):
-            typer.echo(f"round {r['round']} ({r['driver']}): {r['episodes']} episodes, "
-                       f"{r['states']} states, {r['rows']} rows, chosen good "
-                       f"{r['chosen_good_share']:.3f}, {r['wall_s']:.0f} s")
+            typer.echo(
+                f"round {r['round']} ({r['driver']}): {r['episodes']} episodes, "
+                f"{r['states']} states, {r['rows']} rows, chosen good "
+                f"{r['chosen_good_share']:.3f}, {r['wall_s']:.0f} s"
+            )
     typer.echo(f"demonstrate: weights -> {weights}")
 
 

@@ -29,41 +29,84 @@ from interseg_cli.seeds import check_seed
 
 @user_errors
 def drive_robot_cmd(
-    robot: Annotated[str, typer.Option("--robot", help="Robot to drive: sim (the MuJoCo simulator in this process) | ros2 (a ROS 2 robot over Zenoh).")] = "sim",
-    policy: Annotated[str, typer.Option("--policy", help="expert | random (ground-truth demonstrators) | heuristic | maxent | svm (online loop)")] = "expert",
+    robot: Annotated[
+        str,
+        typer.Option(
+            "--robot",
+            help="Robot to drive: sim (the MuJoCo simulator in this process) | ros2 (a ROS 2 robot over Zenoh).",
+        ),
+    ] = "sim",
+    policy: Annotated[
+        str,
+        typer.Option(
+            "--policy",
+            help="expert | random (ground-truth demonstrators) | heuristic | maxent | svm (online loop)",
+        ),
+    ] = "expert",
     episodes: Annotated[int, typer.Option("--episodes", help="Number of episodes.")] = 1,
     seed: Annotated[int, typer.Option("--seed", help="Seed of the run (scenes, policies, noise).")] = 0,
-    objects: Annotated[Optional[str], typer.Option(
-        "--objects", help="Objects per scene, MIN-MAX (default: the \\[sim] table, 3-8).")] = None,
+    objects: Annotated[
+        Optional[str],
+        typer.Option("--objects", help="Objects per scene, MIN-MAX (default: the \\[sim] table, 3-8)."),
+    ] = None,
     max_actions: Annotated[int, typer.Option("--max-actions", help="Actions per episode at most.")] = 10,
-    record_dir: Annotated[Optional[Path], typer.Option(
-        "--record-dir", help="Write episode_<seed>_<k>.mcap per episode here.")] = None,
-    record: Annotated[Optional[Path], typer.Option(
-        "--record", help="Write all episodes to one recording (.mcap ROS2 or .bag ROS1).")] = None,
+    record_dir: Annotated[
+        Optional[Path], typer.Option("--record-dir", help="Write episode_<seed>_<k>.mcap per episode here.")
+    ] = None,
+    record: Annotated[
+        Optional[Path],
+        typer.Option("--record", help="Write all episodes to one recording (.mcap ROS2 or .bag ROS1)."),
+    ] = None,
     rrd: Annotated[Optional[Path], typer.Option("--rrd", help="Rerun .rrd log of the episode(s).")] = None,
     report: Annotated[Optional[Path], typer.Option("--report", help="JSON report to write.")] = None,
     weights: Annotated[Optional[Path], typer.Option("--weights", help="Weights JSON (maxent).")] = None,
     no_adapt: Annotated[bool, typer.Option("--no-adapt", help="maxent: no feature-gradient update.")] = False,
     no_noise: Annotated[bool, typer.Option("--no-noise", help="Ideal depth (no sensor noise).")] = False,
     cloud: Annotated[bool, typer.Option("--cloud", help="Also record PointCloud2.")] = False,
-    no_bumblebee: Annotated[bool, typer.Option("--no-bumblebee", help="Do not record the Bumblebee2.")] = False,
-    no_motion_frames: Annotated[bool, typer.Option(
-        "--no-motion-frames", help="Record only the settled views, no 10 Hz frames during primitives.")] = False,
+    no_bumblebee: Annotated[
+        bool, typer.Option("--no-bumblebee", help="Do not record the Bumblebee2.")
+    ] = False,
+    no_motion_frames: Annotated[
+        bool,
+        typer.Option(
+            "--no-motion-frames", help="Record only the settled views, no 10 Hz frames during primitives."
+        ),
+    ] = False,
     config: ConfigOption = None,
     sets: SetOption = None,
     allow_config_mismatch: AllowMismatchOption = False,
-    carry_weights: Annotated[bool, typer.Option(
-        "--carry-weights", help="maxent/svm: keep the adapted weights (and the estimator's buffer) "
-        "from one episode to the next (a session).")] = False,
-    weights_out: Annotated[Optional[Path], typer.Option(
-        "--weights-out", help="Write the adapted weights at the end, with the trajectory of updates.")] = None,
-    compression: Annotated[Optional[str], typer.Option(
-        "--compression", help="Chunk compression of a .bag --record: none (default, like rosbag "
-                              "record), bz2 or lz4.")] = None,
-    zenoh_connect: Annotated[Optional[str], typer.Option(
-        "--zenoh-connect", help="--robot ros2: Zenoh router endpoint (default: \\[ros2] connect, tcp/127.0.0.1:7447).")] = None,
-    domain: Annotated[Optional[int], typer.Option(
-        "--domain", help="--robot ros2: ROS_DOMAIN_ID (default: \\[ros2] domain, 0).")] = None,
+    carry_weights: Annotated[
+        bool,
+        typer.Option(
+            "--carry-weights",
+            help="maxent/svm: keep the adapted weights (and the estimator's buffer) "
+            "from one episode to the next (a session).",
+        ),
+    ] = False,
+    weights_out: Annotated[
+        Optional[Path],
+        typer.Option(
+            "--weights-out", help="Write the adapted weights at the end, with the trajectory of updates."
+        ),
+    ] = None,
+    compression: Annotated[
+        Optional[str],
+        typer.Option(
+            "--compression",
+            help="Chunk compression of a .bag --record: none (default, like rosbag record), bz2 or lz4.",
+        ),
+    ] = None,
+    zenoh_connect: Annotated[
+        Optional[str],
+        typer.Option(
+            "--zenoh-connect",
+            help="--robot ros2: Zenoh router endpoint (default: \\[ros2] connect, tcp/127.0.0.1:7447).",
+        ),
+    ] = None,
+    domain: Annotated[
+        Optional[int],
+        typer.Option("--domain", help="--robot ros2: ROS_DOMAIN_ID (default: \\[ros2] domain, 0)."),
+    ] = None,
 ) -> None:
     """Run simulated episodes with a policy, record them, print a summary."""
     from rich.console import Console
@@ -72,8 +115,10 @@ def drive_robot_cmd(
     from interseg_cli.jobs.record import episode_rrd, parse_objects, run_episodes
 
     if robot not in ("sim", "ros2"):
-        raise RobotError(f"--robot {robot!r} is not available (sim or ros2; a lab's own robot plugs in "
-                         "through interseg_cli.robot.protocol.Robot)")
+        raise RobotError(
+            f"--robot {robot!r} is not available (sim or ros2; a lab's own robot plugs in "
+            "through interseg_cli.robot.protocol.Robot)"
+        )
     if record_dir is not None and record is not None:
         raise ConfigError("give either --record-dir DIR or --record OUT.mcap, not both")
     check_seed(seed)
@@ -82,22 +127,36 @@ def drive_robot_cmd(
     rrds = None
     if rrd is not None:
         rrds = [rrd] if episodes == 1 else [episode_rrd(rrd, k) for k in range(max(episodes, 0))]
-    check_outputs(inputs={"--weights": weights, "--config": config},
-                  files={"--record": record, "--report": report, "--rrd": rrds,
-                         "--weights-out": weights_out},
-                  dirs={"--record-dir": record_dir})
+    check_outputs(
+        inputs={"--weights": weights, "--config": config},
+        files={"--record": record, "--report": report, "--rrd": rrds, "--weights-out": weights_out},
+        dirs={"--record-dir": record_dir},
+    )
     if robot == "ros2":
         if objects is not None or no_noise or no_motion_frames:
             raise ConfigError("--objects, --no-noise and --no-motion-frames apply to --robot sim only")
         if carry_weights or weights_out is not None:
-            raise ConfigError("--carry-weights and --weights-out apply to --robot sim only (a ROS 2 "
-                              "run is one episode)")
-        result = _drive_ros2(policy=policy, episodes=episodes, seed=seed, max_actions=max_actions,
-                             record_dir=record_dir, record=record, rrd=rrd, weights=weights,
-                             adapt=not no_adapt, cloud=cloud, bumblebee=not no_bumblebee,
-                             pipeline=pipeline_config(config, sets),
-                             allow_config_mismatch=allow_config_mismatch, compression=compression,
-                             connect=zenoh_connect, domain=domain)
+            raise ConfigError(
+                "--carry-weights and --weights-out apply to --robot sim only (a ROS 2 run is one episode)"
+            )
+        result = _drive_ros2(
+            policy=policy,
+            episodes=episodes,
+            seed=seed,
+            max_actions=max_actions,
+            record_dir=record_dir,
+            record=record,
+            rrd=rrd,
+            weights=weights,
+            adapt=not no_adapt,
+            cloud=cloud,
+            bumblebee=not no_bumblebee,
+            pipeline=pipeline_config(config, sets),
+            allow_config_mismatch=allow_config_mismatch,
+            compression=compression,
+            connect=zenoh_connect,
+            domain=domain,
+        )
         _finish(result, report)
         return
     if zenoh_connect is not None or domain is not None:
@@ -105,14 +164,35 @@ def drive_robot_cmd(
     os.environ.setdefault("MUJOCO_GL", "egl")
     lo_hi = parse_objects(objects) if objects is not None else None
     err = Console(stderr=True)
-    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
-                  console=err, transient=True, disable=not err.is_terminal) as progress:
+    with Progress(
+        TextColumn("{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        console=err,
+        transient=True,
+        disable=not err.is_terminal,
+    ) as progress:
         result = run_episodes(
-            policy=policy, episodes=episodes, seed=seed, objects=lo_hi, max_actions=max_actions,
-            record_dir=record_dir, record=record, rrd=rrd, weights=weights, adapt=not no_adapt,
-            noise=not no_noise, cloud=cloud, bumblebee=not no_bumblebee, motion_frames=not no_motion_frames,
-            pipeline=pipeline_config(config, sets), allow_config_mismatch=allow_config_mismatch,
-            progress=progress, carry_weights=carry_weights, weights_out=weights_out,
+            policy=policy,
+            episodes=episodes,
+            seed=seed,
+            objects=lo_hi,
+            max_actions=max_actions,
+            record_dir=record_dir,
+            record=record,
+            rrd=rrd,
+            weights=weights,
+            adapt=not no_adapt,
+            noise=not no_noise,
+            cloud=cloud,
+            bumblebee=not no_bumblebee,
+            motion_frames=not no_motion_frames,
+            pipeline=pipeline_config(config, sets),
+            allow_config_mismatch=allow_config_mismatch,
+            progress=progress,
+            carry_weights=carry_weights,
+            weights_out=weights_out,
             compression=compression,
         )
     _finish(result, report)
@@ -128,8 +208,10 @@ def _finish(result: dict[str, Any], report: Path | None) -> None:
             os.umask(umask)
             tmp.chmod(0o666 & ~umask)  # mkstemp makes 0600; a report is an ordinary file
     s = result["summary"]
-    typer.echo(f"{s['episodes']} episode(s), {s['actions']} action(s), labels good/bad "
-               f"{s['labels_good']}/{s['labels_bad']}, outcomes {s['outcomes']}")
+    typer.echo(
+        f"{s['episodes']} episode(s), {s['actions']} action(s), labels good/bad "
+        f"{s['labels_good']}/{s['labels_bad']}, outcomes {s['outcomes']}"
+    )
     for f in result["recordings"]:
         typer.echo(f"recorded {f}")
 
@@ -142,7 +224,9 @@ def _drive_ros2(*, episodes: int, record_dir: Path | None, seed: int, **kw: Any)
     from interseg_cli.jobs.record import episode_seed
 
     if episodes != 1:
-        raise ConfigError("--robot ros2 runs one episode (the lab resets the scene between runs): --episodes 1")
+        raise ConfigError(
+            "--robot ros2 runs one episode (the lab resets the scene between runs): --episodes 1"
+        )
     if record_dir is not None:
         raise ConfigError("--robot ros2 records with --record OUT.mcap (one episode), not --record-dir")
     previous = signal.getsignal(signal.SIGINT)

@@ -27,22 +27,43 @@ from interseg_cli.seeds import check_seed
 @user_errors
 def evaluate_cmd(
     episodes: Annotated[int, typer.Option("--episodes", help="Scenes per policy.")] = 10,
-    policies: Annotated[str, typer.Option(
-        "--policies", help="Comma-separated: static,random,heuristic,svm,maxent,maxent-fg,maxent-cand,maxent-cand-fg")
+    policies: Annotated[
+        str,
+        typer.Option(
+            "--policies",
+            help="Comma-separated: static,random,heuristic,svm,maxent,maxent-fg,maxent-cand,maxent-cand-fg",
+        ),
     ] = "static,random,heuristic,svm,maxent,maxent-fg",
     out: Annotated[Path, typer.Option("--out", help="Output folder (resumable).")] = Path("out/evaluate"),
     objects: Annotated[str, typer.Option("--objects", help="Objects per scene, MIN-MAX.")] = "3-8",
     seed: Annotated[int, typer.Option("--seed", help="Seed of the study (scene seeds derive from it).")] = 0,
-    jobs: Annotated[int, typer.Option("--jobs", help="Workers over episodes (process pool size, or CPUs of a local Ray runtime).")] = 1,
-    executor: Annotated[str, typer.Option("--executor", help="Where episodes run: process (local pool) or ray.")] = "process",
-    ray_address: Annotated[Optional[str], typer.Option("--ray-address", help="Ray cluster to join (auto, ray://HOST:10001); default: a local runtime.")] = None,
+    jobs: Annotated[
+        int,
+        typer.Option(
+            "--jobs", help="Workers over episodes (process pool size, or CPUs of a local Ray runtime)."
+        ),
+    ] = 1,
+    executor: Annotated[
+        str, typer.Option("--executor", help="Where episodes run: process (local pool) or ray.")
+    ] = "process",
+    ray_address: Annotated[
+        Optional[str],
+        typer.Option(
+            "--ray-address", help="Ray cluster to join (auto, ray://HOST:10001); default: a local runtime."
+        ),
+    ] = None,
     max_actions: Annotated[int, typer.Option("--max-actions", help="Actions per episode at most.")] = 10,
-    weights: Annotated[Optional[Path], typer.Option(
-        "--weights", help="Max-ent weights (default: train them first on disjoint scenes).")] = None,
-    svm_weights: Annotated[Optional[Path], typer.Option(
-        "--svm-weights", help="SVM weights (default: trained with the max-ent ones).")] = None,
-    train_episodes: Annotated[int, typer.Option(
-        "--train-episodes", help="Demonstration episodes when training the weights here.")] = 12,
+    weights: Annotated[
+        Optional[Path],
+        typer.Option("--weights", help="Max-ent weights (default: train them first on disjoint scenes)."),
+    ] = None,
+    svm_weights: Annotated[
+        Optional[Path],
+        typer.Option("--svm-weights", help="SVM weights (default: trained with the max-ent ones)."),
+    ] = None,
+    train_episodes: Annotated[
+        int, typer.Option("--train-episodes", help="Demonstration episodes when training the weights here.")
+    ] = 12,
     no_noise: Annotated[bool, typer.Option("--no-noise", help="Ideal depth (no sensor noise).")] = False,
     config: ConfigOption = None,
     sets: SetOption = None,
@@ -50,24 +71,48 @@ def evaluate_cmd(
     fresh: Annotated[
         bool, typer.Option("--fresh", help="Start over: delete the episodes and training already in --out.")
     ] = False,
-    shift: Annotated[str, typer.Option(
-        "--shift", help="Test scenes from a shifted distribution (weights trained on the default): "
-        "none, friction3x, heavy, camera_high, held_out_family.")] = "none",
-    carry_weights: Annotated[bool, typer.Option(
-        "--carry-weights", help="maxent-fg and maxent-cand-fg keep their adapted weights from one episode to the next "
-        "(one session over the scenes, in order).")] = False,
-    candidate_weights: Annotated[Optional[Path], typer.Option(
-        "--candidate-weights", help="maxent-cand weights (default: DAgger rounds here first).")] = None,
-    dagger_rounds: Annotated[int, typer.Option(
-        "--dagger-rounds", help="DAgger rounds when training the maxent-cand weights here.")] = 3,
-    dagger_episodes: Annotated[int, typer.Option(
-        "--dagger-episodes", help="Counterfactual episodes per DAgger round.")] = 16,
-    counterfactual: Annotated[bool, typer.Option(
-        "--counterfactual", help="Instead of the study: judge the policies at the states the "
-        "--drivers visit, every candidate labelled by simulation -> DIR/counterfactual.json.")] = False,
-    drivers: Annotated[str, typer.Option(
-        "--drivers", help="--counterfactual: policies that drive the episodes: maxent-cand, "
-        "maxent, random, random-cand, heuristic, expert.")] = "maxent-cand,maxent,random",
+    shift: Annotated[
+        str,
+        typer.Option(
+            "--shift",
+            help="Test scenes from a shifted distribution (weights trained on the default): "
+            "none, friction3x, heavy, camera_high, held_out_family.",
+        ),
+    ] = "none",
+    carry_weights: Annotated[
+        bool,
+        typer.Option(
+            "--carry-weights",
+            help="maxent-fg and maxent-cand-fg keep their adapted weights from one episode to the next "
+            "(one session over the scenes, in order).",
+        ),
+    ] = False,
+    candidate_weights: Annotated[
+        Optional[Path],
+        typer.Option("--candidate-weights", help="maxent-cand weights (default: DAgger rounds here first)."),
+    ] = None,
+    dagger_rounds: Annotated[
+        int, typer.Option("--dagger-rounds", help="DAgger rounds when training the maxent-cand weights here.")
+    ] = 3,
+    dagger_episodes: Annotated[
+        int, typer.Option("--dagger-episodes", help="Counterfactual episodes per DAgger round.")
+    ] = 16,
+    counterfactual: Annotated[
+        bool,
+        typer.Option(
+            "--counterfactual",
+            help="Instead of the study: judge the policies at the states the "
+            "--drivers visit, every candidate labelled by simulation -> DIR/counterfactual.json.",
+        ),
+    ] = False,
+    drivers: Annotated[
+        str,
+        typer.Option(
+            "--drivers",
+            help="--counterfactual: policies that drive the episodes: maxent-cand, "
+            "maxent, random, random-cand, heuristic, expert.",
+        ),
+    ] = "maxent-cand,maxent,random",
 ) -> None:
     """Run every policy on the same simulated scenes; write results.parquet, summary.json,
     report.md and PNG plots to --out (with --counterfactual: the counterfactual diagnostic)."""
@@ -84,9 +129,15 @@ def evaluate_cmd(
     from interseg_cli.jobs.study import run_study
 
     check_seed(seed)
-    check_outputs(inputs={"--weights": weights, "--svm-weights": svm_weights, "--config": config,
-                          "--candidate-weights": candidate_weights},
-                  dirs={"--out": out})
+    check_outputs(
+        inputs={
+            "--weights": weights,
+            "--svm-weights": svm_weights,
+            "--config": config,
+            "--candidate-weights": candidate_weights,
+        },
+        dirs={"--out": out},
+    )
     runner = make_executor(executor, jobs, ray_address)
     pipe = pipeline_config(config, sets)
     err = Console(stderr=True)
@@ -95,33 +146,70 @@ def evaluate_cmd(
 
         if episodes < 1 or jobs < 1 or max_actions < 1:
             raise ConfigError("--episodes, --jobs and --max-actions must be >= 1")
-        _counterfactual(out, drivers=drivers, episodes=episodes, seed=seed,
-                        objects=parse_objects(objects), max_actions=max_actions, jobs=jobs,
-                        weights=weights, candidate_weights=candidate_weights, pipeline=pipe,
-                        err=err)
+        _counterfactual(
+            out,
+            drivers=drivers,
+            episodes=episodes,
+            seed=seed,
+            objects=parse_objects(objects),
+            max_actions=max_actions,
+            jobs=jobs,
+            weights=weights,
+            candidate_weights=candidate_weights,
+            pipeline=pipe,
+            err=err,
+        )
         return
     command = "interseg evaluate " + " ".join(shlex.quote(a) for a in sys.argv[2:])
-    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
-                  TimeElapsedColumn(), TimeRemainingColumn(), console=err) as progress:
+    with Progress(
+        TextColumn("{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        TimeRemainingColumn(),
+        console=err,
+    ) as progress:
         task = progress.add_task("episodes", total=None, visible=False)
         result = run_study(
-            out, pipe, episodes=episodes, policies=policies, objects=objects, seed=seed, jobs=jobs,
-            max_actions=max_actions, weights=weights, svm_weights=svm_weights,
-            train_episodes=train_episodes, no_noise=no_noise, config_path=config,
-            overrides=list(sets or []), fresh=fresh, allow_config_mismatch=allow_config_mismatch,
-            command=command, executor=runner, log=lambda line: err.print(line, style="dim"),
+            out,
+            pipe,
+            episodes=episodes,
+            policies=policies,
+            objects=objects,
+            seed=seed,
+            jobs=jobs,
+            max_actions=max_actions,
+            weights=weights,
+            svm_weights=svm_weights,
+            train_episodes=train_episodes,
+            no_noise=no_noise,
+            config_path=config,
+            overrides=list(sets or []),
+            fresh=fresh,
+            allow_config_mismatch=allow_config_mismatch,
+            command=command,
+            executor=runner,
+            log=lambda line: err.print(line, style="dim"),
             on_plan=lambda n: progress.update(task, total=n, visible=True),
-            on_done=lambda job, row: progress.advance(task), candidate_weights=candidate_weights,
-            dagger_rounds=dagger_rounds, dagger_episodes=dagger_episodes, shift=shift,
-            carry_weights=carry_weights)
+            on_done=lambda job, row: progress.advance(task),
+            candidate_weights=candidate_weights,
+            dagger_rounds=dagger_rounds,
+            dagger_episodes=dagger_episodes,
+            shift=shift,
+            carry_weights=carry_weights,
+        )
     print_warnings(result.warnings)
     summary, names, wall = result.summary, result.policies, result.wall_s
-    typer.echo(f"evaluate: {summary['episodes']} episodes, {summary['interactions']} interactions "
-               f"in {wall / 60:.1f} min -> {out / 'report.md'}")
+    typer.echo(
+        f"evaluate: {summary['episodes']} episodes, {summary['interactions']} interactions "
+        f"in {wall / 60:.1f} min -> {out / 'report.md'}"
+    )
     for p in names:
         s = summary["policies"][p]
-        typer.echo(f"  {p:10s} actions {s['actions']['mean']:.2f}  overlap F after "
-                   f"{s['overlap_f_after']['mean']:.3f}  singulated {s['singulated_after']['mean']:.3f}")
+        typer.echo(
+            f"  {p:10s} actions {s['actions']['mean']:.2f}  overlap F after "
+            f"{s['overlap_f_after']['mean']:.3f}  singulated {s['singulated_after']['mean']:.3f}"
+        )
 
 
 DRIVERS = {  # name -> (policy, action space of its choice, Gibbs mode override)
@@ -134,9 +222,20 @@ DRIVERS = {  # name -> (policy, action space of its choice, Gibbs mode override)
 }
 
 
-def _counterfactual(out: Path, *, drivers: str, episodes: int, seed: int,
-                    objects: tuple[int, int], max_actions: int, jobs: int, weights: Path | None,
-                    candidate_weights: Path | None, pipeline: Any, err: Any) -> None:
+def _counterfactual(
+    out: Path,
+    *,
+    drivers: str,
+    episodes: int,
+    seed: int,
+    objects: tuple[int, int],
+    max_actions: int,
+    jobs: int,
+    weights: Path | None,
+    candidate_weights: Path | None,
+    pipeline: Any,
+    err: Any,
+) -> None:
     """``evaluate --counterfactual``: the diagnostic on the study's evaluation scenes."""
     from interseg_cli.jobs import study as ex
     from interseg_cli.jobs.counterfactual import run_diagnostic
@@ -146,23 +245,34 @@ def _counterfactual(out: Path, *, drivers: str, episodes: int, seed: int,
     if not names or bad:
         raise ConfigError(f"--drivers {drivers!r}: choose from {', '.join(DRIVERS)}")
     if "maxent-cand" in names and candidate_weights is None:
-        raise ConfigError("--drivers maxent-cand needs --candidate-weights W.json "
-                          "(from `interseg demonstrate`)")
+        raise ConfigError(
+            "--drivers maxent-cand needs --candidate-weights W.json (from `interseg demonstrate`)"
+        )
     if "maxent" in names and weights is None:
         raise ConfigError("--drivers maxent needs --weights W.json (the paper-mode weights)")
     scenes = [ex.scene_seed(ex.EVAL_STREAM, seed, k) for k in range(episodes)]
-    rep = run_diagnostic(out, drivers=[(d, *DRIVERS[d]) for d in names], scenes=scenes,
-                         objects=objects, max_actions=max_actions,
-                         candidate_weights=candidate_weights, paper_weights=weights, jobs=jobs,
-                         pipeline=pipeline, log=lambda s: err.print(s, style="dim"))
+    rep = run_diagnostic(
+        out,
+        drivers=[(d, *DRIVERS[d]) for d in names],
+        scenes=scenes,
+        objects=objects,
+        max_actions=max_actions,
+        candidate_weights=candidate_weights,
+        paper_weights=weights,
+        jobs=jobs,
+        pipeline=pipeline,
+        log=lambda s: err.print(s, style="dim"),
+    )
     typer.echo(f"evaluate --counterfactual: {out / 'counterfactual.json'}")
     pooled = rep.get("pooled", {})
     for name in sorted(pooled):
         r = pooled[name]
         auc = r.get("within_state_auc")
-        typer.echo(f"  {name:26s} good {r.get('good_share') or float('nan'):.3f}  touching "
-                   f"{r.get('touching_share') or float('nan'):.3f}  within-state AUC "
-                   f"{'-' if auc is None else f'{auc:.3f}'}  states {r.get('states')}")
+        typer.echo(
+            f"  {name:26s} good {r.get('good_share') or float('nan'):.3f}  touching "
+            f"{r.get('touching_share') or float('nan'):.3f}  within-state AUC "
+            f"{'-' if auc is None else f'{auc:.3f}'}  states {r.get('states')}"
+        )
 
 
 def register(app: typer.Typer) -> None:

@@ -16,18 +16,30 @@ from interseg_cli.commands._common import ConfigOption, SetOption, pipeline_conf
 def inspect_cmd(
     path: Annotated[Path, typer.Argument(help="A ROS1 .bag, a ROS2 bag directory or a .mcap file.")],
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object instead of tables.")] = False,
-    profile: Annotated[Optional[str], typer.Option(
-        "--profile", help="Topic profile: a name under pipelines/profiles/ or a .toml path "
-                          "(default: `profile` of the pipeline TOML, xtion_openni2).")] = None,
-    recover: Annotated[bool, typer.Option(
-        "--recover", help="Read the complete messages of a truncated recording.")] = False,
+    profile: Annotated[
+        Optional[str],
+        typer.Option(
+            "--profile",
+            help="Topic profile: a name under pipelines/profiles/ or a .toml path "
+            "(default: `profile` of the pipeline TOML, xtion_openni2).",
+        ),
+    ] = None,
+    recover: Annotated[
+        bool, typer.Option("--recover", help="Read the complete messages of a truncated recording.")
+    ] = False,
     config: ConfigOption = None,
     sets: SetOption = None,
-    check: Annotated[bool, typer.Option(
-        "--check", help="Read every byte (checking every CRC) and decode every message; the first "
-                        "damaged place or undecodable message is an error.")] = False,
-    no_verify: Annotated[bool, typer.Option(
-        "--no-verify", help="Do not check CRCs (MCAP chunks, summary, data section).")] = False,
+    check: Annotated[
+        bool,
+        typer.Option(
+            "--check",
+            help="Read every byte (checking every CRC) and decode every message; the first "
+            "damaged place or undecodable message is an error.",
+        ),
+    ] = False,
+    no_verify: Annotated[
+        bool, typer.Option("--no-verify", help="Do not check CRCs (MCAP chunks, summary, data section).")
+    ] = False,
 ) -> None:
     """Format, duration, topics (type, count), roles of the profile, and problems found."""
     import warnings
@@ -60,8 +72,9 @@ def _print_tables(path: str, report: dict[str, Any]) -> None:
     from rich.table import Table
 
     console = table_console()
-    console.print(f"[bold]{path}[/bold]  format [cyan]{report['format']}[/cyan]  "
-                  f"duration {report['duration_s']:.3f} s")
+    console.print(
+        f"[bold]{path}[/bold]  format [cyan]{report['format']}[/cyan]  duration {report['duration_s']:.3f} s"
+    )
     role_of = {t: r for r, t in report["roles"].items() if t}
     topics = Table(title="topics", show_lines=False)
     for col, just in (("topic", "left"), ("type", "left"), ("count", "right"), ("role", "left")):

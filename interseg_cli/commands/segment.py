@@ -21,8 +21,12 @@ from interseg_cli.outputs import check_outputs
 def _print_text(info: dict[str, Any]) -> None:
     p = info["plane"]
     typer.echo(f"{info['source']} frame {info['frame']}: {info['image']['width']}x{info['image']['height']}")
-    typer.echo(f"plane: normal ({p['normal'][0]:.3f}, {p['normal'][1]:.3f}, {p['normal'][2]:.3f}) offset {p['offset']:.3f} m")
-    typer.echo(f"clusters: {info['clusters']}  superpixels: {info['superpixels']}  edges: {info['edges']}  objects: {info['objects']}")
+    typer.echo(
+        f"plane: normal ({p['normal'][0]:.3f}, {p['normal'][1]:.3f}, {p['normal'][2]:.3f}) offset {p['offset']:.3f} m"
+    )
+    typer.echo(
+        f"clusters: {info['clusters']}  superpixels: {info['superpixels']}  edges: {info['edges']}  objects: {info['objects']}"
+    )
     for g in info["graphs"]:
         typer.echo(
             f"  cluster {g['cluster']}: {g['vertices']} vertices, {g['edges']} edges, "
@@ -31,7 +35,9 @@ def _print_text(info: dict[str, Any]) -> None:
     for o in info["object_list"]:
         c = o["centroid"]
         where = f"centroid ({c[0]:.3f}, {c[1]:.3f}, {c[2]:.3f}) m" if c else "no depth"
-        typer.echo(f"  object {o['id']}: cluster {o['cluster']}, {o['pixels']} px, {where}, bbox {o['bbox_px']}")
+        typer.echo(
+            f"  object {o['id']}: cluster {o['cluster']}, {o['pixels']} px, {where}, bbox {o['bbox_px']}"
+        )
     typer.echo("timings (ms): " + ", ".join(f"{k} {v:.1f}" for k, v in info["timings_ms"].items()))
     for value in info.get("outputs", {}).values():
         for path in value if isinstance(value, list) else [value]:
@@ -42,20 +48,46 @@ def register(app: typer.Typer) -> None:
     @app.command("segment")
     @user_errors
     def segment(
-        paths: Annotated[list[str], typer.Argument(
-            help="Recordings (.bag, .mcap, ROS2 bag dir), RGB-D folders, folders of them, or glob patterns.")],
+        paths: Annotated[
+            list[str],
+            typer.Argument(
+                help="Recordings (.bag, .mcap, ROS2 bag dir), RGB-D folders, folders of them, or glob patterns."
+            ),
+        ],
         frame: Annotated[int, typer.Option("--frame", help="Observation index in each recording.")] = 0,
-        all_frames: Annotated[bool, typer.Option("--all-frames", help="Every observation of each recording.")] = False,
-        as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object per frame (one per line).")] = False,
-        png: Annotated[Path | None, typer.Option("--png", help="Overlay PNG: clusters, superpixel edges, graph "
-                                                    "(several frames: OUT_<source>_<frame>.png).")] = None,
-        masks: Annotated[Path | None, typer.Option("--masks", help="Folder for 16-bit label PNGs per frame "
-                                                      "(<source>_<frame>_objects.png, _clusters.png).")] = None,
-        rrd: Annotated[Path | None, typer.Option("--rrd", help="Also write a Rerun .rrd log (one frame).")] = None,
+        all_frames: Annotated[
+            bool, typer.Option("--all-frames", help="Every observation of each recording.")
+        ] = False,
+        as_json: Annotated[
+            bool, typer.Option("--json", help="Print one JSON object per frame (one per line).")
+        ] = False,
+        png: Annotated[
+            Path | None,
+            typer.Option(
+                "--png",
+                help="Overlay PNG: clusters, superpixel edges, graph "
+                "(several frames: OUT_<source>_<frame>.png).",
+            ),
+        ] = None,
+        masks: Annotated[
+            Path | None,
+            typer.Option(
+                "--masks",
+                help="Folder for 16-bit label PNGs per frame (<source>_<frame>_objects.png, _clusters.png).",
+            ),
+        ] = None,
+        rrd: Annotated[
+            Path | None, typer.Option("--rrd", help="Also write a Rerun .rrd log (one frame).")
+        ] = None,
         config: ConfigOption = None,
         sets: SetOption = None,
-        recover: Annotated[bool, typer.Option("--recover", help="Read what is readable of a truncated recording.")] = False,
-        no_verify: Annotated[bool, typer.Option("--no-verify", help="Do not check the recording's CRCs (MCAP chunks and summary).")] = False,
+        recover: Annotated[
+            bool, typer.Option("--recover", help="Read what is readable of a truncated recording.")
+        ] = False,
+        no_verify: Annotated[
+            bool,
+            typer.Option("--no-verify", help="Do not check the recording's CRCs (MCAP chunks and summary)."),
+        ] = False,
     ) -> None:
         """Static perception of views: plane, clusters, superpixels, scene graphs, objects."""
         from interseg_cli.jobs import segment as job
@@ -64,10 +96,19 @@ def register(app: typer.Typer) -> None:
         cfg = pipe.perception
         if rrd is not None and rrd.suffix != ".rrd":
             raise InterSegError(f"--rrd {rrd}: the file name must end in .rrd")
-        check_outputs(inputs={"PATH": paths, "--config": config}, files={"--rrd": rrd, "--png": png},
-                      dirs={"--masks": masks})
-        source = job.FrameSource(job.expand_inputs(paths), frame=frame, all_frames=all_frames, pipeline=pipe,
-                                 recover=recover, verify=not no_verify)
+        check_outputs(
+            inputs={"PATH": paths, "--config": config},
+            files={"--rrd": rrd, "--png": png},
+            dirs={"--masks": masks},
+        )
+        source = job.FrameSource(
+            job.expand_inputs(paths),
+            frame=frame,
+            all_frames=all_frames,
+            pipeline=pipe,
+            recover=recover,
+            verify=not no_verify,
+        )
         if rrd is not None and len(source.refs) != 1:
             raise InterSegError(f"--rrd {rrd}: logs one frame, got {len(source.refs)}")
         frames = job.segment_frames(source, cfg, png=png, masks=masks)
@@ -84,8 +125,15 @@ def register(app: typer.Typer) -> None:
             )
 
             results = []
-            with Progress(TextColumn("segment"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
-                          TextColumn("{task.description}"), console=Console(stderr=True), transient=True) as bar:
+            with Progress(
+                TextColumn("segment"),
+                BarColumn(),
+                MofNCompleteColumn(),
+                TimeElapsedColumn(),
+                TextColumn("{task.description}"),
+                console=Console(stderr=True),
+                transient=True,
+            ) as bar:
                 task = bar.add_task("", total=len(source.refs))
                 for item in frames:
                     results.append(item)

@@ -26,9 +26,19 @@ def summary_rows(weights: Any) -> list[dict[str, Any]]:
     for a in weights.primitives:
         t = weights.training["per_primitive"][a]
         h = weights.heldout["per_primitive"][a]
-        rows.append({"primitive": a, "examples": t["examples"], "positives": t["positives"],
-                     "nonzero": t["nnz"], "status": t["status"], "accuracy": h["accuracy"],
-                     "auc": h["auc"], "log_loss": h["log_loss"], "folds": h["folds"]})
+        rows.append(
+            {
+                "primitive": a,
+                "examples": t["examples"],
+                "positives": t["positives"],
+                "nonzero": t["nnz"],
+                "status": t["status"],
+                "accuracy": h["accuracy"],
+                "auc": h["auc"],
+                "log_loss": h["log_loss"],
+                "folds": h["folds"],
+            }
+        )
     return rows
 
 
@@ -36,10 +46,13 @@ def summary_rows(weights: Any) -> list[dict[str, Any]]:
 def train_cmd(
     labeled: Annotated[Path, typer.Argument(help="Labelled Parquet table (interseg label).")],
     out: Annotated[Path, typer.Option("--out", help="Weights JSON to write.")],
-    lam: Annotated[Optional[float], typer.Option(
-        "--lambda", help="L1 weight lambda (svm: C = 1/lambda). Default: \\[learning] lam.")] = None,
-    cv: Annotated[Optional[int], typer.Option(
-        "--cv", help="Choose lambda by K-fold cross-validation.")] = None,
+    lam: Annotated[
+        Optional[float],
+        typer.Option("--lambda", help="L1 weight lambda (svm: C = 1/lambda). Default: \\[learning] lam."),
+    ] = None,
+    cv: Annotated[
+        Optional[int], typer.Option("--cv", help="Choose lambda by K-fold cross-validation.")
+    ] = None,
     learner: Annotated[str, typer.Option("--learner", help="maxent | svm")] = "maxent",
     seed: Annotated[Optional[int], typer.Option("--seed", help="Seed of the folds.")] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print a JSON summary instead.")] = False,
@@ -53,23 +66,46 @@ def train_cmd(
 
     check_seed(seed)
     check_outputs(inputs={"LABELED": labeled, "--config": config}, files={"--out": out})
-    weights = train_weights_file(labeled, out, pipeline_config(config, sets), lam=lam, cv=cv,
-                                 learner=learner, seed=seed)
+    weights = train_weights_file(
+        labeled, out, pipeline_config(config, sets), lam=lam, cv=cv, learner=learner, seed=seed
+    )
     rows = summary_rows(weights)
     pol = weights.heldout.get("policy", {})
     if as_json:
-        typer.echo(json.dumps({"weights": str(out), "learner": learner, "lambda": weights.lam,
-                               "heldout_method": weights.heldout["method"],
-                               "policy_heldout_auc": pol.get("auc"),
-                               "cv": weights.training.get("cv"), "primitives": rows},
-                              default=lambda x: None))
+        typer.echo(
+            json.dumps(
+                {
+                    "weights": str(out),
+                    "learner": learner,
+                    "lambda": weights.lam,
+                    "heldout_method": weights.heldout["method"],
+                    "policy_heldout_auc": pol.get("auc"),
+                    "cv": weights.training.get("cv"),
+                    "primitives": rows,
+                },
+                default=lambda x: None,
+            )
+        )
         return
     t = Table(title=f"{learner} weights, lambda={weights.lam:.4g}")
     for c in ("primitive", "examples", "positives", "nonzero", "accuracy", "auc", "log_loss", "status"):
         t.add_column(c, justify="left" if c in ("primitive", "status") else "right", no_wrap=True)
     for r in rows:
-        t.add_row(*(_fmt(r[c]) for c in ("primitive", "examples", "positives", "nonzero",
-                                         "accuracy", "auc", "log_loss", "status")))
+        t.add_row(
+            *(
+                _fmt(r[c])
+                for c in (
+                    "primitive",
+                    "examples",
+                    "positives",
+                    "nonzero",
+                    "accuracy",
+                    "auc",
+                    "log_loss",
+                    "status",
+                )
+            )
+        )
     table_console().print(t)
     typer.echo(f"weights written to {out}")
     typer.echo(f"held-out: {weights.heldout['method']}")
@@ -80,8 +116,10 @@ def train_cmd(
     if fallback:
         typer.echo(f"warning: {fallback}", err=True)
     if pol:
-        typer.echo(f"policy ranking of the executed action, held-out AUC {_fmt(pol.get('auc'))} "
-                   f"over {pol.get('rows')} rows (0.5 = chance)")
+        typer.echo(
+            f"policy ranking of the executed action, held-out AUC {_fmt(pol.get('auc'))} "
+            f"over {pol.get('rows')} rows (0.5 = chance)"
+        )
 
 
 def register(app: typer.Typer) -> None:

@@ -32,8 +32,13 @@ from interseg_cli.learning.gibbs import softmax
 
 
 def _state_groups(table: pa.Table) -> list[np.ndarray]:
-    keys = list(zip(table.column("recording").to_pylist(), table.column("episode").to_pylist(),
-                    table.column("step").to_pylist()))
+    keys = list(
+        zip(
+            table.column("recording").to_pylist(),
+            table.column("episode").to_pylist(),
+            table.column("step").to_pylist(),
+        )
+    )
     order: dict[tuple[Any, ...], list[int]] = {}
     for i, k in enumerate(keys):
         order.setdefault(k, []).append(i)
@@ -52,19 +57,22 @@ class _Tally:
         self.touch: list[float] = []
         self.auc: list[float] = []
 
-    def add(self, probs: np.ndarray, labels: np.ndarray, touching: np.ndarray,
-            scores: np.ndarray | None = None) -> None:
+    def add(
+        self, probs: np.ndarray, labels: np.ndarray, touching: np.ndarray, scores: np.ndarray | None = None
+    ) -> None:
         self.good.append(float(probs @ labels))
         self.touch.append(float(probs @ touching))
         if scores is not None and 0 < labels.sum() < len(labels):
             self.auc.append(auc(labels, scores))
 
     def summary(self) -> dict[str, Any]:
-        return {"states": len(self.good),
-                "good_share": float(np.mean(self.good)) if self.good else None,
-                "touching_share": float(np.mean(self.touch)) if self.touch else None,
-                "within_state_auc": float(np.mean(self.auc)) if self.auc else None,
-                "auc_states": len(self.auc)}
+        return {
+            "states": len(self.good),
+            "good_share": float(np.mean(self.good)) if self.good else None,
+            "touching_share": float(np.mean(self.touch)) if self.touch else None,
+            "within_state_auc": float(np.mean(self.auc)) if self.auc else None,
+            "auc_states": len(self.auc),
+        }
 
 
 def _onehot(n: int, i: int) -> np.ndarray:
@@ -73,8 +81,9 @@ def _onehot(n: int, i: int) -> np.ndarray:
     return p
 
 
-def judge(table: pa.Table, *, candidate_weights: Any = None, paper_weights: Any = None,
-          temperature: float = 1.0) -> dict[str, Any]:
+def judge(
+    table: pa.Table, *, candidate_weights: Any = None, paper_weights: Any = None, temperature: float = 1.0
+) -> dict[str, Any]:
     """Per-policy good share / touching share / within-state AUC over the states of ``table``
     (candidate rows of online.demonstrate)."""
     from interseg_cli.learning.table import features_matrix
@@ -86,8 +95,11 @@ def judge(table: pa.Table, *, candidate_weights: Any = None, paper_weights: Any 
     loc = np.array(table.column("location").to_pylist())
     touching = (np.array(table.column("target_degree_before").to_pylist()) > 0).astype(float)
     chosen = np.array(table.column("chosen").to_pylist(), dtype=bool)
-    heur = (np.array(table.column("heuristic").to_pylist(), dtype=bool)
-            if "heuristic" in table.column_names else np.zeros(len(prim), bool))
+    heur = (
+        np.array(table.column("heuristic").to_pylist(), dtype=bool)
+        if "heuristic" in table.column_names
+        else np.zeros(len(prim), bool)
+    )
     cand_s = _scores(candidate_weights, X, prim) if candidate_weights is not None else None
     paper_s = None
     if paper_weights is not None:
@@ -147,7 +159,8 @@ def judge(table: pa.Table, *, candidate_weights: Any = None, paper_weights: Any 
     if "candidates-all-auc" in tallies:
         a = tallies["candidates-all-auc"].auc
         out.setdefault("candidates-greedy", {})["within_state_auc_all_candidates"] = (
-            float(np.mean(a)) if a else None)
+            float(np.mean(a)) if a else None
+        )
     consts = {k: v["good_share"] for k, v in out.items() if k.startswith("always-")}
     if consts:
         best_c = max(consts, key=lambda k: consts[k] or 0.0)

@@ -23,8 +23,7 @@ import numpy as np
 
 from interseg_cli.online.progress import READINGS
 
-READING_COLUMNS: tuple[str, ...] = tuple(f"reading_{n}_trace" for n in READINGS) + (
-    "reading_paper_trace",)
+READING_COLUMNS: tuple[str, ...] = tuple(f"reading_{n}_trace" for n in READINGS) + ("reading_paper_trace",)
 
 
 def auc(scores: Sequence[float] | np.ndarray, labels: Sequence[int] | np.ndarray) -> float:
@@ -54,26 +53,35 @@ def policy_diagnostics(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
     """The diagnostics of one policy's rows (module docstring)."""
     labels = np.asarray(_steps(rows, "label_trace"), dtype=np.float64)
     known = labels >= 0
-    out: dict[str, Any] = {"steps": int(labels.size), "labelled_steps": int(known.sum()),
-                           "good_share": float(labels[known].mean()) if known.any() else None}
+    out: dict[str, Any] = {
+        "steps": int(labels.size),
+        "labelled_steps": int(known.sum()),
+        "good_share": float(labels[known].mean()) if known.any() else None,
+    }
     aucs = {}
     for col in READING_COLUMNS:
         vals = np.asarray(_steps(rows, col), dtype=np.float64)
         if vals.size == labels.size and known.any():
-            aucs[col[len("reading_"):-len("_trace")]] = auc(vals[known], labels[known].astype(int))
+            aucs[col[len("reading_") : -len("_trace")]] = auc(vals[known], labels[known].astype(int))
     out["reading_auc"] = aucs
     changed = _finite(_steps(rows, "decision_changed_trace"))
     out["decision_changed_share"] = float(changed.mean()) if changed.size else None
     tv = _finite(_steps(rows, "policy_tv_trace"))
     out["policy_tv"] = float(tv.mean()) if tv.size else None
     cos = _finite(_steps(rows, "label_cosine_trace"))
-    out["label_cosine"] = ({"mean": float(cos.mean()), "median": float(np.median(cos)),
-                            "positive_share": float((cos > 0).mean()), "n": int(cos.size)}
-                           if cos.size else None)
+    out["label_cosine"] = (
+        {
+            "mean": float(cos.mean()),
+            "median": float(np.median(cos)),
+            "positive_share": float((cos > 0).mean()),
+            "n": int(cos.size),
+        }
+        if cos.size
+        else None
+    )
     return out
 
 
 def study_diagnostics(rows: Sequence[dict[str, Any]], policies: Sequence[str]) -> dict[str, Any]:
     """:func:`policy_diagnostics` of every policy that acted."""
-    return {p: policy_diagnostics([r for r in rows if r["policy"] == p]) for p in policies
-            if p != "static"}
+    return {p: policy_diagnostics([r for r in rows if r["policy"] == p]) for p in policies if p != "static"}

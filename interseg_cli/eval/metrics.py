@@ -17,12 +17,12 @@ from typing import Any
 import cv2
 import numpy as np
 
+from interseg_cli.eval.errors import EvalError
 from interseg_cli.groundtruth.contacts import singulation
 from interseg_cli.io.types import Observation
 from interseg_cli.jsonsafe import jsonable
 from interseg_cli.perception.graph import object_hypotheses
 from interseg_cli.perception.types import PerceivedScene
-from interseg_cli.eval.errors import EvalError
 
 
 @dataclass(frozen=True)
@@ -255,8 +255,12 @@ def segmentation_metrics(pred: np.ndarray, gt: np.ndarray) -> dict[str, float]:
     o = _overlap(t)
     b = _boundary(t, None)
     return {
-        "overlap_p": o.precision, "overlap_r": o.recall, "overlap_f": o.f,
-        "boundary_p": b.precision, "boundary_r": b.recall, "boundary_f": b.f,
+        "overlap_p": o.precision,
+        "overlap_r": o.recall,
+        "overlap_f": o.f,
+        "boundary_p": b.precision,
+        "boundary_r": b.recall,
+        "boundary_f": b.f,
         "f75": _f75(t),
     }
 
@@ -280,8 +284,9 @@ def edge_accuracy(
     for gi, g in enumerate(scene.graphs):
         if not len(g.edges):
             continue
-        maj = np.array([np.bincount(gt[v.pixels].astype(np.int64)).argmax() if len(v.pixels) else 0
-                        for v in g.vertices])
+        maj = np.array(
+            [np.bincount(gt[v.pixels].astype(np.int64)).argmax() if len(v.pixels) else 0 for v in g.vertices]
+        )
         a, b = maj[g.edges[:, 0]], maj[g.edges[:, 1]]
         keep = (a > 0) & (b > 0)
         true_dyn.append((a != b)[keep])
@@ -295,8 +300,10 @@ def edge_accuracy(
         "edges": int(len(t)),
         "true_dynamic": int(t.sum()),
         "true_rigid": int((~t).sum()),
-        "dynamic_precision": dp, "dynamic_recall": dr,
-        "rigid_precision": rp, "rigid_recall": rr,
+        "dynamic_precision": dp,
+        "dynamic_recall": dr,
+        "rigid_precision": rp,
+        "rigid_recall": rr,
         "accuracy": float((t == p).mean()) if len(t) else 1.0,
     }
 

@@ -20,25 +20,48 @@ from matplotlib.figure import Figure
 
 from interseg_cli import __version__
 from interseg_cli.atomic import atomic_path
-from interseg_cli.eval.stats import mean_ci, paired_comparison
 from interseg_cli.eval.errors import EvalError
+from interseg_cli.eval.stats import mean_ci, paired_comparison
 from interseg_cli.jsonsafe import jsonable
 
 SUMMARY_METRICS: tuple[str, ...] = (
-    "actions", "overlap_f_before", "overlap_f_after", "boundary_f_before", "boundary_f_after",
-    "f75_before", "f75_after", "singulated_before", "singulated_after", "all_singulated",
-    "actions_to_singulate", "actions_to_singulate_censored", "action_efficiency", "edge_rigid_precision_before",
-    "edge_rigid_precision_after", "edges_between_objects_before", "edges_between_objects_after",
-    "decision_changed_share", "wall_s",
+    "actions",
+    "overlap_f_before",
+    "overlap_f_after",
+    "boundary_f_before",
+    "boundary_f_after",
+    "f75_before",
+    "f75_after",
+    "singulated_before",
+    "singulated_after",
+    "all_singulated",
+    "actions_to_singulate",
+    "actions_to_singulate_censored",
+    "action_efficiency",
+    "edge_rigid_precision_before",
+    "edge_rigid_precision_after",
+    "edges_between_objects_before",
+    "edges_between_objects_after",
+    "decision_changed_share",
+    "wall_s",
 )
 # (metric, higher is better) compared pairwise: the full method against each other policy.
 COMPARED: tuple[tuple[str, bool], ...] = (
-    ("overlap_f_after", True), ("f75_after", True), ("singulated_after", True),
-    ("actions", False), ("actions_to_singulate_censored", False),
+    ("overlap_f_after", True),
+    ("f75_after", True),
+    ("singulated_after", True),
+    ("actions", False),
+    ("actions_to_singulate_censored", False),
 )
 NONDETERMINISTIC = ("wall_s",)
-LIST_COLUMNS = ("overlap_f_trace", "singulated_trace", "reward_trace", "delta_norm_trace",
-                "weight_change_trace", "primitives")
+LIST_COLUMNS = (
+    "overlap_f_trace",
+    "singulated_trace",
+    "reward_trace",
+    "delta_norm_trace",
+    "weight_change_trace",
+    "primitives",
+)
 
 
 def rows_to_table(rows: Sequence[dict[str, Any]], meta: dict[str, Any]) -> pa.Table:
@@ -57,8 +80,10 @@ def rows_to_table(rows: Sequence[dict[str, Any]], meta: dict[str, Any]) -> pa.Ta
         else:
             cols[n] = pa.array(values)
     table = pa.table(cols)
-    md = {b"interseg.version": __version__.encode(),
-          b"interseg.experiment": json.dumps(meta, sort_keys=True, default=str).encode()}
+    md = {
+        b"interseg.version": __version__.encode(),
+        b"interseg.experiment": json.dumps(meta, sort_keys=True, default=str).encode(),
+    }
     return table.replace_schema_metadata(md)
 
 
@@ -72,8 +97,10 @@ def write_results(rows: Sequence[dict[str, Any]], out: Path, meta: dict[str, Any
 
 
 def _col(rows: Sequence[dict[str, Any]], policy: str, key: str) -> np.ndarray:
-    return np.array([float(r[key]) if r.get(key) is not None else np.nan
-                     for r in rows if r["policy"] == policy], dtype=np.float64)
+    return np.array(
+        [float(r[key]) if r.get(key) is not None else np.nan for r in rows if r["policy"] == policy],
+        dtype=np.float64,
+    )
 
 
 def with_censored(rows: Sequence[dict[str, Any]], max_actions: int) -> list[dict[str, Any]]:
@@ -92,15 +119,15 @@ REFERENCES = ("maxent-cand", "maxent-fg")
 """Policies compared (paired) with every other one: the candidate-space policy, the paper's."""
 
 
-def summarize(rows: Sequence[dict[str, Any]], policies: Sequence[str], *,
-              max_actions: int | None = None) -> dict[str, Any]:
+def summarize(
+    rows: Sequence[dict[str, Any]], policies: Sequence[str], *, max_actions: int | None = None
+) -> dict[str, Any]:
     """Means with 95% CIs per policy and paired comparisons of each of :data:`REFERENCES`
     present against the other policies."""
     if max_actions is None:
         max_actions = max((int(r["actions"]) for r in rows), default=0)
     rows = with_censored(rows, max_actions)
-    per_policy = {p: {m: mean_ci(_col(rows, p, m)).as_dict() for m in SUMMARY_METRICS}
-                  for p in policies}
+    per_policy = {p: {m: mean_ci(_col(rows, p, m)).as_dict() for m in SUMMARY_METRICS} for p in policies}
     for p in policies:
         per_policy[p]["episodes"] = int(sum(r["policy"] == p for r in rows))
         per_policy[p]["interactions"] = int(sum(r["actions"] for r in rows if r["policy"] == p))
@@ -118,10 +145,14 @@ def summarize(rows: Sequence[dict[str, Any]], policies: Sequence[str], *,
                 comparisons.append(paired_comparison(metric, ref, a, other, b).as_dict())
     from interseg_cli.eval.diagnostics import study_diagnostics
 
-    return {"policies": per_policy, "comparisons": comparisons,
-            "diagnostics": study_diagnostics(rows, policies),
-            "episode_time_s": float(sum(float(r.get("wall_s") or 0.0) for r in rows)),
-            "interactions": int(sum(r["actions"] for r in rows)), "episodes": len(rows)}
+    return {
+        "policies": per_policy,
+        "comparisons": comparisons,
+        "diagnostics": study_diagnostics(rows, policies),
+        "episode_time_s": float(sum(float(r.get("wall_s") or 0.0) for r in rows)),
+        "interactions": int(sum(r["actions"] for r in rows)),
+        "episodes": len(rows),
+    }
 
 
 def _fmt(ci: dict[str, Any], digits: int = 2) -> str:
@@ -137,30 +168,46 @@ def _mean(summary: dict[str, Any], policy: str, metric: str) -> float:
 
 def _claim(summary: dict[str, Any], a: str, b: str, metric: str, lower_better: bool) -> str:
     """One sentence: does ``a`` beat ``b`` on ``metric`` (paired, same scenes)?"""
-    comp = next((c for c in summary["comparisons"]
-                 if c["a"] == a and c["b"] == b and c["metric"] == metric), None)
+    comp = next(
+        (c for c in summary["comparisons"] if c["a"] == a and c["b"] == b and c["metric"] == metric), None
+    )
     ma, mb = _mean(summary, a, metric), _mean(summary, b, metric)
     if comp is None or not np.isfinite(ma) or not np.isfinite(mb) or comp["n"] == 0:
         return f"- {a} vs {b} on {metric}: not measured."
     # judged on the paired difference (same scenes), not on the two unpaired means
     better = comp["mean_diff"] < 0 if lower_better else comp["mean_diff"] > 0
     p = comp["p_wilcoxon"]
-    sig = (p is not None and np.isfinite(p) and p < 0.05)
-    verdict = ("holds" if better and sig else "points the right way but is not significant"
-               if better else "does not hold")
+    sig = p is not None and np.isfinite(p) and p < 0.05
+    verdict = (
+        "holds"
+        if better and sig
+        else "points the right way but is not significant"
+        if better
+        else "does not hold"
+    )
     rel = f", {100 * comp['mean_diff'] / mb:+.1f}% of {b}'s mean" if mb else ""
-    return (f"- {a} vs {b} on `{metric}`: {ma:.3f} vs {mb:.3f} (paired mean difference "
-            f"{comp['mean_diff']:+.3f}{rel}, 95% CI [{comp['ci_low']:+.3f}, {comp['ci_high']:+.3f}], "
-            f"Wilcoxon p = {p:.3g}, n = {comp['n']}): the claim **{verdict}**.")
+    return (
+        f"- {a} vs {b} on `{metric}`: {ma:.3f} vs {mb:.3f} (paired mean difference "
+        f"{comp['mean_diff']:+.3f}{rel}, 95% CI [{comp['ci_low']:+.3f}, {comp['ci_high']:+.3f}], "
+        f"Wilcoxon p = {p:.3g}, n = {comp['n']}): the claim **{verdict}**."
+    )
 
 
-def write_report(out: Path, summary: dict[str, Any], settings: dict[str, Any],
-                 command: str, wall_s: float, plots: Sequence[str]) -> Path:
+def write_report(
+    out: Path,
+    summary: dict[str, Any],
+    settings: dict[str, Any],
+    command: str,
+    wall_s: float,
+    plots: Sequence[str],
+) -> Path:
     """``out/report.md``: setup, the table, the comparisons and an honest reading."""
     pols = list(summary["policies"])
     lines = [
-        "# Results: interactive segmentation in simulation", "",
-        "## Setup", "",
+        "# Results: interactive segmentation in simulation",
+        "",
+        "## Setup",
+        "",
         f"- Command: `{command}`",
         f"- interseg {__version__}; {summary['episodes']} episodes, "
         f"{summary['interactions']} interactions in total; wall time of this invocation "
@@ -177,8 +224,10 @@ def write_report(out: Path, summary: dict[str, Any], settings: dict[str, Any],
         "ids; metrics as defined in `../shared/design/METHOD.md` (overlap/boundary F, %F75, "
         "singulation). Values: mean [95% CI]. *Actions to singulate (censored)*: actions until "
         "every object touched no other, counted as max-actions + 1 for an episode that never got "
-        "there. Claims are judged on the paired difference with a Wilcoxon signed-rank test.", "",
-        "## Table", "",
+        "there. Claims are judged on the paired difference with a Wilcoxon signed-rank test.",
+        "",
+        "## Table",
+        "",
         "| policy | episodes | actions | overlap F before | overlap F after | boundary F after | "
         "%F75 after | singulated after | all singulated | actions to singulate (censored) | "
         "edge rigid precision before / after |",
@@ -191,16 +240,22 @@ def write_report(out: Path, summary: dict[str, Any], settings: dict[str, Any],
             f"{_fmt(s['overlap_f_after'])} | {_fmt(s['boundary_f_after'])} | {_fmt(s['f75_after'])} | "
             f"{_fmt(s['singulated_after'])} | {_fmt(s['all_singulated'])} | "
             f"{_fmt(s['actions_to_singulate_censored'], 1)} | {_fmt(s['edge_rigid_precision_before'])} / "
-            f"{_fmt(s['edge_rigid_precision_after'])} |")
-    lines += ["", "## Paired comparisons (policy minus the other policy, same scenes)", "",
-              "| policy | metric | other | n | mean diff [95% CI] | Wilcoxon p | wins/losses/ties |",
-              "|---|---|---|---|---|---|---|"]
+            f"{_fmt(s['edge_rigid_precision_after'])} |"
+        )
+    lines += [
+        "",
+        "## Paired comparisons (policy minus the other policy, same scenes)",
+        "",
+        "| policy | metric | other | n | mean diff [95% CI] | Wilcoxon p | wins/losses/ties |",
+        "|---|---|---|---|---|---|---|",
+    ]
     for c in summary["comparisons"]:
-        lines.append(f"| {c['a']} | {c['metric']} | {c['b']} | {c['n']} | {c['mean_diff']:+.3f} "
-                     f"[{c['ci_low']:+.3f}, {c['ci_high']:+.3f}] | {c['p_wilcoxon']:.3g} | "
-                     f"{c['wins']}/{c['losses']}/{c['ties']} |")
-    lines += ["", "## Reading", "",
-              "The paper's claims, checked against these numbers:", ""]
+        lines.append(
+            f"| {c['a']} | {c['metric']} | {c['b']} | {c['n']} | {c['mean_diff']:+.3f} "
+            f"[{c['ci_low']:+.3f}, {c['ci_high']:+.3f}] | {c['p_wilcoxon']:.3g} | "
+            f"{c['wins']}/{c['losses']}/{c['ties']} |"
+        )
+    lines += ["", "## Reading", "", "The paper's claims, checked against these numbers:", ""]
     for other in ("random", "heuristic", "maxent"):
         if "maxent-cand" in pols and other in pols:
             lines.append(_claim(summary, "maxent-cand", other, "actions_to_singulate_censored", True))
@@ -214,9 +269,12 @@ def write_report(out: Path, summary: dict[str, Any], settings: dict[str, Any],
         lines.append(_claim(summary, "maxent-fg", "maxent", "actions_to_singulate_censored", True))
     n_claims = sum(1 for line in lines if line.startswith("- ") and " vs " in line and "the claim" in line)
     if n_claims:
-        lines += ["", f"These are {n_claims} tests without correction for multiple comparisons: at a "
-                  f"Bonferroni threshold of 0.05/{n_claims} = {0.05 / n_claims:.4f}, a claim marked "
-                  "*holds* with a larger p, or with a t-interval that touches zero, is weak evidence."]
+        lines += [
+            "",
+            f"These are {n_claims} tests without correction for multiple comparisons: at a "
+            f"Bonferroni threshold of 0.05/{n_claims} = {0.05 / n_claims:.4f}, a claim marked "
+            "*holds* with a larger p, or with a t-interval that touches zero, is weak evidence.",
+        ]
     lines += _diagnostics_lines(summary)
     lines += ["", "## Plots", ""] + [f"![{Path(p).stem}]({Path(p).name})" for p in plots] + [""]
     target = out / "report.md"
@@ -241,21 +299,31 @@ def _diagnostics_lines(summary: dict[str, Any]) -> list[str]:
     if not diag:
         return []
     readings = sorted({k for d in diag.values() for k in d.get("reading_auc", {})})
-    lines = ["", "## Diagnostics of the online adaptation", "",
-             "AUC of each reward reading against the ground-truth label of the executed action "
-             "(all steps of the policy; 0.5 = uninformative):", "",
-             "| policy | labelled steps | good share | " + " | ".join(readings) + " |",
-             "|---|---|---|" + "---|" * len(readings)]
+    lines = [
+        "",
+        "## Diagnostics of the online adaptation",
+        "",
+        "AUC of each reward reading against the ground-truth label of the executed action "
+        "(all steps of the policy; 0.5 = uninformative):",
+        "",
+        "| policy | labelled steps | good share | " + " | ".join(readings) + " |",
+        "|---|---|---|" + "---|" * len(readings),
+    ]
     for p, d in diag.items():
-        lines.append(f"| {p} | {d['labelled_steps']} | {_num(d['good_share'])} | " + " | ".join(
-            _num(d["reading_auc"].get(r)) for r in readings) + " |")
-    lines += ["", "| policy | decisions changed by the update | policy TV vs offline | "
-              "cosine of update with the true-label direction (mean / median / share > 0, n) |",
-              "|---|---|---|---|"]
+        lines.append(
+            f"| {p} | {d['labelled_steps']} | {_num(d['good_share'])} | "
+            + " | ".join(_num(d["reading_auc"].get(r)) for r in readings)
+            + " |"
+        )
+    lines += [
+        "",
+        "| policy | decisions changed by the update | policy TV vs offline | "
+        "cosine of update with the true-label direction (mean / median / share > 0, n) |",
+        "|---|---|---|---|",
+    ]
     for p, d in diag.items():
         c = d.get("label_cosine")
-        cs = (f"{c['mean']:+.3f} / {c['median']:+.3f} / {c['positive_share']:.2f}, {c['n']}"
-              if c else "–")
+        cs = f"{c['mean']:+.3f} / {c['median']:+.3f} / {c['positive_share']:.2f}, {c['n']}" if c else "–"
         lines.append(f"| {p} | {_num(d['decision_changed_share'])} | {_num(d['policy_tv'])} | {cs} |")
     return lines
 
@@ -278,12 +346,13 @@ def _pad(traces: list[list[float]], length: int) -> np.ndarray:
     for i, t in enumerate(traces):
         if t:
             out[i, : len(t)] = t[:length]
-            out[i, len(t):] = t[-1]
+            out[i, len(t) :] = t[-1]
     return out
 
 
-def write_plots(rows: Sequence[dict[str, Any]], policies: Sequence[str], out: Path, *,
-                max_actions: int | None = None) -> list[str]:
+def write_plots(
+    rows: Sequence[dict[str, Any]], policies: Sequence[str], out: Path, *, max_actions: int | None = None
+) -> list[str]:
     """F-measure against actions per policy, actions to singulate by pile size, and the
     learning curve of the online adaptation; returns the PNG paths."""
     if max_actions is None:
@@ -311,8 +380,9 @@ def write_plots(rows: Sequence[dict[str, Any]], policies: Sequence[str], out: Pa
     for j, p in enumerate(policies):
         means, errs = [], []
         for n in sizes:
-            ci = mean_ci([r["actions_to_singulate_censored"] for r in rows
-                          if r["policy"] == p and r["n_objects"] == n])
+            ci = mean_ci(
+                [r["actions_to_singulate_censored"] for r in rows if r["policy"] == p and r["n_objects"] == n]
+            )
             means.append(ci.mean if ci.n else np.nan)
             errs.append(ci.high - ci.mean if ci.n > 1 else 0.0)
         ax.bar(np.arange(len(sizes)) + j * width, means, width, yerr=errs, label=p, capsize=2)
@@ -328,8 +398,11 @@ def write_plots(rows: Sequence[dict[str, Any]], policies: Sequence[str], out: Pa
     fig, ax = _figure()
     for p in [q for q in policies if q in ("maxent", "maxent-fg", "svm")]:
         # interactions in study order: episode by episode, step by step
-        rew = [x for r in sorted((r for r in rows if r["policy"] == p), key=lambda r: r["episode"])
-               for x in r["reward_trace"]]
+        rew = [
+            x
+            for r in sorted((r for r in rows if r["policy"] == p), key=lambda r: r["episode"])
+            for x in r["reward_trace"]
+        ]
         if rew:
             k = max(1, len(rew) // 20)
             smooth = np.convolve(rew, np.ones(k) / k, mode="valid")
@@ -348,6 +421,7 @@ def write_plots(rows: Sequence[dict[str, Any]], policies: Sequence[str], out: Pa
 def write_summary(out: Path, summary: dict[str, Any], settings: dict[str, Any]) -> Path:
     target = out / "summary.json"
     with atomic_path(target, suffix=".json") as tmp:
-        tmp.write_text(json.dumps(jsonable({"settings": settings, **summary}), indent=1,
-                                  allow_nan=False) + "\n")
+        tmp.write_text(
+            json.dumps(jsonable({"settings": settings, **summary}), indent=1, allow_nan=False) + "\n"
+        )
     return target

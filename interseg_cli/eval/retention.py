@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from interseg_cli.eval.errors import EvalError
 from interseg_cli.eval.metrics import overlap_prf
 from interseg_cli.io.types import Observation
 from interseg_cli.perception.config import PerceptionConfig
@@ -22,7 +23,6 @@ from interseg_cli.perception.matching import GraphMatch, match, update_scene
 from interseg_cli.perception.pipeline import perceive
 from interseg_cli.perception.tracking import Prediction, track
 from interseg_cli.perception.types import PerceivedScene
-from interseg_cli.eval.errors import EvalError
 
 
 def vertex_instance(scene: PerceivedScene, key: tuple[int, int], instances: np.ndarray) -> int:
@@ -49,8 +49,13 @@ class RetentionCase:
 
 
 def retention(
-    s0: PerceivedScene, inst0: np.ndarray, s1: PerceivedScene, inst1: np.ndarray,
-    prediction: Prediction, m: GraphMatch, target_object: int,
+    s0: PerceivedScene,
+    inst0: np.ndarray,
+    s1: PerceivedScene,
+    inst1: np.ndarray,
+    prediction: Prediction,
+    m: GraphMatch,
+    target_object: int,
 ) -> RetentionCase:
     """Score one matched action against the instance images before (``inst0``) and after."""
     mapping = m.mapping_all
@@ -68,9 +73,16 @@ def retention(
             lost.append((k, f"other:{got}"))
     right = [vertex_instance(s0, a, inst0) == vertex_instance(s1, b, inst1) for a, b in m.matches]
     updated = update_scene(s0, m, s1)
-    return RetentionCase(len(mine), kept, float(np.mean(right)) if right else 1.0, lost,
-                         fragments(s1, inst1, target_object), fragments(updated, inst1, target_object),
-                         overlap_prf(object_hypotheses(s1), inst1).f, overlap_prf(object_hypotheses(updated), inst1).f)
+    return RetentionCase(
+        len(mine),
+        kept,
+        float(np.mean(right)) if right else 1.0,
+        lost,
+        fragments(s1, inst1, target_object),
+        fragments(updated, inst1, target_object),
+        overlap_prf(object_hypotheses(s1), inst1).f,
+        overlap_prf(object_hypotheses(updated), inst1).f,
+    )
 
 
 def fragments(scene: PerceivedScene, instances: np.ndarray, obj: int) -> int:
@@ -83,7 +95,10 @@ def fragments(scene: PerceivedScene, instances: np.ndarray, obj: int) -> int:
 
 
 def action_retention(
-    before: Observation, frames: Sequence[Observation], after: Observation, target_object: int,
+    before: Observation,
+    frames: Sequence[Observation],
+    after: Observation,
+    target_object: int,
     config: PerceptionConfig | None = None,
 ) -> RetentionCase:
     """Perceive before/after, track through ``frames``, match, and score (instances required)."""
@@ -96,8 +111,12 @@ def action_retention(
 
 
 def sim_push_retention(
-    seeds: Sequence[int], *, actions: int = 3, config: PerceptionConfig | None = None,
-    sim_config: Any = None, on_case: Callable[[dict[str, Any]], None] | None = None,
+    seeds: Sequence[int],
+    *,
+    actions: int = 3,
+    config: PerceptionConfig | None = None,
+    sim_config: Any = None,
+    on_case: Callable[[dict[str, Any]], None] | None = None,
     max_frames: int | None = None,
 ) -> list[dict[str, Any]]:
     """Score every successful push/pull of the expert demonstrator on live simulated scenes.
@@ -130,8 +149,14 @@ def sim_push_retention(
                 if res.success and prim != "grasp":
                     during = res.frames[:-1] if max_frames is None else subsample(res.frames[:-1], max_frames)
                     c = action_retention(obs, during, after, int(obj), config)
-                    row = {"seed": int(seed), "step": step, "primitive": prim, "object": int(obj),
-                           "frames": len(during), **asdict(c)}
+                    row = {
+                        "seed": int(seed),
+                        "step": step,
+                        "primitive": prim,
+                        "object": int(obj),
+                        "frames": len(during),
+                        **asdict(c),
+                    }
                     row["lost"] = [[list(k), r] for k, r in c.lost]
                     cases.append(row)
                     if on_case is not None:
@@ -153,8 +178,12 @@ def summarise(cases: Sequence[dict[str, Any]]) -> dict[str, float | int]:
         return float(np.mean(xs)) if len(xs) else float("nan")
 
     return {
-        "actions": len(cases), "kept": kept, "total": total, "share": kept / total if total else float("nan"),
-        "kept_visible": kept_v, "total_visible": total_v,
+        "actions": len(cases),
+        "kept": kept,
+        "total": total,
+        "share": kept / total if total else float("nan"),
+        "kept_visible": kept_v,
+        "total_visible": total_v,
         "share_visible": kept_v / total_v if total_v else float("nan"),
         "right_share": mean([c["right_share"] for c in cases]),
         "graphs_per_pushed_object_observed": mean([c["fragments_observed"] for c in with_obj]),

@@ -9,8 +9,9 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 
 import numpy as np
-from interseg_cli.eval.errors import EvalError
 from scipy import stats
+
+from interseg_cli.eval.errors import EvalError
 
 
 @dataclass(frozen=True)

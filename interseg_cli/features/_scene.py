@@ -142,13 +142,22 @@ class SceneCache:
             uv = np.stack((K[0, 0] * p[:, 0] / z + K[0, 2], K[1, 1] * p[:, 1] / z + K[1, 2]), axis=1)
         return uv, z
 
-    def roi(self, centre: np.ndarray, frame: np.ndarray, radius: float,
-            heights: tuple[float, float] = (-0.02, 0.25)) -> tuple[int, int, int, int]:
+    def roi(
+        self,
+        centre: np.ndarray,
+        frame: np.ndarray,
+        radius: float,
+        heights: tuple[float, float] = (-0.02, 0.25),
+    ) -> tuple[int, int, int, int]:
         """Pixel bbox (x0, y0, x1, y1), exclusive, of the box ``centre +- radius`` in the plane
         axes of ``frame`` and ``heights`` along its normal: only these pixels can fall inside."""
         corners = np.array(
-            [centre + sx * radius * frame[0] + sy * radius * frame[1] + hz * frame[2]
-             for sx in (-1, 1) for sy in (-1, 1) for hz in heights]
+            [
+                centre + sx * radius * frame[0] + sy * radius * frame[1] + hz * frame[2]
+                for sx in (-1, 1)
+                for sy in (-1, 1)
+                for hz in heights
+            ]
         )
         uv, z = self.project(corners)
         if (z <= 1e-6).any() or not np.isfinite(uv).all():

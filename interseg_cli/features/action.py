@@ -59,13 +59,32 @@ PRIMITIVE_FRAMES: dict[str, np.ndarray] = {
     "push_right": np.array([0.0, -1.0]),
 }
 
-_SCALARS = ("own_ahead", "other_ahead", "own_behind", "other_behind", "other_ahead_dist",
-            "approach_clearance", "touch_cluster_ahead", "touch_cluster_behind",
-            "touch_segment_ahead", "touch_segment_behind", "height", "cluster_height",
-            "cluster_width_across", "cluster_length_along", "cluster_gap", "graph_vertices",
-            "graph_edges", "vertex_degree", "queued", "scene_touching_clusters", "scene_queued")
-ACTION_NAMES: tuple[str, ...] = tuple(
-    f"hm_{i}_{j}" for i in range(HM_ALONG) for j in range(HM_ACROSS)) + _SCALARS
+_SCALARS = (
+    "own_ahead",
+    "other_ahead",
+    "own_behind",
+    "other_behind",
+    "other_ahead_dist",
+    "approach_clearance",
+    "touch_cluster_ahead",
+    "touch_cluster_behind",
+    "touch_segment_ahead",
+    "touch_segment_behind",
+    "height",
+    "cluster_height",
+    "cluster_width_across",
+    "cluster_length_along",
+    "cluster_gap",
+    "graph_vertices",
+    "graph_edges",
+    "vertex_degree",
+    "queued",
+    "scene_touching_clusters",
+    "scene_queued",
+)
+ACTION_NAMES: tuple[str, ...] = (
+    tuple(f"hm_{i}_{j}" for i in range(HM_ALONG) for j in range(HM_ACROSS)) + _SCALARS
+)
 ACTION_SIZE = len(ACTION_NAMES)
 
 
@@ -176,8 +195,9 @@ def tip_height(height: float, primitive: str, hand: HandGeometry) -> float:
     return max(floor, height - depth)
 
 
-def approach_clearance(cloud: ObjectCloud, centroid: np.ndarray, height: float, primitive: str,
-                       hand: HandGeometry) -> float:
+def approach_clearance(
+    cloud: ObjectCloud, centroid: np.ndarray, height: float, primitive: str, hand: HandGeometry
+) -> float:
     """How far object points rise above the fingertips where the hand descends (metres; <= 0:
     free). Pushes: the freest standoff behind the location; grasp: the worse of the two open
     fingers (base ``y`` +- half the opening)."""
@@ -191,8 +211,9 @@ def approach_clearance(cloud: ObjectCloud, centroid: np.ndarray, height: float, 
     return min(_rise(cloud, c - d * s, hand.finger_half, tip) for s in hand.push_standoffs)
 
 
-def reachable(cloud: ObjectCloud, centroid: np.ndarray, primitive: str,
-              hand: HandGeometry) -> tuple[bool, str]:
+def reachable(
+    cloud: ObjectCloud, centroid: np.ndarray, primitive: str, hand: HandGeometry
+) -> tuple[bool, str]:
     """(ok, reason): the target (and a push's end) lies on the table seen, and the approach is
     clear of object points above the fingertips."""
     c = np.asarray(centroid, dtype=np.float64)
@@ -209,8 +230,9 @@ def reachable(cloud: ObjectCloud, centroid: np.ndarray, primitive: str,
     return True, ""
 
 
-def action_block(cloud: ObjectCloud, loc: Location, primitive: str, *, scene_queued: int,
-                 hand: HandGeometry) -> np.ndarray:
+def action_block(
+    cloud: ObjectCloud, loc: Location, primitive: str, *, scene_queued: int, hand: HandGeometry
+) -> np.ndarray:
     """(ACTION_SIZE,) float32 features of doing ``primitive`` at ``loc`` (see the module doc)."""
     graph, vpos = loc.graph, loc.vertex
     vertex = graph.vertices[vpos]
@@ -236,7 +258,8 @@ def action_block(cloud: ObjectCloud, loc: Location, primitive: str, *, scene_que
     behind = corridor & (u < -0.01) & (u >= -max(hand.push_standoffs))
     area_pts = max(1.0, float(len(idx)))
     s = {
-        "own_ahead": (ahead & own).sum() / area_pts, "other_ahead": (ahead & ~own).sum() / area_pts,
+        "own_ahead": (ahead & own).sum() / area_pts,
+        "other_ahead": (ahead & ~own).sum() / area_pts,
         "own_behind": (behind & own).sum() / area_pts,
         "other_behind": (behind & ~own).sum() / area_pts,
     }
@@ -249,8 +272,11 @@ def action_block(cloud: ObjectCloud, loc: Location, primitive: str, *, scene_que
     n_own = max(1.0, float(own.sum()))
     s["touch_cluster_ahead"] = (touching & (u > 0)).sum() / n_own
     s["touch_cluster_behind"] = (touching & (u < 0)).sum() / n_own
-    nb = [int(b) if int(a) == vpos else int(a) for a, b in np.asarray(graph.edges).reshape(-1, 2)
-          if vpos in (int(a), int(b))]
+    nb = [
+        int(b) if int(a) == vpos else int(a)
+        for a, b in np.asarray(graph.edges).reshape(-1, 2)
+        if vpos in (int(a), int(b))
+    ]
     ahead_n = behind_n = 0
     for k in nb:
         r = np.asarray(graph.vertices[k].centroid, dtype=np.float64)[:2] - c[:2]

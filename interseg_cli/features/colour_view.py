@@ -50,8 +50,15 @@ class ColourView:
     ``source_index`` (H'*W',) int64: the flat Xtion pixel each of this image's pixels shows (-1
     none); None for the Xtion image itself (the identity)."""
 
-    def __init__(self, source: str, rgb: np.ndarray, objects: np.ndarray, codebook: TextonCodebook,
-                 source_index: np.ndarray | None = None, xtion_pixels: int = 0) -> None:
+    def __init__(
+        self,
+        source: str,
+        rgb: np.ndarray,
+        objects: np.ndarray,
+        codebook: TextonCodebook,
+        source_index: np.ndarray | None = None,
+        xtion_pixels: int = 0,
+    ) -> None:
         self.source = source
         self.rgb = rgb
         self.h, self.w = rgb.shape[:2]
@@ -112,9 +119,12 @@ def projected_view(scene: PerceivedScene, camera: ColourCamera, codebook: Texton
     from interseg_cli.perception.pipeline import project_masks_to_camera
 
     h, w = scene.rgb.shape[:2]
-    index = np.where(np.asarray(scene.cluster_labels) >= 0,
-                     np.arange(h * w, dtype=np.int64).reshape(h, w), -1)
-    shown = project_masks_to_camera(scene, camera.info, camera.base_T_camera, index,
-                                    rectified=camera.rectified).astype(np.int64)
-    return ColourView(camera.name, camera.rgb, shown >= 0, codebook,
-                      source_index=shown.reshape(-1), xtion_pixels=h * w)
+    index = np.where(
+        np.asarray(scene.cluster_labels) >= 0, np.arange(h * w, dtype=np.int64).reshape(h, w), -1
+    )
+    shown = project_masks_to_camera(
+        scene, camera.info, camera.base_T_camera, index, rectified=camera.rectified
+    ).astype(np.int64)
+    return ColourView(
+        camera.name, camera.rgb, shown >= 0, codebook, source_index=shown.reshape(-1), xtion_pixels=h * w
+    )

@@ -6,9 +6,9 @@ from dataclasses import dataclass
 from enum import Enum
 
 from interseg_cli.config import canonical_hash
+from interseg_cli.errors import ConfigError
 from interseg_cli.features.layout import FeatureLayout
 from interseg_cli.perception.config import PerceptionConfig
-from interseg_cli.errors import ConfigError
 
 FPFH_BINS = 33
 GRASP_POOLED = 34
@@ -76,18 +76,42 @@ class FeatureConfig:
     after_region_margin: float = 0.05
 
     def __post_init__(self) -> None:
-        ints = ("hue_bins", "sat_bins", "texton_k", "gabor_orientations", "gabor_scales",
-                "entropy_bins", "push_yaws", "grasp_cells", "colour_min_pixels")
+        ints = (
+            "hue_bins",
+            "sat_bins",
+            "texton_k",
+            "gabor_orientations",
+            "gabor_scales",
+            "entropy_bins",
+            "push_yaws",
+            "grasp_cells",
+            "colour_min_pixels",
+        )
         for name in ints:
             if getattr(self, name) < 1:
                 raise ConfigError(f"config key 'features.{name}': must be >= 1, got {getattr(self, name)}")
         if self.gabor_ksize < 3 or self.gabor_ksize % 2 == 0:
-            raise ConfigError(f"config key 'features.gabor_ksize': must be odd and >= 3, got {self.gabor_ksize}")
+            raise ConfigError(
+                f"config key 'features.gabor_ksize': must be odd and >= 3, got {self.gabor_ksize}"
+            )
         if self.grasp_cells % 3:
-            raise ConfigError(f"config key 'features.grasp_cells': must be a multiple of 3, got {self.grasp_cells}")
-        for name in ("gabor_sigma", "gabor_lambda", "gabor_gamma", "gripper_width",
-                     "push_box_length", "void_cell", "void_search_radius", "fpfh_voxel",
-                     "fpfh_normal_radius", "fpfh_radius", "grasp_extent", "table_tolerance"):
+            raise ConfigError(
+                f"config key 'features.grasp_cells': must be a multiple of 3, got {self.grasp_cells}"
+            )
+        for name in (
+            "gabor_sigma",
+            "gabor_lambda",
+            "gabor_gamma",
+            "gripper_width",
+            "push_box_length",
+            "void_cell",
+            "void_search_radius",
+            "fpfh_voxel",
+            "fpfh_normal_radius",
+            "fpfh_radius",
+            "grasp_extent",
+            "table_tolerance",
+        ):
             if getattr(self, name) <= 0:
                 raise ConfigError(f"config key 'features.{name}': must be > 0, got {getattr(self, name)}")
 
@@ -95,8 +119,13 @@ class FeatureConfig:
     def layout(self) -> FeatureLayout:
         """The vector layout these parameters produce (112-d with the defaults)."""
         return FeatureLayout.from_sizes(
-            [("color_hist", self.hue_bins * self.sat_bins), ("textons", self.texton_k),
-             ("entropy", 3), ("push_template", FPFH_BINS), ("grasp_template", GRASP_POOLED)]
+            [
+                ("color_hist", self.hue_bins * self.sat_bins),
+                ("textons", self.texton_k),
+                ("entropy", 3),
+                ("push_template", FPFH_BINS),
+                ("grasp_template", GRASP_POOLED),
+            ]
         )
 
 

@@ -25,11 +25,14 @@ def prepare_cloud(points: np.ndarray, camera_pos: np.ndarray, config: FeatureCon
         pcd = pcd.voxel_down_sample(config.fpfh_voxel)
         if len(pcd.points) >= 3:
             pcd.estimate_normals(
-                o3d.geometry.KDTreeSearchParamHybrid(radius=config.fpfh_normal_radius, max_nn=30))
+                o3d.geometry.KDTreeSearchParamHybrid(radius=config.fpfh_normal_radius, max_nn=30)
+            )
             pcd.orient_normals_towards_camera_location(np.asarray(camera_pos, dtype=np.float64))
     except RuntimeError as err:  # open3d reports bad input as RuntimeError
-        raise FeatureError(f"push template: open3d cannot prepare a cloud of {len(pts)} points "
-                           f"(voxel {config.fpfh_voxel} m): {err}") from err
+        raise FeatureError(
+            f"push template: open3d cannot prepare a cloud of {len(pts)} points "
+            f"(voxel {config.fpfh_voxel} m): {err}"
+        ) from err
     return pcd
 
 
@@ -46,8 +49,8 @@ def fpfh_at(pcd: Any, indices: np.ndarray, config: FeatureConfig) -> np.ndarray:
         return np.zeros((len(idx), FPFH_BINS), dtype=np.float32)
     try:
         feat = o3d.pipelines.registration.compute_fpfh_feature(
-            pcd, o3d.geometry.KDTreeSearchParamHybrid(radius=config.fpfh_radius, max_nn=100),
-            idx.tolist())
+            pcd, o3d.geometry.KDTreeSearchParamHybrid(radius=config.fpfh_radius, max_nn=100), idx.tolist()
+        )
     except RuntimeError as err:
         raise FeatureError(f"push template: open3d FPFH of {len(idx)} points failed: {err}") from err
     sub = np.asarray(feat.data, dtype=np.float64).T.reshape(-1, 3, 11)

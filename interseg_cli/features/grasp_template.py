@@ -34,7 +34,9 @@ SOLID, OCCLUDED, EMPTY, TABLE = 0, 1, 2, 3
 STATE_NAMES = ("solid", "occluded", "empty", "table")
 
 
-def gripper_frame(cache: SceneCache, pixels: np.ndarray, centroid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def gripper_frame(
+    cache: SceneCache, pixels: np.ndarray, centroid: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """Origin (3,) on the plane below ``centroid`` and (3, 3) rows (x, y, n) of the gripper frame."""
     from interseg_cli.features._scene import plane_basis
 
@@ -56,9 +58,7 @@ def gripper_frame(cache: SceneCache, pixels: np.ndarray, centroid: np.ndarray) -
     return origin, frame
 
 
-def heightmap(
-    cache: SceneCache, pixels: np.ndarray, centroid: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
+def heightmap(cache: SceneCache, pixels: np.ndarray, centroid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """States (G, G) int8 and heights (G, G) float32 (metres above the plane, 0 unless SOLID).
 
     Row index follows the frame's x axis, column its y axis.
@@ -91,8 +91,11 @@ def heightmap(
     rest = np.flatnonzero(states < 0)
     if len(rest):
         ci, cj = np.divmod(rest, G)
-        centres = origin + ((ci + 0.5) * cell - E / 2)[:, None] * frame[0] + \
-            ((cj + 0.5) * cell - E / 2)[:, None] * frame[1]
+        centres = (
+            origin
+            + ((ci + 0.5) * cell - E / 2)[:, None] * frame[0]
+            + ((cj + 0.5) * cell - E / 2)[:, None] * frame[1]
+        )
         uv, z_cell = cache.project(centres)
         u = np.floor(uv[:, 0]).astype(np.int64)
         v = np.floor(uv[:, 1]).astype(np.int64)
@@ -134,5 +137,14 @@ def grasp_template(cache: SceneCache, pixels: np.ndarray, centroid: np.ndarray) 
     return pool_heightmap(*heightmap(cache, pixels, centroid))
 
 
-__all__ = ["SOLID", "OCCLUDED", "EMPTY", "TABLE", "STATE_NAMES",
-           "gripper_frame", "heightmap", "pool_heightmap", "grasp_template"]
+__all__ = [
+    "SOLID",
+    "OCCLUDED",
+    "EMPTY",
+    "TABLE",
+    "STATE_NAMES",
+    "gripper_frame",
+    "heightmap",
+    "pool_heightmap",
+    "grasp_template",
+]

@@ -6,12 +6,13 @@ ground-truth label is :func:`~interseg_cli.groundtruth.outcome.is_good_action` o
 
 from __future__ import annotations
 
-
 from interseg_cli.groundtruth.outcome import newly_removed, pile_pairs, singulated_count
 from interseg_cli.io.types import ActionEvent, Episode, ObjectContacts, Observation
 
 
-def contacts_at(episode: Episode, obs: Observation | None, stamp_ns: int, *, after: bool) -> ObjectContacts | None:
+def contacts_at(
+    episode: Episode, obs: Observation | None, stamp_ns: int, *, after: bool
+) -> ObjectContacts | None:
     """The contacts of ``obs`` or else the episode's contact message nearest ``stamp_ns`` on the
     requested side (latest at/before it, or earliest at/after it)."""
     if obs is not None and obs.contacts is not None:
@@ -39,13 +40,23 @@ def target_object(event: ActionEvent, obs: Observation, pixel: tuple[int, int] |
 
 
 def outcome_columns(
-    episode: Episode, event: ActionEvent, before: Observation, after: Observation | None,
+    episode: Episode,
+    event: ActionEvent,
+    before: Observation,
+    after: Observation | None,
     pixel: tuple[int, int] | None,
 ) -> dict[str, object]:
     """The ``gt_*`` columns of docs/FORMATS.md (all None without ground truth)."""
     cols: dict[str, object] = dict.fromkeys(
-        ("gt_target_object", "gt_pairs_before", "gt_pairs_after", "gt_singulated_before",
-         "gt_singulated_after", "gt_removed"))
+        (
+            "gt_target_object",
+            "gt_pairs_before",
+            "gt_pairs_after",
+            "gt_singulated_before",
+            "gt_singulated_after",
+            "gt_removed",
+        )
+    )
     c0 = contacts_at(episode, before, event.stamp_ns, after=False)
     c1 = contacts_at(episode, after, event.end_stamp_ns, after=True)
     tgt = target_object(event, before, pixel)

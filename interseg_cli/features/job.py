@@ -35,14 +35,20 @@ Loader = Callable[..., Episode]
 Perceiver = Callable[..., PerceivedScene]
 
 
-def _default_loader(path: str, recover: bool = False, profile: str | None = None,
-                    sync: SyncConfig | None = None, verify: bool = True) -> Episode:
+def _default_loader(
+    path: str,
+    recover: bool = False,
+    profile: str | None = None,
+    sync: SyncConfig | None = None,
+    verify: bool = True,
+) -> Episode:
     """io's load_episode with the run's topic profile (name or path) and ``[sync]`` table."""
     from interseg_cli.io.episode import load_episode
     from interseg_cli.io.profile import load_profile
 
-    return load_episode(path, profile=load_profile(profile), sync=sync or SyncConfig(),
-                        recover=recover, verify=verify)
+    return load_episode(
+        path, profile=load_profile(profile), sync=sync or SyncConfig(), recover=recover, verify=verify
+    )
 
 
 def _default_perceiver(obs: Observation, config: Any = None) -> PerceivedScene:
@@ -165,20 +171,33 @@ def event_row(
         except PerceptionError:
             pass
     row: dict[str, Any] = {
-        "recording": recording, "episode": int(event.episode), "step": int(event.step),
-        "stamp_ns": int(event.stamp_ns), "end_stamp_ns": int(event.end_stamp_ns),
+        "recording": recording,
+        "episode": int(event.episode),
+        "step": int(event.step),
+        "stamp_ns": int(event.stamp_ns),
+        "end_stamp_ns": int(event.end_stamp_ns),
         "obs_stamp_ns": int(before.stamp_ns),
         "after_stamp_ns": None if after is None else int(after.stamp_ns),
-        "primitive": event.primitive, "policy": event.policy, "recorded_label": int(event.label),
+        "primitive": event.primitive,
+        "policy": event.policy,
+        "recorded_label": int(event.label),
         "action_success": bool(event.success),
-        "target_x": float(target[0]), "target_y": float(target[1]), "target_z": float(target[2]),
-        "cluster": int(graph.cluster), "maxdeg_vertex": int(graph.vertices[mpos].id),
+        "target_x": float(target[0]),
+        "target_y": float(target[1]),
+        "target_z": float(target[2]),
+        "cluster": int(graph.cluster),
+        "maxdeg_vertex": int(graph.vertices[mpos].id),
         "target_vertex": int(graph.vertices[tpos].id),
-        "features": f_max, "target_features": f_tgt,
-        "colour_source": src_max, "target_colour_source": src_tgt,
-        "graph_vertices": len(graph.vertices), "graph_edges": int(len(graph.edges)),
-        "spectral_norm_before": graph.spectral_norm(), "spectral_norm_after": norm_after,
-        "clusters_before": len(scene.graphs), "clusters_after": clusters_after,
+        "features": f_max,
+        "target_features": f_tgt,
+        "colour_source": src_max,
+        "target_colour_source": src_tgt,
+        "graph_vertices": len(graph.vertices),
+        "graph_edges": int(len(graph.edges)),
+        "spectral_norm_before": graph.spectral_norm(),
+        "spectral_norm_after": norm_after,
+        "clusters_before": len(scene.graphs),
+        "clusters_after": clusters_after,
     }
     row.update(outcome_columns(episode, event, before, after, _pixel_of(scene, target)))
     return row
@@ -187,8 +206,9 @@ def event_row(
 def _load(path: str, settings: JobSettings) -> Episode:
     if settings.loader is not None:
         return settings.loader(path, recover=settings.recover)
-    return _default_loader(path, recover=settings.recover, profile=settings.profile,
-                           sync=settings.sync, verify=settings.verify)
+    return _default_loader(
+        path, recover=settings.recover, profile=settings.profile, sync=settings.sync, verify=settings.verify
+    )
 
 
 def extract_recording(path: str, settings: JobSettings) -> RecordingResult:
@@ -206,7 +226,7 @@ def extract_recording(path: str, settings: JobSettings) -> RecordingResult:
         res.warnings = [str(w.message) for w in caught if issubclass(w.category, TruncationWarning)]
     except MissingTopicError as err:
         msg = str(err)
-        res.skipped = f"missing stream: {msg[len(path) + 2:] if msg.startswith(path + ': ') else msg}"
+        res.skipped = f"missing stream: {msg[len(path) + 2 :] if msg.startswith(path + ': ') else msg}"
         return res
     if not episode.actions:
         res.skipped = "no ActionEvents"
@@ -227,17 +247,20 @@ def job_meta(settings: JobSettings, provenance: dict[str, Any] | None = None) ->
     (:func:`feature_config_hash`, the table's ``config_hash``) and ``provenance`` (the run's
     whole pipeline config and its hash)."""
     perception = settings.perception if settings.perception is not None else PerceptionConfig()
-    cfg: dict[str, Any] = {"features": dataclasses.asdict(settings.features),
-                           "perception": dataclasses.asdict(perception)}
+    cfg: dict[str, Any] = {
+        "features": dataclasses.asdict(settings.features),
+        "perception": dataclasses.asdict(perception),
+    }
     if provenance:
         cfg.update(provenance)
     cfg = jsonable(cfg)
     book = settings.codebook
-    return TableMeta(layout=settings.features.layout, config=cfg,
-                     config_hash=feature_config_hash(perception, settings.features),
-                     textons={"id": book.id, "k": book.k, "fitted_on": book.fitted_on})
-
-
+    return TableMeta(
+        layout=settings.features.layout,
+        config=cfg,
+        config_hash=feature_config_hash(perception, settings.features),
+        textons={"id": book.id, "k": book.k, "fitted_on": book.fitted_on},
+    )
 
 
 def _extract_task(task: tuple[str, JobSettings]) -> RecordingResult:
@@ -247,20 +270,28 @@ def _extract_task(task: tuple[str, JobSettings]) -> RecordingResult:
 
 
 def extract_all(
-    paths: Sequence[str], settings: JobSettings, executor: Executor,
+    paths: Sequence[str],
+    settings: JobSettings,
+    executor: Executor,
     on_done: Callable[[RecordingResult], None] | None = None,
 ) -> tuple[list[RecordingResult], list[TaskFailure]]:
     """Extract every recording on ``executor`` (one task per recording, each retried once);
     returns the results of the recordings that succeeded, in ``paths`` order whatever order the
     tasks finished in, and the failures by recording path."""
-    report = run_tasks(_extract_task, [(p, settings) for p in paths], names=list(paths),
-                       executor=executor,
-                       on_done=None if on_done is None else (lambda i, r: on_done(r)))
+    report = run_tasks(
+        _extract_task,
+        [(p, settings) for p in paths],
+        names=list(paths),
+        executor=executor,
+        on_done=None if on_done is None else (lambda i, r: on_done(r)),
+    )
     return [report.results[i] for i in range(len(paths)) if i in report.results], report.failures
 
 
 def run_pool(
-    paths: Sequence[str], settings: JobSettings, jobs: int,
+    paths: Sequence[str],
+    settings: JobSettings,
+    jobs: int,
     on_done: Callable[[RecordingResult], None] | None = None,
 ) -> list[RecordingResult]:
     """Extract every recording on a local process pool (``jobs`` spawned workers; 1 = in this
@@ -309,7 +340,19 @@ def fit_codebook_from_recordings(
     from interseg_cli.features.textons import GaborBank
 
     cfg = settings.features
-    bank = GaborBank(cfg.gabor_orientations, cfg.gabor_scales, cfg.gabor_ksize, cfg.gabor_sigma,
-                     cfg.gabor_lambda, cfg.gabor_gamma)
-    return TextonCodebook.fit(views, k=cfg.texton_k, seed=seed, masks=masks, bank=bank,
-                              fitted_on=f"{len(views)} view(s) of {len(paths)} recording(s), seed {seed}")
+    bank = GaborBank(
+        cfg.gabor_orientations,
+        cfg.gabor_scales,
+        cfg.gabor_ksize,
+        cfg.gabor_sigma,
+        cfg.gabor_lambda,
+        cfg.gabor_gamma,
+    )
+    return TextonCodebook.fit(
+        views,
+        k=cfg.texton_k,
+        seed=seed,
+        masks=masks,
+        bank=bank,
+        fitted_on=f"{len(views)} view(s) of {len(paths)} recording(s), seed {seed}",
+    )

@@ -103,8 +103,7 @@ class FeatureLayout:
         """Raise FeatureError naming both layouts if ``other`` differs from this one."""
         if self.blocks != other.blocks:
             raise FeatureError(
-                f"{what}: feature layout mismatch: expected {self.describe()}, "
-                f"got {other.describe()}"
+                f"{what}: feature layout mismatch: expected {self.describe()}, got {other.describe()}"
             )
 
     def describe(self) -> str:
@@ -113,7 +112,6 @@ class FeatureLayout:
 
 
 DEFAULT_LAYOUT = FeatureLayout.from_sizes(
-    [("color_hist", 18), ("textons", 24), ("entropy", 3), ("push_template", 33),
-     ("grasp_template", 34)]
+    [("color_hist", 18), ("textons", 24), ("entropy", 3), ("push_template", 33), ("grasp_template", 34)]
 )
 """The paper's 112-d layout: 18 + 24 + 3 + 33 + 34."""

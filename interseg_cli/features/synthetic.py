@@ -66,7 +66,7 @@ def render(
     T = look_at(np.array(eye), np.array(target))
     u, v = np.meshgrid(np.arange(width, dtype=np.float64), np.arange(height, dtype=np.float64))
     d_cam = np.stack(((u - K[0, 2]) / K[0, 0], (v - K[1, 2]) / K[1, 1], np.ones_like(u)), -1)
-    d = (d_cam.reshape(-1, 3) @ T[:3, :3].T)
+    d = d_cam.reshape(-1, 3) @ T[:3, :3].T
     C = T[:3, 3]
     n = len(d)
     best_t = np.full(n, np.inf)
@@ -107,14 +107,22 @@ def render(
     valid = np.isfinite(points).all(axis=2)
     superpixels, graphs = _graphs(rgb, points, box_ids, cluster_labels, tile)
     scene = PerceivedScene(
-        rgb=rgb, points=points, valid=valid, plane=Plane(np.array([0.0, 0.0, 1.0]), 0.0),
-        cluster_labels=cluster_labels, superpixels=superpixels, graphs=graphs, K=K, base_T_camera=T,
+        rgb=rgb,
+        points=points,
+        valid=valid,
+        plane=Plane(np.array([0.0, 0.0, 1.0]), 0.0),
+        cluster_labels=cluster_labels,
+        superpixels=superpixels,
+        graphs=graphs,
+        K=K,
+        base_T_camera=T,
     )
     return SyntheticScene(scene, box_ids, list(boxes))
 
 
-def _graphs(rgb: np.ndarray, points: np.ndarray, box_ids: np.ndarray, clusters: np.ndarray,
-            tile: int) -> tuple[np.ndarray, list[SceneGraph]]:
+def _graphs(
+    rgb: np.ndarray, points: np.ndarray, box_ids: np.ndarray, clusters: np.ndarray, tile: int
+) -> tuple[np.ndarray, list[SceneGraph]]:
     """Tile superpixels inside each box mask, one graph per cluster, edges between touching tiles."""
     h, w = box_ids.shape
     ty, tx = np.divmod(np.arange(h * w), w)
@@ -138,11 +146,21 @@ def _graphs(rgb: np.ndarray, points: np.ndarray, box_ids: np.ndarray, clusters: 
             ys, xs = np.divmod(px, w)
             p = pts[px]
             p = p[np.isfinite(p).all(1)]
-            hist = np.bincount((flat_rgb[px, 0] // 64) * 16 + (flat_rgb[px, 1] // 64) * 4
-                               + flat_rgb[px, 2] // 64, minlength=64).astype(float)
-            verts.append(Vertex(id=int(sid), pixels=px, bbox=(int(xs.min()), int(ys.min()),
-                                int(xs.max()) + 1, int(ys.max()) + 1), centroid=p.mean(0),
-                                extent=p.max(0) - p.min(0), hist=hist / hist.sum(), cluster=int(c)))
+            hist = np.bincount(
+                (flat_rgb[px, 0] // 64) * 16 + (flat_rgb[px, 1] // 64) * 4 + flat_rgb[px, 2] // 64,
+                minlength=64,
+            ).astype(float)
+            verts.append(
+                Vertex(
+                    id=int(sid),
+                    pixels=px,
+                    bbox=(int(xs.min()), int(ys.min()), int(xs.max()) + 1, int(ys.max()) + 1),
+                    centroid=p.mean(0),
+                    extent=p.max(0) - p.min(0),
+                    hist=hist / hist.sum(),
+                    cluster=int(c),
+                )
+            )
         edges = set()
         for a, b in ((dense[:, :-1], dense[:, 1:]), (dense[:-1, :], dense[1:, :])):
             m = (a != b) & (a >= 0) & (b >= 0)

@@ -33,21 +33,43 @@ def schema(layout: FeatureLayout) -> pa.Schema:
     """Arrow schema of the features table for vectors of ``layout.total`` floats."""
     vec = pa.list_(pa.float32(), layout.total)
     i32, i64, f32 = pa.int32(), pa.int64(), pa.float32()
-    return pa.schema([
-        ("recording", pa.string()), ("episode", i32), ("step", i32),
-        ("stamp_ns", i64), ("end_stamp_ns", i64), ("obs_stamp_ns", i64), ("after_stamp_ns", i64),
-        ("primitive", pa.string()), ("policy", pa.string()), ("recorded_label", pa.int8()),
-        ("action_success", pa.bool_()),
-        ("target_x", f32), ("target_y", f32), ("target_z", f32),
-        ("cluster", i32), ("maxdeg_vertex", i32), ("target_vertex", i32),
-        ("features", vec), ("target_features", vec),
-        ("colour_source", pa.string()), ("target_colour_source", pa.string()),
-        ("graph_vertices", i32), ("graph_edges", i32),
-        ("spectral_norm_before", f32), ("spectral_norm_after", f32),
-        ("clusters_before", i32), ("clusters_after", i32),
-        ("gt_target_object", i32), ("gt_pairs_before", i32), ("gt_pairs_after", i32),
-        ("gt_singulated_before", i32), ("gt_singulated_after", i32), ("gt_removed", pa.bool_()),
-    ])
+    return pa.schema(
+        [
+            ("recording", pa.string()),
+            ("episode", i32),
+            ("step", i32),
+            ("stamp_ns", i64),
+            ("end_stamp_ns", i64),
+            ("obs_stamp_ns", i64),
+            ("after_stamp_ns", i64),
+            ("primitive", pa.string()),
+            ("policy", pa.string()),
+            ("recorded_label", pa.int8()),
+            ("action_success", pa.bool_()),
+            ("target_x", f32),
+            ("target_y", f32),
+            ("target_z", f32),
+            ("cluster", i32),
+            ("maxdeg_vertex", i32),
+            ("target_vertex", i32),
+            ("features", vec),
+            ("target_features", vec),
+            ("colour_source", pa.string()),
+            ("target_colour_source", pa.string()),
+            ("graph_vertices", i32),
+            ("graph_edges", i32),
+            ("spectral_norm_before", f32),
+            ("spectral_norm_after", f32),
+            ("clusters_before", i32),
+            ("clusters_after", i32),
+            ("gt_target_object", i32),
+            ("gt_pairs_before", i32),
+            ("gt_pairs_after", i32),
+            ("gt_singulated_before", i32),
+            ("gt_singulated_after", i32),
+            ("gt_removed", pa.bool_()),
+        ]
+    )
 
 
 @dataclass(frozen=True)
@@ -88,8 +110,14 @@ def rows_to_table(rows: list[dict[str, Any]], meta: TableMeta) -> pa.Table:
 
 def write_table(table: pa.Table, path: str | Path) -> None:
     """Write Parquet deterministically (no statistics timestamps; zstd; one row group)."""
-    pq.write_table(table, str(path), compression="zstd", row_group_size=max(1, table.num_rows),
-                   write_statistics=True, store_schema=True)
+    pq.write_table(
+        table,
+        str(path),
+        compression="zstd",
+        row_group_size=max(1, table.num_rows),
+        write_statistics=True,
+        store_schema=True,
+    )
 
 
 def read_meta(path: str | Path) -> tuple[TableMeta, pa.Schema]:

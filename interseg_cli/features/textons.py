@@ -19,8 +19,8 @@ from typing import Any
 import cv2
 import numpy as np
 
-from interseg_cli.features.errors import FeatureError
 from interseg_cli.features._patch import patch_pixels
+from interseg_cli.features.errors import FeatureError
 
 CODEBOOK_FORMAT = "interseg-texton-codebook"
 CODEBOOK_VERSION = 1
@@ -48,8 +48,9 @@ class GaborBank:
         out = []
         for i in range(self.orientations):
             theta = np.pi * i / self.orientations
-            k = cv2.getGaborKernel((self.ksize, self.ksize), self.sigma, theta, self.lambd,
-                                   self.gamma, 0.0, ktype=cv2.CV_32F)
+            k = cv2.getGaborKernel(
+                (self.ksize, self.ksize), self.sigma, theta, self.lambd, self.gamma, 0.0, ktype=cv2.CV_32F
+            )
             k = k - k.mean()  # a flat region must respond 0
             out.append((k / np.abs(k).sum()).astype(np.float32))
         return out
@@ -77,8 +78,14 @@ class GaborBank:
         return contrast_normalise(out)
 
     def to_dict(self) -> dict[str, Any]:
-        return {"orientations": self.orientations, "scales": self.scales, "ksize": self.ksize,
-                "sigma": self.sigma, "lambd": self.lambd, "gamma": self.gamma}
+        return {
+            "orientations": self.orientations,
+            "scales": self.scales,
+            "ksize": self.ksize,
+            "sigma": self.sigma,
+            "lambd": self.lambd,
+            "gamma": self.gamma,
+        }
 
 
 def contrast_normalise(resp: np.ndarray) -> np.ndarray:
@@ -95,8 +102,7 @@ class TextonCodebook:
         c = np.asarray(centers, dtype=np.float32)
         if c.ndim != 2 or c.shape[1] != bank.dim or len(c) < 1:
             raise FeatureError(
-                f"texton codebook: centers of shape {c.shape} do not match the bank's "
-                f"{bank.dim}-d responses"
+                f"texton codebook: centers of shape {c.shape} do not match the bank's {bank.dim}-d responses"
             )
         self.centers = c
         self.bank = bank
@@ -221,8 +227,9 @@ class TextonCodebook:
             )
         try:
             bank = GaborBank(**data["bank"])
-            book = cls(np.asarray(data["centers"], dtype=np.float32), bank,
-                       fitted_on=str(data.get("fitted_on", "")))
+            book = cls(
+                np.asarray(data["centers"], dtype=np.float32), bank, fitted_on=str(data.get("fitted_on", ""))
+            )
         except (KeyError, TypeError, ValueError) as err:
             raise FeatureError(f"{p}: texton codebook is malformed: {err}") from err
         bad = np.flatnonzero(~np.isfinite(book.centers).all(axis=tuple(range(1, book.centers.ndim))))
@@ -250,5 +257,6 @@ def fit_from_image_files(
             raise FeatureError(f"{p}: cannot read as a colour image")
         images.append(cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB))
     names = ", ".join(Path(p).parent.name + "/" + Path(p).name for p in paths)
-    return TextonCodebook.fit(images, k=k, seed=seed, bank=bank,
-                              fitted_on=f"real RGB-D frames ({names}), seed {seed}")
+    return TextonCodebook.fit(
+        images, k=k, seed=seed, bank=bank, fitted_on=f"real RGB-D frames ({names}), seed {seed}"
+    )

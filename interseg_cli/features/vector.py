@@ -14,13 +14,19 @@ from collections import OrderedDict
 
 import numpy as np
 
-from interseg_cli.features.errors import FeatureError
 from interseg_cli.features._scene import SceneCache
-from interseg_cli.features.action import (ACTION_BLOCK, ACTION_SIZE, HandGeometry, Location,
-                                          ObjectCloud, action_block)
+from interseg_cli.features.action import (
+    ACTION_BLOCK,
+    ACTION_SIZE,
+    HandGeometry,
+    Location,
+    ObjectCloud,
+    action_block,
+)
 from interseg_cli.features.color import hs_histogram
 from interseg_cli.features.config import FeatureConfig, PatchMode
 from interseg_cli.features.entropy import channel_entropy
+from interseg_cli.features.errors import FeatureError
 from interseg_cli.features.grasp_template import grasp_template
 from interseg_cli.features.layout import FeatureLayout
 from interseg_cli.features.push_template import push_template
@@ -34,8 +40,13 @@ class FeatureExtractor:
     ``timings_ms`` accumulates the time spent per family (for the benchmark).
     """
 
-    def __init__(self, config: FeatureConfig | None = None, codebook: TextonCodebook | None = None,
-                 *, max_scenes: int = 4) -> None:
+    def __init__(
+        self,
+        config: FeatureConfig | None = None,
+        codebook: TextonCodebook | None = None,
+        *,
+        max_scenes: int = 4,
+    ) -> None:
         self.config = config or FeatureConfig()
         self.codebook = codebook or TextonCodebook.default()
         if self.codebook.k != self.config.texton_k:
@@ -108,8 +119,9 @@ class FeatureExtractor:
         """(112,) float32 features at ``graph.vertices[vertex_pos]`` of ``scene``."""
         return self.at_with_source(scene, graph, vertex_pos)[0]
 
-    def at_with_source(self, scene: PerceivedScene, graph: SceneGraph,
-                       vertex_pos: int) -> tuple[np.ndarray, str]:
+    def at_with_source(
+        self, scene: PerceivedScene, graph: SceneGraph, vertex_pos: int
+    ) -> tuple[np.ndarray, str]:
         """:meth:`at` and the colour source of the vector (``"bumblebee"`` or ``"xtion"``)."""
         if not 0 <= vertex_pos < len(graph.vertices):
             raise FeatureError(
@@ -133,8 +145,15 @@ class FeatureExtractor:
             cache.vertex_features[key] = self.vertex_features(scene, vertex)
         return cache.vertex_features[key]
 
-    def candidate_features(self, scene: PerceivedScene, loc: Location, primitives: list[str], *,
-                           scene_queued: int, hand: HandGeometry) -> np.ndarray:
+    def candidate_features(
+        self,
+        scene: PerceivedScene,
+        loc: Location,
+        primitives: list[str],
+        *,
+        scene_queued: int,
+        hand: HandGeometry,
+    ) -> np.ndarray:
         """(len(primitives), candidate_layout.total) float32: the location's vertex features
         followed by each primitive's action block (:func:`candidate_layout`)."""
         base = self.cached_vertex_features(scene, loc.graph.vertices[loc.vertex])
@@ -143,10 +162,10 @@ class FeatureExtractor:
         out = np.empty((len(primitives), self.layout.total + ACTION_SIZE), dtype=np.float32)
         out[:, : self.layout.total] = base
         for r, prim in enumerate(primitives):
-            out[r, self.layout.total:] = action_block(cloud, loc, prim, scene_queued=scene_queued,
-                                                      hand=hand)
-        self.timings_ms[ACTION_BLOCK] = self.timings_ms.get(ACTION_BLOCK, 0.0) + (
-            time.perf_counter() - t) * 1e3
+            out[r, self.layout.total :] = action_block(cloud, loc, prim, scene_queued=scene_queued, hand=hand)
+        self.timings_ms[ACTION_BLOCK] = (
+            self.timings_ms.get(ACTION_BLOCK, 0.0) + (time.perf_counter() - t) * 1e3
+        )
         return out
 
     def _tick(self, name: str, t0: float) -> float:

@@ -34,8 +34,13 @@ def pile_of(pairs: np.ndarray, obj: int, removed: Iterable[int] = ()) -> set[int
 
 def pairs_within(pairs: np.ndarray, ids: set[int]) -> int:
     """Number of touching pairs with both ends in ``ids``."""
-    return int(sum(1 for a, b in np.asarray(pairs, dtype=np.int64).reshape(-1, 2).tolist()
-                   if a in ids and b in ids and a != b))
+    return int(
+        sum(
+            1
+            for a, b in np.asarray(pairs, dtype=np.int64).reshape(-1, 2).tolist()
+            if a in ids and b in ids and a != b
+        )
+    )
 
 
 def degree(pairs: np.ndarray, obj: int) -> int:

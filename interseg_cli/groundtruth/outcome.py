@@ -68,8 +68,9 @@ def newly_removed(before: ObjectContacts, after: ObjectContacts) -> bool:
     return bool(r1 - r0)
 
 
-def action_outcome(before: ObjectContacts, after: ObjectContacts, target: int, *,
-                   grasped: int | None = None) -> ActionOutcome:
+def action_outcome(
+    before: ObjectContacts, after: ObjectContacts, target: int, *, grasped: int | None = None
+) -> ActionOutcome:
     """The outcome of an action on object ``target`` between two contact graphs. ``grasped``:
     the object a grasp took away (0: none); None (unknown) takes a single object that left the
     scene as grasped and more than one as knocked off."""
@@ -78,17 +79,20 @@ def action_outcome(before: ObjectContacts, after: ObjectContacts, target: int, *
     if grasped is None:
         grasped = next(iter(gone)) if len(gone) == 1 else 0
     pb, pa = np.asarray(before.pairs).reshape(-1, 2), np.asarray(after.pairs).reshape(-1, 2)
-    return ActionOutcome(pairs_before=pile_pairs(before, target),
-                         pairs_after=pile_pairs(after, target),
-                         singulated_before=singulated_count(before),
-                         singulated_after=singulated_count(after),
-                         removed=bool(gone),
-                         scene_pairs_before=len(pb), scene_pairs_after=len(pa),
-                         target_degree_before=degree(pb, target) if target else 0,
-                         target_degree_after=degree(pa, target) if target else 0,
-                         grasped=int(grasped),
-                         grasped_degree_before=degree(pb, int(grasped)) if grasped else 0,
-                         fallen=len(gone - {int(grasped)}))
+    return ActionOutcome(
+        pairs_before=pile_pairs(before, target),
+        pairs_after=pile_pairs(after, target),
+        singulated_before=singulated_count(before),
+        singulated_after=singulated_count(after),
+        removed=bool(gone),
+        scene_pairs_before=len(pb),
+        scene_pairs_after=len(pa),
+        target_degree_before=degree(pb, target) if target else 0,
+        target_degree_after=degree(pa, target) if target else 0,
+        grasped=int(grasped),
+        grasped_degree_before=degree(pb, int(grasped)) if grasped else 0,
+        fallen=len(gone - {int(grasped)}),
+    )
 
 
 def is_good_action(outcome: ActionOutcome) -> bool | None:
@@ -112,8 +116,11 @@ def is_good_action(outcome: ActionOutcome) -> bool | None:
             return o.grasped_degree_before > 0 or o.scene_pairs_before == 0
         if o.scene_pairs_after < o.scene_pairs_before:
             return True
-        return bool(o.target_degree_before and o.target_degree_after == 0
-                    and o.scene_pairs_after <= o.scene_pairs_before)
+        return bool(
+            o.target_degree_before
+            and o.target_degree_after == 0
+            and o.scene_pairs_after <= o.scene_pairs_before
+        )
     if outcome.pairs_before is None or outcome.pairs_after is None:
         return None
     good = outcome.pairs_after < outcome.pairs_before or outcome.removed

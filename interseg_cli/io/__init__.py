@@ -15,11 +15,17 @@ from __future__ import annotations
 from interseg_cli._lazy import lazy_exports
 
 _EXPORTS = {
-    "open_recording": "reader", "Recording": "reader", "TruncationWarning": "reader",
-    "RecordingWriter": "writer", "depth_to_mm": "writer",
+    "open_recording": "reader",
+    "Recording": "reader",
+    "TruncationWarning": "reader",
+    "RecordingWriter": "writer",
+    "depth_to_mm": "writer",
     "load_episode": "episode",
-    "TfBuffer": "tf", "TfError": "tf",
-    "TopicProfile": "profile", "load_profile": "profile", "ROLES": "profile",
+    "TfBuffer": "tf",
+    "TfError": "tf",
+    "TopicProfile": "profile",
+    "load_profile": "profile",
+    "ROLES": "profile",
     "SyncConfig": "sync",
     "depth_to_metres": "images",
 }

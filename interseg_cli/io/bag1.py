@@ -146,8 +146,7 @@ def read_index_pos(path: Path) -> int | None:
         return None
 
 
-def _walk_buffer(buf: bytes | memoryview, pos: int, end: int
-                 ) -> Iterator[tuple[dict[str, bytes], int, int]]:
+def _walk_buffer(buf: bytes | memoryview, pos: int, end: int) -> Iterator[tuple[dict[str, bytes], int, int]]:
     """(header, data offset, data length) of each whole record in ``buf[pos:end]``; stops
     silently at a record the end of the buffer cuts short."""
     while pos + 4 <= end:
@@ -245,8 +244,9 @@ def _scan_record(fh: BinaryIO, pos: int, size: int, res: ScanResult, index: _Ind
     stored = min(dlen, size - data_pos)
     op = _op(header)
     if op == OP_CHUNK:
-        chunk = Chunk1(pos, data_pos, dlen, stored,
-                       header.get("compression", b"none").decode(errors="replace"))
+        chunk = Chunk1(
+            pos, data_pos, dlen, stored, header.get("compression", b"none").decode(errors="replace")
+        )
         cid = len(res.chunks)
         res.chunks.append(chunk)
         inner = decompress(chunk.compression, fh.read(stored), chunk.whole)
@@ -257,8 +257,11 @@ def _scan_record(fh: BinaryIO, pos: int, size: int, res: ScanResult, index: _Ind
             _take(res, index, ih, inner[ipos : ipos + ilen], cid, ipos, ilen)
             walked_to = ipos + ilen
         if not chunk.whole:
-            res.stop(f"offset {pos}: chunk cut short ({stored} of {dlen} bytes in the file, "
-                     f"{len(inner)} bytes decodable)", cut=True)
+            res.stop(
+                f"offset {pos}: chunk cut short ({stored} of {dlen} bytes in the file, "
+                f"{len(inner)} bytes decodable)",
+                cut=True,
+            )
         elif walked_to != len(inner) or (full_size is not None and full_size != len(inner)):
             raise BagDamage(f"chunk at offset {pos}: its records do not fill its {len(inner)} bytes")
         return data_pos + dlen
@@ -276,8 +279,15 @@ def _scan_record(fh: BinaryIO, pos: int, size: int, res: ScanResult, index: _Ind
     return data_pos + dlen
 
 
-def _take(res: ScanResult, index: _Index, header: dict[str, bytes], data: bytes | memoryview,
-          chunk_id: int, offset: int, length: int) -> None:
+def _take(
+    res: ScanResult,
+    index: _Index,
+    header: dict[str, bytes],
+    data: bytes | memoryview,
+    chunk_id: int,
+    offset: int,
+    length: int,
+) -> None:
     """Keep a connection or the place of a message (inside or outside a chunk)."""
     op = _op(header)
     if op == OP_CONNECTION:
@@ -298,8 +308,9 @@ def _finish(res: ScanResult, index: _Index) -> ScanResult:
     return res
 
 
-def iter_messages(path: Path, res: ScanResult, wanted: set[int] | None = None
-                  ) -> Iterator[tuple[int, int, bytes]]:
+def iter_messages(
+    path: Path, res: ScanResult, wanted: set[int] | None = None
+) -> Iterator[tuple[int, int, bytes]]:
     """(log time ns, connection id, raw payload) of the scanned messages in log-time order;
     ``wanted``: connection ids to read (None: all). Holds one decoded chunk at a time."""
     keep = np.ones(res.times.size, bool) if wanted is None else np.isin(res.conns, list(wanted))

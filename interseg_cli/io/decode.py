@@ -14,7 +14,6 @@ import numpy as np
 
 from interseg_cli.io.errors import DecodeError
 from interseg_cli.io.images import decode_compressed, decode_image
-from interseg_cli.io.typestore import stamp_to_ns
 from interseg_cli.io.types import (
     PRIMITIVES,
     ActionEvent,
@@ -23,6 +22,7 @@ from interseg_cli.io.types import (
     PointCloud,
     Transform,
 )
+from interseg_cli.io.typestore import stamp_to_ns
 
 # sensor_msgs/PointField datatypes -> numpy base types
 _FIELD_TYPES = {1: "i1", 2: "u1", 3: "i2", 4: "u2", 5: "i4", 6: "u4", 7: "f4", 8: "f8"}
@@ -45,16 +45,19 @@ def decode_cloud(msg: Any, where: str = "cloud") -> PointCloud:
         base = np.dtype(_FIELD_TYPES[f.datatype]).newbyteorder(order)
         count = max(int(f.count), 1)
         if f.offset + base.itemsize * count > ps:
-            raise DecodeError(f"{where}: PointCloud2 field {f.name!r} (offset {f.offset}) does not fit "
-                              f"in point_step {ps}")
+            raise DecodeError(
+                f"{where}: PointCloud2 field {f.name!r} (offset {f.offset}) does not fit in point_step {ps}"
+            )
         if f.name in names:
             continue
         names.append(f.name)
         formats.append(base if count == 1 else (base, (count,)))
         offsets.append(int(f.offset))
     if data.size != rs * h or ps * w > rs:
-        raise DecodeError(f"{where}: PointCloud2 fields do not match its data length: {w}x{h} points "
-                          f"of point_step {ps}, row_step {rs} need {rs * h} bytes, data has {data.size}")
+        raise DecodeError(
+            f"{where}: PointCloud2 fields do not match its data length: {w}x{h} points "
+            f"of point_step {ps}, row_step {rs} need {rs * h} bytes, data has {data.size}"
+        )
     for axis in "xyz":
         if axis not in fields:
             raise DecodeError(f"{where}: PointCloud2 has no {axis!r} field (fields: {', '.join(names)})")
@@ -67,8 +70,10 @@ def decode_cloud(msg: Any, where: str = "cloud") -> PointCloud:
     if packed is not None:
         bits = np.ascontiguousarray(rec[packed])
         if bits.dtype.itemsize != 4:
-            raise DecodeError(f"{where}: PointCloud2 field {packed!r} is {bits.dtype.itemsize} bytes, "
-                              "expected a 4-byte packed colour")
+            raise DecodeError(
+                f"{where}: PointCloud2 field {packed!r} is {bits.dtype.itemsize} bytes, "
+                "expected a 4-byte packed colour"
+            )
         u = bits.view(np.dtype("u4").newbyteorder(order)).astype(np.uint32)  # the bits, not the value
         rgb = np.stack([(u >> 16) & 255, (u >> 8) & 255, u & 255], axis=-1).astype(np.uint8)
     elif all(c in fields for c in "rgb"):
@@ -81,6 +86,7 @@ def decode_cloud(msg: Any, where: str = "cloud") -> PointCloud:
 
 def decode_camera_info(msg: Any, where: str = "camera_info") -> CameraInfo:
     """CameraInfo (either spelling) -> CameraInfo with K (3, 3), D (n,), R (3, 3), P (3, 4)."""
+
     def get(name: str, size: int | None) -> np.ndarray:
         v = getattr(msg, name, None)
         if v is None:
@@ -91,9 +97,17 @@ def decode_camera_info(msg: Any, where: str = "camera_info") -> CameraInfo:
         return a
 
     m = msg
-    return CameraInfo(stamp_to_ns(m.header.stamp), m.header.frame_id, int(m.width),  # type: ignore[attr-defined]
-                      int(m.height), str(m.distortion_model), get("K", 9).reshape(3, 3),  # type: ignore[attr-defined]
-                      get("D", None), get("R", 9).reshape(3, 3), get("P", 12).reshape(3, 4))
+    return CameraInfo(
+        stamp_to_ns(m.header.stamp),
+        m.header.frame_id,
+        int(m.width),  # type: ignore[attr-defined]
+        int(m.height),
+        str(m.distortion_model),
+        get("K", 9).reshape(3, 3),  # type: ignore[attr-defined]
+        get("D", None),
+        get("R", 9).reshape(3, 3),
+        get("P", 12).reshape(3, 4),
+    )
 
 
 def decode_tf(msg: Any, static: bool = False) -> list[Transform]:
@@ -101,9 +115,16 @@ def decode_tf(msg: Any, static: bool = False) -> list[Transform]:
     out = []
     for t in msg.transforms:  # type: ignore[attr-defined]
         tr, q = t.transform.translation, t.transform.rotation
-        out.append(Transform(stamp_to_ns(t.header.stamp), t.header.frame_id, t.child_frame_id,
-                             np.array([tr.x, tr.y, tr.z], np.float64),
-                             np.array([q.x, q.y, q.z, q.w], np.float64), static))
+        out.append(
+            Transform(
+                stamp_to_ns(t.header.stamp),
+                t.header.frame_id,
+                t.child_frame_id,
+                np.array([tr.x, tr.y, tr.z], np.float64),
+                np.array([q.x, q.y, q.z, q.w], np.float64),
+                static,
+            )
+        )
     return out
 
 
@@ -116,19 +137,49 @@ def decode_action(msg: Any) -> ActionEvent:
         by_name = dict(zip(names, probs))
         probs = np.array([by_name.get(p, 0.0) for p in PRIMITIVES])
     t = m.target  # type: ignore[attr-defined]
-    return ActionEvent(stamp_to_ns(m.header.stamp), stamp_to_ns(m.end_stamp), m.header.frame_id,  # type: ignore[attr-defined]
-                       str(m.primitive), np.array([t.x, t.y, t.z]), float(m.push_distance),  # type: ignore[attr-defined]
-                       str(m.policy), int(m.episode), int(m.step), probs, int(m.label),  # type: ignore[attr-defined]
-                       bool(m.success), int(m.target_object), str(m.message))  # type: ignore[attr-defined]
+    return ActionEvent(
+        stamp_to_ns(m.header.stamp),
+        stamp_to_ns(m.end_stamp),
+        m.header.frame_id,  # type: ignore[attr-defined]
+        str(m.primitive),
+        np.array([t.x, t.y, t.z]),
+        float(m.push_distance),  # type: ignore[attr-defined]
+        str(m.policy),
+        int(m.episode),
+        int(m.step),
+        probs,
+        int(m.label),  # type: ignore[attr-defined]
+        bool(m.success),
+        int(m.target_object),
+        str(m.message),
+    )  # type: ignore[attr-defined]
 
 
 def decode_contacts(msg: Any) -> ObjectContacts:
     m = msg
-    poses = np.array([[p.position.x, p.position.y, p.position.z, p.orientation.x, p.orientation.y,
-                       p.orientation.z, p.orientation.w] for p in m.poses], np.float64).reshape(-1, 7)  # type: ignore[attr-defined]
-    return ObjectContacts(stamp_to_ns(m.header.stamp), m.header.frame_id,  # type: ignore[attr-defined]
-                          np.asarray(m.object_ids, np.int64), np.asarray(m.pairs, np.int64).reshape(-1, 2),  # type: ignore[attr-defined]
-                          np.asarray(m.removed, np.int64), poses)  # type: ignore[attr-defined]
+    poses = np.array(
+        [
+            [
+                p.position.x,
+                p.position.y,
+                p.position.z,
+                p.orientation.x,
+                p.orientation.y,
+                p.orientation.z,
+                p.orientation.w,
+            ]
+            for p in m.poses
+        ],
+        np.float64,
+    ).reshape(-1, 7)  # type: ignore[attr-defined]
+    return ObjectContacts(
+        stamp_to_ns(m.header.stamp),
+        m.header.frame_id,  # type: ignore[attr-defined]
+        np.asarray(m.object_ids, np.int64),
+        np.asarray(m.pairs, np.int64).reshape(-1, 2),  # type: ignore[attr-defined]
+        np.asarray(m.removed, np.int64),
+        poses,
+    )  # type: ignore[attr-defined]
 
 
 DECODERS: dict[str, Callable[[object, str], object]] = {
@@ -154,4 +205,6 @@ def decode(msgtype: str, msg: object, topic: str) -> object:
     except DecodeError:
         raise
     except (AttributeError, ValueError, TypeError) as err:
-        raise DecodeError(f"{topic}: cannot decode {msgtype}: {str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__}") from err
+        raise DecodeError(
+            f"{topic}: cannot decode {msgtype}: {str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__}"
+        ) from err

@@ -22,6 +22,9 @@ def axial_sigma(z: np.ndarray | float) -> np.ndarray:
     """
     arr = np.asarray(z)
     if arr.dtype == np.float32:
-        return np.float32(SIGMA_AT_04_M) + np.float32(SIGMA_QUADRATIC) * (arr - np.float32(REFERENCE_RANGE_M)) ** 2
+        return (
+            np.float32(SIGMA_AT_04_M)
+            + np.float32(SIGMA_QUADRATIC) * (arr - np.float32(REFERENCE_RANGE_M)) ** 2
+        )
     arr = arr.astype(np.float64, copy=False)
     return SIGMA_AT_04_M + SIGMA_QUADRATIC * (arr - REFERENCE_RANGE_M) ** 2

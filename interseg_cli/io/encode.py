@@ -14,7 +14,6 @@ import numpy as np
 from rosbags.typesys.store import Typestore
 
 from interseg_cli.io.errors import RecordingError
-from interseg_cli.io.typestore import ns_to_sec_nsec
 from interseg_cli.io.types import (
     PRIMITIVES,
     ActionEvent,
@@ -24,6 +23,7 @@ from interseg_cli.io.types import (
     PointCloud,
     Transform,
 )
+from interseg_cli.io.typestore import ns_to_sec_nsec
 
 FLOAT32 = 7  # sensor_msgs/PointField datatype
 COLOUR_ENCODINGS = ("rgb8", "bgr8", "rgba8", "bgra8")
@@ -97,8 +97,17 @@ def image_wire(image: Image, topic: str = "") -> tuple[int, int, int, np.ndarray
 
 def image_msg(ts: Typestore, image: Image, topic: str = "") -> object:
     h, w, step, data = image_wire(image, topic)
-    return _new(ts, "sensor_msgs/msg/Image", header=header(ts, image.stamp_ns, image.frame_id),
-                height=h, width=w, encoding=image.encoding, is_bigendian=0, step=step, data=data)
+    return _new(
+        ts,
+        "sensor_msgs/msg/Image",
+        header=header(ts, image.stamp_ns, image.frame_id),
+        height=h,
+        width=w,
+        encoding=image.encoding,
+        is_bigendian=0,
+        step=step,
+        data=data,
+    )
 
 
 def compressed_image_msg(ts: Typestore, image: Image, fmt: str = "png", topic: str = "") -> object:
@@ -137,11 +146,18 @@ def compressed_image_msg(ts: Typestore, image: Image, fmt: str = "png", topic: s
         data = buf.reshape(-1)
         fmt_str = f"{enc}; {fmt} compressed {wire_enc}"
     else:
-        raise RecordingError(f"{topic or 'image'}: unknown compressed format {fmt!r} (png, jpeg, compressedDepth)")
+        raise RecordingError(
+            f"{topic or 'image'}: unknown compressed format {fmt!r} (png, jpeg, compressedDepth)"
+        )
     if not ok:
         raise RecordingError(f"{topic or 'image'}: OpenCV could not encode the image as {fmt}")
-    return _new(ts, "sensor_msgs/msg/CompressedImage", header=header(ts, image.stamp_ns, image.frame_id),
-                format=fmt_str, data=np.ascontiguousarray(data, dtype=np.uint8))
+    return _new(
+        ts,
+        "sensor_msgs/msg/CompressedImage",
+        header=header(ts, image.stamp_ns, image.frame_id),
+        format=fmt_str,
+        data=np.ascontiguousarray(data, dtype=np.uint8),
+    )
 
 
 def camera_info_msg(ts: Typestore, info: CameraInfo) -> object:
@@ -153,12 +169,21 @@ def camera_info_msg(ts: Typestore, info: CameraInfo) -> object:
         "r": np.asarray(info.R, np.float64).reshape(9),
         "p": np.asarray(info.P, np.float64).reshape(12),
     }
-    roi = _new(ts, "sensor_msgs/msg/RegionOfInterest", x_offset=0, y_offset=0, height=0, width=0,
-               do_rectify=False)
-    return _new(ts, "sensor_msgs/msg/CameraInfo", header=header(ts, info.stamp_ns, info.frame_id),
-                height=info.height, width=info.width, distortion_model=info.distortion_model,
-                binning_x=0, binning_y=0, roi=roi,
-                **{(k.upper() if upper else k): v for k, v in mats.items()})
+    roi = _new(
+        ts, "sensor_msgs/msg/RegionOfInterest", x_offset=0, y_offset=0, height=0, width=0, do_rectify=False
+    )
+    return _new(
+        ts,
+        "sensor_msgs/msg/CameraInfo",
+        header=header(ts, info.stamp_ns, info.frame_id),
+        height=info.height,
+        width=info.width,
+        distortion_model=info.distortion_model,
+        binning_x=0,
+        binning_y=0,
+        roi=roi,
+        **{(k.upper() if upper else k): v for k, v in mats.items()},
+    )
 
 
 def pack_rgb(rgb: np.ndarray) -> np.ndarray:
@@ -173,8 +198,17 @@ def cloud_msg(ts: Typestore, cloud: PointCloud, topic: str = "") -> object:
     if xyz.shape[-1] != 3 or xyz.ndim not in (2, 3):
         raise RecordingError(f"{topic or 'cloud'}: xyz must be (N, 3) or (H, W, 3), got {xyz.shape}")
     h, w = (xyz.shape[0], xyz.shape[1]) if xyz.ndim == 3 else (1, xyz.shape[0])
-    rec = np.zeros(h * w, dtype=np.dtype({"names": ["x", "y", "z", "rgb"], "formats": ["<f4"] * 4,
-                                          "offsets": [0, 4, 8, 12], "itemsize": 16}))
+    rec = np.zeros(
+        h * w,
+        dtype=np.dtype(
+            {
+                "names": ["x", "y", "z", "rgb"],
+                "formats": ["<f4"] * 4,
+                "offsets": [0, 4, 8, 12],
+                "itemsize": 16,
+            }
+        ),
+    )
     flat = xyz.reshape(-1, 3)
     rec["x"], rec["y"], rec["z"] = flat[:, 0], flat[:, 1], flat[:, 2]
     names = ["x", "y", "z"]
@@ -184,12 +218,23 @@ def cloud_msg(ts: Typestore, cloud: PointCloud, topic: str = "") -> object:
             raise RecordingError(f"{topic or 'cloud'}: rgb shape {rgb.shape} differs from xyz {xyz.shape}")
         rec["rgb"] = pack_rgb(rgb.reshape(-1, 3))
         names.append("rgb")
-    fields = [_new(ts, "sensor_msgs/msg/PointField", name=n, offset=4 * i, datatype=FLOAT32, count=1)
-              for i, n in enumerate(names)]
-    return _new(ts, "sensor_msgs/msg/PointCloud2", header=header(ts, cloud.stamp_ns, cloud.frame_id),
-                height=h, width=w, fields=fields, is_bigendian=False, point_step=16, row_step=16 * w,
-                data=rec.view(np.uint8).reshape(-1),
-                is_dense=bool(np.isfinite(flat).all()))
+    fields = [
+        _new(ts, "sensor_msgs/msg/PointField", name=n, offset=4 * i, datatype=FLOAT32, count=1)
+        for i, n in enumerate(names)
+    ]
+    return _new(
+        ts,
+        "sensor_msgs/msg/PointCloud2",
+        header=header(ts, cloud.stamp_ns, cloud.frame_id),
+        height=h,
+        width=w,
+        fields=fields,
+        is_bigendian=False,
+        point_step=16,
+        row_step=16 * w,
+        data=rec.view(np.uint8).reshape(-1),
+        is_dense=bool(np.isfinite(flat).all()),
+    )
 
 
 def tf_msg(ts: Typestore, transforms: Sequence[Transform]) -> object:
@@ -197,36 +242,63 @@ def tf_msg(ts: Typestore, transforms: Sequence[Transform]) -> object:
     for t in transforms:
         tr = np.asarray(t.translation, np.float64)
         q = np.asarray(t.rotation_xyzw, np.float64)
-        out.append(_new(
-            ts, "geometry_msgs/msg/TransformStamped", header=header(ts, t.stamp_ns, t.parent),
-            child_frame_id=t.child,
-            transform=_new(ts, "geometry_msgs/msg/Transform",
-                           translation=_new(ts, "geometry_msgs/msg/Vector3", x=tr[0], y=tr[1], z=tr[2]),
-                           rotation=_new(ts, "geometry_msgs/msg/Quaternion", x=q[0], y=q[1], z=q[2], w=q[3]))))
+        out.append(
+            _new(
+                ts,
+                "geometry_msgs/msg/TransformStamped",
+                header=header(ts, t.stamp_ns, t.parent),
+                child_frame_id=t.child,
+                transform=_new(
+                    ts,
+                    "geometry_msgs/msg/Transform",
+                    translation=_new(ts, "geometry_msgs/msg/Vector3", x=tr[0], y=tr[1], z=tr[2]),
+                    rotation=_new(ts, "geometry_msgs/msg/Quaternion", x=q[0], y=q[1], z=q[2], w=q[3]),
+                ),
+            )
+        )
     return _new(ts, "tf2_msgs/msg/TFMessage", transforms=out)
 
 
 def action_msg(ts: Typestore, ev: ActionEvent) -> object:
     tgt = np.asarray(ev.target, np.float64).reshape(3)
     probs = np.asarray(ev.probabilities, np.float64).reshape(-1)
-    return _new(ts, "interseg_msgs/msg/ActionEvent", header=header(ts, ev.stamp_ns, ev.frame_id),
-                end_stamp=time_msg(ts, ev.end_stamp_ns), primitive=ev.primitive,
-                target=_new(ts, "geometry_msgs/msg/Point", x=tgt[0], y=tgt[1], z=tgt[2]),
-                push_distance=float(ev.push_distance), policy=ev.policy, episode=int(ev.episode),
-                step=int(ev.step), primitives=list(PRIMITIVES) if probs.size else [],
-                probabilities=probs, label=int(ev.label), success=bool(ev.success),
-                target_object=int(ev.target_object), message=ev.message)
+    return _new(
+        ts,
+        "interseg_msgs/msg/ActionEvent",
+        header=header(ts, ev.stamp_ns, ev.frame_id),
+        end_stamp=time_msg(ts, ev.end_stamp_ns),
+        primitive=ev.primitive,
+        target=_new(ts, "geometry_msgs/msg/Point", x=tgt[0], y=tgt[1], z=tgt[2]),
+        push_distance=float(ev.push_distance),
+        policy=ev.policy,
+        episode=int(ev.episode),
+        step=int(ev.step),
+        primitives=list(PRIMITIVES) if probs.size else [],
+        probabilities=probs,
+        label=int(ev.label),
+        success=bool(ev.success),
+        target_object=int(ev.target_object),
+        message=ev.message,
+    )
 
 
 def contacts_msg(ts: Typestore, c: ObjectContacts) -> object:
     poses = np.asarray(c.poses, np.float64).reshape(-1, 7)
     pose_msgs = [
-        _new(ts, "geometry_msgs/msg/Pose",
-             position=_new(ts, "geometry_msgs/msg/Point", x=p[0], y=p[1], z=p[2]),
-             orientation=_new(ts, "geometry_msgs/msg/Quaternion", x=p[3], y=p[4], z=p[5], w=p[6]))
+        _new(
+            ts,
+            "geometry_msgs/msg/Pose",
+            position=_new(ts, "geometry_msgs/msg/Point", x=p[0], y=p[1], z=p[2]),
+            orientation=_new(ts, "geometry_msgs/msg/Quaternion", x=p[3], y=p[4], z=p[5], w=p[6]),
+        )
         for p in poses
     ]
-    return _new(ts, "interseg_msgs/msg/ObjectContacts", header=header(ts, c.stamp_ns, c.frame_id),
-                object_ids=np.asarray(c.object_ids, np.uint32).reshape(-1),
-                pairs=np.asarray(c.pairs, np.uint32).reshape(-1),
-                removed=np.asarray(c.removed, np.uint32).reshape(-1), poses=pose_msgs)
+    return _new(
+        ts,
+        "interseg_msgs/msg/ObjectContacts",
+        header=header(ts, c.stamp_ns, c.frame_id),
+        object_ids=np.asarray(c.object_ids, np.uint32).reshape(-1),
+        pairs=np.asarray(c.pairs, np.uint32).reshape(-1),
+        removed=np.asarray(c.removed, np.uint32).reshape(-1),
+        poses=pose_msgs,
+    )

@@ -32,8 +32,16 @@ from interseg_cli.io.types import (
     Transform,
 )
 
-STREAM_ROLES = ("xtion_rgb", "xtion_depth", "xtion_cloud", "xtion_info", "bumblebee_image",
-                "bumblebee_info", "gt_instances", "gt_contacts")
+STREAM_ROLES = (
+    "xtion_rgb",
+    "xtion_depth",
+    "xtion_cloud",
+    "xtion_info",
+    "bumblebee_image",
+    "bumblebee_info",
+    "gt_instances",
+    "gt_contacts",
+)
 
 
 @dataclass
@@ -58,10 +66,12 @@ class _Streams:
 
 def require_roles(rec: Recording, roles: dict[str, str | None], profile: TopicProfile) -> None:
     """Raise MissingTopicError naming the role and the topics tried when rgb or depth are absent."""
+
     def missing(role: str) -> MissingTopicError:
         tried = ", ".join(profile.candidates.get(role, ())) or "none"
-        return MissingTopicError(f"{rec.path}: no topic for role {role!r} of profile "
-                                 f"{profile.name!r} (tried {tried})")
+        return MissingTopicError(
+            f"{rec.path}: no topic for role {role!r} of profile {profile.name!r} (tried {tried})"
+        )
 
     if roles["xtion_depth"] is None and roles["xtion_cloud"] is None:
         raise missing("xtion_depth")
@@ -102,9 +112,15 @@ def _pose(tf: TfBuffer, base: str, frame: str, t: int, path: Path) -> np.ndarray
         raise TfError(f"{path}: {err}") from err
 
 
-def load_episode(path: str | Path, *, profile: TopicProfile | None = None, recover: bool = False,
-                 tolerance_ns: int | None = None, sync: SyncConfig | None = None,
-                 verify: bool = True) -> Episode:
+def load_episode(
+    path: str | Path,
+    *,
+    profile: TopicProfile | None = None,
+    recover: bool = False,
+    tolerance_ns: int | None = None,
+    sync: SyncConfig | None = None,
+    verify: bool = True,
+) -> Episode:
     """Read ``path`` into an Episode (see the module docstring). ``tolerance_ns`` overrides
     ``sync.tolerance_ms``; ``recover``/``verify`` as for :func:`open_recording`. Raises
     MissingTopicError when no RGB-D stream can be formed."""
@@ -121,20 +137,27 @@ def load_episode(path: str | Path, *, profile: TopicProfile | None = None, recov
     from_cloud = not s.get("xtion_depth")
     if from_cloud:
         if not clouds:
-            raise MissingTopicError(f"{rec.path}: no depth image and no point cloud messages "
-                                    f"(roles xtion_depth, xtion_cloud)")
+            raise MissingTopicError(
+                f"{rec.path}: no depth image and no point cloud messages (roles xtion_depth, xtion_cloud)"
+            )
         if not clouds[0].organized:
             raise MissingTopicError(
                 f"{rec.path}: no depth image (role xtion_depth) and the cloud on "
                 f"{roles['xtion_cloud']} is unorganised ({clouds[0].xyz.shape[0]} points, height 1), "
-                "so it cannot give RGB-D observations")
+                "so it cannot give RGB-D observations"
+            )
     anchor_role = "xtion_rgb" if s.get("xtion_rgb") else "xtion_cloud"
     anchor = s.stamp_array(anchor_role)
     depth_role = "xtion_cloud" if from_cloud else "xtion_depth"
-    depth_idx = (np.arange(anchor.size) if anchor_role == depth_role
-                 else match_nearest(anchor, s.stamp_array(depth_role), tol))
-    opt = {r: match_nearest(anchor, s.stamp_array(r), tol, exclusive=False)
-           for r in ("xtion_cloud", "bumblebee_image", "gt_instances", "gt_contacts")}
+    depth_idx = (
+        np.arange(anchor.size)
+        if anchor_role == depth_role
+        else match_nearest(anchor, s.stamp_array(depth_role), tol)
+    )
+    opt = {
+        r: match_nearest(anchor, s.stamp_array(r), tol, exclusive=False)
+        for r in ("xtion_cloud", "bumblebee_image", "gt_instances", "gt_contacts")
+    }
     infos, info_st = s.get("xtion_info"), s.stamp_array("xtion_info")
     bb_infos, bb_st = s.get("bumblebee_info"), s.stamp_array("bumblebee_info")
     base = prof.base_frame
@@ -155,9 +178,11 @@ def load_episode(path: str | Path, *, profile: TopicProfile | None = None, recov
         rgb_img: Image | None = s.get("xtion_rgb")[k] if anchor_role == "xtion_rgb" else None
         rgb = _rgb_of(rgb_img, cloud, depth.shape, rec.path)
         if rgb.shape[:2] != depth.shape:
-            raise RecordingError(f"{rec.path}: rgb {rgb.shape[1]}x{rgb.shape[0]} and depth "
-                                 f"{depth.shape[1]}x{depth.shape[0]} differ: depth is not registered "
-                                 "to the colour camera")
+            raise RecordingError(
+                f"{rec.path}: rgb {rgb.shape[1]}x{rgb.shape[0]} and depth "
+                f"{depth.shape[1]}x{depth.shape[0]} differ: depth is not registered "
+                "to the colour camera"
+            )
         info = _info_at(infos, info_st, t) or _info_from_cloud(cloud, t, rec.path)
         problem = intrinsics_problem(info.K)
         if problem is not None:
@@ -167,22 +192,40 @@ def load_episode(path: str | Path, *, profile: TopicProfile | None = None, recov
             base_T_cam, base_frame = np.eye(4), cam_frame
         else:
             base_T_cam, base_frame = _pose(tf, base, cam_frame, t, rec.path), base
-        bb = s.get("bumblebee_image")[int(opt["bumblebee_image"][k])] if opt["bumblebee_image"][k] >= 0 else None
+        bb = (
+            s.get("bumblebee_image")[int(opt["bumblebee_image"][k])]
+            if opt["bumblebee_image"][k] >= 0
+            else None
+        )
         bb_info = _info_at(bb_infos, bb_st, t) if bb is not None else None
         base_T_bb = None
         if bb is not None and len(tf) and tf.has_frame(bb.frame_id) and tf.has_frame(base):
             base_T_bb = _pose(tf, base, bb.frame_id, t, rec.path)
-        inst = s.get("gt_instances")[int(opt["gt_instances"][k])].array if opt["gt_instances"][k] >= 0 else None
+        inst = (
+            s.get("gt_instances")[int(opt["gt_instances"][k])].array if opt["gt_instances"][k] >= 0 else None
+        )
         cont = s.get("gt_contacts")[int(opt["gt_contacts"][k])] if opt["gt_contacts"][k] >= 0 else None
-        observations.append(Observation(
-            stamp_ns=t, rgb=rgb, depth=depth, camera_info=info, base_T_camera=base_T_cam,
-            base_frame=base_frame, cloud=cloud, bumblebee=bb, bumblebee_info=bb_info,
-            base_T_bumblebee=base_T_bb, bumblebee_rectified=bb_rectified, instances=inst,
-            contacts=cont, index=len(observations)))
+        observations.append(
+            Observation(
+                stamp_ns=t,
+                rgb=rgb,
+                depth=depth,
+                camera_info=info,
+                base_T_camera=base_T_cam,
+                base_frame=base_frame,
+                cloud=cloud,
+                bumblebee=bb,
+                bumblebee_info=bb_info,
+                base_T_bumblebee=base_T_bb,
+                bumblebee_rectified=bb_rectified,
+                instances=inst,
+                contacts=cont,
+                index=len(observations),
+            )
+        )
     contacts: list[ObjectContacts] = s.get("gt_contacts")
     actions = sorted(s.actions, key=lambda a: a.stamp_ns)
-    return Episode(path=str(path), observations=observations, actions=actions, tf=tf,
-                   contacts=list(contacts))
+    return Episode(path=str(path), observations=observations, actions=actions, tf=tf, contacts=list(contacts))
 
 
 def is_rectified_topic(topic: str) -> bool:
@@ -195,19 +238,24 @@ def _rgb_of(img: Image | None, cloud: PointCloud | None, shape: tuple[int, ...],
     if img is not None:
         a = img.array
         if a.ndim == 2:  # a mono camera: grey replicated, so colour features still compute
-            a = np.repeat((a >> 8).astype(np.uint8)[..., None] if a.dtype == np.uint16 else a[..., None], 3, axis=2)
+            a = np.repeat(
+                (a >> 8).astype(np.uint8)[..., None] if a.dtype == np.uint16 else a[..., None], 3, axis=2
+            )
         return a
     if cloud is not None and cloud.rgb is not None and cloud.organized:
         return cloud.rgb
-    raise MissingTopicError(f"{path}: no colour: no rgb image (role xtion_rgb) and the cloud has no rgb field")
+    raise MissingTopicError(
+        f"{path}: no colour: no rgb image (role xtion_rgb) and the cloud has no rgb field"
+    )
 
 
 def _info_from_cloud(cloud: PointCloud | None, t: int, path: Path) -> CameraInfo:
     """Camera intrinsics fitted to an organised cloud, for recordings with no CameraInfo."""
     K = intrinsics_from_organised_cloud(cloud.xyz) if cloud is not None and cloud.organized else None
     if K is None:
-        raise MissingTopicError(f"{path}: no camera_info (role xtion_info) and no organised cloud "
-                                "to estimate the intrinsics from")
+        raise MissingTopicError(
+            f"{path}: no camera_info (role xtion_info) and no organised cloud to estimate the intrinsics from"
+        )
     h, w = cloud.xyz.shape[:2]  # type: ignore[union-attr]
     P = np.hstack([K, np.zeros((3, 1))])
     return CameraInfo(t, cloud.frame_id, w, h, "plumb_bob", K, np.zeros(5), np.eye(3), P)  # type: ignore[union-attr]

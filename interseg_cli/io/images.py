@@ -15,40 +15,70 @@ import cv2
 import numpy as np
 
 from interseg_cli.io.errors import DecodeError
-from interseg_cli.io.typestore import stamp_to_ns
 from interseg_cli.io.types import Image
+from interseg_cli.io.typestore import stamp_to_ns
 
 # encoding -> (channels, numpy base dtype)
 _LAYOUT: dict[str, tuple[int, str]] = {
-    "rgb8": (3, "u1"), "bgr8": (3, "u1"), "rgba8": (4, "u1"), "bgra8": (4, "u1"),
-    "8UC3": (3, "u1"), "8UC4": (4, "u1"), "mono8": (1, "u1"), "8UC1": (1, "u1"),
-    "mono16": (1, "u2"), "16UC1": (1, "u2"), "32FC1": (1, "f4"),
-    "bayer_rggb8": (1, "u1"), "bayer_bggr8": (1, "u1"), "bayer_gbrg8": (1, "u1"), "bayer_grbg8": (1, "u1"),
-    "yuv422": (2, "u1"), "uyvy": (2, "u1"), "yuv422_yuy2": (2, "u1"), "yuyv": (2, "u1"),
+    "rgb8": (3, "u1"),
+    "bgr8": (3, "u1"),
+    "rgba8": (4, "u1"),
+    "bgra8": (4, "u1"),
+    "8UC3": (3, "u1"),
+    "8UC4": (4, "u1"),
+    "mono8": (1, "u1"),
+    "8UC1": (1, "u1"),
+    "mono16": (1, "u2"),
+    "16UC1": (1, "u2"),
+    "32FC1": (1, "f4"),
+    "bayer_rggb8": (1, "u1"),
+    "bayer_bggr8": (1, "u1"),
+    "bayer_gbrg8": (1, "u1"),
+    "bayer_grbg8": (1, "u1"),
+    "yuv422": (2, "u1"),
+    "uyvy": (2, "u1"),
+    "yuv422_yuy2": (2, "u1"),
+    "yuyv": (2, "u1"),
 }
 _BAYER = {
-    "bayer_rggb8": cv2.COLOR_BayerRGGB2RGB, "bayer_bggr8": cv2.COLOR_BayerBGGR2RGB,
-    "bayer_gbrg8": cv2.COLOR_BayerGBRG2RGB, "bayer_grbg8": cv2.COLOR_BayerGRBG2RGB,
+    "bayer_rggb8": cv2.COLOR_BayerRGGB2RGB,
+    "bayer_bggr8": cv2.COLOR_BayerBGGR2RGB,
+    "bayer_gbrg8": cv2.COLOR_BayerGBRG2RGB,
+    "bayer_grbg8": cv2.COLOR_BayerGRBG2RGB,
 }
-_YUV = {"yuv422": cv2.COLOR_YUV2RGB_UYVY, "uyvy": cv2.COLOR_YUV2RGB_UYVY,
-        "yuv422_yuy2": cv2.COLOR_YUV2RGB_YUY2, "yuyv": cv2.COLOR_YUV2RGB_YUY2}
+_YUV = {
+    "yuv422": cv2.COLOR_YUV2RGB_UYVY,
+    "uyvy": cv2.COLOR_YUV2RGB_UYVY,
+    "yuv422_yuy2": cv2.COLOR_YUV2RGB_YUY2,
+    "yuyv": cv2.COLOR_YUV2RGB_YUY2,
+}
 SUPPORTED_ENCODINGS: tuple[str, ...] = tuple(_LAYOUT)
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
 
-def decode_pixels(encoding: str, height: int, width: int, step: int, bigendian: bool,
-                  data: np.ndarray | bytes, where: str = "image") -> np.ndarray:
+def decode_pixels(
+    encoding: str,
+    height: int,
+    width: int,
+    step: int,
+    bigendian: bool,
+    data: np.ndarray | bytes,
+    where: str = "image",
+) -> np.ndarray:
     """Raw ``sensor_msgs/Image`` fields -> the decoded array (see the module docstring)."""
     if encoding not in _LAYOUT:
-        raise DecodeError(f"{where}: unknown image encoding {encoding!r} "
-                          f"(supported: {', '.join(SUPPORTED_ENCODINGS)})")
+        raise DecodeError(
+            f"{where}: unknown image encoding {encoding!r} (supported: {', '.join(SUPPORTED_ENCODINGS)})"
+        )
     chans, base = _LAYOUT[encoding]
     dtype = np.dtype(base).newbyteorder(">" if bigendian else "<")
     row = width * chans * dtype.itemsize
     buf = np.frombuffer(data, np.uint8) if not isinstance(data, np.ndarray) else data.reshape(-1)
     if step < row or buf.size < step * (height - 1) + row:
-        raise DecodeError(f"{where}: {encoding} {width}x{height} needs step >= {row} and "
-                          f"{step * height} bytes, message has step {step} and {buf.size} bytes")
+        raise DecodeError(
+            f"{where}: {encoding} {width}x{height} needs step >= {row} and "
+            f"{step * height} bytes, message has step {step} and {buf.size} bytes"
+        )
     if height == 0 or width == 0:
         return np.zeros((height, width, 3) if chans >= 3 else (height, width), dtype.newbyteorder("="))
     if step == row:
@@ -74,8 +104,15 @@ def decode_pixels(encoding: str, height: int, width: int, step: int, bigendian: 
 def decode_image(msg: Any, where: str = "image") -> Image:
     """A rosbags ``sensor_msgs/Image`` object -> :class:`Image` (array in decoded form)."""
     m = msg  # duck-typed: header, height, width, encoding, is_bigendian, step, data
-    arr = decode_pixels(m.encoding, int(m.height), int(m.width), int(m.step),  # type: ignore[attr-defined]
-                        bool(m.is_bigendian), m.data, where)  # type: ignore[attr-defined]
+    arr = decode_pixels(
+        m.encoding,
+        int(m.height),
+        int(m.width),
+        int(m.step),  # type: ignore[attr-defined]
+        bool(m.is_bigendian),
+        m.data,
+        where,
+    )  # type: ignore[attr-defined]
     return Image(stamp_to_ns(m.header.stamp), m.header.frame_id, m.encoding, arr)  # type: ignore[attr-defined]
 
 
@@ -132,5 +169,7 @@ def depth_to_metres(image: Image) -> np.ndarray:
         out = a.astype(np.float32, copy=True)
         out[~(np.isfinite(out) & (out > 0))] = np.nan
         return out
-    raise DecodeError(f"{image.frame_id or 'depth'}: image with encoding {image.encoding!r} "
-                      f"({a.dtype}) is not a depth image (16UC1 mm or 32FC1 m)")
+    raise DecodeError(
+        f"{image.frame_id or 'depth'}: image with encoding {image.encoding!r} "
+        f"({a.dtype}) is not a depth image (16UC1 mm or 32FC1 m)"
+    )

@@ -100,14 +100,18 @@ class McapSource:
                 return
             end = size - len(MAGIC) - 4
             if not 0 < summary_start <= end:
-                raise RecordingError(f"{self.path}: damaged: the footer points its summary at "
-                                     f"offset {summary_start}, outside the file")
+                raise RecordingError(
+                    f"{self.path}: damaged: the footer points its summary at "
+                    f"offset {summary_start}, outside the file"
+                )
             fh.seek(summary_start)
             got = zlib.crc32(fh.read(end - summary_start))
         if got != crc:
-            raise RecordingError(f"{self.path}: damaged: the summary section (offset {summary_start}"
-                                 f") fails its CRC check (expected {crc:08x}, computed {got:08x}); "
-                                 "--no-verify reads it anyway")
+            raise RecordingError(
+                f"{self.path}: damaged: the summary section (offset {summary_start}"
+                f") fails its CRC check (expected {crc:08x}, computed {got:08x}); "
+                "--no-verify reads it anyway"
+            )
 
     def _stream(self, validate: bool | None = None) -> Iterator[Any]:
         """Every record of the file in order. Stops quietly where the file ends mid-record
@@ -129,12 +133,15 @@ class McapSource:
                     self._scan_failed = True
                     return
                 except CRCValidationError as err:
-                    raise RecordingError(f"{self.path}: damaged: {_crc_place(err, before)} fails its "
-                                         f"CRC check (expected {err.expected:08x}, computed "
-                                         f"{err.actual:08x}); --no-verify reads it anyway") from err
+                    raise RecordingError(
+                        f"{self.path}: damaged: {_crc_place(err, before)} fails its "
+                        f"CRC check (expected {err.expected:08x}, computed "
+                        f"{err.actual:08x}); --no-verify reads it anyway"
+                    ) from err
                 except library_errors.MCAP as err:  # bad opcode, bad compression, garbage lengths
-                    raise RecordingError(f"{self.path}: damaged: the record after offset {before} "
-                                         f"does not parse: {_why(err)}") from err
+                    raise RecordingError(
+                        f"{self.path}: damaged: the record after offset {before} does not parse: {_why(err)}"
+                    ) from err
                 yield rec
 
     def verify(self) -> None:
@@ -188,8 +195,9 @@ class McapSource:
                 else:
                     fallback = True
             except library_errors.SCHEMA as err:
-                raise RecordingError(f"{self.path}: schema {sch.name!r} ({sch.encoding}) does not "
-                                     f"parse: {_why(err)}") from err
+                raise RecordingError(
+                    f"{self.path}: schema {sch.name!r} ({sch.encoding}) does not parse: {_why(err)}"
+                ) from err
         if not self._schemas or fallback:
             base = dict(ros2_store().fielddefs)
             base.update(types)
@@ -197,8 +205,7 @@ class McapSource:
         try:
             ts.register(types)
         except library_errors.SCHEMA as err:  # a schema naming types no schema defines
-            raise RecordingError(f"{self.path}: its schemas do not form a type system: "
-                                 f"{_why(err)}") from err
+            raise RecordingError(f"{self.path}: its schemas do not form a type system: {_why(err)}") from err
         return ts
 
     def _deserializer(self, channel: Any) -> tuple[str, Any]:
@@ -221,7 +228,8 @@ class McapSource:
 
         with self.path.open("rb") as fh:
             it = make_reader(fh, validate_crcs=self.verify_crcs).iter_messages(
-                topics=sorted(wanted) if wanted is not None else None, log_time_order=True)
+                topics=sorted(wanted) if wanted is not None else None, log_time_order=True
+            )
             while True:
                 try:
                     _, ch, msg = next(it)
@@ -242,15 +250,18 @@ class McapSource:
 
         with self.path.open("rb") as fh:
             for ci in self._chunk_indexes:
-                place = (f"chunk at offset {ci.chunk_start_offset} (log times "
-                         f"{ci.message_start_time}..{ci.message_end_time})")
+                place = (
+                    f"chunk at offset {ci.chunk_start_offset} (log times "
+                    f"{ci.message_start_time}..{ci.message_end_time})"
+                )
                 try:
                     fh.seek(ci.chunk_start_offset + 1 + 8)
-                    get_chunk_data_stream(Chunk.read(ReadDataStream(fh)),
-                                          validate_crc=self.verify_crcs)
+                    get_chunk_data_stream(Chunk.read(ReadDataStream(fh)), validate_crc=self.verify_crcs)
                 except CRCValidationError as bad:
-                    return (f"{place} fails its CRC check (expected {bad.expected:08x}, computed "
-                            f"{bad.actual:08x}); --no-verify reads it anyway")
+                    return (
+                        f"{place} fails its CRC check (expected {bad.expected:08x}, computed "
+                        f"{bad.actual:08x}); --no-verify reads it anyway"
+                    )
                 except library_errors.MCAP as bad:
                     return f"{place} does not decode: {_why(bad)}"
         return f"a chunk does not read: {_why(err)}"
@@ -266,8 +277,13 @@ class McapSource:
             return
         from mcap.records import Message
 
-        records: Iterator[Any] = (r for r in self._stream() if isinstance(r, Message) and r.channel_id in deser
-                   and (wanted is None or topic_of[r.channel_id] in wanted))
+        records: Iterator[Any] = (
+            r
+            for r in self._stream()
+            if isinstance(r, Message)
+            and r.channel_id in deser
+            and (wanted is None or topic_of[r.channel_id] in wanted)
+        )
         if not self._sorted:
             records = iter(sorted(records, key=lambda r: r.log_time))
         for r in records:
@@ -288,6 +304,5 @@ def _crc_place(err: Any, offset: int) -> str:
 
     rec = getattr(err, "record", None)
     if isinstance(rec, Chunk):
-        return (f"chunk at offset {offset} (log times {rec.message_start_time}.."
-                f"{rec.message_end_time})")
+        return f"chunk at offset {offset} (log times {rec.message_start_time}..{rec.message_end_time})"
     return "the data section"

@@ -70,10 +70,7 @@ class TopicProfile:
         takes the recording's only topic of that type, so e.g. a lone PointCloud2 on a custom
         topic still serves ``xtion_cloud``."""
         present = recording.topics
-        out = {
-            role: next((t for t in self.candidates.get(role, ()) if t in present), None)
-            for role in ROLES
-        }
+        out = {role: next((t for t in self.candidates.get(role, ()) if t in present), None) for role in ROLES}
         used = {t for t in out.values() if t}
         for role, msgtype in TYPE_FALLBACK.items():
             if out.get(role) is None:

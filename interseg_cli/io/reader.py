@@ -53,9 +53,17 @@ class TruncationWarning(UserWarning):
 class Recording:
     """An opened recording. ``topics``: name -> (ROS2-form type, message count)."""
 
-    def __init__(self, path: Path, format: str, topics: dict[str, tuple[str, int]],
-                 start_ns: int, end_ns: int, iterate: Callable[[set[str] | None], Iterator[RawMessage]],
-                 truncated: bool = False, verify: Callable[[], None] | None = None) -> None:
+    def __init__(
+        self,
+        path: Path,
+        format: str,
+        topics: dict[str, tuple[str, int]],
+        start_ns: int,
+        end_ns: int,
+        iterate: Callable[[set[str] | None], Iterator[RawMessage]],
+        truncated: bool = False,
+        verify: Callable[[], None] | None = None,
+    ) -> None:
         self.path = path
         self.format = format
         self.topics = dict(sorted(topics.items()))
@@ -128,8 +136,9 @@ def open_recording(path: str | Path, *, recover: bool = False, verify: bool = Tr
     if head.startswith(MCAP_MAGIC):
         return _open_mcap(p, recover, verify)
     if head.startswith(b"SQLite format 3"):
-        raise RecordingError(f"{p}: a bare sqlite3 file; open the ROS2 bag directory holding it "
-                             "and its metadata.yaml")
+        raise RecordingError(
+            f"{p}: a bare sqlite3 file; open the ROS2 bag directory holding it and its metadata.yaml"
+        )
     raise RecordingError(f"{p}: not a recording (expected a ROS1 .bag, a .mcap or a ROS2 bag directory)")
 
 
@@ -137,12 +146,16 @@ def _truncated(path: Path, readable: int, recover: bool) -> None:
     if not recover:
         raise TruncatedRecordingError(
             f"{path} is truncated: the recording was cut short mid-record "
-            f"({readable} messages readable); pass --recover to use them", readable=readable)
-    warnings.warn(f"{path} is truncated: reading its {readable} complete messages",
-                  TruncationWarning, stacklevel=3)
+            f"({readable} messages readable); pass --recover to use them",
+            readable=readable,
+        )
+    warnings.warn(
+        f"{path} is truncated: reading its {readable} complete messages", TruncationWarning, stacklevel=3
+    )
 
 
 # -- rosbags: ROS1 bags and ROS2 directories ---------------------------------------------------
+
 
 def _anyreader(p: Path):
     from rosbags.highlevel import AnyReader
@@ -153,8 +166,10 @@ def _anyreader(p: Path):
 def _anyreader_recording(p: Path, fmt: str) -> Recording:
     try:
         with _anyreader(p) as r:
-            topics = {name: (ros2_name(info.msgtype or "unknown"), int(info.msgcount))
-                      for name, info in r.topics.items()}
+            topics = {
+                name: (ros2_name(info.msgtype or "unknown"), int(info.msgcount))
+                for name, info in r.topics.items()
+            }
             # rosbags' end_time is one past the last message (ROS1 and ROS2 alike)
             start, end = (r.start_time, r.end_time - 1) if r.message_count else (0, 0)
     except library_errors.ROSBAGS as err:
@@ -175,8 +190,9 @@ def _anyreader_recording(p: Path, fmt: str) -> Recording:
                     raise RecordingError(f"{p}: damaged: {_where_damaged(p, fmt, err)}") from err
                 yield conn.topic, ros2_name(conn.msgtype), stamp, r.deserialize(raw, conn.msgtype)
 
-    return Recording(p, fmt, topics, start, end, iterate,
-                     verify=(lambda: _verify_bag1(p)) if fmt == "ros1" else None)
+    return Recording(
+        p, fmt, topics, start, end, iterate, verify=(lambda: _verify_bag1(p)) if fmt == "ros1" else None
+    )
 
 
 def _where_damaged(p: Path, fmt: str, err: Exception) -> str:
@@ -254,8 +270,10 @@ def _scanned_bag1(p: Path, scan: bag1.ScanResult) -> Recording:
         try:
             ts.register(get_types_from_msg(c.msgdef, ros2_name(c.msgtype)))
         except library_errors.ROSBAGS as err:  # TypesysError on a definition it cannot parse
-            raise RecordingError(f"{p}: connection {c.conn} ({c.topic}) has a message definition "
-                                 f"of {c.msgtype or 'no type'} that does not parse: {one_line(err)}") from err
+            raise RecordingError(
+                f"{p}: connection {c.conn} ({c.topic}) has a message definition "
+                f"of {c.msgtype or 'no type'} that does not parse: {one_line(err)}"
+            ) from err
     counts: dict[str, tuple[str, int]] = {}
     for c in scan.connections.values():
         counts.setdefault(c.topic, (ros2_name(c.msgtype), 0))
@@ -267,19 +285,20 @@ def _scanned_bag1(p: Path, scan: bag1.ScanResult) -> Recording:
     end = int(scan.times[-1]) if scan.times.size else 0
 
     def iterate(wanted: set[str] | None) -> Iterator[RawMessage]:
-        conns = None if wanted is None else {
-            c.conn for c in scan.connections.values() if c.topic in wanted}
+        conns = None if wanted is None else {c.conn for c in scan.connections.values() if c.topic in wanted}
         for stamp, conn, raw in _bag1_messages(p, scan, conns):
             c = scan.connections[conn]
             t = ros2_name(c.msgtype)
             yield c.topic, t, stamp, ts.deserialize_ros1(raw, t)
 
-    return Recording(p, "ros1", counts, start, end, iterate, truncated=not scan.complete,
-                     verify=lambda: _verify_bag1(p))
+    return Recording(
+        p, "ros1", counts, start, end, iterate, truncated=not scan.complete, verify=lambda: _verify_bag1(p)
+    )
 
 
-def _bag1_messages(p: Path, scan: bag1.ScanResult, conns: set[int] | None
-                   ) -> Iterator[tuple[int, int, bytes]]:
+def _bag1_messages(
+    p: Path, scan: bag1.ScanResult, conns: set[int] | None
+) -> Iterator[tuple[int, int, bytes]]:
     try:
         yield from bag1.iter_messages(p, scan, conns)
     except bag1.BagDamage as err:
@@ -288,11 +307,20 @@ def _bag1_messages(p: Path, scan: bag1.ScanResult, conns: set[int] | None
 
 # -- bare .mcap --------------------------------------------------------------------------------
 
+
 def _open_mcap(p: Path, recover: bool, verify: bool) -> Recording:
     from interseg_cli.io.mcap_source import McapSource
 
     src = McapSource(p, verify=verify)
     if src.truncated:
         _truncated(p, src.readable, recover)
-    return Recording(p, "mcap", src.topics, src.start_ns, src.end_ns, src.iterate,
-                     truncated=src.truncated, verify=src.verify)
+    return Recording(
+        p,
+        "mcap",
+        src.topics,
+        src.start_ns,
+        src.end_ns,
+        src.iterate,
+        truncated=src.truncated,
+        verify=src.verify,
+    )

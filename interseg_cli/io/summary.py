@@ -51,17 +51,21 @@ def _first_cloud_height(rec: Recording, topic: str) -> tuple[int, int]:
     return 0, 0
 
 
-def find_problems(rec: Recording, roles: dict[str, str | None], profile: TopicProfile,
-                  sync: SyncConfig) -> list[str]:
+def find_problems(
+    rec: Recording, roles: dict[str, str | None], profile: TopicProfile, sync: SyncConfig
+) -> list[str]:
     """Human-readable problems, one line each; empty when an episode can be loaded."""
     problems: list[str] = []
     if rec.truncated:
-        problems.append(f"recording is truncated: only its {rec.message_count} complete messages "
-                        "are readable")
+        problems.append(
+            f"recording is truncated: only its {rec.message_count} complete messages are readable"
+        )
     for role, topic in roles.items():
         if topic is not None and rec.topics[topic][0] not in ROLE_TYPES[role]:
-            problems.append(f"role {role}: topic {topic} has type {rec.topics[topic][0]}, expected "
-                            f"{' or '.join(ROLE_TYPES[role])}")
+            problems.append(
+                f"role {role}: topic {topic} has type {rec.topics[topic][0]}, expected "
+                f"{' or '.join(ROLE_TYPES[role])}"
+            )
     problems.extend(decode_problems(rec, roles))
     depth, cloud = roles["xtion_depth"], roles["xtion_cloud"]
     if depth is None:
@@ -70,8 +74,10 @@ def find_problems(rec: Recording, roles: dict[str, str | None], profile: TopicPr
         else:
             h, w = _first_cloud_height(rec, cloud)
             if h <= 1:
-                problems.append(f"no depth image (role xtion_depth) and the cloud on {cloud} is "
-                                f"unorganised ({w} points): no RGB-D observations can be formed")
+                problems.append(
+                    f"no depth image (role xtion_depth) and the cloud on {cloud} is "
+                    f"unorganised ({w} points): no RGB-D observations can be formed"
+                )
     for role, why in NEEDED_BY.items():
         if roles[role] is None and not (role != "actions" and cloud and depth is None):
             problems.append(_missing(role, profile, why))
@@ -90,11 +96,15 @@ def find_problems(rec: Recording, roles: dict[str, str | None], profile: TopicPr
         unmatched = int((idx < 0).sum())
         if unmatched == t_anchor.size:
             gap = _closest_gap_ms(t_anchor, t_other)
-            problems.append(f"{anchor} and {topic} ({role}) cannot be synchronised: no pair of "
-                            f"stamps within {tol_ms:g} ms (closest {gap})")
+            problems.append(
+                f"{anchor} and {topic} ({role}) cannot be synchronised: no pair of "
+                f"stamps within {tol_ms:g} ms (closest {gap})"
+            )
         elif unmatched and exclusive:  # optional streams may run slower (key frames only)
-            problems.append(f"{unmatched} of {t_anchor.size} frames of {anchor} have no {role} "
-                            f"message within {tol_ms:g} ms")
+            problems.append(
+                f"{unmatched} of {t_anchor.size} frames of {anchor} have no {role} "
+                f"message within {tol_ms:g} ms"
+            )
     return problems
 
 
@@ -118,7 +128,9 @@ def _closest_gap_ms(a: np.ndarray, b: np.ndarray) -> str:
         return "no messages"
     srt = np.sort(b)
     pos = np.clip(np.searchsorted(srt, a), 1, srt.size) if srt.size > 1 else np.zeros(a.size, int)
-    d = np.minimum(np.abs(srt[np.clip(pos, 0, srt.size - 1)] - a), np.abs(srt[np.clip(pos - 1, 0, srt.size - 1)] - a))
+    d = np.minimum(
+        np.abs(srt[np.clip(pos, 0, srt.size - 1)] - a), np.abs(srt[np.clip(pos - 1, 0, srt.size - 1)] - a)
+    )
     return f"{d.min() / 1e6:.1f} ms"
 
 

@@ -10,8 +10,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from interseg_cli.errors import ConfigError
 
+from interseg_cli.errors import ConfigError
 
 
 @dataclass(frozen=True)
@@ -45,8 +45,9 @@ class SyncConfig:
         return int(round(self.tf_tolerance_ms * 1e6))
 
 
-def match_nearest(anchor: np.ndarray, other: np.ndarray, tolerance_ns: int,
-                  *, exclusive: bool = True) -> np.ndarray:
+def match_nearest(
+    anchor: np.ndarray, other: np.ndarray, tolerance_ns: int, *, exclusive: bool = True
+) -> np.ndarray:
     """For each anchor stamp (N,) int64 the index into ``other`` (M,) of its nearest stamp within
     ``tolerance_ns``, or -1. ``exclusive``: each ``other`` message is used at most once (closest
     pairs first), as approximate-time sync does; otherwise nearest with reuse (slow streams)."""

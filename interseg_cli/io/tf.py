@@ -65,8 +65,9 @@ class _Edge:
 class TfBuffer:
     """Static and dynamic transforms of a recording; see :meth:`lookup`."""
 
-    def __init__(self, transforms: Iterable[Transform] = (), *,
-                 tolerance_ns: int = DEFAULT_TOLERANCE_NS) -> None:
+    def __init__(
+        self, transforms: Iterable[Transform] = (), *, tolerance_ns: int = DEFAULT_TOLERANCE_NS
+    ) -> None:
         self.tolerance_ns = int(tolerance_ns)
         self._edges: dict[str, _Edge] = {}  # child -> edge to its parent
         self.add(transforms)
@@ -127,7 +128,8 @@ class TfBuffer:
                 raise TfError(
                     f"tf: cannot look up {e.parent!r} -> {child!r} at {stamp_ns / 1e9:.6f} s: data "
                     f"covers [{st[0] / 1e9:.6f}, {st[-1] / 1e9:.6f}] s (tolerance "
-                    f"{self.tolerance_ns / 1e6:g} ms)")
+                    f"{self.tolerance_ns / 1e6:g} ms)"
+                )
             return _matrix(e.translations[i], e.rotations[i])
         j = int(np.searchsorted(np.asarray(st), stamp_ns, side="right"))
         t0, t1 = st[j - 1], st[j]
@@ -148,10 +150,13 @@ class TfBuffer:
         up_s, up_t = self._chain(source), self._chain(target)
         common = next((f for f in up_s if f in up_t), None)
         if common is None:
-            raise TfError(f"tf: frames {target!r} and {source!r} are not connected "
-                          f"(roots {up_t[-1]!r} and {up_s[-1]!r})")
-        return np.linalg.inv(self._to_ancestor(up_t, common, stamp_ns)) @ \
-            self._to_ancestor(up_s, common, stamp_ns)
+            raise TfError(
+                f"tf: frames {target!r} and {source!r} are not connected "
+                f"(roots {up_t[-1]!r} and {up_s[-1]!r})"
+            )
+        return np.linalg.inv(self._to_ancestor(up_t, common, stamp_ns)) @ self._to_ancestor(
+            up_s, common, stamp_ns
+        )
 
     def _to_ancestor(self, chain: list[str], ancestor: str, stamp_ns: int | None) -> np.ndarray:
         """ancestor_T_chain[0] by composing parent_T_child along the chain."""

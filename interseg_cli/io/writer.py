@@ -61,9 +61,17 @@ def offered_qos_yaml(latched: bool) -> str:
     from rosbags.rosbag2.metadata import dump_qos_v8
 
     forever = QosTime(INFINITE["sec"], INFINITE["nsec"])
-    qos = Qos(QosHistory.UNKNOWN, 0, QosReliability.RELIABLE,
-              QosDurability.TRANSIENT_LOCAL if latched else QosDurability.VOLATILE,
-              forever, forever, QosLiveliness.AUTOMATIC, forever, False)
+    qos = Qos(
+        QosHistory.UNKNOWN,
+        0,
+        QosReliability.RELIABLE,
+        QosDurability.TRANSIENT_LOCAL if latched else QosDurability.VOLATILE,
+        forever,
+        forever,
+        QosLiveliness.AUTOMATIC,
+        forever,
+        False,
+    )
     return dump_qos_v8([qos])
 
 
@@ -72,16 +80,22 @@ class _McapBackend:
 
     ros_version = 2
 
-    def __init__(self, path: Path, compression: str, latched: frozenset[str] = frozenset(),
-                 metadata: dict[str, str] | None = None) -> None:
+    def __init__(
+        self,
+        path: Path,
+        compression: str,
+        latched: frozenset[str] = frozenset(),
+        metadata: dict[str, str] | None = None,
+    ) -> None:
         from mcap.writer import CompressionType, Writer
 
         self._fh = path.open("wb")
         kind = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
         if compression not in kind:
             raise RecordingError(f"{path}: unknown mcap compression {compression!r} (zstd, lz4, none)")
-        self._w = Writer(self._fh, compression=kind[compression], chunk_size=4 * 1024 * 1024,
-                         enable_data_crcs=True)  # the DataEnd CRC inspect --check verifies
+        self._w = Writer(
+            self._fh, compression=kind[compression], chunk_size=4 * 1024 * 1024, enable_data_crcs=True
+        )  # the DataEnd CRC inspect --check verifies
         self._w.start(profile="ros2", library="interseg")
         if metadata:
             self._w.add_metadata("interseg", {str(k): str(v) for k, v in metadata.items()})
@@ -96,11 +110,11 @@ class _McapBackend:
                 text, _ = self._ts.generate_msgdef(msgtype, ros_version=2)
                 self._schemas[msgtype] = self._w.register_schema(msgtype, "ros2msg", text.encode())
             meta = {"offered_qos_profiles": offered_qos_yaml(topic in self._latched)}
-            self._channels[topic] = self._w.register_channel(topic, "cdr", self._schemas[msgtype],
-                                                             metadata=meta)
+            self._channels[topic] = self._w.register_channel(
+                topic, "cdr", self._schemas[msgtype], metadata=meta
+            )
         data = self._ts.serialize_cdr(msg, msgtype)
-        self._w.add_message(self._channels[topic], log_time=log_ns, data=bytes(data),
-                            publish_time=stamp_ns)
+        self._w.add_message(self._channels[topic], log_time=log_ns, data=bytes(data), publish_time=stamp_ns)
 
     def close(self) -> None:
         self._w.finish()
@@ -116,8 +130,16 @@ def lz4_frame(data: bytes) -> bytes:
     content size field (roslz4 rejects frames carrying one)."""
     import lz4.frame
 
-    return bytes(lz4.frame.compress(data, block_size=lz4.frame.BLOCKSIZE_MAX1MB, block_linked=False,
-                                    content_checksum=True, store_size=False, compression_level=0))
+    return bytes(
+        lz4.frame.compress(
+            data,
+            block_size=lz4.frame.BLOCKSIZE_MAX1MB,
+            block_linked=False,
+            content_checksum=True,
+            store_size=False,
+            compression_level=0,
+        )
+    )
 
 
 class _Bag1Backend:
@@ -125,8 +147,13 @@ class _Bag1Backend:
 
     ros_version = 1
 
-    def __init__(self, path: Path, compression: str, latched: frozenset[str] = frozenset(),
-                 metadata: dict[str, str] | None = None) -> None:
+    def __init__(
+        self,
+        path: Path,
+        compression: str,
+        latched: frozenset[str] = frozenset(),
+        metadata: dict[str, str] | None = None,
+    ) -> None:
         from rosbags.rosbag1 import Writer
 
         self._w = Writer(path)
@@ -144,7 +171,8 @@ class _Bag1Backend:
     def write(self, topic: str, msgtype: str, log_ns: int, stamp_ns: int, msg: object) -> None:
         if topic not in self._conns:
             self._conns[topic] = self._w.add_connection(
-                topic, msgtype, typestore=self._ts, latching=int(topic in self._latched))
+                topic, msgtype, typestore=self._ts, latching=int(topic in self._latched)
+            )
         self._w.write(self._conns[topic], log_ns, self._ts.serialize_ros1(msg, msgtype))  # type: ignore[arg-type]
 
     def close(self) -> None:
@@ -166,8 +194,14 @@ class RecordingWriter:
     pipeline config and its hash); ROS1 bags have no metadata record and do not keep them.
     """
 
-    def __init__(self, path: str | Path, *, profile: TopicProfile | None = None,
-                 compression: str | None = None, metadata: dict[str, str] | None = None) -> None:
+    def __init__(
+        self,
+        path: str | Path,
+        *,
+        profile: TopicProfile | None = None,
+        compression: str | None = None,
+        metadata: dict[str, str] | None = None,
+    ) -> None:
         self.path = Path(path)
         self.profile = profile or load_profile()
         suffix = self.path.suffix
@@ -203,38 +237,57 @@ class RecordingWriter:
     # -- typed -------------------------------------------------------------------------------
     def write_image(self, topic: str, image: Image) -> None:
         """sensor_msgs/Image; ``image.encoding`` decides the wire format (see encode.image_wire)."""
-        self.write_message(topic, "sensor_msgs/msg/Image", image.stamp_ns,
-                           encode.image_msg(self._ts, image, topic))
+        self.write_message(
+            topic, "sensor_msgs/msg/Image", image.stamp_ns, encode.image_msg(self._ts, image, topic)
+        )
 
     def write_compressed_image(self, topic: str, image: Image, format: str = "png") -> None:
         """sensor_msgs/CompressedImage: ``format`` png, jpeg, or compressedDepth (16UC1/32FC1)."""
-        self.write_message(topic, "sensor_msgs/msg/CompressedImage", image.stamp_ns,
-                           encode.compressed_image_msg(self._ts, image, format, topic))
+        self.write_message(
+            topic,
+            "sensor_msgs/msg/CompressedImage",
+            image.stamp_ns,
+            encode.compressed_image_msg(self._ts, image, format, topic),
+        )
 
     def write_camera_info(self, topic: str, info: CameraInfo) -> None:
-        self.write_message(topic, "sensor_msgs/msg/CameraInfo", info.stamp_ns,
-                           encode.camera_info_msg(self._ts, info))
+        self.write_message(
+            topic, "sensor_msgs/msg/CameraInfo", info.stamp_ns, encode.camera_info_msg(self._ts, info)
+        )
 
     def write_cloud(self, topic: str, cloud: PointCloud) -> None:
         """sensor_msgs/PointCloud2, organised when ``cloud.xyz`` is (H, W, 3); rgb packed float."""
-        self.write_message(topic, "sensor_msgs/msg/PointCloud2", cloud.stamp_ns,
-                           encode.cloud_msg(self._ts, cloud, topic))
+        self.write_message(
+            topic, "sensor_msgs/msg/PointCloud2", cloud.stamp_ns, encode.cloud_msg(self._ts, cloud, topic)
+        )
 
     def write_tf(self, transforms: Sequence[Transform], *, static: bool = False) -> None:
         """tf2_msgs/TFMessage on the profile's /tf (or /tf_static), logged at its latest stamp."""
         if not transforms:
             return
         topic = self.profile.topic("tf_static" if static else "tf")
-        self.write_message(topic, "tf2_msgs/msg/TFMessage", max(t.stamp_ns for t in transforms),
-                           encode.tf_msg(self._ts, transforms))
+        self.write_message(
+            topic,
+            "tf2_msgs/msg/TFMessage",
+            max(t.stamp_ns for t in transforms),
+            encode.tf_msg(self._ts, transforms),
+        )
 
     def write_action(self, event: ActionEvent) -> None:
-        self.write_message(self.profile.topic("actions"), "interseg_msgs/msg/ActionEvent",
-                           event.stamp_ns, encode.action_msg(self._ts, event))
+        self.write_message(
+            self.profile.topic("actions"),
+            "interseg_msgs/msg/ActionEvent",
+            event.stamp_ns,
+            encode.action_msg(self._ts, event),
+        )
 
     def write_contacts(self, contacts: ObjectContacts) -> None:
-        self.write_message(self.profile.topic("gt_contacts"), "interseg_msgs/msg/ObjectContacts",
-                           contacts.stamp_ns, encode.contacts_msg(self._ts, contacts))
+        self.write_message(
+            self.profile.topic("gt_contacts"),
+            "interseg_msgs/msg/ObjectContacts",
+            contacts.stamp_ns,
+            encode.contacts_msg(self._ts, contacts),
+        )
 
     def write_observation(self, obs: Observation, *, cloud: bool = False, bumblebee: bool = True) -> None:
         """Every stream of ``obs`` on the profile's topics, stamped ``obs.stamp_ns``: rgb (rgb8),
@@ -246,8 +299,12 @@ class RecordingWriter:
         self.write_image(p.topic("xtion_rgb"), Image(t, frame, "rgb8", np.asarray(obs.rgb, np.uint8)))
         self.write_image(p.topic("xtion_depth"), Image(t, frame, "16UC1", depth_to_mm(obs.depth)))
         info = obs.camera_info
-        self.write_camera_info(p.topic("xtion_info"), CameraInfo(
-            t, frame, info.width, info.height, info.distortion_model, info.K, info.D, info.R, info.P))
+        self.write_camera_info(
+            p.topic("xtion_info"),
+            CameraInfo(
+                t, frame, info.width, info.height, info.distortion_model, info.K, info.D, info.R, info.P
+            ),
+        )
         if cloud:
             # from the mm-quantised depth, so the cloud agrees exactly with the depth image written
             z = depth_to_mm(obs.depth).astype(np.float32) / 1000.0
@@ -260,11 +317,16 @@ class RecordingWriter:
             self.write_image(p.topic("bumblebee_image"), Image(t, bb.frame_id, bb.encoding, bb.array))
             if obs.bumblebee_info is not None:
                 bi = obs.bumblebee_info
-                self.write_camera_info(p.topic("bumblebee_info"), CameraInfo(
-                    t, bi.frame_id, bi.width, bi.height, bi.distortion_model, bi.K, bi.D, bi.R, bi.P))
+                self.write_camera_info(
+                    p.topic("bumblebee_info"),
+                    CameraInfo(
+                        t, bi.frame_id, bi.width, bi.height, bi.distortion_model, bi.K, bi.D, bi.R, bi.P
+                    ),
+                )
         if obs.instances is not None:
-            self.write_image(p.topic("gt_instances"),
-                             Image(t, frame, "mono16", np.asarray(obs.instances, np.uint16)))
+            self.write_image(
+                p.topic("gt_instances"), Image(t, frame, "mono16", np.asarray(obs.instances, np.uint16))
+            )
         if obs.contacts is not None:
             c = obs.contacts
             self.write_contacts(ObjectContacts(t, c.frame_id, c.object_ids, c.pairs, c.removed, c.poses))
@@ -294,8 +356,9 @@ class RecordingWriter:
     def __enter__(self) -> RecordingWriter:
         return self
 
-    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
-                 tb: TracebackType | None) -> None:
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
         if exc_type is None:
             self.close()
         else:
@@ -312,8 +375,10 @@ def stale_temp_files(target: Path, older_than: float) -> list[Path]:
     ``older_than`` (a time.time() value): left behind by runs that were killed."""
     import re
 
-    pattern = re.compile(rf"\.{re.escape(target.name)}\.[0-9a-f]{{8}}{re.escape(TEMP_INFIX)}"
-                         rf"{re.escape(target.suffix)}")
+    pattern = re.compile(
+        rf"\.{re.escape(target.name)}\.[0-9a-f]{{8}}{re.escape(TEMP_INFIX)}"
+        rf"{re.escape(target.suffix)}"
+    )
     if not target.parent.is_dir():
         return []
     out = []
@@ -330,5 +395,12 @@ def depth_to_mm(depth: np.ndarray) -> np.ndarray:
     return np.clip(mm, 0, 65535).astype(np.uint16)
 
 
-__all__ = ["RecordingWriter", "depth_to_mm", "lz4_frame", "offered_qos_yaml", "ros1_name",
-           "stale_temp_files", "temp_path"]
+__all__ = [
+    "RecordingWriter",
+    "depth_to_mm",
+    "lz4_frame",
+    "offered_qos_yaml",
+    "ros1_name",
+    "stale_temp_files",
+    "temp_path",
+]

@@ -15,11 +15,19 @@ from interseg_cli.eval.counterfactual import judge
 from interseg_cli.jobs.pipeline import PipelineConfig
 
 
-def run_diagnostic(out: Path, *, drivers: list[tuple[str, str, str | None, str | None]],
-                   scenes: list[int], objects: tuple[int, int], max_actions: int,
-                   candidate_weights: Path | None, paper_weights: Path | None, jobs: int = 1,
-                   pipeline: PipelineConfig | None = None, log: Callable[[str], None] = print
-                   ) -> dict[str, Any]:
+def run_diagnostic(
+    out: Path,
+    *,
+    drivers: list[tuple[str, str, str | None, str | None]],
+    scenes: list[int],
+    objects: tuple[int, int],
+    max_actions: int,
+    candidate_weights: Path | None,
+    paper_weights: Path | None,
+    jobs: int = 1,
+    pipeline: PipelineConfig | None = None,
+    log: Callable[[str], None] = print,
+) -> dict[str, Any]:
     """Run every driver ``(name, policy, space, mode)`` on ``scenes`` with counterfactual labels,
     write ``out/counterfactual.json`` (+ the rows per driver) and return the report."""
     from interseg_cli.atomic import atomic_path
@@ -35,22 +43,37 @@ def run_diagnostic(out: Path, *, drivers: list[tuple[str, str, str | None, str |
     cw = load_weights(candidate_weights, layout=layout) if candidate_weights else None
     pw = load_weights(paper_weights) if paper_weights else None
     temperature = pipeline.online.temperature
-    report: dict[str, Any] = {"scenes": len(scenes), "objects": list(objects),
-                              "max_actions": max_actions,
-                              "candidate_weights": str(candidate_weights) if candidate_weights else None,
-                              "paper_weights": str(paper_weights) if paper_weights else None,
-                              "drivers": {}}
+    report: dict[str, Any] = {
+        "scenes": len(scenes),
+        "objects": list(objects),
+        "max_actions": max_actions,
+        "candidate_weights": str(candidate_weights) if candidate_weights else None,
+        "paper_weights": str(paper_weights) if paper_weights else None,
+        "drivers": {},
+    }
     tables = []
     for name, policy, space, mode in drivers:
         path = out / f"counterfactual_{name}.parquet"
         if not path.exists():
-            w = (candidate_weights if space == "candidates" else paper_weights) \
-                if policy in ("maxent", "svm") else None
-            plan = [DemoJob(episode=k, scene_seed=s, driver=policy,
-                            objects=(int(objects[0]), int(objects[1])), max_actions=max_actions,
-                            weights=str(w) if w else None, mode=mode, pipeline=pipeline,
-                            space=space or "candidates")
-                    for k, s in enumerate(scenes)]
+            w = (
+                (candidate_weights if space == "candidates" else paper_weights)
+                if policy in ("maxent", "svm")
+                else None
+            )
+            plan = [
+                DemoJob(
+                    episode=k,
+                    scene_seed=s,
+                    driver=policy,
+                    objects=(int(objects[0]), int(objects[1])),
+                    max_actions=max_actions,
+                    weights=str(w) if w else None,
+                    mode=mode,
+                    pipeline=pipeline,
+                    space=space or "candidates",
+                )
+                for k, s in enumerate(scenes)
+            ]
 
             def done(j: Any, s: dict[str, Any], name: str = name) -> None:
                 log(f"{name}: scene {j.episode} {s['steps']} steps, chosen good {s['chosen_good']}")
@@ -59,14 +82,15 @@ def run_diagnostic(out: Path, *, drivers: list[tuple[str, str, str | None, str |
             write_table(rows_table(rows, layout, {"driver": name}), path)
         table = read_table(path)
         tables.append(table)
-        report["drivers"][name] = {"policy": policy, "space": space, "mode": mode,
-                                   "policies": judge(table, candidate_weights=cw,
-                                                        paper_weights=pw,
-                                                        temperature=temperature)}
+        report["drivers"][name] = {
+            "policy": policy,
+            "space": space,
+            "mode": mode,
+            "policies": judge(table, candidate_weights=cw, paper_weights=pw, temperature=temperature),
+        }
     if tables:
         allt = pa.concat_tables(tables, promote_options="default")
-        report["pooled"] = judge(allt, candidate_weights=cw, paper_weights=pw,
-                                 temperature=temperature)
+        report["pooled"] = judge(allt, candidate_weights=cw, paper_weights=pw, temperature=temperature)
     with atomic_path(out / "counterfactual.json", suffix=".json") as tmp:
         tmp.write_text(json.dumps(report, indent=1, default=float) + "\n")
     return report

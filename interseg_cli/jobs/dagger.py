@@ -33,41 +33,88 @@ def demo_seed(seed: int, k: int) -> int:
     return int(np.random.SeedSequence([DEMO_STREAM, int(seed), int(k)]).generate_state(1)[0])
 
 
-def collect_round(path: Path, *, driver: str, weights: Path | None, episodes: int, first: int,
-                  seed: int, objects: tuple[int, int], max_actions: int, jobs: int,
-                  round_: int, pipeline: PipelineConfig, layout: list[dict[str, Any]],
-                  explore: float = 0.0, log: Callable[[str], None] = print) -> dict[str, Any]:
+def collect_round(
+    path: Path,
+    *,
+    driver: str,
+    weights: Path | None,
+    episodes: int,
+    first: int,
+    seed: int,
+    objects: tuple[int, int],
+    max_actions: int,
+    jobs: int,
+    round_: int,
+    pipeline: PipelineConfig,
+    layout: list[dict[str, Any]],
+    explore: float = 0.0,
+    log: Callable[[str], None] = print,
+) -> dict[str, Any]:
     """Run ``episodes`` counterfactual episodes (scene indices ``first..``) and write the rows."""
     from interseg_cli.jobs.demonstrate import DemoJob, run_demo_jobs
     from interseg_cli.learning.table import write_table
     from interseg_cli.online.demonstrate import rows_table
 
-    plan = [DemoJob(episode=first + k, scene_seed=demo_seed(seed, first + k), driver=driver,
-                    objects=(int(objects[0]), int(objects[1])), max_actions=max_actions,
-                    weights=str(weights) if weights else None, round=round_, pipeline=pipeline,
-                    explore=explore if driver == "expert" else 0.0)
-            for k in range(episodes)]
+    plan = [
+        DemoJob(
+            episode=first + k,
+            scene_seed=demo_seed(seed, first + k),
+            driver=driver,
+            objects=(int(objects[0]), int(objects[1])),
+            max_actions=max_actions,
+            weights=str(weights) if weights else None,
+            round=round_,
+            pipeline=pipeline,
+            explore=explore if driver == "expert" else 0.0,
+        )
+        for k in range(episodes)
+    ]
     t0 = time.perf_counter()
     done = [0]
 
     def progress(job: Any, summary: dict[str, Any]) -> None:
         done[0] += 1
-        log(f"round {round_} ({driver}): episode {done[0]}/{episodes}, {summary['rows']} rows, "
-            f"chosen good {summary['chosen_good']}")
+        log(
+            f"round {round_} ({driver}): episode {done[0]}/{episodes}, {summary['rows']} rows, "
+            f"chosen good {summary['chosen_good']}"
+        )
 
     rows, summaries = run_demo_jobs(plan, n_jobs=jobs, on_done=progress)
-    write_table(rows_table(rows, layout, {"round": round_, "driver": driver, "seed": seed,
-                                          "feature_config_hash": pipeline.feature_hash()}), path)
+    write_table(
+        rows_table(
+            rows,
+            layout,
+            {"round": round_, "driver": driver, "seed": seed, "feature_config_hash": pipeline.feature_hash()},
+        ),
+        path,
+    )
     chosen = [g for s in summaries for g in s["chosen_good"] if g >= 0]
-    return {"round": round_, "driver": driver, "episodes": episodes, "rows": len(rows),
-            "states": len(chosen), "chosen_good_share": float(np.mean(chosen)) if chosen else None,
-            "wall_s": round(time.perf_counter() - t0, 1)}
+    return {
+        "round": round_,
+        "driver": driver,
+        "episodes": episodes,
+        "rows": len(rows),
+        "states": len(chosen),
+        "chosen_good_share": float(np.mean(chosen)) if chosen else None,
+        "wall_s": round(time.perf_counter() - t0, 1),
+    }
 
 
-def dagger(out: Path, *, rounds: int, episodes: int, seed: int, objects: tuple[int, int],
-           max_actions: int, jobs: int = 1, lam: float | None = None, cv: int | None = None,
-           pipeline: PipelineConfig | None = None, explore: float = 0.5,
-           log: Callable[[str], None] = print) -> Path:
+def dagger(
+    out: Path,
+    *,
+    rounds: int,
+    episodes: int,
+    seed: int,
+    objects: tuple[int, int],
+    max_actions: int,
+    jobs: int = 1,
+    lam: float | None = None,
+    cv: int | None = None,
+    pipeline: PipelineConfig | None = None,
+    explore: float = 0.5,
+    log: Callable[[str], None] = print,
+) -> Path:
     """Run the rounds (``episodes`` per round) and return the final weights path. Round 0's
     expert takes a uniform reachable candidate with probability ``explore``. Neither ``lam``
     nor ``cv``: lambda by 4-fold CV grouped by episode (the 151-d candidate models need more
@@ -87,18 +134,37 @@ def dagger(out: Path, *, rounds: int, episodes: int, seed: int, objects: tuple[i
     for r in range(rounds):
         rows_path = out / f"round{r}.parquet"
         if not rows_path.exists():
-            history.append(collect_round(
-                rows_path, driver="expert" if r == 0 else "maxent", weights=weights,
-                episodes=episodes, first=r * episodes, seed=seed, objects=objects,
-                max_actions=max_actions, jobs=jobs, round_=r, pipeline=pipeline, layout=layout,
-                explore=explore, log=log))
+            history.append(
+                collect_round(
+                    rows_path,
+                    driver="expert" if r == 0 else "maxent",
+                    weights=weights,
+                    episodes=episodes,
+                    first=r * episodes,
+                    seed=seed,
+                    objects=objects,
+                    max_actions=max_actions,
+                    jobs=jobs,
+                    round_=r,
+                    pipeline=pipeline,
+                    layout=layout,
+                    explore=explore,
+                    log=log,
+                )
+            )
         w_path = out / f"weights_round{r}.json"
         if not w_path.exists():
             tables = [read_table(out / f"round{i}.parquet") for i in range(r + 1)]
             table = reachable_rows(pa.concat_tables(tables, promote_options="default"))
-            w = train(table, lam=lam, cv=cv, seed=seed, config=cfg, groups="episode",
-                      provenance={"pipeline_hash": pipeline.hash(),
-                                  "feature_config_hash": pipeline.feature_hash()})
+            w = train(
+                table,
+                lam=lam,
+                cv=cv,
+                seed=seed,
+                config=cfg,
+                groups="episode",
+                provenance={"pipeline_hash": pipeline.hash(), "feature_config_hash": pipeline.feature_hash()},
+            )
             w.training["dagger_round"] = r
             w.save(w_path)
             log(f"round {r}: trained on {table.num_rows} reachable candidates -> {w_path}")

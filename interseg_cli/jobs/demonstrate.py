@@ -46,36 +46,56 @@ def run_demo_job(job: DemoJob) -> tuple[list[dict[str, Any]], dict[str, Any]]:
     pipeline = job.pipeline
     if job.mode is not None:
         pipeline = replace(pipeline, online=replace(pipeline.online, mode=PolicyMode(job.mode)))
-    collector = CandidateRows(recording=f"{job.driver}-{job.space}-r{job.round}",
-                              episode=job.episode,
-                              scene_seed=job.scene_seed, driver=job.driver, round_=job.round)
+    collector = CandidateRows(
+        recording=f"{job.driver}-{job.space}-r{job.round}",
+        episode=job.episode,
+        scene_seed=job.scene_seed,
+        driver=job.driver,
+        round_=job.round,
+    )
     chooser = None
     if job.driver == "expert":
         from interseg_cli.online.choosers import OracleChooser
 
         chooser = OracleChooser(job.explore)
     # as in the study: perception reads the Xtion only, the Bumblebee2 is not rendered
-    with SimRobot(job.scene_seed, objects=job.objects, config=pipeline.sim,
-                  noise=job.noise, bumblebee=False) as robot:
-        rep = drive_online(robot, policy=job.driver,
-                           weights=Path(job.weights) if job.weights else None, adapt=False,
-                           max_actions=job.max_actions, seed=job.scene_seed, episode=job.episode,
-                           pipeline=pipeline, oracle=candidate_oracle(robot),
-                           observers=[collector], action_space="candidates",
-                           driver_space=job.space, chooser=chooser)
+    with SimRobot(
+        job.scene_seed, objects=job.objects, config=pipeline.sim, noise=job.noise, bumblebee=False
+    ) as robot:
+        rep = drive_online(
+            robot,
+            policy=job.driver,
+            weights=Path(job.weights) if job.weights else None,
+            adapt=False,
+            max_actions=job.max_actions,
+            seed=job.scene_seed,
+            episode=job.episode,
+            pipeline=pipeline,
+            oracle=candidate_oracle(robot),
+            observers=[collector],
+            action_space="candidates",
+            driver_space=job.space,
+            chooser=chooser,
+        )
     steps = rep.get("steps", [])
     seg = (rep.get("segmentation") or {}).get("after") or {}
-    summary = {"episode": job.episode, "scene_seed": job.scene_seed, "driver": job.driver,
-               "round": job.round, "steps": len(steps), "rows": len(collector.rows),
-               "all_singulated": bool(seg.get("all_singulated", False)),
-               "chosen_good": [int((s.get("candidates") or {}).get("chosen_label", -1))
-                               for s in steps],
-               "timings_ms": [s.get("timings_ms", {}) for s in steps]}
+    summary = {
+        "episode": job.episode,
+        "scene_seed": job.scene_seed,
+        "driver": job.driver,
+        "round": job.round,
+        "steps": len(steps),
+        "rows": len(collector.rows),
+        "all_singulated": bool(seg.get("all_singulated", False)),
+        "chosen_good": [int((s.get("candidates") or {}).get("chosen_label", -1)) for s in steps],
+        "timings_ms": [s.get("timings_ms", {}) for s in steps],
+    }
     return collector.rows, summary
 
 
-def run_demo_jobs(jobs: list[DemoJob], *, n_jobs: int = 1,
-                  on_done: Any = None) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
+def run_demo_jobs(
+    jobs: list[DemoJob], *, n_jobs: int = 1, on_done: Any = None
+) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
     """Run the jobs (``n_jobs`` processes); rows and summaries in job order."""
     results: dict[int, tuple[list[dict[str, Any]], dict[str, Any]]] = {}
     if n_jobs <= 1:
@@ -96,7 +116,6 @@ def run_demo_jobs(jobs: list[DemoJob], *, n_jobs: int = 1,
                     on_done(jobs[i], results[i][1])
     rows = [r for i in range(len(jobs)) for r in results[i][0]]
     return rows, [results[i][1] for i in range(len(jobs))]
-
 
 
 __all__ = ["DemoJob", "run_demo_job", "run_demo_jobs"]

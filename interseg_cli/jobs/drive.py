@@ -103,8 +103,10 @@ def make_chooser(policy: str, config: OnlineConfig) -> Chooser:
         from interseg_cli.online.choosers import OracleChooser
 
         if config.action_space is not ActionSpace.CANDIDATES:
-            raise ConfigError("--policy expert in the online loop needs online.action_space = "
-                              "\"candidates\" (it chooses among simulated candidates)")
+            raise ConfigError(
+                "--policy expert in the online loop needs online.action_space = "
+                '"candidates" (it chooses among simulated candidates)'
+            )
         return OracleChooser()
     if policy in WEIGHTED:
         # svm: the same Gibbs policy over the linear SVM's margins (Katz et al. style learner)
@@ -167,8 +169,9 @@ def drive_online(
         try:
             cfg = replace(cfg, action_space=ActionSpace(action_space))
         except ValueError:
-            raise ConfigError(f"action space {action_space!r}: choose "
-                              f"{' or '.join(a.value for a in ActionSpace)}") from None
+            raise ConfigError(
+                f"action space {action_space!r}: choose {' or '.join(a.value for a in ActionSpace)}"
+            ) from None
     candidates = cfg.action_space is ActionSpace.CANDIDATES
     robot_push = getattr(getattr(robot, "config", None), "push_distance", None)
     if isinstance(robot_push, (int, float)) and robot_push > 0:
@@ -180,13 +183,13 @@ def drive_online(
     if policy in WEIGHTED and weights is None and session is None:
         raise ConfigError(f"--policy {policy} needs --weights W.json (from `interseg train-maxent`)")
     if backend is None:
-        backend = perception_backend(pipeline, with_features=policy in WEIGHTED or (
-            candidates and observers is not None))
+        backend = perception_backend(
+            pipeline, with_features=policy in WEIGHTED or (candidates and observers is not None)
+        )
     w = None
     estimator = reference = None
     warnings: list[str] = []
-    layout = getattr(backend, "candidate_layout" if candidates and not paper_driver
-                     else "layout", None)
+    layout = getattr(backend, "candidate_layout" if candidates and not paper_driver else "layout", None)
     if session is not None:
         session.begin_episode()
         w, estimator, reference = session.weights, session.estimator, session.offline
@@ -203,28 +206,63 @@ def drive_online(
     label = policy_label(policy, adapt)
     actor = recorder if recorder is not None else robot
     # unrecorded runs render only the motion frames tracking uses; a recording keeps them all
-    source = RobotSource(actor, policy=label, episode=episode, push_distance=cfg.push_distance,
-                         recorder=recorder, prepare=RecordedView(actor),
-                         max_frames=cfg.max_track_frames if recorder is None else None)
-    result = run_online_loop(source, backend, chooser, w, cfg, adapt=adapt, seed=seed, rrd=rrd,
-                             recording_id=f"{label}-{seed}-{episode}", observers=observers,
-                             oracle=oracle, estimator=estimator, reference_weights=reference)
+    source = RobotSource(
+        actor,
+        policy=label,
+        episode=episode,
+        push_distance=cfg.push_distance,
+        recorder=recorder,
+        prepare=RecordedView(actor),
+        max_frames=cfg.max_track_frames if recorder is None else None,
+    )
+    result = run_online_loop(
+        source,
+        backend,
+        chooser,
+        w,
+        cfg,
+        adapt=adapt,
+        seed=seed,
+        rrd=rrd,
+        recording_id=f"{label}-{seed}-{episode}",
+        observers=observers,
+        oracle=oracle,
+        estimator=estimator,
+        reference_weights=reference,
+    )
     if session is not None:
         session.absorb(episode, result.steps, result.weights)
     actions = [event_summary(e) for e in source.events]
-    extra = {"episode": int(episode), "weights_path": None if weights is None else str(weights),
-             "rrd": None if rrd is None else str(rrd), "actions": actions,
-             "labels": [a["label"] for a in actions],
-             "outcome": outcome(result.last_observation, result.stopped_because),
-             "warnings": warnings}
-    return build_report(result, policy=label, adapt=adapt, seed=seed, config=cfg,
-                        pipeline_hash=pipeline.hash(), extra=extra)
+    extra = {
+        "episode": int(episode),
+        "weights_path": None if weights is None else str(weights),
+        "rrd": None if rrd is None else str(rrd),
+        "actions": actions,
+        "labels": [a["label"] for a in actions],
+        "outcome": outcome(result.last_observation, result.stopped_because),
+        "warnings": warnings,
+    }
+    return build_report(
+        result, policy=label, adapt=adapt, seed=seed, config=cfg, pipeline_hash=pipeline.hash(), extra=extra
+    )
 
 
-def run_online_loop(source: Any, backend: Any, chooser: Chooser, weights: Weights | None,
-                    config: OnlineConfig, *, adapt: bool, seed: int, rrd: Path | None,
-                    recording_id: str, observers: list[Any] | None = None, oracle: Any = None,
-                    estimator: Any = None, reference_weights: Weights | None = None) -> LoopResult:
+def run_online_loop(
+    source: Any,
+    backend: Any,
+    chooser: Chooser,
+    weights: Weights | None,
+    config: OnlineConfig,
+    *,
+    adapt: bool,
+    seed: int,
+    rrd: Path | None,
+    recording_id: str,
+    observers: list[Any] | None = None,
+    oracle: Any = None,
+    estimator: Any = None,
+    reference_weights: Weights | None = None,
+) -> LoopResult:
     """The loop wiring shared by the live run and the replay: :class:`OnlineLoop` over
     ``source``, segmentation against ground truth after every step, and a Rerun log to ``rrd``
     (none left behind by a failed run). ``observers`` receive every step too; ``oracle``,
@@ -237,9 +275,19 @@ def run_online_loop(source: Any, backend: Any, chooser: Chooser, weights: Weight
 
         viz = RerunObserver(rrd, recording_id=recording_id)
         observers.append(viz)
-    loop = OnlineLoop(backend, chooser, weights, config, adapt=adapt, seed=seed,
-                      observers=observers, evaluate=segmentation_against_truth, oracle=oracle,
-                      estimator=estimator, reference_weights=reference_weights)
+    loop = OnlineLoop(
+        backend,
+        chooser,
+        weights,
+        config,
+        adapt=adapt,
+        seed=seed,
+        observers=observers,
+        evaluate=segmentation_against_truth,
+        oracle=oracle,
+        estimator=estimator,
+        reference_weights=reference_weights,
+    )
     with viz if viz is not None else contextlib.nullcontext():
         return loop.run(source)
 
@@ -249,14 +297,14 @@ def perception_backend(pipeline: PipelineConfig, *, with_features: bool) -> Perc
     return PerceptionBackend(pipeline.perception, pipeline.features, with_features=with_features)
 
 
-def check_weights_config(weights: Weights, pipeline: PipelineConfig, what: str,
-                         allow_mismatch: bool) -> list[str]:
+def check_weights_config(
+    weights: Weights, pipeline: PipelineConfig, what: str, allow_mismatch: bool
+) -> list[str]:
     """[] when ``weights`` were trained on features of ``pipeline``'s perception/features
     config (or record no sha256 of it); a warning line when they were not and
     ``allow_mismatch``; ConfigError otherwise."""
     recorded = weights.config.get("feature_config_hash")
     if not (isinstance(recorded, str) and len(recorded) == 64):
         return []
-    line = check_feature_config(recorded, pipeline, what=f"weights {what}",
-                                allow_mismatch=allow_mismatch)
+    line = check_feature_config(recorded, pipeline, what=f"weights {what}", allow_mismatch=allow_mismatch)
     return [line] if line else []

@@ -56,8 +56,10 @@ def drive_ros2(
     from interseg_cli.robot.ros2_zenoh import Ros2Robot
 
     if policy not in ONLINE_POLICIES:
-        raise ConfigError(f"--robot ros2 runs the online loop: --policy must be one of "
-                          f"{', '.join(ONLINE_POLICIES)}, got {policy!r}")
+        raise ConfigError(
+            f"--robot ros2 runs the online loop: --policy must be one of "
+            f"{', '.join(ONLINE_POLICIES)}, got {policy!r}"
+        )
     check_record_target(record, compression)
     if weights is not None and not weights.exists():
         raise ConfigError(f"--weights {weights}: file does not exist")
@@ -77,9 +79,19 @@ def drive_ros2(
         if record is not None:
             writer = open_recording_writer(record, pipeline, compression)
         recorder = RecordingRobot(robot, writer, cloud=cloud, bumblebee=bumblebee) if writer else None
-        rep = drive_online(robot, policy=policy, weights=weights, adapt=adapt, max_actions=max_actions,
-                           seed=seed if loop_seed is None else loop_seed, episode=0, recorder=recorder,
-                           rrd=rrd, pipeline=pipeline, allow_config_mismatch=allow_config_mismatch)
+        rep = drive_online(
+            robot,
+            policy=policy,
+            weights=weights,
+            adapt=adapt,
+            max_actions=max_actions,
+            seed=seed if loop_seed is None else loop_seed,
+            episode=0,
+            recorder=recorder,
+            rrd=rrd,
+            pipeline=pipeline,
+            allow_config_mismatch=allow_config_mismatch,
+        )
     except BaseException:
         if writer is not None:
             writer.abort()

@@ -15,10 +15,15 @@ from pathlib import Path
 from typing import Any
 
 from interseg_cli.atomic import atomic_path
-from interseg_cli.features.errors import FeatureError
 from interseg_cli.executor import Executor, TaskReport
-from interseg_cli.features.job import (JobSettings, RecordingResult, extract_all,
-                                       fit_codebook_from_recordings, job_meta)
+from interseg_cli.features.errors import FeatureError
+from interseg_cli.features.job import (
+    JobSettings,
+    RecordingResult,
+    extract_all,
+    fit_codebook_from_recordings,
+    job_meta,
+)
 from interseg_cli.features.table import read_meta, read_rows, rows_to_table, write_table
 from interseg_cli.features.textons import TextonCodebook
 from interseg_cli.io.errors import RecordingError
@@ -43,10 +48,19 @@ class ExtractResult:
 
 
 def extract_features(
-    paths: Sequence[str | Path], out: Path, pipeline: PipelineConfig, *,
-    executor: Executor, textons: Path | None = None, fit_textons: Path | None = None,
-    force: bool = False, strict: bool = False, recover: bool = False, verify: bool = True,
-    on_todo: Callable[[int], None] | None = None, on_done: Callable[[RecordingResult], None] | None = None,
+    paths: Sequence[str | Path],
+    out: Path,
+    pipeline: PipelineConfig,
+    *,
+    executor: Executor,
+    textons: Path | None = None,
+    fit_textons: Path | None = None,
+    force: bool = False,
+    strict: bool = False,
+    recover: bool = False,
+    verify: bool = True,
+    on_todo: Callable[[int], None] | None = None,
+    on_done: Callable[[RecordingResult], None] | None = None,
 ) -> ExtractResult:
     """Compute the features of every ActionEvent of ``paths`` into ``out`` (Parquet).
 
@@ -63,8 +77,15 @@ def extract_features(
         if str(p) not in names:
             names.append(str(p))
     result = ExtractResult(out=out)
-    settings = JobSettings(features=fcfg, codebook=book, perception=pcfg, recover=recover,
-                           verify=verify, profile=pipeline.profile, sync=pipeline.sync)
+    settings = JobSettings(
+        features=fcfg,
+        codebook=book,
+        perception=pcfg,
+        recover=recover,
+        verify=verify,
+        profile=pipeline.profile,
+        sync=pipeline.sync,
+    )
     if fit_textons is not None:
         book = fit_codebook_from_recordings(names, settings, seed=0)
         with atomic_path(fit_textons, suffix=".json") as tmp:
@@ -72,7 +93,9 @@ def extract_features(
         result.codebook = f"{book.id} ({book.fitted_on}) written to {fit_textons}"
         settings = dataclasses.replace(settings, codebook=book)
     if book.k != fcfg.texton_k:
-        raise FeatureError(f"texton codebook {book.id} has k={book.k} but features.texton_k is {fcfg.texton_k}")
+        raise FeatureError(
+            f"texton codebook {book.id} has k={book.k} but features.texton_k is {fcfg.texton_k}"
+        )
     meta = job_meta(settings, {"pipeline": pipeline.to_dict(), "pipeline_hash": pipeline.hash()})
     existing: list[dict[str, Any]] = []
     if out.exists() and not force:
@@ -105,8 +128,9 @@ def extract_features(
             result.skipped.append((res.recording, res.skipped))
             continue
         if res.notes:
-            result.notes.append(f"{res.recording}: {len(res.notes)} action(s) without features "
-                                f"(first: {res.notes[0]})")
+            result.notes.append(
+                f"{res.recording}: {len(res.notes)} action(s) without features (first: {res.notes[0]})"
+            )
         new_rows.extend(res.rows)
     if strict and result.skipped:
         first = result.skipped[0]
@@ -114,13 +138,17 @@ def extract_features(
     if failures and not new_rows:
         raise FeatureError(TaskReport(failures=failures).failure_summary("recording"))
     kept = {r["recording"] for r in existing + new_rows}
-    meta = dataclasses.replace(meta, recordings={n: prints.get(n, old_prints.get(n, "")) for n in sorted(kept)})
+    meta = dataclasses.replace(
+        meta, recordings={n: prints.get(n, old_prints.get(n, "")) for n in sorted(kept)}
+    )
     table = rows_to_table(existing + new_rows, meta)
     with atomic_path(out, suffix=".parquet") as tmp:
         write_table(table, tmp)
     result.rows, result.new_rows = table.num_rows, len(new_rows)
     result.processed = len(results) - len(result.skipped)
     if failures:
-        raise FeatureError(TaskReport(failures=failures).failure_summary("recording")
-                           + f"; {out} holds the others, rerun to retry them")
+        raise FeatureError(
+            TaskReport(failures=failures).failure_summary("recording")
+            + f"; {out} holds the others, rerun to retry them"
+        )
     return result

@@ -26,8 +26,15 @@ class LabelResult:
     unmatched: list[dict[str, Any]] = field(default_factory=list)
 
 
-def label_table(features: Path, out: Path, pipeline: PipelineConfig, *, mode: str,
-                csv: Path | None = None, overwrite: bool = False) -> LabelResult:
+def label_table(
+    features: Path,
+    out: Path,
+    pipeline: PipelineConfig,
+    *,
+    mode: str,
+    csv: Path | None = None,
+    overwrite: bool = False,
+) -> LabelResult:
     """Label every row of the table ``features`` by ``mode`` (one of :data:`MODES`; reward
     thresholds from ``pipeline.labels``) and write the labelled table to ``out``."""
     before = with_labels(read_table(features))

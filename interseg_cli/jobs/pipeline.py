@@ -30,8 +30,7 @@ from interseg_cli.perception.config import PerceptionConfig
 from interseg_cli.robot.config import Ros2Config
 from interseg_cli.sim.config import SimConfig
 
-TABLES: tuple[str, ...] = ("sync", "perception", "features", "labels", "learning", "online", "sim",
-                           "ros2")
+TABLES: tuple[str, ...] = ("sync", "perception", "features", "labels", "learning", "online", "sim", "ros2")
 
 
 @dataclass(frozen=True)
@@ -128,8 +127,9 @@ def pipeline_from_dict(data: dict[str, Any]) -> PipelineConfig:
     """Validate a pipeline TOML dict (unknown tables/keys and bad values name their key)."""
     unknown = sorted(set(data) - {"profile", *TABLES})
     if unknown:
-        raise ConfigError(f"config has unknown table(s)/key(s) {', '.join(unknown)}; known: "
-                          f"profile, {', '.join(TABLES)}")
+        raise ConfigError(
+            f"config has unknown table(s)/key(s) {', '.join(unknown)}; known: profile, {', '.join(TABLES)}"
+        )
     tables: dict[str, Any] = {}
     hints = {f.name: f for f in dataclasses.fields(PipelineConfig)}
     for table in TABLES:
@@ -150,8 +150,9 @@ def load_pipeline(path: str | Path | None = None, overrides: Sequence[str] = ())
     return pipeline_from_dict(apply_overrides(load_toml(path), overrides))
 
 
-def check_feature_config(trained_under: str | None, pipeline: PipelineConfig, *, what: str,
-                         allow_mismatch: bool = False) -> str | None:
+def check_feature_config(
+    trained_under: str | None, pipeline: PipelineConfig, *, what: str, allow_mismatch: bool = False
+) -> str | None:
     """Refuse to apply an artifact (weights) made under another perception/features config.
 
     ``trained_under`` is the artifact's recorded :meth:`PipelineConfig.feature_hash` (None when
@@ -162,8 +163,10 @@ def check_feature_config(trained_under: str | None, pipeline: PipelineConfig, *,
     now = pipeline.feature_hash()
     if trained_under == now:
         return None
-    message = (f"{what} was trained on features computed under another perception/features "
-               f"config ({trained_under[:12]}, this run: {now[:12]})")
+    message = (
+        f"{what} was trained on features computed under another perception/features "
+        f"config ({trained_under[:12]}, this run: {now[:12]})"
+    )
     if allow_mismatch:
         return f"{message}; applying it anyway (--allow-config-mismatch)"
     raise ConfigError(f"{message}; retrain it, or pass --allow-config-mismatch")

@@ -60,8 +60,11 @@ def open_recording_writer(path: Path, pipeline: PipelineConfig, compression: str
     (``compression`` applies to ``.bag`` files; ``.mcap`` chunks are zstd)."""
     from interseg_cli.io.writer import RecordingWriter
 
-    return RecordingWriter(path, compression=compression if path.suffix == ".bag" else None,
-                           metadata={"pipeline_hash": pipeline.hash(), "pipeline": pipeline.to_toml()})
+    return RecordingWriter(
+        path,
+        compression=compression if path.suffix == ".bag" else None,
+        metadata={"pipeline_hash": pipeline.hash(), "pipeline": pipeline.to_toml()},
+    )
 
 
 def run_episodes(
@@ -110,8 +113,10 @@ def run_episodes(
     if weights is not None and not weights.exists():
         raise ConfigError(f"--weights {weights}: file does not exist")
     if (carry_weights or weights_out is not None) and not (policy in ("maxent", "svm") and adapt):
-        raise ConfigError("--carry-weights / --weights-out need --policy maxent or svm with the "
-                          "online update (no --no-adapt)")
+        raise ConfigError(
+            "--carry-weights / --weights-out need --policy maxent or svm with the "
+            "online update (no --no-adapt)"
+        )
     session = None
     if policy in ("maxent", "svm") and adapt:
         from interseg_cli.learning.weights import load_weights
@@ -124,6 +129,7 @@ def run_episodes(
         from dataclasses import replace
 
         cfg = replace(cfg, motion_frames=False)
+
     def open_writer(path: Path) -> Any:
         return open_recording_writer(path, pipeline, compression)
 
@@ -145,11 +151,20 @@ def run_episodes(
             step_task = progress.add_task(f"episode {k}", total=max_actions) if progress is not None else None
             try:
                 if online:
-                    rep = drive_online(robot, policy=policy, weights=weights, adapt=adapt,
-                                       max_actions=max_actions, seed=s, episode=k, recorder=recorder,
-                                       rrd=ep_rrd, pipeline=pipeline,
-                                       allow_config_mismatch=allow_config_mismatch,
-                                       session=session)
+                    rep = drive_online(
+                        robot,
+                        policy=policy,
+                        weights=weights,
+                        adapt=adapt,
+                        max_actions=max_actions,
+                        seed=s,
+                        episode=k,
+                        recorder=recorder,
+                        rrd=ep_rrd,
+                        pipeline=pipeline,
+                        allow_config_mismatch=allow_config_mismatch,
+                        session=session,
+                    )
                 else:
                     rng = derived_rng(seed, k, 1)
                     viz = None
@@ -159,8 +174,13 @@ def run_episodes(
                         viz = RerunLog(ep_rrd, recording_id=f"{policy}-{seed}-{k}")
                     with viz if viz is not None else contextlib.nullcontext():
                         rep = run_demo_episode(
-                            robot, make_policy(policy, cfg.table_center[2]), max_actions=max_actions, rng=rng,
-                            episode=k, recorder=recorder, viz=viz,
+                            robot,
+                            make_policy(policy, cfg.table_center[2]),
+                            max_actions=max_actions,
+                            rng=rng,
+                            episode=k,
+                            recorder=recorder,
+                            viz=viz,
                             on_step=(lambda i: progress.advance(step_task)) if progress is not None else None,
                         )
                     if viz is not None:
@@ -212,7 +232,9 @@ def run_episodes(
             "actions": sum(len(r.get("actions", [])) for r in reports),
             "labels_good": sum(1 for lab in labels if lab == 1),
             "labels_bad": sum(1 for lab in labels if lab == 0),
-            "outcomes": {o: sum(1 for r in reports if r.get("outcome") == o)
-                         for o in sorted({str(r.get("outcome")) for r in reports})},
+            "outcomes": {
+                o: sum(1 for r in reports if r.get("outcome") == o)
+                for o in sorted({str(r.get("outcome")) for r in reports})
+            },
         },
     }

@@ -9,21 +9,19 @@ decisions equal the recorded ones (parity): ``report["parity"]`` says whether th
 
 from __future__ import annotations
 
-
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from interseg_cli.io.errors import RecordingError
-from interseg_cli.io.types import Episode
 from interseg_cli.io.episode import load_episode
+from interseg_cli.io.errors import RecordingError
 from interseg_cli.io.profile import load_profile
+from interseg_cli.io.types import Episode
+from interseg_cli.jobs.drive import check_weights_config, perception_backend, policy_label, run_online_loop
 from interseg_cli.jobs.pipeline import PipelineConfig
 from interseg_cli.learning.weights import load_weights
-from interseg_cli.jobs.drive import (check_weights_config, perception_backend, policy_label,
-                                     run_online_loop)
 from interseg_cli.online.choosers import MaxEntChooser
 from interseg_cli.online.report import build_report
 from interseg_cli.online.sources import RecordingSource, event_summary
@@ -34,10 +32,14 @@ def parity_summary(steps: list[dict[str, Any]], atol: float = 1e-6) -> dict[str,
     recomputed probabilities equal the recorded ones (where the recording carries them)."""
     agree = [bool(s["agree"]) for s in steps]
     comparable = [s for s in steps if s.get("recorded_probabilities")]
-    max_dp = max((float(np.max(np.abs(np.subtract(s["probabilities"],
-                                                  s["recorded_probabilities"]))))
-                  for s in comparable if len(s["recorded_probabilities"]) == len(s["probabilities"])),
-                 default=None)
+    max_dp = max(
+        (
+            float(np.max(np.abs(np.subtract(s["probabilities"], s["recorded_probabilities"]))))
+            for s in comparable
+            if len(s["recorded_probabilities"]) == len(s["probabilities"])
+        ),
+        default=None,
+    )
     return {
         "steps": len(steps),
         "same_action": int(sum(agree)),
@@ -63,9 +65,12 @@ def replay_episode(
     pipeline = pipeline if pipeline is not None else PipelineConfig()
     cfg = pipeline.online
     # a replay runs as long as the recording does (its recorded run had its own limit)
-    cfg = replace(cfg, max_actions=max(cfg.max_actions, len(episode.actions)),
-                  max_actions_per_graph=max(cfg.max_actions_per_graph, len(episode.actions) + 1),
-                  patience=max(cfg.patience, len(episode.actions) + 1))
+    cfg = replace(
+        cfg,
+        max_actions=max(cfg.max_actions, len(episode.actions)),
+        max_actions_per_graph=max(cfg.max_actions_per_graph, len(episode.actions) + 1),
+        patience=max(cfg.patience, len(episode.actions) + 1),
+    )
     if backend is None:
         backend = perception_backend(pipeline, with_features=True)
     from interseg_cli.online.config import ActionSpace
@@ -74,9 +79,17 @@ def replay_episode(
     w = load_weights(weights, layout=getattr(backend, layout_of, None))
     warnings = check_weights_config(w, pipeline, str(weights), allow_config_mismatch)
     source = RecordingSource(episode)
-    result = run_online_loop(source, backend, MaxEntChooser(cfg.temperature, cfg.mode.value), w,
-                             cfg, adapt=adapt, seed=seed, rrd=rrd,
-                             recording_id=f"replay-{Path(episode.path).name}-{seed}")
+    result = run_online_loop(
+        source,
+        backend,
+        MaxEntChooser(cfg.temperature, cfg.mode.value),
+        w,
+        cfg,
+        adapt=adapt,
+        seed=seed,
+        rrd=rrd,
+        recording_id=f"replay-{Path(episode.path).name}-{seed}",
+    )
     recorded_policy = sorted({a.policy for a in episode.actions})
     extra = {
         "recording": str(episode.path),
@@ -88,22 +101,45 @@ def replay_episode(
         "parity": parity_summary(result.steps),
         "warnings": warnings,
     }
-    return build_report(result, policy=policy_label("maxent", adapt), adapt=adapt, seed=seed,
-                        config=cfg, pipeline_hash=pipeline.hash(), extra=extra)
+    return build_report(
+        result,
+        policy=policy_label("maxent", adapt),
+        adapt=adapt,
+        seed=seed,
+        config=cfg,
+        pipeline_hash=pipeline.hash(),
+        extra=extra,
+    )
 
 
-def replay_online(path: str | Path, *, weights: Path, adapt: bool = True, seed: int = 0,
-                  rrd: Path | None = None, pipeline: PipelineConfig | None = None,
-                  allow_config_mismatch: bool = False, recover: bool = False,
-                  verify: bool = True) -> dict[str, Any]:
+def replay_online(
+    path: str | Path,
+    *,
+    weights: Path,
+    adapt: bool = True,
+    seed: int = 0,
+    rrd: Path | None = None,
+    pipeline: PipelineConfig | None = None,
+    allow_config_mismatch: bool = False,
+    recover: bool = False,
+    verify: bool = True,
+) -> dict[str, Any]:
     """Load the recording at ``path`` with the pipeline's topic profile and ``[sync]`` table
     and replay it (see :func:`replay_episode`); ``recover`` / ``verify`` as for
     :func:`interseg_cli.io.reader.open_recording`."""
     pipeline = pipeline if pipeline is not None else PipelineConfig()
     load_weights(weights)  # a bad weights file fails before the (slower) recording is read
-    ep = load_episode(path, profile=load_profile(pipeline.profile), sync=pipeline.sync,
-                      recover=recover, verify=verify)
+    ep = load_episode(
+        path, profile=load_profile(pipeline.profile), sync=pipeline.sync, recover=recover, verify=verify
+    )
     if not ep.actions:
         raise RecordingError(f"{path}: the recording holds no ActionEvent to replay")
-    return replay_episode(ep, weights=weights, adapt=adapt, seed=seed, rrd=rrd,
-                          pipeline=pipeline, allow_config_mismatch=allow_config_mismatch)
+    return replay_episode(
+        ep,
+        weights=weights,
+        adapt=adapt,
+        seed=seed,
+        rrd=rrd,
+        pipeline=pipeline,
+        allow_config_mismatch=allow_config_mismatch,
+    )

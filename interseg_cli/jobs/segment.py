@@ -78,8 +78,16 @@ class FrameSource:
     ``[sync]`` of ``pipeline`` (the defaults without one); ``recover`` reads what is whole of a
     truncated recording, ``verify`` checks its CRCs."""
 
-    def __init__(self, paths: list[Path], *, frame: int = 0, all_frames: bool = False,
-                 pipeline: PipelineConfig | None = None, recover: bool = False, verify: bool = True) -> None:
+    def __init__(
+        self,
+        paths: list[Path],
+        *,
+        frame: int = 0,
+        all_frames: bool = False,
+        pipeline: PipelineConfig | None = None,
+        recover: bool = False,
+        verify: bool = True,
+    ) -> None:
         self._pipeline = pipeline
         self._read = {"recover": recover, "verify": verify}
         self._episodes: dict[Path, Any] = {}
@@ -111,8 +119,9 @@ class FrameSource:
             if self._pipeline is None:
                 self._episodes[path] = load_episode(path, **self._read)
             else:
-                self._episodes[path] = load_episode(path, profile=load_profile(self._pipeline.profile),
-                                                    sync=self._pipeline.sync, **self._read)
+                self._episodes[path] = load_episode(
+                    path, profile=load_profile(self._pipeline.profile), sync=self._pipeline.sync, **self._read
+                )
         return self._episodes[path]
 
     def observation(self, ref: FrameRef) -> Observation:
@@ -152,7 +161,10 @@ def object_table(scene: PerceivedScene, labels: np.ndarray) -> list[dict[str, An
         if len(p):
             lo, hi = np.percentile(p, [2, 98], axis=0)
             row["centroid"] = [round(float(v), 4) for v in np.median(p, axis=0)]
-            row["bbox_3d"] = {"min": [round(float(v), 4) for v in lo], "max": [round(float(v), 4) for v in hi]}
+            row["bbox_3d"] = {
+                "min": [round(float(v), 4) for v in lo],
+                "max": [round(float(v), 4) for v in hi],
+            }
         else:
             row["centroid"] = None
             row["bbox_3d"] = None

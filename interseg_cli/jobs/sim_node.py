@@ -55,18 +55,29 @@ def serve_sim_node(
     robot = SimRobot(episode_seed(seed, 0), objects=objects, config=pipeline.sim, noise=noise)
     router_session: Any = open_router(router) if router is not None else None
     try:
-        node = ZenohNode(node_name, connect=cfg.connect, domain=cfg.domain, namespace=cfg.namespace,
-                         connect_timeout_s=cfg.connect_timeout_s)
+        node = ZenohNode(
+            node_name,
+            connect=cfg.connect,
+            domain=cfg.domain,
+            namespace=cfg.namespace,
+            connect_timeout_s=cfg.connect_timeout_s,
+        )
         sim = SimNode(robot, node, profile, cfg, idle_rate_hz=idle_rate)
         if on_ready is not None:
-            on_ready(f"sim-node {node_name}: serving on {cfg.connect}, domain {cfg.domain} "
-                     f"(node token {node.node_token_keyexpr})")
+            on_ready(
+                f"sim-node {node_name}: serving on {cfg.connect}, domain {cfg.domain} "
+                f"(node token {node.node_token_keyexpr})"
+            )
         try:
             sim.serve(stop, max_requests=max_requests)
         finally:
             sim.close()
-        return {"served": sim.served, "views_published": sim.views_published,
-                "zenoh_connect": cfg.connect, "domain": cfg.domain}
+        return {
+            "served": sim.served,
+            "views_published": sim.views_published,
+            "zenoh_connect": cfg.connect,
+            "domain": cfg.domain,
+        }
     finally:
         robot.close()
         if router_session is not None:

@@ -34,8 +34,16 @@ from interseg_cli.executor import Executor, run_tasks
 from interseg_cli.jobs.pipeline import PipelineConfig
 from interseg_cli.seeds import derive_seed
 
-POLICIES: tuple[str, ...] = ("static", "random", "heuristic", "svm", "maxent", "maxent-fg",
-                             "maxent-cand", "maxent-cand-fg")
+POLICIES: tuple[str, ...] = (
+    "static",
+    "random",
+    "heuristic",
+    "svm",
+    "maxent",
+    "maxent-fg",
+    "maxent-cand",
+    "maxent-cand-fg",
+)
 NEEDS_MAXENT = {"maxent", "maxent-fg"}
 NEEDS_SVM = {"svm"}
 NEEDS_CANDIDATES = {"maxent-cand", "maxent-cand-fg"}
@@ -46,8 +54,16 @@ CANDIDATE_MODE = "greedy"  # maxent-cand: the highest-scoring reachable candidat
 TRAIN_STREAM = 0x7EA1
 EVAL_STREAM = 0xE7A1
 
-SEG_KEYS = ("overlap_p", "overlap_r", "overlap_f", "boundary_p", "boundary_r", "boundary_f", "f75",
-            "singulated")
+SEG_KEYS = (
+    "overlap_p",
+    "overlap_r",
+    "overlap_f",
+    "boundary_p",
+    "boundary_r",
+    "boundary_f",
+    "f75",
+    "singulated",
+)
 
 
 def scene_seed(stream: int, seed: int, k: int) -> int:
@@ -120,14 +136,19 @@ def _static_episode(job: EpisodeJob) -> dict[str, Any]:
     from interseg_cli.robot.sim_robot import SimRobot
 
     backend = perception_backend(job.pipeline, with_features=False)
-    with SimRobot(job.scene_seed, objects=job.objects, config=_sim_config(job),
-                  noise=job.noise, bumblebee=False) as robot:
+    with SimRobot(
+        job.scene_seed, objects=job.objects, config=_sim_config(job), noise=job.noise, bumblebee=False
+    ) as robot:
         obs = robot.observe(bumblebee=False)
         n_objects = robot.n_objects
     scene = backend.perceive(obs)
     seg = segmentation_against_truth(scene, obs)
-    return {"n_objects": n_objects, "steps": [], "stopped_because": "static",
-            "segmentation": {"before": seg, "after": seg}}
+    return {
+        "n_objects": n_objects,
+        "steps": [],
+        "stopped_because": "static",
+        "segmentation": {"before": seg, "after": seg},
+    }
 
 
 def _online_episode(job: EpisodeJob, session: Any = None) -> dict[str, Any]:
@@ -137,13 +158,23 @@ def _online_episode(job: EpisodeJob, session: Any = None) -> dict[str, Any]:
     policy = ADAPTED.get(job.policy, job.policy)
     pipeline = replace(job.pipeline, online=_online_config(job))
     # perception reads the Xtion only: the Bumblebee2 is never rendered in the study
-    with SimRobot(job.scene_seed, objects=job.objects, config=_sim_config(job),
-                  noise=job.noise, bumblebee=False) as robot:
-        rep = drive_online(robot, policy=policy, weights=Path(job.weights) if job.weights else None,
-                           adapt=job.policy in ADAPTING, max_actions=job.max_actions,
-                           seed=job.scene_seed, episode=job.episode, recorder=None, rrd=None,
-                           pipeline=pipeline, allow_config_mismatch=job.allow_config_mismatch,
-                           session=session)
+    with SimRobot(
+        job.scene_seed, objects=job.objects, config=_sim_config(job), noise=job.noise, bumblebee=False
+    ) as robot:
+        rep = drive_online(
+            robot,
+            policy=policy,
+            weights=Path(job.weights) if job.weights else None,
+            adapt=job.policy in ADAPTING,
+            max_actions=job.max_actions,
+            seed=job.scene_seed,
+            episode=job.episode,
+            recorder=None,
+            rrd=None,
+            pipeline=pipeline,
+            allow_config_mismatch=job.allow_config_mismatch,
+            session=session,
+        )
         rep["n_objects"] = robot.n_objects
     return rep
 
@@ -185,37 +216,39 @@ def episode_row(job: EpisodeJob, rep: dict[str, Any], wall: float) -> dict[str, 
         row[f"{k}_before"] = _seg(before, k)
         row[f"{k}_after"] = _seg(after, k)
     row["all_singulated"] = bool(after.get("all_singulated", False)) if after else False
-    row["action_efficiency"] = (row["n_objects"] / row["actions"]
-                                if row["all_singulated"] and row["actions"] > 0 else float("nan"))
+    row["action_efficiency"] = (
+        row["n_objects"] / row["actions"] if row["all_singulated"] and row["actions"] > 0 else float("nan")
+    )
     # Per-step traces: segmentation F after each action, rewards, weight changes.
     row["overlap_f_trace"] = [_seg(before, "overlap_f")] + [
-        _seg(s.get("segmentation"), "overlap_f") for s in steps]
+        _seg(s.get("segmentation"), "overlap_f") for s in steps
+    ]
     row["singulated_trace"] = [_seg(before, "singulated")] + [
-        _seg(s.get("segmentation"), "singulated") for s in steps]
+        _seg(s.get("segmentation"), "singulated") for s in steps
+    ]
     row["reward_trace"] = [float((s.get("reward") or {}).get("observed") or 0.0) for s in steps]
-    row["delta_norm_trace"] = [float((s.get("reward") or {}).get("delta_norm") or 0.0)
-                               for s in steps]
+    row["delta_norm_trace"] = [float((s.get("reward") or {}).get("delta_norm") or 0.0) for s in steps]
     row["weight_change_trace"] = [float(s.get("weight_change") or 0.0) for s in steps]
     row["primitives"] = [str(s.get("executed")) for s in steps]
     # ground-truth label of each executed action (-1: unknown) and every reward reading
     labels = [int(a.get("label", -1)) for a in rep.get("actions", [])]
-    row["label_trace"] = [float(x) for x in (labels + [-1] * len(steps))[:len(steps)]]
+    row["label_trace"] = [float(x) for x in (labels + [-1] * len(steps))[: len(steps)]]
     from interseg_cli.online.progress import READINGS
 
     for name in READINGS:
-        row[f"reading_{name}_trace"] = [float((s.get("readings") or {}).get(name) or 0.0)
-                                        for s in steps]
-    row["reading_paper_trace"] = [float((s.get("reward") or {}).get("observed") or 0.0)
-                                  for s in steps]
+        row[f"reading_{name}_trace"] = [float((s.get("readings") or {}).get(name) or 0.0) for s in steps]
+    row["reading_paper_trace"] = [float((s.get("reward") or {}).get("observed") or 0.0) for s in steps]
     diag = [s.get("diagnostics") or {} for s in steps]
-    row["decision_changed_trace"] = [float(d["decision_changed"]) if "decision_changed" in d
-                                     else float("nan") for d in diag]
+    row["decision_changed_trace"] = [
+        float(d["decision_changed"]) if "decision_changed" in d else float("nan") for d in diag
+    ]
     row["policy_tv_trace"] = [float(d.get("policy_tv", float("nan"))) for d in diag]
     cosines = [(s.get("update") or {}).get("label_cosine") for s in steps]
     row["label_cosine_trace"] = [float("nan") if c is None else float(c) for c in cosines]
     row["decision_changed_share"] = _rate([d.get("decision_changed") for d in diag])
-    first = next((i + 1 for i, s in enumerate(steps)
-                  if (s.get("segmentation") or {}).get("all_singulated")), None)
+    first = next(
+        (i + 1 for i, s in enumerate(steps) if (s.get("segmentation") or {}).get("all_singulated")), None
+    )
     if before and before.get("all_singulated"):
         first = 0
     row["actions_to_singulate"] = float(first) if first is not None else float("nan")
@@ -228,12 +261,22 @@ def save_row(job: EpisodeJob, out: Path, row: dict[str, Any]) -> None:
         tmp.write_text(json.dumps(row, default=float) + "\n")
 
 
-def plan_jobs(policies: Sequence[str], episodes: int, *, seed: int, objects: tuple[int, int],
-              max_actions: int, weights: str | None, svm_weights: str | None, noise: bool = True,
-              pipeline: PipelineConfig | None = None,
-              allow_config_mismatch: bool = False,
-              candidate_weights: str | None = None, shift: str = "none",
-              carry: bool = False) -> list[EpisodeJob]:
+def plan_jobs(
+    policies: Sequence[str],
+    episodes: int,
+    *,
+    seed: int,
+    objects: tuple[int, int],
+    max_actions: int,
+    weights: str | None,
+    svm_weights: str | None,
+    noise: bool = True,
+    pipeline: PipelineConfig | None = None,
+    allow_config_mismatch: bool = False,
+    candidate_weights: str | None = None,
+    shift: str = "none",
+    carry: bool = False,
+) -> list[EpisodeJob]:
     """Every (policy, scene) job, scenes shared by all policies; ``carry``: the adapting
     policies' (maxent-fg, maxent-cand-fg) episodes form one session each (weights carried in
     episode order)."""
@@ -241,11 +284,30 @@ def plan_jobs(policies: Sequence[str], episodes: int, *, seed: int, objects: tup
     for k in range(episodes):
         s = scene_seed(EVAL_STREAM, seed, k)
         for p in policies:
-            w = (weights if p in NEEDS_MAXENT else svm_weights if p in NEEDS_SVM
-                 else candidate_weights if p in NEEDS_CANDIDATES else None)
-            jobs.append(EpisodeJob(p, k, s, tuple(objects), max_actions, w, noise,
-                                   pipeline if pipeline is not None else PipelineConfig(),
-                                   allow_config_mismatch, shift, carry and p in ADAPTING))
+            w = (
+                weights
+                if p in NEEDS_MAXENT
+                else svm_weights
+                if p in NEEDS_SVM
+                else candidate_weights
+                if p in NEEDS_CANDIDATES
+                else None
+            )
+            jobs.append(
+                EpisodeJob(
+                    p,
+                    k,
+                    s,
+                    tuple(objects),
+                    max_actions,
+                    w,
+                    noise,
+                    pipeline if pipeline is not None else PipelineConfig(),
+                    allow_config_mismatch,
+                    shift,
+                    carry and p in ADAPTING,
+                )
+            )
     return jobs
 
 
@@ -290,16 +352,23 @@ def _run_session(jobs: Sequence[EpisodeJob], out: str) -> list[dict[str, Any]]:
         save_row(job, outp, row)
         session.save(state)
         rows.append(row)
-        print(f"session {job.policy}: episode {job.episode} done ({len(rows)}/{len(jobs)})",
-              file=sys.stderr, flush=True)
+        print(
+            f"session {job.policy}: episode {job.episode} done ({len(rows)}/{len(jobs)})",
+            file=sys.stderr,
+            flush=True,
+        )
     by_episode = {r["episode"]: r for r in rows}
     return [by_episode[j.episode] for j in jobs]
 
 
-def run_jobs(jobs: Sequence[EpisodeJob], out: Path, *, n_jobs: int = 1,
-             executor: Executor | None = None,
-             on_done: Callable[[EpisodeJob, dict[str, Any] | None], None] | None = None
-             ) -> list[dict[str, Any]]:
+def run_jobs(
+    jobs: Sequence[EpisodeJob],
+    out: Path,
+    *,
+    n_jobs: int = 1,
+    executor: Executor | None = None,
+    on_done: Callable[[EpisodeJob, dict[str, Any] | None], None] | None = None,
+) -> list[dict[str, Any]]:
     """Run the jobs not yet in ``out`` (resumable) on ``executor`` (default: a local pool of
     ``n_jobs`` processes) and return all rows in job order.
 
@@ -351,11 +420,18 @@ def run_jobs(jobs: Sequence[EpisodeJob], out: Path, *, n_jobs: int = 1,
     return [rows[i] for i in range(len(jobs))]
 
 
-def train_weights(out: Path, *, episodes: int, seed: int, objects: tuple[int, int],
-                  max_actions: int, pipeline: PipelineConfig | None = None,
-                  log: Callable[[str], None] = print,
-                  families: Sequence[str] | None = None,
-                  executor: Executor | None = None) -> tuple[Path, Path]:
+def train_weights(
+    out: Path,
+    *,
+    episodes: int,
+    seed: int,
+    objects: tuple[int, int],
+    max_actions: int,
+    pipeline: PipelineConfig | None = None,
+    log: Callable[[str], None] = print,
+    families: Sequence[str] | None = None,
+    executor: Executor | None = None,
+) -> tuple[Path, Path]:
     """Train max-ent and SVM weights from expert demonstrations on training scenes (disjoint
     from the evaluation scenes): the record, extract, label and train jobs, in this process,
     under ``pipeline`` (written to ``train/pipeline.toml``); returns (maxent, svm) paths.
@@ -383,15 +459,22 @@ def train_weights(out: Path, *, episodes: int, seed: int, objects: tuple[int, in
             log(f"training: {n} {policy} demonstration episode(s)")
             # features need the settled views only; with the Bumblebee2, whose image the
             # online episodes' colour features come from too
-            run_episodes(policy=policy, episodes=n, seed=train_seed + (policy == "random"),
-                         objects=objects, max_actions=max_actions, record_dir=demos / policy,
-                         motion_frames=False, pipeline=pipeline)
+            run_episodes(
+                policy=policy,
+                episodes=n,
+                seed=train_seed + (policy == "random"),
+                objects=objects,
+                max_actions=max_actions,
+                record_dir=demos / policy,
+                motion_frames=False,
+                pipeline=pipeline,
+            )
     recs = sorted(str(p) for p in demos.glob("*/*.mcap"))
     log(f"training: features of {len(recs)} recording(s)")
-    extract_features(recs, train / "features.parquet", pipeline,
-                     executor=executor or Executor("process", 2))
-    label_table(train / "features.parquet", train / "labeled.parquet", pipeline,
-                mode="ground-truth", overwrite=True)
+    extract_features(recs, train / "features.parquet", pipeline, executor=executor or Executor("process", 2))
+    label_table(
+        train / "features.parquet", train / "labeled.parquet", pipeline, mode="ground-truth", overwrite=True
+    )
     # The config lambda, not --cv: on demonstration sets this small, 3-fold CV picks a lambda
     # that zeroes every max-ent weight (a bias-only policy); see docs/cli/train-maxent.md.
     log("training: max-ent and SVM weights")
@@ -400,16 +483,33 @@ def train_weights(out: Path, *, episodes: int, seed: int, objects: tuple[int, in
     return maxent, svm
 
 
-def train_candidate_weights(out: Path, *, rounds: int, episodes: int, seed: int,
-                            objects: tuple[int, int], max_actions: int, jobs: int = 2,
-                            pipeline: PipelineConfig | None = None,
-                            log: Callable[[str], None] = print) -> Path:
+def train_candidate_weights(
+    out: Path,
+    *,
+    rounds: int,
+    episodes: int,
+    seed: int,
+    objects: tuple[int, int],
+    max_actions: int,
+    jobs: int = 2,
+    pipeline: PipelineConfig | None = None,
+    log: Callable[[str], None] = print,
+) -> Path:
     """Candidate-space max-ent weights from DAgger rounds of counterfactual demonstrations on
     their own scene stream (disjoint from the evaluation scenes): ``out/train/dagger``."""
     from interseg_cli.jobs.dagger import dagger
 
-    return dagger(out / "train" / "dagger", rounds=rounds, episodes=episodes, seed=seed,
-                  objects=objects, max_actions=max_actions, jobs=jobs, pipeline=pipeline, log=log)
+    return dagger(
+        out / "train" / "dagger",
+        rounds=rounds,
+        episodes=episodes,
+        seed=seed,
+        objects=objects,
+        max_actions=max_actions,
+        jobs=jobs,
+        pipeline=pipeline,
+        log=log,
+    )
 
 
 @dataclass
@@ -423,17 +523,35 @@ class StudyResult:
     warnings: list[str]
 
 
-def run_study(out: Path, pipe: PipelineConfig, *, episodes: int, policies: str, objects: str,
-              seed: int, jobs: int, max_actions: int, weights: Path | None,
-              svm_weights: Path | None, train_episodes: int, no_noise: bool,
-              config_path: Path | None, overrides: Sequence[str], fresh: bool,
-              allow_config_mismatch: bool, command: str, executor: Executor | None = None,
-              log: Callable[[str], None] = print,
-              on_plan: Callable[[int], None] | None = None,
-              on_done: Callable[[EpisodeJob, dict[str, Any] | None], None] | None = None,
-              candidate_weights: Path | None = None, dagger_rounds: int = 3,
-              dagger_episodes: int = 16, shift: str = "none",
-              carry_weights: bool = False) -> StudyResult:
+def run_study(
+    out: Path,
+    pipe: PipelineConfig,
+    *,
+    episodes: int,
+    policies: str,
+    objects: str,
+    seed: int,
+    jobs: int,
+    max_actions: int,
+    weights: Path | None,
+    svm_weights: Path | None,
+    train_episodes: int,
+    no_noise: bool,
+    config_path: Path | None,
+    overrides: Sequence[str],
+    fresh: bool,
+    allow_config_mismatch: bool,
+    command: str,
+    executor: Executor | None = None,
+    log: Callable[[str], None] = print,
+    on_plan: Callable[[int], None] | None = None,
+    on_done: Callable[[EpisodeJob, dict[str, Any] | None], None] | None = None,
+    candidate_weights: Path | None = None,
+    dagger_rounds: int = 3,
+    dagger_episodes: int = 16,
+    shift: str = "none",
+    carry_weights: bool = False,
+) -> StudyResult:
     """Every policy on the same simulated scenes under ``pipe``: claim ``out`` (resume or
     refuse another study), train the weights when none are given, run the episodes (``jobs``
     worker processes), then write results.parquet, summary.json, the PNG plots and report.md.
@@ -453,8 +571,12 @@ def run_study(out: Path, pipe: PipelineConfig, *, episodes: int, policies: str, 
     names = parse_policies(policies)
     shifted = get_shift(shift)
     lo_hi = parse_objects(objects)
-    for flag, p in (("--weights", weights), ("--svm-weights", svm_weights), ("--config", config_path),
-                    ("--candidate-weights", candidate_weights)):
+    for flag, p in (
+        ("--weights", weights),
+        ("--svm-weights", svm_weights),
+        ("--config", config_path),
+        ("--candidate-weights", candidate_weights),
+    ):
         if p is not None and not p.exists():
             raise ConfigError(f"{flag} {p}: file does not exist")
     warnings: list[str] = []
@@ -467,12 +589,20 @@ def run_study(out: Path, pipe: PipelineConfig, *, episodes: int, policies: str, 
         variant["shift"] = shift
     if carry_weights:
         variant["carry_weights"] = True
-    asked = job_settings(episodes=episodes, policies=names, objects=lo_hi, seed=seed,
-                            max_actions=max_actions, weights=str(weights) if weights else None,
-                            svm_weights=str(svm_weights) if svm_weights else None,
-                            noise=not no_noise, config=str(config_path) if config_path else None,
-                            set=list(overrides), train_episodes=train_episodes,
-                            **variant)
+    asked = job_settings(
+        episodes=episodes,
+        policies=names,
+        objects=lo_hi,
+        seed=seed,
+        max_actions=max_actions,
+        weights=str(weights) if weights else None,
+        svm_weights=str(svm_weights) if svm_weights else None,
+        noise=not no_noise,
+        config=str(config_path) if config_path else None,
+        set=list(overrides),
+        train_episodes=train_episodes,
+        **variant,
+    )
     if candidate_weights is not None:
         asked["candidate_weights"] = str(candidate_weights)
     elif any(p in NEEDS_CANDIDATES for p in names):
@@ -480,35 +610,70 @@ def run_study(out: Path, pipe: PipelineConfig, *, episodes: int, policies: str, 
     claim_study_dir(out, study_manifest(asked, pipe), fresh=fresh)
     t0 = time.perf_counter()
     if any(p in NEEDS_CANDIDATES for p in names) and candidate_weights is None:
-        log(f"evaluate: DAgger, {dagger_rounds} rounds of {dagger_episodes} counterfactual "
-            "episodes for the maxent-cand weights")
+        log(
+            f"evaluate: DAgger, {dagger_rounds} rounds of {dagger_episodes} counterfactual "
+            "episodes for the maxent-cand weights"
+        )
         candidate_weights = train_candidate_weights(
-            out, rounds=dagger_rounds, episodes=dagger_episodes, seed=seed, objects=lo_hi,
-            max_actions=max_actions, jobs=jobs, pipeline=pipe, log=log)
+            out,
+            rounds=dagger_rounds,
+            episodes=dagger_episodes,
+            seed=seed,
+            objects=lo_hi,
+            max_actions=max_actions,
+            jobs=jobs,
+            pipeline=pipe,
+            log=log,
+        )
     need_me = any(p in NEEDS_MAXENT for p in names) and weights is None
     need_svm = any(p in NEEDS_SVM for p in names) and svm_weights is None
     if need_me or need_svm:
         log(f"evaluate: training weights on {train_episodes} demonstration episodes")
-        me, sv = train_weights(out, episodes=train_episodes, seed=seed, objects=lo_hi,
-                                  max_actions=max_actions, pipeline=pipe,
-                                  log=log, executor=executor,
-                                  families=shifted.train_families)
+        me, sv = train_weights(
+            out,
+            episodes=train_episodes,
+            seed=seed,
+            objects=lo_hi,
+            max_actions=max_actions,
+            pipeline=pipe,
+            log=log,
+            executor=executor,
+            families=shifted.train_families,
+        )
         weights = weights or me
         svm_weights = svm_weights or sv
-    plan = plan_jobs(names, episodes, seed=seed, objects=lo_hi, max_actions=max_actions,
-                        weights=str(weights) if weights else None,
-                        svm_weights=str(svm_weights) if svm_weights else None, noise=not no_noise,
-                        pipeline=pipe, allow_config_mismatch=allow_config_mismatch,
-                        shift=shift, carry=carry_weights,
-                        candidate_weights=str(candidate_weights) if candidate_weights else None)
+    plan = plan_jobs(
+        names,
+        episodes,
+        seed=seed,
+        objects=lo_hi,
+        max_actions=max_actions,
+        weights=str(weights) if weights else None,
+        svm_weights=str(svm_weights) if svm_weights else None,
+        noise=not no_noise,
+        pipeline=pipe,
+        allow_config_mismatch=allow_config_mismatch,
+        shift=shift,
+        carry=carry_weights,
+        candidate_weights=str(candidate_weights) if candidate_weights else None,
+    )
     if on_plan is not None:
         on_plan(len(plan))
     rows = run_jobs(plan, out, executor=executor, n_jobs=jobs, on_done=on_done)
-    settings = job_settings(episodes=episodes, policies=names, objects=lo_hi, seed=seed,
-                               max_actions=max_actions, weights=str(weights) if weights else None,
-                               svm_weights=str(svm_weights) if svm_weights else None,
-                               noise=not no_noise, config=str(config_path) if config_path else None,
-                               set=list(overrides), pipeline_hash=pipe.hash(), **variant)
+    settings = job_settings(
+        episodes=episodes,
+        policies=names,
+        objects=lo_hi,
+        seed=seed,
+        max_actions=max_actions,
+        weights=str(weights) if weights else None,
+        svm_weights=str(svm_weights) if svm_weights else None,
+        noise=not no_noise,
+        config=str(config_path) if config_path else None,
+        set=list(overrides),
+        pipeline_hash=pipe.hash(),
+        **variant,
+    )
     rp.write_results(rows, out, settings)
     summary = rp.summarize(rows, names, max_actions=max_actions)
     rp.write_summary(out, summary, settings)
@@ -551,13 +716,20 @@ def claim_study_dir(out: Path, manifest: dict[str, Any], *, fresh: bool = False)
         except json.JSONDecodeError:
             old = None
         if old != manifest:
-            what = ("pipeline config" if old and old.get("settings") == manifest["settings"]
-                    else "settings or pipeline config")
-            raise ConfigError(f"{out}: holds a study run with different {what}; resuming would mix "
-                              f"the two (pass --fresh to start it over, or choose another --out)")
+            what = (
+                "pipeline config"
+                if old and old.get("settings") == manifest["settings"]
+                else "settings or pipeline config"
+            )
+            raise ConfigError(
+                f"{out}: holds a study run with different {what}; resuming would mix "
+                f"the two (pass --fresh to start it over, or choose another --out)"
+            )
     elif not path.exists() and not fresh and (out / "episodes").exists():
-        raise ConfigError(f"{out}: holds episodes of an unrecorded study; pass --fresh to start it "
-                          f"over, or choose another --out")
+        raise ConfigError(
+            f"{out}: holds episodes of an unrecorded study; pass --fresh to start it "
+            f"over, or choose another --out"
+        )
     if fresh:
         for sub in ("episodes", "train"):
             shutil.rmtree(out / sub, ignore_errors=True)
@@ -567,5 +739,18 @@ def claim_study_dir(out: Path, manifest: dict[str, Any], *, fresh: bool = False)
     tmp.replace(path)
 
 
-__all__ = ["POLICIES", "study_manifest", "claim_study_dir", "MANIFEST", "EpisodeJob", "plan_jobs", "run_jobs", "run_episode", "train_weights",
-           "parse_policies", "scene_seed", "job_settings", "train_candidate_weights"]
+__all__ = [
+    "POLICIES",
+    "study_manifest",
+    "claim_study_dir",
+    "MANIFEST",
+    "EpisodeJob",
+    "plan_jobs",
+    "run_jobs",
+    "run_episode",
+    "train_weights",
+    "parse_policies",
+    "scene_seed",
+    "job_settings",
+    "train_candidate_weights",
+]

@@ -11,9 +11,16 @@ from interseg_cli.learning.train import train
 from interseg_cli.learning.weights import LEARNERS, Weights
 
 
-def train_weights_file(labeled: Path, out: Path, pipeline: PipelineConfig, *,
-                       lam: float | None = None, cv: int | None = None, learner: str = "maxent",
-                       seed: int | None = None) -> Weights:
+def train_weights_file(
+    labeled: Path,
+    out: Path,
+    pipeline: PipelineConfig,
+    *,
+    lam: float | None = None,
+    cv: int | None = None,
+    learner: str = "maxent",
+    seed: int | None = None,
+) -> Weights:
     """Fit one weight vector per primitive on the labelled table ``labeled`` under the
     ``[learning]`` table of ``pipeline``, write them to ``out`` (JSON, with the pipeline hash)
     and return them."""
@@ -24,7 +31,15 @@ def train_weights_file(labeled: Path, out: Path, pipeline: PipelineConfig, *,
         raise LearningError(f"{labeled}: no 'label' column; run `interseg label` first")
     groups = "episode" if cv is not None and "episode" in table.column_names else None
     table = reachable_rows(table)  # counterfactual rows: the policy chooses reachable ones only
-    weights = train(table, lam=lam, cv=cv, learner=learner, seed=seed, config=pipeline.learning,
-                    provenance={"pipeline_hash": pipeline.hash()}, groups=groups)
+    weights = train(
+        table,
+        lam=lam,
+        cv=cv,
+        learner=learner,
+        seed=seed,
+        config=pipeline.learning,
+        provenance={"pipeline_hash": pipeline.hash()},
+        groups=groups,
+    )
     weights.save(out)
     return weights

@@ -1,10 +1,10 @@
 """Frozen configs of the ``[labels]`` and ``[learning]`` tables of a pipeline TOML."""
 
 from __future__ import annotations
-from interseg_cli.errors import ConfigError
 
 from dataclasses import dataclass
 
+from interseg_cli.errors import ConfigError
 
 
 @dataclass(frozen=True)
@@ -21,7 +21,9 @@ class LabelsConfig:
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.min_relative_drop <= 1.0:
-            raise ConfigError(f"config key 'labels.min_relative_drop': must be in [0, 1], got {self.min_relative_drop}")
+            raise ConfigError(
+                f"config key 'labels.min_relative_drop': must be in [0, 1], got {self.min_relative_drop}"
+            )
 
 
 @dataclass(frozen=True)
@@ -52,7 +54,8 @@ class LearningConfig:
         if self.lambda_grid < 2:
             raise ConfigError(f"config key 'learning.lambda_grid': must be >= 2, got {self.lambda_grid}")
         if not 0.0 < self.lambda_min_ratio < 1.0:
-            raise ConfigError(f"config key 'learning.lambda_min_ratio': must be in (0, 1), got {self.lambda_min_ratio}")
+            raise ConfigError(
+                f"config key 'learning.lambda_min_ratio': must be in (0, 1), got {self.lambda_min_ratio}"
+            )
         if self.svm_c <= 0:
             raise ConfigError(f"config key 'learning.svm_c': must be > 0, got {self.svm_c}")
-

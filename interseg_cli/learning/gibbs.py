@@ -57,8 +57,9 @@ class GibbsPolicy:
         """Index of the most probable primitive (ties -> the first in PRIMITIVES order)."""
         return int(np.argmax(self.weights.scores(f)))
 
-    def choose(self, f: np.ndarray, rng: np.random.Generator | None = None,
-               mode: str = "sample") -> tuple[int, np.ndarray]:
+    def choose(
+        self, f: np.ndarray, rng: np.random.Generator | None = None, mode: str = "sample"
+    ) -> tuple[int, np.ndarray]:
         """(index, probabilities) by ``mode`` ("sample" needs ``rng``; "greedy" does not)."""
         probs = self.probabilities(f)
         if mode == "greedy":

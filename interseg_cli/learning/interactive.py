@@ -19,20 +19,30 @@ from typing import Any
 import numpy as np
 import pyarrow as pa
 
+from interseg_cli.atomic import atomic_path
 from interseg_cli.errors import InterSegError
-from interseg_cli.learning.errors import LearningError
 from interseg_cli.io.episode import load_episode
 from interseg_cli.io.profile import TopicProfile
 from interseg_cli.io.sync import SyncConfig
 from interseg_cli.io.types import Observation
+from interseg_cli.learning.errors import LearningError
 from interseg_cli.learning.table import column, set_labels, with_labels, write_table
-from interseg_cli.atomic import atomic_path
 
 FrameSource = Callable[[dict[str, Any]], tuple[Observation | None, Observation | None]]
 """row -> (observation before, observation after) of the row's action."""
 
-ANSWERS = {"g": "good", "good": "good", "1": "good", "b": "bad", "bad": "bad", "0": "bad",
-           "s": "skip", "skip": "skip", "q": "quit", "quit": "quit"}
+ANSWERS = {
+    "g": "good",
+    "good": "good",
+    "1": "good",
+    "b": "bad",
+    "bad": "bad",
+    "0": "bad",
+    "s": "skip",
+    "skip": "skip",
+    "q": "quit",
+    "quit": "quit",
+}
 HUMAN_SOURCES = ("human", "skipped")
 
 
@@ -57,8 +67,7 @@ def pending_rows(table: pa.Table, *, overwrite: bool = False) -> list[int]:
     return [i for i, (lab, s) in enumerate(zip(labels, sources)) if lab < 0 and s != "skipped"]
 
 
-def episode_frames(profile: TopicProfile | None = None,
-                   sync: SyncConfig | None = None) -> FrameSource:
+def episode_frames(profile: TopicProfile | None = None, sync: SyncConfig | None = None) -> FrameSource:
     """FrameSource reading recordings with :func:`interseg_cli.io.episode.load_episode` under
     the run's topic ``profile`` and ``[sync]`` table (each recording loaded once)."""
     cache: dict[str, Any] = {}
@@ -67,12 +76,17 @@ def episode_frames(profile: TopicProfile | None = None,
         rec = str(row["recording"])
         if rec not in cache:
             if not os.path.exists(rec):
-                raise LearningError(f"{rec}: recording of the table row does not exist (run from "
-                                    "the directory extract-features ran in)")
+                raise LearningError(
+                    f"{rec}: recording of the table row does not exist (run from "
+                    "the directory extract-features ran in)"
+                )
             cache[rec] = load_episode(rec, profile=profile, sync=sync)
         ep = cache[rec]
-        match = [a for a in ep.actions
-                 if int(a.step) == int(row["step"]) and int(a.episode) == int(row.get("episode") or 0)]
+        match = [
+            a
+            for a in ep.actions
+            if int(a.step) == int(row["step"]) and int(a.episode) == int(row.get("episode") or 0)
+        ]
         if not match:
             match = [a for a in ep.actions if int(a.stamp_ns) == int(row.get("stamp_ns") or -1)]
         if not match:
@@ -112,16 +126,30 @@ def pair_image(row: dict[str, Any], before: Observation, after: Observation) -> 
         px = _target_pixel(row, obs)
         if px is not None:
             cv2.circle(img, px, max(4, img.shape[0] // 40), (255, 0, 0), 2)
-        cv2.putText(img, f"{tag}: {row.get('primitive', '')}", (8, 20), cv2.FONT_HERSHEY_SIMPLEX,
-                    0.5, (255, 255, 0), 1, cv2.LINE_AA)
+        cv2.putText(
+            img,
+            f"{tag}: {row.get('primitive', '')}",
+            (8, 20),
+            cv2.FONT_HERSHEY_SIMPLEX,
+            0.5,
+            (255, 255, 0),
+            1,
+            cv2.LINE_AA,
+        )
         imgs.append(img)
     if imgs[0].shape != imgs[1].shape:
         imgs[1] = cv2.resize(imgs[1], (imgs[0].shape[1], imgs[0].shape[0]))
     return np.hstack(imgs)
 
 
-def write_review(row: dict[str, Any], before: Observation | None, after: Observation | None,
-                 review_dir: Path, *, rrd: bool = True) -> list[Path]:
+def write_review(
+    row: dict[str, Any],
+    before: Observation | None,
+    after: Observation | None,
+    review_dir: Path,
+    *,
+    rrd: bool = True,
+) -> list[Path]:
     """Write ``<stem>_before.png``/``_after.png``, ``<stem>_pair.png`` (side by side, target
     circled) and ``<stem>.rrd`` for one row; returns the paths."""
     import cv2
@@ -129,8 +157,8 @@ def write_review(row: dict[str, Any], before: Observation | None, after: Observa
     review_dir.mkdir(parents=True, exist_ok=True)
     stem = f"{_safe(Path(str(row['recording'])).stem)}_ep{row.get('episode', 0)}_step{row['step']}"
     images: list[tuple[str, np.ndarray]] = [
-        (tag, np.asarray(obs.rgb)) for tag, obs in (("before", before), ("after", after))
-        if obs is not None]
+        (tag, np.asarray(obs.rgb)) for tag, obs in (("before", before), ("after", after)) if obs is not None
+    ]
     if before is not None and after is not None:
         images.insert(0, ("pair", pair_image(row, before, after)))
     out: list[Path] = []
@@ -157,14 +185,23 @@ def write_review(row: dict[str, Any], before: Observation | None, after: Observa
 def _prompt_text(k: int, n: int, row: dict[str, Any], files: list[Path]) -> str:
     tgt = ", ".join(f"{float(row.get(c) or 0.0):.3f}" for c in ("target_x", "target_y", "target_z"))
     shown = " ".join(str(f) for f in files) or "(no images)"
-    return (f"[{k}/{n}] {row['recording']} episode {row.get('episode', 0)} step {row['step']}: "
-            f"{row['primitive']} at ({tgt})\n  review: {shown}\n  good/bad/skip/quit? ")
+    return (
+        f"[{k}/{n}] {row['recording']} episode {row.get('episode', 0)} step {row['step']}: "
+        f"{row['primitive']} at ({tgt})\n  review: {shown}\n  good/bad/skip/quit? "
+    )
 
 
-def interactive_label(table: pa.Table, out_path: str | Path, *, ask: Callable[[str], str | None],
-                      frames: FrameSource, review_dir: str | Path, overwrite: bool = False,
-                      rrd: bool = True, echo: Callable[[str], None] = print,
-                      ) -> tuple[pa.Table, InteractiveSummary]:
+def interactive_label(
+    table: pa.Table,
+    out_path: str | Path,
+    *,
+    ask: Callable[[str], str | None],
+    frames: FrameSource,
+    review_dir: str | Path,
+    overwrite: bool = False,
+    rrd: bool = True,
+    echo: Callable[[str], None] = print,
+) -> tuple[pa.Table, InteractiveSummary]:
     """Ask about every pending row, saving ``out_path`` after each answer.
 
     ``ask(prompt)`` returns the answer or None at end of input (treated as quit)."""
@@ -179,8 +216,11 @@ def interactive_label(table: pa.Table, out_path: str | Path, *, ask: Callable[[s
     quit_ = False
     done = 0
     for k, i in enumerate(todo, start=1):
-        row = {name: table.column(name)[i].as_py() for name in table.column_names
-               if name not in ("features", "target_features")}
+        row = {
+            name: table.column(name)[i].as_py()
+            for name in table.column_names
+            if name not in ("features", "target_features")
+        }
         try:
             before, after = frames(row)
         except LearningError:
@@ -210,6 +250,7 @@ def interactive_label(table: pa.Table, out_path: str | Path, *, ask: Callable[[s
         write_table(table, out_path)
     if not done:
         write_table(table, out_path)
-    summary = InteractiveSummary(good=counts["good"], bad=counts["bad"], skipped=counts["skip"],
-                                 quit=quit_, pending=len(todo) - done)
+    summary = InteractiveSummary(
+        good=counts["good"], bad=counts["bad"], skipped=counts["skip"], quit=quit_, pending=len(todo) - done
+    )
     return table, summary

@@ -19,9 +19,9 @@ from typing import Any
 import numpy as np
 import pyarrow as pa
 
-from interseg_cli.learning.errors import LearningError
 from interseg_cli.groundtruth.outcome import ActionOutcome, is_good_action
 from interseg_cli.learning.config import LabelsConfig
+from interseg_cli.learning.errors import LearningError
 from interseg_cli.learning.table import column, set_labels, with_labels
 
 HISTORY_KEY = b"interseg.label_history"
@@ -40,10 +40,15 @@ def ground_truth_labels(table: pa.Table) -> np.ndarray:
     rem = column(table, "gt_removed")
     out = np.full(table.num_rows, -1, dtype=np.int8)
     for i in range(table.num_rows):
-        good = is_good_action(ActionOutcome(
-            pairs_before=_opt_int(pb[i]), pairs_after=_opt_int(pa_[i]),
-            singulated_before=_opt_int(sb[i]), singulated_after=_opt_int(sa[i]),
-            removed=bool(rem[i])))
+        good = is_good_action(
+            ActionOutcome(
+                pairs_before=_opt_int(pb[i]),
+                pairs_after=_opt_int(pa_[i]),
+                singulated_before=_opt_int(sb[i]),
+                singulated_after=_opt_int(sa[i]),
+                removed=bool(rem[i]),
+            )
+        )
         if good is not None:
             out[i] = 1 if good else 0
     return out
@@ -76,8 +81,14 @@ def reward_labels(table: pa.Table, cfg: LabelsConfig | None = None) -> np.ndarra
     return out
 
 
-def merge_labels(table: pa.Table, new: np.ndarray, source: str, *, overwrite: bool = False,
-                 note: dict[str, Any] | None = None) -> pa.Table:
+def merge_labels(
+    table: pa.Table,
+    new: np.ndarray,
+    source: str,
+    *,
+    overwrite: bool = False,
+    note: dict[str, Any] | None = None,
+) -> pa.Table:
     """Write ``new`` labels (N,) into the table where they are defined (0/1): always on unlabelled
     rows, on labelled rows only with ``overwrite``."""
     table = with_labels(table)
@@ -87,8 +98,9 @@ def merge_labels(table: pa.Table, new: np.ndarray, source: str, *, overwrite: bo
     for i in np.flatnonzero(new >= 0):
         if labels[i] < 0 or overwrite:
             labels[i], sources[i] = new[i], source
-    return note_history(set_labels(table, labels, sources),
-                        {"source": source, "overwrite": overwrite, **(note or {})})
+    return note_history(
+        set_labels(table, labels, sources), {"source": source, "overwrite": overwrite, **(note or {})}
+    )
 
 
 def note_history(table: pa.Table, entry: dict[str, Any]) -> pa.Table:
@@ -109,15 +121,25 @@ def label_from_ground_truth(table: pa.Table, *, overwrite: bool = False) -> pa.T
     return merge_labels(table, ground_truth_labels(table), "ground-truth", overwrite=overwrite)
 
 
-def label_from_reward(table: pa.Table, cfg: LabelsConfig | None = None, *,
-                      threshold: float | None = None, overwrite: bool = False) -> pa.Table:
+def label_from_reward(
+    table: pa.Table,
+    cfg: LabelsConfig | None = None,
+    *,
+    threshold: float | None = None,
+    overwrite: bool = False,
+) -> pa.Table:
     """Label from the observed change of the scene graph (see :func:`reward_labels`);
     ``threshold`` overrides ``cfg.min_relative_drop``."""
     cfg = cfg or LabelsConfig()
     if threshold is not None:
         cfg = dataclasses.replace(cfg, min_relative_drop=float(threshold))
-    return merge_labels(table, reward_labels(table, cfg), "reward", overwrite=overwrite,
-                        note={"config": dataclasses.asdict(cfg or LabelsConfig())})
+    return merge_labels(
+        table,
+        reward_labels(table, cfg),
+        "reward",
+        overwrite=overwrite,
+        note={"config": dataclasses.asdict(cfg or LabelsConfig())},
+    )
 
 
 def _parse_label(text: str, where: str) -> int:
@@ -127,8 +149,9 @@ def _parse_label(text: str, where: str) -> int:
     return GOOD_WORDS[key]
 
 
-def label_from_csv(table: pa.Table, csv_path: str | Path, *,
-                   overwrite: bool = False) -> tuple[pa.Table, list[dict[str, Any]]]:
+def label_from_csv(
+    table: pa.Table, csv_path: str | Path, *, overwrite: bool = False
+) -> tuple[pa.Table, list[dict[str, Any]]]:
     """Join a person's CSV (header ``recording,step,label`` [+ ``episode``]) onto the table.
 
     Recordings match exactly or by file name. Returns the table and the CSV rows that matched no
@@ -146,8 +169,7 @@ def label_from_csv(table: pa.Table, csv_path: str | Path, *,
         raise LearningError(f"{path}: label CSV has no rows (header recording,step,label)")
     missing = [c for c in ("recording", "step", "label") if c not in header]
     if missing:
-        raise LearningError(f"{path}: CSV lacks column(s) {', '.join(missing)} "
-                            f"(has {', '.join(header)})")
+        raise LearningError(f"{path}: CSV lacks column(s) {', '.join(missing)} (has {', '.join(header)})")
     recs = [str(r) for r in column(table, "recording", "")]
     eps = [int(e) for e in column(table, "episode", 0)]
     steps = [int(s) for s in column(table, "step", -1)]
@@ -167,7 +189,8 @@ def label_from_csv(table: pa.Table, csv_path: str | Path, *,
             raise LearningError(f"{where}: step {row['step']!r} is not an integer") from None
         value = _parse_label(row["label"], where)
         cand = exact.get((row["recording"], step)) or by_name.get(
-            (os.path.basename(row["recording"]), step), [])
+            (os.path.basename(row["recording"]), step), []
+        )
         if row.get("episode"):
             try:
                 ep = int(row["episode"])
@@ -179,8 +202,9 @@ def label_from_csv(table: pa.Table, csv_path: str | Path, *,
             continue
         for i in cand:
             if new[i] >= 0 and new[i] != value:
-                raise LearningError(f"{where}: contradicts an earlier CSV line for "
-                                    f"{row['recording']} step {step}")
+                raise LearningError(
+                    f"{where}: contradicts an earlier CSV line for {row['recording']} step {step}"
+                )
             new[i] = value
     return merge_labels(table, new, "csv", overwrite=overwrite, note={"csv": str(path)}), unmatched
 
@@ -197,9 +221,15 @@ def agreement(labels: np.ndarray, reference: np.ndarray) -> dict[str, Any]:
     po = float(np.mean(a == r))
     pe = float(np.mean(a == 1) * np.mean(r == 1) + np.mean(a == 0) * np.mean(r == 0))
     kappa = (po - pe) / (1 - pe) if pe < 1 else 1.0
-    return {"rows": n, "agreement": po, "kappa": kappa,
-            "good_good": int(((a == 1) & (r == 1)).sum()), "good_bad": int(((a == 1) & (r == 0)).sum()),
-            "bad_good": int(((a == 0) & (r == 1)).sum()), "bad_bad": int(((a == 0) & (r == 0)).sum())}
+    return {
+        "rows": n,
+        "agreement": po,
+        "kappa": kappa,
+        "good_good": int(((a == 1) & (r == 1)).sum()),
+        "good_bad": int(((a == 1) & (r == 0)).sum()),
+        "bad_good": int(((a == 0) & (r == 1)).sum()),
+        "bad_bad": int(((a == 0) & (r == 0)).sum()),
+    }
 
 
 @dataclass(frozen=True)
@@ -221,9 +251,12 @@ def summarize(before: pa.Table, after: pa.Table) -> LabelSummary:
     sb = [str(s) for s in column(before, "label_source", "")]
     la = np.array(column(after, "label", -1), dtype=np.int8)
     sa = [str(s) for s in column(after, "label_source", "")]
-    changed = int(sum(1 for i in range(la.size)
-                      if la[i] >= 0 and (la[i] != lb[i] or sa[i] != sb[i])))
+    changed = int(sum(1 for i in range(la.size) if la[i] >= 0 and (la[i] != lb[i] or sa[i] != sb[i])))
     kept = int(sum(1 for i in range(la.size) if lb[i] >= 0 and la[i] == lb[i] and sa[i] == sb[i]))
-    return LabelSummary(labelled=changed, kept=kept,
-                        unlabelled=int((la < 0).sum()), good=int((la == 1).sum()),
-                        bad=int((la == 0).sum()))
+    return LabelSummary(
+        labelled=changed,
+        kept=kept,
+        unlabelled=int((la < 0).sum()),
+        good=int((la == 1).sum()),
+        bad=int((la == 0).sum()),
+    )

@@ -87,9 +87,18 @@ def fit_l1_logistic(
     # Small matrices: threaded BLAS only adds contention (measured 50x slower on a busy 2-core box).
     with threadpool_limits(1, user_api="blas"):
         res = minimize(
-            fun, x0, jac=True, method="L-BFGS-B", bounds=bounds,
-            options={"maxiter": max_iter, "maxfun": 2 * max_iter, "ftol": tol * 1e-3, "gtol": tol,
-                     "maxcor": 20},
+            fun,
+            x0,
+            jac=True,
+            method="L-BFGS-B",
+            bounds=bounds,
+            options={
+                "maxiter": max_iter,
+                "maxfun": 2 * max_iter,
+                "ftol": tol * 1e-3,
+                "gtol": tol,
+                "maxcor": 20,
+            },
         )
     u, v, b = res.x[:D], res.x[D : 2 * D], float(res.x[2 * D])
     w = u - v

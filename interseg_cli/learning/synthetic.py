@@ -17,8 +17,13 @@ import pyarrow as pa
 from interseg_cli import __version__
 from interseg_cli.io.types import PRIMITIVES
 
-DEFAULT_SIZES = (("color_hist", 18), ("textons", 24), ("entropy", 3), ("push_template", 33),
-                 ("grasp_template", 34))
+DEFAULT_SIZES = (
+    ("color_hist", 18),
+    ("textons", 24),
+    ("entropy", 3),
+    ("push_template", 33),
+    ("grasp_template", 34),
+)
 
 
 def default_layout() -> list[dict[str, Any]]:
@@ -30,8 +35,9 @@ def default_layout() -> list[dict[str, Any]]:
     return out
 
 
-def sparse_weights(rng: np.random.Generator, dim: int = 112, nnz: int = 4,
-                   scale: float = 2.0) -> tuple[np.ndarray, np.ndarray]:
+def sparse_weights(
+    rng: np.random.Generator, dim: int = 112, nnz: int = 4, scale: float = 2.0
+) -> tuple[np.ndarray, np.ndarray]:
     """True (A, dim) weights with ``nnz`` non-zeros per primitive, and biases (A,)."""
     W = np.zeros((len(PRIMITIVES), dim))
     for a in range(len(PRIMITIVES)):
@@ -40,10 +46,17 @@ def sparse_weights(rng: np.random.Generator, dim: int = 112, nnz: int = 4,
     return W, rng.normal(0.0, 0.3, len(PRIMITIVES))
 
 
-def make_features_table(n: int, rng: np.random.Generator, *, W: np.ndarray | None = None,
-                        b: np.ndarray | None = None, primitives: tuple[str, ...] = PRIMITIVES,
-                        with_gt: bool = True, recordings: int = 3,
-                        layout: list[dict[str, Any]] | None = None) -> pa.Table:
+def make_features_table(
+    n: int,
+    rng: np.random.Generator,
+    *,
+    W: np.ndarray | None = None,
+    b: np.ndarray | None = None,
+    primitives: tuple[str, ...] = PRIMITIVES,
+    with_gt: bool = True,
+    recordings: int = 3,
+    layout: list[dict[str, Any]] | None = None,
+) -> pa.Table:
     """A features table of ``n`` events (primitive uniform over ``primitives``).
 
     Raw features are non-standardised (offset and scaled per column) so standardisation matters.

@@ -16,9 +16,9 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from interseg_cli.atomic import atomic_path
 from interseg_cli.learning.errors import LearningError
 from interseg_cli.learning.weights import layout_key
-from interseg_cli.atomic import atomic_path
 
 LAYOUT_KEY = b"interseg.feature_layout"
 REQUIRED = ("recording", "episode", "step", "primitive", "features")
@@ -36,14 +36,16 @@ def read_table(path: str | Path) -> pa.Table:
         raise LearningError(f"{path}: not a readable Parquet table ({err})") from err
     missing = [c for c in REQUIRED if c not in table.column_names]
     if missing:
-        raise LearningError(f"{path}: features table lacks column(s) {', '.join(missing)} "
-                            "(see docs/FORMATS.md)")
+        raise LearningError(
+            f"{path}: features table lacks column(s) {', '.join(missing)} (see docs/FORMATS.md)"
+        )
     layout = feature_layout(table, str(path))
     dim = feature_dim(table, str(path))
     total = sum(s for *_, s in layout_key(layout))
     if dim is not None and total != dim:
-        raise LearningError(f"{path}: feature layout sums to {total} values but column "
-                            f"'features' holds {dim}")
+        raise LearningError(
+            f"{path}: feature layout sums to {total} values but column 'features' holds {dim}"
+        )
     return table
 
 
@@ -104,8 +106,7 @@ def column(table: pa.Table, name: str, fill: Any = None) -> np.ndarray:
     """Column as a numpy object/number array; missing column -> all ``fill``; nulls -> ``fill``."""
     if name not in table.column_names:
         return np.array([fill] * table.num_rows, dtype=object)
-    return np.array([fill if v is None else v for v in table.column(name).to_pylist()],
-                    dtype=object)
+    return np.array([fill if v is None else v for v in table.column(name).to_pylist()], dtype=object)
 
 
 def with_labels(table: pa.Table) -> pa.Table:
@@ -125,10 +126,12 @@ def set_labels(table: pa.Table, labels: np.ndarray, sources: list[str]) -> pa.Ta
     for name in ("label", "label_source"):
         if name in table.column_names:
             table = table.drop_columns([name])
-    table = table.append_column(pa.field("label", pa.int8()),
-                                pa.array(np.asarray(labels, dtype=np.int8), type=pa.int8()))
-    table = table.append_column(pa.field("label_source", pa.string()),
-                                pa.array(list(sources), type=pa.string()))
+    table = table.append_column(
+        pa.field("label", pa.int8()), pa.array(np.asarray(labels, dtype=np.int8), type=pa.int8())
+    )
+    table = table.append_column(
+        pa.field("label_source", pa.string()), pa.array(list(sources), type=pa.string())
+    )
     return table.replace_schema_metadata(meta)
 
 

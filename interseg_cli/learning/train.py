@@ -15,16 +15,15 @@ from typing import Any
 
 import numpy as np
 import pyarrow as pa
+from threadpoolctl import threadpool_limits
 
 from interseg_cli.config import canonical_hash
-from interseg_cli.learning.errors import LearningError
 from interseg_cli.io.types import PRIMITIVES
 from interseg_cli.learning import crossval as cvm
 from interseg_cli.learning.config import LearningConfig
-from threadpoolctl import threadpool_limits
-
-from interseg_cli.learning.maxent import fit_l1_logistic, lambda_max, predict_proba
+from interseg_cli.learning.errors import LearningError
 from interseg_cli.learning.gibbs import softmax
+from interseg_cli.learning.maxent import fit_l1_logistic, lambda_max, predict_proba
 from interseg_cli.learning.standardize import fit_standardizer, standardize
 from interseg_cli.learning.svm import fit_linear_svm
 from interseg_cli.learning.table import LabeledArrays
@@ -46,6 +45,7 @@ def _prob_fitter(fit: FitFn, lam: float) -> cvm.Fitter:
     def make(X: np.ndarray, y: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
         w, b, _ = fit(X, y, lam)
         return lambda Xt: predict_proba(Xt, w, b)
+
     return make
 
 
@@ -64,10 +64,15 @@ def _as_arrays(data: pa.Table | LabeledArrays | tuple[Any, ...]) -> LabeledArray
         return LabeledArrays.from_table(data)
     if isinstance(data, tuple) and len(data) == 4:
         X, prim, lab, layout = data
-        return LabeledArrays(np.asarray(X, dtype=np.float64), np.asarray(prim, dtype=object),
-                             np.asarray(lab, dtype=np.int64), list(layout))
-    raise LearningError("training data must be a labelled table, LabeledArrays or "
-                        "(X, primitive, label, layout)")
+        return LabeledArrays(
+            np.asarray(X, dtype=np.float64),
+            np.asarray(prim, dtype=object),
+            np.asarray(lab, dtype=np.int64),
+            list(layout),
+        )
+    raise LearningError(
+        "training data must be a labelled table, LabeledArrays or (X, primitive, label, layout)"
+    )
 
 
 def _source_meta(data: Any) -> dict[str, Any]:
@@ -85,8 +90,9 @@ def _source_meta(data: Any) -> dict[str, Any]:
     return out
 
 
-def _path_out_of_fold(X: np.ndarray, y: np.ndarray, folds: np.ndarray, lams: np.ndarray,
-                      learner: str, cfg: LearningConfig) -> np.ndarray:
+def _path_out_of_fold(
+    X: np.ndarray, y: np.ndarray, folds: np.ndarray, lams: np.ndarray, learner: str, cfg: LearningConfig
+) -> np.ndarray:
     """Out-of-fold P(good) (L, N) for every lambda of the descending grid ``lams``; max-ent fits
     are warm-started along the path (each from the previous, larger lambda)."""
     P = np.empty((lams.size, y.size))
@@ -100,8 +106,9 @@ def _path_out_of_fold(X: np.ndarray, y: np.ndarray, folds: np.ndarray, lams: np.
         b0: float | None = None
         for li, lam in enumerate(lams):
             if learner == "maxent":
-                w0, b0, _ = fit_l1_logistic(X[tr], y[tr], lam, max_iter=cfg.max_iter,
-                                            tol=cfg.tol, w0=w0, b0=b0)
+                w0, b0, _ = fit_l1_logistic(
+                    X[tr], y[tr], lam, max_iter=cfg.max_iter, tol=cfg.tol, w0=w0, b0=b0
+                )
                 w, b = w0, b0
             else:
                 w, b, _ = fit(X[tr], y[tr], lam)
@@ -109,9 +116,16 @@ def _path_out_of_fold(X: np.ndarray, y: np.ndarray, folds: np.ndarray, lams: np.
     return P
 
 
-def select_lambda(Z: np.ndarray, y: np.ndarray, prim: np.ndarray, k: int, learner: str,
-                  cfg: LearningConfig, rng: np.random.Generator,
-                  episodes: np.ndarray | None = None) -> tuple[float, list[dict]]:
+def select_lambda(
+    Z: np.ndarray,
+    y: np.ndarray,
+    prim: np.ndarray,
+    k: int,
+    learner: str,
+    cfg: LearningConfig,
+    rng: np.random.Generator,
+    episodes: np.ndarray | None = None,
+) -> tuple[float, list[dict]]:
     """lambda minimising the summed out-of-fold log-loss over trainable primitives; with
     ``episodes`` (N,) the folds keep every episode's rows together (rows of one episode share
     states, so row-level folds would leak)."""
@@ -122,8 +136,11 @@ def select_lambda(Z: np.ndarray, y: np.ndarray, prim: np.ndarray, k: int, learne
         if episodes is not None and kk:
             kk = min(kk, len(np.unique(episodes[m])))
         if kk >= 2:
-            folds = (cvm.group_folds(episodes[m], kk, rng) if episodes is not None
-                     else cvm.stratified_folds(y[m], kk, rng))
+            folds = (
+                cvm.group_folds(episodes[m], kk, rng)
+                if episodes is not None
+                else cvm.stratified_folds(y[m], kk, rng)
+            )
             groups.append((Z[m], y[m], folds))
     if not groups:
         raise LearningError("--cv: no primitive has >= 2 good and >= 2 bad examples")
@@ -138,8 +155,9 @@ def select_lambda(Z: np.ndarray, y: np.ndarray, prim: np.ndarray, k: int, learne
     return float(lams[int(np.argmin(loss))]), path
 
 
-def policy_heldout(Z: np.ndarray, y: np.ndarray, prim: np.ndarray, lam: float, fit: FitFn,
-                   k: int, rng: np.random.Generator) -> dict[str, Any]:
+def policy_heldout(
+    Z: np.ndarray, y: np.ndarray, prim: np.ndarray, lam: float, fit: FitFn, k: int, rng: np.random.Generator
+) -> dict[str, Any]:
     """Held-out ranking by the Gibbs policy: AUC of pi(a_i | s_i) (executed action) vs label_i.
 
     Folds are stratified by (primitive, label); every primitive is refitted per fold, so each
@@ -159,15 +177,25 @@ def policy_heldout(Z: np.ndarray, y: np.ndarray, prim: np.ndarray, lam: float, f
         probs = softmax(Z[test] @ W.T + b)
         idx = np.array([PRIMITIVES.index(p) for p in prim[test]], dtype=np.int64)
         pi[test] = probs[np.arange(idx.size), idx]
-    return {"auc": cvm.auc(y, pi), "rows": int(y.size), "folds": int(kk),
-            "mean_pi_good": float(pi[y == 1].mean()) if (y == 1).any() else None,
-            "mean_pi_bad": float(pi[y == 0].mean()) if (y == 0).any() else None}
+    return {
+        "auc": cvm.auc(y, pi),
+        "rows": int(y.size),
+        "folds": int(kk),
+        "mean_pi_good": float(pi[y == 1].mean()) if (y == 1).any() else None,
+        "mean_pi_bad": float(pi[y == 0].mean()) if (y == 0).any() else None,
+    }
 
 
-def train(data: pa.Table | LabeledArrays | tuple[Any, ...], lam: float | None = None,
-          cv: int | None = None, learner: str = "maxent", seed: int | None = None,
-          config: LearningConfig | None = None,
-          provenance: dict[str, Any] | None = None, groups: str | None = None) -> Weights:
+def train(
+    data: pa.Table | LabeledArrays | tuple[Any, ...],
+    lam: float | None = None,
+    cv: int | None = None,
+    learner: str = "maxent",
+    seed: int | None = None,
+    config: LearningConfig | None = None,
+    provenance: dict[str, Any] | None = None,
+    groups: str | None = None,
+) -> Weights:
     """Fit one weight vector per primitive (PRIMITIVES order) from labelled rows.
 
     ``lam``: fixed L1 weight (svm: C = 1/lam); ``cv``: choose it by ``cv``-fold CV instead;
@@ -182,8 +210,9 @@ def train(data: pa.Table | LabeledArrays | tuple[Any, ...], lam: float | None = 
     and ``provenance`` (the run's pipeline hash, for instance)."""
     episodes = None
     if groups is not None and isinstance(data, pa.Table) and groups in data.column_names:
-        rec = (data.column("recording").to_pylist() if "recording" in data.column_names
-               else [""] * data.num_rows)
+        rec = (
+            data.column("recording").to_pylist() if "recording" in data.column_names else [""] * data.num_rows
+        )
         episodes = np.array([f"{r}/{e}" for r, e in zip(rec, data.column(groups).to_pylist())])
     with threadpool_limits(1, user_api="blas"):  # tiny matrices: BLAS threads only contend
         w = _train(data, lam, cv, learner, seed, config, episodes)
@@ -202,9 +231,15 @@ def _all_zero(Z: np.ndarray, y: np.ndarray, prim: np.ndarray, lam: float, fit: F
     return True
 
 
-def _train(data: pa.Table | LabeledArrays | tuple[Any, ...], lam: float | None,
-           cv: int | None, learner: str, seed: int | None,
-           config: LearningConfig | None, episodes: np.ndarray | None = None) -> Weights:
+def _train(
+    data: pa.Table | LabeledArrays | tuple[Any, ...],
+    lam: float | None,
+    cv: int | None,
+    learner: str,
+    seed: int | None,
+    config: LearningConfig | None,
+    episodes: np.ndarray | None = None,
+) -> Weights:
     cfg = config or LearningConfig()
     if lam is not None and cv is not None:
         raise LearningError("give either a lambda or --cv K, not both")
@@ -231,19 +266,27 @@ def _train(data: pa.Table | LabeledArrays | tuple[Any, ...], lam: float | None,
     cv_info: dict[str, Any] | None = None
     if cv is not None and not any(cvm.usable_folds(y[prim == a], cv) for a in PRIMITIVES):
         # automated pipelines call --cv on whatever demonstrations they have: fall back, say so
-        cv_info = {"folds": cv, "skipped": "no primitive has >= 2 good and >= 2 bad examples; "
-                                           "used the config lambda"}
+        cv_info = {
+            "folds": cv,
+            "skipped": "no primitive has >= 2 good and >= 2 bad examples; used the config lambda",
+        }
         cv = None
     if cv is not None:
         lam, path = select_lambda(Z, y, prim, cv, learner, cfg, rng, episodes)
-        cv_info = {"folds": cv, "path": path, "chosen_lambda": lam,
-                   "grouped_by": "episode" if episodes is not None else None}
+        cv_info = {
+            "folds": cv,
+            "path": path,
+            "chosen_lambda": lam,
+            "grouped_by": "episode" if episodes is not None else None,
+        }
         if _all_zero(Z, y, prim, lam, fit):
             import warnings
 
             fallback = cfg.lam if learner == "maxent" else 1.0 / cfg.svm_c
-            msg = (f"--cv chose lambda={lam:.4g}, which zeroes every weight (a bias-only policy); "
-                   f"using the config lambda {fallback:.4g} instead")
+            msg = (
+                f"--cv chose lambda={lam:.4g}, which zeroes every weight (a bias-only policy); "
+                f"using the config lambda {fallback:.4g} instead"
+            )
             warnings.warn(msg, stacklevel=2)
             cv_info["fallback"] = msg
             lam = fallback
@@ -259,34 +302,62 @@ def _train(data: pa.Table | LabeledArrays | tuple[Any, ...], lam: float | None,
         m = prim == a
         ya = y[m]
         status = _status(ya)
-        entry: dict[str, Any] = {"examples": int(ya.size), "positives": int(ya.sum()),
-                                 "status": status, "nnz": 0}
+        entry: dict[str, Any] = {
+            "examples": int(ya.size),
+            "positives": int(ya.sum()),
+            "status": status,
+            "nnz": 0,
+        }
         if status == "ok":
             W[ai], b[ai], info = fit(Z[m], ya, lam)
-            entry.update(nnz=int(np.count_nonzero(W[ai])), converged=info["converged"],
-                         n_iter=info["n_iter"], objective=info.get("objective"))
+            entry.update(
+                nnz=int(np.count_nonzero(W[ai])),
+                converged=info["converged"],
+                n_iter=info["n_iter"],
+                objective=info.get("objective"),
+            )
         per_train[a] = entry
         kk = cvm.usable_folds(ya, k) if status == "ok" else 0
         if kk:
             p = cvm.out_of_fold(Z[m], ya, _prob_fitter(fit, lam), cvm.stratified_folds(ya, kk, rng))
             per_held[a] = {**cvm.metrics(ya, p), "folds": kk}
         else:
-            per_held[a] = {"accuracy": None, "auc": None, "log_loss": None, "folds": 0,
-                           "note": "needs >= 2 good and >= 2 bad examples"}
+            per_held[a] = {
+                "accuracy": None,
+                "auc": None,
+                "log_loss": None,
+                "folds": 0,
+                "note": "needs >= 2 good and >= 2 bad examples",
+            }
 
     heldout: dict[str, Any] = {
         "method": f"stratified {k}-fold out-of-fold predictions per primitive (seed {seed})"
-                  + ("; lambda chosen by CV on the same rows (not nested)" if cv is not None else ""),
+        + ("; lambda chosen by CV on the same rows (not nested)" if cv is not None else ""),
         "per_primitive": per_held,
     }
     if any(e["status"] == "ok" for e in per_train.values()):
         heldout["policy"] = policy_heldout(Z, y, prim, lam, fit, k, rng)
-    training = {"rows": int(d.label.size), "labelled": int(keep.sum()),
-                "positives": int(y.sum()), "per_primitive": per_train, "seed": seed,
-                "source": _source_meta(data)}
+    training = {
+        "rows": int(d.label.size),
+        "labelled": int(keep.sum()),
+        "positives": int(y.sum()),
+        "per_primitive": per_train,
+        "seed": seed,
+        "source": _source_meta(data),
+    }
     if cv_info:
         training["cv"] = cv_info
     cfg_dict = dataclasses.asdict(cfg)
-    return Weights(primitives=PRIMITIVES, W=W, b=b, mean=mean, std=std, lam=float(lam),
-                   learner=learner, layout=list(d.layout), training=training, heldout=heldout,
-                   config={"learning": cfg_dict, "config_hash": canonical_hash(cfg)})
+    return Weights(
+        primitives=PRIMITIVES,
+        W=W,
+        b=b,
+        mean=mean,
+        std=std,
+        lam=float(lam),
+        learner=learner,
+        layout=list(d.layout),
+        training=training,
+        heldout=heldout,
+        config={"learning": cfg_dict, "config_hash": canonical_hash(cfg)},
+    )

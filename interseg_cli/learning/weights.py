@@ -16,10 +16,10 @@ from typing import Any
 import numpy as np
 
 from interseg_cli import __version__
-from interseg_cli.learning.errors import LearningError
+from interseg_cli.atomic import atomic_path
 from interseg_cli.io.types import PRIMITIVES
 from interseg_cli.jsonsafe import jsonable
-from interseg_cli.atomic import atomic_path
+from interseg_cli.learning.errors import LearningError
 
 FORMAT = "interseg.weights"
 FORMAT_VERSION = 1
@@ -27,8 +27,6 @@ LEARNERS = ("maxent", "svm")
 MAX_ABS_WEIGHT = 1e100
 """Largest |W|, |b| accepted: a score sums D = 112 products with standardised features, which
 stays far from float64 overflow (1.8e308) for any feature within 1e100 standard deviations."""
-
-
 
 
 def layout_key(layout: Any) -> list[tuple[str, int, int]]:
@@ -39,8 +37,9 @@ def layout_key(layout: Any) -> list[tuple[str, int, int]]:
     try:
         return [(str(b["name"]), int(b["offset"]), int(b["size"])) for b in layout]
     except (KeyError, TypeError, ValueError) as err:
-        raise LearningError(f"feature layout is malformed ({err!r}): expected a list of "
-                            "{name, offset, size}") from err
+        raise LearningError(
+            f"feature layout is malformed ({err!r}): expected a list of {{name, offset, size}}"
+        ) from err
 
 
 def check_layout(expected: Any, actual: Any, where: str) -> None:
@@ -54,9 +53,11 @@ def check_layout(expected: Any, actual: Any, where: str) -> None:
                 f"{where}: feature layout mismatch at block {i}: weights have {x[0]}"
                 f"@{x[1]}+{x[2]}, features have {y[0]}@{y[1]}+{y[2]}"
             )
-    raise LearningError(f"{where}: feature layout mismatch: weights have {len(a)} blocks "
-                        f"({sum(s for *_, s in a)} values), features have {len(b)} blocks "
-                        f"({sum(s for *_, s in b)} values)")
+    raise LearningError(
+        f"{where}: feature layout mismatch: weights have {len(a)} blocks "
+        f"({sum(s for *_, s in a)} values), features have {len(b)} blocks "
+        f"({sum(s for *_, s in b)} values)"
+    )
 
 
 @dataclass
@@ -99,8 +100,10 @@ class Weights:
         for name in ("W", "b"):
             top = float(np.max(np.abs(getattr(self, name)), initial=0.0))
             if top > MAX_ABS_WEIGHT:
-                raise LearningError(f"weights {name} has |value| up to {top:.3g}; scores would "
-                                    f"overflow (at most {MAX_ABS_WEIGHT:.0e})")
+                raise LearningError(
+                    f"weights {name} has |value| up to {top:.3g}; scores would "
+                    f"overflow (at most {MAX_ABS_WEIGHT:.0e})"
+                )
 
     @property
     def dim(self) -> int:
@@ -124,13 +127,18 @@ class Weights:
         try:
             return self.primitives.index(primitive)
         except ValueError:
-            raise LearningError(f"unknown primitive {primitive!r}; known: "
-                                f"{', '.join(self.primitives)}") from None
+            raise LearningError(
+                f"unknown primitive {primitive!r}; known: {', '.join(self.primitives)}"
+            ) from None
 
     def copy(self) -> Weights:
         """Deep copy (the online update mutates its own copy, never the loaded weights)."""
         return dataclasses.replace(
-            self, W=self.W.copy(), b=self.b.copy(), mean=self.mean.copy(), std=self.std.copy(),
+            self,
+            W=self.W.copy(),
+            b=self.b.copy(),
+            mean=self.mean.copy(),
+            std=self.std.copy(),
             layout=json.loads(json.dumps(self.layout)),
             training=json.loads(json.dumps(jsonable(self.training))),
             heldout=json.loads(json.dumps(jsonable(self.heldout))),
@@ -148,13 +156,24 @@ class Weights:
 
     def to_json(self) -> dict[str, Any]:
         """The JSON document written by :meth:`save`."""
-        return jsonable({
-            "format": FORMAT, "format_version": FORMAT_VERSION, "version": self.version,
-            "learner": self.learner, "lambda": self.lam, "primitives": list(self.primitives),
-            "W": self.W, "b": self.b, "mean": self.mean, "std": self.std,
-            "feature_layout": self.layout, "training": self.training, "heldout": self.heldout,
-            "config": self.config,
-        })
+        return jsonable(
+            {
+                "format": FORMAT,
+                "format_version": FORMAT_VERSION,
+                "version": self.version,
+                "learner": self.learner,
+                "lambda": self.lam,
+                "primitives": list(self.primitives),
+                "W": self.W,
+                "b": self.b,
+                "mean": self.mean,
+                "std": self.std,
+                "feature_layout": self.layout,
+                "training": self.training,
+                "heldout": self.heldout,
+                "config": self.config,
+            }
+        )
 
     def save(self, path: str | Path) -> Path:
         """Write the JSON atomically (temp file + rename)."""
@@ -174,21 +193,28 @@ def load_weights(path: str | Path, *, layout: Any = None) -> Weights:
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
         raise LearningError(f"{path}: not a readable weights JSON ({err})") from err
     if not isinstance(doc, dict) or doc.get("format") != FORMAT:
-        raise LearningError(f"{path}: not an interseg weights file (no \"format\": \"{FORMAT}\")")
-    missing = [k for k in ("primitives", "W", "b", "mean", "std", "feature_layout", "learner")
-               if k not in doc]
+        raise LearningError(f'{path}: not an interseg weights file (no "format": "{FORMAT}")')
+    missing = [
+        k for k in ("primitives", "W", "b", "mean", "std", "feature_layout", "learner") if k not in doc
+    ]
     if missing:
         raise LearningError(f"{path}: weights file lacks key(s) {', '.join(missing)}")
     if tuple(doc["primitives"]) != PRIMITIVES:
         raise LearningError(f"{path}: primitives {doc['primitives']} differ from {list(PRIMITIVES)}")
     try:
         w = Weights(
-            primitives=tuple(doc["primitives"]), W=np.array(doc["W"], dtype=np.float64),
-            b=np.array(doc["b"], dtype=np.float64), mean=np.array(doc["mean"], dtype=np.float64),
-            std=np.array(doc["std"], dtype=np.float64), lam=float(doc.get("lambda") or 0.0),
-            learner=str(doc["learner"]), layout=list(doc["feature_layout"]),
-            training=doc.get("training") or {}, heldout=doc.get("heldout") or {},
-            config=doc.get("config") or {}, version=str(doc.get("version", "?")),
+            primitives=tuple(doc["primitives"]),
+            W=np.array(doc["W"], dtype=np.float64),
+            b=np.array(doc["b"], dtype=np.float64),
+            mean=np.array(doc["mean"], dtype=np.float64),
+            std=np.array(doc["std"], dtype=np.float64),
+            lam=float(doc.get("lambda") or 0.0),
+            learner=str(doc["learner"]),
+            layout=list(doc["feature_layout"]),
+            training=doc.get("training") or {},
+            heldout=doc.get("heldout") or {},
+            config=doc.get("config") or {},
+            version=str(doc.get("version", "?")),
         )
     except (TypeError, ValueError) as err:
         raise LearningError(f"{path}: corrupt weights ({err})") from err

@@ -15,10 +15,10 @@ from typing import Any
 import numpy as np
 
 from interseg_cli.io.types import Observation
+from interseg_cli.online.errors import OnlineError
 from interseg_cli.online.loop import Association
 from interseg_cli.online.reward import spectral_norm
 from interseg_cli.perception.types import PerceivedScene, SceneGraph
-from interseg_cli.online.errors import OnlineError
 
 
 def adjacency_without(graph: SceneGraph, removed: np.ndarray) -> np.ndarray:
@@ -32,8 +32,15 @@ def adjacency_without(graph: SceneGraph, removed: np.ndarray) -> np.ndarray:
 class PerceptionBackend:
     """``perceive`` / ``features`` / ``associate`` over interseg_cli.perception and features."""
 
-    def __init__(self, perception_config: Any = None, feature_config: Any = None,
-                 codebook: Any = None, *, with_features: bool = True, hand: Any = None) -> None:
+    def __init__(
+        self,
+        perception_config: Any = None,
+        feature_config: Any = None,
+        codebook: Any = None,
+        *,
+        with_features: bool = True,
+        hand: Any = None,
+    ) -> None:
         from interseg_cli.perception.config import PerceptionConfig
 
         self.pconfig = perception_config or PerceptionConfig()
@@ -77,17 +84,25 @@ class PerceptionBackend:
 
         return candidate_layout(self.extractor.config).to_list()
 
-    def candidates(self, scene: PerceivedScene, locations: list[tuple[int, Any]],
-                   scene_queued: int, *, with_features: bool = True
-                   ) -> tuple[list[Any], np.ndarray | None]:
+    def candidates(
+        self,
+        scene: PerceivedScene,
+        locations: list[tuple[int, Any]],
+        scene_queued: int,
+        *,
+        with_features: bool = True,
+    ) -> tuple[list[Any], np.ndarray | None]:
         """Every (location, primitive) candidate with its reachability and, with
         ``with_features``, the (C, D) candidate features ``phi(s, l, a)``."""
         from interseg_cli.features.action import ObjectCloud, reachable
         from interseg_cli.io.types import PRIMITIVES
         from interseg_cli.online.candidates import Candidate
 
-        cloud = (self.extractor.object_cloud(scene) if self.extractor is not None
-                 else ObjectCloud.from_scene(scene))
+        cloud = (
+            self.extractor.object_cloud(scene)
+            if self.extractor is not None
+            else ObjectCloud.from_scene(scene)
+        )
         cands: list[Any] = []
         rows: list[np.ndarray] = []
         for key, loc in locations:
@@ -98,14 +113,22 @@ class PerceptionBackend:
             if with_features:
                 if self.extractor is None:
                     raise OnlineError("this backend was built without features")
-                rows.append(self.extractor.candidate_features(
-                    scene, loc, list(PRIMITIVES), scene_queued=scene_queued, hand=self.hand))
+                rows.append(
+                    self.extractor.candidate_features(
+                        scene, loc, list(PRIMITIVES), scene_queued=scene_queued, hand=self.hand
+                    )
+                )
         phi = np.concatenate(rows).astype(np.float64) if rows else None
         return cands, phi
 
-    def associate(self, scene: PerceivedScene, keyed: dict[int, SceneGraph],
-                  frames: list[Observation], after: Observation,
-                  observed: PerceivedScene) -> Association:
+    def associate(
+        self,
+        scene: PerceivedScene,
+        keyed: dict[int, SceneGraph],
+        frames: list[Observation],
+        after: Observation,
+        observed: PerceivedScene,
+    ) -> Association:
         import time
 
         from interseg_cli.perception.matching import match, update_graphs
@@ -134,8 +157,10 @@ class PerceptionBackend:
                 children.append((-1, g))
         changed = {keys[i]: bool(c) for i, c in enumerate(m.changed)}
         dynamic = {keys[i]: s for i, s in enumerate(m.dynamic)}
-        norm_after = {keys[i]: spectral_norm(adjacency_without(keyed[keys[i]], dynamic[keys[i]]))
-                      for i in range(len(keys))}
+        norm_after = {
+            keys[i]: spectral_norm(adjacency_without(keyed[keys[i]], dynamic[keys[i]]))
+            for i in range(len(keys))
+        }
         displacement = {k: np.full((len(keyed[k].vertices), 2), np.nan) for k in keys}
         observed_cluster = {k: np.full(len(keyed[k].vertices), -1, dtype=np.int64) for k in keys}
         for ok, nk in m.matches:
@@ -147,7 +172,8 @@ class PerceptionBackend:
             "tracked_vertices": len(pred.keys),
             "tracking_frames": len(images),
             "median_displacement_px": float(np.median(np.linalg.norm(pred.displacement, axis=1)))
-            if len(pred.displacement) else 0.0,
+            if len(pred.displacement)
+            else 0.0,
             "matched": len(m.matches),
             "appeared": len(m.appeared),
             "disappeared": len(m.disappeared),
@@ -159,6 +185,12 @@ class PerceptionBackend:
             "track_ms": round((t1 - t0) * 1e3, 3),
             "match_ms": round((t2 - t1) * 1e3, 3),
         }
-        return Association(children, stats, changed=changed, norm_after=norm_after,
-                           dynamic=dynamic, displacement=displacement,
-                           observed_cluster=observed_cluster)
+        return Association(
+            children,
+            stats,
+            changed=changed,
+            norm_after=norm_after,
+            dynamic=dynamic,
+            displacement=displacement,
+            observed_cluster=observed_cluster,
+        )

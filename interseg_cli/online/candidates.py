@@ -36,8 +36,7 @@ class Candidate:
     @property
     def target(self) -> np.ndarray:
         """(3,) base-frame centroid of the location's vertex."""
-        return np.asarray(self.location.graph.vertices[self.location.vertex].centroid,
-                          dtype=np.float64)
+        return np.asarray(self.location.graph.vertices[self.location.vertex].centroid, dtype=np.float64)
 
 
 def queue_locations(queue: GraphQueue, per_graph: int) -> list[tuple[int, Location]]:

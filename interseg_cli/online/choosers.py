@@ -18,8 +18,8 @@ import numpy as np
 
 from interseg_cli.io.types import PRIMITIVES
 from interseg_cli.online.candidates import Candidate, eligible
-from interseg_cli.perception.types import SceneGraph
 from interseg_cli.online.errors import OnlineError
+from interseg_cli.perception.types import SceneGraph
 
 # Push directions in the base frame (+x forward, -x backward, +y left, -y right), per primitive.
 PUSH_DIRECTIONS: dict[str, np.ndarray] = {
@@ -36,12 +36,25 @@ class Chooser(Protocol):
     name: str
     needs_features: bool
 
-    def choose(self, features: np.ndarray | None, rng: np.random.Generator, *, weights: Any,
-               graph: SceneGraph, vertex: int) -> tuple[int, np.ndarray]: ...
+    def choose(
+        self,
+        features: np.ndarray | None,
+        rng: np.random.Generator,
+        *,
+        weights: Any,
+        graph: SceneGraph,
+        vertex: int,
+    ) -> tuple[int, np.ndarray]: ...
 
-    def choose_candidate(self, features: np.ndarray | None, candidates: list[Candidate],
-                         rng: np.random.Generator, *, weights: Any,
-                         effects: list[Any] | None = None) -> tuple[int, np.ndarray]: ...
+    def choose_candidate(
+        self,
+        features: np.ndarray | None,
+        candidates: list[Candidate],
+        rng: np.random.Generator,
+        *,
+        weights: Any,
+        effects: list[Any] | None = None,
+    ) -> tuple[int, np.ndarray]: ...
 
 
 def candidate_scores(weights: Any, features: np.ndarray, candidates: list[Candidate]) -> np.ndarray:
@@ -77,8 +90,15 @@ class MaxEntChooser:
         self.mode = mode
         self.name = name
 
-    def choose(self, features: np.ndarray | None, rng: np.random.Generator, *, weights: Any,
-               graph: SceneGraph, vertex: int) -> tuple[int, np.ndarray]:
+    def choose(
+        self,
+        features: np.ndarray | None,
+        rng: np.random.Generator,
+        *,
+        weights: Any,
+        graph: SceneGraph,
+        vertex: int,
+    ) -> tuple[int, np.ndarray]:
         from interseg_cli.learning.gibbs import GibbsPolicy
 
         if features is None:
@@ -86,9 +106,15 @@ class MaxEntChooser:
         index, probs = GibbsPolicy(weights, self.temperature).choose(features, rng, self.mode)
         return int(index), np.asarray(probs, dtype=np.float64)
 
-    def choose_candidate(self, features: np.ndarray | None, candidates: list[Candidate],
-                         rng: np.random.Generator, *, weights: Any,
-                         effects: list[Any] | None = None) -> tuple[int, np.ndarray]:
+    def choose_candidate(
+        self,
+        features: np.ndarray | None,
+        candidates: list[Candidate],
+        rng: np.random.Generator,
+        *,
+        weights: Any,
+        effects: list[Any] | None = None,
+    ) -> tuple[int, np.ndarray]:
         """Gibbs policy over the reachable candidates: ``pi(l, a | s) ~ exp(score / T)``;
         greedy takes the highest score (ties: the first candidate)."""
         if features is None:
@@ -126,21 +152,33 @@ class HeuristicChooser:
     name = "heuristic"
     needs_features = False
 
-    def choose(self, features: np.ndarray | None, rng: np.random.Generator, *, weights: Any,
-               graph: SceneGraph, vertex: int) -> tuple[int, np.ndarray]:
+    def choose(
+        self,
+        features: np.ndarray | None,
+        rng: np.random.Generator,
+        *,
+        weights: Any,
+        graph: SceneGraph,
+        vertex: int,
+    ) -> tuple[int, np.ndarray]:
         index = push_away(graph, vertex)
         probs = np.zeros(len(PRIMITIVES))
         probs[index] = 1.0
         return index, probs
 
-    def choose_candidate(self, features: np.ndarray | None, candidates: list[Candidate],
-                         rng: np.random.Generator, *, weights: Any,
-                         effects: list[Any] | None = None) -> tuple[int, np.ndarray]:
+    def choose_candidate(
+        self,
+        features: np.ndarray | None,
+        candidates: list[Candidate],
+        rng: np.random.Generator,
+        *,
+        weights: Any,
+        effects: list[Any] | None = None,
+    ) -> tuple[int, np.ndarray]:
         """The push-away primitive at the first location (the top graph's max-degree vertex)."""
         loc = candidates[0].location
         action = push_away(loc.graph, loc.vertex)
-        index = next(i for i, c in enumerate(candidates)
-                     if c.location is loc and c.action == action)
+        index = next(i for i, c in enumerate(candidates) if c.location is loc and c.action == action)
         probs = np.zeros(len(candidates))
         probs[index] = 1.0
         return index, probs
@@ -152,14 +190,27 @@ class RandomChooser:
     name = "random"
     needs_features = False
 
-    def choose(self, features: np.ndarray | None, rng: np.random.Generator, *, weights: Any,
-               graph: SceneGraph, vertex: int) -> tuple[int, np.ndarray]:
+    def choose(
+        self,
+        features: np.ndarray | None,
+        rng: np.random.Generator,
+        *,
+        weights: Any,
+        graph: SceneGraph,
+        vertex: int,
+    ) -> tuple[int, np.ndarray]:
         probs = np.full(len(PRIMITIVES), 1.0 / len(PRIMITIVES))
         return int(rng.integers(len(PRIMITIVES))), probs
 
-    def choose_candidate(self, features: np.ndarray | None, candidates: list[Candidate],
-                         rng: np.random.Generator, *, weights: Any,
-                         effects: list[Any] | None = None) -> tuple[int, np.ndarray]:
+    def choose_candidate(
+        self,
+        features: np.ndarray | None,
+        candidates: list[Candidate],
+        rng: np.random.Generator,
+        *,
+        weights: Any,
+        effects: list[Any] | None = None,
+    ) -> tuple[int, np.ndarray]:
         """A reachable candidate drawn uniformly (seeded)."""
         allowed = eligible(candidates)
         return int(rng.choice(allowed)), uniform_over(len(candidates), allowed)
@@ -179,13 +230,26 @@ class OracleChooser:
             raise OnlineError(f"expert exploration {explore} must be in [0, 1]")
         self.explore = float(explore)
 
-    def choose(self, features: np.ndarray | None, rng: np.random.Generator, *, weights: Any,
-               graph: SceneGraph, vertex: int) -> tuple[int, np.ndarray]:
+    def choose(
+        self,
+        features: np.ndarray | None,
+        rng: np.random.Generator,
+        *,
+        weights: Any,
+        graph: SceneGraph,
+        vertex: int,
+    ) -> tuple[int, np.ndarray]:
         raise OnlineError("the counterfactual expert acts in the candidate action space only")
 
-    def choose_candidate(self, features: np.ndarray | None, candidates: list[Candidate],
-                         rng: np.random.Generator, *, weights: Any,
-                         effects: list[Any] | None = None) -> tuple[int, np.ndarray]:
+    def choose_candidate(
+        self,
+        features: np.ndarray | None,
+        candidates: list[Candidate],
+        rng: np.random.Generator,
+        *,
+        weights: Any,
+        effects: list[Any] | None = None,
+    ) -> tuple[int, np.ndarray]:
         if effects is None:
             raise OnlineError("the counterfactual expert needs the candidates' simulated effects")
         allowed = eligible(candidates)
@@ -209,18 +273,30 @@ class AtMaxDegreeVertex:
         self.name = inner.name
         self.needs_features = inner.needs_features
 
-    def choose(self, features: np.ndarray | None, rng: np.random.Generator, *, weights: Any,
-               graph: SceneGraph, vertex: int) -> tuple[int, np.ndarray]:
+    def choose(
+        self,
+        features: np.ndarray | None,
+        rng: np.random.Generator,
+        *,
+        weights: Any,
+        graph: SceneGraph,
+        vertex: int,
+    ) -> tuple[int, np.ndarray]:
         return self.inner.choose(features, rng, weights=weights, graph=graph, vertex=vertex)
 
-    def choose_candidate(self, features: np.ndarray | None, candidates: list[Candidate],
-                         rng: np.random.Generator, *, weights: Any,
-                         effects: list[Any] | None = None) -> tuple[int, np.ndarray]:
+    def choose_candidate(
+        self,
+        features: np.ndarray | None,
+        candidates: list[Candidate],
+        rng: np.random.Generator,
+        *,
+        weights: Any,
+        effects: list[Any] | None = None,
+    ) -> tuple[int, np.ndarray]:
         loc = candidates[0].location
         rows = [i for i, c in enumerate(candidates) if c.location is loc]
         f = None if features is None else np.asarray(features)[rows[0], : self.base_dim]
-        action, probs5 = self.inner.choose(f, rng, weights=weights, graph=loc.graph,
-                                           vertex=loc.vertex)
+        action, probs5 = self.inner.choose(f, rng, weights=weights, graph=loc.graph, vertex=loc.vertex)
         probs = np.zeros(len(candidates))
         for i in rows:
             probs[i] = probs5[candidates[i].action]

@@ -114,24 +114,31 @@ class OnlineConfig:
             if value < 0:
                 raise ConfigError(f"config key 'online.{key}': must be >= 0, got {value!r}")
         if not 0 < self.baseline_rate <= 1:
-            raise ConfigError(f"config key 'online.baseline_rate': must be in (0, 1], got "
-                              f"{self.baseline_rate!r}")
+            raise ConfigError(
+                f"config key 'online.baseline_rate': must be in (0, 1], got {self.baseline_rate!r}"
+            )
         if not self.motion_scale_px > 0:
-            raise ConfigError(f"config key 'online.motion_scale_px': must be > 0, got "
-                              f"{self.motion_scale_px!r}")
+            raise ConfigError(
+                f"config key 'online.motion_scale_px': must be > 0, got {self.motion_scale_px!r}"
+            )
         from interseg_cli.online.progress import READINGS
 
         if self.return_reading not in READINGS:
-            raise ConfigError(f"config key 'online.return_reading': {self.return_reading!r} is not "
-                              f"one of {', '.join(READINGS)}")
+            raise ConfigError(
+                f"config key 'online.return_reading': {self.return_reading!r} is not "
+                f"one of {', '.join(READINGS)}"
+            )
         if self.max_track_frames < 0:
-            raise ConfigError(f"config key 'online.max_track_frames': must be >= 0, got "
-                              f"{self.max_track_frames!r}")
-        for key, ivalue in {"buffer_size": self.buffer_size, "patience": self.patience,
-                            "max_actions": self.max_actions,
-                            "locations_per_graph": self.locations_per_graph,
-                           "max_actions_per_graph": self.max_actions_per_graph,
-                            "rigid_primitives": self.rigid_primitives}.items():
+            raise ConfigError(
+                f"config key 'online.max_track_frames': must be >= 0, got {self.max_track_frames!r}"
+            )
+        for key, ivalue in {
+            "buffer_size": self.buffer_size,
+            "patience": self.patience,
+            "max_actions": self.max_actions,
+            "locations_per_graph": self.locations_per_graph,
+            "max_actions_per_graph": self.max_actions_per_graph,
+            "rigid_primitives": self.rigid_primitives,
+        }.items():
             if ivalue < 1:
                 raise ConfigError(f"config key 'online.{key}': must be >= 1, got {ivalue!r}")
-

@@ -19,8 +19,17 @@ from interseg_cli.online.loop import Decision, Outcome
 from interseg_cli.perception.types import PerceivedScene
 
 LABEL_SOURCE = "counterfactual"
-EFFECT_COLUMNS = ("target_object", "pairs_before", "pairs_after", "target_degree_before",
-                  "target_degree_after", "removed", "fallen", "moved_m", "success")
+EFFECT_COLUMNS = (
+    "target_object",
+    "pairs_before",
+    "pairs_after",
+    "target_degree_before",
+    "target_degree_after",
+    "removed",
+    "fallen",
+    "moved_m",
+    "success",
+)
 
 
 def candidate_oracle(robot: Any) -> Any:
@@ -48,17 +57,29 @@ def candidate_oracle(robot: Any) -> Any:
 class CandidateRows:
     """Loop observer turning every step's candidates (with features and effects) into rows."""
 
-    def __init__(self, *, recording: str, episode: int, scene_seed: int, driver: str,
-                 round_: int = 0) -> None:
-        self.meta = {"recording": recording, "episode": int(episode),
-                     "scene_seed": int(scene_seed), "driver": driver, "round": int(round_)}
+    def __init__(
+        self, *, recording: str, episode: int, scene_seed: int, driver: str, round_: int = 0
+    ) -> None:
+        self.meta = {
+            "recording": recording,
+            "episode": int(episode),
+            "scene_seed": int(scene_seed),
+            "driver": driver,
+            "round": int(round_),
+        }
         self.rows: list[dict[str, Any]] = []
 
     def on_view(self, step: int, obs: Any, scene: PerceivedScene) -> None:
         return None
 
-    def on_step(self, record: dict[str, Any], decision: Decision, outcome: Outcome,
-                before: PerceivedScene, dynamic: dict[int, np.ndarray]) -> None:
+    def on_step(
+        self,
+        record: dict[str, Any],
+        decision: Decision,
+        outcome: Outcome,
+        before: PerceivedScene,
+        dynamic: dict[int, np.ndarray],
+    ) -> None:
         cands, phi, eff = decision.candidates, decision.candidate_features, decision.effects
         if cands is None or phi is None or eff is None:
             return
@@ -71,41 +92,62 @@ class CandidateRows:
         for i, (c, e) in enumerate(zip(cands, eff)):
             li = loc_index.setdefault(id(c.location), len(loc_index))
             t = c.target
-            row = {**self.meta, "step": int(decision.step), "primitive": c.primitive,
-                   "features": phi[i].astype(np.float32), "label": int(e.label),
-                   "label_source": LABEL_SOURCE, "candidate": i, "location": li,
-                   "graph_key": int(c.key), "vertex_id": int(c.location.graph.vertices[c.location.vertex].id),
-                   "queued": bool(c.location.queued), "reachable": bool(c.reachable),
-                   "reason": c.reason, "chosen": i == decision.chosen,
-                   "heuristic": c.location is first and c.action == heuristic,
-                   "probability": float(probs[i]) if probs is not None else float("nan"),
-                   "target_x": float(t[0]), "target_y": float(t[1]), "target_z": float(t[2]),
-                   "message": e.message}
+            row = {
+                **self.meta,
+                "step": int(decision.step),
+                "primitive": c.primitive,
+                "features": phi[i].astype(np.float32),
+                "label": int(e.label),
+                "label_source": LABEL_SOURCE,
+                "candidate": i,
+                "location": li,
+                "graph_key": int(c.key),
+                "vertex_id": int(c.location.graph.vertices[c.location.vertex].id),
+                "queued": bool(c.location.queued),
+                "reachable": bool(c.reachable),
+                "reason": c.reason,
+                "chosen": i == decision.chosen,
+                "heuristic": c.location is first and c.action == heuristic,
+                "probability": float(probs[i]) if probs is not None else float("nan"),
+                "target_x": float(t[0]),
+                "target_y": float(t[1]),
+                "target_z": float(t[2]),
+                "message": e.message,
+            }
             for k in EFFECT_COLUMNS:
                 row[k] = getattr(e, k)
             self.rows.append(row)
 
 
-def rows_table(rows: list[dict[str, Any]], layout: list[dict[str, Any]],
-               provenance: dict[str, Any] | None = None) -> pa.Table:
+def rows_table(
+    rows: list[dict[str, Any]], layout: list[dict[str, Any]], provenance: dict[str, Any] | None = None
+) -> pa.Table:
     """Arrow table of candidate rows with the feature layout in the schema metadata."""
     dim = sum(int(b["size"]) for b in layout)
     cols: dict[str, Any] = {}
-    names = list(rows[0]) if rows else ["recording", "episode", "step", "primitive", "features",
-                                        "label", "label_source"]
+    names = (
+        list(rows[0])
+        if rows
+        else ["recording", "episode", "step", "primitive", "features", "label", "label_source"]
+    )
     for name in names:
         vals = [r[name] for r in rows]
         if name == "features":
-            flat = np.concatenate([np.asarray(v, dtype=np.float32) for v in vals]) if vals else \
-                np.zeros(0, np.float32)
+            flat = (
+                np.concatenate([np.asarray(v, dtype=np.float32) for v in vals])
+                if vals
+                else np.zeros(0, np.float32)
+            )
             cols[name] = pa.FixedSizeListArray.from_arrays(pa.array(flat, pa.float32()), dim)
         elif name == "label":
             cols[name] = pa.array(vals, pa.int8())
         else:
             cols[name] = pa.array(vals)
     table = pa.table(cols)
-    meta = {b"interseg.feature_layout": json.dumps(layout).encode(),
-            b"interseg.label_history": json.dumps([LABEL_SOURCE]).encode()}
+    meta = {
+        b"interseg.feature_layout": json.dumps(layout).encode(),
+        b"interseg.label_history": json.dumps([LABEL_SOURCE]).encode(),
+    }
     if provenance:
         meta[b"interseg.provenance"] = json.dumps(provenance).encode()
     return table.replace_schema_metadata(meta)

@@ -60,14 +60,16 @@ class RunningMean:
 
     def add(self, value: float) -> None:
         self.count += 1
-        self.value = float(value) if self.value is None else float(
-            self.value + self.rate * (value - self.value))
+        self.value = (
+            float(value) if self.value is None else float(self.value + self.rate * (value - self.value))
+        )
 
 
 def get_theta(weights: Any) -> np.ndarray:
     """(A, D + 1) ``[W | b]`` of ``weights``."""
-    return np.concatenate([np.asarray(weights.W, dtype=np.float64),
-                           np.asarray(weights.b, dtype=np.float64)[:, None]], axis=1)
+    return np.concatenate(
+        [np.asarray(weights.W, dtype=np.float64), np.asarray(weights.b, dtype=np.float64)[:, None]], axis=1
+    )
 
 
 def with_theta(weights: Any, theta: np.ndarray) -> Any:
@@ -87,9 +89,15 @@ def augmented(weights: Any, features: np.ndarray, bias_feature: float) -> np.nda
     return np.concatenate([z, ones], axis=-1)
 
 
-def score_function(z: np.ndarray, probabilities: np.ndarray, executed: int,
-                   temperature: float, *, rows: np.ndarray | None = None,
-                   n_actions: int | None = None) -> np.ndarray:
+def score_function(
+    z: np.ndarray,
+    probabilities: np.ndarray,
+    executed: int,
+    temperature: float,
+    *,
+    rows: np.ndarray | None = None,
+    n_actions: int | None = None,
+) -> np.ndarray:
     """(A, D + 1) ``d log pi(executed | s) / d theta`` of the Gibbs policy
     ``pi(c) ~ exp(theta_{a(c)} . z_c / T)``.
 
@@ -146,9 +154,20 @@ class Estimator:
     """Buffer, baseline and update rule of one :class:`EstimatorKind` (state carried across
     episodes when the caller keeps the object: a session)."""
 
-    def __init__(self, kind: EstimatorKind | str, n_actions: int, dim: int, *, alpha: float,
-                 ridge: float, sigma: float, buffer_size: int, baseline_rate: float,
-                 temperature: float, bias_feature: float = 1.0) -> None:
+    def __init__(
+        self,
+        kind: EstimatorKind | str,
+        n_actions: int,
+        dim: int,
+        *,
+        alpha: float,
+        ridge: float,
+        sigma: float,
+        buffer_size: int,
+        baseline_rate: float,
+        temperature: float,
+        bias_feature: float = 1.0,
+    ) -> None:
         self.kind = EstimatorKind(kind)
         self.n_actions = n_actions
         self.dim = dim  # D (features), the parameters are D + 1 per row
@@ -160,7 +179,8 @@ class Estimator:
         self.baseline = RunningMean(baseline_rate)
         per_row = self.kind is EstimatorKind.PAPER
         self._buffers: list[deque[tuple[np.ndarray, float]]] = [
-            deque(maxlen=buffer_size) for _ in range(n_actions if per_row else 1)]
+            deque(maxlen=buffer_size) for _ in range(n_actions if per_row else 1)
+        ]
         self._pending: np.ndarray | None = None  # the perturbation of the step in progress
 
     # -- before / after the decision ---------------------------------------------------------
@@ -202,8 +222,7 @@ class Estimator:
         return regression_gradient(P, dJ, self.ridge)
 
     def record(self, perturbation: np.ndarray, dj: float, buffer: int = 0) -> None:
-        self._buffers[buffer].append((np.asarray(perturbation, dtype=np.float64).ravel().copy(),
-                                      float(dj)))
+        self._buffers[buffer].append((np.asarray(perturbation, dtype=np.float64).ravel().copy(), float(dj)))
 
     def update(self, weights: Any, step: StepData) -> Update:
         """Add the step's row and move the weights by ``alpha * grad``."""
@@ -231,8 +250,14 @@ class Estimator:
                 if p is None:
                     raise OnlineError("pgpe: update without acting_weights() first")
             else:
-                p = score_function(step.z, step.probabilities, step.executed, self.temperature,
-                                   rows=step.rows, n_actions=self.n_actions)
+                p = score_function(
+                    step.z,
+                    step.probabilities,
+                    step.executed,
+                    self.temperature,
+                    rows=step.rows,
+                    n_actions=self.n_actions,
+                )
             self.record(p, dj)
             g = self.gradient()
             delta = self.alpha * g.reshape(theta.shape)
@@ -244,15 +269,19 @@ class Estimator:
     # -- a session's state -------------------------------------------------------------------
     def state(self) -> dict[str, Any]:
         """JSON-able buffers and baseline (to resume a session)."""
-        return {"kind": self.kind.value, "baseline": self.baseline.value,
-                "baseline_count": self.baseline.count,
-                "buffers": [[[r[0].tolist(), r[1]] for r in b] for b in self._buffers]}
+        return {
+            "kind": self.kind.value,
+            "baseline": self.baseline.value,
+            "baseline_count": self.baseline.count,
+            "buffers": [[[r[0].tolist(), r[1]] for r in b] for b in self._buffers],
+        }
 
     def load_state(self, state: dict[str, Any]) -> None:
         """Restore :meth:`state` (same kind and sizes; OnlineError otherwise)."""
         if state.get("kind") != self.kind.value or len(state["buffers"]) != len(self._buffers):
-            raise OnlineError(f"estimator state of kind {state.get('kind')!r} does not fit "
-                             f"{self.kind.value!r}")
+            raise OnlineError(
+                f"estimator state of kind {state.get('kind')!r} does not fit {self.kind.value!r}"
+            )
         self.baseline.value = state["baseline"]
         self.baseline.count = int(state["baseline_count"])
         for buf, rows in zip(self._buffers, state["buffers"]):
@@ -261,19 +290,31 @@ class Estimator:
                 buf.append((np.asarray(p, dtype=np.float64), float(dj)))
 
 
-def label_direction(z: np.ndarray, probabilities: np.ndarray, executed: int, label: int,
-                    temperature: float, *, rows: np.ndarray | None = None,
-                    n_actions: int | None = None) -> np.ndarray:
+def label_direction(
+    z: np.ndarray,
+    probabilities: np.ndarray,
+    executed: int,
+    label: int,
+    temperature: float,
+    *,
+    rows: np.ndarray | None = None,
+    n_actions: int | None = None,
+) -> np.ndarray:
     """(A, D + 1) the direction that raises the executed action's ground-truth label: the score
     of the executed action for a good one (make it likelier), its negative for a bad one."""
     sign = 1.0 if int(label) > 0 else -1.0
-    return sign * score_function(z, probabilities, executed, temperature, rows=rows,
-                                 n_actions=n_actions)
+    return sign * score_function(z, probabilities, executed, temperature, rows=rows, n_actions=n_actions)
 
 
-def expected_label_direction(z: np.ndarray, probabilities: np.ndarray, labels: np.ndarray,
-                             temperature: float, *, rows: np.ndarray | None = None,
-                             n_actions: int | None = None) -> np.ndarray:
+def expected_label_direction(
+    z: np.ndarray,
+    probabilities: np.ndarray,
+    labels: np.ndarray,
+    temperature: float,
+    *,
+    rows: np.ndarray | None = None,
+    n_actions: int | None = None,
+) -> np.ndarray:
     """(A, D + 1) gradient of the expected counterfactual label ``sum_c pi_c y_c`` of the
     candidates (``labels`` (C,) in {0, 1}): ``sum_c pi_c y_c psi_c``, the direction that makes
     the good candidates likelier at this state."""
@@ -281,13 +322,13 @@ def expected_label_direction(z: np.ndarray, probabilities: np.ndarray, labels: n
     y = np.asarray(labels, dtype=np.float64).ravel()
     out: np.ndarray | None = None
     for c in np.flatnonzero((y != 0) & (p > 0)):
-        term = p[c] * y[c] * score_function(z, p, int(c), temperature, rows=rows,
-                                            n_actions=n_actions)
+        term = p[c] * y[c] * score_function(z, p, int(c), temperature, rows=rows, n_actions=n_actions)
         out = term if out is None else out + term
     if out is None:
         zz = np.asarray(z)
-        A = int(n_actions if n_actions is not None else (p.shape[0] if rows is None
-                                                         else int(np.max(rows)) + 1))
+        A = int(
+            n_actions if n_actions is not None else (p.shape[0] if rows is None else int(np.max(rows)) + 1)
+        )
         return np.zeros((A, zz.shape[-1]))
     return out
 

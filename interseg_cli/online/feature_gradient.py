@@ -12,6 +12,7 @@ from __future__ import annotations
 from collections import deque
 
 import numpy as np
+
 from interseg_cli.online.errors import OnlineError
 
 
@@ -36,8 +37,9 @@ def regression_gradient(dW: np.ndarray, dJ: np.ndarray, ridge: float) -> np.ndar
 class FeatureGradient:
     """Per-primitive buffers of (perturbation, return difference) and the update rule."""
 
-    def __init__(self, n_actions: int, dim: int, *, alpha: float, ridge: float,
-                 sigma: float, buffer_size: int = 64) -> None:
+    def __init__(
+        self, n_actions: int, dim: int, *, alpha: float, ridge: float, sigma: float, buffer_size: int = 64
+    ) -> None:
         self.alpha = alpha
         self.ridge = ridge
         self.sigma = sigma

@@ -69,13 +69,23 @@ class PerceptionBackend(Protocol):
 
     def features(self, scene: PerceivedScene, graph: SceneGraph, vertex: int) -> np.ndarray: ...
 
-    def associate(self, scene: PerceivedScene, keyed: dict[int, SceneGraph],
-                  frames: list[Observation], after: Observation,
-                  observed: PerceivedScene) -> Association: ...
+    def associate(
+        self,
+        scene: PerceivedScene,
+        keyed: dict[int, SceneGraph],
+        frames: list[Observation],
+        after: Observation,
+        observed: PerceivedScene,
+    ) -> Association: ...
 
-    def candidates(self, scene: PerceivedScene, locations: list[tuple[int, Any]],
-                   scene_queued: int, *, with_features: bool = True
-                   ) -> tuple[list[Candidate], np.ndarray | None]: ...
+    def candidates(
+        self,
+        scene: PerceivedScene,
+        locations: list[tuple[int, Any]],
+        scene_queued: int,
+        *,
+        with_features: bool = True,
+    ) -> tuple[list[Candidate], np.ndarray | None]: ...
 
 
 Oracle = Any
@@ -137,8 +147,14 @@ class LoopObserver(Protocol):
 
     def on_view(self, step: int, obs: Observation, scene: PerceivedScene) -> None: ...
 
-    def on_step(self, record: dict[str, Any], decision: Decision, outcome: Outcome,
-                before: PerceivedScene, dynamic: dict[int, np.ndarray]) -> None:
+    def on_step(
+        self,
+        record: dict[str, Any],
+        decision: Decision,
+        outcome: Outcome,
+        before: PerceivedScene,
+        dynamic: dict[int, np.ndarray],
+    ) -> None:
         """``before``: the view the decision was made on; ``dynamic``: per graph index of
         ``before.graphs``, (E,) bool, the edges the action broke."""
         ...
@@ -183,10 +199,18 @@ def weight_vector(weights: Any, action: int) -> np.ndarray:
 def make_estimator(config: OnlineConfig, n_actions: int, dim: int) -> Estimator:
     """The estimator of ``config`` (fresh buffers and baseline: one episode, or a session's
     start)."""
-    return Estimator(config.estimator.value, n_actions, dim, alpha=config.alpha,
-                     ridge=config.ridge, sigma=config.explore_sigma,
-                     buffer_size=config.buffer_size, baseline_rate=config.baseline_rate,
-                     temperature=config.temperature, bias_feature=config.bias_feature)
+    return Estimator(
+        config.estimator.value,
+        n_actions,
+        dim,
+        alpha=config.alpha,
+        ridge=config.ridge,
+        sigma=config.explore_sigma,
+        buffer_size=config.buffer_size,
+        baseline_rate=config.baseline_rate,
+        temperature=config.temperature,
+        bias_feature=config.bias_feature,
+    )
 
 
 class OnlineLoop:
@@ -196,11 +220,21 @@ class OnlineLoop:
     weights the diagnostics compare the decisions with (default: ``weights``, e.g. the offline
     ones of a session)."""
 
-    def __init__(self, backend: PerceptionBackend, chooser: Chooser, weights: Any,
-                 config: OnlineConfig, *, adapt: bool = True, seed: int = 0,
-                 observers: list[LoopObserver] | None = None,
-                 evaluate: Any = None, oracle: Oracle = None,
-                 estimator: Estimator | None = None, reference_weights: Any = None) -> None:
+    def __init__(
+        self,
+        backend: PerceptionBackend,
+        chooser: Chooser,
+        weights: Any,
+        config: OnlineConfig,
+        *,
+        adapt: bool = True,
+        seed: int = 0,
+        observers: list[LoopObserver] | None = None,
+        evaluate: Any = None,
+        oracle: Oracle = None,
+        estimator: Estimator | None = None,
+        reference_weights: Any = None,
+    ) -> None:
         self.backend = backend
         self.chooser = chooser
         self.weights = weights
@@ -238,31 +272,44 @@ class OnlineLoop:
                 self.queue.push(g)
 
     # -- one step ----------------------------------------------------------------------------
-    def _decide_candidate(self, step: int, scene: PerceivedScene, obs: Observation,
-                          weights: Any) -> Decision:
+    def _decide_candidate(self, step: int, scene: PerceivedScene, obs: Observation, weights: Any) -> Decision:
         """Score every (location, primitive) candidate of the scene and choose one."""
         cfg = self.config
         locations = queue_locations(self.queue, cfg.locations_per_graph)
         need = self.chooser.needs_features or self.adapt or self.oracle is not None
         cands, phi = self.backend.candidates(scene, locations, len(self.queue), with_features=need)
         # a (graph, primitive) that changed nothing is not offered again until the scene changes
-        cands = [replace(c, reachable=False, reason="tried without effect")
-                 if (c.key, c.action) in self._no_effect else c for c in cands]
+        cands = [
+            replace(c, reachable=False, reason="tried without effect")
+            if (c.key, c.action) in self._no_effect
+            else c
+            for c in cands
+        ]
         t0 = time.perf_counter()
         effects = self.oracle(obs, cands) if self.oracle is not None else None
         self._oracle_ms = (time.perf_counter() - t0) * 1e3
-        index, probs = self.chooser.choose_candidate(phi, cands, self.rng, weights=weights,
-                                                     effects=effects)
+        index, probs = self.chooser.choose_candidate(phi, cands, self.rng, weights=weights, effects=effects)
         chosen = cands[index]
         graph, vpos = chosen.location.graph, chosen.location.vertex
         vertex = graph.vertices[vpos]
         gindex = next((i for i, g in enumerate(scene.graphs) if g is graph), 0)
-        return Decision(step, chosen.key, vpos, int(vertex.id), chosen.action,
-                        primitive_marginals(cands, probs),
-                        np.asarray(vertex.centroid, dtype=np.float64).copy(),
-                        None if phi is None else phi[index], gindex, np.asarray(vertex.pixels),
-                        candidates=cands, candidate_features=phi, candidate_probabilities=probs,
-                        chosen=index, effects=effects)
+        return Decision(
+            step,
+            chosen.key,
+            vpos,
+            int(vertex.id),
+            chosen.action,
+            primitive_marginals(cands, probs),
+            np.asarray(vertex.centroid, dtype=np.float64).copy(),
+            None if phi is None else phi[index],
+            gindex,
+            np.asarray(vertex.pixels),
+            candidates=cands,
+            candidate_features=phi,
+            candidate_probabilities=probs,
+            chosen=index,
+            effects=effects,
+        )
 
     def _acted_key(self, decision: Decision, outcome: Outcome) -> int:
         """Queue key of the graph the executed action was at: the decision's, or (replay of
@@ -275,8 +322,14 @@ class OnlineLoop:
         dist = [float(np.linalg.norm(c.target - done)) for c in decision.candidates]
         return decision.candidates[int(np.argmin(dist))].key
 
-    def _decide(self, step: int, scene: PerceivedScene, entry: QueueEntry, weights: Any,
-                obs: Observation | None = None) -> Decision:
+    def _decide(
+        self,
+        step: int,
+        scene: PerceivedScene,
+        entry: QueueEntry,
+        weights: Any,
+        obs: Observation | None = None,
+    ) -> Decision:
         """Choose with ``weights`` (the estimator's acting weights)."""
         if self.config.action_space is ActionSpace.CANDIDATES:
             assert obs is not None
@@ -286,13 +339,21 @@ class OnlineLoop:
         feats = None
         if self.chooser.needs_features or self.adapt:
             feats = np.asarray(self.backend.features(scene, graph, vpos), dtype=np.float64)
-        action, probs = self.chooser.choose(feats, self.rng, weights=weights, graph=graph,
-                                            vertex=vpos)
+        action, probs = self.chooser.choose(feats, self.rng, weights=weights, graph=graph, vertex=vpos)
         vertex = graph.vertices[vpos]
         index = next((i for i, g in enumerate(scene.graphs) if g is graph), 0)
-        return Decision(step, entry.key, vpos, int(vertex.id), action, probs,
-                        np.asarray(vertex.centroid, dtype=np.float64).copy(), feats, index,
-                        np.asarray(vertex.pixels))
+        return Decision(
+            step,
+            entry.key,
+            vpos,
+            int(vertex.id),
+            action,
+            probs,
+            np.asarray(vertex.centroid, dtype=np.float64).copy(),
+            feats,
+            index,
+            np.asarray(vertex.pixels),
+        )
 
     def _apply_children(self, assoc: Association, acted: int) -> list[QueueEntry]:
         """Replace the queue's graphs (and hypotheses) by their children in the new view;
@@ -308,9 +369,12 @@ class OnlineLoop:
             self.queue.discard(key)
             for i, g in enumerate(kids):
                 # the first child keeps the lineage key; the others are new graphs split off it
-                new = self.queue.push(g, key=key if i == 0 else None,
-                                      parent=-1 if i == 0 else key,
-                                      actions=entry.actions if i == 0 else 0)
+                new = self.queue.push(
+                    g,
+                    key=key if i == 0 else None,
+                    parent=-1 if i == 0 else key,
+                    actions=entry.actions if i == 0 else 0,
+                )
                 if not was_queued and self.queue.in_queue(new.key) and key != acted:
                     # a popped hypothesis stays popped unless it was split by the action
                     if len(kids) == 1:
@@ -322,8 +386,9 @@ class OnlineLoop:
                 self.queue.push(g)
         return acted_children
 
-    def _reward(self, decision: Decision, executed: int, dw: np.ndarray | None,
-                norm_before: float, norm_after: float) -> Reward:
+    def _reward(
+        self, decision: Decision, executed: int, dw: np.ndarray | None, norm_before: float, norm_after: float
+    ) -> Reward:
         """The paper's observed reward under the perturbed weights of the executed primitive
         (``dw`` None: unperturbed), with the expected reward of the current weights as the
         baseline of the return difference."""
@@ -338,8 +403,15 @@ class OnlineLoop:
             current = self.weights.scores(decision.features)[executed]
             expected = expected_reward(perturbed, cfg.expected)
             baseline = expected_reward(current, cfg.expected)
-        return observed_reward(expected, norm_before, norm_after, reading=cfg.reward,
-                               beta=cfg.beta, eps=cfg.eps, baseline=baseline)
+        return observed_reward(
+            expected,
+            norm_before,
+            norm_after,
+            reading=cfg.reward,
+            beta=cfg.beta,
+            eps=cfg.eps,
+            baseline=baseline,
+        )
 
     def _executed_candidate(self, decision: Decision, executed: int) -> int:
         """Index of the executed candidate: the chosen one, or (replay of another choice) the
@@ -353,8 +425,9 @@ class OnlineLoop:
             return -1
         return min(same, key=lambda i: float(np.linalg.norm(cands[i].target - decision.target)))
 
-    def _policy_inputs(self, decision: Decision, executed: int
-                       ) -> tuple[np.ndarray, np.ndarray, int, np.ndarray | None] | None:
+    def _policy_inputs(
+        self, decision: Decision, executed: int
+    ) -> tuple[np.ndarray, np.ndarray, int, np.ndarray | None] | None:
         """(augmented features, probabilities, executed index, weight row per candidate) of
         the distribution the action was drawn from, in either action space; None when the
         features are missing."""
@@ -370,11 +443,16 @@ class OnlineLoop:
             return z, np.asarray(decision.candidate_probabilities, dtype=np.float64), k, rows
         if decision.features is None:
             return None
-        return (augmented(self.weights, decision.features, cfg.bias_feature),
-                decision.probabilities, executed, None)
+        return (
+            augmented(self.weights, decision.features, cfg.bias_feature),
+            decision.probabilities,
+            executed,
+            None,
+        )
 
-    def _update_weights(self, decision: Decision, executed: int, reward: Reward,
-                        readings: dict[str, float], label: int | None) -> dict[str, Any]:
+    def _update_weights(
+        self, decision: Decision, executed: int, reward: Reward, readings: dict[str, float], label: int | None
+    ) -> dict[str, Any]:
         """The estimator's step on the weights; returns the log entry (``delta_norm`` = the
         change of ``[W | b]``, ``label_cosine``: cosine of that change with the direction that
         raises the true label: the expected counterfactual label over the candidates when the
@@ -386,42 +464,49 @@ class OnlineLoop:
             return {"delta_norm": 0.0}
         cfg = self.config
         z, probs, k, rows = inputs
-        data = StepData(z=z, probabilities=probs, executed=k, row=executed,
-                        observed_return=cfg.beta * readings[cfg.return_reading],
-                        paper_difference=reward.return_difference, rows=rows)
+        data = StepData(
+            z=z,
+            probabilities=probs,
+            executed=k,
+            row=executed,
+            observed_return=cfg.beta * readings[cfg.return_reading],
+            paper_difference=reward.return_difference,
+            rows=rows,
+        )
         up = self.estimator.update(self.weights, data)
         self.weights = up.weights
         info = {**up.info, "delta_norm": float(np.linalg.norm(up.delta))}
         n_actions = len(PRIMITIVES)
         if decision.effects is not None and rows is not None:
             labels = np.array([int(e.label) for e in decision.effects], dtype=np.float64)
-            d = expected_label_direction(z, probs, labels, cfg.temperature, rows=rows,
-                                         n_actions=n_actions)
+            d = expected_label_direction(z, probs, labels, cfg.temperature, rows=rows, n_actions=n_actions)
             info["label_cosine"] = cosine(up.delta, d)
             info["label_source"] = "counterfactual"
         elif label is not None and label >= 0:
-            d = label_direction(z, probs, k, label, cfg.temperature, rows=rows,
-                                n_actions=n_actions)
+            d = label_direction(z, probs, k, label, cfg.temperature, rows=rows, n_actions=n_actions)
             info["label_cosine"] = cosine(up.delta, d)
             info["label_source"] = "executed"
         return info
 
-    def _reference_choice(self, decision: Decision, state: Any, graph: SceneGraph
-                          ) -> tuple[bool, float]:
+    def _reference_choice(self, decision: Decision, state: Any, graph: SceneGraph) -> tuple[bool, float]:
         """(would the reference weights have chosen another action with the same random draw,
         total variation between the two policies at this state)."""
         rng = np.random.Generator(type(self.rng.bit_generator)())
         rng.bit_generator.state = state
         if decision.candidates is not None:
             index, probs = self.chooser.choose_candidate(
-                decision.candidate_features, decision.candidates, rng,
-                weights=self.reference_weights, effects=decision.effects)
+                decision.candidate_features,
+                decision.candidates,
+                rng,
+                weights=self.reference_weights,
+                effects=decision.effects,
+            )
             acting = np.asarray(decision.candidate_probabilities)
             tv = 0.5 * float(np.abs(np.asarray(probs) - acting).sum())
             return index != decision.chosen, tv
-        action, probs = self.chooser.choose(decision.features, rng,
-                                            weights=self.reference_weights, graph=graph,
-                                            vertex=decision.vertex)
+        action, probs = self.chooser.choose(
+            decision.features, rng, weights=self.reference_weights, graph=graph, vertex=decision.vertex
+        )
         tv = 0.5 * float(np.abs(np.asarray(probs) - decision.probabilities).sum())
         return action != decision.action, tv
 
@@ -481,8 +566,7 @@ class OnlineLoop:
             queued_before = {e["key"] for e in queue_before}
             entry = self.queue.top()
             assert entry is not None
-            acting = (self.estimator.acting_weights(self.weights, self.rng) if self.adapt
-                      else self.weights)
+            acting = self.estimator.acting_weights(self.weights, self.rng) if self.adapt else self.weights
             rng_state = self.rng.bit_generator.state
             decision = self._decide(step, scene, entry, acting, obs)
             dw = self.estimator.after_decision(self.rng) if self.adapt else None
@@ -504,8 +588,11 @@ class OnlineLoop:
             keyed = self._plausible(observed)
             track_frames = subsample(outcome.frames, cfg.max_track_frames)
             assoc = self.backend.associate(scene, keyed, track_frames, outcome.after, observed)
-            assoc.stats = {**assoc.stats, "plausible_graphs": len(keyed),
-                           "known_graphs": len(self.queue.all_entries())}
+            assoc.stats = {
+                **assoc.stats,
+                "plausible_graphs": len(keyed),
+                "known_graphs": len(self.queue.all_entries()),
+            }
             norm_before = entry.graph.spectral_norm()
             n_edges = len(entry.graph.edges)
             entry.actions += 1
@@ -521,24 +608,33 @@ class OnlineLoop:
             reward = self._reward(decision, executed, dw, norm_before, norm_after)
             separated = sum(1 for c in children if not self.queue.in_queue(c.key))
             readings = progress_readings(
-                entry.graph, decision.vertex, norm_before=norm_before, norm_after=norm_after,
-                dynamic=assoc.dynamic.get(entry.key), children=len(children),
-                separated=separated, displacement=assoc.displacement.get(entry.key),
+                entry.graph,
+                decision.vertex,
+                norm_before=norm_before,
+                norm_after=norm_after,
+                dynamic=assoc.dynamic.get(entry.key),
+                children=len(children),
+                separated=separated,
+                displacement=assoc.displacement.get(entry.key),
                 child_vertices=sum(len(c.graph.vertices) for c in children),
                 observed_cluster=assoc.observed_cluster.get(entry.key),
-                motion_scale_px=cfg.motion_scale_px, eps=cfg.eps)
+                motion_scale_px=cfg.motion_scale_px,
+                eps=cfg.eps,
+            )
             label = int(outcome.event.label) if outcome.event is not None else None
             diag: dict[str, Any] = {}
-            has_features = (decision.features is not None
-                            or decision.candidate_features is not None)
+            has_features = decision.features is not None or decision.candidate_features is not None
             if self.adapt and has_features:
                 changed_choice, tv = self._reference_choice(decision, rng_state, entry.graph)
                 diag = {"decision_changed": changed_choice, "policy_tv": tv}
             if entry.key in assoc.changed:
                 unchanged = len(children) == 1 and not assoc.changed[entry.key]
             else:
-                unchanged = (len(children) == 1 and abs(norm_after - norm_before) < cfg.eps
-                             and len(children[0].graph.edges) == n_edges)
+                unchanged = (
+                    len(children) == 1
+                    and abs(norm_after - norm_before) < cfg.eps
+                    and len(children[0].graph.edges) == n_edges
+                )
             if cfg.action_space is ActionSpace.CANDIDATES:
                 if len(children) != 1 or any(assoc.changed.values()):
                     self._no_effect.clear()  # the scene changed: everything may work again
@@ -547,8 +643,7 @@ class OnlineLoop:
             if outcome.success:
                 update = self._update_weights(decision, executed, reward, readings, label)
                 if children:  # the first child carries the acted graph's key
-                    self.queue.after_action(children[0].key, executed, unchanged,
-                                            cfg.rigid_primitives)
+                    self.queue.after_action(children[0].key, executed, unchanged, cfg.rigid_primitives)
             else:
                 update = {"delta_norm": 0.0}
             dwn = float(update["delta_norm"])
@@ -591,11 +686,17 @@ class OnlineLoop:
                 "weight_change": dwn,
                 "update": update,
                 "diagnostics": diag,
-                "weight_norms": ([float(np.linalg.norm(r)) for r in np.asarray(self.weights.W)]
-                                 if self.weights is not None else []),
+                "weight_norms": (
+                    [float(np.linalg.norm(r)) for r in np.asarray(self.weights.W)]
+                    if self.weights is not None
+                    else []
+                ),
                 "timings_ms": {k: round(v, 3) for k, v in timings.items()},
-                "colour_source": (getattr(self.backend, "last_colour_source", None)
-                                  if decision.features is not None else None),
+                "colour_source": (
+                    getattr(self.backend, "last_colour_source", None)
+                    if decision.features is not None
+                    else None
+                ),
             }
             if decision.candidates is not None:
                 record["candidates"] = {
@@ -621,5 +722,15 @@ class OnlineLoop:
             if quiet >= cfg.patience:
                 stopped = "converged"
                 break
-        return LoopResult(steps, stopped, scene, first_scene, first_obs, obs, self.weights,
-                          self.initial_weights, len(self.queue.hypotheses), seg0)
+        return LoopResult(
+            steps,
+            stopped,
+            scene,
+            first_scene,
+            first_obs,
+            obs,
+            self.weights,
+            self.initial_weights,
+            len(self.queue.hypotheses),
+            seg0,
+        )

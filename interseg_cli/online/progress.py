@@ -28,8 +28,16 @@ import numpy as np
 
 from interseg_cli.perception.types import SceneGraph
 
-READINGS: tuple[str, ...] = ("norm_drop", "broken_edges", "split", "separated", "cluster_split",
-                             "removed", "relative_motion", "progress")
+READINGS: tuple[str, ...] = (
+    "norm_drop",
+    "broken_edges",
+    "split",
+    "separated",
+    "cluster_split",
+    "removed",
+    "relative_motion",
+    "progress",
+)
 
 
 def cluster_split(vertex: int, observed_cluster: np.ndarray | None) -> float:
@@ -45,8 +53,9 @@ def cluster_split(vertex: int, observed_cluster: np.ndarray | None) -> float:
     return float((others != oc[vertex]).mean()) if len(others) else 0.0
 
 
-def relative_motion(graph: SceneGraph, vertex: int, displacement: np.ndarray | None,
-                    scale_px: float) -> float:
+def relative_motion(
+    graph: SceneGraph, vertex: int, displacement: np.ndarray | None, scale_px: float
+) -> float:
     """``m / (m + scale_px)`` of the acted ``vertex``'s image motion against the median motion of
     its neighbours in ``graph``; ``displacement`` (V, 2) per vertex, NaN rows = not tracked.
     0 when the vertex or all its neighbours were not tracked, or it has no neighbour."""
@@ -64,11 +73,21 @@ def relative_motion(graph: SceneGraph, vertex: int, displacement: np.ndarray | N
     return m / (m + float(scale_px))
 
 
-def progress_readings(graph: SceneGraph, vertex: int, *, norm_before: float, norm_after: float,
-                      dynamic: np.ndarray | None, children: int, separated: int,
-                      displacement: np.ndarray | None, child_vertices: int | None = None,
-                      observed_cluster: np.ndarray | None = None,
-                      motion_scale_px: float = 10.0, eps: float = 1e-6) -> dict[str, float]:
+def progress_readings(
+    graph: SceneGraph,
+    vertex: int,
+    *,
+    norm_before: float,
+    norm_after: float,
+    dynamic: np.ndarray | None,
+    children: int,
+    separated: int,
+    displacement: np.ndarray | None,
+    child_vertices: int | None = None,
+    observed_cluster: np.ndarray | None = None,
+    motion_scale_px: float = 10.0,
+    eps: float = 1e-6,
+) -> dict[str, float]:
     """Every reading of :data:`READINGS` for one executed action on ``graph`` at ``vertex``.
 
     ``dynamic`` (E,) bool: the edges the action broke (None: compare nothing, 0);
@@ -76,19 +95,28 @@ def progress_readings(graph: SceneGraph, vertex: int, *, norm_before: float, nor
     their own when it split; ``child_vertices``: vertices of those graphs together (None: as
     many as before); ``observed_cluster``: (V,) observed cluster each vertex matched (-1 none)."""
     n_edges = len(graph.edges)
-    broken = (float(np.asarray(dynamic, dtype=bool).sum()) / n_edges
-              if dynamic is not None and n_edges > 0 else 0.0)
+    broken = (
+        float(np.asarray(dynamic, dtype=bool).sum()) / n_edges if dynamic is not None and n_edges > 0 else 0.0
+    )
     out = {
         "norm_drop": 0.0 if norm_before < eps else float((norm_before - norm_after) / norm_before),
         "broken_edges": broken,
         "split": 1.0 if children >= 2 else 0.0,
         "separated": 1.0 if children >= 2 and separated > 0 else 0.0,
         "cluster_split": cluster_split(vertex, observed_cluster),
-        "removed": (max(0.0, 1.0 - child_vertices / len(graph.vertices))
-                    if child_vertices is not None and graph.vertices else 0.0),
+        "removed": (
+            max(0.0, 1.0 - child_vertices / len(graph.vertices))
+            if child_vertices is not None and graph.vertices
+            else 0.0
+        ),
         "relative_motion": relative_motion(graph, vertex, displacement, motion_scale_px),
     }
-    out["progress"] = float(np.mean([out[k] for k in ("broken_edges", "split", "separated",
-                                                       "cluster_split", "removed",
-                                                       "relative_motion")]))
+    out["progress"] = float(
+        np.mean(
+            [
+                out[k]
+                for k in ("broken_edges", "split", "separated", "cluster_split", "removed", "relative_motion")
+            ]
+        )
+    )
     return out

@@ -70,8 +70,9 @@ class GraphQueue:
     def __bool__(self) -> bool:
         return bool(self._entries)
 
-    def push(self, graph: SceneGraph, *, key: int | None = None, parent: int = -1,
-             actions: int = 0) -> QueueEntry:
+    def push(
+        self, graph: SceneGraph, *, key: int | None = None, parent: int = -1, actions: int = 0
+    ) -> QueueEntry:
         """Insert (or replace, with ``key``) a graph; a graph with fewer than two vertices cannot
         change by an action and goes straight to the hypotheses."""
         if key is None:
@@ -139,7 +140,8 @@ class GraphQueue:
     def all_entries(self) -> list[QueueEntry]:
         """Queue entries then hypotheses, each by key."""
         return sorted(self._entries.values(), key=lambda e: e.key) + sorted(
-            self.hypotheses.values(), key=lambda e: e.key)
+            self.hypotheses.values(), key=lambda e: e.key
+        )
 
     def plausible(self, points: np.ndarray, gate_m: float) -> list[int]:
         """Keys of all graphs (queue and hypotheses) with a vertex within ``gate_m`` metres of
@@ -162,14 +164,16 @@ class GraphQueue:
         actions, and the primitives that left it unchanged."""
         out = []
         for e in self.order():
-            out.append({
-                "key": e.key,
-                "cluster": int(e.graph.cluster),
-                "vertices": len(e.graph.vertices),
-                "edges": int(len(e.graph.edges)),
-                "spectral_norm": round(e.spectral_norm, 6),
-                "priority": list(graph_priority(e.graph, self.priority)),
-                "actions": e.actions,
-                "unchanged_by": sorted(self._unchanged_by.get(e.key, ())),
-            })
+            out.append(
+                {
+                    "key": e.key,
+                    "cluster": int(e.graph.cluster),
+                    "vertices": len(e.graph.vertices),
+                    "edges": int(len(e.graph.edges)),
+                    "spectral_norm": round(e.spectral_norm, 6),
+                    "priority": list(graph_priority(e.graph, self.priority)),
+                    "actions": e.actions,
+                    "unchanged_by": sorted(self._unchanged_by.get(e.key, ())),
+                }
+            )
         return out

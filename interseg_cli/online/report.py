@@ -20,13 +20,21 @@ import numpy as np
 from interseg_cli import __version__
 from interseg_cli.atomic import atomic_path
 from interseg_cli.config import canonical_hash
+from interseg_cli.jsonsafe import jsonable
 from interseg_cli.online.config import OnlineConfig
 from interseg_cli.online.loop import LoopResult
-from interseg_cli.jsonsafe import jsonable
 
-def build_report(result: LoopResult, *, policy: str, adapt: bool, seed: int,
-                 config: OnlineConfig, pipeline_hash: str | None = None,
-                 extra: dict[str, Any] | None = None) -> dict[str, Any]:
+
+def build_report(
+    result: LoopResult,
+    *,
+    policy: str,
+    adapt: bool,
+    seed: int,
+    config: OnlineConfig,
+    pipeline_hash: str | None = None,
+    extra: dict[str, Any] | None = None,
+) -> dict[str, Any]:
     """The report dict of one run (see module docstring); ``pipeline_hash`` is the hash of
     the run's whole pipeline config."""
     report: dict[str, Any] = {

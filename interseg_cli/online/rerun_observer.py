@@ -14,8 +14,8 @@ from typing import Any
 import numpy as np
 
 from interseg_cli.io.types import PRIMITIVES, Observation
-from interseg_cli.online.loop import Decision, Outcome
 from interseg_cli.online.choosers import PUSH_DIRECTIONS
+from interseg_cli.online.loop import Decision, Outcome
 from interseg_cli.perception.types import PerceivedScene
 
 
@@ -58,8 +58,14 @@ class RerunObserver:
         self.log.log_scene(scene)
         self.log.log_segmentation("hypotheses", object_hypotheses(scene))
 
-    def on_step(self, record: dict[str, Any], decision: Decision, outcome: Outcome,
-                before: PerceivedScene, dynamic: dict[int, np.ndarray]) -> None:
+    def on_step(
+        self,
+        record: dict[str, Any],
+        decision: Decision,
+        outcome: Outcome,
+        before: PerceivedScene,
+        dynamic: dict[int, np.ndarray],
+    ) -> None:
         log = self.log
         log.set_step(record["step"])
         # the graphs the decision was made on, with the edges this action broke in red
@@ -75,23 +81,38 @@ class RerunObserver:
             probabilities={p: float(v) for p, v in zip(PRIMITIVES, decision.probabilities)},
         )
         rew = record["reward"]
-        log.log_scalars("reward", {
-            k: float(rew[k]) for k in ("norm_before", "norm_after", "delta_norm", "expected",
-                                       "observed", "return_difference")
-            if rew.get(k) is not None
-        })
+        log.log_scalars(
+            "reward",
+            {
+                k: float(rew[k])
+                for k in (
+                    "norm_before",
+                    "norm_after",
+                    "delta_norm",
+                    "expected",
+                    "observed",
+                    "return_difference",
+                )
+                if rew.get(k) is not None
+            },
+        )
         if record["weight_norms"]:
-            log.log_scalars("weights", {
-                **{f"norm_{p}": v for p, v in zip(PRIMITIVES, record["weight_norms"])},
-                "change": float(record["weight_change"]),
-            })
-        log.log_scalars("queue", {"graphs": record["queue_after"],
-                                  "hypotheses": record["hypotheses"]})
+            log.log_scalars(
+                "weights",
+                {
+                    **{f"norm_{p}": v for p, v in zip(PRIMITIVES, record["weight_norms"])},
+                    "change": float(record["weight_change"]),
+                },
+            )
+        log.log_scalars("queue", {"graphs": record["queue_after"], "hypotheses": record["hypotheses"]})
         seg = record.get("segmentation")
         if seg:
-            log.log_scalars("segmentation", {k: float(v) for k, v in seg.items()
-                                             if isinstance(v, (int, float, bool))})
-        log.log_text(f"step {record['step']}: executed {record['executed']} "
-                     f"(chosen {record['chosen']}), popped {record['popped']}")
+            log.log_scalars(
+                "segmentation", {k: float(v) for k, v in seg.items() if isinstance(v, (int, float, bool))}
+            )
+        log.log_text(
+            f"step {record['step']}: executed {record['executed']} "
+            f"(chosen {record['chosen']}), popped {record['popped']}"
+        )
         for f in outcome.frames:  # the frames tracking followed, on the frame timeline
             self._observation(f)

@@ -98,6 +98,11 @@ def observed_reward(
             observed = 0.0  # an edgeless graph cannot lose edges
         else:
             observed = beta * expected * (norm_before - norm_after) / norm_before
-    return Reward(reading.value, float(norm_before), float(norm_after), float(expected),
-                  None if observed is None else float(observed),
-                  None if baseline is None else float(baseline))
+    return Reward(
+        reading.value,
+        float(norm_before),
+        float(norm_after),
+        float(expected),
+        None if observed is None else float(observed),
+        None if baseline is None else float(baseline),
+    )

@@ -61,32 +61,39 @@ class Session:
         self.episodes.append(int(episode))
         for s in steps:
             up = s.get("update") or {}
-            self.trajectory.append({
-                "episode": int(episode), "step": int(s["step"]), "executed": s.get("executed"),
-                "success": bool(s.get("success")),
-                "delta_norm": float(up.get("delta_norm") or 0.0),
-                "return": up.get("observed_return"),
-                "return_difference": up.get("return_difference"),
-                "label_cosine": up.get("label_cosine"),
-                "decision_changed": (s.get("diagnostics") or {}).get("decision_changed"),
-            })
+            self.trajectory.append(
+                {
+                    "episode": int(episode),
+                    "step": int(s["step"]),
+                    "executed": s.get("executed"),
+                    "success": bool(s.get("success")),
+                    "delta_norm": float(up.get("delta_norm") or 0.0),
+                    "return": up.get("observed_return"),
+                    "return_difference": up.get("return_difference"),
+                    "label_cosine": up.get("label_cosine"),
+                    "decision_changed": (s.get("diagnostics") or {}).get("decision_changed"),
+                }
+            )
 
     def document(self) -> dict[str, Any]:
         """The weights JSON with the ``session`` block."""
         doc = self.weights.to_json()
         W0, W1 = np.asarray(self.offline.W), np.asarray(self.weights.W)
-        doc[SESSION_KEY] = jsonable({
-            "carry": self.carry, "episodes": self.episodes,
-            "estimator": self.config.estimator.value,
-            "return_reading": self.config.return_reading,
-            "change_from_offline": {
-                "W": float(np.linalg.norm(W1 - W0)),
-                "b": float(np.linalg.norm(np.asarray(self.weights.b) - np.asarray(self.offline.b))),
-            },
-            "offline": {"W": W0, "b": self.offline.b},
-            "trajectory": self.trajectory,
-            "estimator_state": self.estimator.state(),
-        })
+        doc[SESSION_KEY] = jsonable(
+            {
+                "carry": self.carry,
+                "episodes": self.episodes,
+                "estimator": self.config.estimator.value,
+                "return_reading": self.config.return_reading,
+                "change_from_offline": {
+                    "W": float(np.linalg.norm(W1 - W0)),
+                    "b": float(np.linalg.norm(np.asarray(self.weights.b) - np.asarray(self.offline.b))),
+                },
+                "offline": {"W": W0, "b": self.offline.b},
+                "trajectory": self.trajectory,
+                "estimator_state": self.estimator.state(),
+            }
+        )
         return doc
 
     def save(self, path: str | Path) -> Path:
@@ -119,5 +126,12 @@ class Session:
             est.load_state(block["estimator_state"])
         except (KeyError, OnlineError) as err:
             raise LearningError(f"{path}: session estimator state does not fit ({err})") from err
-        return cls(offline, weights, est, config, bool(block.get("carry", True)),
-                   [int(e) for e in block.get("episodes", [])], list(block.get("trajectory", [])))
+        return cls(
+            offline,
+            weights,
+            est,
+            config,
+            bool(block.get("carry", True)),
+            [int(e) for e in block.get("episodes", [])],
+            list(block.get("trajectory", [])),
+        )

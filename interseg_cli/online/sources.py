@@ -19,8 +19,9 @@ from interseg_cli.online.loop import Decision, Outcome, SourceStopped
 from interseg_cli.robot.errors import RobotError
 
 
-def split_frames(frames: list[Observation], start_ns: int,
-                 end_ns: int) -> tuple[list[Observation], Observation | None]:
+def split_frames(
+    frames: list[Observation], start_ns: int, end_ns: int
+) -> tuple[list[Observation], Observation | None]:
     """(frames strictly within (start, end), the first frame stamped at or after end)."""
     ordered = sorted(frames, key=lambda o: o.stamp_ns)
     during = [o for o in ordered if start_ns < o.stamp_ns < end_ns]
@@ -39,10 +40,16 @@ def target_object(view: Observation | None, pixels: np.ndarray | None) -> int:
 
 def event_summary(event: ActionEvent) -> dict:
     """JSON-able summary of an ActionEvent for reports (the drive-robot report's ``actions``)."""
-    return {"step": int(event.step), "primitive": event.primitive,
-            "target": [round(float(v), 4) for v in event.target],
-            "target_object": int(event.target_object), "success": bool(event.success),
-            "label": int(event.label), "policy": event.policy, "message": event.message}
+    return {
+        "step": int(event.step),
+        "primitive": event.primitive,
+        "target": [round(float(v), 4) for v in event.target],
+        "target_object": int(event.target_object),
+        "success": bool(event.success),
+        "label": int(event.label),
+        "policy": event.policy,
+        "message": event.message,
+    }
 
 
 def _accepts(fn: Any, name: str) -> bool:
@@ -63,8 +70,17 @@ class RobotSource:
     set (``stopped_because: interrupted``, e.g. on Ctrl-C), and when a primitive's result does
     not come in time (the robot raises an error with ``timeout`` True: ``robot_timeout``)."""
 
-    def __init__(self, robot: Any, *, policy: str, episode: int = 0, push_distance: float = 0.08,
-                 recorder: Any = None, prepare: Any = None, max_frames: int | None = None) -> None:
+    def __init__(
+        self,
+        robot: Any,
+        *,
+        policy: str,
+        episode: int = 0,
+        push_distance: float = 0.08,
+        recorder: Any = None,
+        prepare: Any = None,
+        max_frames: int | None = None,
+    ) -> None:
         self.robot = robot
         # a robot that can render only some motion frames (SimRobot) renders those tracking
         # uses; the others are never drawn (``max_frames`` None: every frame)
@@ -100,8 +116,7 @@ class RobotSource:
                 self.stop_reason = "robot_timeout"
                 raise SourceStopped("robot_timeout", str(err)) from err
             raise
-        during, after = split_frames(list(result.frames), result.start_stamp_ns,
-                                     result.end_stamp_ns)
+        during, after = split_frames(list(result.frames), result.start_stamp_ns, result.end_stamp_ns)
         if after is None:
             after = self.robot.observe()
         during = [self.prepare(o) for o in during]
@@ -111,10 +126,16 @@ class RobotSource:
         if self._view is not None and self._view.contacts is not None and after.contacts is not None:
             from interseg_cli.robot.demonstrators import ground_truth_label
 
-            label = ground_truth_label(
-                self._view.contacts, after.contacts, obj,
-                grasped=int(getattr(result, "removed_object", 0) or 0)) if (
-                result.success and obj > 0) else 0
+            label = (
+                ground_truth_label(
+                    self._view.contacts,
+                    after.contacts,
+                    obj,
+                    grasped=int(getattr(result, "removed_object", 0) or 0),
+                )
+                if (result.success and obj > 0)
+                else 0
+            )
         self._view = after
         event = ActionEvent(
             stamp_ns=int(result.start_stamp_ns),
@@ -148,8 +169,7 @@ class RecordingSource:
         self.actions = sorted(episode.actions, key=lambda a: a.stamp_ns)
         for a in self.actions:
             if a.primitive not in PRIMITIVES:
-                raise RecordingError(
-                    f"{episode.path}: action {a.step} has unknown primitive {a.primitive!r}")
+                raise RecordingError(f"{episode.path}: action {a.step} has unknown primitive {a.primitive!r}")
 
     def initial(self) -> Observation:
         if self.actions:
@@ -159,15 +179,11 @@ class RecordingSource:
         return self.episode.observations[0]
 
     def has_next(self, step: int) -> bool:
-        return step < len(self.actions) and (
-            self.episode.observation_after(self.actions[step]) is not None)
+        return step < len(self.actions) and (self.episode.observation_after(self.actions[step]) is not None)
 
     def act(self, decision: Decision) -> Outcome:
         event = self.actions[decision.step]
-        during, after = split_frames(self.episode.observations, event.stamp_ns,
-                                     event.end_stamp_ns)
+        during, after = split_frames(self.episode.observations, event.stamp_ns, event.end_stamp_ns)
         if after is None:
-            raise RecordingError(
-                f"{self.episode.path}: no observation after action {decision.step}")
-        return Outcome(PRIMITIVES.index(event.primitive), bool(event.success), during, after,
-                       event)
+            raise RecordingError(f"{self.episode.path}: no observation after action {decision.step}")
+        return Outcome(PRIMITIVES.index(event.primitive), bool(event.success), during, after, event)

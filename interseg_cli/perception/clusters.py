@@ -53,8 +53,9 @@ def voxelize(pts: np.ndarray, voxel: float) -> tuple[np.ndarray, np.ndarray, np.
     return cent / counts[:, None], inverse, coords
 
 
-def _expand_pairs(first: np.ndarray, n_first: np.ndarray, second: np.ndarray, n_second: np.ndarray
-                  ) -> tuple[np.ndarray, np.ndarray]:
+def _expand_pairs(
+    first: np.ndarray, n_first: np.ndarray, second: np.ndarray, n_second: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """Every (i, j) with i in [first[k], first[k] + n_first[k]) and j in [second[k], ... + n_second[k])
     for each cell pair k, as two flat index arrays."""
     reps = n_first * n_second
@@ -66,7 +67,9 @@ def _expand_pairs(first: np.ndarray, n_first: np.ndarray, second: np.ndarray, n_
     return first[pair] + within // n_second[pair], second[pair] + within % n_second[pair]
 
 
-def neighbour_pairs(points: np.ndarray, eps: float, cell: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+def neighbour_pairs(
+    points: np.ndarray, eps: float, cell: float | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """All unordered pairs (i, j), i != j, of (N, 3) points at most ``eps`` apart (two index arrays).
 
     Points are bucketed into cubic cells of side ``cell`` (default ``eps``); a pair can only join a
@@ -174,9 +177,16 @@ def voxel_pairs(coords: np.ndarray, reach: float) -> tuple[np.ndarray, np.ndarra
     if n < 2:
         return np.zeros(0, np.int64), np.zeros(0, np.int64)
     r = int(np.floor(reach + 1e-9))
-    offsets = np.array([(dx, dy, dz) for dx in range(-r, r + 1) for dy in range(-r, r + 1) for dz in range(-r, r + 1)
-                        if (dx, dy, dz) > (0, 0, 0) and dx * dx + dy * dy + dz * dz <= reach * reach + 1e-9],
-                       dtype=np.int64).reshape(-1, 3)
+    offsets = np.array(
+        [
+            (dx, dy, dz)
+            for dx in range(-r, r + 1)
+            for dy in range(-r, r + 1)
+            for dz in range(-r, r + 1)
+            if (dx, dy, dz) > (0, 0, 0) and dx * dx + dy * dy + dz * dz <= reach * reach + 1e-9
+        ],
+        dtype=np.int64,
+    ).reshape(-1, 3)
     c = coords - np.array([coords[:, k].min() for k in range(3)]) + r
     dims = np.array([c[:, k].max() for k in range(3)]) + r + 1
     key = (c[:, 0] * dims[1] + c[:, 1]) * dims[2] + c[:, 2]
@@ -228,8 +238,9 @@ def dbscan_open3d(points: np.ndarray, eps: float, min_points: int) -> np.ndarray
     return np.asarray(pc.cluster_dbscan(eps, min_points, print_progress=False), dtype=np.int64)
 
 
-def dbscan(points: np.ndarray, eps: float, min_points: int, backend: str = "numpy",
-           cell: float | None = None) -> np.ndarray:
+def dbscan(
+    points: np.ndarray, eps: float, min_points: int, backend: str = "numpy", cell: float | None = None
+) -> np.ndarray:
     """(N,) DBSCAN labels (-1 = noise) from the chosen implementation ("numpy" or "open3d")."""
     if backend == "open3d":
         return dbscan_open3d(points, eps, min_points)

@@ -102,55 +102,117 @@ class PerceptionConfig:
 
     def __post_init__(self) -> None:
         positive = (
-            "ransac_distance", "plane_refit_distance", "voxel_size", "dbscan_eps",
-            "felzenszwalb_sigma", "felzenszwalb_k", "adjacency_distance", "max_height",
-            "max_range", "match_distance_max", "motion_threshold", "motion_threshold_px",
-            "table_cell", "table_close", "flying_angle", "thin_color_distance", "thin_max_length",
+            "ransac_distance",
+            "plane_refit_distance",
+            "voxel_size",
+            "dbscan_eps",
+            "felzenszwalb_sigma",
+            "felzenszwalb_k",
+            "adjacency_distance",
+            "max_height",
+            "max_range",
+            "match_distance_max",
+            "motion_threshold",
+            "motion_threshold_px",
+            "table_cell",
+            "table_close",
+            "flying_angle",
+            "thin_color_distance",
+            "thin_max_length",
             "thin_max_height",
         )
         for key in positive:
             if not getattr(self, key) > 0:
                 raise ConfigError(f"config key 'perception.{key}': must be > 0, got {getattr(self, key)!r}")
         at_least_one = (
-            "ransac_iterations", "ransac_max_points", "plane_max_planes", "dbscan_min_points",
-            "min_cluster_points", "felzenszwalb_min_size", "min_superpixel_pixels",
-            "touch_pixels", "min_touching_pairs", "hist_hue_bins", "hist_sat_bins",
-            "farneback_levels", "farneback_winsize", "farneback_iterations", "farneback_poly_n",
+            "ransac_iterations",
+            "ransac_max_points",
+            "plane_max_planes",
+            "dbscan_min_points",
+            "min_cluster_points",
+            "felzenszwalb_min_size",
+            "min_superpixel_pixels",
+            "touch_pixels",
+            "min_touching_pairs",
+            "hist_hue_bins",
+            "hist_sat_bins",
+            "farneback_levels",
+            "farneback_winsize",
+            "farneback_iterations",
+            "farneback_poly_n",
             "match_consensus_hops",
         )
         for key in at_least_one:
             if getattr(self, key) < 1:
                 raise ConfigError(f"config key 'perception.{key}': must be >= 1, got {getattr(self, key)!r}")
-        for key in ("superpixel_scale", "flow_scale", "thin_scale", "table_min_share", "fill_share", "thin_min_solidity", "thin_min_depth_share"):
+        for key in (
+            "superpixel_scale",
+            "flow_scale",
+            "thin_scale",
+            "table_min_share",
+            "fill_share",
+            "thin_min_solidity",
+            "thin_min_depth_share",
+        ):
             if not 0 < getattr(self, key) <= 1:
-                raise ConfigError(f"config key 'perception.{key}': must be in (0, 1], got {getattr(self, key)!r}")
+                raise ConfigError(
+                    f"config key 'perception.{key}': must be in (0, 1], got {getattr(self, key)!r}"
+                )
         if not 0 < self.farneback_pyr_scale < 1:
-            raise ConfigError(f"config key 'perception.farneback_pyr_scale': must be in (0, 1), got {self.farneback_pyr_scale!r}")
+            raise ConfigError(
+                f"config key 'perception.farneback_pyr_scale': must be in (0, 1), got {self.farneback_pyr_scale!r}"
+            )
         if not 0 < self.plane_up_max_angle < 90:
-            raise ConfigError(f"config key 'perception.plane_up_max_angle': must be in (0, 90), got {self.plane_up_max_angle!r}")
+            raise ConfigError(
+                f"config key 'perception.plane_up_max_angle': must be in (0, 90), got {self.plane_up_max_angle!r}"
+            )
         if self.min_height < 0 or self.min_height >= self.max_height:
             raise ConfigError("config key 'perception.min_height': must be >= 0 and below max_height")
         if not 0 < self.match_bhattacharyya_max:
             raise ConfigError("config key 'perception.match_bhattacharyya_max': must be > 0")
         if not 0 < self.min_visible_share <= 1:
-            raise ConfigError(f"config key 'perception.min_visible_share': must be in (0, 1], got {self.min_visible_share!r}")
+            raise ConfigError(
+                f"config key 'perception.min_visible_share': must be in (0, 1], got {self.min_visible_share!r}"
+            )
         if not self.occlusion_margin > 0:
-            raise ConfigError(f"config key 'perception.occlusion_margin': must be > 0, got {self.occlusion_margin!r}")
+            raise ConfigError(
+                f"config key 'perception.occlusion_margin': must be > 0, got {self.occlusion_margin!r}"
+            )
         if not 0 < self.plane_min_support <= 1:
-            raise ConfigError(f"config key 'perception.plane_min_support': must be in (0, 1], got {self.plane_min_support!r}")
+            raise ConfigError(
+                f"config key 'perception.plane_min_support': must be in (0, 1], got {self.plane_min_support!r}"
+            )
         if self.match_recover_distance < 0 or self.match_recover_bhattacharyya < 0:
-            raise ConfigError("config keys 'perception.match_recover_distance' / 'match_recover_bhattacharyya': must be >= 0")
+            raise ConfigError(
+                "config keys 'perception.match_recover_distance' / 'match_recover_bhattacharyya': must be >= 0"
+            )
         if self.flow_roi_pad < 0:
-            raise ConfigError(f"config key 'perception.flow_roi_pad': must be >= 0, got {self.flow_roi_pad!r}")
+            raise ConfigError(
+                f"config key 'perception.flow_roi_pad': must be >= 0, got {self.flow_roi_pad!r}"
+            )
         if self.table_plane not in ("nearest", "largest"):
-            raise ConfigError(f"config key 'perception.table_plane': must be 'nearest' or 'largest', got {self.table_plane!r}")
+            raise ConfigError(
+                f"config key 'perception.table_plane': must be 'nearest' or 'largest', got {self.table_plane!r}"
+            )
         if not 0 < self.flying_angle < 90:
-            raise ConfigError(f"config key 'perception.flying_angle': must be in (0, 90), got {self.flying_angle!r}")
-        for key in ("stack_overlap", "table_inset", "smear_color_distance", "table_margin", "height_noise_k", "flying_radius", "thin_min_width", "thin_exclusion_px"):
+            raise ConfigError(
+                f"config key 'perception.flying_angle': must be in (0, 90), got {self.flying_angle!r}"
+            )
+        for key in (
+            "stack_overlap",
+            "table_inset",
+            "smear_color_distance",
+            "table_margin",
+            "height_noise_k",
+            "flying_radius",
+            "thin_min_width",
+            "thin_exclusion_px",
+        ):
             if getattr(self, key) < 0:
                 raise ConfigError(f"config key 'perception.{key}': must be >= 0, got {getattr(self, key)!r}")
         if self.geometry_backend not in ("numpy", "open3d"):
-            raise ConfigError(f"config key 'perception.geometry_backend': must be 'numpy' or 'open3d', got {self.geometry_backend!r}")
+            raise ConfigError(
+                f"config key 'perception.geometry_backend': must be 'numpy' or 'open3d', got {self.geometry_backend!r}"
+            )
         if self.match_distance_weight < 0:
             raise ConfigError("config key 'perception.match_distance_weight': must be >= 0")
-

@@ -144,7 +144,9 @@ def build_graphs(
     counts = np.diff(bounds)
     # robust statistics on 96 evenly spaced pixels of every superpixel, all vertices at once
     # (one nanmedian / nanpercentile call instead of one per vertex)
-    samp = bounds[:-1, None] + (np.linspace(0, 1, 96)[None, :] * np.maximum(counts - 1, 0)[:, None]).astype(np.int64)
+    samp = bounds[:-1, None] + (np.linspace(0, 1, 96)[None, :] * np.maximum(counts - 1, 0)[:, None]).astype(
+        np.int64
+    )
     P = np.take(pts_flat, order[np.minimum(samp, len(order) - 1)], axis=0).astype(np.float64)  # (S, 96, 3)
     centroids, lo, hi = _row_quantiles(P)
     extents = np.nan_to_num(hi - lo)
@@ -155,7 +157,7 @@ def build_graphs(
     x0, x1 = np.minimum.reduceat(xs, heads), np.maximum.reduceat(xs, heads) + 1
     y0, y1 = np.minimum.reduceat(ys, heads), np.maximum.reduceat(ys, heads) + 1
     for k, s in enumerate(nonempty.tolist()):
-        pix = order[bounds[s]: bounds[s + 1]].copy()  # int64 flat indices
+        pix = order[bounds[s] : bounds[s + 1]].copy()  # int64 flat indices
         c = int(cl_flat[pix[0]])
         g = graphs[c]
         pos_in_graph[s] = len(g.vertices)

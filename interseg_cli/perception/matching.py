@@ -73,7 +73,9 @@ def bhattacharyya(P: np.ndarray, Q: np.ndarray) -> np.ndarray:
     return -np.log(np.clip(bc, 1e-12, None))
 
 
-def match(prediction: Prediction, observed: PerceivedScene, config: PerceptionConfig | None = None) -> GraphMatch:
+def match(
+    prediction: Prediction, observed: PerceivedScene, config: PerceptionConfig | None = None
+) -> GraphMatch:
     """One-to-one match of predicted vertices to observed vertices, then classify old edges."""
     from scipy.optimize import linear_sum_assignment
 
@@ -103,7 +105,9 @@ def match(prediction: Prediction, observed: PerceivedScene, config: PerceptionCo
                 taken[r] = used[c] = True
         row_of = {k: i for i, k in enumerate(prediction.keys)}
         col_of = {k: i for i, k in enumerate(new_keys)}
-        old_c = np.array([prediction.scene.graphs[g].vertices[v].centroid for g, v in prediction.keys], dtype=np.float64).reshape(n, 3)
+        old_c = np.array(
+            [prediction.scene.graphs[g].vertices[v].centroid for g, v in prediction.keys], dtype=np.float64
+        ).reshape(n, 3)
 
         def consensus() -> None:
             """Vertices whose own flow failed (hand in front, a toppled face) move like their
@@ -138,8 +142,12 @@ def match(prediction: Prediction, observed: PerceivedScene, config: PerceptionCo
             # re-detection: vertices the tracker lost (toppled, occluded by the hand) are
             # matched among the leftovers on a stricter appearance gate and a wider 3-D one
             ri, ci = np.flatnonzero(~taken), np.flatnonzero(~used)
-            sub_ok = (B[np.ix_(ri, ci)] <= cfg.match_recover_bhattacharyya) & (D[np.ix_(ri, ci)] <= cfg.match_recover_distance)
-            sub = np.where(sub_ok, B[np.ix_(ri, ci)] + cfg.match_distance_weight * np.nan_to_num(D[np.ix_(ri, ci)]), 1e6)
+            sub_ok = (B[np.ix_(ri, ci)] <= cfg.match_recover_bhattacharyya) & (
+                D[np.ix_(ri, ci)] <= cfg.match_recover_distance
+            )
+            sub = np.where(
+                sub_ok, B[np.ix_(ri, ci)] + cfg.match_distance_weight * np.nan_to_num(D[np.ix_(ri, ci)]), 1e6
+            )
             for r, c in zip(*linear_sum_assignment(sub)):
                 if sub_ok[r, c]:
                     matches.append((prediction.keys[ri[r]], new_keys[ci[c]]))
@@ -160,7 +168,8 @@ def match(prediction: Prediction, observed: PerceivedScene, config: PerceptionCo
     w = old.superpixels.shape[1]
     centre2d = {
         (gi, vi): np.array([np.mean(v.pixels % w), np.mean(v.pixels // w)])
-        for gi, g in enumerate(old.graphs) for vi, v in enumerate(g.vertices)
+        for gi, g in enumerate(old.graphs)
+        for vi, v in enumerate(g.vertices)
     }
     new_vertex = {k: v for k, v in zip(new_keys, new_verts)}
     new_adj = [_edge_set(g) for g in observed.graphs]
@@ -208,7 +217,10 @@ def match(prediction: Prediction, observed: PerceivedScene, config: PerceptionCo
 
 
 def _neighbour_guess(
-    prediction: Prediction, row_of: dict[Key, int], taken: np.ndarray, old_c: np.ndarray,
+    prediction: Prediction,
+    row_of: dict[Key, int],
+    taken: np.ndarray,
+    old_c: np.ndarray,
     matched_c: dict[int, np.ndarray],
 ) -> dict[int, np.ndarray]:
     """Predicted centroid of each unmatched vertex that has matched graph neighbours: its old
@@ -233,7 +245,9 @@ def _edge_set(g: SceneGraph) -> set[tuple[int, int]]:
     return {(int(a), int(b)) for a, b in g.edges}
 
 
-def update_graphs(old_scene: PerceivedScene, match_: GraphMatch, observed: PerceivedScene) -> list[SceneGraph]:
+def update_graphs(
+    old_scene: PerceivedScene, match_: GraphMatch, observed: PerceivedScene
+) -> list[SceneGraph]:
     """The updated graphs G_{t+1} over the observed vertices.
 
     Edges: the old edges that were not dynamic (carried to their matched vertices), plus the

@@ -11,12 +11,12 @@ from contextlib import AbstractContextManager
 
 import numpy as np
 
-from interseg_cli.perception.errors import PerceptionError
 from interseg_cli.io.geometry import project_points, transform_points
 from interseg_cli.io.types import CameraInfo, Observation
 from interseg_cli.perception.artefacts import flying_pixels
 from interseg_cli.perception.clusters import euclidean_clusters, relabel_by_size
 from interseg_cli.perception.config import PerceptionConfig
+from interseg_cli.perception.errors import PerceptionError
 from interseg_cli.perception.graph import build_graphs
 from interseg_cli.perception.plane import (
     fit_support_plane,
@@ -116,7 +116,9 @@ def _perceive(obs: Observation, config: PerceptionConfig | None, baseline: bool)
     links: list[tuple[int, int]] = []
     if table is not None and not baseline and (clusters >= 0).any():
         keep = on_table_clusters(clusters, pts, table)
-        clusters = np.where(clusters >= 0, np.where(keep[np.maximum(clusters, 0)], clusters, -1), -1).astype(np.int32)
+        clusters = np.where(clusters >= 0, np.where(keep[np.maximum(clusters, 0)], clusters, -1), -1).astype(
+            np.int32
+        )
         merged, links = merge_stacked(clusters, pts, table, cfg.stack_overlap)
         parts = clusters
         clusters = relabel_by_size(merged, cfg.min_cluster_points)
@@ -249,8 +251,9 @@ def colour_camera_of(obs: Observation) -> ColourCamera | None:
         return None
     if (info.width, info.height) != (rgb.shape[1], rgb.shape[0]):
         return None
-    return ColourCamera("bumblebee", rgb, info, np.asarray(pose, dtype=np.float64),
-                        bool(obs.bumblebee_rectified))
+    return ColourCamera(
+        "bumblebee", rgb, info, np.asarray(pose, dtype=np.float64), bool(obs.bumblebee_rectified)
+    )
 
 
 def camera_pixels(pts_cam: np.ndarray, info: CameraInfo, *, rectified: bool = True) -> np.ndarray:
@@ -280,8 +283,12 @@ def camera_pixels(pts_cam: np.ndarray, info: CameraInfo, *, rectified: bool = Tr
 
 
 def project_masks_to_camera(
-    scene: PerceivedScene, info: CameraInfo, base_T_cam: np.ndarray, labels: np.ndarray | None = None,
-    *, rectified: bool = True,
+    scene: PerceivedScene,
+    info: CameraInfo,
+    base_T_cam: np.ndarray,
+    labels: np.ndarray | None = None,
+    *,
+    rectified: bool = True,
 ) -> np.ndarray:
     """(H', W') int32 labels in another camera (the Bumblebee2): every labelled Xtion point is
     projected through ``base_T_cam`` (pose of that camera in the base frame) and the camera's

@@ -12,10 +12,10 @@ from __future__ import annotations
 import numpy as np
 
 from interseg_cli.io.depth_noise import axial_sigma
-from interseg_cli.perception.errors import PerceptionError
 from interseg_cli.io.geometry import unproject_depth
 from interseg_cli.io.types import Observation
 from interseg_cli.perception.config import PerceptionConfig
+from interseg_cli.perception.errors import PerceptionError
 from interseg_cli.perception.table import TableRegion
 from interseg_cli.perception.types import Plane
 
@@ -33,7 +33,9 @@ def transform_cloud(cam: np.ndarray, T: np.ndarray) -> np.ndarray:
     return flat.reshape(cam.shape)
 
 
-def observation_points(obs: Observation, config: PerceptionConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def observation_points(
+    obs: Observation, config: PerceptionConfig
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(H, W, 3) float32 base-frame points, (H, W) bool validity and (H, W) float32 range along
     the optical axis (NaN where invalid) of one observation.
 
@@ -89,7 +91,9 @@ def hashed_integers(seed: int, stream: int, count: int, high: int) -> np.ndarray
     milliseconds at start-up, more than a warm RANSAC)."""
     k = np.arange(count, dtype=np.uint64)
     with np.errstate(over="ignore"):
-        z = (k + np.uint64((seed * 0x632BE59BD9B4E019 + stream * 0x9E3779B97F4A7C15) & 0xFFFFFFFFFFFFFFFF)) * np.uint64(0x9E3779B97F4A7C15)
+        z = (
+            k + np.uint64((seed * 0x632BE59BD9B4E019 + stream * 0x9E3779B97F4A7C15) & 0xFFFFFFFFFFFFFFFF)
+        ) * np.uint64(0x9E3779B97F4A7C15)
         z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
         z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
         z = z ^ (z >> np.uint64(31))
@@ -103,8 +107,9 @@ def median(x: np.ndarray) -> float:
     return float(0.5 * (part[(n - 1) // 2] + part[n // 2]))
 
 
-def ransac_plane(points: np.ndarray, distance: float, iterations: int, seed: int, stream: int = 0
-                 ) -> tuple[np.ndarray, float, np.ndarray]:
+def ransac_plane(
+    points: np.ndarray, distance: float, iterations: int, seed: int, stream: int = 0
+) -> tuple[np.ndarray, float, np.ndarray]:
     """RANSAC plane of (N, 3) float64 points: ``iterations`` random triples; each plane is
     scored on every fifth point, the best tenth again on all points, and the one with the most
     points within ``distance`` wins (ties: the better first score, then the first drawn). Returns (unit normal, offset,
@@ -120,7 +125,7 @@ def ransac_plane(points: np.ndarray, distance: float, iterations: int, seed: int
     nrm = nrm[ok] / length[ok, None]
     off = -(nrm * a[ok]).sum(axis=1)
     # preemptive scoring: every hypothesis on a fixed 1/5 of the points, the best 10 % on all
-    probe = points[:: 5] if n >= 2000 else points
+    probe = points[::5] if n >= 2000 else points
     counts = (np.abs(probe @ nrm.T + off) < distance).sum(axis=0)
     top = np.argsort(-counts, kind="stable")[: max(1, len(nrm) // 10)]
     full = (np.abs(points @ nrm[top].T + off[top]) < distance).sum(axis=0)
@@ -129,7 +134,9 @@ def ransac_plane(points: np.ndarray, distance: float, iterations: int, seed: int
     return nrm[best], float(off[best]), inliers
 
 
-def _ransac_open3d(points: np.ndarray, distance: float, iterations: int) -> tuple[np.ndarray, float, np.ndarray]:
+def _ransac_open3d(
+    points: np.ndarray, distance: float, iterations: int
+) -> tuple[np.ndarray, float, np.ndarray]:
     """open3d's ``segment_plane`` with the same contract as ``ransac_plane``."""
     import open3d as o3d
 
@@ -137,7 +144,11 @@ def _ransac_open3d(points: np.ndarray, distance: float, iterations: int) -> tupl
     pc = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points))
     model, inliers = pc.segment_plane(distance, 3, iterations)
     norm = np.linalg.norm(model[:3])
-    return np.asarray(model[:3], dtype=np.float64) / norm, float(model[3]) / norm, np.asarray(inliers, dtype=np.int64)
+    return (
+        np.asarray(model[:3], dtype=np.float64) / norm,
+        float(model[3]) / norm,
+        np.asarray(inliers, dtype=np.int64),
+    )
 
 
 def fit_support_plane(
@@ -178,8 +189,9 @@ def fit_support_plane(
         if config.geometry_backend == "open3d":
             n, d, inliers = _ransac_open3d(remaining, config.ransac_distance, config.ransac_iterations)
         else:
-            n, d, inliers = ransac_plane(remaining, config.ransac_distance, config.ransac_iterations,
-                                         config.ransac_seed, attempt)
+            n, d, inliers = ransac_plane(
+                remaining, config.ransac_distance, config.ransac_iterations, config.ransac_seed, attempt
+            )
         if n @ cam_pos + d < 0:
             n, d = -n, -d
         found.append((n, d, len(inliers)))
@@ -226,12 +238,17 @@ def noise_scale(height: np.ndarray, z: np.ndarray, on_plane: np.ndarray) -> floa
 def height_threshold(z: np.ndarray, scale: float, config: PerceptionConfig) -> np.ndarray:
     """(H, W) float32 minimum object height at range ``z``: ``max(min_height,
     height_noise_k x scale x axial_sigma(z))``."""
-    return np.maximum(np.float32(config.min_height),
-                      np.float32(config.height_noise_k * scale) * axial_sigma(z.astype(np.float32, copy=False)))
+    return np.maximum(
+        np.float32(config.min_height),
+        np.float32(config.height_noise_k * scale) * axial_sigma(z.astype(np.float32, copy=False)),
+    )
 
 
 def object_candidates(
-    pts: np.ndarray, height: np.ndarray, threshold: np.ndarray, table: TableRegion | None,
+    pts: np.ndarray,
+    height: np.ndarray,
+    threshold: np.ndarray,
+    table: TableRegion | None,
     config: PerceptionConfig,
 ) -> np.ndarray:
     """(H, W) bool: points higher above the plane than ``threshold`` (and below ``max_height``)

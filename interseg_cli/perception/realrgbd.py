@@ -47,8 +47,11 @@ def load_rgbd_folder(path: str | Path) -> Observation:
         raise RecordingError(f"{cam_path}: not valid JSON: {err}") from err
     if not isinstance(cam, dict):
         raise RecordingError(f"{cam_path}: expected a JSON object with fx, fy, cx, cy")
-    missing = [k for k in ("fx", "fy", "cx", "cy")
-               if isinstance(cam.get(k), bool) or not isinstance(cam.get(k), (int, float))]
+    missing = [
+        k
+        for k in ("fx", "fy", "cx", "cy")
+        if isinstance(cam.get(k), bool) or not isinstance(cam.get(k), (int, float))
+    ]
     if missing:
         raise RecordingError(f"{cam_path}: missing or non-numeric key(s) {', '.join(missing)}")
     K = np.array([[cam["fx"], 0, cam["cx"]], [0, cam["fy"], cam["cy"]], [0, 0, 1]], dtype=np.float64)
@@ -65,12 +68,15 @@ def load_rgbd_folder(path: str | Path) -> Observation:
     if raw is None:
         raise RecordingError(f"{p / 'depth.png'}: cannot be decoded as an image")
     if raw.ndim != 2:
-        raise RecordingError(f"{p / 'depth.png'}: {raw.shape[2]} channels; a depth PNG must be "
-                             "single-channel 16-bit")
+        raise RecordingError(
+            f"{p / 'depth.png'}: {raw.shape[2]} channels; a depth PNG must be single-channel 16-bit"
+        )
     if raw.dtype != np.uint16:
         bits = 8 * raw.dtype.itemsize
-        raise RecordingError(f"{p / 'depth.png'}: {bits}-bit image; a depth PNG must be 16-bit "
-                             "unsigned (millimetres times depth_unit_m)")
+        raise RecordingError(
+            f"{p / 'depth.png'}: {bits}-bit image; a depth PNG must be 16-bit "
+            "unsigned (millimetres times depth_unit_m)"
+        )
     if raw.shape != bgr.shape[:2]:
         raise RecordingError(f"{p / 'depth.png'}: size {raw.shape} differs from rgb.png {bgr.shape[:2]}")
     depth = raw.astype(np.float32) * np.float32(unit)

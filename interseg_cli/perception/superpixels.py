@@ -153,12 +153,18 @@ def label_boxes(labels: np.ndarray, n: int) -> list[tuple[slice, slice] | None]:
     np.minimum.at(x0, lab, xs)
     np.maximum.at(y1, lab, ys)
     np.maximum.at(x1, lab, xs)
-    return [None if y1[k] < 0 else (slice(int(y0[k]), int(y1[k]) + 1), slice(int(x0[k]), int(x1[k]) + 1))
-            for k in range(n)]
+    return [
+        None if y1[k] < 0 else (slice(int(y0[k]), int(y1[k]) + 1), slice(int(x0[k]), int(x1[k]) + 1))
+        for k in range(n)
+    ]
 
 
 def superpixels(
-    rgb: np.ndarray, cluster_labels: np.ndarray, config: PerceptionConfig, *, use_skimage: bool = False,
+    rgb: np.ndarray,
+    cluster_labels: np.ndarray,
+    config: PerceptionConfig,
+    *,
+    use_skimage: bool = False,
     fillable: np.ndarray | None = None,
 ) -> np.ndarray:
     """(H, W) int32 superpixel ids inside the cluster masks (-1 elsewhere; isolated fragments
@@ -221,8 +227,15 @@ def superpixels(
     return out
 
 
-def _fill_holes(piece: np.ndarray, seg: np.ndarray, inside: np.ndarray, holes: np.ndarray,
-                no_depth: np.ndarray, share: float, rounds: int = 12) -> np.ndarray:
+def _fill_holes(
+    piece: np.ndarray,
+    seg: np.ndarray,
+    inside: np.ndarray,
+    holes: np.ndarray,
+    no_depth: np.ndarray,
+    share: float,
+    rounds: int = 12,
+) -> np.ndarray:
     """Grow the superpixel pieces of one cluster box into pixels without depth (``holes``).
 
     A hole pixel is a candidate when its colour segment has at least ``share`` of its pixels
@@ -241,8 +254,10 @@ def _fill_holes(piece: np.ndarray, seg: np.ndarray, inside: np.ndarray, holes: n
     if blind.any():
         border_in = np.zeros(n_seg, np.int64)
         border_all = np.zeros(n_seg, np.int64)
-        for a, b, ia, ib in ((seg[:, :-1], seg[:, 1:], inside[:, :-1], inside[:, 1:]),
-                             (seg[:-1, :], seg[1:, :], inside[:-1, :], inside[1:, :])):
+        for a, b, ia, ib in (
+            (seg[:, :-1], seg[:, 1:], inside[:, :-1], inside[:, 1:]),
+            (seg[:-1, :], seg[1:, :], inside[:-1, :], inside[1:, :]),
+        ):
             diff = a != b
             for s_, other in ((a[diff], ib[diff]), (b[diff], ia[diff])):
                 border_all += np.bincount(s_, minlength=n_seg)

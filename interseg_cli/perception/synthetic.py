@@ -47,8 +47,17 @@ def default_camera(width: int = 640, height: int = 480) -> tuple[CameraInfo, np.
     """An Xtion-like camera (f = 525 px at 640x480) 0.75 m from the table centre, 50 deg down."""
     f = 525.0 * width / 640.0
     K = np.array([[f, 0, width / 2 - 0.5], [0, f, height / 2 - 0.5], [0, 0, 1]])
-    info = CameraInfo(0, "camera_rgb_optical_frame", width, height, "plumb_bob", K, np.zeros(5),
-                      np.eye(3), np.hstack((K, np.zeros((3, 1)))))
+    info = CameraInfo(
+        0,
+        "camera_rgb_optical_frame",
+        width,
+        height,
+        "plumb_bob",
+        K,
+        np.zeros(5),
+        np.eye(3),
+        np.hstack((K, np.zeros((3, 1)))),
+    )
     return info, look_at((0.0, -0.48, 0.58), (0.0, 0.0, 0.0))
 
 
@@ -123,21 +132,30 @@ def render(
 
 
 def observation(
-    boxes: Sequence[Box], rng: np.random.Generator | None = None, *, width: int = 640,
-    height: int = 480, depth_noise: float = 0.001,
+    boxes: Sequence[Box],
+    rng: np.random.Generator | None = None,
+    *,
+    width: int = 640,
+    height: int = 480,
+    depth_noise: float = 0.001,
 ) -> Observation:
     """An Observation (with ground-truth ``instances``) of ``boxes`` from the default camera."""
     info, T = default_camera(width, height)
     rgb, depth, inst = render(boxes, info, T, rng, depth_noise=depth_noise)
-    return Observation(stamp_ns=0, rgb=rgb, depth=depth, camera_info=info, base_T_camera=T,
-                       instances=inst)
+    return Observation(stamp_ns=0, rgb=rgb, depth=depth, camera_info=info, base_T_camera=T, instances=inst)
 
 
 def demo_boxes() -> list[Box]:
     """Five boxes: a touching pair, a touching triple in a row (one striped) and nothing else."""
     return [
         Box((-0.12, 0.02), (0.08, 0.06, 0.10), 0.3, (200, 40, 40)),
-        Box((-0.12 + 0.04 * np.cos(0.3) + 0.035, 0.02 + 0.04 * np.sin(0.3) + 0.01), (0.06, 0.07, 0.06), 0.3, (40, 170, 60), 0.02),
+        Box(
+            (-0.12 + 0.04 * np.cos(0.3) + 0.035, 0.02 + 0.04 * np.sin(0.3) + 0.01),
+            (0.06, 0.07, 0.06),
+            0.3,
+            (40, 170, 60),
+            0.02,
+        ),
         Box((0.10, 0.08), (0.07, 0.07, 0.12), 0.0, (40, 70, 200)),
         Box((0.17, 0.08), (0.07, 0.05, 0.05), 0.0, (220, 190, 40)),
         Box((0.05, -0.12), (0.10, 0.05, 0.04), -0.5, (160, 60, 180), 0.015),

@@ -59,7 +59,9 @@ class TableRegion:
         """(N,) bool: the foot of each (N, 3) point lies on the table (grown by the margin; or
         ``inner``: inside the hull shrunk by the inset). NaN points: False."""
         grid = self.inner if inner else self.mask
-        q = np.floor((plane_coords(points, self.basis) - self.origin.astype(np.float32)) / np.float32(self.cell))
+        q = np.floor(
+            (plane_coords(points, self.basis) - self.origin.astype(np.float32)) / np.float32(self.cell)
+        )
         rows, cols = grid.shape
         with np.errstate(invalid="ignore"):
             ok = (q[:, 0] >= 0) & (q[:, 0] < cols) & (q[:, 1] >= 0) & (q[:, 1] < rows)
@@ -70,7 +72,9 @@ class TableRegion:
 
     def cells_of(self, points: np.ndarray) -> np.ndarray:
         """(N,) flat grid cell of the foot of each (N, 3) finite point, clipped to the grid."""
-        q = np.floor((plane_coords(points, self.basis) - self.origin.astype(np.float32)) / np.float32(self.cell))
+        q = np.floor(
+            (plane_coords(points, self.basis) - self.origin.astype(np.float32)) / np.float32(self.cell)
+        )
         rows, cols = self.mask.shape
         c = np.clip(q[:, 0], 0, cols - 1).astype(np.int64)
         r = np.clip(q[:, 1], 0, rows - 1).astype(np.int64)
@@ -122,9 +126,15 @@ def table_region(
     mask = np.zeros_like(occ)
     cv2.fillConvexPoly(mask, hull, 1)
     inset = round(config.table_inset / cell)
-    inner = cv2.erode(mask, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * inset + 1, 2 * inset + 1))) if inset > 0 else mask.copy()
+    inner = (
+        cv2.erode(mask, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * inset + 1, 2 * inset + 1)))
+        if inset > 0
+        else mask.copy()
+    )
     if margin > 0:
-        mask = cv2.dilate(mask, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * margin + 1, 2 * margin + 1)))
+        mask = cv2.dilate(
+            mask, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * margin + 1, 2 * margin + 1))
+        )
     hull_xy = (hull.reshape(-1, 2).astype(np.float64) + 0.5) * cell + lo
     return TableRegion(basis=basis, origin=lo, cell=cell, mask=mask, hull=hull_xy, inner=inner)
 
@@ -143,8 +153,9 @@ def on_table_clusters(labels: np.ndarray, points: np.ndarray, table: TableRegion
     return good * 2 >= np.maximum(total, 1)
 
 
-def merge_stacked(labels: np.ndarray, points: np.ndarray, table: TableRegion, overlap: float
-                  ) -> tuple[np.ndarray, list[tuple[int, int]]]:
+def merge_stacked(
+    labels: np.ndarray, points: np.ndarray, table: TableRegion, overlap: float
+) -> tuple[np.ndarray, list[tuple[int, int]]]:
     """Cluster labels with stacked clusters joined (labels of the merged clusters: the smaller
     id), and the joined pairs (a, b) of input labels. A footprint is the set of grid cells under
     a cluster's points; two clusters are joined when at least ``overlap`` of the smaller one's

@@ -24,8 +24,9 @@ from interseg_cli.perception.table import TableRegion, plane_coords
 from interseg_cli.perception.types import Plane
 
 
-def rays_on_plane(u: np.ndarray, v: np.ndarray, K: np.ndarray, base_T_camera: np.ndarray, plane: Plane
-                  ) -> np.ndarray:
+def rays_on_plane(
+    u: np.ndarray, v: np.ndarray, K: np.ndarray, base_T_camera: np.ndarray, plane: Plane
+) -> np.ndarray:
     """(N, 3) float32 base-frame points where the rays of pixels (u, v) meet the plane (NaN for a
     ray parallel to it or meeting it behind the camera)."""
     T = np.asarray(base_T_camera, dtype=np.float64)
@@ -42,8 +43,9 @@ def rays_on_plane(u: np.ndarray, v: np.ndarray, K: np.ndarray, base_T_camera: np
     return o.astype(np.float32)[None, :] + t[:, None] * d
 
 
-def grid_rays_on_plane(us: np.ndarray, vs: np.ndarray, K: np.ndarray, base_T_camera: np.ndarray, plane: Plane
-                       ) -> np.ndarray:
+def grid_rays_on_plane(
+    us: np.ndarray, vs: np.ndarray, K: np.ndarray, base_T_camera: np.ndarray, plane: Plane
+) -> np.ndarray:
     """``rays_on_plane`` of the pixel grid (columns ``us`` (W',), rows ``vs`` (H',)), row-major
     (H' x W', 3): a ray's direction is linear in its pixel's x and y, so every term is an outer
     sum of a row and a column."""
@@ -92,9 +94,19 @@ class TableColour:
     (``foot``), whether that foot is on the table (``on_table``) and its squared Mahalanobis
     distance from the table colour (``m2``; None when the table showed too few pixels)."""
 
-    def __init__(self, rgb: np.ndarray, height: np.ndarray, threshold: np.ndarray, valid: np.ndarray,
-                 candidates: np.ndarray, plane: Plane, table: TableRegion, K: np.ndarray,
-                 base_T_camera: np.ndarray, config: PerceptionConfig) -> None:
+    def __init__(
+        self,
+        rgb: np.ndarray,
+        height: np.ndarray,
+        threshold: np.ndarray,
+        valid: np.ndarray,
+        candidates: np.ndarray,
+        plane: Plane,
+        table: TableRegion,
+        K: np.ndarray,
+        base_T_camera: np.ndarray,
+        config: PerceptionConfig,
+    ) -> None:
         h, w = height.shape
         s = float(config.thin_scale)
         hs, ws = max(1, round(h * s)), max(1, round(w * s))
@@ -113,7 +125,9 @@ class TableColour:
         self.foot = grid_rays_on_plane(us, vs, K, base_T_camera, plane)
         self.on_table = table.contains(self.foot)
         with np.errstate(invalid="ignore"):
-            flat = valid.ravel()[self.full] & (np.abs(height.ravel()[self.full]) <= threshold.ravel()[self.full])
+            flat = valid.ravel()[self.full] & (
+                np.abs(height.ravel()[self.full]) <= threshold.ravel()[self.full]
+            )
         sample = self.on_table & flat & ~candidates.ravel()[self.full]
         sel = np.flatnonzero(sample)
         model = table_color_model(self.lab[sel[:: max(1, len(sel) // 6000)]])
@@ -123,7 +137,9 @@ class TableColour:
             mean, inv = model
             dlt = self.lab - mean.astype(np.float32)
             self.m2 = ((dlt @ inv.astype(np.float32)) * dlt).sum(axis=1)
-            self._m2_full = cv2.resize(self.m2.reshape(hs, ws), (w, h), interpolation=cv2.INTER_NEAREST).ravel()
+            self._m2_full = cv2.resize(
+                self.m2.reshape(hs, ws), (w, h), interpolation=cv2.INTER_NEAREST
+            ).ravel()
 
     def distance_at(self, pixels: np.ndarray) -> np.ndarray:
         """Squared Mahalanobis distance from the table colour of full-resolution flat
@@ -142,8 +158,9 @@ class TableColour:
         return ((d @ inv.astype(np.float32)) * d).sum(axis=1)
 
 
-def table_coloured(colour: TableColour, candidates: np.ndarray, config: PerceptionConfig,
-                   rgb: np.ndarray | None = None) -> np.ndarray:
+def table_coloured(
+    colour: TableColour, candidates: np.ndarray, config: PerceptionConfig, rgb: np.ndarray | None = None
+) -> np.ndarray:
     """(H, W) bool: candidate pixels whose colour is the table's (squared distance below
     ``smear_color_distance``^2): depth smear and fattened silhouettes over the table.
 
@@ -229,7 +246,9 @@ def thin_objects(
     idx = np.flatnonzero(labels.ravel() >= 0)
     pts = np.full((h * w, 3), np.nan, dtype=np.float32)
     if len(idx):
-        p = rays_on_plane((idx % w).astype(np.float64), (idx // w).astype(np.float64), K, base_T_camera, plane)
+        p = rays_on_plane(
+            (idx % w).astype(np.float64), (idx // w).astype(np.float64), K, base_T_camera, plane
+        )
         pts[idx] = p
         bad = idx[~np.isfinite(p[:, 0])]
         labels.ravel()[bad] = -1

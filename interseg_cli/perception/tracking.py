@@ -46,9 +46,16 @@ def farneback(
     ``init``: the previous frame's flow as the starting estimate (motion is coherent)."""
     flags = cv2.OPTFLOW_USE_INITIAL_FLOW if init is not None else 0
     return cv2.calcOpticalFlowFarneback(
-        prev_grey, next_grey, None if init is None else init.copy(), config.farneback_pyr_scale,
-        config.farneback_levels, config.farneback_winsize, config.farneback_iterations,
-        config.farneback_poly_n, config.farneback_poly_sigma, flags,
+        prev_grey,
+        next_grey,
+        None if init is None else init.copy(),
+        config.farneback_pyr_scale,
+        config.farneback_levels,
+        config.farneback_winsize,
+        config.farneback_iterations,
+        config.farneback_poly_n,
+        config.farneback_poly_sigma,
+        flags,
     )
 
 
@@ -97,8 +104,11 @@ def track(
 
 
 def _track(
-    scene: PerceivedScene, frames: Sequence[np.ndarray], cfg: PerceptionConfig,
-    depths: Sequence[np.ndarray] | None, last_depth: np.ndarray | None,
+    scene: PerceivedScene,
+    frames: Sequence[np.ndarray],
+    cfg: PerceptionConfig,
+    depths: Sequence[np.ndarray] | None,
+    last_depth: np.ndarray | None,
 ) -> Prediction:
     """``track`` without the BLAS thread limit."""
     h, w = scene.superpixels.shape
@@ -153,9 +163,15 @@ def _track(
                 with np.errstate(invalid="ignore"):
                     # the pixel shows the vertex (nothing in front of it, e.g. the hand) and the
                     # flow lands on a surface at the same depth (not dragged onto the hand/table)
-                    vote = ~(z_prev < z0 - cfg.occlusion_margin) & (np.abs(z_next - z_prev) < cfg.occlusion_margin)
-            share = np.bincount(owner, weights=vote, minlength=n) / np.maximum(np.bincount(owner, minlength=n), 1)
-            step = np.stack((group_median(f[vote, 0], owner[vote], n), group_median(f[vote, 1], owner[vote], n)), 1)
+                    vote = ~(z_prev < z0 - cfg.occlusion_margin) & (
+                        np.abs(z_next - z_prev) < cfg.occlusion_margin
+                    )
+            share = np.bincount(owner, weights=vote, minlength=n) / np.maximum(
+                np.bincount(owner, minlength=n), 1
+            )
+            step = np.stack(
+                (group_median(f[vote, 0], owner[vote], n), group_median(f[vote, 1], owner[vote], n)), 1
+            )
             step[share < cfg.min_visible_share] = 0.0
             disp += np.nan_to_num(step)
         prev = nxt
@@ -190,7 +206,9 @@ def _roi(x: np.ndarray, y: np.ndarray, pad: int, scale: float, shape: tuple[int,
 
 def _flat_index(x: np.ndarray, y: np.ndarray, h: int, w: int) -> np.ndarray:
     """Flat indices of the nearest pixels of an (h, w) image at float coordinates (clipped)."""
-    return np.clip(np.round(y).astype(np.int64), 0, h - 1) * w + np.clip(np.round(x).astype(np.int64), 0, w - 1)
+    return np.clip(np.round(y).astype(np.int64), 0, h - 1) * w + np.clip(
+        np.round(x).astype(np.int64), 0, w - 1
+    )
 
 
 def _sample(img: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -199,8 +217,9 @@ def _sample(img: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
     return img.reshape(-1)[_flat_index(x, y, h, w)]
 
 
-def _points_at(depth: np.ndarray, K: np.ndarray, base_T_camera: np.ndarray,
-               pixels: list[np.ndarray]) -> list[np.ndarray]:
+def _points_at(
+    depth: np.ndarray, K: np.ndarray, base_T_camera: np.ndarray, pixels: list[np.ndarray]
+) -> list[np.ndarray]:
     """Per mask of flat ``pixels``, the (M, 3) base-frame points of ``depth`` there: the same
     arithmetic as unprojecting and transforming the whole image, on the masks' pixels only."""
     h, w = depth.shape
@@ -215,7 +234,10 @@ def _points_at(depth: np.ndarray, K: np.ndarray, base_T_camera: np.ndarray,
 
 
 def _predicted_centroids(
-    scene: PerceivedScene, verts: list, disp: np.ndarray, pixels: list[np.ndarray],
+    scene: PerceivedScene,
+    verts: list,
+    disp: np.ndarray,
+    pixels: list[np.ndarray],
     last_depth: np.ndarray | None,
     min_height: float,
 ) -> np.ndarray:

@@ -9,9 +9,9 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
-from interseg_cli.perception.errors import PerceptionError
 
 from interseg_cli.io.types import CameraInfo
+from interseg_cli.perception.errors import PerceptionError
 
 if TYPE_CHECKING:
     from interseg_cli.perception.table import TableRegion

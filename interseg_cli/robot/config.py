@@ -52,9 +52,12 @@ class Ros2Config:
             if not getattr(self, key) > 0:
                 raise ConfigError(f"config key 'ros2.{key}': must be > 0, got {getattr(self, key)}")
         if self.optional_wait_ms < 0:
-            raise ConfigError(f"config key 'ros2.optional_wait_ms': must be >= 0, got {self.optional_wait_ms}")
+            raise ConfigError(
+                f"config key 'ros2.optional_wait_ms': must be >= 0, got {self.optional_wait_ms}"
+            )
         if "/" not in self.connect:
-            raise ConfigError(f"config key 'ros2.connect': {self.connect!r} is not a Zenoh endpoint "
-                              "like tcp/HOST:7447")
+            raise ConfigError(
+                f"config key 'ros2.connect': {self.connect!r} is not a Zenoh endpoint like tcp/HOST:7447"
+            )
         if not self.node_name or "/" in self.node_name:
             raise ConfigError(f"config key 'ros2.node_name': {self.node_name!r} is not a node name")

@@ -105,10 +105,15 @@ class CounterfactualLabeller:
         p0, p1 = _pose(before, obj), _pose(after, obj)
         moved = float(np.linalg.norm(p1 - p0)) if p0 is not None and p1 is not None else float("nan")
         return Effect(
-            label=int(label), success=bool(res.success), target_object=obj,
+            label=int(label),
+            success=bool(res.success),
+            target_object=obj,
             pairs_before=len(np.asarray(before.pairs).reshape(-1, 2)),
             pairs_after=len(np.asarray(after.pairs).reshape(-1, 2)),
             target_degree_before=degree(before.pairs, obj) if obj > 0 else 0,
             target_degree_after=degree(after.pairs, obj) if obj > 0 else 0,
-            removed=grasped, fallen=len(removed_now - {grasped}), moved_m=moved,
-            message=str(res.message))
+            removed=grasped,
+            fallen=len(removed_now - {grasped}),
+            moved_m=moved,
+            message=str(res.message),
+        )

@@ -64,8 +64,7 @@ def run_demo_episode(
             policy.feedback(prim, obj, bool(res.success) and (prim != "grasp" or bool(res.removed_object)))
         obs = res.frames[-1] if res.frames else actor.observe()
         after = obs.contacts
-        label = (ground_truth_label(before, after, obj, grasped=int(res.removed_object))
-                 if res.success else 0)
+        label = ground_truth_label(before, after, obj, grasped=int(res.removed_object)) if res.success else 0
         event = ActionEvent(
             stamp_ns=int(res.start_stamp_ns),
             end_stamp_ns=int(res.end_stamp_ns),
@@ -89,14 +88,25 @@ def run_demo_episode(
                 viz.log_observation(f, frame=frame)
             viz.set_step(step)
             viz.log_scalars("ground_truth", {"touching_pairs": len(after.pairs), "label": label})
-            viz.log_text(f"step {step}: {prim} object {obj} -> success {res.success}, label {label}"
-                         + (f" ({res.message})" if res.message else ""))
-        actions.append({
-            "step": step, "primitive": prim, "target": [round(float(v), 4) for v in target],
-            "target_object": int(obj), "success": bool(res.success), "label": int(label),
-            "pairs_before": int(len(before.pairs)), "pairs_after": int(len(after.pairs)),
-            "removed": int(res.removed_object), "frames": len(res.frames), "message": res.message,
-        })
+            viz.log_text(
+                f"step {step}: {prim} object {obj} -> success {res.success}, label {label}"
+                + (f" ({res.message})" if res.message else "")
+            )
+        actions.append(
+            {
+                "step": step,
+                "primitive": prim,
+                "target": [round(float(v), 4) for v in target],
+                "target_object": int(obj),
+                "success": bool(res.success),
+                "label": int(label),
+                "pairs_before": int(len(before.pairs)),
+                "pairs_after": int(len(after.pairs)),
+                "removed": int(res.removed_object),
+                "frames": len(res.frames),
+                "message": res.message,
+            }
+        )
         if on_step is not None:
             on_step(step)
     else:

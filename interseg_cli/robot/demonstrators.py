@@ -11,11 +11,11 @@ from typing import Protocol
 
 import numpy as np
 
-from interseg_cli.io.types import PRIMITIVES, ObjectContacts, Observation
 from interseg_cli.groundtruth.contacts import degree
 from interseg_cli.groundtruth.outcome import action_outcome, is_good_action
-from interseg_cli.sim.primitives import DIRECTIONS
+from interseg_cli.io.types import PRIMITIVES, ObjectContacts, Observation
 from interseg_cli.robot.errors import RobotError
+from interseg_cli.sim.primitives import DIRECTIONS
 
 Choice = tuple[str, np.ndarray, int]
 
@@ -26,8 +26,9 @@ class GroundTruthRobot(Protocol):
     def contacts(self) -> ObjectContacts: ...
 
 
-def ground_truth_label(before: ObjectContacts, after: ObjectContacts, target_object: int, *,
-                       grasped: int | None = None) -> int:
+def ground_truth_label(
+    before: ObjectContacts, after: ObjectContacts, target_object: int, *, grasped: int | None = None
+) -> int:
     """1 when the action on ``target_object`` was good by the ground-truth rule
     (:func:`~interseg_cli.groundtruth.outcome.is_good_action`), else 0. ``grasped``: the object
     a grasp took away (0: none; None: unknown, see :func:`~interseg_cli.groundtruth.outcome.action_outcome`)."""

@@ -29,13 +29,15 @@ def _zenoh() -> Any:
     try:
         import zenoh
     except ImportError as err:
-        raise RobotError("--robot ros2 needs the optional extra: pip install 'interseg[ros2]' "
-                         f"(eclipse-zenoh): {err}") from err
+        raise RobotError(
+            f"--robot ros2 needs the optional extra: pip install 'interseg[ros2]' (eclipse-zenoh): {err}"
+        ) from err
     return zenoh
 
 
-def session_config(mode: str, *, connect: str | None = None, listen: str | None = None,
-                   connect_timeout_s: float = 3.0) -> Any:
+def session_config(
+    mode: str, *, connect: str | None = None, listen: str | None = None, connect_timeout_s: float = 3.0
+) -> Any:
     """A zenoh.Config: ``mode`` peer (connecting to ``connect``; fails when it is unreachable
     after ``connect_timeout_s``) or router (listening on ``listen``); multicast scouting off."""
     zenoh = _zenoh()
@@ -63,33 +65,51 @@ def open_router(listen: str) -> Any:
 class Publisher:
     """One ROS 2 publisher: CDR payload + rmw_zenoh attachment on the topic's key expression."""
 
-    def __init__(self, node: ZenohNode, topic: str, msgtype: str, qos: zk.Qos, entity_id: int,
-                 *, block: bool = False) -> None:
+    def __init__(
+        self, node: ZenohNode, topic: str, msgtype: str, qos: zk.Qos, entity_id: int, *, block: bool = False
+    ) -> None:
         zenoh = _zenoh()
         self.topic = topic
         self.msgtype = msgtype
         self.keyexpr = zk.topic_keyexpr(node.domain, topic, msgtype, namespace=node.namespace)
-        self.token_keyexpr = zk.entity_token(node.domain, node.zid, node.node_id, entity_id,
-                                             zk.PUBLISHER, node.name, topic, msgtype, qos,
-                                             namespace=node.namespace)
+        self.token_keyexpr = zk.entity_token(
+            node.domain,
+            node.zid,
+            node.node_id,
+            entity_id,
+            zk.PUBLISHER,
+            node.name,
+            topic,
+            msgtype,
+            qos,
+            namespace=node.namespace,
+        )
         self.gid = zk.gid(self.token_keyexpr)
         self._store = node.store
         self._seq = 1  # rmw_zenoh starts sequence numbers at 1
         self._lock = threading.Lock()
         reliability = zenoh.Reliability.BEST_EFFORT if qos.best_effort else zenoh.Reliability.RELIABLE
         # rmw_zenoh blocks only reliable keep-all publishers; ``block`` asks for it regardless
-        congestion = (zenoh.CongestionControl.BLOCK if block or (not qos.best_effort and qos.history == zk.KEEP_ALL)
-                      else zenoh.CongestionControl.DROP)
+        congestion = (
+            zenoh.CongestionControl.BLOCK
+            if block or (not qos.best_effort and qos.history == zk.KEEP_ALL)
+            else zenoh.CongestionControl.DROP
+        )
         if qos.transient_local:
             from zenoh import ext
 
             self._pub: Any = ext.declare_advanced_publisher(
-                node.session, self.keyexpr, reliability=reliability,
+                node.session,
+                self.keyexpr,
+                reliability=reliability,
                 congestion_control=congestion,
-                cache=ext.CacheConfig(max_samples=max(qos.depth, 1)), publisher_detection=True)
+                cache=ext.CacheConfig(max_samples=max(qos.depth, 1)),
+                publisher_detection=True,
+            )
         else:
             self._pub = node.session.declare_publisher(
-                self.keyexpr, reliability=reliability, congestion_control=congestion)
+                self.keyexpr, reliability=reliability, congestion_control=congestion
+            )
         self._token = node.session.liveliness().declare_token(self.token_keyexpr)
 
     def matched(self) -> bool | None:
@@ -117,14 +137,30 @@ class Subscription:
     """One ROS 2 subscription: decodes each CDR sample and hands (message, attachment) to
     ``callback`` (on a Zenoh thread)."""
 
-    def __init__(self, node: ZenohNode, topic: str, msgtype: str, qos: zk.Qos, entity_id: int,
-                 callback: Callable[[object, zk.Attachment | None], None]) -> None:
+    def __init__(
+        self,
+        node: ZenohNode,
+        topic: str,
+        msgtype: str,
+        qos: zk.Qos,
+        entity_id: int,
+        callback: Callable[[object, zk.Attachment | None], None],
+    ) -> None:
         self.topic = topic
         self.msgtype = msgtype
         self.keyexpr = zk.topic_keyexpr(node.domain, topic, msgtype, namespace=node.namespace)
-        self.token_keyexpr = zk.entity_token(node.domain, node.zid, node.node_id, entity_id,
-                                             zk.SUBSCRIPTION, node.name, topic, msgtype, qos,
-                                             namespace=node.namespace)
+        self.token_keyexpr = zk.entity_token(
+            node.domain,
+            node.zid,
+            node.node_id,
+            entity_id,
+            zk.SUBSCRIPTION,
+            node.name,
+            topic,
+            msgtype,
+            qos,
+            namespace=node.namespace,
+        )
         self.received = 0
         self.errors: list[str] = []
         store = node.store
@@ -144,8 +180,11 @@ class Subscription:
             from zenoh import ext
 
             self._sub: Any = ext.declare_advanced_subscriber(
-                node.session, self.keyexpr, on_sample,
-                history=ext.HistoryConfig(detect_late_publishers=True, max_samples=max(qos.depth, 1)))
+                node.session,
+                self.keyexpr,
+                on_sample,
+                history=ext.HistoryConfig(detect_late_publishers=True, max_samples=max(qos.depth, 1)),
+            )
         else:
             self._sub = node.session.declare_subscriber(self.keyexpr, on_sample)
         self._token = node.session.liveliness().declare_token(self.token_keyexpr)
@@ -159,8 +198,15 @@ class Subscription:
 class ZenohNode:
     """One Zenoh peer session carrying one ROS 2 node named ``name``."""
 
-    def __init__(self, name: str, *, connect: str = DEFAULT_ENDPOINT, domain: int = 0,
-                 namespace: str = "", connect_timeout_s: float = 3.0) -> None:
+    def __init__(
+        self,
+        name: str,
+        *,
+        connect: str = DEFAULT_ENDPOINT,
+        domain: int = 0,
+        namespace: str = "",
+        connect_timeout_s: float = 3.0,
+    ) -> None:
         zenoh = _zenoh()
         self.name = name
         self.domain = int(domain)
@@ -168,17 +214,25 @@ class ZenohNode:
         self.endpoint = connect
         self.store = zk.wire_store()
         try:
-            self.session = zenoh.open(session_config("peer", connect=connect,
-                                                     listen="tcp/127.0.0.1:0" if _is_local(connect) else None,
-                                                     connect_timeout_s=connect_timeout_s))
+            self.session = zenoh.open(
+                session_config(
+                    "peer",
+                    connect=connect,
+                    listen="tcp/127.0.0.1:0" if _is_local(connect) else None,
+                    connect_timeout_s=connect_timeout_s,
+                )
+            )
         except zenoh.ZError as err:
-            raise RobotError(f"no Zenoh router reachable at {connect} (start one with "
-                             f"`ros2 run rmw_zenoh_cpp rmw_zenohd` or give --zenoh-connect): {err}") from err
+            raise RobotError(
+                f"no Zenoh router reachable at {connect} (start one with "
+                f"`ros2 run rmw_zenoh_cpp rmw_zenohd` or give --zenoh-connect): {err}"
+            ) from err
         self.zid = str(self.session.zid())
         self.node_id = 0
         self._next_id = 1
-        self.node_token_keyexpr = zk.node_token(self.domain, self.zid, self.node_id, name,
-                                                namespace=namespace)
+        self.node_token_keyexpr = zk.node_token(
+            self.domain, self.zid, self.node_id, name, namespace=namespace
+        )
         self._entities: list[Publisher | Subscription] = []
         self._closed = False
         # the graph cache: every rmw_zenoh entity of the domain, kept by a liveliness subscriber
@@ -186,7 +240,8 @@ class ZenohNode:
         self._graph: dict[str, zk.Entity] = {}
         self._graph_lock = threading.Lock()
         self._graph_sub = self.session.liveliness().declare_subscriber(
-            f"{zk.ADMIN_SPACE}/{self.domain}/**", self._on_token, history=True)
+            f"{zk.ADMIN_SPACE}/{self.domain}/**", self._on_token, history=True
+        )
         self._node_token = self.session.liveliness().declare_token(self.node_token_keyexpr)
 
     def _entity_id(self) -> int:
@@ -194,14 +249,21 @@ class ZenohNode:
         self._next_id += 1
         return eid
 
-    def publisher(self, topic: str, msgtype: str, qos: zk.Qos = zk.DEFAULT, *, block: bool = False) -> Publisher:
+    def publisher(
+        self, topic: str, msgtype: str, qos: zk.Qos = zk.DEFAULT, *, block: bool = False
+    ) -> Publisher:
         """A publisher; ``block``: wait when the network is congested instead of dropping samples."""
         pub = Publisher(self, topic, msgtype, qos, self._entity_id(), block=block)
         self._entities.append(pub)
         return pub
 
-    def subscription(self, topic: str, msgtype: str, callback: Callable[[object, zk.Attachment | None], None],
-                     qos: zk.Qos = zk.DEFAULT) -> Subscription:
+    def subscription(
+        self,
+        topic: str,
+        msgtype: str,
+        callback: Callable[[object, zk.Attachment | None], None],
+        qos: zk.Qos = zk.DEFAULT,
+    ) -> Subscription:
         sub = Subscription(self, topic, msgtype, qos, self._entity_id(), callback)
         self._entities.append(sub)
         return sub

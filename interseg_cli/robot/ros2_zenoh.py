@@ -79,8 +79,14 @@ class Ros2Robot:
     """A robot reached over Zenoh (see the module docstring). ``profile``: which topic serves
     which role (first candidate of each role); ``sync``: the stamp tolerance of one view."""
 
-    def __init__(self, config: Ros2Config, profile: TopicProfile, sync: SyncConfig | None = None,
-                 *, node: ZenohNode | None = None) -> None:
+    def __init__(
+        self,
+        config: Ros2Config,
+        profile: TopicProfile,
+        sync: SyncConfig | None = None,
+        *,
+        node: ZenohNode | None = None,
+    ) -> None:
         self.config = config
         self.profile = profile
         self.tolerance_ns = (sync or SyncConfig()).tolerance_ns
@@ -102,9 +108,13 @@ class Ros2Robot:
         self._closed = False
         self._failure: RobotError | None = None
         self._accepting = False  # colour images are taken once the static TF is in
-        self.node = node or ZenohNode(config.node_name, connect=config.connect, domain=config.domain,
-                                      namespace=config.namespace,
-                                      connect_timeout_s=config.connect_timeout_s)
+        self.node = node or ZenohNode(
+            config.node_name,
+            connect=config.connect,
+            domain=config.domain,
+            namespace=config.namespace,
+            connect_timeout_s=config.connect_timeout_s,
+        )
         try:
             self._subscribe()
             self._wait_ready()
@@ -119,8 +129,9 @@ class Ros2Robot:
     def keyexpr(self, role: str) -> str:
         """The data key expression we listen on for ``role``."""
         msgtype = TF if role in ("tf", "tf_static") else STREAMS[role][0]
-        return zk.topic_keyexpr(self.config.domain, self.topic(role), msgtype,
-                                namespace=self.config.namespace)
+        return zk.topic_keyexpr(
+            self.config.domain, self.topic(role), msgtype, namespace=self.config.namespace
+        )
 
     def _subscribe(self) -> None:
         """Every subscription, the colour image last: a view is only assembled from a colour image
@@ -128,13 +139,17 @@ class Ros2Robot:
         self.subscriptions = {}
         if "tf_static" in self.profile.candidates:
             self.subscriptions["tf_static"] = self.node.subscription(
-                self.topic("tf_static"), TF, self._on_tf(True), zk.TF_STATIC)
+                self.topic("tf_static"), TF, self._on_tf(True), zk.TF_STATIC
+            )
         if "tf" in self.profile.candidates:
-            self.subscriptions["tf"] = self.node.subscription(self.topic("tf"), TF, self._on_tf(False), TF_QOS)
+            self.subscriptions["tf"] = self.node.subscription(
+                self.topic("tf"), TF, self._on_tf(False), TF_QOS
+            )
         for role, (msgtype, qos) in reversed(STREAMS.items()):
             if role in self.profile.candidates:
                 self.subscriptions[role] = self.node.subscription(
-                    self.topic(role), msgtype, self._on_stream(role), qos)
+                    self.topic(role), msgtype, self._on_stream(role), qos
+                )
         self.results_sub = self.node.subscription(self.config.result_topic, RESULT, self._on_result)
         self.requests = self.node.publisher(self.config.request_topic, REQUEST)
 
@@ -253,24 +268,50 @@ class Ros2Robot:
             else:
                 buf[:] = [x for x in buf if x.stamp_ns >= t]
 
-    def _observation(self, rgb: Image, depth_img: Image, info: CameraInfo, opt: dict[str, int]) -> Observation:
+    def _observation(
+        self, rgb: Image, depth_img: Image, info: CameraInfo, opt: dict[str, int]
+    ) -> Observation:
         t = int(rgb.stamp_ns)
         frame = info.frame_id or rgb.frame_id
         base_T_cam, base = self._pose(frame, t)
-        bb = self._streams["bumblebee_image"][opt["bumblebee_image"]] if opt.get("bumblebee_image", -1) >= 0 else None
+        bb = (
+            self._streams["bumblebee_image"][opt["bumblebee_image"]]
+            if opt.get("bumblebee_image", -1) >= 0
+            else None
+        )
         bb_info = None
         base_T_bb = None
         if bb is not None:
             infos = self._streams["bumblebee_info"]
-            bb_info = infos[opt["bumblebee_info"]] if opt.get("bumblebee_info", -1) >= 0 else (infos[-1] if infos else None)
+            bb_info = (
+                infos[opt["bumblebee_info"]]
+                if opt.get("bumblebee_info", -1) >= 0
+                else (infos[-1] if infos else None)
+            )
             if len(self._tf) and self._tf.can_transform(base, bb.frame_id, t):
                 base_T_bb = self._tf.lookup(base, bb.frame_id, t)
-        inst = self._streams["gt_instances"][opt["gt_instances"]].array if opt.get("gt_instances", -1) >= 0 else None
-        cont: ObjectContacts | None = (self._streams["gt_contacts"][opt["gt_contacts"]]
-                                       if opt.get("gt_contacts", -1) >= 0 else None)
-        obs = Observation(stamp_ns=t, rgb=_colour(rgb), depth=depth_to_metres(depth_img), camera_info=info,
-                          base_T_camera=base_T_cam, base_frame=base, bumblebee=bb, bumblebee_info=bb_info,
-                          base_T_bumblebee=base_T_bb, instances=inst, contacts=cont, index=self._views)
+        inst = (
+            self._streams["gt_instances"][opt["gt_instances"]].array
+            if opt.get("gt_instances", -1) >= 0
+            else None
+        )
+        cont: ObjectContacts | None = (
+            self._streams["gt_contacts"][opt["gt_contacts"]] if opt.get("gt_contacts", -1) >= 0 else None
+        )
+        obs = Observation(
+            stamp_ns=t,
+            rgb=_colour(rgb),
+            depth=depth_to_metres(depth_img),
+            camera_info=info,
+            base_T_camera=base_T_cam,
+            base_frame=base,
+            bumblebee=bb,
+            bumblebee_info=bb_info,
+            base_T_bumblebee=base_T_bb,
+            instances=inst,
+            contacts=cont,
+            index=self._views,
+        )
         self._views += 1
         return obs
 
@@ -278,8 +319,10 @@ class Ros2Robot:
         if len(self._tf) == 0:
             return np.eye(4), frame  # no TF at all: the camera frame is the base
         if not self._tf.can_transform(self.base_frame, frame, t):
-            raise RobotError(f"no TF from {self.base_frame} to {frame} at {t} ns on "
-                             f"{self.topic('tf')} / {self.topic('tf_static')}")
+            raise RobotError(
+                f"no TF from {self.base_frame} to {frame} at {t} ns on "
+                f"{self.topic('tf')} / {self.topic('tf_static')}"
+            )
         return self._tf.lookup(self.base_frame, frame, t), self.base_frame
 
     # -- waiting -------------------------------------------------------------------------------
@@ -288,15 +331,19 @@ class Ros2Robot:
         for role in REQUIRED:
             if role not in self._seen:
                 sub = self.subscriptions[role]
-                return RobotError(f"no message on {sub.topic} for {waited_s:g} s (listening on key "
-                                  f"expression {sub.keyexpr}; is the robot's camera driver running "
-                                  f"in ROS_DOMAIN_ID {self.config.domain}?)")
+                return RobotError(
+                    f"no message on {sub.topic} for {waited_s:g} s (listening on key "
+                    f"expression {sub.keyexpr}; is the robot's camera driver running "
+                    f"in ROS_DOMAIN_ID {self.config.domain}?)"
+                )
         errors = [e for s in self.subscriptions.values() for e in s.errors]
         if errors:
             return RobotError(errors[-1])
-        return RobotError(f"no synchronised view of {', '.join(self.topic(r) for r in REQUIRED)} "
-                          f"within {waited_s:g} s (stamps further apart than {self.tolerance_ns / 1e6:g} ms, "
-                          f"or no TF from {self.base_frame} to the camera)")
+        return RobotError(
+            f"no synchronised view of {', '.join(self.topic(r) for r in REQUIRED)} "
+            f"within {waited_s:g} s (stamps further apart than {self.tolerance_ns / 1e6:g} ms, "
+            f"or no TF from {self.base_frame} to the camera)"
+        )
 
     def _wait_ready(self) -> None:
         """Wait for the first synchronised view and, when a /tf_static publisher is announced,
@@ -305,14 +352,17 @@ class Ros2Robot:
         deadline = time.monotonic() + timeout
         fq = {r: zk.fully_qualified(self.topic(r), self.config.namespace) for r in self.subscriptions}
         if "tf_static" in self.subscriptions and self.node.wait_graph(
-                lambda g: any(e.kind == zk.PUBLISHER and e.topic == fq["tf_static"] for e in g), 1.0):
+            lambda g: any(e.kind == zk.PUBLISHER and e.topic == fq["tf_static"] for e in g), 1.0
+        ):
             with self._cv:
                 while "tf_static" not in self._seen:
                     left = deadline - time.monotonic()
                     if left <= 0:
                         sub = self.subscriptions["tf_static"]
-                        raise RobotError(f"a publisher of {sub.topic} is announced but nothing came on "
-                                         f"{sub.keyexpr} within {timeout:g} s")
+                        raise RobotError(
+                            f"a publisher of {sub.topic} is announced but nothing came on "
+                            f"{sub.keyexpr} within {timeout:g} s"
+                        )
                     self._cv.wait(min(left, 0.05))
         with self._cv:
             self._accepting = True
@@ -334,8 +384,10 @@ class Ros2Robot:
                 self._ready.clear()
         while self.requests.matched() is False:
             if time.monotonic() > deadline:
-                raise RobotError(f"no executor node subscribed to {self.config.request_topic} (key "
-                                 f"expression {self.requests.keyexpr}) within {timeout:g} s")
+                raise RobotError(
+                    f"no executor node subscribed to {self.config.request_topic} (key "
+                    f"expression {self.requests.keyexpr}) within {timeout:g} s"
+                )
             time.sleep(0.02)
 
     def _take_ready(self, after_stamp: int, arrived_after: float | None = None) -> list[Observation]:
@@ -369,8 +421,9 @@ class Ros2Robot:
             self._last_stamp = obs.stamp_ns
             return obs
 
-    def execute(self, primitive: str, target: np.ndarray, *,
-                on_frame: Callable[[Observation], None] | None = None) -> ExecutionResult:
+    def execute(
+        self, primitive: str, target: np.ndarray, *, on_frame: Callable[[Observation], None] | None = None
+    ) -> ExecutionResult:
         """Publish a PrimitiveRequest and collect the views until the settled one after its
         PrimitiveResult. Raises :class:`RobotTimeout` when the result does not come within
         ``result_timeout_s``."""
@@ -386,8 +439,11 @@ class Ros2Robot:
             self._take_ready(self._last_stamp)  # rest views republished before the request
             since = self._last_stamp
         req = ts.types[REQUEST](
-            header=encode.header(ts, max(since, 0), self.base_frame), id=rid, primitive=primitive,
-            target=ts.types["geometry_msgs/msg/Point"](x=tgt[0], y=tgt[1], z=tgt[2]))
+            header=encode.header(ts, max(since, 0), self.base_frame),
+            id=rid,
+            primitive=primitive,
+            target=ts.types["geometry_msgs/msg/Point"](x=tgt[0], y=tgt[1], z=tgt[2]),
+        )
         self.requests.publish(req)
         frames: list[Observation] = []
         deadline = time.monotonic() + self.config.result_timeout_s
@@ -417,16 +473,21 @@ class Ros2Robot:
                 if on_frame is not None:
                     on_frame(obs)
         if result is None:
-            raise RobotTimeout(f"no PrimitiveResult for request {rid} ({primitive}) on "
-                               f"{self.config.result_topic} (key expression {self.results_sub.keyexpr}) "
-                               f"within {self.config.result_timeout_s:g} s")
+            raise RobotTimeout(
+                f"no PrimitiveResult for request {rid} ({primitive}) on "
+                f"{self.config.result_topic} (key expression {self.results_sub.keyexpr}) "
+                f"within {self.config.result_timeout_s:g} s"
+            )
         end = stamp_to_ns(result.end_stamp)
         if not frames or frames[-1].stamp_ns < end:
-            raise RobotError(f"no view stamped at or after the end of {primitive} ({end} ns) on "
-                             f"{self.topic('xtion_rgb')} within {self.config.settle_timeout_s:g} s "
-                             f"of its PrimitiveResult")
-        return ExecutionResult(bool(result.success), stamp_to_ns(result.start_stamp), end, frames,
-                               str(result.message))
+            raise RobotError(
+                f"no view stamped at or after the end of {primitive} ({end} ns) on "
+                f"{self.topic('xtion_rgb')} within {self.config.settle_timeout_s:g} s "
+                f"of its PrimitiveResult"
+            )
+        return ExecutionResult(
+            bool(result.success), stamp_to_ns(result.start_stamp), end, frames, str(result.message)
+        )
 
     def transforms(self, static: bool) -> list[Transform]:
         """TF as received: the static transforms, or the latest dynamic transform of each edge
@@ -456,7 +517,9 @@ def _colour(img: Image) -> np.ndarray:
     """(H, W, 3) uint8 of a colour or mono image (grey replicated, like the reader does)."""
     a = img.array
     if a.ndim == 2:
-        a = np.repeat((a >> 8).astype(np.uint8)[..., None] if a.dtype == np.uint16 else a[..., None], 3, axis=2)
+        a = np.repeat(
+            (a >> 8).astype(np.uint8)[..., None] if a.dtype == np.uint16 else a[..., None], 3, axis=2
+        )
     return a
 
 

@@ -41,8 +41,15 @@ SIM_SENSOR_QOS = zk.Qos(depth=5)
 class SimNode:
     """Serve ``robot`` (a SimRobot) on ``node`` with the topics of ``profile``."""
 
-    def __init__(self, robot: Any, node: ZenohNode, profile: TopicProfile, config: Ros2Config,
-                 *, idle_rate_hz: float = 5.0) -> None:
+    def __init__(
+        self,
+        robot: Any,
+        node: ZenohNode,
+        profile: TopicProfile,
+        config: Ros2Config,
+        *,
+        idle_rate_hz: float = 5.0,
+    ) -> None:
         self.robot = robot
         self.node = node
         self.profile = profile
@@ -50,14 +57,18 @@ class SimNode:
         self.ts = node.store
         # reliable and blocking: the simulator must not lose a frame (a camera driver's sensor
         # data QoS is best effort; frames it drops are then simply missing from the views)
-        self.pubs = {role: node.publisher(profile.topic(role), msgtype, SIM_SENSOR_QOS, block=True)
-                     for role, (msgtype, _) in STREAMS.items() if role in profile.candidates}
+        self.pubs = {
+            role: node.publisher(profile.topic(role), msgtype, SIM_SENSOR_QOS, block=True)
+            for role, (msgtype, _) in STREAMS.items()
+            if role in profile.candidates
+        }
         self.tf_pub = node.publisher(profile.topic("tf"), TF, TF_QOS, block=True)
         self.tf_static_pub = node.publisher(profile.topic("tf_static"), TF, zk.TF_STATIC)
         self.results = node.publisher(config.result_topic, RESULT)
         self._requests: queue.Queue[Any] = queue.Queue()
-        self.requests_sub = node.subscription(config.request_topic, REQUEST,
-                                              lambda msg, att: self._requests.put(msg))
+        self.requests_sub = node.subscription(
+            config.request_topic, REQUEST, lambda msg, att: self._requests.put(msg)
+        )
         self.served = 0
         self.views_published = 0
         self.last_publish_ns = 0  # wall clock when the last view's colour image was put
@@ -78,10 +89,17 @@ class SimNode:
                 put("bumblebee_info", encode.camera_info_msg(ts, obs.bumblebee_info))
         put("xtion_depth", encode.image_msg(ts, Image(t, frame, "16UC1", depth_to_mm(obs.depth))))
         i = obs.camera_info
-        put("xtion_info", encode.camera_info_msg(ts, CameraInfo(t, frame, i.width, i.height, i.distortion_model,
-                                                                i.K, i.D, i.R, i.P)))
+        put(
+            "xtion_info",
+            encode.camera_info_msg(
+                ts, CameraInfo(t, frame, i.width, i.height, i.distortion_model, i.K, i.D, i.R, i.P)
+            ),
+        )
         if obs.instances is not None:
-            put("gt_instances", encode.image_msg(ts, Image(t, frame, "mono16", np.asarray(obs.instances, np.uint16))))
+            put(
+                "gt_instances",
+                encode.image_msg(ts, Image(t, frame, "mono16", np.asarray(obs.instances, np.uint16))),
+            )
         if obs.contacts is not None:
             put("gt_contacts", encode.contacts_msg(ts, obs.contacts))
         dynamic = self.robot.transforms(False)
@@ -94,8 +112,13 @@ class SimNode:
     def _result(self, rid: int, success: bool, start: int, end: int, message: str) -> None:
         ts: Any = self.ts
         msg = ts.types[RESULT](
-            header=encode.header(ts, end, self.profile.base_frame), id=rid, success=success,
-            start_stamp=encode.time_msg(ts, start), end_stamp=encode.time_msg(ts, end), message=message)
+            header=encode.header(ts, end, self.profile.base_frame),
+            id=rid,
+            success=success,
+            start_stamp=encode.time_msg(ts, start),
+            end_stamp=encode.time_msg(ts, end),
+            message=message,
+        )
         self.results.publish(msg)
 
     # -- serving -------------------------------------------------------------------------------

@@ -12,7 +12,6 @@ from typing import Any
 
 import numpy as np
 
-from interseg_cli.robot.errors import RobotError
 from interseg_cli.io.geometry import matrix_to_quat
 from interseg_cli.io.types import (
     PRIMITIVES,
@@ -21,6 +20,7 @@ from interseg_cli.io.types import (
     Observation,
     Transform,
 )
+from interseg_cli.robot.errors import RobotError
 from interseg_cli.robot.protocol import ExecutionResult, evenly_spaced
 from interseg_cli.seeds import derived_rng
 from interseg_cli.sim.config import SimConfig
@@ -129,8 +129,9 @@ class SimRobot:
         """The Observation of ``scene`` (the live one, or a captured frame's copy of it)."""
         cams = self.cameras()
         stamp = self.stamp_ns()
-        frame = cams.render_xtion(scene.data, self._noise_rng if self.noise else None, visible=present,
-                                  instances=instances)
+        frame = cams.render_xtion(
+            scene.data, self._noise_rng if self.noise else None, visible=present, instances=instances
+        )
         info = xtion_info(self.config, stamp)
         obs = Observation(
             stamp_ns=stamp,
@@ -204,8 +205,9 @@ class SimRobot:
             # gets its own stamp; the physical state is left exactly as it was
             self.scene.data.time += 1.0 / self.config.record_rate
         if captured:
-            self._render_captured(captured, max_frames or 0, bumblebee_frames, frame_instances,
-                                  frames, on_frame)
+            self._render_captured(
+                captured, max_frames or 0, bumblebee_frames, frame_instances, frames, on_frame
+            )
         # the last frame is the settled view after the motion, stamped at the end
         final = self.observe(bumblebee=True)
         frames.append(final)
@@ -223,9 +225,15 @@ class SimRobot:
         mujoco.mj_copyData(buf, self.scene.model, self.scene.data)
         return buf
 
-    def _render_captured(self, captured: list[tuple], max_frames: int, bumblebee: bool,
-                         instances: bool, frames: list[Observation],
-                         on_frame: Callable[[Observation], None] | None) -> None:
+    def _render_captured(
+        self,
+        captured: list[tuple],
+        max_frames: int,
+        bumblebee: bool,
+        instances: bool,
+        frames: list[Observation],
+        on_frame: Callable[[Observation], None] | None,
+    ) -> None:
         """Render the chosen captured frames in time order (the others only advance the noise
         stream and the view counter), calling ``on_frame`` for each as the eager path does."""
         from dataclasses import replace
@@ -244,8 +252,9 @@ class SimRobot:
                 continue
             self._view_data = data
             try:
-                obs = self._render_view(replace(self.scene, data=data), present, bumblebee=bumblebee,
-                                        instances=instances)
+                obs = self._render_view(
+                    replace(self.scene, data=data), present, bumblebee=bumblebee, instances=instances
+                )
                 frames.append(obs)
                 if on_frame is not None:
                     on_frame(obs)
@@ -288,15 +297,24 @@ class SimRobot:
         if not static:
             d = self._data()
             w, x, y, z = d.mocap_quat[self.scene.hand_mocap]
-            return [Transform(stamp, BASE, HAND, d.mocap_pos[self.scene.hand_mocap].copy(),
-                              np.array([x, y, z, w]), False)]
+            return [
+                Transform(
+                    stamp,
+                    BASE,
+                    HAND,
+                    d.mocap_pos[self.scene.hand_mocap].copy(),
+                    np.array([x, y, z, w]),
+                    False,
+                )
+            ]
         head = np.array(self.config.head_position)
         Rh = self._R_head
         return [
             Transform(stamp, BASE, HEAD, head.copy(), matrix_to_quat(Rh), True),
             Transform(stamp, HEAD, XTION, np.zeros(3), matrix_to_quat(Rh.T @ self._R_xtion), True),
-            Transform(stamp, HEAD, BUMBLEBEE, Rh.T @ (self._bb_pos - head),
-                      matrix_to_quat(Rh.T @ self._R_bb), True),
+            Transform(
+                stamp, HEAD, BUMBLEBEE, Rh.T @ (self._bb_pos - head), matrix_to_quat(Rh.T @ self._R_bb), True
+            ),
         ]
 
     def _mark_fallen(self) -> None:

@@ -81,8 +81,9 @@ def mangle(name: str) -> str:
     return name.replace("/", "%") if name else "%"
 
 
-def topic_keyexpr(domain: int, topic: str, msgtype: str, *, namespace: str = "",
-                  store: Typestore | None = None) -> str:
+def topic_keyexpr(
+    domain: int, topic: str, msgtype: str, *, namespace: str = "", store: Typestore | None = None
+) -> str:
     """Data key expression of ``topic`` carrying ``msgtype`` in ``domain``."""
     fq = fully_qualified(topic, namespace).strip("/")
     return f"{int(domain)}/{fq}/{dds_type_name(msgtype)}/{type_hash(msgtype, store)}"
@@ -116,15 +117,19 @@ class Qos:
         def f(value: int, default: int) -> str:
             return "" if value == default else str(value)
 
-        return ":".join([
-            f(self.reliability, d.reliability),
-            f(self.durability, d.durability),
-            f"{f(self.history, d.history)},{f(self.depth, d.depth)}",
-            f"{f(self.deadline[0], d.deadline[0])},{f(self.deadline[1], d.deadline[1])}",
-            f"{f(self.lifespan[0], d.lifespan[0])},{f(self.lifespan[1], d.lifespan[1])}",
-            (f"{f(self.liveliness, d.liveliness)},{f(self.lease[0], d.lease[0])},"
-             f"{f(self.lease[1], d.lease[1])}"),
-        ])
+        return ":".join(
+            [
+                f(self.reliability, d.reliability),
+                f(self.durability, d.durability),
+                f"{f(self.history, d.history)},{f(self.depth, d.depth)}",
+                f"{f(self.deadline[0], d.deadline[0])},{f(self.deadline[1], d.deadline[1])}",
+                f"{f(self.lifespan[0], d.lifespan[0])},{f(self.lifespan[1], d.lifespan[1])}",
+                (
+                    f"{f(self.liveliness, d.liveliness)},{f(self.lease[0], d.lease[0])},"
+                    f"{f(self.lease[1], d.lease[1])}"
+                ),
+            ]
+        )
 
 
 ZENOH_DEFAULT_QOS = Qos(depth=42)
@@ -137,25 +142,62 @@ TF_STATIC = Qos(durability=TRANSIENT_LOCAL, depth=1)
 """tf2_ros static broadcaster: reliable, transient local, keep last 1."""
 
 
-def node_token(domain: int, zid: str, node_id: int, name: str, *, namespace: str = "",
-               enclave: str = "") -> str:
+def node_token(
+    domain: int, zid: str, node_id: int, name: str, *, namespace: str = "", enclave: str = ""
+) -> str:
     """Liveliness key expression announcing a node."""
     ns = "/" + namespace.strip("/") if namespace.strip("/") else ""
-    return "/".join([ADMIN_SPACE, str(int(domain)), zid, str(node_id), str(node_id), NODE,
-                     mangle(enclave), mangle(ns), mangle(name)])
+    return "/".join(
+        [
+            ADMIN_SPACE,
+            str(int(domain)),
+            zid,
+            str(node_id),
+            str(node_id),
+            NODE,
+            mangle(enclave),
+            mangle(ns),
+            mangle(name),
+        ]
+    )
 
 
-def entity_token(domain: int, zid: str, node_id: int, entity_id: int, kind: str, node: str,
-                 topic: str, msgtype: str, qos: Qos, *, namespace: str = "", enclave: str = "",
-                 store: Typestore | None = None) -> str:
+def entity_token(
+    domain: int,
+    zid: str,
+    node_id: int,
+    entity_id: int,
+    kind: str,
+    node: str,
+    topic: str,
+    msgtype: str,
+    qos: Qos,
+    *,
+    namespace: str = "",
+    enclave: str = "",
+    store: Typestore | None = None,
+) -> str:
     """Liveliness key expression announcing a publisher (``MP``) or subscription (``MS``)."""
     if kind not in (PUBLISHER, SUBSCRIPTION):
         raise RobotError(f"entity kind {kind!r}: expected {PUBLISHER} or {SUBSCRIPTION}")
     ns = "/" + namespace.strip("/") if namespace.strip("/") else ""
-    return "/".join([ADMIN_SPACE, str(int(domain)), zid, str(node_id), str(entity_id), kind,
-                     mangle(enclave), mangle(ns), mangle(node),
-                     mangle(fully_qualified(topic, namespace)), dds_type_name(msgtype),
-                     type_hash(msgtype, store), qos.keyexpr()])
+    return "/".join(
+        [
+            ADMIN_SPACE,
+            str(int(domain)),
+            zid,
+            str(node_id),
+            str(entity_id),
+            kind,
+            mangle(enclave),
+            mangle(ns),
+            mangle(node),
+            mangle(fully_qualified(topic, namespace)),
+            dds_type_name(msgtype),
+            type_hash(msgtype, store),
+            qos.keyexpr(),
+        ]
+    )
 
 
 @dataclass(frozen=True)
@@ -185,15 +227,27 @@ def parse_token(keyexpr: str) -> Entity | None:
     def demangle(s: str) -> str:
         return "" if s == "%" else s.replace("%", "/")
 
-    base = {"domain": int(parts[1]), "zid": parts[2], "node_id": parts[3], "entity_id": parts[4],
-            "kind": parts[5], "enclave": demangle(parts[6]), "namespace": demangle(parts[7]),
-            "node": demangle(parts[8])}
+    base = {
+        "domain": int(parts[1]),
+        "zid": parts[2],
+        "node_id": parts[3],
+        "entity_id": parts[4],
+        "kind": parts[5],
+        "enclave": demangle(parts[6]),
+        "namespace": demangle(parts[7]),
+        "node": demangle(parts[8]),
+    }
     if parts[5] == NODE:
         return Entity(**base)  # type: ignore[arg-type]
     if len(parts) < 13:
         return None
-    return Entity(**base, topic=demangle(parts[9]), dds_type=parts[10],  # type: ignore[arg-type]
-                  type_hash=parts[11], qos=parts[12])
+    return Entity(
+        **base,
+        topic=demangle(parts[9]),
+        dds_type=parts[10],  # type: ignore[arg-type]
+        type_hash=parts[11],
+        qos=parts[12],
+    )
 
 
 def gid(token: str) -> bytes:
@@ -216,8 +270,7 @@ class Attachment:
     def encode(self) -> bytes:
         if len(self.gid) != GID_SIZE:
             raise RobotError(f"GID must be {GID_SIZE} bytes, got {len(self.gid)}")
-        return _ATTACHMENT.pack(int(self.sequence), int(self.source_timestamp_ns), GID_SIZE,
-                                bytes(self.gid))
+        return _ATTACHMENT.pack(int(self.sequence), int(self.source_timestamp_ns), GID_SIZE, bytes(self.gid))
 
     @staticmethod
     def decode(data: bytes) -> Attachment:

@@ -14,7 +14,18 @@ from interseg_cli.errors import ConfigError
 BB2_K: tuple[float, ...] = (831.560994, 0.0, 510.610429, 0.0, 833.679423, 391.521463, 0.0, 0.0, 1.0)
 BB2_D: tuple[float, ...] = (-0.357402, 0.143604, 0.000354, 0.000730, 0.0)
 BB2_P: tuple[float, ...] = (
-    709.141296, 0.0, 511.404714, 0.0, 0.0, 766.309387, 393.171901, 0.0, 0.0, 0.0, 1.0, 0.0,
+    709.141296,
+    0.0,
+    511.404714,
+    0.0,
+    0.0,
+    766.309387,
+    393.171901,
+    0.0,
+    0.0,
+    0.0,
+    1.0,
+    0.0,
 )
 
 
@@ -41,7 +52,11 @@ class SimConfig:
     look_at: tuple[float, float, float] = (0.62, 0.0, 0.72)
     xtion_size: tuple[int, int] = (640, 480)  # width, height
     xtion_focal: float = 570.3  # px, fx = fy, principal point at the image centre
-    bumblebee_offset: tuple[float, float, float] = (0.0, 0.06, 0.08)  # in the head frame (x fwd, y left, z up)
+    bumblebee_offset: tuple[float, float, float] = (
+        0.0,
+        0.06,
+        0.08,
+    )  # in the head frame (x fwd, y left, z up)
     bumblebee_size: tuple[int, int] = (1024, 768)
     bumblebee_K: tuple[float, ...] = BB2_K
     bumblebee_D: tuple[float, ...] = BB2_D
@@ -90,13 +105,16 @@ class SimConfig:
         if not 0.0001 <= self.timestep <= 0.01:
             raise ConfigError(f"config key 'sim.timestep': must be in [1e-4, 1e-2] s, got {self.timestep}")
         if self.motion_frames_max < 0:
-            raise ConfigError(f"config key 'sim.motion_frames_max': must be >= 0, got {self.motion_frames_max}")
+            raise ConfigError(
+                f"config key 'sim.motion_frames_max': must be >= 0, got {self.motion_frames_max}"
+            )
         if self.push_distance <= 0 or self.push_distance > 0.3:
-            raise ConfigError(f"config key 'sim.push_distance': must be in (0, 0.3] m, got {self.push_distance}")
+            raise ConfigError(
+                f"config key 'sim.push_distance': must be in (0, 0.3] m, got {self.push_distance}"
+            )
         if len(self.bumblebee_K) != 9 or len(self.bumblebee_P) != 12:
             raise ConfigError("config keys 'sim.bumblebee_K'/'sim.bumblebee_P': need 9 and 12 numbers")
-        for name in ("hand_speed", "push_speed", "settle_time", "gripper_opening", "friction",
-                     "density"):
+        for name in ("hand_speed", "push_speed", "settle_time", "gripper_opening", "friction", "density"):
             if getattr(self, name) <= 0:
                 raise ConfigError(f"config key 'sim.{name}': must be > 0, got {getattr(self, name)}")
 
@@ -105,4 +123,3 @@ class SimConfig:
         from dataclasses import replace
 
         return replace(self, objects=tuple(objects))  # type: ignore[arg-type]
-

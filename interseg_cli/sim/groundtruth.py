@@ -25,7 +25,7 @@ def touching_pairs(scene: Scene, present: np.ndarray, tol: float = 3e-3) -> np.n
     geoms = [g for g in np.flatnonzero(go) if present[go[g]]]
     pairs = set()
     for i, g1 in enumerate(geoms):
-        for g2 in geoms[i + 1:]:
+        for g2 in geoms[i + 1 :]:
             a, b = int(go[g1]), int(go[g2])
             if a == b or (min(a, b), max(a, b)) in pairs:
                 continue
@@ -49,7 +49,9 @@ def object_poses(scene: Scene, ids: np.ndarray) -> np.ndarray:
     return out
 
 
-def contacts_message(scene: Scene, present: np.ndarray, stamp_ns: int, frame_id: str = "base_link") -> ObjectContacts:
+def contacts_message(
+    scene: Scene, present: np.ndarray, stamp_ns: int, frame_id: str = "base_link"
+) -> ObjectContacts:
     """ObjectContacts of the current state: ids still in the scene, their pairs, removed ids, poses."""
     ids = np.flatnonzero(present[1:]) + 1
     removed = np.flatnonzero(~present[1:]) + 1

@@ -130,7 +130,9 @@ def _mesh(rng: np.random.Generator, extent: float) -> ObjectSpec:
     return ObjectSpec("mesh", (GeomSpec("mesh", vertices=v.astype(np.float64)),), float(radii[2]), extent)
 
 
-def generate_object(rng: np.random.Generator, families: tuple[str, ...], size: tuple[float, float]) -> ObjectSpec:
+def generate_object(
+    rng: np.random.Generator, families: tuple[str, ...], size: tuple[float, float]
+) -> ObjectSpec:
     """Draw one object: a family uniformly from ``families``, its extent uniformly from ``size``."""
     name = families[int(rng.integers(len(families)))]
     extent = float(rng.uniform(*size))

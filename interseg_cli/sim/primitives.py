@@ -100,7 +100,9 @@ class Hand:
             self._step()
             if guard and self.hand_contacts():
                 m = self.scene.model
-                hit = sorted(mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g) or str(g) for g in self.hand_contacts())
+                hit = sorted(
+                    mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g) or str(g) for g in self.hand_contacts()
+                )
                 raise ApproachBlocked(f"the hand would touch {', '.join(hit)} on its way down")
 
     def wait(self, seconds: float) -> None:
@@ -137,10 +139,10 @@ class Hand:
         m, d = self.scene.model, self.scene.data
         assert self._rel is not None
         a = self.scene.qpos_adr[self.attached]
-        d.qpos[a:a + 3] = self.pos + self._rel[0]
-        d.qpos[a + 3:a + 7] = self._rel[1]
+        d.qpos[a : a + 3] = self.pos + self._rel[0]
+        d.qpos[a + 3 : a + 7] = self._rel[1]
         dof = m.jnt_dofadr[m.body_jntadr[self.scene.body_ids[self.attached]]]
-        d.qvel[dof:dof + 6] = 0.0
+        d.qvel[dof : dof + 6] = 0.0
 
     # -- state ---------------------------------------------------------------------------------
     def snapshot(self) -> dict[str, np.ndarray]:
@@ -161,8 +163,7 @@ def _reachable(cfg: SimConfig, p: np.ndarray) -> bool:
     cx, cy, tz = cfg.table_center
     sx, sy = cfg.table_size
     m = cfg.workspace_margin
-    return (abs(p[0] - cx) <= sx / 2 - m and abs(p[1] - cy) <= sy / 2 - m
-            and tz - 0.02 <= p[2] <= tz + 0.35)
+    return abs(p[0] - cx) <= sx / 2 - m and abs(p[1] - cy) <= sy / 2 - m and tz - 0.02 <= p[2] <= tz + 0.35
 
 
 def run_primitive(hand: Hand, primitive: str, target: np.ndarray) -> Outcome:

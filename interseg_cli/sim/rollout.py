@@ -92,8 +92,15 @@ class PhysicsRollout:
         self._start = mujoco.MjData(scene.model)
         self.scene = replace(scene, data=self._data)
 
-    def run(self, state: mujoco.MjData, present: np.ndarray, primitive: str, target: np.ndarray,
-            *, exact: bool = False) -> Rollout:
+    def run(
+        self,
+        state: mujoco.MjData,
+        present: np.ndarray,
+        primitive: str,
+        target: np.ndarray,
+        *,
+        exact: bool = False,
+    ) -> Rollout:
         """Outcome of ``primitive`` at ``target`` (3,) base frame from ``state`` with the objects
         ``present`` (N + 1,) bool; neither argument is modified."""
         if primitive not in DIRECTIONS and primitive != "grasp":
@@ -115,9 +122,19 @@ class PhysicsRollout:
         poses = _poses(self.scene)
         moved = np.linalg.norm(poses[:, :3] - poses_before[:, :3], axis=1)
         moved[0] = 0.0
-        return Rollout(primitive, target, out.success, out.message, out.removed_object,
-                       pairs_before, touching_pairs(self.scene, present), present, poses, moved,
-                       float(d.time - t0))
+        return Rollout(
+            primitive,
+            target,
+            out.success,
+            out.message,
+            out.removed_object,
+            pairs_before,
+            touching_pairs(self.scene, present),
+            present,
+            poses,
+            moved,
+            float(d.time - t0),
+        )
 
 
 def _place(hand: Hand, pos: np.ndarray) -> None:
@@ -206,9 +223,9 @@ def _fast_grasp(hand: Hand, target: np.ndarray, start: mujoco.MjData) -> Outcome
         hand.detach()
         m, d = hand.scene.model, hand.scene.data
         a = hand.scene.qpos_adr[obj]
-        d.qpos[a:a + 7] = (-2.0 - 0.3 * obj, 0.0, hand.scene.objects[obj - 1].extent, 1.0, 0.0, 0.0, 0.0)
+        d.qpos[a : a + 7] = (-2.0 - 0.3 * obj, 0.0, hand.scene.objects[obj - 1].extent, 1.0, 0.0, 0.0, 0.0)
         dof = m.jnt_dofadr[m.body_jntadr[hand.scene.body_ids[obj]]]
-        d.qvel[dof:dof + 6] = 0.0
+        d.qvel[dof : dof + 6] = 0.0
         hand.present[obj] = False
         removed = obj
     _fast_finish(hand)

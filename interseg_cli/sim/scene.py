@@ -12,8 +12,8 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from interseg_cli.sim.errors import SimError
 from interseg_cli.sim.config import SimConfig
+from interseg_cli.sim.errors import SimError
 from interseg_cli.sim.groundtruth import touching_pairs
 from interseg_cli.sim.objects import ObjectSpec, generate_object
 from interseg_cli.sim.textures import make_texture, table_texture
@@ -96,8 +96,16 @@ def _hand_xml(cfg: SimConfig, park: np.ndarray) -> str:
     </body>"""
 
 
-def _camera_xml(name: str, pos: np.ndarray, target: np.ndarray, size: tuple[int, int],
-                fx: float, fy: float, cx: float, cy: float) -> str:
+def _camera_xml(
+    name: str,
+    pos: np.ndarray,
+    target: np.ndarray,
+    size: tuple[int, int],
+    fx: float,
+    fy: float,
+    cx: float,
+    cy: float,
+) -> str:
     right, up, _ = camera_axes(pos, target)
     w, h = size
     # MuJoCo intrinsics: sensor size in arbitrary units, focal and principal point in pixels;
@@ -184,7 +192,9 @@ def _scene_xml(cfg: SimConfig, specs: list[ObjectSpec], poses: list[tuple[np.nda
 
 def _staging_poses(specs: list[ObjectSpec]) -> list[tuple[np.ndarray, np.ndarray]]:
     """Poses on the floor behind the robot (out of view) where objects wait for their drop."""
-    return [(np.array([-2.0 - 0.3 * k, 0.0, s.extent]), np.array([1.0, 0, 0, 0])) for k, s in enumerate(specs)]
+    return [
+        (np.array([-2.0 - 0.3 * k, 0.0, s.extent]), np.array([1.0, 0, 0, 0])) for k, s in enumerate(specs)
+    ]
 
 
 def _drop_one(scene: Scene, rng: np.random.Generator, cfg: SimConfig, k: int, others: list[int]) -> None:
@@ -200,14 +210,16 @@ def _drop_one(scene: Scene, rng: np.random.Generator, cfg: SimConfig, k: int, ot
         j = others[int(rng.integers(len(others)))]
         ang = rng.uniform(0, 2 * np.pi)
         r = 0.5 * (s.extent + scene.objects[j - 1].extent) * rng.uniform(0.5, 0.85)
-        xy = np.clip(d.xpos[scene.body_ids[j]][:2] - (cx, cy) + r * np.array([np.cos(ang), np.sin(ang)]), -half, half)
+        xy = np.clip(
+            d.xpos[scene.body_ids[j]][:2] - (cx, cy) + r * np.array([np.cos(ang), np.sin(ang)]), -half, half
+        )
     yaw = rng.uniform(0, 2 * np.pi)
     tilt = rng.normal(0, 0.25, size=2)
     a = scene.qpos_adr[k]
-    d.qpos[a:a + 3] = [cx + xy[0], cy + xy[1], top + s.extent * 0.55 + cfg.drop_height * 0.3]
-    d.qpos[a + 3:a + 7] = _euler_quat_wxyz(tilt[0], tilt[1], yaw)
+    d.qpos[a : a + 3] = [cx + xy[0], cy + xy[1], top + s.extent * 0.55 + cfg.drop_height * 0.3]
+    d.qpos[a + 3 : a + 7] = _euler_quat_wxyz(tilt[0], tilt[1], yaw)
     dof = m.jnt_dofadr[m.body_jntadr[scene.body_ids[k]]]
-    d.qvel[dof:dof + 6] = 0.0
+    d.qvel[dof : dof + 6] = 0.0
     mujoco.mj_step(m, d, nstep=int(0.35 / m.opt.timestep))
 
 
@@ -261,9 +273,17 @@ def build_scene(seed: int, cfg: SimConfig) -> Scene:
         body_ids[k] = b
         geom_object[model.geom_bodyid == b] = k
         qpos_adr[k] = model.jnt_qposadr[model.body_jntadr[b]]
-    scene = Scene(model, data, specs, kinds, geom_object, body_ids, qpos_adr,
-                  int(model.body_mocapid[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "hand")]),
-                  cfg.table_center[2])
+    scene = Scene(
+        model,
+        data,
+        specs,
+        kinds,
+        geom_object,
+        body_ids,
+        qpos_adr,
+        int(model.body_mocapid[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "hand")]),
+        cfg.table_center[2],
+    )
     data.ctrl[:] = cfg.gripper_opening / 2
     mujoco.mj_forward(model, data)
     _drop_pile(scene, rng, cfg)

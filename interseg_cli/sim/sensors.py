@@ -18,9 +18,9 @@ from typing import Any
 import numpy as np
 
 from interseg_cli.io.depth_noise import axial_sigma
-from interseg_cli.sim.errors import SimError
 from interseg_cli.io.types import CameraInfo
 from interseg_cli.sim.config import SimConfig
+from interseg_cli.sim.errors import SimError
 
 
 def ensure_gl_backend() -> str:
@@ -49,14 +49,22 @@ def bumblebee_info(cfg: SimConfig, stamp_ns: int = 0) -> CameraInfo:
     """The real BB2 left calibration: K and D of the raw camera, P of the rectified image we publish."""
     w, h = cfg.bumblebee_size
     return CameraInfo(
-        stamp_ns, "bumblebee_left_optical_frame", w, h, "plumb_bob",
-        np.array(cfg.bumblebee_K, float).reshape(3, 3), np.array(cfg.bumblebee_D, float),
-        np.eye(3), np.array(cfg.bumblebee_P, float).reshape(3, 4),
+        stamp_ns,
+        "bumblebee_left_optical_frame",
+        w,
+        h,
+        "plumb_bob",
+        np.array(cfg.bumblebee_K, float).reshape(3, 3),
+        np.array(cfg.bumblebee_D, float),
+        np.eye(3),
+        np.array(cfg.bumblebee_P, float).reshape(3, 4),
     )
 
 
 @lru_cache(maxsize=8)
-def _ray_geometry(h: int, w: int, fx: float, fy: float, cx: float, cy: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _ray_geometry(
+    h: int, w: int, fx: float, fy: float, cx: float, cy: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(du, dv, |(x, y, 1)|) of an (h, w) pinhole image, float32, read-only: the per-pixel
     offsets from the principal point and the ray-length factor, the same for every frame."""
     fx32, fy32, cx32, cy32 = (np.float32(v) for v in (fx, fy, cx, cy))
@@ -197,8 +205,14 @@ class Cameras:
         self._geom_object = np.concatenate([geom_object.astype(np.uint16), [0]])
         self._K = xtion_info(cfg).K
 
-    def render_xtion(self, data, rng: np.random.Generator | None, *, visible: np.ndarray | None = None,
-                     instances: bool = True) -> XtionFrame:
+    def render_xtion(
+        self,
+        data,
+        rng: np.random.Generator | None,
+        *,
+        visible: np.ndarray | None = None,
+        instances: bool = True,
+    ) -> XtionFrame:
         """Render rgb, depth and instances from the Xtion pose; ``rng`` None = no depth noise.
         ``visible`` (N + 1,) bool masks ids that count as in the scene (removed objects -> 0).
         ``instances`` False skips the segmentation pass (one render instead of two) and returns
@@ -252,8 +266,11 @@ class Cameras:
                 mj.mjr_readPixels(ids, None, rect, ctx)
             finally:
                 np.copyto(scene.flags, flags)
-            segid = (ids[..., 0].astype(np.int32) + ids[..., 1].astype(np.int32) * 256
-                     + ids[..., 2].astype(np.int32) * 65536)
+            segid = (
+                ids[..., 0].astype(np.int32)
+                + ids[..., 1].astype(np.int32) * 256
+                + ids[..., 2].astype(np.int32) * 65536
+            )
             ngeom = scene.ngeom
             lut = np.full((ngeom + 1, 2), -1, np.int32)
             for g in scene.geoms[:ngeom]:
@@ -275,7 +292,9 @@ class Cameras:
         try:
             r = self._mj.Renderer(model, h, w)
         except Exception as err:  # noqa: BLE001 - GL failures surface as many exception types
-            raise SimError(f"cannot create an offscreen renderer ({os.environ.get('MUJOCO_GL')}): {err}") from err
+            raise SimError(
+                f"cannot create an offscreen renderer ({os.environ.get('MUJOCO_GL')}): {err}"
+            ) from err
         self._renderers.append(r)
         return r
 

@@ -31,19 +31,28 @@ def _camera_high(cfg: SimConfig) -> SimConfig:
     return replace(cfg, head_position=(x, y, z + 0.30))
 
 
-SHIFTS: dict[str, Shift] = {s.name: s for s in (
-    Shift("none", "the default distribution (no shift)", lambda c: c),
-    Shift("friction3x", "3x the sliding friction of every object and the table",
-          lambda c: replace(c, friction=3.0 * c.friction)),
-    Shift("heavy", "objects 4x denser (heavier)",
-          lambda c: replace(c, density=4.0 * c.density)),
-    Shift("camera_high", "the head (both cameras) 0.30 m higher, still looking at the pile",
-          _camera_high),
-    Shift("held_out_family", "test scenes of compound (L/T/U) and convex-mesh objects only, "
-          "training scenes without them (boxes, cylinders, capsules, ellipsoids)",
-          lambda c: replace(c, families=("compound", "mesh")),
-          train_families=("box", "cylinder", "capsule", "ellipsoid")),
-)}
+SHIFTS: dict[str, Shift] = {
+    s.name: s
+    for s in (
+        Shift("none", "the default distribution (no shift)", lambda c: c),
+        Shift(
+            "friction3x",
+            "3x the sliding friction of every object and the table",
+            lambda c: replace(c, friction=3.0 * c.friction),
+        ),
+        Shift("heavy", "objects 4x denser (heavier)", lambda c: replace(c, density=4.0 * c.density)),
+        Shift(
+            "camera_high", "the head (both cameras) 0.30 m higher, still looking at the pile", _camera_high
+        ),
+        Shift(
+            "held_out_family",
+            "test scenes of compound (L/T/U) and convex-mesh objects only, "
+            "training scenes without them (boxes, cylinders, capsules, ellipsoids)",
+            lambda c: replace(c, families=("compound", "mesh")),
+            train_families=("box", "cylinder", "capsule", "ellipsoid"),
+        ),
+    )
+}
 
 
 def get_shift(name: str) -> Shift:

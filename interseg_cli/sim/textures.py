@@ -10,6 +10,7 @@ from collections.abc import Callable
 
 import cv2
 import numpy as np
+
 from interseg_cli.sim.errors import SimError
 
 Pattern = Callable[[np.random.Generator, int], np.ndarray]
@@ -86,7 +87,7 @@ def table_texture(rng: np.random.Generator, size: int = 256) -> bytes:
     edges = np.linspace(0, size, n_planks + 1).astype(int)
     for a, b in zip(edges[:-1], edges[1:]):
         img[:, a:b] = base * rng.uniform(0.88, 1.04)
-        img[:, a:a + 2] = base * 0.6  # seam
+        img[:, a : a + 2] = base * 0.6  # seam
     img = (255 * img).clip(0, 255).astype(np.uint8)
     ok, buf = cv2.imencode(".png", cv2.cvtColor(img, cv2.COLOR_RGB2BGR))
     return buf.tobytes()

@@ -13,9 +13,7 @@ IMAGE = "world/camera/xtion/image"
 def _image_view(name: str, *keep: str) -> rrb.Spatial2DView:
     """A 2-D view of the Xtion image showing the colour image, ``keep`` layers and the graph."""
     layers = ["rgb", *keep, "graph/**", "action"]
-    return rrb.Spatial2DView(
-        origin=IMAGE, name=name, contents=[f"$origin/{layer}" for layer in layers]
-    )
+    return rrb.Spatial2DView(origin=IMAGE, name=name, contents=[f"$origin/{layer}" for layer in layers])
 
 
 def default_blueprint() -> rrb.Blueprint:

@@ -49,9 +49,7 @@ def _edge_array(graph: SceneGraph, gi: int) -> np.ndarray:
     return edges
 
 
-def dynamic_edge_masks(
-    scene: PerceivedScene, dynamic_edges: DynamicEdges | None
-) -> list[np.ndarray]:
+def dynamic_edge_masks(scene: PerceivedScene, dynamic_edges: DynamicEdges | None) -> list[np.ndarray]:
     """One (E_g,) bool mask per graph of ``scene``: True where the edge is dynamic."""
     masks = [np.zeros(len(_edge_array(g, i)), dtype=bool) for i, g in enumerate(scene.graphs)]
     if dynamic_edges is None:
@@ -75,8 +73,7 @@ def dynamic_edge_masks(
         if arr.dtype == bool:
             if arr.shape != (len(edges),):
                 raise VizError(
-                    f"dynamic_edges[{gi}]: bool mask of shape {arr.shape}, graph has "
-                    f"{len(edges)} edges"
+                    f"dynamic_edges[{gi}]: bool mask of shape {arr.shape}, graph has {len(edges)} edges"
                 )
             masks[gi] = arr.copy()
             continue
@@ -86,9 +83,7 @@ def dynamic_edge_masks(
         unknown = keys - known
         if unknown:
             raise VizError(f"dynamic_edges[{gi}]: {sorted(unknown)[:3]} are not edges of graph {gi}")
-        masks[gi] = np.array(
-            [(int(min(a, b)), int(max(a, b))) in keys for a, b in edges], dtype=bool
-        )
+        masks[gi] = np.array([(int(min(a, b)), int(max(a, b))) in keys for a, b in edges], dtype=bool)
     return masks
 
 
@@ -114,9 +109,7 @@ def graph_drawing(scene: PerceivedScene, dynamic_edges: DynamicEdges | None = No
         for pos, v in enumerate(graph.vertices):
             pix = np.asarray(v.pixels).reshape(-1)
             if pix.size and (pix.min() < 0 or pix.max() >= h * w):
-                raise VizError(
-                    f"scene graph {gi} vertex {pos}: pixel index outside the {w}x{h} image"
-                )
+                raise VizError(f"scene graph {gi} vertex {pos}: pixel index outside the {w}x{h} image")
             g_px[pos] = vertex_pixel_centroid(pix, w, v.bbox)
             g_xyz[pos] = np.asarray(v.centroid, dtype=np.float64).reshape(3)
             labels.append(f"g{gi}/v{pos}")

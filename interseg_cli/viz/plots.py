@@ -77,8 +77,7 @@ def _as_rgb(image: np.ndarray, what: str) -> np.ndarray:
             out[ok] = (colormaps["viridis"](norm[ok])[:, :3] * 255).astype(np.uint8)
         return out
     raise VizError(
-        f"{what} must be (H, W, 3) uint8, (H, W) uint8 or a (H, W) numeric map; got "
-        f"{img.dtype} {img.shape}"
+        f"{what} must be (H, W, 3) uint8, (H, W) uint8 or a (H, W) numeric map; got {img.dtype} {img.shape}"
     )
 
 
@@ -93,7 +92,9 @@ def _image_figure(h: int, w: int, title: str | None) -> tuple[Figure, Any]:
     return fig, ax
 
 
-def overlay_labels(rgb: np.ndarray, labels: np.ndarray, *, alpha: float = 0.45, none_label: int = -1) -> np.ndarray:
+def overlay_labels(
+    rgb: np.ndarray, labels: np.ndarray, *, alpha: float = 0.45, none_label: int = -1
+) -> np.ndarray:
     """(H, W, 3) uint8: ``rgb`` tinted with each label's colour, label boundaries drawn opaque."""
     from skimage.segmentation import find_boundaries
 
@@ -155,7 +156,9 @@ def save_graph_overlay(
         ax.add_collection(LineCollection(list(d.edges_px), colors=colors, linewidths=widths, zorder=2))
     if len(d.nodes_px):
         cols = palette.label_colors(np.maximum(d.node_cluster, 0)) / 255.0
-        ax.scatter(d.nodes_px[:, 0], d.nodes_px[:, 1], s=14, c=cols, edgecolors="black", linewidths=0.6, zorder=3)
+        ax.scatter(
+            d.nodes_px[:, 0], d.nodes_px[:, 1], s=14, c=cols, edgecolors="black", linewidths=0.6, zorder=3
+        )
     ax.set_xlim(-0.5, w - 0.5)
     ax.set_ylim(h - 0.5, -0.5)
     _save(fig, path)
@@ -229,5 +232,12 @@ def save_contact_sheet(
         ax = fig.add_axes((c * cell_width / W, 1 - (top + TITLE_PX + cell_h) / H, cell_width / W, cell_h / H))
         ax.set_axis_off()
         ax.imshow(im, interpolation="antialiased", aspect="equal")
-        fig.text((c + 0.5) * cell_width / W, 1 - (top + TITLE_PX / 2) / H, str(title), ha="center", va="center", fontsize=9)
+        fig.text(
+            (c + 0.5) * cell_width / W,
+            1 - (top + TITLE_PX / 2) / H,
+            str(title),
+            ha="center",
+            va="center",
+            fontsize=9,
+        )
     _save(fig, path)

@@ -40,9 +40,7 @@ _MAX_CLASS_ID = 65535  # Rerun class ids are u16
 
 def _check_name(kind: str, name: str) -> str:
     if not isinstance(name, str) or not _NAME.match(name):
-        raise VizError(
-            f"{kind} {name!r} is not a valid entity path part (letters, digits, _ . - and /)"
-        )
+        raise VizError(f"{kind} {name!r} is not a valid entity path part (letters, digits, _ . - and /)")
     return name
 
 
@@ -72,9 +70,7 @@ def _annotation_context_cached(present: tuple[int, ...], offset: int, prefix: st
     infos = [rr.AnnotationInfo(id=0, label="none", color=(0, 0, 0, 0))]
     for cid in present:
         label = cid - offset
-        infos.append(
-            rr.AnnotationInfo(id=cid, label=f"{prefix} {label}", color=palette.label_color(label))
-        )
+        infos.append(rr.AnnotationInfo(id=cid, label=f"{prefix} {label}", color=palette.label_color(label)))
     return rr.AnnotationContext(infos)
 
 
@@ -202,7 +198,9 @@ class RerunLog:
         self._stream.set_time("step", sequence=int(step))
 
     # -- sensors ---------------------------------------------------------------------------
-    def _log_camera(self, entity: str, T: np.ndarray | None, info: CameraInfo | None, hw: tuple[int, int]) -> None:
+    def _log_camera(
+        self, entity: str, T: np.ndarray | None, info: CameraInfo | None, hw: tuple[int, int]
+    ) -> None:
         if T is not None:
             T = _rigid(T, f"{entity} pose")
             self._log(
@@ -217,9 +215,7 @@ class RerunLog:
                 raise VizError(f"{entity}: camera_info.K must be a finite (3, 3) intrinsic matrix")
             self._log(
                 f"{entity}/image",
-                rr.Pinhole(
-                    image_from_camera=K, resolution=[hw[1], hw[0]], camera_xyz=rr.ViewCoordinates.RDF
-                ),
+                rr.Pinhole(image_from_camera=K, resolution=[hw[1], hw[0]], camera_xyz=rr.ViewCoordinates.RDF),
             )
 
     def _color_image(self, rgb: np.ndarray, what: str) -> Any:
@@ -238,9 +234,7 @@ class RerunLog:
         hw = rgb.shape[:2]
         depth = None if obs.depth is None else np.asarray(obs.depth, dtype=np.float32)
         if depth is not None and (depth.ndim != 2 or depth.shape != hw):
-            raise VizError(
-                f"observation {obs.index}: rgb {rgb.shape} and depth {depth.shape} sizes differ"
-            )
+            raise VizError(f"observation {obs.index}: rgb {rgb.shape} and depth {depth.shape} sizes differ")
         T = _rigid(obs.base_T_camera, f"observation {obs.index} base_T_camera")
         self.set_frame(obs.index if frame is None else frame, obs.stamp_ns)
         self._camera = (np.asarray(obs.camera_info.K, dtype=np.float64), T)
@@ -352,7 +346,9 @@ class RerunLog:
         )
         self._log(
             f"{XTION_IMAGE}/graph/edges",
-            rr.LineStrips2D(list(d.edges_px), colors=edge_rgba, radii=1.0, labels=edge_names, show_labels=False),
+            rr.LineStrips2D(
+                list(d.edges_px), colors=edge_rgba, radii=1.0, labels=edge_names, show_labels=False
+            ),
         )
         self._log(
             "world/graph/nodes",
@@ -360,7 +356,9 @@ class RerunLog:
         )
         self._log(
             "world/graph/edges",
-            rr.LineStrips3D(list(d.edges_xyz), colors=edge_rgba, radii=0.0015, labels=edge_names, show_labels=False),
+            rr.LineStrips3D(
+                list(d.edges_xyz), colors=edge_rgba, radii=0.0015, labels=edge_names, show_labels=False
+            ),
         )
         labels = np.asarray(scene.cluster_labels)
         pts = np.asarray(scene.points, dtype=np.float32)
@@ -434,15 +432,25 @@ class RerunLog:
         tag = f"g{graph_index}/v{vertex_pos}"
         self._log(
             "world/action",
-            rr.Arrows3D(origins=[origin], vectors=[vec], colors=[palette.ACTION_RGBA], radii=0.004, labels=[primitive]),
+            rr.Arrows3D(
+                origins=[origin], vectors=[vec], colors=[palette.ACTION_RGBA], radii=0.004, labels=[primitive]
+            ),
         )
-        self._log("world/action/vertex", rr.Points3D([c], colors=[palette.ACTION_RGBA], radii=0.01, labels=[tag]))
+        self._log(
+            "world/action/vertex", rr.Points3D([c], colors=[palette.ACTION_RGBA], radii=0.01, labels=[tag])
+        )
         if self._camera is not None:
             uv, front = project_to_image(np.stack([origin, origin + vec]), *self._camera)
             if front.all():
                 self._log(
                     f"{XTION_IMAGE}/action",
-                    rr.Arrows2D(origins=[uv[0]], vectors=[uv[1] - uv[0]], colors=[palette.ACTION_RGBA], radii=2.0, labels=[primitive]),
+                    rr.Arrows2D(
+                        origins=[uv[0]],
+                        vectors=[uv[1] - uv[0]],
+                        colors=[palette.ACTION_RGBA],
+                        radii=2.0,
+                        labels=[primitive],
+                    ),
                 )
         self.log_scalars("probabilities", {k: float(v) for k, v in probabilities.items()})
         chosen = probabilities.get(primitive)

@@ -52,8 +52,13 @@ def rerun_cli_env() -> dict[str, str]:
     if not (config_home / "rerun" / "analytics.json").is_file():
         try:
             config_home.mkdir(parents=True, exist_ok=True)
-            subprocess.run([str(rerun_executable()), "analytics", "disable"], env=env,
-                           capture_output=True, timeout=60, check=False)
+            subprocess.run(
+                [str(rerun_executable()), "analytics", "disable"],
+                env=env,
+                capture_output=True,
+                timeout=60,
+                check=False,
+            )
         except (OSError, subprocess.TimeoutExpired) as err:
             raise VizError(f"cannot switch Rerun analytics off in {config_home}: {err}") from err
     return env
@@ -138,7 +143,7 @@ def rrd_column(path: str | Path, entity: str, component: str) -> list[object]:
 
 
 def rrd_differences(a: str | Path, b: str | Path) -> str:
-    """"" when two logs hold the same data (``rerun rrd compare --unordered``: order, recording
+    """ "" when two logs hold the same data (``rerun rrd compare --unordered``: order, recording
     start time and wall-clock ``log_time`` ignored), else the CLI's summary of what differs.
     For parity checks, e.g. a live run and its replay logged with the same recording id."""
     pa, pb = _existing(a), _existing(b)

@@ -6,13 +6,19 @@ import numpy as np
 import pytest
 
 from interseg_cli.eval.errors import EvalError
-
 from interseg_cli.eval.metrics import (
-    PRF, boundary_prf, boundary_tolerance, edge_accuracy, f75, mask_boundary, overlap_prf,
-    segmentation_metrics, singulation,
+    PRF,
+    boundary_prf,
+    boundary_tolerance,
+    edge_accuracy,
+    f75,
+    mask_boundary,
+    overlap_prf,
+    segmentation_metrics,
+    singulation,
 )
 from interseg_cli.io.types import ObjectContacts
-from interseg_cli.perception.types import Plane, PerceivedScene, SceneGraph, Vertex
+from interseg_cli.perception.types import PerceivedScene, Plane, SceneGraph, Vertex
 
 
 @pytest.fixture()
@@ -88,10 +94,15 @@ def _scene(sp: np.ndarray, edges: list[tuple[int, int]]) -> PerceivedScene:
         verts.append(Vertex(i, pix, (0, 0, w, h), np.zeros(3), np.zeros(3), np.ones(4) / 4, 0))
     g = SceneGraph(0, verts, np.array(edges, dtype=np.int64).reshape(-1, 2))
     return PerceivedScene(
-        rgb=np.zeros((h, w, 3), np.uint8), points=np.zeros((h, w, 3), np.float32),
-        valid=np.ones((h, w), bool), plane=Plane(np.array([0, 0, 1.0]), 0.0),
-        cluster_labels=np.where(sp >= 0, 0, -1), superpixels=sp, graphs=[g],
-        K=np.eye(3), base_T_camera=np.eye(4),
+        rgb=np.zeros((h, w, 3), np.uint8),
+        points=np.zeros((h, w, 3), np.float32),
+        valid=np.ones((h, w), bool),
+        plane=Plane(np.array([0, 0, 1.0]), 0.0),
+        cluster_labels=np.where(sp >= 0, 0, -1),
+        superpixels=sp,
+        graphs=[g],
+        K=np.eye(3),
+        base_T_camera=np.eye(4),
     )
 
 
@@ -119,6 +130,7 @@ def test_singulation():
 
 
 # -- the published protocol (chrisdxie/uois src/evaluation.py), hand-computed answers ---------
+
 
 def test_mask_boundary_is_mask_minus_its_3x3_erosion():
     m = np.zeros((6, 7), bool)
@@ -214,8 +226,9 @@ def test_overlap_and_f75_match_mask_by_mask_on_fixture_frames(fixture_bags):
     ep = load_episode(fixture_bags / "sim_3obj_full.mcap")
     views = [o for o in ep.observations if o.instances is not None]
     first, last = views[0], views[-1]
-    cases = [(object_hypotheses(perceive(o)), np.asarray(o.instances).astype(np.int64))
-             for o in (first, last)]
+    cases = [
+        (object_hypotheses(perceive(o)), np.asarray(o.instances).astype(np.int64)) for o in (first, last)
+    ]
     gt = np.asarray(first.instances).astype(np.int64)
     merged = np.where(gt > 0, np.minimum(gt, 2), -1)  # objects 2.. merged into one segment
     cases.append((merged, gt))

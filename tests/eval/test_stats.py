@@ -2,10 +2,9 @@
 
 import numpy as np
 import pytest
-
-from interseg_cli.eval.errors import EvalError
 from scipy import stats
 
+from interseg_cli.eval.errors import EvalError
 from interseg_cli.eval.stats import mean_ci, paired_comparison
 
 

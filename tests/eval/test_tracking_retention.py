@@ -7,7 +7,6 @@ from dataclasses import replace
 import pytest
 
 from interseg_cli.eval.errors import EvalError
-
 from interseg_cli.eval.retention import (
     action_retention,
     fragments,

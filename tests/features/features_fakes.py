@@ -60,12 +60,21 @@ def load_fake(path: str, recover: bool = False) -> Episode:
     obs_list, actions = [], []
 
     def snap(k: int) -> None:
-        o = observation([b if i + 1 not in removed else b.moved(5.0, 5.0) for i, b in enumerate(boxes)],
-                        rng, width=320, height=240)
+        o = observation(
+            [b if i + 1 not in removed else b.moved(5.0, 5.0) for i, b in enumerate(boxes)],
+            rng,
+            width=320,
+            height=240,
+        )
         o.stamp_ns, o.index = k * 1_000_000_000, k
-        o.contacts = ObjectContacts(o.stamp_ns, "base_link", np.arange(1, len(boxes) + 1),
-                                    touching(boxes, removed), np.array(sorted(removed), np.int64),
-                                    np.zeros((len(boxes), 7)))
+        o.contacts = ObjectContacts(
+            o.stamp_ns,
+            "base_link",
+            np.arange(1, len(boxes) + 1),
+            touching(boxes, removed),
+            np.array(sorted(removed), np.int64),
+            np.zeros((len(boxes), 7)),
+        )
         obs_list.append(o)
 
     snap(0)
@@ -74,10 +83,21 @@ def load_fake(path: str, recover: bool = False) -> Episode:
         b = boxes[i]
         prim = PRIMS[k % len(PRIMS)]
         t0 = k * 1_000_000_000 + 100_000_000
-        actions.append(ActionEvent(
-            stamp_ns=t0, end_stamp_ns=t0 + 400_000_000, frame_id="base_link", primitive=prim,
-            target=np.array([b.center[0], b.center[1], b.size[2]]), push_distance=0.05,
-            policy="expert", episode=seed, step=k, label=-1, target_object=i + 1))
+        actions.append(
+            ActionEvent(
+                stamp_ns=t0,
+                end_stamp_ns=t0 + 400_000_000,
+                frame_id="base_link",
+                primitive=prim,
+                target=np.array([b.center[0], b.center[1], b.size[2]]),
+                push_distance=0.05,
+                policy="expert",
+                episode=seed,
+                step=k,
+                label=-1,
+                target_object=i + 1,
+            )
+        )
         if prim == "grasp":
             removed.add(i + 1)
         else:

@@ -51,8 +51,9 @@ def _hm(d: dict[str, float]) -> np.ndarray:
 @pytest.fixture(scope="module")
 def neighbour_ahead():
     """Box A (pile 0) at the origin, a taller box B (pile 1) touching it at +x."""
-    return _scene([Box(0.0, 0.0, 0.06, 0.06, 0.05, pile=0),
-                   Box(0.065, 0.0, 0.06, 0.06, 0.09, (40, 160, 60), pile=1)])
+    return _scene(
+        [Box(0.0, 0.0, 0.06, 0.06, 0.05, pile=0), Box(0.065, 0.0, 0.06, 0.06, 0.09, (40, 160, 60), pile=1)]
+    )
 
 
 def test_neighbour_is_ahead_of_push_forward_and_behind_pull_backward(neighbour_ahead) -> None:
@@ -83,7 +84,7 @@ def test_heightmap_rotates_with_the_push_direction(neighbour_ahead) -> None:
     np.testing.assert_array_equal(back, fwd[::-1, ::-1])
     np.testing.assert_array_equal(right, left[::-1, ::-1])
     # the tall neighbour (0.09 m) lies in the rows ahead of push_forward, A's own 0.05 m behind it
-    assert fwd[HM_ALONG // 2 + 1:].max() == pytest.approx(0.09, abs=0.005)
+    assert fwd[HM_ALONG // 2 + 1 :].max() == pytest.approx(0.09, abs=0.005)
     assert fwd[0].max() == 0.0 and fwd[: HM_ALONG // 2].max() == pytest.approx(0.05, abs=0.005)
     # for push_left (+y) the neighbour at +x is on its right: the last column holds it
     assert left[:, -1].max() == pytest.approx(0.09, abs=0.005)
@@ -93,12 +94,12 @@ def test_heightmap_rotates_with_the_push_direction(neighbour_ahead) -> None:
 def test_grasp_with_a_tall_object_under_a_finger_is_unreachable() -> None:
     free = _scene([Box(0.0, 0.0, 0.05, 0.05, 0.05, pile=0)])
     loc = _location(free, 0)
-    ok, why = reachable(ObjectCloud.from_scene(free), loc.graph.vertices[loc.vertex].centroid,
-                        "grasp", HAND)
+    ok, why = reachable(ObjectCloud.from_scene(free), loc.graph.vertices[loc.vertex].centroid, "grasp", HAND)
     assert ok and why == ""
     # a tall box where the +y finger comes down (0.077 m off the location)
-    blocked = _scene([Box(0.0, 0.0, 0.05, 0.05, 0.05, pile=0),
-                      Box(0.0, 0.075, 0.04, 0.04, 0.10, (40, 160, 60), pile=1)])
+    blocked = _scene(
+        [Box(0.0, 0.0, 0.05, 0.05, 0.05, pile=0), Box(0.0, 0.075, 0.04, 0.04, 0.10, (40, 160, 60), pile=1)]
+    )
     loc = _location(blocked, 0)
     cloud = ObjectCloud.from_scene(blocked)
     centroid = loc.graph.vertices[loc.vertex].centroid
@@ -121,8 +122,9 @@ def test_target_off_the_seen_table_is_unreachable() -> None:
 def test_candidate_features_are_vertex_features_plus_the_action_block(neighbour_ahead) -> None:
     ex = FeatureExtractor(FeatureConfig())
     loc = _location(neighbour_ahead, 0)
-    phi = ex.candidate_features(neighbour_ahead, loc, ["push_forward", "pull_backward"],
-                                scene_queued=1, hand=HAND)
+    phi = ex.candidate_features(
+        neighbour_ahead, loc, ["push_forward", "pull_backward"], scene_queued=1, hand=HAND
+    )
     layout = candidate_layout(FeatureConfig())
     assert phi.shape == (2, layout.total) and layout.names[-1] == "action_v1"
     base = ex.at(neighbour_ahead, loc.graph, loc.vertex)

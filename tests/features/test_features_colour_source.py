@@ -73,6 +73,7 @@ def test_the_source_is_bumblebee_with_the_stream_and_xtion_without(sim_view):
     assert src2 == "xtion"
     # the geometric blocks do not depend on the colour source; the colour ones do
     layout = FeatureConfig().layout
+
     def cols(*names: str) -> np.ndarray:
         return np.concatenate([np.arange(layout.total)[layout.block(n).slice] for n in names])
 
@@ -110,8 +111,9 @@ def test_extract_features_records_the_colour_source(fixture_bags):
 
     def without_bumblebee(p, recover=False):
         ep = _default_loader(p, recover=recover)
-        ep.observations = [replace(o, bumblebee=None, bumblebee_info=None, base_T_bumblebee=None)
-                           for o in ep.observations]
+        ep.observations = [
+            replace(o, bumblebee=None, bumblebee_info=None, base_T_bumblebee=None) for o in ep.observations
+        ]
         return ep
 
     res2 = extract_recording(path, replace(settings, loader=without_bumblebee))

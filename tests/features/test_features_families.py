@@ -6,8 +6,8 @@ import pytest
 from interseg_cli.features.color import color_histogram
 from interseg_cli.features.config import FeatureConfig, GraspYaw
 from interseg_cli.features.entropy import entropy_features
-from interseg_cli.features.grasp_template import OCCLUDED, SOLID, TABLE, heightmap, pool_heightmap
 from interseg_cli.features.fpfh import mean_fpfh
+from interseg_cli.features.grasp_template import OCCLUDED, SOLID, TABLE, heightmap, pool_heightmap
 from interseg_cli.features.push_template import best_push_box
 from interseg_cli.features.synthetic import Box, render
 from interseg_cli.features.textons import TextonCodebook
@@ -149,4 +149,5 @@ def test_grasp_heightmap_off_the_table_edge_is_empty():
     v = g.vertices[pos]
     states, _ = heightmap(cache, v.pixels, v.centroid)
     from interseg_cli.features.grasp_template import EMPTY
+
     assert (states == EMPTY).sum() > 20  # beyond y = 0.5 the ray sees the floor

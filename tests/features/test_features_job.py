@@ -5,15 +5,15 @@ import hashlib
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
+from features_fakes import load_fake, write_spec
 from typer.testing import CliRunner
 
-from features_fakes import load_fake, write_spec
 from interseg_cli.features import job as job_mod
 from interseg_cli.features.config import FeatureConfig
 from interseg_cli.features.job import JobSettings, extract_recording, run_pool
+from interseg_cli.features.layout import DEFAULT_LAYOUT
 from interseg_cli.features.table import read_features, rows_to_table
 from interseg_cli.features.textons import TextonCodebook
-from interseg_cli.features.layout import DEFAULT_LAYOUT
 
 
 def _fake_default_loader(path, recover=False, profile=None, sync=None, verify=True):

@@ -27,15 +27,18 @@ def _alive(pid: int) -> bool:
 def test_pool_workers_die_when_the_parent_is_killed(tmp_path: Path) -> None:
     marks = tmp_path / "marks"
     marks.mkdir()
-    (tmp_path / "slow_loader.py").write_text(textwrap.dedent(f"""
+    (tmp_path / "slow_loader.py").write_text(
+        textwrap.dedent(f"""
         import os, time
         from pathlib import Path
         def load(path, recover=False):
             (Path({str(marks)!r}) / str(os.getpid())).touch()  # this worker is busy now
             time.sleep(120)
-    """))
+    """)
+    )
     script = tmp_path / "parent.py"
-    script.write_text(textwrap.dedent("""
+    script.write_text(
+        textwrap.dedent("""
         from interseg_cli.features.config import FeatureConfig
         from interseg_cli.features.job import JobSettings, run_pool
         from interseg_cli.features.textons import TextonCodebook
@@ -45,7 +48,8 @@ def test_pool_workers_die_when_the_parent_is_killed(tmp_path: Path) -> None:
             s = JobSettings(features=FeatureConfig(), codebook=TextonCodebook.default(),
                             loader=slow_loader.load)
             run_pool(["a", "b"], s, jobs=2)
-    """))
+    """)
+    )
     env = dict(os.environ, PYTHONPATH=f"{REPO}{os.pathsep}{tmp_path}")
     parent = subprocess.Popen([sys.executable, str(script)], env=env)
     try:

@@ -23,9 +23,11 @@ def outcome(row: dict) -> int | None:
         return int(row["recorded_label"])
     if row["gt_pairs_before"] is None or row["gt_pairs_after"] is None:
         return None
-    better = (row["gt_pairs_after"] < row["gt_pairs_before"]
-              or (row["gt_singulated_after"] or 0) > (row["gt_singulated_before"] or 0)
-              or bool(row["gt_removed"]))
+    better = (
+        row["gt_pairs_after"] < row["gt_pairs_before"]
+        or (row["gt_singulated_after"] or 0) > (row["gt_singulated_before"] or 0)
+        or bool(row["gt_removed"])
+    )
     return int(better)
 
 
@@ -65,7 +67,8 @@ def _report(rows: list[dict]) -> tuple[dict, int, int]:
 @pytest.mark.slow
 def test_fixture_block_separation_is_measured(fixture_bags, tmp_path):
     recs = sorted(str(p) for p in [*fixture_bags.glob("*.mcap"), *fixture_bags.glob("*.bag")]) + sorted(
-        str(p.parent) for p in fixture_bags.glob("*/metadata.yaml"))
+        str(p.parent) for p in fixture_bags.glob("*/metadata.yaml")
+    )
     if not recs:
         pytest.skip(f"no .mcap recordings in {fixture_bags}")
     from interseg_cli.cli import app
@@ -94,9 +97,28 @@ def _sha(p: Path) -> str:
 def test_simulated_recordings_end_to_end(tmp_path):
     pytest.importorskip("mujoco")
     demos = tmp_path / "demos"
-    cmd = [sys.executable, "-m", "interseg_cli.cli", "drive-robot", "--robot", "sim", "--policy",
-           "expert", "--episodes", "2", "--seed", "7", "--objects", "3-4", "--max-actions", "3",
-           "--record-dir", str(demos), "--no-bumblebee", "--no-motion-frames"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "interseg_cli.cli",
+        "drive-robot",
+        "--robot",
+        "sim",
+        "--policy",
+        "expert",
+        "--episodes",
+        "2",
+        "--seed",
+        "7",
+        "--objects",
+        "3-4",
+        "--max-actions",
+        "3",
+        "--record-dir",
+        str(demos),
+        "--no-bumblebee",
+        "--no-motion-frames",
+    ]
     done = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=600)
     if done.returncode != 0:
         pytest.skip(f"the simulator could not record: {done.stderr.strip().splitlines()[-1:]}")

@@ -5,8 +5,8 @@ import json
 import numpy as np
 import pytest
 
-from interseg_cli.features.errors import FeatureError
 from interseg_cli.features.config import FeatureConfig, PatchMode
+from interseg_cli.features.errors import FeatureError
 from interseg_cli.features.layout import DEFAULT_LAYOUT
 from interseg_cli.features.synthetic import Box, render
 from interseg_cli.features.textons import TextonCodebook
@@ -15,11 +15,13 @@ from interseg_cli.features.vector import FeatureExtractor, compute_features
 
 @pytest.fixture(scope="module")
 def scene():
-    return render([
-        Box(0.0, 0.0, 0.10, 0.08, 0.05, (200, 30, 30), 1, 0),
-        Box(0.065, 0.0, 0.03, 0.06, 0.10, (30, 30, 200), 2, 0),
-        Box(-0.2, 0.1, 0.06, 0.06, 0.04, (30, 200, 30), 0, 1),
-    ]).scene
+    return render(
+        [
+            Box(0.0, 0.0, 0.10, 0.08, 0.05, (200, 30, 30), 1, 0),
+            Box(0.065, 0.0, 0.03, 0.06, 0.10, (30, 30, 200), 2, 0),
+            Box(-0.2, 0.1, 0.06, 0.06, 0.04, (30, 200, 30), 0, 1),
+        ]
+    ).scene
 
 
 @pytest.fixture(scope="module")

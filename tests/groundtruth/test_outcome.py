@@ -17,22 +17,35 @@ from interseg_cli.robot.demonstrators import ground_truth_label
 
 def contacts(pairs: list[tuple[int, int]], n: int = 8, removed: tuple[int, ...] = ()) -> ObjectContacts:
     ids = np.array([i for i in range(1, n + 1) if i not in removed], dtype=np.int32)
-    return ObjectContacts(stamp_ns=0, frame_id="base_link", object_ids=ids,
-                          poses=np.zeros((len(ids), 7)), pairs=np.array(pairs, dtype=np.int32).reshape(-1, 2),
-                          removed=np.array(removed, dtype=np.int32))
+    return ObjectContacts(
+        stamp_ns=0,
+        frame_id="base_link",
+        object_ids=ids,
+        poses=np.zeros((len(ids), 7)),
+        pairs=np.array(pairs, dtype=np.int32).reshape(-1, 2),
+        removed=np.array(removed, dtype=np.int32),
+    )
 
 
 # The three fixture actions on which the two former rules disagreed (sim_6obj_motion episode 0
 # step 1, sim_labels_expert episode 2 step 1 and episode 4 step 2), as contact graphs.
-@pytest.mark.parametrize(("before", "after", "target", "n", "good"), [
-    # the target left its pile {1,4,5} and now touches 3 and 6: still two pairs -> bad
-    ([(1, 4), (4, 5)], [(3, 4), (4, 6)], 4, 6, False),
-    # the pull separated objects 1 and 5 from the pile: singulated 1 -> 3 -> good
-    ([(1, 2), (2, 3), (2, 4), (2, 5), (2, 7), (3, 4)],
-     [(2, 3), (2, 4), (2, 7), (3, 4), (3, 7), (4, 7)], 2, 7, True),
-    # the target left 1 and now touches 6 and 8 -> bad
-    ([(1, 5), (2, 3), (5, 6)], [(2, 3), (5, 6), (5, 8)], 5, 8, False),
-])
+@pytest.mark.parametrize(
+    ("before", "after", "target", "n", "good"),
+    [
+        # the target left its pile {1,4,5} and now touches 3 and 6: still two pairs -> bad
+        ([(1, 4), (4, 5)], [(3, 4), (4, 6)], 4, 6, False),
+        # the pull separated objects 1 and 5 from the pile: singulated 1 -> 3 -> good
+        (
+            [(1, 2), (2, 3), (2, 4), (2, 5), (2, 7), (3, 4)],
+            [(2, 3), (2, 4), (2, 7), (3, 4), (3, 7), (4, 7)],
+            2,
+            7,
+            True,
+        ),
+        # the target left 1 and now touches 6 and 8 -> bad
+        ([(1, 5), (2, 3), (5, 6)], [(2, 3), (5, 6), (5, 8)], 5, 8, False),
+    ],
+)
 def test_known_answers_of_the_rule(before, after, target, n, good):
     out = action_outcome(contacts(before, n), contacts(after, n), target)
     assert is_good_action(out) is good

@@ -9,15 +9,15 @@ import pytest
 from io_fakes import K, camera_info, camera_tf, observation
 
 from interseg_cli.errors import ConfigError
-from interseg_cli.io.errors import MissingTopicError
 from interseg_cli.io.episode import load_episode
+from interseg_cli.io.errors import MissingTopicError
 from interseg_cli.io.geometry import unproject_depth
 from interseg_cli.io.profile import load_profile, profile_from_dict
 from interseg_cli.io.reader import open_recording
 from interseg_cli.io.sync import SyncConfig, intrinsics_from_organised_cloud, match_nearest
-from interseg_cli.jobs.pipeline import load_pipeline
 from interseg_cli.io.types import ActionEvent, Image, PointCloud
 from interseg_cli.io.writer import RecordingWriter
+from interseg_cli.jobs.pipeline import load_pipeline
 
 MS = 1_000_000
 
@@ -26,7 +26,9 @@ def _action(step: int, t0: int, t1: int) -> ActionEvent:
     return ActionEvent(t0, t1, "base_link", "push_forward", np.array([0.6, 0.0, 0.8]), 0.1, "expert", 0, step)
 
 
-def _write_episode(path: Path, n: int = 5, *, tf: bool = True, jitter_ms: int = 0, drop_depth: int | None = None):
+def _write_episode(
+    path: Path, n: int = 5, *, tf: bool = True, jitter_ms: int = 0, drop_depth: int | None = None
+):
     rng = np.random.default_rng(4)
     obs = [observation(rng, (i + 1) * 100 * MS) for i in range(n)]
     bb = rng.integers(0, 256, (12, 16, 3), dtype=np.uint8)
@@ -39,14 +41,18 @@ def _write_episode(path: Path, n: int = 5, *, tf: bool = True, jitter_ms: int = 
             o.bumblebee = Image(o.stamp_ns, "bumblebee_left", "rgb8", bb)
             o.bumblebee_info = camera_info(o.stamp_ns, "bumblebee_left", 12, 16)
             if jitter_ms or drop_depth is not None:
-                w.write_image("/camera/rgb/image_raw", Image(o.stamp_ns, "xtion_rgb_optical_frame", "rgb8", o.rgb))
+                w.write_image(
+                    "/camera/rgb/image_raw", Image(o.stamp_ns, "xtion_rgb_optical_frame", "rgb8", o.rgb)
+                )
                 w.write_camera_info("/camera/rgb/camera_info", o.camera_info)
                 if i != drop_depth:
                     from interseg_cli.io.writer import depth_to_mm
 
                     t = o.stamp_ns + (jitter_ms if i % 2 else -jitter_ms) * MS
-                    w.write_image("/camera/depth_registered/image_raw",
-                                  Image(t, "xtion_rgb_optical_frame", "16UC1", depth_to_mm(o.depth)))
+                    w.write_image(
+                        "/camera/depth_registered/image_raw",
+                        Image(t, "xtion_rgb_optical_frame", "16UC1", depth_to_mm(o.depth)),
+                    )
             else:
                 w.write_observation(o, cloud=True)
             if i < n - 1:
@@ -112,15 +118,21 @@ def test_organised_cloud_alone_gives_observations_with_fitted_intrinsics(tmp_pat
     np.testing.assert_array_equal(got.rgb, o.rgb)
     np.testing.assert_allclose(got.depth, o.depth, rtol=1e-6)
     np.testing.assert_allclose(got.camera_info.K, K, rtol=1e-4, atol=1e-3)
-    assert got.camera_info.frame_id == "kinect_rgb_optical_frame" and got.base_frame == "kinect_rgb_optical_frame"
+    assert (
+        got.camera_info.frame_id == "kinect_rgb_optical_frame"
+        and got.base_frame == "kinect_rgb_optical_frame"
+    )
 
 
 def test_unorganised_cloud_alone_is_reported(tmp_path: Path) -> None:
     path = tmp_path / "flat.mcap"
     with RecordingWriter(path) as w:
         w.write_cloud("/pts", PointCloud(1, "cam", np.ones((5, 3), np.float32)))
-    with pytest.raises(MissingTopicError, match=r"no depth image \(role xtion_depth\) and the cloud on /pts "
-                                                r"is unorganised \(5 points, height 1\)"):
+    with pytest.raises(
+        MissingTopicError,
+        match=r"no depth image \(role xtion_depth\) and the cloud on /pts "
+        r"is unorganised \(5 points, height 1\)",
+    ):
         load_episode(path)
 
 
@@ -156,7 +168,9 @@ def test_profile_falls_back_to_openni2_alternatives_and_by_type(tmp_path: Path) 
     assert roles["xtion_rgb"] == "/camera/rgb/image_color"
     assert roles["xtion_cloud"] == "/my/own/points"
     assert roles["tf"] is None and roles["actions"] is None
-    custom = profile_from_dict({"name": "mine", "base_frame": "torso", "roles": {"xtion_depth": "/camera/depth/image_raw"}})
+    custom = profile_from_dict(
+        {"name": "mine", "base_frame": "torso", "roles": {"xtion_depth": "/camera/depth/image_raw"}}
+    )
     assert custom.resolve(open_recording(path))["xtion_depth"] == "/camera/depth/image_raw"
     assert custom.base_frame == "torso"
 

@@ -12,9 +12,9 @@ from typer.testing import CliRunner
 
 from interseg_cli.cli import app
 from interseg_cli.errors import ConfigError
-from interseg_cli.io.errors import DecodeError, MissingTopicError, RecordingError
 from interseg_cli.io.encode import header
 from interseg_cli.io.episode import load_episode
+from interseg_cli.io.errors import DecodeError, MissingTopicError, RecordingError
 from interseg_cli.io.profile import load_profile, profile_from_dict
 from interseg_cli.io.reader import open_recording
 from interseg_cli.io.types import Image
@@ -61,37 +61,59 @@ def test_path_that_does_not_exist(tmp_path: Path) -> None:
 def test_not_a_recording(tmp_path: Path) -> None:
     p = tmp_path / "notes.bag"
     p.write_text("hello")
-    _assert_cli_error([str(p)], f"{p}: not a recording (expected a ROS1 .bag, a .mcap or a ROS2 bag directory)")
+    _assert_cli_error(
+        [str(p)], f"{p}: not a recording (expected a ROS1 .bag, a .mcap or a ROS2 bag directory)"
+    )
 
 
 def test_unknown_image_encoding(tmp_path: Path) -> None:
     p = tmp_path / "enc.mcap"
     with RecordingWriter(p) as w:
         ts = w.typestore
-        msg = ts.types["sensor_msgs/msg/Image"](header=header(ts, 1, "cam"), height=2, width=2,
-                                                encoding="weird24", is_bigendian=0, step=6,
-                                                data=np.zeros(12, np.uint8))
+        msg = ts.types["sensor_msgs/msg/Image"](
+            header=header(ts, 1, "cam"),
+            height=2,
+            width=2,
+            encoding="weird24",
+            is_bigendian=0,
+            step=6,
+            data=np.zeros(12, np.uint8),
+        )
         w.write_message("/camera/rgb/image_raw", "sensor_msgs/msg/Image", 1, msg)
-    with pytest.raises(DecodeError, match=r"^/camera/rgb/image_raw: unknown image encoding 'weird24' \(supported: rgb8"):
+    with pytest.raises(
+        DecodeError, match=r"^/camera/rgb/image_raw: unknown image encoding 'weird24' \(supported: rgb8"
+    ):
         list(open_recording(p).messages())
     res = _cli(str(p), "--check")
     assert res.exit_code == 2
-    assert res.stderr.startswith("error: /camera/rgb/image_raw: unknown image encoding 'weird24' (supported: ")
+    assert res.stderr.startswith(
+        "error: /camera/rgb/image_raw: unknown image encoding 'weird24' (supported: "
+    )
     assert res.stderr.count("\n") == 1
     # without --check, inspect lists it as a problem of the role
     res = _cli(str(p), "--json")
-    assert res.exit_code == 0 and "role xtion_rgb: /camera/rgb/image_raw: unknown image encoding" in res.stdout
+    assert (
+        res.exit_code == 0 and "role xtion_rgb: /camera/rgb/image_raw: unknown image encoding" in res.stdout
+    )
 
 
 def test_image_shorter_than_its_step_says(tmp_path: Path) -> None:
     p = tmp_path / "short.mcap"
     with RecordingWriter(p) as w:
         ts = w.typestore
-        msg = ts.types["sensor_msgs/msg/Image"](header=header(ts, 1, "cam"), height=4, width=4,
-                                                encoding="mono8", is_bigendian=0, step=4,
-                                                data=np.zeros(10, np.uint8))
+        msg = ts.types["sensor_msgs/msg/Image"](
+            header=header(ts, 1, "cam"),
+            height=4,
+            width=4,
+            encoding="mono8",
+            is_bigendian=0,
+            step=4,
+            data=np.zeros(10, np.uint8),
+        )
         w.write_message("/img", "sensor_msgs/msg/Image", 1, msg)
-    with pytest.raises(DecodeError, match=r"^/img: mono8 4x4 needs step >= 4 and 16 bytes, message has step 4 and 10 bytes$"):
+    with pytest.raises(
+        DecodeError, match=r"^/img: mono8 4x4 needs step >= 4 and 16 bytes, message has step 4 and 10 bytes$"
+    ):
         list(open_recording(p).messages())
 
 
@@ -99,14 +121,26 @@ def test_cloud_whose_fields_do_not_match_its_data_length(tmp_path: Path) -> None
     p = tmp_path / "cloud.mcap"
     with RecordingWriter(p) as w:
         ts = w.typestore
-        pf = [ts.types["sensor_msgs/msg/PointField"](name=n, offset=4 * i, datatype=7, count=1)
-              for i, n in enumerate("xyz")]
+        pf = [
+            ts.types["sensor_msgs/msg/PointField"](name=n, offset=4 * i, datatype=7, count=1)
+            for i, n in enumerate("xyz")
+        ]
         msg = ts.types["sensor_msgs/msg/PointCloud2"](
-            header=header(ts, 1, "cam"), height=1, width=10, fields=pf, is_bigendian=False,
-            point_step=12, row_step=120, data=np.zeros(100, np.uint8), is_dense=True)
+            header=header(ts, 1, "cam"),
+            height=1,
+            width=10,
+            fields=pf,
+            is_bigendian=False,
+            point_step=12,
+            row_step=120,
+            data=np.zeros(100, np.uint8),
+            is_dense=True,
+        )
         w.write_message("/pts", "sensor_msgs/msg/PointCloud2", 1, msg)
-    line = ("/pts: PointCloud2 fields do not match its data length: 10x1 points of point_step 12, "
-            "row_step 120 need 120 bytes, data has 100")
+    line = (
+        "/pts: PointCloud2 fields do not match its data length: 10x1 points of point_step 12, "
+        "row_step 120 need 120 bytes, data has 100"
+    )
     with pytest.raises(DecodeError, match=f"^{line}$".replace("(", r"\(").replace(")", r"\)")):
         list(open_recording(p).messages())
     _assert_cli_error([str(p), "--check"], line)
@@ -117,8 +151,11 @@ def test_missing_role_topic(tmp_path: Path) -> None:
     obs = observation(np.random.default_rng(0), 10)
     with RecordingWriter(p) as w:
         w.write_image("/camera/rgb/image_raw", Image(10, "cam", "rgb8", obs.rgb))
-    with pytest.raises(MissingTopicError, match=r"rgb_only\.mcap: no topic for role 'xtion_depth' of profile "
-                       r"'xtion_openni2' \(tried /camera/depth_registered/image_raw, "):
+    with pytest.raises(
+        MissingTopicError,
+        match=r"rgb_only\.mcap: no topic for role 'xtion_depth' of profile "
+        r"'xtion_openni2' \(tried /camera/depth_registered/image_raw, ",
+    ):
         load_episode(p)
     res = _cli(str(p), "--json")
     assert res.exit_code == 0
@@ -126,7 +163,9 @@ def test_missing_role_topic(tmp_path: Path) -> None:
 
 
 def test_bad_profiles() -> None:
-    with pytest.raises(ConfigError, match=r"topic profile 'nosuch': .*nosuch\.toml does not exist \(known: xtion_openni2"):
+    with pytest.raises(
+        ConfigError, match=r"topic profile 'nosuch': .*nosuch\.toml does not exist \(known: xtion_openni2"
+    ):
         load_profile("nosuch")
     with pytest.raises(ConfigError, match=r"unknown role 'roles\.kinect_rgb'"):
         profile_from_dict({"roles": {"kinect_rgb": ["/x"]}})

@@ -14,8 +14,12 @@ from interseg_cli.io.reader import open_recording
 
 
 def _recordings(d: Path) -> list[Path]:
-    return sorted(p for p in d.iterdir() if not p.name.startswith(".")  # a writer's temp file
-                  and (p.suffix in (".mcap", ".bag") or (p / "metadata.yaml").exists()))
+    return sorted(
+        p
+        for p in d.iterdir()
+        if not p.name.startswith(".")  # a writer's temp file
+        and (p.suffix in (".mcap", ".bag") or (p / "metadata.yaml").exists())
+    )
 
 
 def test_fixture_recordings_open_and_load(fixture_bags: Path) -> None:

@@ -24,8 +24,13 @@ from interseg_cli.io.reader import open_recording
 from interseg_cli.io.writer import RecordingWriter
 
 REPO = Path(__file__).resolve().parents[2]
-REAL = ("kinect_pointcloud_track_me.bag", "realsense_t265_locoffice.bag", "ros1_tf_example.bag",
-        "ros1_tf_example_bz2.bag", "ros1_tf_example_lz4.bag")
+REAL = (
+    "kinect_pointcloud_track_me.bag",
+    "realsense_t265_locoffice.bag",
+    "ros1_tf_example.bag",
+    "ros1_tf_example_bz2.bag",
+    "ros1_tf_example_lz4.bag",
+)
 FIXTURES = ("sim_3obj_full.mcap", "sim_ros1.bag")
 HEAVY = {"ros1_tf_example.bag", "ros1_tf_example_bz2.bag", "ros1_tf_example_lz4.bag"}
 """8,647 messages each (about a second per read): fewer cases in the fast run."""
@@ -94,8 +99,11 @@ def targets(tmp_path_factory: pytest.TempPathFactory, real_bags: Path) -> dict[s
                 w._backend._w._Writer__chunk_size = 40_000
             for i in range(8):
                 w.write_observation(observation(rng, (i + 1) * 100_000_000, h=40, w=48))
-        out[name] = Target(p, "mcap" if p.suffix == ".mcap" else "bag-compressed",
-                           _chunk_data_ranges(p) if p.suffix == ".bag" else [])
+        out[name] = Target(
+            p,
+            "mcap" if p.suffix == ".mcap" else "bag-compressed",
+            _chunk_data_ranges(p) if p.suffix == ".bag" else [],
+        )
     for name in REAL:
         p = real_bags / name
         out[name] = Target(p, _bag_kind(p), _chunk_data_ranges(p))
@@ -112,8 +120,11 @@ def _flip_offsets(size: int, n: int, rng: np.random.Generator) -> list[int]:
     (headers; summary, index and footer)."""
     k = max(n // 4, 1)
     edge = max(size // 20, 64)
-    offs = list(rng.integers(0, size, n - 2 * k)) + list(rng.integers(0, min(edge, size), k)) \
+    offs = (
+        list(rng.integers(0, size, n - 2 * k))
+        + list(rng.integers(0, min(edge, size), k))
         + list(rng.integers(max(size - edge, 0), size, k))
+    )
     return [int(o) for o in offs]
 
 
@@ -179,8 +190,9 @@ NAMES = ("ours.mcap", "ours_lz4.bag", "ours_bz2.bag") + REAL + FIXTURES
 
 
 @pytest.mark.parametrize("name", NAMES)
-def test_damaged_files_give_clean_errors_or_undamaged_output(targets: dict[str, Target],
-                                                            tmp_path: Path, name: str) -> None:
+def test_damaged_files_give_clean_errors_or_undamaged_output(
+    targets: dict[str, Target], tmp_path: Path, name: str
+) -> None:
     if name not in targets:
         pytest.skip(f"{name} is absent (run `make fixtures`)")
     flips, cuts = _counts(name, slow=False)
@@ -213,8 +225,11 @@ def test_a_flipped_mcap_chunk_byte_names_the_chunk(targets: dict[str, Target], t
     data[first.chunk_start_offset + first.chunk_length - 5] ^= 0x10
     bad = tmp_path / "bad.mcap"
     bad.write_bytes(bytes(data))
-    with pytest.raises(RecordingError, match=rf"^{bad}: damaged: chunk at offset "
-                                             rf"{first.chunk_start_offset} \(log times "):
+    with pytest.raises(
+        RecordingError,
+        match=rf"^{bad}: damaged: chunk at offset "
+        rf"{first.chunk_start_offset} \(log times ",
+    ):
         read_all(bad)
 
 
@@ -253,8 +268,11 @@ def test_unparsable_definition_in_an_unindexed_bag_is_a_clean_error(tmp_path: Pa
     data[at : at + 8] = bytes(8)  # as a recorder that crashed leaves it: no index
     bad = tmp_path / "bad.bag"
     bad.write_bytes(bytes(data))
-    with pytest.raises(RecordingError, match=rf"^{bad}: connection 0 \(/camera/rgb/image_raw\) has a "
-                                             r"message definition of sensor_msgs/Image that does not parse"):
+    with pytest.raises(
+        RecordingError,
+        match=rf"^{bad}: connection 0 \(/camera/rgb/image_raw\) has a "
+        r"message definition of sensor_msgs/Image that does not parse",
+    ):
         open_recording(bad, recover=True)
 
 

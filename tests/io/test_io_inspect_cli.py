@@ -24,12 +24,16 @@ def _episode(path: Path, n: int = 3, depth_offset_ms: int = 0) -> None:
             w.write_tf([camera_tf(o.stamp_ns)])
             if depth_offset_ms:
                 w.write_image("/camera/rgb/image_raw", Image(o.stamp_ns, "cam", "rgb8", o.rgb))
-                w.write_image("/camera/depth_registered/image_raw",
-                              Image(o.stamp_ns + depth_offset_ms * MS, "cam", "16UC1", depth_to_mm(o.depth)))
+                w.write_image(
+                    "/camera/depth_registered/image_raw",
+                    Image(o.stamp_ns + depth_offset_ms * MS, "cam", "16UC1", depth_to_mm(o.depth)),
+                )
                 w.write_camera_info("/camera/rgb/camera_info", o.camera_info)
             else:
                 w.write_observation(o)
-        w.write_action(ActionEvent(150 * MS, 180 * MS, "base_link", "grasp", np.zeros(3), 0.0, "expert", 0, 0))
+        w.write_action(
+            ActionEvent(150 * MS, 180 * MS, "base_link", "grasp", np.zeros(3), 0.0, "expert", 0, 0)
+        )
 
 
 def test_json_contract_on_our_own_recording(tmp_path: Path) -> None:
@@ -57,7 +61,8 @@ def test_unsynchronisable_streams_are_a_problem(tmp_path: Path) -> None:
     assert rep["format"] == "ros1"
     assert rep["problems"] == [
         "/camera/rgb/image_raw and /camera/depth_registered/image_raw (xtion_depth) cannot be "
-        "synchronised: no pair of stamps within 20 ms (closest 45.0 ms)"]
+        "synchronised: no pair of stamps within 20 ms (closest 45.0 ms)"
+    ]
     cfg = tmp_path / "loose.toml"
     cfg.write_text("[sync]\ntolerance_ms = 50\n")
     res = CliRunner().invoke(app, ["inspect", str(path), "--json", "--config", str(cfg)])
@@ -71,6 +76,11 @@ def test_human_form_lists_topics_roles_and_problems(tmp_path: Path) -> None:
     assert res.exit_code == 0, res.output
     out = res.stdout
     assert "format mcap" in out and "duration 0.200 s" in out
-    for text in ("/camera/rgb/image_raw", "sensor_msgs/msg/CameraInfo", "xtion_info",
-                 "interseg_msgs/msg/ActionEvent", "no problems found"):
+    for text in (
+        "/camera/rgb/image_raw",
+        "sensor_msgs/msg/CameraInfo",
+        "xtion_info",
+        "interseg_msgs/msg/ActionEvent",
+        "no problems found",
+    ):
         assert text in out

@@ -18,7 +18,9 @@ TF_BAGS = ("ros1_tf_example.bag", "ros1_tf_example_bz2.bag", "ros1_tf_example_lz
 
 # topic: (type in ROS2 form, count), from real-bags/README.md
 README = {
-    "kinect_pointcloud_track_me.bag": {"/point_cloud_tracker/result/points": ("sensor_msgs/msg/PointCloud2", 1)},
+    "kinect_pointcloud_track_me.bag": {
+        "/point_cloud_tracker/result/points": ("sensor_msgs/msg/PointCloud2", 1)
+    },
     "realsense_t265_locoffice.bag": {
         "/camera/fisheye1/image_raw": ("sensor_msgs/msg/Image", 3),
         "/camera/fisheye2/image_raw": ("sensor_msgs/msg/Image", 3),
@@ -26,14 +28,19 @@ README = {
         "/camera/gyro/sample": ("sensor_msgs/msg/Imu", 19),
         "/camera/odom/sample": ("nav_msgs/msg/Odometry", 19),
     },
-    **{name: {
-        "/tf": ("tf/msg/tfMessage", 2688), "/tf_static": ("tf2_msgs/msg/TFMessage", 1),
-        "/rosout": ("rosgraph_msgs/msg/Log", 10), "/turtle1/pose": ("turtlesim/msg/Pose", 1344),
-        "/turtle1/cmd_vel": ("geometry_msgs/msg/Twist", 357),
-        "/turtle1/color_sensor": ("turtlesim/msg/Color", 1351),
-        "/turtle2/cmd_vel": ("geometry_msgs/msg/Twist", 208),
-        "/turtle2/color_sensor": ("turtlesim/msg/Color", 1344),
-    } for name in TF_BAGS},
+    **{
+        name: {
+            "/tf": ("tf/msg/tfMessage", 2688),
+            "/tf_static": ("tf2_msgs/msg/TFMessage", 1),
+            "/rosout": ("rosgraph_msgs/msg/Log", 10),
+            "/turtle1/pose": ("turtlesim/msg/Pose", 1344),
+            "/turtle1/cmd_vel": ("geometry_msgs/msg/Twist", 357),
+            "/turtle1/color_sensor": ("turtlesim/msg/Color", 1351),
+            "/turtle2/cmd_vel": ("geometry_msgs/msg/Twist", 208),
+            "/turtle2/color_sensor": ("turtlesim/msg/Color", 1344),
+        }
+        for name in TF_BAGS
+    },
 }
 
 
@@ -80,8 +87,11 @@ def _tf_answers(path: Path) -> list[np.ndarray]:
     rec = open_recording(path)
     buf = TfBuffer([t for m in rec.messages(["/tf", "/tf_static"]) for t in m.data])
     stamps = np.linspace(rec.start_ns + 1e9, rec.end_ns - 1e9, 7).astype(np.int64)
-    return [buf.lookup(a, b, int(t)) for t in stamps for a, b in
-            (("world", "carrot"), ("turtle2", "turtle1"), ("turtle1", "world"))]
+    return [
+        buf.lookup(a, b, int(t))
+        for t in stamps
+        for a, b in (("world", "carrot"), ("turtle2", "turtle1"), ("turtle1", "world"))
+    ]
 
 
 def test_three_tf_bags_plain_bz2_lz4_give_identical_answers(real_bags: Path) -> None:
@@ -111,7 +121,13 @@ def test_ros1_mcap_repacked_from_a_real_bag_decodes_like_the_bag(real_bags: Path
     from mcap_ros1.decoder import DecoderFactory
 
     with out.open("rb") as fh:
-        dec = [m for _, c, _, m in make_reader(fh, decoder_factories=[DecoderFactory()]).iter_decoded_messages(
-            topics=["/camera/fisheye1/image_raw"])]
+        dec = [
+            m
+            for _, c, _, m in make_reader(fh, decoder_factories=[DecoderFactory()]).iter_decoded_messages(
+                topics=["/camera/fisheye1/image_raw"]
+            )
+        ]
     for x, m in zip(b, dec):
-        np.testing.assert_array_equal(x, np.frombuffer(m.data, np.uint8).reshape(m.height, m.step)[:, : m.width])
+        np.testing.assert_array_equal(
+            x, np.frombuffer(m.data, np.uint8).reshape(m.height, m.step)[:, : m.width]
+        )

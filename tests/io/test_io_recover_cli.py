@@ -43,7 +43,16 @@ def test_extract_features_recover(cut_mcap: Path, tmp_path: Path) -> None:
 
 def test_replay_online_accepts_recover(cut_mcap: Path, tmp_path: Path) -> None:
     # no weights file: the command must get past option parsing and fail on the weights
-    res = CliRunner().invoke(app, ["replay-online", str(cut_mcap), "--weights",
-                                   str(tmp_path / "none.json"), "--recover", "--no-verify"])
+    res = CliRunner().invoke(
+        app,
+        [
+            "replay-online",
+            str(cut_mcap),
+            "--weights",
+            str(tmp_path / "none.json"),
+            "--recover",
+            "--no-verify",
+        ],
+    )
     assert res.exit_code == 2 and "No such option" not in res.output
     assert res.stderr.startswith("error: ") and "none.json" in res.stderr

@@ -57,11 +57,30 @@ def test_the_ros1_build_gives_the_definition_and_md5_our_bags_carry(tmp_path: Pa
     bag = tmp_path / "t.bag"
     with RecordingWriter(bag) as w:
         if name == "ActionEvent":
-            w.write_action(ActionEvent(1, 2, "base_link", "grasp", np.zeros(3), 0.0, "expert", 0, 0,
-                                       np.full(5, 0.2), 1, True, 1, ""))
+            w.write_action(
+                ActionEvent(
+                    1,
+                    2,
+                    "base_link",
+                    "grasp",
+                    np.zeros(3),
+                    0.0,
+                    "expert",
+                    0,
+                    0,
+                    np.full(5, 0.2),
+                    1,
+                    True,
+                    1,
+                    "",
+                )
+            )
         else:
-            w.write_contacts(ObjectContacts(1, "base_link", np.array([1, 2]), np.array([[1, 2]]),
-                                            np.zeros(0), np.zeros((2, 7))))
+            w.write_contacts(
+                ObjectContacts(
+                    1, "base_link", np.array([1, 2]), np.array([[1, 2]]), np.zeros(0), np.zeros((2, 7))
+                )
+            )
     with Reader(bag) as r:
         (conn,) = r.connections
     assert conn.msgtype == f"interseg_msgs/msg/{name}"

@@ -26,7 +26,10 @@ def _images(rng: np.random.Generator) -> dict[str, np.ndarray]:
     f = rng.uniform(0.3, 4.0, (H, W)).astype(np.float32)
     f[0, 0] = np.nan
     return {
-        "rgb8": rgb, "bgr8": rgb, "rgba8": rgb, "bgra8": rgb,
+        "rgb8": rgb,
+        "bgr8": rgb,
+        "rgba8": rgb,
+        "bgra8": rgb,
         "mono8": rng.integers(0, 256, (H, W), dtype=np.uint8),
         "mono16": rng.integers(0, 65536, (H, W), dtype=np.uint16),
         "16UC1": rng.integers(0, 8000, (H, W), dtype=np.uint16),
@@ -74,7 +77,8 @@ def test_every_image_encoding_round_trips_exactly(tmp_path: Path, ext: str) -> N
             m = r.deserialize(raw, c.msgtype)
             enc = m.encoding
             np.testing.assert_array_equal(
-                _independent_pixels(enc, m.height, m.width, m.step, m.data, bool(m.is_bigendian)), imgs[enc])
+                _independent_pixels(enc, m.height, m.width, m.step, m.data, bool(m.is_bigendian)), imgs[enc]
+            )
 
 
 def test_mcap_own_reader_decodes_our_images(tmp_path: Path) -> None:
@@ -94,7 +98,8 @@ def test_mcap_own_reader_decodes_our_images(tmp_path: Path) -> None:
             assert schema.encoding == "ros2msg" and schema.name == "sensor_msgs/msg/Image"
             np.testing.assert_array_equal(
                 _independent_pixels(m.encoding, m.height, m.width, m.step, m.data, bool(m.is_bigendian)),
-                imgs[m.encoding])
+                imgs[m.encoding],
+            )
             seen += 1
     assert seen == len(imgs)
 
@@ -102,8 +107,11 @@ def test_mcap_own_reader_decodes_our_images(tmp_path: Path) -> None:
 @pytest.mark.parametrize("enc", ["mono16", "16UC1", "32FC1"])
 def test_big_endian_and_padded_rows_written_by_hand(tmp_path: Path, enc: str) -> None:
     rng = np.random.default_rng(3)
-    a = (rng.integers(0, 65536, (H, W)).astype(np.uint16) if enc != "32FC1"
-         else rng.normal(size=(H, W)).astype(np.float32))
+    a = (
+        rng.integers(0, 65536, (H, W)).astype(np.uint16)
+        if enc != "32FC1"
+        else rng.normal(size=(H, W)).astype(np.float32)
+    )
     pad = 6  # bytes of padding at the end of every row
     be = a.astype(a.dtype.newbyteorder(">"))
     rows = np.zeros((H, W * a.itemsize + pad), np.uint8)
@@ -114,16 +122,24 @@ def test_big_endian_and_padded_rows_written_by_hand(tmp_path: Path, enc: str) ->
         from interseg_cli.io.encode import header
 
         msg = ts.types["sensor_msgs/msg/Image"](
-            header=header(ts, 9, "cam"), height=H, width=W, encoding=enc, is_bigendian=1,
-            step=rows.shape[1], data=rows.reshape(-1))
+            header=header(ts, 9, "cam"),
+            height=H,
+            width=W,
+            encoding=enc,
+            is_bigendian=1,
+            step=rows.shape[1],
+            data=rows.reshape(-1),
+        )
         w.write_message("/be", "sensor_msgs/msg/Image", 9, msg)
     (m,) = list(open_recording(path).messages())
     assert m.data.array.dtype == (np.float32 if enc == "32FC1" else np.uint16)
     np.testing.assert_array_equal(m.data.array, a)
 
 
-@pytest.mark.parametrize("enc,pattern", [("bayer_rggb8", "RGGB"), ("bayer_bggr8", "BGGR"),
-                                         ("bayer_gbrg8", "GBRG"), ("bayer_grbg8", "GRBG")])
+@pytest.mark.parametrize(
+    "enc,pattern",
+    [("bayer_rggb8", "RGGB"), ("bayer_bggr8", "BGGR"), ("bayer_gbrg8", "GBRG"), ("bayer_grbg8", "GRBG")],
+)
 def test_bayer_is_debayered_to_rgb(tmp_path: Path, enc: str, pattern: str) -> None:
     # a flat colour survives demosaicing exactly away from the border: checks the pattern mapping
     rgb = np.zeros((16, 16, 3), np.uint8)
@@ -135,9 +151,10 @@ def test_bayer_is_debayered_to_rgb(tmp_path: Path, enc: str, pattern: str) -> No
     assert m.data.array.shape == (16, 16, 3)
     np.testing.assert_array_equal(m.data.array[2:-2, 2:-2], rgb[2:-2, 2:-2])
     with AnyReader([path]) as r:  # the mosaic on the wire is the one we meant to write
-        (c, _, raw), = list(r.messages())
-        np.testing.assert_array_equal(np.asarray(r.deserialize(raw, c.msgtype).data).reshape(16, 16),
-                                      mosaic(rgb, pattern))
+        ((c, _, raw),) = list(r.messages())
+        np.testing.assert_array_equal(
+            np.asarray(r.deserialize(raw, c.msgtype).data).reshape(16, 16), mosaic(rgb, pattern)
+        )
 
 
 @pytest.mark.parametrize("ext", ["mcap", "bag"])
@@ -160,7 +177,7 @@ def test_compressed_images_png_jpeg_and_compressed_depth(tmp_path: Path, ext: st
     assert got["/png"].encoding == "rgb8"
     assert np.abs(got["/jpeg"].array.astype(int) - smooth).mean() < 8.0  # lossy, but close
     with AnyReader([path]) as r:  # exactly what OpenCV makes of the bytes on the wire
-        (c, _, raw), = list(r.messages([x for x in r.connections if x.topic == "/jpeg"]))
+        ((c, _, raw),) = list(r.messages([x for x in r.connections if x.topic == "/jpeg"]))
         m = r.deserialize(raw, c.msgtype)
         assert m.format == "rgb8; jpeg compressed bgr8"
         bgr = cv2.imdecode(np.asarray(m.data), cv2.IMREAD_COLOR)
@@ -173,8 +190,10 @@ def test_compressed_images_png_jpeg_and_compressed_depth(tmp_path: Path, ext: st
     # inverse-depth quantisation of compressed_depth_image_transport: error grows with depth^2
     err = np.abs(d32 - metres)[np.isfinite(metres)]
     assert err.max() < 3.0**2 / 10100 + 1e-4
-    np.testing.assert_array_equal(depth_to_metres(got["/depth16"]),
-                                  np.where(mm == 0, np.nan, mm.astype(np.float32) / np.float32(1000.0)))
+    np.testing.assert_array_equal(
+        depth_to_metres(got["/depth16"]),
+        np.where(mm == 0, np.nan, mm.astype(np.float32) / np.float32(1000.0)),
+    )
 
 
 @pytest.mark.parametrize("ext", ["mcap", "bag"])
@@ -210,8 +229,16 @@ def _cloud_msg(ts, fields, point_step, rows, h, w, big=False):
 
     pf = [ts.types["sensor_msgs/msg/PointField"](name=n, offset=o, datatype=d, count=1) for n, o, d in fields]
     return ts.types["sensor_msgs/msg/PointCloud2"](
-        header=header(ts, 3, "cam"), height=h, width=w, fields=pf, is_bigendian=big,
-        point_step=point_step, row_step=rows.shape[1], data=rows.reshape(-1), is_dense=False)
+        header=header(ts, 3, "cam"),
+        height=h,
+        width=w,
+        fields=pf,
+        is_bigendian=big,
+        point_step=point_step,
+        row_step=rows.shape[1],
+        data=rows.reshape(-1),
+        is_dense=False,
+    )
 
 
 @pytest.mark.parametrize("big", [False, True])
@@ -222,19 +249,27 @@ def test_cloud_any_field_order_padding_and_uint32_rgba(tmp_path: Path, big: bool
     xyz[5] = np.nan
     col = rng.integers(0, 256, (h * w, 3), dtype=np.uint8)
     o = ">" if big else "<"
-    dt = np.dtype({"names": ["rgba", "z", "intensity", "y", "x"],
-                   "formats": [o + "u4", o + "f4", o + "f4", o + "f4", o + "f4"],
-                   "offsets": [0, 8, 12, 20, 24], "itemsize": step})
+    dt = np.dtype(
+        {
+            "names": ["rgba", "z", "intensity", "y", "x"],
+            "formats": [o + "u4", o + "f4", o + "f4", o + "f4", o + "f4"],
+            "offsets": [0, 8, 12, 20, 24],
+            "itemsize": step,
+        }
+    )
     rec = np.zeros(h * w, dt)
     rec["x"], rec["y"], rec["z"] = xyz.T
-    rec["rgba"] = (255 << 24) | (col[:, 0].astype(np.uint32) << 16) | (col[:, 1].astype(np.uint32) << 8) | col[:, 2]
+    rec["rgba"] = (
+        (255 << 24) | (col[:, 0].astype(np.uint32) << 16) | (col[:, 1].astype(np.uint32) << 8) | col[:, 2]
+    )
     rows = np.zeros((h, w * step + 8), np.uint8)  # row padding too
     rows[:, : w * step] = rec.view(np.uint8).reshape(h, -1)
     path = tmp_path / "fields.mcap"
     with RecordingWriter(path) as wr:
         fields = [("rgba", 0, 6), ("z", 8, 7), ("intensity", 12, 7), ("y", 20, 7), ("x", 24, 7)]
-        wr.write_message("/c", "sensor_msgs/msg/PointCloud2", 3,
-                         _cloud_msg(wr.typestore, fields, step, rows, h, w, big))
+        wr.write_message(
+            "/c", "sensor_msgs/msg/PointCloud2", 3, _cloud_msg(wr.typestore, fields, step, rows, h, w, big)
+        )
     (m,) = list(open_recording(path).messages())
     np.testing.assert_array_equal(m.data.xyz.reshape(-1, 3), xyz)
     np.testing.assert_array_equal(m.data.rgb.reshape(-1, 3), col)
@@ -245,11 +280,31 @@ def test_cloud_any_field_order_padding_and_uint32_rgba(tmp_path: Path, big: bool
 def test_camera_info_tf_actions_contacts_round_trip(tmp_path: Path, ext: str) -> None:
     info = camera_info(42)
     probs = np.array([0.1, 0.2, 0.3, 0.15, 0.25])
-    ev = ActionEvent(100, 900, "base_link", "push_left", np.array([0.4, -0.1, 0.8]), 0.12, "maxent",
-                     3, 7, probs, 1, True, 5, "ok")
+    ev = ActionEvent(
+        100,
+        900,
+        "base_link",
+        "push_left",
+        np.array([0.4, -0.1, 0.8]),
+        0.12,
+        "maxent",
+        3,
+        7,
+        probs,
+        1,
+        True,
+        5,
+        "ok",
+    )
     ev_noprob = ActionEvent(1000, 1500, "base_link", "grasp", np.zeros(3), 0.0, "random", 3, 8)
-    con = ObjectContacts(50, "base_link", np.array([1, 2, 5]), np.array([[1, 2], [2, 5]]),
-                         np.array([7]), np.arange(21, dtype=float).reshape(3, 7))
+    con = ObjectContacts(
+        50,
+        "base_link",
+        np.array([1, 2, 5]),
+        np.array([[1, 2], [2, 5]]),
+        np.array([7]),
+        np.arange(21, dtype=float).reshape(3, 7),
+    )
     tfs = [camera_tf(10), camera_tf(20, x=0.7)]
     path = tmp_path / f"misc.{ext}"
     with RecordingWriter(path) as w:
@@ -270,14 +325,34 @@ def test_camera_info_tf_actions_contacts_round_trip(tmp_path: Path, ext: str) ->
     for name in ("K", "D", "R", "P"):
         np.testing.assert_array_equal(getattr(i, name), getattr(info, name))
     assert (i.width, i.height, i.distortion_model, i.frame_id, i.stamp_ns) == (
-        info.width, info.height, "plumb_bob", info.frame_id, 42)
+        info.width,
+        info.height,
+        "plumb_bob",
+        info.frame_id,
+        42,
+    )
     t0 = got["/tf"][0][0]
-    assert (t0.parent, t0.child, t0.stamp_ns, t0.static) == ("base_link", "xtion_rgb_optical_frame", 10, False)
+    assert (t0.parent, t0.child, t0.stamp_ns, t0.static) == (
+        "base_link",
+        "xtion_rgb_optical_frame",
+        10,
+        False,
+    )
     np.testing.assert_array_equal(t0.rotation_xyzw, tfs[0].rotation_xyzw)
     assert got["/tf_static"][0][0].static is True
     a, b = got["/interseg/action"]
-    assert (a.primitive, a.policy, a.episode, a.step, a.label, a.success, a.target_object, a.message,
-            a.end_stamp_ns, a.frame_id) == ("push_left", "maxent", 3, 7, 1, True, 5, "ok", 900, "base_link")
+    assert (
+        a.primitive,
+        a.policy,
+        a.episode,
+        a.step,
+        a.label,
+        a.success,
+        a.target_object,
+        a.message,
+        a.end_stamp_ns,
+        a.frame_id,
+    ) == ("push_left", "maxent", 3, 7, 1, True, 5, "ok", 900, "base_link")
     np.testing.assert_array_equal(a.probabilities, probs)
     np.testing.assert_array_equal(a.target, ev.target)
     assert a.push_distance == pytest.approx(0.12, abs=0) and b.probabilities.size == 0 and b.label == -1
@@ -287,8 +362,11 @@ def test_camera_info_tf_actions_contacts_round_trip(tmp_path: Path, ext: str) ->
     np.testing.assert_array_equal(c.removed, [7])
     # rosbags sees our own types through the definitions embedded in the file
     with AnyReader([path]) as r:
-        msgs = [r.deserialize(raw, c.msgtype) for c, _, raw in r.messages()
-                if c.msgtype == "interseg_msgs/msg/ActionEvent"]
+        msgs = [
+            r.deserialize(raw, c.msgtype)
+            for c, _, raw in r.messages()
+            if c.msgtype == "interseg_msgs/msg/ActionEvent"
+        ]
         assert [m.primitive for m in msgs] == ["push_left", "grasp"]
         assert list(msgs[0].primitives) == list(PRIMITIVES)
 
@@ -350,9 +428,20 @@ def test_yuv422_uyvy_grey_decodes_to_grey(tmp_path: Path) -> None:
         from interseg_cli.io.encode import header
 
         ts = w.typestore
-        w.write_message("/yuv", "sensor_msgs/msg/Image", 1, ts.types["sensor_msgs/msg/Image"](
-            header=header(ts, 1, "cam"), height=H, width=W, encoding="yuv422", is_bigendian=0,
-            step=W * 2, data=uyvy.reshape(-1)))
+        w.write_message(
+            "/yuv",
+            "sensor_msgs/msg/Image",
+            1,
+            ts.types["sensor_msgs/msg/Image"](
+                header=header(ts, 1, "cam"),
+                height=H,
+                width=W,
+                encoding="yuv422",
+                is_bigendian=0,
+                step=W * 2,
+                data=uyvy.reshape(-1),
+            ),
+        )
     (m,) = list(open_recording(path).messages())
     # BT.601 video range, as OpenCV (and ROS's cv_bridge) convert it: R = G = B = (Y - 16) * 255 / 219
     want = np.clip((grey.astype(float) - 16) * 255 / 219, 0, 255)
@@ -364,8 +453,22 @@ def test_yuv422_uyvy_grey_decodes_to_grey(tmp_path: Path) -> None:
 def test_our_types_through_a_ros1_mcap(tmp_path: Path) -> None:
     from io_fakes import bag_to_ros1_mcap
 
-    ev = ActionEvent(100, 900, "base_link", "pull_backward", np.array([0.1, 0.2, 0.3]), 0.05, "human",
-                     1, 2, np.full(5, 0.2), 0, False, 0, "unreachable")
+    ev = ActionEvent(
+        100,
+        900,
+        "base_link",
+        "pull_backward",
+        np.array([0.1, 0.2, 0.3]),
+        0.05,
+        "human",
+        1,
+        2,
+        np.full(5, 0.2),
+        0,
+        False,
+        0,
+        "unreachable",
+    )
     bag = tmp_path / "a.bag"
     with RecordingWriter(bag) as w:
         w.write_action(ev)
@@ -375,7 +478,13 @@ def test_our_types_through_a_ros1_mcap(tmp_path: Path) -> None:
     got = {m.topic: m.data for m in open_recording(out).messages()}
     a = got["/interseg/action"]
     assert (a.primitive, a.policy, a.label, a.success, a.message, a.end_stamp_ns) == (
-        "pull_backward", "human", 0, False, "unreachable", 900)
+        "pull_backward",
+        "human",
+        0,
+        False,
+        "unreachable",
+        900,
+    )
     np.testing.assert_array_equal(got["/info"].K, camera_info().K)
 
 

@@ -24,12 +24,14 @@ def test_slerp_matches_scipy() -> None:
 
 
 def test_chain_through_the_tree_and_inverse() -> None:
-    buf = TfBuffer([
-        _t(0, "base_link", "head", [0, 0, 1], static=True),
-        _t(0, "head", "/camera", [0.1, 0, 0], [0, np.pi / 2, 0], static=True),
-        _t(0, "base_link", "hand", [0.5, 0.2, 0.3]),
-        _t(100, "base_link", "hand", [0.7, 0.2, 0.3]),
-    ])
+    buf = TfBuffer(
+        [
+            _t(0, "base_link", "head", [0, 0, 1], static=True),
+            _t(0, "head", "/camera", [0.1, 0, 0], [0, np.pi / 2, 0], static=True),
+            _t(0, "base_link", "hand", [0.5, 0.2, 0.3]),
+            _t(100, "base_link", "hand", [0.7, 0.2, 0.3]),
+        ]
+    )
     T = buf.lookup("base_link", "camera", 50)
     np.testing.assert_allclose(T[:3, 3], [0.1, 0, 1], atol=1e-12)
     # camera z axis (its optical axis) points along base x after the 90 degree pitch
@@ -57,11 +59,16 @@ def test_out_of_order_samples_are_sorted() -> None:
 
 
 def test_extrapolation_beyond_the_tolerance_is_an_error() -> None:
-    buf = TfBuffer([_t(1_000_000_000, "w", "a", [0, 0, 0]), _t(2_000_000_000, "w", "a", [1, 0, 0])],
-                   tolerance_ns=10_000_000)
+    buf = TfBuffer(
+        [_t(1_000_000_000, "w", "a", [0, 0, 0]), _t(2_000_000_000, "w", "a", [1, 0, 0])],
+        tolerance_ns=10_000_000,
+    )
     np.testing.assert_allclose(buf.lookup("w", "a", 2_005_000_000)[:3, 3], [1, 0, 0])  # held within tolerance
-    with pytest.raises(TfError, match=r"cannot look up 'w' -> 'a' at 2\.500000 s: data covers "
-                                      r"\[1\.000000, 2\.000000\] s \(tolerance 10 ms\)"):
+    with pytest.raises(
+        TfError,
+        match=r"cannot look up 'w' -> 'a' at 2\.500000 s: data covers "
+        r"\[1\.000000, 2\.000000\] s \(tolerance 10 ms\)",
+    ):
         buf.lookup("w", "a", 2_500_000_000)
 
 

@@ -69,8 +69,9 @@ def intact(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
 
 
 @pytest.mark.parametrize("frac", FRACTIONS)
-def test_bag_cut_mid_chunk_recovers_every_whole_chunk(intact: dict[str, Path], tmp_path: Path,
-                                                      frac: float) -> None:
+def test_bag_cut_mid_chunk_recovers_every_whole_chunk(
+    intact: dict[str, Path], tmp_path: Path, frac: float
+) -> None:
     full = intact["bag"]
     chunks = _bag_chunks(full)
     assert len(chunks) > 5
@@ -82,8 +83,11 @@ def test_bag_cut_mid_chunk_recovers_every_whole_chunk(intact: dict[str, Path], t
         offset -= 7
     expected = sum(c for e, c in chunks if e <= offset)
     bad = cut(full, tmp_path / "cut.bag", offset)
-    with pytest.raises(TruncatedRecordingError, match=rf"cut\.bag is truncated.*\({expected} messages "
-                       r"readable\); pass --recover to use them") as info:
+    with pytest.raises(
+        TruncatedRecordingError,
+        match=rf"cut\.bag is truncated.*\({expected} messages "
+        r"readable\); pass --recover to use them",
+    ) as info:
         open_recording(bad)
     assert info.value.readable == expected
     with pytest.warns(TruncationWarning) as caught:
@@ -108,8 +112,9 @@ def test_bag_cut_in_its_index_keeps_every_message(intact: dict[str, Path], tmp_p
 
 
 @pytest.mark.parametrize("frac", FRACTIONS)
-def test_mcap_cut_mid_chunk_recovers_every_whole_chunk(intact: dict[str, Path], tmp_path: Path,
-                                                       frac: float) -> None:
+def test_mcap_cut_mid_chunk_recovers_every_whole_chunk(
+    intact: dict[str, Path], tmp_path: Path, frac: float
+) -> None:
     full = intact["mcap"]
     bad = cut(full, tmp_path / "cut.mcap", int(full.stat().st_size * frac))
     expected = _mcap_whole_messages(bad)
@@ -135,21 +140,29 @@ def test_cli_says_truncated_and_recovers_with_the_flag(intact: dict[str, Path], 
     n = _mcap_whole_messages(bad)
     res = CliRunner().invoke(app, ["inspect", str(bad), "--json"])
     assert res.exit_code == 2
-    assert res.stderr.strip() == (f"error: {bad} is truncated: the recording was cut short mid-record "
-                                  f"({n} messages readable); pass --recover to use them")
+    assert res.stderr.strip() == (
+        f"error: {bad} is truncated: the recording was cut short mid-record "
+        f"({n} messages readable); pass --recover to use them"
+    )
     res = CliRunner().invoke(app, ["inspect", str(bad), "--json", "--recover"])
     assert res.exit_code == 0, res.output
     assert res.stderr.count("warning:") == 1 and "truncated" in res.stderr
     assert f"only its {n} complete messages" in res.stdout
 
 
-REAL_BAGS = ("kinect_pointcloud_track_me.bag", "realsense_t265_locoffice.bag", "ros1_tf_example.bag",
-             "ros1_tf_example_bz2.bag", "ros1_tf_example_lz4.bag")
+REAL_BAGS = (
+    "kinect_pointcloud_track_me.bag",
+    "realsense_t265_locoffice.bag",
+    "ros1_tf_example.bag",
+    "ros1_tf_example_bz2.bag",
+    "ros1_tf_example_lz4.bag",
+)
 
 
 @pytest.mark.parametrize("name", REAL_BAGS)
 def test_real_bag_cuts_recover_every_message_an_independent_walk_finds(
-        real_bags: Path, tmp_path: Path, name: str) -> None:
+    real_bags: Path, tmp_path: Path, name: str
+) -> None:
     """12 cuts of each real bag: --recover returns exactly the messages an independent record
     walk (tests/io/bag_walker.py) finds wholly inside the cut file, partly written
     uncompressed chunks included, each with the payload of the intact file."""

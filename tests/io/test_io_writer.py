@@ -22,8 +22,22 @@ MS = 1_000_000
 
 
 def _event(stamp: int, end: int, step: int = 0) -> ActionEvent:
-    return ActionEvent(stamp, end, "base_link", "push_left", np.array([0.1, 0.2, 0.3]), 0.05,
-                       "expert", 0, step, np.array([0.2, 0.2, 0.2, 0.2, 0.2]), 1, True, 2, "")
+    return ActionEvent(
+        stamp,
+        end,
+        "base_link",
+        "push_left",
+        np.array([0.1, 0.2, 0.3]),
+        0.05,
+        "expert",
+        0,
+        step,
+        np.array([0.2, 0.2, 0.2, 0.2, 0.2]),
+        1,
+        True,
+        2,
+        "",
+    )
 
 
 def _episode(w: RecordingWriter, n_actions: int = 3) -> None:
@@ -43,10 +57,12 @@ def _episode(w: RecordingWriter, n_actions: int = 3) -> None:
         t += 100 * MS
 
 
-@pytest.mark.parametrize("compression,codec", [(None, "none"), ("none", "none"), ("bz2", "bz2"),
-                                               ("lz4", "lz4")])
-def test_bag_compression_default_none_like_rosbag_record(tmp_path: Path, compression: str | None,
-                                                         codec: str) -> None:
+@pytest.mark.parametrize(
+    "compression,codec", [(None, "none"), ("none", "none"), ("bz2", "bz2"), ("lz4", "lz4")]
+)
+def test_bag_compression_default_none_like_rosbag_record(
+    tmp_path: Path, compression: str | None, codec: str
+) -> None:
     from rosbags.rosbag1 import Reader
 
     path = tmp_path / "x.bag"
@@ -67,12 +83,14 @@ def test_bag_compression_default_none_like_rosbag_record(tmp_path: Path, compres
 def test_drive_robot_compression_flag_is_checked(tmp_path: Path) -> None:
     from interseg_cli.cli import app
 
-    res = CliRunner().invoke(app, ["drive-robot", "--compression", "zstd", "--record",
-                                   str(tmp_path / "x.bag")])
+    res = CliRunner().invoke(
+        app, ["drive-robot", "--compression", "zstd", "--record", str(tmp_path / "x.bag")]
+    )
     assert res.exit_code == 2
     assert "error: --compression 'zstd' is not one of none, bz2, lz4" in res.stderr
-    res = CliRunner().invoke(app, ["drive-robot", "--compression", "lz4", "--record",
-                                   str(tmp_path / "x.mcap")])
+    res = CliRunner().invoke(
+        app, ["drive-robot", "--compression", "lz4", "--record", str(tmp_path / "x.mcap")]
+    )
     assert res.exit_code == 2 and "--compression applies to a .bag --record" in res.stderr
 
 
@@ -110,7 +128,8 @@ def test_log_times_never_decrease_and_stamps_stay_in_the_header(tmp_path: Path, 
     path = tmp_path / f"o.{ext}"
     with RecordingWriter(path) as w:
         w._backend._w.__dict__.update(  # small chunks, so several hold the episode
-            {"chunk_threshold": 20_000} if ext == "bag" else {"_Writer__chunk_size": 20_000})
+            {"chunk_threshold": 20_000} if ext == "bag" else {"_Writer__chunk_size": 20_000}
+        )
         _episode(w)
     rec = open_recording(path)
     log = [(m.topic, m.stamp_ns, m.data) for m in rec.messages()]
@@ -124,8 +143,10 @@ def test_log_times_never_decrease_and_stamps_stay_in_the_header(tmp_path: Path, 
         from mcap.reader import make_reader
 
         with path.open("rb") as fh:
-            idx = sorted(make_reader(fh).get_summary().chunk_indexes,  # type: ignore[union-attr]
-                         key=lambda c: c.chunk_start_offset)
+            idx = sorted(
+                make_reader(fh).get_summary().chunk_indexes,  # type: ignore[union-attr]
+                key=lambda c: c.chunk_start_offset,
+            )
         assert len(idx) > 2
         for a, b in itertools.pairwise(idx):
             assert a.message_end_time <= b.message_start_time
@@ -164,8 +185,9 @@ def test_summary_json_holds_null_for_nan(tmp_path: Path) -> None:
 
     from interseg_cli.eval.report import write_summary
 
-    path = write_summary(tmp_path, {"a": float("nan"), "b": [1.0, float("inf")],
-                                    "c": np.float32("nan")}, {"seed": 0})
+    path = write_summary(
+        tmp_path, {"a": float("nan"), "b": [1.0, float("inf")], "c": np.float32("nan")}, {"seed": 0}
+    )
     text = path.read_text()
     assert "NaN" not in text and "Infinity" not in text
     assert json.loads(text) == {"settings": {"seed": 0}, "a": None, "b": [1.0, None], "c": None}

@@ -23,8 +23,16 @@ def test_sim_friction_reaches_the_physics():
     """The [sim] friction is the sliding friction of the object geoms, and it changes how the
     same scene settles."""
     slippery = load_pipeline(overrides=["sim.friction=0.3"])
-    jobs = study.plan_jobs(["static"], 1, seed=0, objects=(3, 3), max_actions=1, weights=None,
-                           svm_weights=None, pipeline=slippery)
+    jobs = study.plan_jobs(
+        ["static"],
+        1,
+        seed=0,
+        objects=(3, 3),
+        max_actions=1,
+        weights=None,
+        svm_weights=None,
+        pipeline=slippery,
+    )
     assert jobs[0].pipeline.sim.friction == 0.3
     poses = {}
     for name, cfg in (("default", PipelineConfig().sim), ("slippery", jobs[0].pipeline.sim)):
@@ -40,11 +48,24 @@ def test_sim_friction_reaches_the_physics():
 def test_evaluate_runs_and_records_the_overridden_config(tmp_path: Path):
     toml = tmp_path / "x.toml"
     toml.write_text("[online]\nalpha = 0.1\n")
-    args = ["--episodes", "1", "--policies", "static,maxent", "--objects", "3-3",
-            "--max-actions", "2", "--train-episodes", "3", "--jobs", "1"]
+    args = [
+        "--episodes",
+        "1",
+        "--policies",
+        "static,maxent",
+        "--objects",
+        "3-3",
+        "--max-actions",
+        "2",
+        "--train-episodes",
+        "3",
+        "--jobs",
+        "1",
+    ]
     out = tmp_path / "study"
-    res = CliRunner().invoke(app, ["evaluate", *args, "--out", str(out), "--config", str(toml),
-                                   "--set", "sim.friction=0.3"])
+    res = CliRunner().invoke(
+        app, ["evaluate", *args, "--out", str(out), "--config", str(toml), "--set", "sim.friction=0.3"]
+    )
     assert res.exit_code == 0, res.output
     ran = load_pipeline(toml, ["sim.friction=0.3"])
     assert ran.online.alpha == 0.1 and ran.sim.friction == 0.3
@@ -61,7 +82,14 @@ def test_evaluate_runs_and_records_the_overridden_config(tmp_path: Path):
         meta = {m.name: m.metadata for m in make_reader(fh).iter_metadata()}
     assert meta["interseg"]["pipeline_hash"] == ran.hash()
     # ... and their weights differ from those trained on the same scenes at the default friction
-    default_me, _ = study.train_weights(tmp_path / "default", episodes=3, seed=0, objects=(3, 3),
-                                        max_actions=2, pipeline=load_pipeline(toml), log=lambda s: None)
+    default_me, _ = study.train_weights(
+        tmp_path / "default",
+        episodes=3,
+        seed=0,
+        objects=(3, 3),
+        max_actions=2,
+        pipeline=load_pipeline(toml),
+        log=lambda s: None,
+    )
     default_w = json.loads(default_me.read_text())
     assert not np.allclose(np.asarray(default_w["W"]), np.asarray(weights["W"]))

@@ -33,11 +33,16 @@ def write_features(path: Path, n: int = 300, seed: int = 0, **kw: Any) -> pa.Tab
 def fake_observation(value: int, stamp_ns: int = 0) -> Observation:
     """A 24x32 grey RGB-D view with a flat depth of 1 m."""
     K = np.array([[30.0, 0, 16], [0, 30.0, 12], [0, 0, 1]])
-    info = CameraInfo(stamp_ns, "cam", 32, 24, "plumb_bob", K, np.zeros(5), np.eye(3),
-                      np.hstack([K, np.zeros((3, 1))]))
-    return Observation(stamp_ns=stamp_ns, rgb=np.full((24, 32, 3), value, np.uint8),
-                       depth=np.ones((24, 32), np.float32), camera_info=info,
-                       base_T_camera=np.eye(4))
+    info = CameraInfo(
+        stamp_ns, "cam", 32, 24, "plumb_bob", K, np.zeros(5), np.eye(3), np.hstack([K, np.zeros((3, 1))])
+    )
+    return Observation(
+        stamp_ns=stamp_ns,
+        rgb=np.full((24, 32, 3), value, np.uint8),
+        depth=np.ones((24, 32), np.float32),
+        camera_info=info,
+        base_T_camera=np.eye(4),
+    )
 
 
 def fake_frames(calls: list[dict[str, Any]] | None = None):

@@ -99,13 +99,22 @@ def test_train_maxent_table_json_and_weights(feats, tmp_path):
     run("label", feats, "--out", lab, "--from-ground-truth")
     r = run("train-maxent", lab, "--out", tmp_path / "w.json", "--lambda", "5")
     assert r.exit_code == 0, r.output
-    for word in ("primitive", "examples", "positives", "nonzero", "accuracy", "auc", "log_loss",
-                 "push_forward", "stratified 5-fold", "held-out AUC"):
+    for word in (
+        "primitive",
+        "examples",
+        "positives",
+        "nonzero",
+        "accuracy",
+        "auc",
+        "log_loss",
+        "push_forward",
+        "stratified 5-fold",
+        "held-out AUC",
+    ):
         assert word in r.output
     w = load_weights(tmp_path / "w.json", layout=feature_layout(read_table(lab)))
     assert w.lam == 5.0 and w.training["rows"] == 300
-    r = run("train-maxent", lab, "--out", tmp_path / "s.json", "--learner", "svm", "--cv", "3",
-            "--json")
+    r = run("train-maxent", lab, "--out", tmp_path / "s.json", "--learner", "svm", "--cv", "3", "--json")
     assert r.exit_code == 0, r.output
     doc = json.loads(r.output)
     assert doc["learner"] == "svm" and len(doc["primitives"]) == 5
@@ -133,6 +142,9 @@ def test_weights_refuse_features_of_another_layout(feats, tmp_path):
     run("train-maxent", lab, "--out", tmp_path / "w.json")
     other = [{"name": "color_hist", "offset": 0, "size": 18}, {"name": "textons", "offset": 18, "size": 94}]
     write_features(tmp_path / "o.parquet", n=10, layout=other)
-    with pytest.raises(LearningError, match="w.json: feature layout mismatch at block 1: weights have "
-                                            r"textons@18\+24, features have textons@18\+94"):
+    with pytest.raises(
+        LearningError,
+        match="w.json: feature layout mismatch at block 1: weights have "
+        r"textons@18\+24, features have textons@18\+94",
+    ):
         load_weights(tmp_path / "w.json", layout=feature_layout(read_table(tmp_path / "o.parquet")))

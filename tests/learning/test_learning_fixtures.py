@@ -37,29 +37,36 @@ def fixture_features(fixture_bags: Path, tmp_path_factory) -> Path:
 
 def test_fixture_chain_trains_a_policy_better_than_chance(fixture_features: Path, tmp_path: Path):
     lab = tmp_path / "labeled.parquet"
-    r = CliRunner().invoke(app(), ["label", str(fixture_features), "--out", str(lab),
-                                   "--from-ground-truth", "--overwrite"])
+    r = CliRunner().invoke(
+        app(), ["label", str(fixture_features), "--out", str(lab), "--from-ground-truth", "--overwrite"]
+    )
     assert r.exit_code == 0, r.output
     labels = np.array(labels_of(lab))
     t = read_table(lab)
     agr = agreement(reward_labels(t), ground_truth_labels(t))
     assert agr["rows"] == t.num_rows
-    r = CliRunner().invoke(app(), ["train-maxent", str(lab), "--out", str(tmp_path / "w.json"),
-                                   "--seed", "0"])
+    r = CliRunner().invoke(
+        app(), ["train-maxent", str(lab), "--out", str(tmp_path / "w.json"), "--seed", "0"]
+    )
     assert r.exit_code == 0, r.output
     w = load_weights(tmp_path / "w.json", layout=feature_layout(t))
     good, bad = int((labels == 1).sum()), int((labels == 0).sum())
     if min(good, bad) < 20:
         # a chance AUC has a std of ~0.05 at 20 + 20 rows; below that the test would be a coin toss
-        pytest.skip(f"fixtures hold {good} good / {bad} bad actions: too few to test held-out "
-                    "ranking (needs >= 20 of each)")
+        pytest.skip(
+            f"fixtures hold {good} good / {bad} bad actions: too few to test held-out "
+            "ranking (needs >= 20 of each)"
+        )
     assert w.heldout["policy"]["auc"] > 0.5
 
 
 def test_interactive_reloads_real_frames(fixture_features: Path, tmp_path: Path):
     out = tmp_path / "human.parquet"
-    r = CliRunner().invoke(app(), ["label", str(fixture_features), "--out", str(out),
-                                   "--interactive", "--overwrite", "--no-rrd"], input="good\nquit\n")
+    r = CliRunner().invoke(
+        app(),
+        ["label", str(fixture_features), "--out", str(out), "--interactive", "--overwrite", "--no-rrd"],
+        input="good\nquit\n",
+    )
     assert r.exit_code == 0, r.output
     pngs = list((tmp_path / "human.review").glob("*_pair.png"))
     assert len(pngs) == 2  # the answered row and the one shown when quitting

@@ -20,8 +20,16 @@ from interseg_cli.learning.weights import MAX_ABS_WEIGHT, Weights, load_weights
 def _weights(W: float = 0.1, b: float = 0.0) -> Weights:
     layout = default_layout()
     d = sum(blk["size"] for blk in layout)
-    return Weights(primitives=PRIMITIVES, W=np.full((5, d), W), b=np.full(5, b), mean=np.zeros(d),
-                   std=np.ones(d), lam=0.1, learner="maxent", layout=layout)
+    return Weights(
+        primitives=PRIMITIVES,
+        W=np.full((5, d), W),
+        b=np.full(5, b),
+        mean=np.zeros(d),
+        std=np.ones(d),
+        lam=0.1,
+        learner="maxent",
+        layout=layout,
+    )
 
 
 def test_softmax_of_huge_finite_scores_is_a_distribution() -> None:
@@ -49,13 +57,16 @@ def test_largest_accepted_weights_give_a_policy_that_samples() -> None:
     assert 0 <= pol.sample(f, np.random.default_rng(0)) < 5
 
 
-@pytest.mark.parametrize("key, value, message", [
-    ("mean", math.nan, "weights mean must be finite"),
-    ("std", math.inf, "weights std must be finite"),
-    ("std", 0.0, "weights std must be > 0"),
-    ("W", 1e300, "weights W has |value| up to 1e+300; scores would overflow (at most 1e+100)"),
-    ("b", -1e200, "weights b has |value| up to 1e+200"),
-])
+@pytest.mark.parametrize(
+    "key, value, message",
+    [
+        ("mean", math.nan, "weights mean must be finite"),
+        ("std", math.inf, "weights std must be finite"),
+        ("std", 0.0, "weights std must be > 0"),
+        ("W", 1e300, "weights W has |value| up to 1e+300; scores would overflow (at most 1e+100)"),
+        ("b", -1e200, "weights b has |value| up to 1e+200"),
+    ],
+)
 def test_unusable_weight_files_are_refused(tmp_path: Path, key: str, value: float, message: str) -> None:
     doc = _weights().to_json()
     if key == "W":

@@ -29,9 +29,15 @@ def test_quit_in_the_middle_then_resume(tmp_path):
     write_features(feats, n=5)
     out = tmp_path / "l.parquet"
     calls: list = []
-    t, s = interactive_label(read_table(feats), out, ask=piped("good\nb\nquit\n"),
-                             frames=fake_frames(calls), review_dir=tmp_path / "rev", rrd=False,
-                             echo=lambda m: None)
+    t, s = interactive_label(
+        read_table(feats),
+        out,
+        ask=piped("good\nb\nquit\n"),
+        frames=fake_frames(calls),
+        review_dir=tmp_path / "rev",
+        rrd=False,
+        echo=lambda m: None,
+    )
     assert (s.good, s.bad, s.quit, s.pending) == (1, 1, True, 3)
     assert labels_of(out) == [1, 0, -1, -1, -1]  # saved before quitting
     assert len(calls) == 3  # the quit row was shown too
@@ -39,9 +45,15 @@ def test_quit_in_the_middle_then_resume(tmp_path):
     assert "sim_00_ep0_step0_before.png" in png and "sim_00_ep0_step0_after.png" in png
 
     calls.clear()
-    t2, s2 = interactive_label(read_table(out), out, ask=piped("skip\n1\nbad\n"),
-                               frames=fake_frames(calls), review_dir=tmp_path / "rev", rrd=False,
-                               echo=lambda m: None)
+    t2, s2 = interactive_label(
+        read_table(out),
+        out,
+        ask=piped("skip\n1\nbad\n"),
+        frames=fake_frames(calls),
+        review_dir=tmp_path / "rev",
+        rrd=False,
+        echo=lambda m: None,
+    )
     assert [c["step"] for c in calls] == [0, 1, 1]  # rows 2, 3, 4 (recordings interleave)
     assert (s2.good, s2.bad, s2.skipped, s2.quit, s2.pending) == (1, 1, 1, False, 0)
     assert labels_of(out) == [1, 0, -1, 1, 0]
@@ -53,9 +65,15 @@ def test_invalid_answers_are_asked_again_and_eof_quits(tmp_path):
     feats = tmp_path / "f.parquet"
     write_features(feats, n=3)
     said: list[str] = []
-    t, s = interactive_label(read_table(feats), tmp_path / "l.parquet", ask=piped("maybe\ng\n"),
-                             frames=fake_frames(), review_dir=tmp_path / "r", rrd=False,
-                             echo=said.append)
+    t, s = interactive_label(
+        read_table(feats),
+        tmp_path / "l.parquet",
+        ask=piped("maybe\ng\n"),
+        frames=fake_frames(),
+        review_dir=tmp_path / "r",
+        rrd=False,
+        echo=said.append,
+    )
     assert any("please answer good, bad, skip or quit" in m for m in said)
     assert (s.good, s.quit, s.pending) == (1, True, 2)
     assert labels_of(tmp_path / "l.parquet") == [1, -1, -1]
@@ -68,17 +86,29 @@ def test_overwrite_re_asks_machine_labels_but_not_human_answers(tmp_path):
     t = label_from_ground_truth(t)
     assert pending_rows(t) == []
     assert pending_rows(t, overwrite=True) == [0, 1, 2]
-    t, _ = interactive_label(t, tmp_path / "l.parquet", ask=piped("good\nquit\n"),
-                             frames=fake_frames(), review_dir=tmp_path / "r", rrd=False,
-                             overwrite=True, echo=lambda m: None)
+    t, _ = interactive_label(
+        t,
+        tmp_path / "l.parquet",
+        ask=piped("good\nquit\n"),
+        frames=fake_frames(),
+        review_dir=tmp_path / "r",
+        rrd=False,
+        overwrite=True,
+        echo=lambda m: None,
+    )
     assert pending_rows(t, overwrite=True) == [1, 2]
 
 
 def test_writes_an_rrd_for_the_rerun_viewer(tmp_path):
     write_features(tmp_path / "f.parquet", n=1)
-    interactive_label(read_table(tmp_path / "f.parquet"), tmp_path / "l.parquet",
-                      ask=piped("good\n"), frames=fake_frames(), review_dir=tmp_path / "r",
-                      echo=lambda m: None)
+    interactive_label(
+        read_table(tmp_path / "f.parquet"),
+        tmp_path / "l.parquet",
+        ask=piped("good\n"),
+        frames=fake_frames(),
+        review_dir=tmp_path / "r",
+        echo=lambda m: None,
+    )
     rrd = tmp_path / "r" / "sim_00_ep0_step0.rrd"
     assert rrd.is_file() and rrd.stat().st_size > 0
 
@@ -97,13 +127,15 @@ def test_cli_interactive_with_piped_stdin_resumes(tmp_path, monkeypatch):
     monkeypatch.setattr(inter, "episode_frames", lambda profile, sync: fake_frames())
     feats, out = tmp_path / "f.parquet", tmp_path / "l.parquet"
     write_features(feats, n=4)
-    r = CliRunner().invoke(app(), ["label", str(feats), "--out", str(out), "--interactive",
-                                   "--no-rrd"], input="good\nbad\nq\n")
+    r = CliRunner().invoke(
+        app(), ["label", str(feats), "--out", str(out), "--interactive", "--no-rrd"], input="good\nbad\nq\n"
+    )
     assert r.exit_code == 0, r.output
     assert "good/bad/skip/quit?" in r.output and "rerun the same command to resume" in r.output
     assert labels_of(out) == [1, 0, -1, -1]
-    r = CliRunner().invoke(app(), ["label", str(feats), "--out", str(out), "--interactive",
-                                   "--no-rrd"], input="bad\n")
+    r = CliRunner().invoke(
+        app(), ["label", str(feats), "--out", str(out), "--interactive", "--no-rrd"], input="bad\n"
+    )
     assert r.exit_code == 0, r.output
     assert f"resuming from {out}" in r.output
     assert labels_of(out) == [1, 0, 0, -1]

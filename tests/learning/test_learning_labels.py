@@ -9,10 +9,9 @@ import pyarrow as pa
 import pytest
 
 from interseg_cli.errors import ConfigError
-
-from interseg_cli.learning.errors import LearningError
 from interseg_cli.learning import labels as lab
 from interseg_cli.learning.config import LabelsConfig
+from interseg_cli.learning.errors import LearningError
 from interseg_cli.learning.synthetic import make_features_table
 from interseg_cli.learning.table import with_labels
 
@@ -27,20 +26,31 @@ def small_table(**cols) -> pa.Table:
 
 
 def test_ground_truth_rule():
-    t = small_table(gt_pairs_before=[3, 3, 2, None], gt_pairs_after=[2, 3, 2, None],
-                    gt_singulated_before=[0, 0, 1, None], gt_singulated_after=[0, 0, 2, None],
-                    gt_removed=[False, False, False, None])
+    t = small_table(
+        gt_pairs_before=[3, 3, 2, None],
+        gt_pairs_after=[2, 3, 2, None],
+        gt_singulated_before=[0, 0, 1, None],
+        gt_singulated_after=[0, 0, 2, None],
+        gt_removed=[False, False, False, None],
+    )
     np.testing.assert_array_equal(lab.ground_truth_labels(t), [1, 0, 1, -1])
-    t2 = small_table(gt_pairs_before=[1, 1, 1, 1], gt_pairs_after=[1, 1, 1, 1],
-                     gt_singulated_before=[0, 0, 0, 0], gt_singulated_after=[0, 0, 0, 0],
-                     gt_removed=[True, False, None, False])
+    t2 = small_table(
+        gt_pairs_before=[1, 1, 1, 1],
+        gt_pairs_after=[1, 1, 1, 1],
+        gt_singulated_before=[0, 0, 0, 0],
+        gt_singulated_after=[0, 0, 0, 0],
+        gt_removed=[True, False, None, False],
+    )
     np.testing.assert_array_equal(lab.ground_truth_labels(t2), [1, 0, 0, 0])
 
 
 def test_reward_rule_and_threshold():
-    t = small_table(spectral_norm_before=[4.0, 4.0, 4.0, float("nan")],
-                    spectral_norm_after=[3.0, 3.8, 4.0, float("nan")],
-                    clusters_before=[1, 1, 1, 2], clusters_after=[1, 1, 2, 2])
+    t = small_table(
+        spectral_norm_before=[4.0, 4.0, 4.0, float("nan")],
+        spectral_norm_after=[3.0, 3.8, 4.0, float("nan")],
+        clusters_before=[1, 1, 1, 2],
+        clusters_after=[1, 1, 2, 2],
+    )
     np.testing.assert_array_equal(lab.reward_labels(t, LabelsConfig(0.1, True)), [1, 0, 1, 0])
     np.testing.assert_array_equal(lab.reward_labels(t, LabelsConfig(0.3, False)), [0, 0, 0, 0])
     np.testing.assert_array_equal(lab.reward_labels(t, LabelsConfig(0.04, False)), [1, 1, 0, 0])
@@ -49,20 +59,28 @@ def test_reward_rule_and_threshold():
 
 
 def test_features_table_starts_from_recorded_labels_and_keeps_them():
-    t = small_table(recorded_label=[1, -1, 0, -1], gt_pairs_before=[3, 3, 3, 3],
-                    gt_pairs_after=[3, 2, 2, 3], gt_singulated_before=[0] * 4,
-                    gt_singulated_after=[0] * 4, gt_removed=[False] * 4)
+    t = small_table(
+        recorded_label=[1, -1, 0, -1],
+        gt_pairs_before=[3, 3, 3, 3],
+        gt_pairs_after=[3, 2, 2, 3],
+        gt_singulated_before=[0] * 4,
+        gt_singulated_after=[0] * 4,
+        gt_removed=[False] * 4,
+    )
     out = lab.label_from_ground_truth(t)
     assert out.column("label").to_pylist() == [1, 1, 0, 0]
-    assert out.column("label_source").to_pylist() == ["recording", "ground-truth", "recording",
-                                                      "ground-truth"]
+    assert out.column("label_source").to_pylist() == [
+        "recording",
+        "ground-truth",
+        "recording",
+        "ground-truth",
+    ]
     over = lab.label_from_ground_truth(t, overwrite=True)
     assert over.column("label").to_pylist() == [0, 1, 1, 0]
     s = lab.summarize(t, out)
     assert (s.labelled, s.kept, s.unlabelled, s.good, s.bad) == (2, 2, 0, 2, 2)
     meta = dict(out.schema.metadata)
-    assert json.loads(meta.pop(b"interseg.label_history")) == [{"source": "ground-truth",
-                                                                "overwrite": False}]
+    assert json.loads(meta.pop(b"interseg.label_history")) == [{"source": "ground-truth", "overwrite": False}]
     assert meta == t.schema.metadata
 
 
@@ -85,12 +103,14 @@ def test_csv_join_exact_by_name_and_unmatched(tmp_path):
     recs = t.column("recording").to_pylist()
     steps = t.column("step").to_pylist()
     csv = tmp_path / "labels.csv"
-    csv.write_text("recording,step,label\n"
-                   f"{recs[0]},{steps[0]},good\n"
-                   f"/elsewhere/{recs[1]},{steps[1]},0\n"
-                   f"{recs[2]},{steps[2]},BAD\n"
-                   "nowhere.mcap,3,1\n"
-                   f"{recs[0]},99,1\n")
+    csv.write_text(
+        "recording,step,label\n"
+        f"{recs[0]},{steps[0]},good\n"
+        f"/elsewhere/{recs[1]},{steps[1]},0\n"
+        f"{recs[2]},{steps[2]},BAD\n"
+        "nowhere.mcap,3,1\n"
+        f"{recs[0]},99,1\n"
+    )
     out, unmatched = lab.label_from_csv(t, csv)
     assert out.column("label").to_pylist()[:3] == [1, 0, 0]
     assert out.column("label").to_pylist()[3:] == [-1, -1, -1]
@@ -98,12 +118,15 @@ def test_csv_join_exact_by_name_and_unmatched(tmp_path):
     assert [u["line"] for u in unmatched] == [5, 6]
 
 
-@pytest.mark.parametrize("text, message", [
-    ("recording,label\nx,1\n", "lacks column.*step"),
-    ("recording,step,label\nx,1,maybe\n", r"labels.csv:2: label 'maybe' is not one of"),
-    ("recording,step,label\nx,one,1\n", r"labels.csv:2: step 'one' is not an integer"),
-    ("recording,step,label\n", "has no rows"),
-])
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("recording,label\nx,1\n", "lacks column.*step"),
+        ("recording,step,label\nx,1,maybe\n", r"labels.csv:2: label 'maybe' is not one of"),
+        ("recording,step,label\nx,one,1\n", r"labels.csv:2: step 'one' is not an integer"),
+        ("recording,step,label\n", "has no rows"),
+    ],
+)
 def test_csv_errors_name_file_and_line(tmp_path, text, message):
     csv = tmp_path / "labels.csv"
     csv.write_text(text)
@@ -129,8 +152,12 @@ def test_with_labels_is_idempotent():
 
 
 def test_label_from_reward_threshold_override():
-    t = small_table(spectral_norm_before=[4.0] * 4, spectral_norm_after=[3.0, 3.5, 3.9, 4.0],
-                    clusters_before=[1] * 4, clusters_after=[1] * 4)
+    t = small_table(
+        spectral_norm_before=[4.0] * 4,
+        spectral_norm_after=[3.0, 3.5, 3.9, 4.0],
+        clusters_before=[1] * 4,
+        clusters_after=[1] * 4,
+    )
     assert lab.label_from_reward(t, threshold=0.1).column("label").to_pylist() == [1, 1, 0, 0]
     assert lab.label_from_reward(t, threshold=0.2).column("label").to_pylist() == [1, 0, 0, 0]
     with pytest.raises(ConfigError, match=r"'labels.min_relative_drop': must be in \[0, 1\], got 2.0"):

@@ -33,8 +33,9 @@ def liblinear(X, y, lam):
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        m = LogisticRegression(solver="liblinear", l1_ratio=1.0, C=1.0 / lam,
-                               intercept_scaling=1000.0, tol=1e-6, max_iter=100000).fit(X, y)
+        m = LogisticRegression(
+            solver="liblinear", l1_ratio=1.0, C=1.0 / lam, intercept_scaling=1000.0, tol=1e-6, max_iter=100000
+        ).fit(X, y)
     return m.coef_[0], float(m.intercept_[0])
 
 

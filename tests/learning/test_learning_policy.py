@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from interseg_cli.learning.errors import LearningError
 from interseg_cli.io.types import PRIMITIVES
+from interseg_cli.learning.errors import LearningError
 from interseg_cli.learning.gibbs import GibbsPolicy, softmax
 from interseg_cli.learning.synthetic import default_layout
 from interseg_cli.learning.weights import Weights
@@ -14,8 +14,7 @@ from interseg_cli.learning.weights import Weights
 
 def linear_weights(b: np.ndarray, D: int = 112) -> Weights:
     """Zero W, so the scores are exactly the biases ``b`` (5,)."""
-    return Weights(PRIMITIVES, np.zeros((5, D)), b, np.zeros(D), np.ones(D), 1.0, "maxent",
-                   default_layout())
+    return Weights(PRIMITIVES, np.zeros((5, D)), b, np.zeros(D), np.ones(D), 1.0, "maxent", default_layout())
 
 
 def test_probabilities_are_the_softmax_of_the_scores():

@@ -6,9 +6,9 @@ import numpy as np
 import pyarrow as pa
 import pytest
 
-from interseg_cli.learning.errors import LearningError
 from interseg_cli.io.types import PRIMITIVES
 from interseg_cli.learning.config import LearningConfig
+from interseg_cli.learning.errors import LearningError
 from interseg_cli.learning.labels import label_from_ground_truth
 from interseg_cli.learning.synthetic import make_features_table, sparse_weights
 from interseg_cli.learning.table import LabeledArrays
@@ -157,8 +157,9 @@ def test_cv_grouped_by_episode_and_refusing_an_all_zero_choice():
     # labels unrelated to the features: CV picks lambda_max, whose weights are all zero
     noise = label_from_ground_truth(make_features_table(300, np.random.default_rng(9)))
     rng = np.random.default_rng(1)
-    noise = noise.set_column(noise.column_names.index("label"), "label",
-                             pa.array(rng.integers(0, 2, 300).astype(np.int8)))
+    noise = noise.set_column(
+        noise.column_names.index("label"), "label", pa.array(rng.integers(0, 2, 300).astype(np.int8))
+    )
     noise = noise.append_column("episode_id", pa.array(np.arange(300) // 10))
     cfg = LearningConfig(lam=0.5)
     with pytest.warns(UserWarning, match="zeroes every weight"):

@@ -7,18 +7,26 @@ import json
 import numpy as np
 import pytest
 
-from interseg_cli.learning.errors import LearningError
 from interseg_cli.io.types import PRIMITIVES
+from interseg_cli.learning.errors import LearningError
 from interseg_cli.learning.synthetic import default_layout
 from interseg_cli.learning.weights import Weights, load_weights
 
 
 def make_weights(seed: int = 0, D: int = 112) -> Weights:
     rng = np.random.default_rng(seed)
-    return Weights(primitives=PRIMITIVES, W=rng.normal(size=(5, D)), b=rng.normal(size=5),
-                   mean=rng.normal(size=D), std=rng.uniform(0.5, 2, D), lam=1.5, learner="maxent",
-                   layout=default_layout(), training={"rows": 3, "auc": float("nan")},
-                   heldout={"per_primitive": {}})
+    return Weights(
+        primitives=PRIMITIVES,
+        W=rng.normal(size=(5, D)),
+        b=rng.normal(size=5),
+        mean=rng.normal(size=D),
+        std=rng.uniform(0.5, 2, D),
+        lam=1.5,
+        learner="maxent",
+        layout=default_layout(),
+        training={"rows": 3, "auc": float("nan")},
+        heldout={"per_primitive": {}},
+    )
 
 
 def test_round_trip_is_exact(tmp_path):
@@ -62,18 +70,24 @@ def test_layout_mismatch_names_the_block(tmp_path):
     other = default_layout()
     other[1] = {"name": "textons", "offset": 18, "size": 23}
     other[2] = {"name": "entropy", "offset": 41, "size": 4}
-    with pytest.raises(LearningError, match=r"w.json: feature layout mismatch at block 1: "
-                                            r"weights have textons@18\+24, features have textons@18\+23"):
+    with pytest.raises(
+        LearningError,
+        match=r"w.json: feature layout mismatch at block 1: "
+        r"weights have textons@18\+24, features have textons@18\+23",
+    ):
         load_weights(p, layout=other)
     with pytest.raises(LearningError, match="weights have 5 blocks .112 values., features have 4"):
         load_weights(p, layout=default_layout()[:4])
 
 
-@pytest.mark.parametrize("content, message", [
-    ("{not json", "not a readable weights JSON"),
-    ('{"W": []}', "not an interseg weights file"),
-    ('{"format": "interseg.weights", "W": []}', "lacks key"),
-])
+@pytest.mark.parametrize(
+    "content, message",
+    [
+        ("{not json", "not a readable weights JSON"),
+        ('{"W": []}', "not an interseg weights file"),
+        ('{"format": "interseg.weights", "W": []}', "lacks key"),
+    ],
+)
 def test_corrupt_files(tmp_path, content, message):
     p = tmp_path / "w.json"
     p.write_text(content)

@@ -25,9 +25,16 @@ def box_weights(seed: int = 0, scale: float = 0.2) -> Weights:
     layout = FeatureConfig().layout
     rng = np.random.default_rng(seed)
     d = layout.total
-    return Weights(PRIMITIVES, rng.normal(scale=scale, size=(len(PRIMITIVES), d)),
-                   np.array([-3.0, 0.0, 0.0, 0.0, 0.0]), np.full(d, 0.05), np.full(d, 0.1), 0.0, "maxent",
-                   layout.to_list())
+    return Weights(
+        PRIMITIVES,
+        rng.normal(scale=scale, size=(len(PRIMITIVES), d)),
+        np.array([-3.0, 0.0, 0.0, 0.0, 0.0]),
+        np.full(d, 0.05),
+        np.full(d, 0.1),
+        0.0,
+        "maxent",
+        layout.to_list(),
+    )
 
 
 class BoxRobot:
@@ -50,8 +57,10 @@ class BoxRobot:
         return self._obs()
 
     def _box_at(self, target: np.ndarray) -> int:
-        d = [np.hypot(b.center[0] - target[0], b.center[1] - target[1]) if p else np.inf
-             for b, p in zip(self.boxes, self.present)]
+        d = [
+            np.hypot(b.center[0] - target[0], b.center[1] - target[1]) if p else np.inf
+            for b, p in zip(self.boxes, self.present)
+        ]
         return int(np.argmin(d))
 
     def execute(self, primitive, target, *, on_frame=None) -> ExecutionResult:

@@ -66,8 +66,9 @@ class World:
     removed: set[int] = field(default_factory=set)
 
     def copy(self) -> "World":
-        return World([list(p) for p in self.piles], {k: v.copy() for k, v in self.pos.items()},
-                     set(self.removed))
+        return World(
+            [list(p) for p in self.piles], {k: v.copy() for k, v in self.pos.items()}, set(self.removed)
+        )
 
 
 def make_world(piles: list[list[int]]) -> World:
@@ -84,9 +85,17 @@ def pile_graph(world: World, pile: list[int], cluster: int) -> SceneGraph:
     for i, o in enumerate(pile):
         for part in range(2):
             c = np.array([*(world.pos[o] + [0.0, 0.01 * part]), 0.02])
-            verts.append(Vertex(id=10 * o + part, pixels=np.arange(5 + part + o), bbox=(0, 0, 1, 1),
-                                centroid=c, extent=np.full(3, 0.01),
-                                hist=np.full(4, 0.25), cluster=cluster))
+            verts.append(
+                Vertex(
+                    id=10 * o + part,
+                    pixels=np.arange(5 + part + o),
+                    bbox=(0, 0, 1, 1),
+                    centroid=c,
+                    extent=np.full(3, 0.01),
+                    hist=np.full(4, 0.25),
+                    cluster=cluster,
+                )
+            )
         edges.append((2 * i, 2 * i + 1))
         if i > 0:
             edges.append((2 * i - 1, 2 * i))  # dynamic: between objects
@@ -108,10 +117,15 @@ class FakeRobot:
     def _obs(self) -> Observation:
         self.states.append(self.world.copy())
         self.t += 100_000_000
-        info = CameraInfo(0, "cam", W, H, "plumb_bob", np.eye(3), np.zeros(5), np.eye(3),
-                          np.zeros((3, 4)))
-        return Observation(self.t, np.zeros((H, W, 3), np.uint8), np.ones((H, W), np.float32),
-                           info, np.eye(4), index=len(self.states) - 1)
+        info = CameraInfo(0, "cam", W, H, "plumb_bob", np.eye(3), np.zeros(5), np.eye(3), np.zeros((3, 4)))
+        return Observation(
+            self.t,
+            np.zeros((H, W, 3), np.uint8),
+            np.ones((H, W), np.float32),
+            info,
+            np.eye(4),
+            index=len(self.states) - 1,
+        )
 
     def observe(self) -> Observation:
         return self._obs()
@@ -119,8 +133,10 @@ class FakeRobot:
     def execute(self, primitive, target, *, on_frame=None) -> ExecutionResult:
         start = self.t + 1
         # the object whose vertex is closest to the target
-        obj = min((o for p in self.world.piles for o in p),
-                  key=lambda o: np.linalg.norm(self.world.pos[o] - target[:2]))
+        obj = min(
+            (o for p in self.world.piles for o in p),
+            key=lambda o: np.linalg.norm(self.world.pos[o] - target[:2]),
+        )
         frames = [self._obs()]
         pile = next(p for p in self.world.piles if obj in p)
         if primitive == "grasp":
@@ -133,8 +149,9 @@ class FakeRobot:
         self.world.piles = [p for p in self.world.piles if p]
         end = self.t + 50_000_000
         after = self._obs()
-        return ExecutionResult(True, start, end, frames + [after],
-                               removed_object=obj if primitive == "grasp" else 0)
+        return ExecutionResult(
+            True, start, end, frames + [after], removed_object=obj if primitive == "grasp" else 0
+        )
 
     def close(self) -> None:
         pass
@@ -151,8 +168,17 @@ class FakeBackend:
         world = self.states[obs.index]
         graphs = [pile_graph(world, p, c) for c, p in enumerate(world.piles)]
         z = np.zeros((H, W), np.int32)
-        return PerceivedScene(obs.rgb, np.zeros((H, W, 3), np.float32), np.ones((H, W), bool),
-                              Plane(np.array([0, 0, 1.0]), 0.0), z, z, graphs, np.eye(3), np.eye(4))
+        return PerceivedScene(
+            obs.rgb,
+            np.zeros((H, W, 3), np.float32),
+            np.ones((H, W), bool),
+            Plane(np.array([0, 0, 1.0]), 0.0),
+            z,
+            z,
+            graphs,
+            np.eye(3),
+            np.eye(4),
+        )
 
     def features(self, scene, graph, vertex) -> np.ndarray:
         v = graph.vertices[vertex]
@@ -204,5 +230,4 @@ class RecordingFake:
     def episode(self):
         from interseg_cli.io.types import Episode
 
-        return Episode("memory", sorted(self.observations, key=lambda o: o.stamp_ns),
-                       list(self.actions))
+        return Episode("memory", sorted(self.observations, key=lambda o: o.stamp_ns), list(self.actions))

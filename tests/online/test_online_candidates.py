@@ -82,7 +82,7 @@ def test_eligible_is_the_reachable_candidates_or_all_when_none_is() -> None:
     world = make_world([[1, 2]])
     q = GraphQueue()
     q.push(pile_graph(world, world.piles[0], 0))
-    (key, loc), = queue_locations(q, 1)
+    ((key, loc),) = queue_locations(q, 1)
     some = [Candidate(key, loc, a, a != 0) for a in range(5)]
     assert eligible(some).tolist() == [1, 2, 3, 4]
     none = [Candidate(key, loc, a, False) for a in range(5)]
@@ -91,8 +91,7 @@ def test_eligible_is_the_reachable_candidates_or_all_when_none_is() -> None:
 
 def _run(chooser, *, oracle=None, seed=4, piles=([1, 2, 3], [4, 5]), w=None):
     robot = FakeRobot(make_world([list(p) for p in piles]))
-    loop = OnlineLoop(CandidateBackend(robot.states), chooser, w, CFG, adapt=False, seed=seed,
-                      oracle=oracle)
+    loop = OnlineLoop(CandidateBackend(robot.states), chooser, w, CFG, adapt=False, seed=seed, oracle=oracle)
     return loop.run(RobotSource(robot, policy=chooser.name)), robot
 
 
@@ -114,8 +113,15 @@ def test_oracle_chooser_takes_a_candidate_the_simulation_calls_good() -> None:
     seen = []
 
     def oracle(obs, candidates):  # good: pushing left in the pile of objects 4 and 5
-        out = [Effect(int(c.primitive == "push_left" and object_of(
-            c.location.graph.vertices[c.location.vertex].id) in (4, 5))) for c in candidates]
+        out = [
+            Effect(
+                int(
+                    c.primitive == "push_left"
+                    and object_of(c.location.graph.vertices[c.location.vertex].id) in (4, 5)
+                )
+            )
+            for c in candidates
+        ]
         seen.append(out)
         return out
 
@@ -129,14 +135,16 @@ def test_record_replay_parity_in_the_candidate_space() -> None:
     robot = FakeRobot(make_world([[1, 2, 3], [4, 5]]))
     recorder = RecordingFake(robot)
     chooser = MaxEntChooser(1.0, "sample")
-    live = OnlineLoop(CandidateBackend(robot.states), chooser, weights(), CFG, adapt=False,
-                      seed=11).run(RobotSource(recorder, policy="maxent", recorder=recorder))
+    live = OnlineLoop(CandidateBackend(robot.states), chooser, weights(), CFG, adapt=False, seed=11).run(
+        RobotSource(recorder, policy="maxent", recorder=recorder)
+    )
     assert len(live.steps) >= 3
     # the chosen locations are not all the top graph's max-degree vertex
     assert any(s["candidates"]["chosen"] >= 5 for s in live.steps)
     episode = recorder.episode()
-    replay = OnlineLoop(CandidateBackend(robot.states), chooser, weights(), CFG, adapt=False,
-                        seed=11).run(RecordingSource(episode))
+    replay = OnlineLoop(CandidateBackend(robot.states), chooser, weights(), CFG, adapt=False, seed=11).run(
+        RecordingSource(episode)
+    )
     assert len(replay.steps) == len(live.steps)
     for r, lv, ev in zip(replay.steps, live.steps, episode.actions):
         assert r["chosen"] == ev.primitive == r["executed"]
@@ -176,17 +184,31 @@ def test_online_update_in_the_candidate_space_uses_the_candidates_and_their_labe
 
     w0 = CopyWeights(weights().W * 0.1, np.zeros(len(PRIMITIVES)))
     for kind in ("natural", "pgpe", "paper"):
-        cfg = OnlineConfig(action_space=ActionSpace.CANDIDATES, max_actions=5, patience=10,
-                           estimator=Estimator(kind), return_reading="norm_drop", alpha=0.5)
+        cfg = OnlineConfig(
+            action_space=ActionSpace.CANDIDATES,
+            max_actions=5,
+            patience=10,
+            estimator=Estimator(kind),
+            return_reading="norm_drop",
+            alpha=0.5,
+        )
         robot = FakeRobot(make_world([[1, 2, 3, 4], [5, 6, 7]]))
-        loop = OnlineLoop(CandidateBackend(robot.states), MaxEntChooser(mode="sample"), w0, cfg,
-                          adapt=True, seed=3, oracle=oracle)
+        loop = OnlineLoop(
+            CandidateBackend(robot.states),
+            MaxEntChooser(mode="sample"),
+            w0,
+            cfg,
+            adapt=True,
+            seed=3,
+            oracle=oracle,
+        )
         res = loop.run(RobotSource(robot, policy="maxent"))
         ups = [s["update"] for s in res.steps if s["success"]]
         assert ups and all(u["estimator"] == kind for u in ups)
         assert not np.allclose(res.weights.W, w0.W), kind
         cos = [u["label_cosine"] for u in ups if u.get("label_cosine") is not None]
-        assert cos and all(u.get("label_source") == "counterfactual" for u in ups
-                           if u.get("label_cosine") is not None)
+        assert cos and all(
+            u.get("label_source") == "counterfactual" for u in ups if u.get("label_cosine") is not None
+        )
         assert all(-1.0 <= c <= 1.0 for c in cos)
         assert all("decision_changed" in s["diagnostics"] for s in res.steps)

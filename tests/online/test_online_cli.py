@@ -4,13 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from online_boxes import BoxRobot, box_weights
 from typer.testing import CliRunner
 
 from interseg_cli.cli import app
 from interseg_cli.errors import ConfigError
 from interseg_cli.jobs.drive import drive_online
-
-from online_boxes import BoxRobot, box_weights
 
 
 def invoke(*args: str):
@@ -58,24 +57,73 @@ def test_bad_rrd_name(no_action_recording, tmp_path) -> None:
 
 def test_drive_online_user_errors(tmp_path) -> None:
     with pytest.raises(ConfigError, match="--weights"):
-        drive_online(BoxRobot(), policy="maxent", weights=None, adapt=True, max_actions=1,
-                     seed=0, episode=0, backend=object())
+        drive_online(
+            BoxRobot(),
+            policy="maxent",
+            weights=None,
+            adapt=True,
+            max_actions=1,
+            seed=0,
+            episode=0,
+            backend=object(),
+        )
     with pytest.raises(ConfigError, match="--policy svm needs --weights"):
-        drive_online(BoxRobot(), policy="svm", weights=None, adapt=True, max_actions=1,
-                     seed=0, episode=0, backend=object())
-    with pytest.raises(ConfigError, match="--policy expert in the online loop needs "
-                                          "online.action_space"):
-        drive_online(BoxRobot(), policy="expert", weights=None, adapt=True, max_actions=1,
-                     seed=0, episode=0, backend=object())
+        drive_online(
+            BoxRobot(),
+            policy="svm",
+            weights=None,
+            adapt=True,
+            max_actions=1,
+            seed=0,
+            episode=0,
+            backend=object(),
+        )
+    with pytest.raises(ConfigError, match="--policy expert in the online loop needs online.action_space"):
+        drive_online(
+            BoxRobot(),
+            policy="expert",
+            weights=None,
+            adapt=True,
+            max_actions=1,
+            seed=0,
+            episode=0,
+            backend=object(),
+        )
     with pytest.raises(ConfigError, match="counterfactual oracle"):
-        drive_online(BoxRobot(), policy="expert", weights=None, adapt=True, max_actions=1,
-                     seed=0, episode=0, backend=object(), action_space="candidates")
+        drive_online(
+            BoxRobot(),
+            policy="expert",
+            weights=None,
+            adapt=True,
+            max_actions=1,
+            seed=0,
+            episode=0,
+            backend=object(),
+            action_space="candidates",
+        )
     with pytest.raises(ConfigError, match="action space 'everywhere': choose"):
-        drive_online(BoxRobot(), policy="random", weights=None, adapt=True, max_actions=1,
-                     seed=0, episode=0, backend=object(), action_space="everywhere")
+        drive_online(
+            BoxRobot(),
+            policy="random",
+            weights=None,
+            adapt=True,
+            max_actions=1,
+            seed=0,
+            episode=0,
+            backend=object(),
+            action_space="everywhere",
+        )
     with pytest.raises(ConfigError, match="'oracle': the online loop runs one of"):
-        drive_online(BoxRobot(), policy="oracle", weights=None, adapt=True, max_actions=1,
-                     seed=0, episode=0, backend=object())
+        drive_online(
+            BoxRobot(),
+            policy="oracle",
+            weights=None,
+            adapt=True,
+            max_actions=1,
+            seed=0,
+            episode=0,
+            backend=object(),
+        )
     assert np.isfinite(box_weights().W).all()
 
 
@@ -86,8 +134,18 @@ def test_session_and_shift_options_user_errors(tmp_path) -> None:
     res = runner.invoke(app, ["drive-robot", "--policy", "heuristic", "--carry-weights"])
     assert res.exit_code == 2
     assert "--carry-weights / --weights-out need --policy maxent or svm" in res.output
-    res = runner.invoke(app, ["drive-robot", "--robot", "ros2", "--policy", "heuristic",
-                              "--weights-out", str(tmp_path / "w.json")])
+    res = runner.invoke(
+        app,
+        [
+            "drive-robot",
+            "--robot",
+            "ros2",
+            "--policy",
+            "heuristic",
+            "--weights-out",
+            str(tmp_path / "w.json"),
+        ],
+    )
     assert res.exit_code == 2 and "apply to --robot sim only" in res.output
     assert not (tmp_path / "w.json").exists()
     res = runner.invoke(app, ["evaluate", "--shift", "sideways", "--out", str(tmp_path / "ev")])

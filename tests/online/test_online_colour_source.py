@@ -6,14 +6,13 @@ from __future__ import annotations
 from dataclasses import replace
 
 import numpy as np
+from online_fakes import FakeBackend, FakeGibbs, FakeRobot, FakeWeights, make_world
 
 from interseg_cli.io.types import Image
-from interseg_cli.online.config import OnlineConfig
 from interseg_cli.jobs.drive import RecordedView
+from interseg_cli.online.config import OnlineConfig
 from interseg_cli.online.loop import OnlineLoop
 from interseg_cli.online.sources import RobotSource
-
-from online_fakes import FakeBackend, FakeGibbs, FakeRobot, FakeWeights, make_world
 
 
 class Recorder:
@@ -48,7 +47,6 @@ class SourcedBackend(FakeBackend):
 def test_each_step_records_the_colour_source_of_its_features():
     robot = FakeRobot(make_world([[1, 2]]))
     w = FakeWeights(np.zeros((5, 6)))
-    loop = OnlineLoop(SourcedBackend(robot.states), FakeGibbs(), w, OnlineConfig(max_actions=1),
-                      adapt=False)
+    loop = OnlineLoop(SourcedBackend(robot.states), FakeGibbs(), w, OnlineConfig(max_actions=1), adapt=False)
     res = loop.run(RobotSource(robot, policy="maxent"))
     assert res.steps[0]["colour_source"] == "bumblebee"  # the 4-vertex pile

@@ -26,8 +26,7 @@ def softmax(s: np.ndarray) -> np.ndarray:
 
 
 def make(kind: str, **kw) -> Estimator:
-    args = dict(alpha=0.0, ridge=1e-3, sigma=0.1, buffer_size=400, baseline_rate=0.1,
-                temperature=1.0)
+    args = dict(alpha=0.0, ridge=1e-3, sigma=0.1, buffer_size=400, baseline_rate=0.1, temperature=1.0)
     args.update(kw)
     return Estimator(kind, A, D, **args)
 
@@ -129,15 +128,17 @@ def test_paper_moves_only_the_executed_row_and_ignores_the_outcome() -> None:
     est = make("paper", alpha=0.1)
     dw = est.after_decision(np.random.default_rng(50))
     assert dw.shape == (D,)
-    up = est.update(w, StepData(np.zeros(D + 1), np.full(A, 0.2), 2, 2, observed_return=123.0,
-                                paper_difference=0.4))
+    up = est.update(
+        w, StepData(np.zeros(D + 1), np.full(A, 0.2), 2, 2, observed_return=123.0, paper_difference=0.4)
+    )
     moved = np.flatnonzero(np.abs(up.delta).sum(axis=1))
     assert list(moved) == [2] and not up.delta[:, -1].any()
     # the paper's regression target is its own dJ: the observed return does not enter
     est2 = make("paper", alpha=0.1)
     est2.after_decision(np.random.default_rng(50))
-    up2 = est2.update(w, StepData(np.zeros(D + 1), np.full(A, 0.2), 2, 2, observed_return=-9.0,
-                                  paper_difference=0.4))
+    up2 = est2.update(
+        w, StepData(np.zeros(D + 1), np.full(A, 0.2), 2, 2, observed_return=-9.0, paper_difference=0.4)
+    )
     np.testing.assert_array_equal(up.delta, up2.delta)
 
 

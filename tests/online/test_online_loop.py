@@ -4,15 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from online_fakes import FakeBackend, FakeGibbs, FakeRobot, FakeWeights, RecordingFake, make_world
 
 from interseg_cli.io.types import PRIMITIVES
+from interseg_cli.online.choosers import HeuristicChooser
 from interseg_cli.online.config import Estimator, OnlineConfig
 from interseg_cli.online.loop import OnlineLoop
-from interseg_cli.online.choosers import HeuristicChooser
 from interseg_cli.online.sources import RecordingSource, RobotSource
-
-from online_fakes import (FakeBackend, FakeGibbs, FakeRobot, FakeWeights, RecordingFake,
-                          make_world)
 
 D = 6
 
@@ -22,13 +20,11 @@ def weights() -> FakeWeights:
     return FakeWeights(rng.normal(scale=0.3, size=(len(PRIMITIVES), D)))
 
 
-def run_live(cfg: OnlineConfig, *, adapt: bool, seed: int = 5, chooser=None,
-             piles=([1, 2, 3], [4, 5])):
+def run_live(cfg: OnlineConfig, *, adapt: bool, seed: int = 5, chooser=None, piles=([1, 2, 3], [4, 5])):
     robot = FakeRobot(make_world([list(p) for p in piles]))
     backend = FakeBackend(robot.states, D)
     w = weights()
-    loop = OnlineLoop(backend, chooser or FakeGibbs(cfg.temperature), w, cfg, adapt=adapt,
-                      seed=seed)
+    loop = OnlineLoop(backend, chooser or FakeGibbs(cfg.temperature), w, cfg, adapt=adapt, seed=seed)
     source = RobotSource(robot, policy="maxent")
     return loop.run(source), robot, source, w
 
@@ -56,8 +52,9 @@ def test_loop_stops_at_max_actions() -> None:
 
 @pytest.mark.parametrize("estimator", ["paper", "natural", "pgpe"])
 def test_no_adapt_keeps_weights_and_adapt_changes_them(estimator: str) -> None:
-    cfg = OnlineConfig(max_actions=6, patience=10, alpha=0.2, estimator=Estimator(estimator),
-                       return_reading="norm_drop")
+    cfg = OnlineConfig(
+        max_actions=6, patience=10, alpha=0.2, estimator=Estimator(estimator), return_reading="norm_drop"
+    )
     piles = ([1, 2, 3, 4], [5, 6, 7])
     fixed, *_ = run_live(cfg, adapt=False, seed=3, piles=piles)
     np.testing.assert_array_equal(fixed.weights.W, fixed.initial_weights.W)
@@ -67,8 +64,11 @@ def test_no_adapt_keeps_weights_and_adapt_changes_them(estimator: str) -> None:
     assert any(s["weight_change"] > 0 for s in adapted.steps)
     assert all(s["update"]["estimator"] == estimator for s in adapted.steps if s["success"])
     if estimator == "paper":  # the paper moves only the executed primitives' rows, not b
-        moved = {i for i in range(len(PRIMITIVES))
-                 if not np.allclose(adapted.weights.W[i], adapted.initial_weights.W[i])}
+        moved = {
+            i
+            for i in range(len(PRIMITIVES))
+            if not np.allclose(adapted.weights.W[i], adapted.initial_weights.W[i])
+        }
         assert moved <= {PRIMITIVES.index(s["executed"]) for s in adapted.steps}
         np.testing.assert_array_equal(adapted.weights.b, adapted.initial_weights.b)
 
@@ -91,8 +91,14 @@ def test_converged_stop_when_norm_and_weights_stay_put() -> None:
 
 def test_heuristic_policy_runs_without_weights() -> None:
     robot = FakeRobot(make_world([[1, 2, 3]]))
-    loop = OnlineLoop(FakeBackend(robot.states, D), HeuristicChooser(), None,
-                      OnlineConfig(max_actions=20, patience=20), adapt=True, seed=0)
+    loop = OnlineLoop(
+        FakeBackend(robot.states, D),
+        HeuristicChooser(),
+        None,
+        OnlineConfig(max_actions=20, patience=20),
+        adapt=True,
+        seed=0,
+    )
     res = loop.run(RobotSource(robot, policy="heuristic"))
     assert res.stopped_because == "queue_empty"
     assert all(s["executed"] != "grasp" for s in res.steps)
@@ -100,17 +106,20 @@ def test_heuristic_policy_runs_without_weights() -> None:
 
 @pytest.mark.parametrize("estimator", ["paper", "natural", "pgpe"])
 def test_record_replay_parity_on_toy_world(estimator: str) -> None:
-    cfg = OnlineConfig(max_actions=8, patience=10, alpha=0.3, estimator=Estimator(estimator),
-                       return_reading="norm_drop")
+    cfg = OnlineConfig(
+        max_actions=8, patience=10, alpha=0.3, estimator=Estimator(estimator), return_reading="norm_drop"
+    )
     robot = FakeRobot(make_world([[1, 2, 3], [4, 5]]))
     recorder = RecordingFake(robot)
     live_source = RobotSource(recorder, policy="maxent", recorder=recorder)
-    live = OnlineLoop(FakeBackend(robot.states, D), FakeGibbs(), weights(), cfg, adapt=True,
-                      seed=11).run(live_source)
+    live = OnlineLoop(FakeBackend(robot.states, D), FakeGibbs(), weights(), cfg, adapt=True, seed=11).run(
+        live_source
+    )
     assert len(live.steps) >= 3
     episode = recorder.episode()
-    replay = OnlineLoop(FakeBackend(robot.states, D), FakeGibbs(), weights(), cfg, adapt=True,
-                        seed=11).run(RecordingSource(episode))
+    replay = OnlineLoop(FakeBackend(robot.states, D), FakeGibbs(), weights(), cfg, adapt=True, seed=11).run(
+        RecordingSource(episode)
+    )
     assert len(replay.steps) == len(live.steps)
     for r, ev in zip(replay.steps, episode.actions):
         assert r["chosen"] == ev.primitive == r["executed"]
@@ -120,8 +129,9 @@ def test_record_replay_parity_on_toy_world(estimator: str) -> None:
     # another seed on the same recording: same executed actions; paper and pgpe draw other
     # perturbations -> other weights and probabilities (so the parity above is not trivial);
     # the natural update is a function of the executed actions alone -> the same weights
-    other = OnlineLoop(FakeBackend(robot.states, D), FakeGibbs(), weights(), cfg, adapt=True,
-                       seed=12).run(RecordingSource(episode))
+    other = OnlineLoop(FakeBackend(robot.states, D), FakeGibbs(), weights(), cfg, adapt=True, seed=12).run(
+        RecordingSource(episode)
+    )
     assert [s["executed"] for s in other.steps] == [s["executed"] for s in replay.steps]
     assert not np.allclose(live.weights.W, live.initial_weights.W)
     if estimator == "natural":
@@ -142,8 +152,9 @@ def test_stop_rule_watches_the_scene_not_the_weights() -> None:
             p[2] = 1
             return 2, p
 
-    cfg = OnlineConfig(max_actions=20, patience=2, max_actions_per_graph=10,
-                       estimator=Estimator.PAPER, alpha=0.5)
+    cfg = OnlineConfig(
+        max_actions=20, patience=2, max_actions_per_graph=10, estimator=Estimator.PAPER, alpha=0.5
+    )
     res, *_ = run_live(cfg, adapt=True, chooser=Pull(), piles=([1, 2, 3], [4, 5], [6, 7]))
     assert all(s["weight_change"] > 0 for s in res.steps)
     assert res.stopped_because == "converged" and len(res.steps) == 2

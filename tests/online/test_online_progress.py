@@ -30,10 +30,19 @@ def test_relative_motion_of_the_pushed_vertex_against_its_neighbours() -> None:
 def test_readings_of_a_split_and_of_nothing() -> None:
     g = chain()
     d = np.array([[0.0, 0.0], [0.0, 0.0], [6.0, 8.0], [6.0, 8.0]])
-    r = progress_readings(g, 2, norm_before=2.0, norm_after=1.0,
-                          dynamic=np.array([False, True, False]), children=2, separated=1,
-                          displacement=d, child_vertices=3,
-                          observed_cluster=np.array([0, 0, 1, -1]), motion_scale_px=10.0)
+    r = progress_readings(
+        g,
+        2,
+        norm_before=2.0,
+        norm_after=1.0,
+        dynamic=np.array([False, True, False]),
+        children=2,
+        separated=1,
+        displacement=d,
+        child_vertices=3,
+        observed_cluster=np.array([0, 0, 1, -1]),
+        motion_scale_px=10.0,
+    )
     assert set(r) == set(READINGS)
     assert r["norm_drop"] == pytest.approx(0.5)
     assert r["broken_edges"] == pytest.approx(1 / 3)
@@ -43,10 +52,18 @@ def test_readings_of_a_split_and_of_nothing() -> None:
     m = np.linalg.norm([6.0, 8.0]) / 2  # median of the neighbours (0,0) and (6,8)
     assert r["relative_motion"] == pytest.approx(m / (m + 10.0))
     assert r["progress"] == pytest.approx(np.mean([1 / 3, 1.0, 1.0, 1.0, 0.25, m / (m + 10.0)]))
-    none = progress_readings(g, 2, norm_before=2.0, norm_after=2.0,
-                             dynamic=np.zeros(3, bool), children=1, separated=0,
-                             displacement=np.zeros((4, 2)), child_vertices=4,
-                             observed_cluster=np.zeros(4, dtype=int))
+    none = progress_readings(
+        g,
+        2,
+        norm_before=2.0,
+        norm_after=2.0,
+        dynamic=np.zeros(3, bool),
+        children=1,
+        separated=0,
+        displacement=np.zeros((4, 2)),
+        child_vertices=4,
+        observed_cluster=np.zeros(4, dtype=int),
+    )
     assert all(v == 0.0 for v in none.values())
 
 

@@ -6,13 +6,13 @@ import numpy as np
 import pytest
 
 from interseg_cli.errors import ConfigError
+from interseg_cli.io.types import PRIMITIVES
 from interseg_cli.jobs.pipeline import load_pipeline
+from interseg_cli.online.choosers import HeuristicChooser, push_away
 from interseg_cli.online.config import OnlineConfig, Priority
 from interseg_cli.online.feature_gradient import FeatureGradient, regression_gradient
-from interseg_cli.online.choosers import HeuristicChooser, push_away
 from interseg_cli.online.queue import GraphQueue
 from interseg_cli.online.reward import expected_reward, observed_reward, spectral_norm
-from interseg_cli.io.types import PRIMITIVES
 from interseg_cli.perception.types import SceneGraph, Vertex
 
 
@@ -92,8 +92,7 @@ def test_feature_gradient_with_fewer_rows_than_dimensions_is_ridge_and_ascends()
 
 
 def vertex(i: int, xyz: tuple[float, float, float], size: int = 10) -> Vertex:
-    return Vertex(i, np.arange(size), (0, 0, 1, 1), np.array(xyz), np.full(3, 0.01),
-                  np.full(4, 0.25))
+    return Vertex(i, np.arange(size), (0, 0, 1, 1), np.array(xyz), np.full(3, 0.01), np.full(4, 0.25))
 
 
 def star(cluster: int, n: int, origin: float) -> SceneGraph:
@@ -124,14 +123,17 @@ def test_queue_plausible_graphs_by_3d_location() -> None:
 
 
 def test_heuristic_pushes_away_from_cluster_centroid() -> None:
-    verts = [vertex(0, (0.0, 0.0, 0.0)), vertex(1, (0.1, 0.02, 0.0)), vertex(2, (-0.1, -0.02, 0)),
-             vertex(3, (0.0, 0.1, 0.0))]
+    verts = [
+        vertex(0, (0.0, 0.0, 0.0)),
+        vertex(1, (0.1, 0.02, 0.0)),
+        vertex(2, (-0.1, -0.02, 0)),
+        vertex(3, (0.0, 0.1, 0.0)),
+    ]
     g = SceneGraph(0, verts, np.array([(0, 1), (0, 2), (0, 3)]))
     assert PRIMITIVES[push_away(g, 1)] == "push_forward"
     assert PRIMITIVES[push_away(g, 2)] == "pull_backward"
     assert PRIMITIVES[push_away(g, 3)] == "push_left"
-    idx, probs = HeuristicChooser().choose(None, np.random.default_rng(0), weights=None, graph=g,
-                                           vertex=2)
+    idx, probs = HeuristicChooser().choose(None, np.random.default_rng(0), weights=None, graph=g, vertex=2)
     assert probs[idx] == 1.0 and probs.sum() == 1.0
 
 
@@ -143,7 +145,7 @@ def test_config_validation_names_the_key(tmp_path) -> None:
     bad.write_text('[online]\nreward = "wild"\n')
     with pytest.raises(ConfigError, match="online.reward"):
         load_pipeline(bad).online
-    bad.write_text('[online]\nalphaa = 1.0\n')
+    bad.write_text("[online]\nalphaa = 1.0\n")
     with pytest.raises(ConfigError, match="alphaa"):
         load_pipeline(bad).online
 
@@ -165,18 +167,23 @@ def test_recorded_view_reads_poses_back_through_tf() -> None:
     from interseg_cli.jobs.drive import RecordedView
 
     R = np.array([[0.0, -1, 0], [0.6, 0, -0.8], [0.8, 0, 0.6]])  # not exactly representable
-    statics = [Transform(0, "base_link", "head", np.array([0.1, 0.2, 1.3]),
-                         matrix_to_quat(R), True),
-               Transform(0, "head", "cam", np.array([0.0, 0.05, 0.0]), matrix_to_quat(R.T), True)]
+    statics = [
+        Transform(0, "base_link", "head", np.array([0.1, 0.2, 1.3]), matrix_to_quat(R), True),
+        Transform(0, "head", "cam", np.array([0.0, 0.05, 0.0]), matrix_to_quat(R.T), True),
+    ]
 
     class Bot:
         def transforms(self, static: bool):
             return statics if static else []
 
-    info = CameraInfo(5, "cam", 2, 2, "plumb_bob", np.eye(3), np.zeros(5), np.eye(3),
-                      np.zeros((3, 4)))
-    raw = Observation(5, np.zeros((2, 2, 3), np.uint8), np.array([[0.5004, np.nan], [0.0, 1.23456]],
-                      np.float32), info, np.eye(4))
+    info = CameraInfo(5, "cam", 2, 2, "plumb_bob", np.eye(3), np.zeros(5), np.eye(3), np.zeros((3, 4)))
+    raw = Observation(
+        5,
+        np.zeros((2, 2, 3), np.uint8),
+        np.array([[0.5004, np.nan], [0.0, 1.23456]], np.float32),
+        info,
+        np.eye(4),
+    )
     out = RecordedView(Bot())(raw)
     expected = TfBuffer(statics).lookup("base_link", "cam", 5)
     np.testing.assert_array_equal(out.base_T_camera, expected)

@@ -6,6 +6,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from online_fakes import FakeBackend, FakeRobot, make_world
 
 from interseg_cli.errors import ConfigError
 from interseg_cli.io.types import PRIMITIVES
@@ -15,8 +16,6 @@ from interseg_cli.online.loop import Association, OnlineLoop
 from interseg_cli.online.queue import GraphQueue, graph_priority
 from interseg_cli.online.sources import RobotSource
 from interseg_cli.perception.types import SceneGraph, Vertex
-
-from online_fakes import FakeBackend, FakeRobot, make_world
 
 
 class Scripted:
@@ -71,8 +70,9 @@ def test_a_change_restarts_the_evidence():
 
 
 def _vertex(i: int) -> Vertex:
-    return Vertex(i, np.arange(3), (0, 0, 1, 1), np.array([0.1 * i, 0.0, 0.0]), np.zeros(3),
-                  np.full(4, 0.25), 0)
+    return Vertex(
+        i, np.arange(3), (0, 0, 1, 1), np.array([0.1 * i, 0.0, 0.0]), np.zeros(3), np.full(4, 0.25), 0
+    )
 
 
 def _star(leaves: int) -> SceneGraph:
@@ -93,8 +93,11 @@ def test_priority_kinds_order_the_queue_differently():
     assert graph_priority(k4, Priority.MAX_DEGREE) == (3, 4)
     assert graph_priority(star, Priority.SPECTRAL_NORM) == (pytest.approx(2.0), 5)
     assert graph_priority(k4, Priority.SPECTRAL_NORM) == (pytest.approx(3.0), 4)
-    for kind, first in ((Priority.MAX_DEGREE, "star"), (Priority.SPECTRAL_NORM, "k4"),
-                        (Priority.SIZE, "star")):
+    for kind, first in (
+        (Priority.MAX_DEGREE, "star"),
+        (Priority.SPECTRAL_NORM, "k4"),
+        (Priority.SIZE, "star"),
+    ):
         q = GraphQueue(kind)
         keys = {"star": q.push(star).key, "k4": q.push(k4).key}
         assert q.top().key == keys[first], kind
@@ -116,8 +119,7 @@ def test_the_loop_acts_first_on_the_graph_the_priority_puts_on_top():
     for kind, first in ((Priority.MAX_DEGREE, 0), (Priority.SPECTRAL_NORM, 1)):
         robot = FakeRobot(make_world([[1]]))
         config = OnlineConfig(max_actions=1, priority=kind)
-        loop = OnlineLoop(StarAndClique(robot.states), Scripted(["push_left"]), None, config,
-                          adapt=False)
+        loop = OnlineLoop(StarAndClique(robot.states), Scripted(["push_left"]), None, config, adapt=False)
         res = loop.run(RobotSource(robot, policy="scripted"))
         assert res.steps[0]["graph"] == first, kind
         assert [e["key"] for e in res.steps[0]["queue"]] == [first, 1 - first]
@@ -128,11 +130,10 @@ def test_priority_and_rigid_count_come_from_the_online_table(tmp_path):
     p.write_text('[online]\npriority = "spectral_norm"\nrigid_primitives = 3\n')
     cfg = load_pipeline(p).online
     assert cfg.priority is Priority.SPECTRAL_NORM and cfg.rigid_primitives == 3
-    assert load_pipeline(None, ["online.priority=\"spectral_norm\""]).online.priority is \
-        Priority.SPECTRAL_NORM
+    assert load_pipeline(None, ['online.priority="spectral_norm"']).online.priority is Priority.SPECTRAL_NORM
     p.write_text('[online]\npriority = "norm"\n')
     with pytest.raises(ConfigError, match="online.priority"):
         load_pipeline(p)
-    p.write_text('[online]\nrigid_primitives = 0\n')
+    p.write_text("[online]\nrigid_primitives = 0\n")
     with pytest.raises(ConfigError, match="online.rigid_primitives"):
         load_pipeline(p)

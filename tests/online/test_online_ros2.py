@@ -23,8 +23,15 @@ SEED, OBJECTS, ACTIONS = 3, "4-6", 3
 
 def interseg(*args: str, **kw) -> subprocess.CompletedProcess:
     env = dict(os.environ, PYTHONPATH=str(REPO))
-    return subprocess.run([sys.executable, "-m", "interseg_cli.cli", *args], env=env, capture_output=True,
-                          text=True, timeout=300, check=False, **kw)
+    return subprocess.run(
+        [sys.executable, "-m", "interseg_cli.cli", *args],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
+        **kw,
+    )
 
 
 def strip_timings(x):
@@ -45,24 +52,63 @@ def runs(tmp_path_factory):
         s.bind(("127.0.0.1", 0))
         ep = f"tcp/127.0.0.1:{s.getsockname()[1]}"
     env = dict(os.environ, PYTHONPATH=str(REPO))
-    node = subprocess.Popen([sys.executable, "-m", "interseg_cli.cli", "sim-node", "--seed", str(SEED),
-                             "--objects", OBJECTS, "--router", ep], env=env,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    node = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "interseg_cli.cli",
+            "sim-node",
+            "--seed",
+            str(SEED),
+            "--objects",
+            OBJECTS,
+            "--router",
+            ep,
+        ],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
-        common = ["--policy", "maxent", "--weights", str(w), "--seed", str(SEED), "--max-actions", str(ACTIONS)]
-        live = interseg("drive-robot", "--robot", "ros2", "--zenoh-connect", ep, *common,
-                        "--record", str(d / "ros2.mcap"), "--report", str(d / "ros2.json"))
+        common = [
+            "--policy",
+            "maxent",
+            "--weights",
+            str(w),
+            "--seed",
+            str(SEED),
+            "--max-actions",
+            str(ACTIONS),
+        ]
+        live = interseg(
+            "drive-robot",
+            "--robot",
+            "ros2",
+            "--zenoh-connect",
+            ep,
+            *common,
+            "--record",
+            str(d / "ros2.mcap"),
+            "--report",
+            str(d / "ros2.json"),
+        )
     finally:
         node.send_signal(signal.SIGTERM)
         out, err = node.communicate(timeout=60)
     assert live.returncode == 0, live.stderr
     assert node.returncode == 0, err
     assert "served" in out
-    sim = interseg("drive-robot", "--robot", "sim", "--objects", OBJECTS, *common,
-                   "--report", str(d / "sim.json"))
+    sim = interseg(
+        "drive-robot", "--robot", "sim", "--objects", OBJECTS, *common, "--report", str(d / "sim.json")
+    )
     assert sim.returncode == 0, sim.stderr
-    return (w, json.loads((d / "ros2.json").read_text()), d / "ros2.mcap",
-            json.loads((d / "sim.json").read_text()))
+    return (
+        w,
+        json.loads((d / "ros2.json").read_text()),
+        d / "ros2.mcap",
+        json.loads((d / "sim.json").read_text()),
+    )
 
 
 def test_the_episode_over_zenoh_decides_as_the_in_process_simulator(runs) -> None:
@@ -80,8 +126,16 @@ def test_the_zenoh_recording_replays_with_parity(runs, tmp_path) -> None:
 
     w, live, rec, _ = runs
     out = tmp_path / "replay.json"
-    res = interseg("replay-online", str(rec), "--weights", str(w), "--seed", str(derive_seed(SEED, 0)),
-                   "--report", str(out))
+    res = interseg(
+        "replay-online",
+        str(rec),
+        "--weights",
+        str(w),
+        "--seed",
+        str(derive_seed(SEED, 0)),
+        "--report",
+        str(out),
+    )
     assert res.returncode == 0, res.stderr
     rep = json.loads(out.read_text())
     assert rep["parity"]["equal"], rep["parity"]

@@ -6,9 +6,8 @@ from __future__ import annotations
 import json
 
 import pytest
-from typer.testing import CliRunner
-
 from online_boxes import box_weights
+from typer.testing import CliRunner
 
 pytestmark = pytest.mark.slow
 
@@ -27,8 +26,17 @@ def recorded(tmp_path_factory):
     robot = SimRobot(3736078279, objects=(4, 6))
     writer = RecordingWriter(rec_path)
     try:
-        rep = drive_online(robot, policy="maxent", weights=w, adapt=True, max_actions=3,
-                           seed=77, episode=0, recorder=RecordingRobot(robot, writer), rrd=None)
+        rep = drive_online(
+            robot,
+            policy="maxent",
+            weights=w,
+            adapt=True,
+            max_actions=3,
+            seed=77,
+            episode=0,
+            recorder=RecordingRobot(robot, writer),
+            rrd=None,
+        )
     finally:
         robot.close()
         writer.close()
@@ -50,8 +58,9 @@ def test_replay_of_a_maxent_recording_reproduces_its_decisions(recorded, tmp_pat
 
     w, rec_path, live = recorded
     out = tmp_path / "replay.json"
-    res = CliRunner().invoke(app, ["replay-online", str(rec_path), "--weights", str(w),
-                                   "--seed", "77", "--report", str(out)])
+    res = CliRunner().invoke(
+        app, ["replay-online", str(rec_path), "--weights", str(w), "--seed", "77", "--report", str(out)]
+    )
     assert res.exit_code == 0, res.output
     rep = json.loads(out.read_text())
     assert rep["parity"]["equal"], rep["parity"]
@@ -86,38 +95,70 @@ def recorded_candidates(tmp_path_factory):
     d = tmp_path_factory.mktemp("simcand")
     layout = candidate_layout()
     rng = np.random.default_rng(5)
-    w = Weights(PRIMITIVES, rng.normal(scale=0.3, size=(len(PRIMITIVES), layout.total)),
-                np.array([-3.0, 0.0, 0.0, 0.0, 0.0]), np.full(layout.total, 0.05),
-                np.full(layout.total, 0.1), 0.0, "maxent", layout.to_list()).save(d / "wc.json")
+    w = Weights(
+        PRIMITIVES,
+        rng.normal(scale=0.3, size=(len(PRIMITIVES), layout.total)),
+        np.array([-3.0, 0.0, 0.0, 0.0, 0.0]),
+        np.full(layout.total, 0.05),
+        np.full(layout.total, 0.1),
+        0.0,
+        "maxent",
+        layout.to_list(),
+    ).save(d / "wc.json")
     rec_path = d / "run.mcap"
     online = replace(OnlineConfig(), action_space=ActionSpace.CANDIDATES, mode=PolicyMode.SAMPLE)
     robot = SimRobot(3736078279, objects=(4, 6))
     writer = RecordingWriter(rec_path)
     try:
-        rep = drive_online(robot, policy="maxent", weights=w, adapt=False, max_actions=3,
-                           seed=78, episode=0, recorder=RecordingRobot(robot, writer), rrd=None,
-                           pipeline=PipelineConfig(online=online))
+        rep = drive_online(
+            robot,
+            policy="maxent",
+            weights=w,
+            adapt=False,
+            max_actions=3,
+            seed=78,
+            episode=0,
+            recorder=RecordingRobot(robot, writer),
+            rrd=None,
+            pipeline=PipelineConfig(online=online),
+        )
     finally:
         robot.close()
         writer.close()
     return w, rec_path, rep
 
 
-def test_replay_in_the_candidate_space_reproduces_the_chosen_candidates(recorded_candidates,
-                                                                        tmp_path) -> None:
+def test_replay_in_the_candidate_space_reproduces_the_chosen_candidates(
+    recorded_candidates, tmp_path
+) -> None:
     from interseg_cli.cli import app
 
     w, rec_path, live = recorded_candidates
     assert live["steps"] and all("candidates" in s for s in live["steps"])
     out = tmp_path / "replay.json"
-    res = CliRunner().invoke(app, ["replay-online", str(rec_path), "--weights", str(w),
-                                   "--seed", "78", "--no-adapt", "--report", str(out),
-                                   "--set", "online.action_space=candidates",
-                                   "--set", "online.mode=sample"])
+    res = CliRunner().invoke(
+        app,
+        [
+            "replay-online",
+            str(rec_path),
+            "--weights",
+            str(w),
+            "--seed",
+            "78",
+            "--no-adapt",
+            "--report",
+            str(out),
+            "--set",
+            "online.action_space=candidates",
+            "--set",
+            "online.mode=sample",
+        ],
+    )
     assert res.exit_code == 0, res.output
     rep = json.loads(out.read_text())
     assert rep["parity"]["equal"], rep["parity"]
     assert [s["candidates"]["chosen"] for s in rep["steps"]] == [
-        s["candidates"]["chosen"] for s in live["steps"]]
+        s["candidates"]["chosen"] for s in live["steps"]
+    ]
     assert [s["target"] for s in rep["steps"]] == [s["target"] for s in live["steps"]]
     assert rep["parity"]["max_probability_difference"] < 1e-9

@@ -76,6 +76,7 @@ def test_segment_writes_rrd(fixture_bags, tmp_path):
     pytest.importorskip("rerun")
     pytest.importorskip("interseg_cli.viz.rerun_log")
     from interseg_cli.viz import rrd_entity_paths
+
     out = tmp_path / "seg.rrd"
     res = CliRunner().invoke(app, ["segment", str(fixture_bags / "sim_6obj_motion.mcap"), "--rrd", str(out)])
     assert res.exit_code == 0, res.output

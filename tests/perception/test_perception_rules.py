@@ -37,10 +37,17 @@ CFG = PerceptionConfig()
 
 def _obs(boxes, *, table_half=(0.6, 0.45), depth_noise=0.001, seed=0, depth=None) -> Observation:
     info, T = sy.default_camera()
-    rgb, d, inst = sy.render(boxes, info, T, np.random.default_rng(seed), depth_noise=depth_noise,
-                             table_half=table_half)
-    return Observation(stamp_ns=0, rgb=rgb, depth=d if depth is None else depth(d, inst),
-                       camera_info=info, base_T_camera=T, instances=inst)
+    rgb, d, inst = sy.render(
+        boxes, info, T, np.random.default_rng(seed), depth_noise=depth_noise, table_half=table_half
+    )
+    return Observation(
+        stamp_ns=0,
+        rgb=rgb,
+        depth=d if depth is None else depth(d, inst),
+        camera_info=info,
+        base_T_camera=T,
+        instances=inst,
+    )
 
 
 def _share_found(scene, inst: np.ndarray, obj: int) -> float:
@@ -115,7 +122,7 @@ def _smear(width: int):
             for j in jumps:
                 a, b = row[j], row[min(j + 1 + width, len(row) - 1)]
                 if np.isfinite(a) and np.isfinite(b):
-                    d[r, j + 1: j + 1 + width] = np.linspace(a, b, width + 2)[1:-1]
+                    d[r, j + 1 : j + 1 + width] = np.linspace(a, b, width + 2)[1:-1]
         return d
 
     return apply
@@ -155,7 +162,7 @@ def test_depth_holes_inside_a_colour_segment_fill_the_mask_not_the_geometry():
         d = depth.copy()
         ys, xs = np.nonzero(inst == 1)
         cy, cx = int(np.median(ys)), int(np.median(xs))
-        d[cy - 6: cy + 6, cx - 6: cx + 6] = np.nan  # a specular patch on its face
+        d[cy - 6 : cy + 6, cx - 6 : cx + 6] = np.nan  # a specular patch on its face
         return d
 
     obs = _obs([box], depth=holes)
@@ -216,8 +223,9 @@ def test_stacked_parts_are_one_object():
     depth[gap] = np.nan  # the stem shows no depth
     inst = np.where(i_t == 1, 1, np.where(i_s == 1, 1, 0)).astype(np.uint16)
     rgb = np.where((i_t == 1)[..., None], rgb_t, rgb_s)
-    obs = Observation(stamp_ns=0, rgb=rgb, depth=depth.astype(np.float32), camera_info=info,
-                      base_T_camera=T, instances=inst)
+    obs = Observation(
+        stamp_ns=0, rgb=rgb, depth=depth.astype(np.float32), camera_info=info, base_T_camera=T, instances=inst
+    )
     scene = perceive(obs, CFG)
     lab = object_hypotheses(scene)
     ids = np.unique(lab[(inst == 1) & (lab > 0)])
@@ -248,11 +256,17 @@ def test_the_table_region_is_the_inlier_region_nearest_the_robot():
     near = _plane_points(0.0, 0.3, 20000, rng, x0=0.5)
     far = _plane_points(0.0, 0.3, 20000, rng, x0=1.5)  # a second table of the same height
     pts = np.concatenate((near, far)).astype(np.float32).reshape(-1, 1, 3)
-    region = table_region(pts, np.ones(pts.shape[:2], bool), Plane(np.array([0.0, 0.0, 1.0]), 0.0),
-                          np.zeros(3), CFG)
+    region = table_region(
+        pts, np.ones(pts.shape[:2], bool), Plane(np.array([0.0, 0.0, 1.0]), 0.0), np.zeros(3), CFG
+    )
     assert region is not None
     q = np.array([[0.5, 0.0, 0.05], [1.5, 0.0, 0.05], [0.5, 0.31, 0.05], [0.5, 0.36, 0.05]], np.float32)
-    assert region.contains(q).tolist() == [True, False, True, False]  # 1 cm past its edge: within the 2 cm margin; 6 cm: not
+    assert region.contains(q).tolist() == [
+        True,
+        False,
+        True,
+        False,
+    ]  # 1 cm past its edge: within the 2 cm margin; 6 cm: not
 
 
 def test_height_threshold_follows_the_axial_noise():
@@ -281,9 +295,16 @@ def test_sim_noise_is_the_shared_axial_model():
 def test_numpy_dbscan_agrees_with_open3d():
     pytest.importorskip("open3d")
     rng = np.random.default_rng(4)
-    coords = np.unique(np.concatenate([
-        np.round(rng.normal(c, 4.0, (1500, 3))).astype(np.int64) for c in ((0, 0, 0), (30, 0, 0), (0, 40, 10))
-    ] + [rng.integers(-20, 60, (300, 3))]), axis=0)
+    coords = np.unique(
+        np.concatenate(
+            [
+                np.round(rng.normal(c, 4.0, (1500, 3))).astype(np.int64)
+                for c in ((0, 0, 0), (30, 0, 0), (0, 40, 10))
+            ]
+            + [rng.integers(-20, 60, (300, 3))]
+        ),
+        axis=0,
+    )
     ours = dbscan_from_pairs(len(coords), *voxel_pairs(coords, 2.5), 4)
     ref = dbscan_open3d((coords + 0.5).astype(np.float64), 2.5, 4)
     assert np.array_equal(ours < 0, ref < 0)

@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 from interseg_cli.errors import ConfigError
-from interseg_cli.perception.errors import PerceptionError
-from interseg_cli.perception import synthetic as sy
 from interseg_cli.jobs.pipeline import load_pipeline
+from interseg_cli.perception import synthetic as sy
 from interseg_cli.perception.config import PerceptionConfig
+from interseg_cli.perception.errors import PerceptionError
 from interseg_cli.perception.graph import object_hypotheses
 from interseg_cli.perception.pipeline import perceive, project_masks_to_camera
 from interseg_cli.perception.superpixels import merge_small

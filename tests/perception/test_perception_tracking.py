@@ -8,13 +8,13 @@ import pytest
 from interseg_cli.eval.metrics import edge_accuracy
 from interseg_cli.eval.retention import vertex_instance
 from interseg_cli.perception import synthetic as sy
+from interseg_cli.perception.graph import object_hypotheses
 from interseg_cli.perception.matching import (
     EDGE_DYNAMIC,
     bhattacharyya,
     match,
     update_scene,
 )
-from interseg_cli.perception.graph import object_hypotheses
 from interseg_cli.perception.pipeline import perceive
 from interseg_cli.perception.tracking import group_median, track
 
@@ -62,7 +62,9 @@ def test_all_matches_are_one_to_one_and_mostly_right(push):
     assert np.mean(right) >= 0.9
     n_old = len(pred.keys)
     assert len(m.matches) + len(m.merged) + len(m.disappeared) == n_old
-    merged_right = [majority(s0, obs0.instances, a) == majority(s1, frames[-1].instances, b) for a, b in m.merged]
+    merged_right = [
+        majority(s0, obs0.instances, a) == majority(s1, frames[-1].instances, b) for a, b in m.merged
+    ]
     assert all(merged_right)
 
 
@@ -117,8 +119,9 @@ def test_flow_on_the_vertices_box_moves_vertices_like_the_whole_image(push):
     from interseg_cli.perception.config import PerceptionConfig
 
     _, frames, s0, pred, _, _ = push
-    whole = track(s0, [f.rgb for f in frames], replace(PerceptionConfig(), flow_roi_pad=0),
-                  last_depth=frames[-1].depth)
+    whole = track(
+        s0, [f.rgb for f in frames], replace(PerceptionConfig(), flow_roi_pad=0), last_depth=frames[-1].depth
+    )
     assert PerceptionConfig().flow_roi_pad > 0  # `pred` used the box
     assert np.abs(pred.displacement - whole.displacement).max() < 1.0  # pixels
 

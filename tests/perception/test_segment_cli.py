@@ -47,7 +47,9 @@ def test_segment_writes_overlay_and_16bit_masks_that_match_the_json(real_rgbd, t
     import numpy as np
 
     png, masks = tmp_path / "o.png", tmp_path / "m"
-    res = runner.invoke(app, ["segment", str(real_rgbd / "scene_05"), "--json", "--png", str(png), "--masks", str(masks)])
+    res = runner.invoke(
+        app, ["segment", str(real_rgbd / "scene_05"), "--json", "--png", str(png), "--masks", str(masks)]
+    )
     assert res.exit_code == 0, res.output
     out = json.loads(res.stdout)
     img = cv2.imread(str(png), cv2.IMREAD_UNCHANGED)
@@ -61,7 +63,9 @@ def test_segment_writes_overlay_and_16bit_masks_that_match_the_json(real_rgbd, t
         x0, y0, x1, y1 = o["bbox_px"]
         ys, xs = np.nonzero(objects == o["id"])
         assert (xs.min(), ys.min(), xs.max() + 1, ys.max() + 1) == (x0, y0, x1, y1)
-        assert len(o["centroid"]) == 3 and all(a <= b for a, b in zip(o["bbox_3d"]["min"], o["bbox_3d"]["max"]))
+        assert len(o["centroid"]) == 3 and all(
+            a <= b for a, b in zip(o["bbox_3d"]["min"], o["bbox_3d"]["max"])
+        )
     # every object pixel lies in a cluster, and in the cluster the JSON names
     assert ((objects > 0) <= (clusters > 0)).all()
     for o in out["object_list"]:
@@ -70,13 +74,25 @@ def test_segment_writes_overlay_and_16bit_masks_that_match_the_json(real_rgbd, t
 
 
 def test_segment_globs_folders_and_several_overlays(real_rgbd, tmp_path):
-    res = runner.invoke(app, ["segment", str(real_rgbd / "scene_0[01]"), str(real_rgbd / "scene_05"), "--json",
-                              "--png", str(tmp_path / "ov.png")])
+    res = runner.invoke(
+        app,
+        [
+            "segment",
+            str(real_rgbd / "scene_0[01]"),
+            str(real_rgbd / "scene_05"),
+            "--json",
+            "--png",
+            str(tmp_path / "ov.png"),
+        ],
+    )
     assert res.exit_code == 0, res.output
     lines = [json.loads(x) for x in res.stdout.strip().splitlines()]
     assert [x["source"].rsplit("/", 1)[-1] for x in lines] == ["scene_00", "scene_01", "scene_05"]
     assert sorted(p.name for p in tmp_path.iterdir()) == [
-        "ov_scene_00_0000.png", "ov_scene_01_0000.png", "ov_scene_05_0000.png"]
+        "ov_scene_00_0000.png",
+        "ov_scene_01_0000.png",
+        "ov_scene_05_0000.png",
+    ]
     # a folder of frame folders is every frame in it
     res = runner.invoke(app, ["segment", str(real_rgbd), "--json"])
     assert res.exit_code == 0 and len(res.stdout.strip().splitlines()) == 5

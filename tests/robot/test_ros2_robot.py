@@ -41,8 +41,12 @@ class Served:
         self.router = open_router(self.endpoint)
         self.config = Ros2Config(connect=self.endpoint, observe_timeout_s=5.0, result_timeout_s=30.0)
         self.profile = load_profile()
-        self.node = SimNode(SimRobot(SEED, objects=OBJECTS), ZenohNode("interseg_sim", connect=self.endpoint),
-                            self.profile, self.config)
+        self.node = SimNode(
+            SimRobot(SEED, objects=OBJECTS),
+            ZenohNode("interseg_sim", connect=self.endpoint),
+            self.profile,
+            self.config,
+        )
         if not answer:  # an executor that takes requests and never answers
             self.node._result = lambda *a, **k: None  # type: ignore[method-assign]
         self.stop = threading.Event()
@@ -84,8 +88,9 @@ def test_no_router_is_one_error_line_naming_the_endpoint(tmp_path: Path, via: st
         options = ["--config", str(cfg)]
     else:
         options = ["--set", "ros2.connect_timeout_s=0.5"]
-    res = CliRunner().invoke(app, ["drive-robot", "--robot", "ros2", "--policy", "heuristic",
-                                   "--zenoh-connect", ep, *options])
+    res = CliRunner().invoke(
+        app, ["drive-robot", "--robot", "ros2", "--policy", "heuristic", "--zenoh-connect", ep, *options]
+    )
     assert res.exit_code == 2
     assert res.output.startswith(f"error: no Zenoh router reachable at {ep} ")
     assert "Traceback" not in res.output
@@ -96,8 +101,9 @@ def test_a_bad_ros2_key_is_one_error_line_naming_it() -> None:
 
     from interseg_cli.cli import app
 
-    res = CliRunner().invoke(app, ["drive-robot", "--robot", "ros2", "--policy", "heuristic",
-                                   "--set", "ros2.domain=300"])
+    res = CliRunner().invoke(
+        app, ["drive-robot", "--robot", "ros2", "--policy", "heuristic", "--set", "ros2.domain=300"]
+    )
     assert res.exit_code == 2
     assert res.output == "error: config key 'ros2.domain': ROS_DOMAIN_ID must be in 0..232, got 300\n"
 
@@ -114,27 +120,46 @@ def test_a_silent_topic_is_an_error_naming_it_and_its_key_expression() -> None:
         router.close()
     key = "0/camera/rgb/image_raw/sensor_msgs::msg::dds_::Image_/" + zk.type_hash("sensor_msgs/msg/Image")
     assert str(err.value).startswith(
-        f"no message on /camera/rgb/image_raw for 0.5 s (listening on key expression {key};")
+        f"no message on /camera/rgb/image_raw for 0.5 s (listening on key expression {key};"
+    )
 
 
 def test_the_graph_shows_both_nodes_with_rmw_zenoh_tokens(served: Served) -> None:
     robot = robot_of(served)
     try:
-        mine_known = robot.node.wait_graph(lambda g: sum(e.zid == robot.node.zid for e in g) >= 1 + len(
-            robot.subscriptions) + 2, 5.0)
+        mine_known = robot.node.wait_graph(
+            lambda g: sum(e.zid == robot.node.zid for e in g) >= 1 + len(robot.subscriptions) + 2, 5.0
+        )
         assert mine_known, "our tokens did not come back through the router"
         ents = robot.node.graph()
         zids = {robot.node.zid, served.node.node.zid}
         nodes = {(e.node, e.zid) for e in ents if e.kind == "NN"}
         assert ("interseg", robot.node.zid) in nodes and ("interseg_sim", served.node.node.zid) in nodes
-        mine = {str(t) for t in [robot.node.node_token_keyexpr] + [s.token_keyexpr for s in robot.subscriptions.values()]}
-        seen = {zk.node_token(e.domain, e.zid, int(e.node_id), e.node) if e.kind == "NN" else
-                zk.entity_token(e.domain, e.zid, int(e.node_id), int(e.entity_id), e.kind, e.node, e.topic,
-                                f"{e.dds_type.split('::')[0]}/msg/{e.dds_type.split('::')[-1][:-1]}",
-                                zk.SENSOR_DATA if e.qos == zk.SENSOR_DATA.keyexpr() else
-                                zk.TF_STATIC if e.qos == zk.TF_STATIC.keyexpr() else
-                                zk.Qos(depth=int(e.qos.split(":")[2].split(",")[1] or 42)))
-                for e in ents if e.zid in zids}
+        mine = {
+            str(t)
+            for t in [robot.node.node_token_keyexpr] + [s.token_keyexpr for s in robot.subscriptions.values()]
+        }
+        seen = {
+            zk.node_token(e.domain, e.zid, int(e.node_id), e.node)
+            if e.kind == "NN"
+            else zk.entity_token(
+                e.domain,
+                e.zid,
+                int(e.node_id),
+                int(e.entity_id),
+                e.kind,
+                e.node,
+                e.topic,
+                f"{e.dds_type.split('::')[0]}/msg/{e.dds_type.split('::')[-1][:-1]}",
+                zk.SENSOR_DATA
+                if e.qos == zk.SENSOR_DATA.keyexpr()
+                else zk.TF_STATIC
+                if e.qos == zk.TF_STATIC.keyexpr()
+                else zk.Qos(depth=int(e.qos.split(":")[2].split(",")[1] or 42)),
+            )
+            for e in ents
+            if e.zid in zids
+        }
         assert mine <= seen  # every token we declared is seen by a liveliness query, re-derivable
         pubs = {(e.topic, e.qos) for e in ents if e.kind == "MP" and e.node == "interseg_sim"}
         assert ("/camera/rgb/image_raw", "::,5:,:,:,,") in pubs  # the simulator's: reliable, keep last 5
@@ -143,7 +168,8 @@ def test_the_graph_shows_both_nodes_with_rmw_zenoh_tokens(served: Served) -> Non
         assert ("/tf", "::,100:,:,:,,") in subs
         assert ("/tf_static", ":1:,1:,:,:,,") in pubs
         assert ("/interseg/primitive_request", "::,10:,:,:,,") in {
-            (e.topic, e.qos) for e in ents if e.kind == "MP" and e.node == "interseg"}
+            (e.topic, e.qos) for e in ents if e.kind == "MP" and e.node == "interseg"
+        }
     finally:
         robot.close()
 
@@ -153,10 +179,15 @@ def test_samples_carry_the_rmw_zenoh_attachment(served: Served) -> None:
 
     pub = served.node.pubs["xtion_rgb"]
     got: list[tuple[bytes, bytes]] = []
-    sess = zenoh.open(__import__("interseg_cli.robot.ros2_node", fromlist=["x"]).session_config(
-        "peer", connect=served.endpoint, listen="tcp/127.0.0.1:0"))
+    sess = zenoh.open(
+        __import__("interseg_cli.robot.ros2_node", fromlist=["x"]).session_config(
+            "peer", connect=served.endpoint, listen="tcp/127.0.0.1:0"
+        )
+    )
     try:
-        sub = sess.declare_subscriber(pub.keyexpr, lambda s: got.append((s.payload.to_bytes(), s.attachment.to_bytes())))
+        sub = sess.declare_subscriber(
+            pub.keyexpr, lambda s: got.append((s.payload.to_bytes(), s.attachment.to_bytes()))
+        )
         deadline = time.monotonic() + 5
         while len(got) < 2 and time.monotonic() < deadline:
             time.sleep(0.05)
@@ -244,11 +275,9 @@ def test_compression_is_for_a_bag_record_only(tmp_path: Path) -> None:
     from interseg_cli.jobs.drive_ros2 import drive_ros2
 
     with pytest.raises(ConfigError, match=r"^--compression applies to a .bag --record"):
-        drive_ros2(policy="heuristic", seed=0, max_actions=1, record=tmp_path / "r.mcap",
-                   compression="lz4")
+        drive_ros2(policy="heuristic", seed=0, max_actions=1, record=tmp_path / "r.mcap", compression="lz4")
     with pytest.raises(ConfigError, match=r"^--compression 'gzip' is not one of none, bz2, lz4$"):
-        drive_ros2(policy="heuristic", seed=0, max_actions=1, record=tmp_path / "r.bag",
-                   compression="gzip")
+        drive_ros2(policy="heuristic", seed=0, max_actions=1, record=tmp_path / "r.bag", compression="gzip")
 
 
 def test_ctrl_c_stops_after_the_current_primitive(served: Served, tmp_path: Path) -> None:
@@ -270,9 +299,22 @@ def test_ctrl_c_stops_after_the_current_primitive(served: Served, tmp_path: Path
 
     t = threading.Thread(target=interrupt_after_first_primitive, daemon=True)
     t.start()
-    report = _drive_ros2(policy="heuristic", episodes=1, seed=0, max_actions=10, record_dir=None,
-                         record=rec, rrd=None, weights=None, adapt=True, cloud=False, bumblebee=True,
-                         pipeline=pipeline, connect=None, domain=None)
+    report = _drive_ros2(
+        policy="heuristic",
+        episodes=1,
+        seed=0,
+        max_actions=10,
+        record_dir=None,
+        record=rec,
+        rrd=None,
+        weights=None,
+        adapt=True,
+        cloud=False,
+        bumblebee=True,
+        pipeline=pipeline,
+        connect=None,
+        domain=None,
+    )
     t.join()
     ep = report["episodes"][0]
     assert ep["stopped_because"] == "interrupted", ep["stopped_because"]

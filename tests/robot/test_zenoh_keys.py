@@ -32,7 +32,10 @@ JAZZY_HASHES = {
 def test_dds_type_names() -> None:
     assert zk.dds_type_name("sensor_msgs/msg/Image") == "sensor_msgs::msg::dds_::Image_"
     assert zk.dds_type_name("std_msgs/String") == "std_msgs::msg::dds_::String_"
-    assert zk.dds_type_name("interseg_msgs/msg/PrimitiveRequest") == "interseg_msgs::msg::dds_::PrimitiveRequest_"
+    assert (
+        zk.dds_type_name("interseg_msgs/msg/PrimitiveRequest")
+        == "interseg_msgs::msg::dds_::PrimitiveRequest_"
+    )
 
 
 @pytest.mark.parametrize("msgtype,expected", sorted(JAZZY_HASHES.items()))
@@ -42,37 +45,74 @@ def test_type_hashes_are_those_of_jazzy(msgtype: str, expected: str) -> None:
 
 
 def test_our_messages_have_their_own_stable_hashes() -> None:
-    req, res = zk.type_hash("interseg_msgs/msg/PrimitiveRequest"), zk.type_hash("interseg_msgs/msg/PrimitiveResult")
+    req, res = (
+        zk.type_hash("interseg_msgs/msg/PrimitiveRequest"),
+        zk.type_hash("interseg_msgs/msg/PrimitiveResult"),
+    )
     assert req.startswith("RIHS01_") and len(req) == 7 + 64 and req != res
     assert zk.type_hash("interseg_msgs/msg/PrimitiveRequest") == req  # deterministic
 
 
 def test_topic_key_expressions_match_the_design_examples() -> None:
     assert zk.topic_keyexpr(0, "/chatter", "std_msgs/msg/String") == (
-        f"0/chatter/std_msgs::msg::dds_::String_/{STRING_HASH}")
+        f"0/chatter/std_msgs::msg::dds_::String_/{STRING_HASH}"
+    )
     # a relative name joins the node namespace
     assert zk.topic_keyexpr(0, "chatter", "std_msgs/msg/String", namespace="/robot1") == (
-        f"0/robot1/chatter/std_msgs::msg::dds_::String_/{STRING_HASH}")
+        f"0/robot1/chatter/std_msgs::msg::dds_::String_/{STRING_HASH}"
+    )
     assert zk.topic_keyexpr(3, "/camera/rgb/image_raw", "sensor_msgs/msg/Image") == (
-        "3/camera/rgb/image_raw/sensor_msgs::msg::dds_::Image_/" + JAZZY_HASHES["sensor_msgs/msg/Image"])
+        "3/camera/rgb/image_raw/sensor_msgs::msg::dds_::Image_/" + JAZZY_HASHES["sensor_msgs/msg/Image"]
+    )
 
 
 def test_liveliness_tokens_match_the_design_examples() -> None:
     assert zk.node_token(2, "aac3178e146ba6f1fc6e6a4085e77f21", 0, "listener") == (
-        "@ros2_lv/2/aac3178e146ba6f1fc6e6a4085e77f21/0/0/NN/%/%/listener")
-    assert zk.entity_token(2, "aac3178e146ba6f1fc6e6a4085e77f21", 0, 10, zk.SUBSCRIPTION, "listener",
-                           "/chatter", "std_msgs/msg/String", zk.Qos(depth=10)) == (
+        "@ros2_lv/2/aac3178e146ba6f1fc6e6a4085e77f21/0/0/NN/%/%/listener"
+    )
+    assert zk.entity_token(
+        2,
+        "aac3178e146ba6f1fc6e6a4085e77f21",
+        0,
+        10,
+        zk.SUBSCRIPTION,
+        "listener",
+        "/chatter",
+        "std_msgs/msg/String",
+        zk.Qos(depth=10),
+    ) == (
         "@ros2_lv/2/aac3178e146ba6f1fc6e6a4085e77f21/0/10/MS/%/%/listener/%chatter/"
-        f"std_msgs::msg::dds_::String_/{STRING_HASH}/::,10:,:,:,,")
-    assert zk.entity_token(2, "8b20917502ee955ac4476e0266340d5c", 0, 10, zk.PUBLISHER, "talker",
-                           "/chatter", "std_msgs/msg/String", zk.Qos(depth=7)) == (
+        f"std_msgs::msg::dds_::String_/{STRING_HASH}/::,10:,:,:,,"
+    )
+    assert zk.entity_token(
+        2,
+        "8b20917502ee955ac4476e0266340d5c",
+        0,
+        10,
+        zk.PUBLISHER,
+        "talker",
+        "/chatter",
+        "std_msgs/msg/String",
+        zk.Qos(depth=7),
+    ) == (
         "@ros2_lv/2/8b20917502ee955ac4476e0266340d5c/0/10/MP/%/%/talker/%chatter/"
-        f"std_msgs::msg::dds_::String_/{STRING_HASH}/::,7:,:,:,,")
+        f"std_msgs::msg::dds_::String_/{STRING_HASH}/::,7:,:,:,,"
+    )
 
 
 def test_namespaces_are_mangled() -> None:
-    tok = zk.entity_token(0, "ab", 0, 3, zk.PUBLISHER, "cam", "image_raw", "sensor_msgs/msg/Image",
-                          zk.SENSOR_DATA, namespace="/robot1/head")
+    tok = zk.entity_token(
+        0,
+        "ab",
+        0,
+        3,
+        zk.PUBLISHER,
+        "cam",
+        "image_raw",
+        "sensor_msgs/msg/Image",
+        zk.SENSOR_DATA,
+        namespace="/robot1/head",
+    )
     parts = tok.split("/")
     assert parts[6:10] == ["%", "%robot1%head", "cam", "%robot1%head%image_raw"]
     assert zk.node_token(0, "ab", 0, "cam", namespace="/robot1").endswith("/NN/%/%robot1/cam")
@@ -87,8 +127,9 @@ def test_qos_strings_follow_the_rmw_zenoh_defaults() -> None:
 
 
 def test_tokens_parse_back() -> None:
-    tok = zk.entity_token(0, "ab12", 0, 4, zk.SUBSCRIPTION, "interseg", "/tf_static", "tf2_msgs/msg/TFMessage",
-                          zk.TF_STATIC)
+    tok = zk.entity_token(
+        0, "ab12", 0, 4, zk.SUBSCRIPTION, "interseg", "/tf_static", "tf2_msgs/msg/TFMessage", zk.TF_STATIC
+    )
     e = zk.parse_token(tok)
     assert e is not None and e.kind == "MS" and e.topic == "/tf_static" and e.node == "interseg"
     assert e.dds_type == "tf2_msgs::msg::dds_::TFMessage_" and e.qos == ":1:,1:,:,:,,"

@@ -12,8 +12,13 @@ from interseg_cli.io.episode import load_episode
 def test_fixture_set_is_complete_and_small(fixture_bags: Path) -> None:
     files = sorted(fixture_bags.glob("sim_*"))
     names = {f.name for f in files}
-    assert {"sim_3obj_full.mcap", "sim_6obj_motion.mcap", "sim_labels_expert.mcap",
-            "sim_labels_random.mcap", "sim_ros1.bag"} <= names
+    assert {
+        "sim_3obj_full.mcap",
+        "sim_6obj_motion.mcap",
+        "sim_labels_expert.mcap",
+        "sim_labels_random.mcap",
+        "sim_ros1.bag",
+    } <= names
     assert sum(f.stat().st_size for f in fixture_bags.iterdir()) < 25e6
 
 

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from sim_helpers import robot
 
 from interseg_cli.robot.errors import RobotError
 from interseg_cli.sim.primitives import DIRECTIONS
-from sim_helpers import robot
 
 
 def _pos(r, k: int) -> np.ndarray:

@@ -17,9 +17,27 @@ runner = CliRunner()
 
 
 def _drive(tmp: Path, *extra: str) -> tuple[object, Path]:
-    res = runner.invoke(app, ["drive-robot", "--policy", "expert", "--episodes", "1", "--seed", "3",
-                              "--objects", "3-3", "--max-actions", "2", "--record-dir", str(tmp),
-                              "--report", str(tmp / "report.json"), *extra])
+    res = runner.invoke(
+        app,
+        [
+            "drive-robot",
+            "--policy",
+            "expert",
+            "--episodes",
+            "1",
+            "--seed",
+            "3",
+            "--objects",
+            "3-3",
+            "--max-actions",
+            "2",
+            "--record-dir",
+            str(tmp),
+            "--report",
+            str(tmp / "report.json"),
+            *extra,
+        ],
+    )
     assert res.exit_code == 0, res.output
     return res, tmp / "episode_3_0.mcap"
 
@@ -55,7 +73,9 @@ def test_recording_reads_back_as_episode(recorded: Path) -> None:
     assert len(ep.actions) == len(report["actions"]) >= 1
     a = ep.actions[0]
     assert a.policy == "expert" and a.episode == 0 and a.step == 0 and a.label in (0, 1)
-    assert a.label == report["actions"][0]["label"] and a.target_object == report["actions"][0]["target_object"]
+    assert (
+        a.label == report["actions"][0]["label"] and a.target_object == report["actions"][0]["target_object"]
+    )
     assert ep.observation_before(a) is not None and ep.observation_after(a) is not None
     during = ep.frames_during(a)
     assert len(during) >= 0.9 * 10 * (a.end_stamp_ns - a.stamp_ns) / 1e9 - 2  # >= 10 Hz
@@ -65,8 +85,14 @@ def test_recording_reads_back_as_episode(recorded: Path) -> None:
 
 
 def _contacts(pairs: list[tuple[int, int]], ids=(1, 2, 3, 4), removed=()) -> ObjectContacts:
-    return ObjectContacts(0, "base_link", np.array(ids), np.array(pairs).reshape(-1, 2),
-                          np.array(removed, int), np.zeros((len(ids), 7)))
+    return ObjectContacts(
+        0,
+        "base_link",
+        np.array(ids),
+        np.array(pairs).reshape(-1, 2),
+        np.array(removed, int),
+        np.zeros((len(ids), 7)),
+    )
 
 
 def test_ground_truth_label() -> None:
@@ -75,8 +101,7 @@ def test_ground_truth_label() -> None:
     assert ground_truth_label(before, _contacts([(1, 2), (2, 3)]), 1) == 0  # nothing changed
     assert ground_truth_label(before, _contacts([(1, 3), (2, 3)]), 1) == 0  # same count
     # grasping a touching object away is good
-    assert ground_truth_label(before, _contacts([(2, 3)], ids=(2, 3, 4), removed=(1,)), 1,
-                              grasped=1) == 1
+    assert ground_truth_label(before, _contacts([(2, 3)], ids=(2, 3, 4), removed=(1,)), 1, grasped=1) == 1
     # pairs anywhere in the scene count
     other = _contacts([(1, 2), (3, 4)])
     assert ground_truth_label(other, _contacts([(1, 2)]), 1) == 1
@@ -86,15 +111,12 @@ def test_ground_truth_label() -> None:
 def test_ground_truth_label_grasp_of_isolated_object_and_knock_off() -> None:
     before = _contacts([(1, 2)])  # 3 and 4 stand alone
     # grasping an isolated object while others still touch is not good ...
-    assert ground_truth_label(before, _contacts([(1, 2)], ids=(1, 2, 3), removed=(4,)), 4,
-                              grasped=4) == 0
+    assert ground_truth_label(before, _contacts([(1, 2)], ids=(1, 2, 3), removed=(4,)), 4, grasped=4) == 0
     # ... unless the scene is otherwise singulated
     alone = _contacts([])
-    assert ground_truth_label(alone, _contacts([], ids=(1, 2, 3), removed=(4,)), 4,
-                              grasped=4) == 1
+    assert ground_truth_label(alone, _contacts([], ids=(1, 2, 3), removed=(4,)), 4, grasped=4) == 1
     # a pair fewer, but object 4 fell off the table: bad
-    assert ground_truth_label(before, _contacts([], ids=(1, 2, 3), removed=(4,)), 1,
-                              grasped=0) == 0
+    assert ground_truth_label(before, _contacts([], ids=(1, 2, 3), removed=(4,)), 1, grasped=0) == 0
     # unknown grasp: one removed object is the grasped one, two are a knock-off
     assert ground_truth_label(before, _contacts([], ids=(3, 4), removed=(1, 2)), 1) == 0
     assert ground_truth_label(before, _contacts([], ids=(2, 3, 4), removed=(1,)), 1) == 1
@@ -150,9 +172,24 @@ def test_user_errors_exit_2_with_one_line(tmp_path: Path, args: list[str], match
 
 def test_ros1_bag_with_no_motion_frames(tmp_path: Path) -> None:
     out = tmp_path / "ep.bag"
-    res = runner.invoke(app, ["drive-robot", "--policy", "random", "--seed", "2", "--objects", "2-2",
-                              "--max-actions", "1", "--record", str(out), "--no-motion-frames",
-                              "--no-bumblebee"])
+    res = runner.invoke(
+        app,
+        [
+            "drive-robot",
+            "--policy",
+            "random",
+            "--seed",
+            "2",
+            "--objects",
+            "2-2",
+            "--max-actions",
+            "1",
+            "--record",
+            str(out),
+            "--no-motion-frames",
+            "--no-bumblebee",
+        ],
+    )
     assert res.exit_code == 0, res.output
     info = json.loads(runner.invoke(app, ["inspect", str(out), "--json"]).stdout)
     assert info["format"] == "ros1"
@@ -163,7 +200,22 @@ def test_ros1_bag_with_no_motion_frames(tmp_path: Path) -> None:
 
 def test_expert_episode_rerun_log(tmp_path: Path) -> None:
     out = tmp_path / "ep.rrd"
-    res = runner.invoke(app, ["drive-robot", "--policy", "expert", "--seed", "3", "--objects", "3-3",
-                              "--max-actions", "1", "--no-motion-frames", "--rrd", str(out)])
+    res = runner.invoke(
+        app,
+        [
+            "drive-robot",
+            "--policy",
+            "expert",
+            "--seed",
+            "3",
+            "--objects",
+            "3-3",
+            "--max-actions",
+            "1",
+            "--no-motion-frames",
+            "--rrd",
+            str(out),
+        ],
+    )
     assert res.exit_code == 0, res.output
     assert out.exists() and out.stat().st_size > 10_000

@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import numpy as np
+from sim_helpers import robot
 
 from interseg_cli.robot.protocol import Robot
 from interseg_cli.robot.recording import RecordingRobot
-from sim_helpers import robot
 
 
 class FakeWriter:

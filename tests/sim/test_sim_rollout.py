@@ -53,8 +53,9 @@ def test_frames_rendered_on_demand_equal_the_full_stream() -> None:
     def run(max_frames: int | None) -> tuple[list, object, np.ndarray]:
         with SimRobot(11, objects=(3, 3), noise=True) as robot:
             robot.observe()
-            res = robot.execute("push_right", _target(robot, int(robot.object_ids()[0])),
-                                max_frames=max_frames)
+            res = robot.execute(
+                "push_right", _target(robot, int(robot.object_ids()[0])), max_frames=max_frames
+            )
             during, after = split_frames(res.frames, res.start_stamp_ns, res.end_stamp_ns)
             return during, after, robot.observe().depth
 

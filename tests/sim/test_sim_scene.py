@@ -8,9 +8,9 @@ import pytest
 from interseg_cli.config import from_dict
 from interseg_cli.errors import ConfigError
 from interseg_cli.sim.config import SimConfig
+from interseg_cli.sim.groundtruth import touching_pairs
 from interseg_cli.sim.objects import FAMILIES, generate_object, register
 from interseg_cli.sim.scene import build_scene
-from interseg_cli.sim.groundtruth import touching_pairs
 
 CFG = SimConfig()
 

@@ -5,11 +5,11 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 import pytest
+from sim_helpers import robot
 
 from interseg_cli.io.geometry import project_points, transform_points, unproject_depth
 from interseg_cli.sim.config import SimConfig
 from interseg_cli.sim.sensors import depth_noise
-from sim_helpers import robot
 
 CFG = SimConfig()
 

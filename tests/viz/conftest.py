@@ -17,9 +17,7 @@ from interseg_cli.perception.types import PerceivedScene, Plane, SceneGraph, Ver
 H, W = 48, 64
 K = np.array([[50.0, 0.0, 32.0], [0.0, 50.0, 24.0], [0.0, 0.0, 1.0]])
 # Optical frame (x right, y down, z forward) looking down from 1 m: z_cam = -z_base, y_cam = -y_base.
-BASE_T_CAMERA = np.array(
-    [[1.0, 0, 0, 0], [0, -1.0, 0, 0], [0, 0, -1.0, 1.0], [0, 0, 0, 1.0]]
-)
+BASE_T_CAMERA = np.array([[1.0, 0, 0, 0], [0, -1.0, 0, 0], [0, 0, -1.0, 1.0], [0, 0, 0, 1.0]])
 STAMP0 = 1_700_000_000_000_000_000
 
 # superpixel id -> (rows, cols) slice; cluster 0 = superpixels 0, 1, 2; cluster 1 = 3, 4.
@@ -69,7 +67,9 @@ def make_observation() -> Observation:
         object_ids=np.array([1, 2, 3]),
         pairs=np.array([[1, 2]]),
         removed=np.zeros(0, dtype=np.int64),
-        poses=np.array([[-0.1, 0.1, 0.05, 0, 0, 0, 1], [0.0, 0.1, 0.05, 0, 0, 0, 1], [0.2, -0.1, 0.05, 0, 0, 0, 1]]),
+        poses=np.array(
+            [[-0.1, 0.1, 0.05, 0, 0, 0, 1], [0.0, 0.1, 0.05, 0, 0, 0, 1], [0.2, -0.1, 0.05, 0, 0, 0, 1]]
+        ),
     )
     return Observation(
         stamp_ns=STAMP0,

@@ -76,13 +76,21 @@ def test_graph_overlay_draws_nodes_and_dynamic_edges(tmp_path: Path, scene) -> N
 
 
 def test_curves_and_contact_sheet_sizes(tmp_path: Path, scene) -> None:
-    save_curves(tmp_path / "c.png", {"reward": [0.0, 0.5, 0.2], "norm": [1.0, float("nan"), 2.0]}, "step", "value", "rewards")
+    save_curves(
+        tmp_path / "c.png",
+        {"reward": [0.0, 0.5, 0.2], "norm": [1.0, float("nan"), 2.0]},
+        "step",
+        "value",
+        "rewards",
+    )
     assert _read(tmp_path / "c.png").shape == (500, 800, 3)
     save_curves(tmp_path / "c2.png", {"x": list(range(100))}, "i", "x", "t", size=(640, 360))
     assert _read(tmp_path / "c2.png").shape == (360, 640, 3)
     depth = scene.points[:, :, 2].copy()
     images = [scene.rgb, scene.cluster_labels, depth, np.zeros((96, 64), np.uint8), scene.rgb]
-    save_contact_sheet(tmp_path / "sheet.png", images, ["rgb", "clusters", "height", "tall", "again"], cols=2, cell_width=160)
+    save_contact_sheet(
+        tmp_path / "sheet.png", images, ["rgb", "clusters", "height", "tall", "again"], cols=2, cell_width=160
+    )
     # tallest image 96x64 -> cell height 240; 3 rows of (240 + title band)
     sheet = _read(tmp_path / "sheet.png")
     assert sheet.shape == (3 * (240 + TITLE_PX), 2 * 160, 3)

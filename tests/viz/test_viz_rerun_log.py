@@ -100,7 +100,9 @@ def test_logged_values_read_back(tmp_path: Path, observation, scene) -> None:
     assert np.allclose(np.asarray(vec[0].tolist(), dtype=float), [[0, 0, -0.1]])
     assert np.allclose(np.asarray(vec[1].tolist(), dtype=float), [[0, 0.1, 0]])
     # One dynamic (red) edge out of three in the image graph.
-    colors = np.asarray(rrd_column(path, "world/camera/xtion/image/graph/edges", "LineStrips2D:colors")[0].tolist())
+    colors = np.asarray(
+        rrd_column(path, "world/camera/xtion/image/graph/edges", "LineStrips2D:colors")[0].tolist()
+    )
     assert len(colors) == 3 and len(set(colors.tolist())) == 2
 
 
@@ -121,7 +123,9 @@ def test_points_from_a_cloud_in_the_camera_frame(tmp_path: Path, observation) ->
 def test_a_view_without_depth_logs_the_cloud(tmp_path: Path, observation) -> None:
     from interseg_cli.io.geometry import transform_points, unproject_depth
 
-    xyz = transform_points(observation.base_T_camera, unproject_depth(observation.depth, observation.camera_info.K))
+    xyz = transform_points(
+        observation.base_T_camera, unproject_depth(observation.depth, observation.camera_info.K)
+    )
     obs = replace(observation, depth=None, cloud=PointCloud(observation.stamp_ns, "base_link", xyz))
     path = tmp_path / "nodepth.rrd"
     with RerunLog(path, points_stride=2) as log:
@@ -134,7 +138,9 @@ def test_a_view_without_depth_logs_the_cloud(tmp_path: Path, observation) -> Non
 
 
 def test_minimal_observation_has_no_optional_entities(tmp_path: Path, observation) -> None:
-    obs = replace(observation, bumblebee=None, bumblebee_info=None, base_T_bumblebee=None, instances=None, contacts=None)
+    obs = replace(
+        observation, bumblebee=None, bumblebee_info=None, base_T_bumblebee=None, instances=None, contacts=None
+    )
     path = tmp_path / "min.rrd"
     with RerunLog(path) as log:
         log.log_observation(obs)
@@ -158,11 +164,35 @@ def test_user_errors_name_the_problem(tmp_path: Path, observation, scene) -> Non
         RerunLog(tmp_path / "x.txt")
     with RerunLog(tmp_path / "e.rrd") as log:
         with pytest.raises(VizError, match="unknown primitive 'jump'"):
-            log.log_decision(0, graph_index=0, vertex_pos=0, vertex_centroid=np.zeros(3), primitive="jump", direction=None, probabilities={})
+            log.log_decision(
+                0,
+                graph_index=0,
+                vertex_pos=0,
+                vertex_centroid=np.zeros(3),
+                primitive="jump",
+                direction=None,
+                probabilities={},
+            )
         with pytest.raises(VizError, match="probability of grasp is 1.5"):
-            log.log_decision(0, graph_index=0, vertex_pos=0, vertex_centroid=np.zeros(3), primitive="grasp", direction=None, probabilities={"grasp": 1.5})
+            log.log_decision(
+                0,
+                graph_index=0,
+                vertex_pos=0,
+                vertex_centroid=np.zeros(3),
+                primitive="grasp",
+                direction=None,
+                probabilities={"grasp": 1.5},
+            )
         with pytest.raises(VizError, match="direction must be a non-zero"):
-            log.log_decision(0, graph_index=0, vertex_pos=0, vertex_centroid=np.zeros(3), primitive="push_left", direction=np.zeros(3), probabilities={})
+            log.log_decision(
+                0,
+                graph_index=0,
+                vertex_pos=0,
+                vertex_centroid=np.zeros(3),
+                primitive="push_left",
+                direction=np.zeros(3),
+                probabilities={},
+            )
         with pytest.raises(VizError, match="level 'LOUD'"):
             log.log_text("x", level="LOUD")
         with pytest.raises(VizError, match="scalar key under 'reward' 'a b'"):

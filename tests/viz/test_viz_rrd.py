@@ -63,6 +63,7 @@ def test_missing_file_and_entity(tmp_path: Path) -> None:
 
 def test_differences_between_logs(tmp_path: Path) -> None:
     """Same inputs and recording id -> same data (start time ignored); one more value -> not."""
+
     def write(path: Path, extra: bool) -> Path:
         with RerunLog(path, recording_id="parity") as log:
             for step in range(3):
@@ -72,7 +73,11 @@ def test_differences_between_logs(tmp_path: Path) -> None:
                 log.log_text("one more line")
         return path
 
-    a, b, c = write(tmp_path / "a.rrd", False), write(tmp_path / "b.rrd", False), write(tmp_path / "c.rrd", True)
+    a, b, c = (
+        write(tmp_path / "a.rrd", False),
+        write(tmp_path / "b.rrd", False),
+        write(tmp_path / "c.rrd", True),
+    )
     assert rrd_differences(a, b) == ""
     diff = rrd_differences(a, c)
     assert "could not be matched" in diff
@@ -94,6 +99,12 @@ def test_the_packages_rerun_cli_runs_have_analytics_off(tmp_path, monkeypatch) -
     assert env["XDG_CONFIG_HOME"] == str(tmp_path / "interseg" / "rerun-config")
     saved = json.loads((tmp_path / "interseg" / "rerun-config" / "rerun" / "analytics.json").read_text())
     assert saved["analytics_enabled"] is False
-    out = subprocess.run([str(rerun_executable()), "analytics", "config"], env=env,
-                         capture_output=True, text=True, timeout=60, check=True).stdout
-    assert json.loads(out[out.index("{"):])["analytics_enabled"] is False
+    out = subprocess.run(
+        [str(rerun_executable()), "analytics", "config"],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=True,
+    ).stdout
+    assert json.loads(out[out.index("{") :])["analytics_enabled"] is False
