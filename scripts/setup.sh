@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# Make the virtualenv and install interseg with its test extras (plus those in $INTERSEG_EXTRAS,
-# e.g. "ray,ros2": the Ray executor, ROS 2 over Zenoh), and the Debian libraries the native wheels
+# Make the virtualenv and install interseg with its test extras plus the optional extras in
+# $INTERSEG_EXTRAS (default "ray,ros2": the Ray executor and ROS 2 over Zenoh, so `make test` runs
+# every test; INTERSEG_EXTRAS= installs neither), and the Debian libraries the native wheels
 # need: libusb-1.0-0 (open3d) and Mesa EGL/OSMesa (headless MuJoCo rendering).
 set -euo pipefail
 VENV=${1:-.venv}
@@ -17,6 +18,7 @@ fi
 PYTHON=${PYTHON:-python3}
 [ -x "$VENV/bin/python" ] || "$PYTHON" -m venv "$VENV"
 "$VENV/bin/python" -m pip install -q --upgrade pip
-extras="test${INTERSEG_EXTRAS:+,$INTERSEG_EXTRAS}"
+optional=${INTERSEG_EXTRAS-ray,ros2}
+extras="test${optional:+,$optional}"
 "$VENV/bin/python" -m pip install -q -e ".[$extras]"
 echo "setup: ready ($VENV)"

@@ -6,7 +6,7 @@ ground-truth label is :func:`~interseg_cli.groundtruth.outcome.is_good_action` o
 
 from __future__ import annotations
 
-from interseg_cli.groundtruth.outcome import newly_removed, pile_pairs, singulated_count
+from interseg_cli.groundtruth.outcome import action_outcome, newly_removed, pile_pairs, singulated_count
 from interseg_cli.io.types import ActionEvent, Episode, ObjectContacts, Observation
 
 
@@ -55,6 +55,13 @@ def outcome_columns(
             "gt_singulated_before",
             "gt_singulated_after",
             "gt_removed",
+            "gt_scene_pairs_before",
+            "gt_scene_pairs_after",
+            "gt_target_degree_before",
+            "gt_target_degree_after",
+            "gt_grasped",
+            "gt_grasped_degree_before",
+            "gt_fallen",
         )
     )
     c0 = contacts_at(episode, before, event.stamp_ns, after=False)
@@ -71,4 +78,19 @@ def outcome_columns(
             cols["gt_pairs_after"] = pile_pairs(c1, tgt)
         if c0 is not None:
             cols["gt_removed"] = newly_removed(c0, c1)
+            if tgt is not None:  # the scene fields the rule reads (as the demonstrators do)
+                o = action_outcome(c0, c1, tgt, grasped=_grasped(event))
+                cols["gt_scene_pairs_before"] = o.scene_pairs_before
+                cols["gt_scene_pairs_after"] = o.scene_pairs_after
+                cols["gt_target_degree_before"] = o.target_degree_before
+                cols["gt_target_degree_after"] = o.target_degree_after
+                cols["gt_grasped"] = o.grasped
+                cols["gt_grasped_degree_before"] = o.grasped_degree_before
+                cols["gt_fallen"] = o.fallen
     return cols
+
+
+def _grasped(event: ActionEvent) -> int | None:
+    """The object a grasp took away as the demonstrators record it: unknown (None) for a
+    successful grasp, none (0) for any other action."""
+    return None if event.primitive == "grasp" and event.success else 0

@@ -68,6 +68,13 @@ def schema(layout: FeatureLayout) -> pa.Schema:
             ("gt_singulated_before", i32),
             ("gt_singulated_after", i32),
             ("gt_removed", pa.bool_()),
+            ("gt_scene_pairs_before", i32),
+            ("gt_scene_pairs_after", i32),
+            ("gt_target_degree_before", i32),
+            ("gt_target_degree_after", i32),
+            ("gt_grasped", i32),
+            ("gt_grasped_degree_before", i32),
+            ("gt_fallen", i32),
         ]
     )
 

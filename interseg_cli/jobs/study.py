@@ -132,14 +132,16 @@ def _seg(d: dict[str, Any] | None, key: str) -> float:
 def _static_episode(job: EpisodeJob) -> dict[str, Any]:
     """No action at all: the segmentation of the first view."""
     from interseg_cli.eval.metrics import segmentation_against_truth
-    from interseg_cli.jobs.drive import perception_backend
+    from interseg_cli.jobs.drive import as_recorded, perception_backend
     from interseg_cli.robot.sim_robot import SimRobot
 
     backend = perception_backend(job.pipeline, with_features=False)
     with SimRobot(
         job.scene_seed, objects=job.objects, config=_sim_config(job), noise=job.noise, bumblebee=False
     ) as robot:
-        obs = robot.observe(bumblebee=False)
+        # the view as the online policies perceive it (depth quantised as recorded), so every
+        # policy's first-view segmentation of a scene is the same
+        obs = as_recorded(robot.observe(bumblebee=False))
         n_objects = robot.n_objects
     scene = backend.perceive(obs)
     seg = segmentation_against_truth(scene, obs)

@@ -38,6 +38,13 @@ def ground_truth_labels(table: pa.Table) -> np.ndarray:
     pb, pa_ = column(table, "gt_pairs_before"), column(table, "gt_pairs_after")
     sb, sa = column(table, "gt_singulated_before"), column(table, "gt_singulated_after")
     rem = column(table, "gt_removed")
+    spb, spa = column(table, "gt_scene_pairs_before"), column(table, "gt_scene_pairs_after")
+    tdb, tda = column(table, "gt_target_degree_before"), column(table, "gt_target_degree_after")
+    gr, grd, fal = (
+        column(table, "gt_grasped", 0),
+        column(table, "gt_grasped_degree_before", 0),
+        column(table, "gt_fallen", 0),
+    )
     out = np.full(table.num_rows, -1, dtype=np.int8)
     for i in range(table.num_rows):
         good = is_good_action(
@@ -47,6 +54,13 @@ def ground_truth_labels(table: pa.Table) -> np.ndarray:
                 singulated_before=_opt_int(sb[i]),
                 singulated_after=_opt_int(sa[i]),
                 removed=bool(rem[i]),
+                scene_pairs_before=_opt_int(spb[i]),
+                scene_pairs_after=_opt_int(spa[i]),
+                target_degree_before=_opt_int(tdb[i]),
+                target_degree_after=_opt_int(tda[i]),
+                grasped=int(gr[i]),
+                grasped_degree_before=int(grd[i]),
+                fallen=int(fal[i]),
             )
         )
         if good is not None:

@@ -27,21 +27,26 @@ def contacts(pairs: list[tuple[int, int]], n: int = 8, removed: tuple[int, ...] 
     )
 
 
-# The three fixture actions on which the two former rules disagreed (sim_6obj_motion episode 0
-# step 1, sim_labels_expert episode 2 step 1 and episode 4 step 2), as contact graphs.
+# The three fixture actions on which two former rules disagreed (sim_6obj_motion episode 0
+# step 1, sim_labels_expert episode 2 step 1 and episode 4 step 2), as contact graphs, and one
+# plain separation.
 @pytest.mark.parametrize(
     ("before", "after", "target", "n", "good"),
     [
         # the target left its pile {1,4,5} and now touches 3 and 6: still two pairs -> bad
         ([(1, 4), (4, 5)], [(3, 4), (4, 6)], 4, 6, False),
-        # the pull separated objects 1 and 5 from the pile: singulated 1 -> 3 -> good
+        # the pull separated objects 1 and 5 from the pile (singulated 1 -> 3) but pressed 7
+        # against 3 and 4: the scene keeps 6 touching pairs and the target still touches others
+        # -> not good (the rule counts the scene's touching pairs)
         (
             [(1, 2), (2, 3), (2, 4), (2, 5), (2, 7), (3, 4)],
             [(2, 3), (2, 4), (2, 7), (3, 4), (3, 7), (4, 7)],
             2,
             7,
-            True,
+            False,
         ),
+        # a push that parts the target from its only neighbour: 2 pairs -> 1 -> good
+        ([(1, 2), (3, 4)], [(3, 4)], 2, 4, True),
         # the target left 1 and now touches 6 and 8 -> bad
         ([(1, 5), (2, 3), (5, 6)], [(2, 3), (5, 6), (5, 8)], 5, 8, False),
     ],

@@ -16,6 +16,7 @@ import pytest
 from online_boxes import box_weights
 
 pytestmark = pytest.mark.slow
+pytest.importorskip("zenoh")
 
 REPO = Path(__file__).resolve().parents[2]
 SEED, OBJECTS, ACTIONS = 3, "4-6", 3
