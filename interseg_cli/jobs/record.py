@@ -12,12 +12,15 @@ from __future__ import annotations
 import contextlib
 import re
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from interseg_cli.errors import ConfigError
 from interseg_cli.jobs.drive import drive_online
 from interseg_cli.jobs.pipeline import PipelineConfig
 from interseg_cli.seeds import derive_seed, derived_rng
+
+if TYPE_CHECKING:
+    from interseg_cli.io.writer import RecordingWriter
 
 POLICIES = ("expert", "random", "heuristic", "maxent", "svm")
 
@@ -55,7 +58,7 @@ def check_record_target(record: Path | None, compression: str | None) -> None:
         raise ConfigError(f"--compression {compression!r} is not one of none, bz2, lz4")
 
 
-def open_recording_writer(path: Path, pipeline: PipelineConfig, compression: str | None) -> Any:
+def open_recording_writer(path: Path, pipeline: PipelineConfig, compression: str | None) -> RecordingWriter:
     """A RecordingWriter for ``path`` whose metadata carries the pipeline and its hash
     (``compression`` applies to ``.bag`` files; ``.mcap`` chunks are zstd)."""
     from interseg_cli.io.writer import RecordingWriter
@@ -130,7 +133,7 @@ def run_episodes(
 
         cfg = replace(cfg, motion_frames=False)
 
-    def open_writer(path: Path) -> Any:
+    def open_writer(path: Path) -> RecordingWriter:
         return open_recording_writer(path, pipeline, compression)
 
     shared = open_writer(record) if record is not None else None
