@@ -8,6 +8,7 @@ which names the TOML key of any unknown key or wrong type.
 from __future__ import annotations
 
 import dataclasses
+import enum
 import hashlib
 import json
 import tomllib
@@ -108,16 +109,16 @@ def _coerce(value: Any, annotation: Any, key: str) -> Any:
     if dataclasses.is_dataclass(annotation) and isinstance(value, dict):
         return from_dict(annotation, value, prefix=key)  # type: ignore[arg-type]
     if origin in (typing.Union, types.UnionType):
-        args = [a for a in typing.get_args(annotation) if a is not type(None)]
+        members = [a for a in typing.get_args(annotation) if a is not type(None)]
         if value is None:
             return None
-        for a in args:
+        for a in members:
             try:
                 return _coerce(value, a, key)
             except ConfigError:
                 continue
         raise ConfigError(f"config key {key!r}: value {value!r} does not fit {annotation}")
-    if isinstance(annotation, type) and issubclass(annotation, __import__("enum").Enum):
+    if isinstance(annotation, type) and issubclass(annotation, enum.Enum):
         try:
             return annotation(value)
         except ValueError as err:

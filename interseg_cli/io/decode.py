@@ -8,7 +8,7 @@ Types with no decoder here are passed through as the raw rosbags object.
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
@@ -33,13 +33,13 @@ def decode_cloud(msg: Any, where: str = "cloud") -> PointCloud:
     x/y/z of any float type, colour from a packed ``rgb``/``rgba`` (float32 or uint32 bits) field or
     separate ``r``, ``g``, ``b`` fields. Organised (height > 1) clouds keep their (H, W) grid."""
     m = msg
-    h, w = int(m.height), int(m.width)  # type: ignore[attr-defined]
-    ps, rs = int(m.point_step), int(m.row_step)  # type: ignore[attr-defined]
-    data = np.asarray(m.data, np.uint8).reshape(-1)  # type: ignore[attr-defined]
-    order = ">" if m.is_bigendian else "<"  # type: ignore[attr-defined]
-    fields = {f.name: f for f in m.fields}  # type: ignore[attr-defined]
+    h, w = int(m.height), int(m.width)
+    ps, rs = int(m.point_step), int(m.row_step)
+    data = np.asarray(m.data, np.uint8).reshape(-1)
+    order: Literal[">", "<"] = ">" if m.is_bigendian else "<"
+    fields = {f.name: f for f in m.fields}
     names, formats, offsets = [], [], []
-    for f in m.fields:  # type: ignore[attr-defined]
+    for f in m.fields:
         if f.datatype not in _FIELD_TYPES:
             raise DecodeError(f"{where}: PointCloud2 field {f.name!r} has unknown datatype {f.datatype}")
         base = np.dtype(_FIELD_TYPES[f.datatype]).newbyteorder(order)
@@ -81,7 +81,7 @@ def decode_cloud(msg: Any, where: str = "cloud") -> PointCloud:
     if h > 1:
         xyz = xyz.reshape(h, w, 3)
         rgb = rgb.reshape(h, w, 3) if rgb is not None else None
-    return PointCloud(stamp_to_ns(m.header.stamp), m.header.frame_id, xyz, rgb)  # type: ignore[attr-defined]
+    return PointCloud(stamp_to_ns(m.header.stamp), m.header.frame_id, xyz, rgb)
 
 
 def decode_camera_info(msg: Any, where: str = "camera_info") -> CameraInfo:
@@ -100,10 +100,10 @@ def decode_camera_info(msg: Any, where: str = "camera_info") -> CameraInfo:
     return CameraInfo(
         stamp_to_ns(m.header.stamp),
         m.header.frame_id,
-        int(m.width),  # type: ignore[attr-defined]
+        int(m.width),
         int(m.height),
         str(m.distortion_model),
-        get("K", 9).reshape(3, 3),  # type: ignore[attr-defined]
+        get("K", 9).reshape(3, 3),
         get("D", None),
         get("R", 9).reshape(3, 3),
         get("P", 12).reshape(3, 4),
@@ -113,7 +113,7 @@ def decode_camera_info(msg: Any, where: str = "camera_info") -> CameraInfo:
 def decode_tf(msg: Any, static: bool = False) -> list[Transform]:
     """tf/tfMessage or tf2_msgs/TFMessage -> one Transform (parent_T_child) per entry."""
     out = []
-    for t in msg.transforms:  # type: ignore[attr-defined]
+    for t in msg.transforms:
         tr, q = t.transform.translation, t.transform.rotation
         out.append(
             Transform(
@@ -131,28 +131,28 @@ def decode_tf(msg: Any, static: bool = False) -> list[Transform]:
 def decode_action(msg: Any) -> ActionEvent:
     """interseg_msgs/msg/ActionEvent -> ActionEvent, probabilities reordered to PRIMITIVES."""
     m = msg
-    probs = np.asarray(m.probabilities, np.float64).reshape(-1)  # type: ignore[attr-defined]
-    names = list(m.primitives)  # type: ignore[attr-defined]
+    probs = np.asarray(m.probabilities, np.float64).reshape(-1)
+    names = list(m.primitives)
     if probs.size and names and names != list(PRIMITIVES):
         by_name = dict(zip(names, probs))
         probs = np.array([by_name.get(p, 0.0) for p in PRIMITIVES])
-    t = m.target  # type: ignore[attr-defined]
+    t = m.target
     return ActionEvent(
         stamp_to_ns(m.header.stamp),
         stamp_to_ns(m.end_stamp),
-        m.header.frame_id,  # type: ignore[attr-defined]
+        m.header.frame_id,
         str(m.primitive),
         np.array([t.x, t.y, t.z]),
-        float(m.push_distance),  # type: ignore[attr-defined]
+        float(m.push_distance),
         str(m.policy),
         int(m.episode),
         int(m.step),
         probs,
-        int(m.label),  # type: ignore[attr-defined]
+        int(m.label),
         bool(m.success),
         int(m.target_object),
         str(m.message),
-    )  # type: ignore[attr-defined]
+    )
 
 
 def decode_contacts(msg: Any) -> ObjectContacts:
@@ -171,15 +171,15 @@ def decode_contacts(msg: Any) -> ObjectContacts:
             for p in m.poses
         ],
         np.float64,
-    ).reshape(-1, 7)  # type: ignore[attr-defined]
+    ).reshape(-1, 7)
     return ObjectContacts(
         stamp_to_ns(m.header.stamp),
-        m.header.frame_id,  # type: ignore[attr-defined]
+        m.header.frame_id,
         np.asarray(m.object_ids, np.int64),
-        np.asarray(m.pairs, np.int64).reshape(-1, 2),  # type: ignore[attr-defined]
+        np.asarray(m.pairs, np.int64).reshape(-1, 2),
         np.asarray(m.removed, np.int64),
         poses,
-    )  # type: ignore[attr-defined]
+    )
 
 
 DECODERS: dict[str, Callable[[object, str], object]] = {

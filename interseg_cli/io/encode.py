@@ -7,7 +7,7 @@ colour images arrive as (H, W, 3) uint8 RGB whatever the wire encoding.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import cv2
 import numpy as np
@@ -31,7 +31,9 @@ BAYER_PATTERNS = {"bayer_rggb8": "RGGB", "bayer_bggr8": "BGGR", "bayer_gbrg8": "
 
 
 def _new(ts: Typestore, typename: str, /, **kw: object) -> object:
-    return ts.types[typename](**kw)  # type: ignore[operator]
+    # the generated message classes take their fields as keyword arguments
+    make: Callable[..., object] = ts.types[typename]
+    return make(**kw)
 
 
 def time_msg(ts: Typestore, ns: int) -> object:
@@ -141,8 +143,8 @@ def compressed_image_msg(ts: Typestore, image: Image, fmt: str = "png", topic: s
             body, wire_enc = a, enc
         else:
             raise RecordingError(f"{topic or 'image'}: cannot compress encoding {enc!r} as {fmt}")
-        params = [cv2.IMWRITE_JPEG_QUALITY, 95] if fmt == "jpeg" else [cv2.IMWRITE_PNG_COMPRESSION, 3]
-        ok, buf = cv2.imencode(".jpg" if fmt == "jpeg" else ".png", body, params)
+        write_params = [cv2.IMWRITE_JPEG_QUALITY, 95] if fmt == "jpeg" else [cv2.IMWRITE_PNG_COMPRESSION, 3]
+        ok, buf = cv2.imencode(".jpg" if fmt == "jpeg" else ".png", body, write_params)
         data = buf.reshape(-1)
         fmt_str = f"{enc}; {fmt} compressed {wire_enc}"
     else:

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TypeVar, cast
 
 import numpy as np
 
@@ -32,6 +33,8 @@ from interseg_cli.io.types import (
     Transform,
 )
 
+_T = TypeVar("_T")
+
 STREAM_ROLES = (
     "xtion_rgb",
     "xtion_depth",
@@ -48,7 +51,7 @@ STREAM_ROLES = (
 class _Streams:
     """Decoded messages per role, each list in time order, with the stamps used to sync."""
 
-    items: dict[str, list] = field(default_factory=dict)
+    items: dict[str, list[object]] = field(default_factory=dict)
     stamps: dict[str, list[int]] = field(default_factory=dict)
     transforms: list[Transform] = field(default_factory=list)
     actions: list[ActionEvent] = field(default_factory=list)
@@ -57,8 +60,9 @@ class _Streams:
         self.items.setdefault(role, []).append(obj)
         self.stamps.setdefault(role, []).append(stamp)
 
-    def get(self, role: str) -> list:
-        return self.items.get(role, [])
+    def get(self, role: str, kind: type[_T]) -> list[_T]:
+        """The messages of ``role``, which the profile's role decides are of type ``kind``."""
+        return cast("list[_T]", self.items.get(role, []))
 
     def stamp_array(self, role: str) -> np.ndarray:
         return np.asarray(self.stamps.get(role, []), np.int64)
@@ -82,8 +86,9 @@ def require_roles(rec: Recording, roles: dict[str, str | None], profile: TopicPr
 def _read_streams(rec: Recording, roles: dict[str, str | None], stamp_kind: str) -> _Streams:
     by_topic: dict[str, list[str]] = {}
     for role in STREAM_ROLES + ("tf", "tf_static", "actions"):
-        if roles.get(role):
-            by_topic.setdefault(roles[role], []).append(role)  # type: ignore[index]
+        topic = roles.get(role)
+        if topic:
+            by_topic.setdefault(topic, []).append(role)
     s = _Streams()
     for msg in rec.messages(by_topic):
         for role in by_topic[msg.topic]:
@@ -133,8 +138,8 @@ def load_episode(
     s = _read_streams(rec, roles, sync.stamp)
     tf = TfBuffer(s.transforms, tolerance_ns=sync.tf_tolerance_ns)
 
-    clouds: list[PointCloud] = s.get("xtion_cloud")
-    from_cloud = not s.get("xtion_depth")
+    clouds: list[PointCloud] = s.get("xtion_cloud", PointCloud)
+    from_cloud = not s.get("xtion_depth", Image)
     if from_cloud:
         if not clouds:
             raise MissingTopicError(
@@ -146,7 +151,7 @@ def load_episode(
                 f"{roles['xtion_cloud']} is unorganised ({clouds[0].xyz.shape[0]} points, height 1), "
                 "so it cannot give RGB-D observations"
             )
-    anchor_role = "xtion_rgb" if s.get("xtion_rgb") else "xtion_cloud"
+    anchor_role = "xtion_rgb" if s.get("xtion_rgb", Image) else "xtion_cloud"
     anchor = s.stamp_array(anchor_role)
     depth_role = "xtion_cloud" if from_cloud else "xtion_depth"
     depth_idx = (
@@ -158,8 +163,8 @@ def load_episode(
         r: match_nearest(anchor, s.stamp_array(r), tol, exclusive=False)
         for r in ("xtion_cloud", "bumblebee_image", "gt_instances", "gt_contacts")
     }
-    infos, info_st = s.get("xtion_info"), s.stamp_array("xtion_info")
-    bb_infos, bb_st = s.get("bumblebee_info"), s.stamp_array("bumblebee_info")
+    infos, info_st = s.get("xtion_info", CameraInfo), s.stamp_array("xtion_info")
+    bb_infos, bb_st = s.get("bumblebee_info", CameraInfo), s.stamp_array("bumblebee_info")
     base = prof.base_frame
     bb_rectified = is_rectified_topic(roles.get("bumblebee_image") or "")
 
@@ -174,8 +179,8 @@ def load_episode(
             depth = cloud.xyz[..., 2].astype(np.float32)
             depth[~(np.isfinite(depth) & (depth > 0))] = np.nan
         else:
-            depth = depth_to_metres(s.get("xtion_depth")[j])
-        rgb_img: Image | None = s.get("xtion_rgb")[k] if anchor_role == "xtion_rgb" else None
+            depth = depth_to_metres(s.get("xtion_depth", Image)[j])
+        rgb_img: Image | None = s.get("xtion_rgb", Image)[k] if anchor_role == "xtion_rgb" else None
         rgb = _rgb_of(rgb_img, cloud, depth.shape, rec.path)
         if rgb.shape[:2] != depth.shape:
             raise RecordingError(
@@ -193,7 +198,7 @@ def load_episode(
         else:
             base_T_cam, base_frame = _pose(tf, base, cam_frame, t, rec.path), base
         bb = (
-            s.get("bumblebee_image")[int(opt["bumblebee_image"][k])]
+            s.get("bumblebee_image", Image)[int(opt["bumblebee_image"][k])]
             if opt["bumblebee_image"][k] >= 0
             else None
         )
@@ -202,9 +207,15 @@ def load_episode(
         if bb is not None and len(tf) and tf.has_frame(bb.frame_id) and tf.has_frame(base):
             base_T_bb = _pose(tf, base, bb.frame_id, t, rec.path)
         inst = (
-            s.get("gt_instances")[int(opt["gt_instances"][k])].array if opt["gt_instances"][k] >= 0 else None
+            s.get("gt_instances", Image)[int(opt["gt_instances"][k])].array
+            if opt["gt_instances"][k] >= 0
+            else None
         )
-        cont = s.get("gt_contacts")[int(opt["gt_contacts"][k])] if opt["gt_contacts"][k] >= 0 else None
+        cont = (
+            s.get("gt_contacts", ObjectContacts)[int(opt["gt_contacts"][k])]
+            if opt["gt_contacts"][k] >= 0
+            else None
+        )
         observations.append(
             Observation(
                 stamp_ns=t,
@@ -223,7 +234,7 @@ def load_episode(
                 index=len(observations),
             )
         )
-    contacts: list[ObjectContacts] = s.get("gt_contacts")
+    contacts = s.get("gt_contacts", ObjectContacts)
     actions = sorted(s.actions, key=lambda a: a.stamp_ns)
     return Episode(path=str(path), observations=observations, actions=actions, tf=tf, contacts=list(contacts))
 

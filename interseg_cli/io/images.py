@@ -108,24 +108,24 @@ def decode_image(msg: Any, where: str = "image") -> Image:
         m.encoding,
         int(m.height),
         int(m.width),
-        int(m.step),  # type: ignore[attr-defined]
+        int(m.step),
         bool(m.is_bigendian),
         m.data,
         where,
-    )  # type: ignore[attr-defined]
-    return Image(stamp_to_ns(m.header.stamp), m.header.frame_id, m.encoding, arr)  # type: ignore[attr-defined]
+    )
+    return Image(stamp_to_ns(m.header.stamp), m.header.frame_id, m.encoding, arr)
 
 
 def decode_compressed(msg: Any, where: str = "image") -> Image:
     """A ``sensor_msgs/CompressedImage`` (jpeg, png, or compressedDepth with its 12-byte header)
     -> :class:`Image` whose ``encoding`` is the decoded raw equivalent: rgb8 (colour), mono8,
     mono16, or for compressedDepth the original 16UC1 / 32FC1 (float metres, NaN = none)."""
-    fmt = str(msg.format)  # type: ignore[attr-defined]
-    data = np.asarray(msg.data, np.uint8).reshape(-1)  # type: ignore[attr-defined]
-    stamp, frame = stamp_to_ns(msg.header.stamp), msg.header.frame_id  # type: ignore[attr-defined]
+    fmt = str(msg.format)
+    data = np.asarray(msg.data, np.uint8).reshape(-1)
+    stamp, frame = stamp_to_ns(msg.header.stamp), msg.header.frame_id
     if "compresseddepth" in fmt.lower():
         return Image(stamp, frame, *_decode_compressed_depth(fmt, data, where))
-    img = cv2.imdecode(data, cv2.IMREAD_UNCHANGED) if data.size else None
+    img: np.ndarray | None = cv2.imdecode(data, cv2.IMREAD_UNCHANGED) if data.size else None
     if img is None:
         raise DecodeError(f"{where}: CompressedImage ({fmt!r}) is not a decodable jpeg/png")
     if img.ndim == 2:

@@ -13,9 +13,9 @@ whole file once and also checks the data-section CRC of the DataEnd record. A da
 from __future__ import annotations
 
 import struct
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 from rosbags.typesys import (
     Stores,
@@ -28,10 +28,18 @@ from interseg_cli.io import library_errors
 from interseg_cli.io.errors import RecordingError
 from interseg_cli.io.typestore import ros2_name, ros2_store
 
+if TYPE_CHECKING:
+    from mcap.records import Channel, McapRecord, Message, Schema
+    from mcap.stream_reader import CRCValidationError
+    from mcap.summary import Summary
+    from rosbags.interfaces.typing import Typesdict
+    from rosbags.typesys.store import Typestore
+
 MAGIC = b"\x89MCAP0\r\n"
 FOOTER_SIZE = 1 + 8 + 8 + 8 + 4  # opcode, record length, summary_start, summary_offset_start, crc
 RawMessage = tuple[str, str, int, object]
-_TYPESTORES: dict[tuple, Any] = {}
+Deserializer = Callable[[bytes | memoryview, str], object]
+_TYPESTORES: dict[tuple[tuple[str, str, bytes], ...], Typestore] = {}
 """Typestores by schema set: rosbags generates (de)serialiser code per typestore, ~50 ms, so files
 with the same schemas (every recording we write) share one."""
 
@@ -76,7 +84,7 @@ class McapSource:
         self._ts = self._typestore()
 
     # -- container ---------------------------------------------------------------------------
-    def _summary(self) -> Any:
+    def _summary(self) -> Summary | None:
         from mcap.reader import make_reader
 
         try:
@@ -113,7 +121,7 @@ class McapSource:
                 "--no-verify reads it anyway"
             )
 
-    def _stream(self, validate: bool | None = None) -> Iterator[Any]:
+    def _stream(self, validate: bool | None = None) -> Iterator[McapRecord]:
         """Every record of the file in order. Stops quietly where the file ends mid-record
         (``_scan_failed`` True: a cut file); damage raises RecordingError naming the offset."""
         from mcap.exceptions import EndOfFile
@@ -152,11 +160,11 @@ class McapSource:
         for _ in self._stream(validate=True):
             pass
 
-    def _scan(self) -> tuple[dict, dict, dict, tuple[int, int]]:
+    def _scan(self) -> tuple[dict[int, Schema], dict[int, Channel], dict[int, int], tuple[int, int]]:
         from mcap.records import Channel, Message, Schema
 
-        schemas: dict[int, Any] = {}
-        channels: dict[int, Any] = {}
+        schemas: dict[int, Schema] = {}
+        channels: dict[int, Channel] = {}
         counts: dict[int, int] = {}
         lo, hi, last = None, None, -1
         for rec in self._stream():
@@ -173,7 +181,7 @@ class McapSource:
         return schemas, channels, counts, (lo or 0, hi or 0)
 
     # -- types -------------------------------------------------------------------------------
-    def _typestore(self) -> Any:
+    def _typestore(self) -> Typestore:
         key = tuple(sorted((s.name, s.encoding, s.data) for s in self._schemas.values()))
         if key not in _TYPESTORES:
             if len(_TYPESTORES) > 32:
@@ -181,9 +189,9 @@ class McapSource:
             _TYPESTORES[key] = self._build_typestore()
         return _TYPESTORES[key]
 
-    def _build_typestore(self) -> Any:
+    def _build_typestore(self) -> Typestore:
         ts = get_typestore(Stores.EMPTY)
-        types: dict[str, Any] = {}
+        types: Typesdict = {}
         fallback = False
         for sch in self._schemas.values():
             text = sch.data.decode(errors="replace")
@@ -208,7 +216,7 @@ class McapSource:
             raise RecordingError(f"{self.path}: its schemas do not form a type system: {_why(err)}") from err
         return ts
 
-    def _deserializer(self, channel: Any) -> tuple[str, Any]:
+    def _deserializer(self, channel: Channel) -> tuple[str, Deserializer]:
         sch = self._schemas.get(channel.schema_id)
         msgtype = ros2_name(sch.name) if sch is not None else "unknown"
         enc = channel.message_encoding
@@ -221,7 +229,7 @@ class McapSource:
         return msgtype, lambda raw, t: bytes(raw)  # other encodings (json, protobuf): raw bytes
 
     # -- messages ----------------------------------------------------------------------------
-    def _indexed_messages(self, wanted: set[str] | None) -> Iterator[tuple[Any, Any]]:
+    def _indexed_messages(self, wanted: set[str] | None) -> Iterator[tuple[Channel, Message]]:
         """(channel, message record) through the summary's chunk index, in log-time order;
         a chunk that fails its CRC or does not decompress raises RecordingError naming it."""
         from mcap.reader import make_reader
@@ -241,12 +249,9 @@ class McapSource:
 
     def _damaged_chunk(self, err: Exception) -> str:
         """Which chunk of the index ``err`` came from: the first one that fails to read."""
+        from mcap.data_stream import ReadDataStream
         from mcap.records import Chunk
-        from mcap.stream_reader import (
-            CRCValidationError,
-            ReadDataStream,
-            get_chunk_data_stream,
-        )
+        from mcap.stream_reader import CRCValidationError, get_chunk_data_stream
 
         with self.path.open("rb") as fh:
             for ci in self._chunk_indexes:
@@ -277,7 +282,7 @@ class McapSource:
             return
         from mcap.records import Message
 
-        records: Iterator[Any] = (
+        records: Iterator[Message] = (
             r
             for r in self._stream()
             if isinstance(r, Message)
@@ -297,7 +302,7 @@ def _why(err: Exception) -> str:
     return text[0] if text else type(err).__name__
 
 
-def _crc_place(err: Any, offset: int) -> str:
+def _crc_place(err: CRCValidationError, offset: int) -> str:
     """Where a CRCValidationError of the stream reader points: a chunk (its offset and time
     range) or the data section."""
     from mcap.records import Chunk

@@ -9,6 +9,7 @@ with the usual openni2/openni launch files work without a custom profile.
 from __future__ import annotations
 
 import tomllib
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -97,7 +98,9 @@ def load_profile(name_or_path: str | Path | None = None) -> TopicProfile:
     return profile_from_dict(data, source=str(p), default_name=p.stem)
 
 
-def profile_from_dict(data: dict, *, source: str = "", default_name: str = "custom") -> TopicProfile:
+def profile_from_dict(
+    data: Mapping[str, object], *, source: str = "", default_name: str = "custom"
+) -> TopicProfile:
     """Validate a parsed profile table; unknown keys/roles are errors naming the key."""
     where = source or "topic profile"
     unknown = set(data) - {"name", "base_frame", "roles"}

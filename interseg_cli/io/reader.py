@@ -23,6 +23,7 @@ import re
 import warnings
 from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -32,6 +33,9 @@ from interseg_cli.io.decode import decode
 from interseg_cli.io.errors import DecodeError, RecordingError, TruncatedRecordingError
 from interseg_cli.io.types import Message
 from interseg_cli.io.typestore import ros2_name, ros2_store
+
+if TYPE_CHECKING:
+    from rosbags.highlevel import AnyReader
 
 FORMATS: tuple[str, ...] = ("ros1", "ros2-sqlite3", "ros2-mcap", "mcap")
 MCAP_MAGIC = b"\x89MCAP0\r\n"
@@ -157,7 +161,7 @@ def _truncated(path: Path, readable: int, recover: bool) -> None:
 # -- rosbags: ROS1 bags and ROS2 directories ---------------------------------------------------
 
 
-def _anyreader(p: Path):
+def _anyreader(p: Path) -> AnyReader:
     from rosbags.highlevel import AnyReader
 
     return AnyReader([p], default_typestore=ros2_store())

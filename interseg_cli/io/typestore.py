@@ -9,17 +9,21 @@ from __future__ import annotations
 
 from functools import lru_cache
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosbags.typesys.store import Typestore
+
+if TYPE_CHECKING:
+    from rosbags.interfaces.typing import Typesdict
 
 MSG_DIR = Path(__file__).resolve().parent.parent / "msg"
 OUR_PACKAGE = "interseg_msgs"
 
 
-def our_types() -> dict[str, object]:
+def our_types() -> Typesdict:
     """Field definitions of every ``interseg_cli/msg/*.msg`` as ``interseg_msgs/msg/<Name>``."""
-    types: dict[str, object] = {}
+    types: Typesdict = {}
     for path in sorted(MSG_DIR.glob("*.msg")):
         types.update(get_types_from_msg(path.read_text(), f"{OUR_PACKAGE}/msg/{path.stem}"))
     return types
@@ -29,7 +33,7 @@ def our_types() -> dict[str, object]:
 def ros2_store() -> Typestore:
     """ROS2 Humble standard types + ours (used to write ``.mcap`` and as a fallback for reading)."""
     ts = get_typestore(Stores.ROS2_HUMBLE)
-    ts.register(our_types())  # type: ignore[arg-type]
+    ts.register(our_types())
     return ts
 
 
@@ -37,12 +41,12 @@ def ros2_store() -> Typestore:
 def ros1_store() -> Typestore:
     """ROS1 Noetic standard types + ours (used to write ``.bag``)."""
     ts = get_typestore(Stores.ROS1_NOETIC)
-    ts.register(our_types())  # type: ignore[arg-type]
+    ts.register(our_types())
     # Noetic's store lacks the TF messages; both spellings share one definition.
     tf_def = "geometry_msgs/TransformStamped[] transforms\n"
     for name in ("tf2_msgs/msg/TFMessage", "tf/msg/tfMessage"):
         if name not in ts.types:
-            ts.register(get_types_from_msg(tf_def, name))  # type: ignore[arg-type]
+            ts.register(get_types_from_msg(tf_def, name))
     return ts
 
 

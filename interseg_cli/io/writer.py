@@ -117,7 +117,7 @@ class _McapBackend:
         self._w.add_message(self._channels[topic], log_time=log_ns, data=bytes(data), publish_time=stamp_ns)
 
     def close(self) -> None:
-        self._w.finish()
+        self._w.finish()  # type: ignore[no-untyped-call]  # mcap declares Writer.finish without annotations
         self._fh.close()
 
     def abort(self) -> None:
