@@ -138,7 +138,7 @@ def label_cmd(
     )
     pipe = pipeline_config(config, sets)
     console = table_console()
-    unmatched: list[dict] = []
+    unmatched: list[dict[str, Any]] = []
     if interactive:
         before, after = _interactive(
             features, out, pipe, review_dir=review_dir, rrd=not no_rrd, overwrite=overwrite

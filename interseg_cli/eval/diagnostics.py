@@ -29,7 +29,7 @@ READING_COLUMNS: tuple[str, ...] = tuple(f"reading_{n}_trace" for n in READINGS)
 def auc(scores: Sequence[float] | np.ndarray, labels: Sequence[int] | np.ndarray) -> float:
     """ROC AUC of ``scores`` for ``labels`` in {0, 1} (Mann-Whitney, ties one half); NaN when a
     class is missing."""
-    from scipy.stats import rankdata  # type: ignore[import-untyped]
+    from scipy.stats import rankdata
 
     s = np.asarray(scores, dtype=np.float64)
     y = np.asarray(labels, dtype=np.int64)

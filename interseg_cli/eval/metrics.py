@@ -208,7 +208,7 @@ def _boundary(t: _Tables, tolerance: int | None) -> PRF:
     from skimage.morphology import disk as skdisk
 
     tol = boundary_tolerance(t.pred.shape) if tolerance is None else int(tolerance)
-    disk = skdisk(tol).astype(np.uint8)
+    disk = skdisk(tol).astype(np.uint8)  # type: ignore[no-untyped-call]  # scikit-image leaves disk unannotated
     bp = _Boundaries(t.pred, kp, tol + 1)
     bg = _Boundaries(t.gt, kg, tol + 1)
     hit_p = hit_r = 0

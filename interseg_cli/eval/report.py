@@ -127,7 +127,10 @@ def summarize(
     if max_actions is None:
         max_actions = max((int(r["actions"]) for r in rows), default=0)
     rows = with_censored(rows, max_actions)
-    per_policy = {p: {m: mean_ci(_col(rows, p, m)).as_dict() for m in SUMMARY_METRICS} for p in policies}
+    # per policy: metric -> mean and CI, and the "episodes" / "interactions" counts
+    per_policy: dict[str, dict[str, dict[str, float | int] | int]] = {
+        p: {m: mean_ci(_col(rows, p, m)).as_dict() for m in SUMMARY_METRICS} for p in policies
+    }
     for p in policies:
         per_policy[p]["episodes"] = int(sum(r["policy"] == p for r in rows))
         per_policy[p]["interactions"] = int(sum(r["actions"] for r in rows if r["policy"] == p))

@@ -140,7 +140,7 @@ def sim_push_retention(
             policy = ExpertPolicy(table_z=float(sim_cfg.table_center[2]))
             obs = robot.observe()
             for step in range(actions):
-                if len(obs.contacts.pairs) == 0:
+                if obs.contacts is None or len(obs.contacts.pairs) == 0:  # nothing left touching
                     break
                 prim, target, obj = policy.choose(obs, robot, rng)
                 res = robot.execute(prim, np.asarray(target, float))

@@ -63,7 +63,7 @@ def render(
     """Ray-cast ``boxes`` into a PerceivedScene (points NaN where a ray hits nothing)."""
     rng = rng if rng is not None else np.random.default_rng(0)
     K = intrinsics(width, height)
-    T = look_at(np.array(eye), np.array(target))
+    T = look_at(eye, target)
     u, v = np.meshgrid(np.arange(width, dtype=np.float64), np.arange(height, dtype=np.float64))
     d_cam = np.stack(((u - K[0, 2]) / K[0, 0], (v - K[1, 2]) / K[1, 1], np.ones_like(u)), -1)
     d = d_cam.reshape(-1, 3) @ T[:3, :3].T
@@ -87,9 +87,9 @@ def render(
             best_t[ok], hit[ok] = tmin[ok], i
     pts = C + np.where(np.isfinite(best_t), best_t, np.nan)[:, None] * d
     pts[hit == -1] = np.nan
-    rgb = np.zeros((n, 3), dtype=np.float64)
-    rgb[hit == -2] = (150, 140, 130)
-    rgb[hit == -3] = (60, 60, 60)
+    colour = np.zeros((n, 3), dtype=np.float64)
+    colour[hit == -2] = (150, 140, 130)
+    colour[hit == -3] = (60, 60, 60)
     for i, b in enumerate(boxes):
         m = hit == i
         col = np.tile(np.asarray(b.color, float), (int(m.sum()), 1))
@@ -97,9 +97,9 @@ def render(
             coord = pts[m, 1] if b.stripes == 1 else pts[m, 0]
             dark = (np.floor(coord / 0.01) % 2) == 1
             col[dark] *= 0.35
-        rgb[m] = col
-    rgb += rng.normal(0.0, 2.0, rgb.shape)
-    rgb = np.clip(rgb, 0, 255).astype(np.uint8).reshape(height, width, 3)
+        colour[m] = col
+    colour += rng.normal(0.0, 2.0, colour.shape)
+    rgb = np.clip(colour, 0, 255).astype(np.uint8).reshape(height, width, 3)
     box_ids = np.where(hit >= 0, hit, -1).reshape(height, width).astype(np.int32)
     piles = np.array([b.pile for b in boxes] + [-1])
     cluster_labels = piles[np.where(hit >= 0, hit, len(boxes))].reshape(height, width).astype(np.int32)

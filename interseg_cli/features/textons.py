@@ -66,7 +66,7 @@ class GaborBank:
         h, w = img.shape
         kernels = self.kernels()
         out = np.empty((h, w, self.dim), dtype=np.float32)
-        level = img
+        level: np.ndarray = img
         for s in range(self.scales):
             if s > 0:
                 level = cv2.pyrDown(level) if min(level.shape) >= 2 else level

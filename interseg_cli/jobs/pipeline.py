@@ -49,7 +49,7 @@ class PipelineConfig:
 
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON-safe dict of every table (enums by value, tuples as lists)."""
-        return jsonable(dataclasses.asdict(self))  # type: ignore[no-any-return]
+        return jsonable(dataclasses.asdict(self))
 
     def section_hash(self, tables: Sequence[str]) -> str:
         """sha256 of the canonical JSON of ``tables`` (names of this config's fields)."""
@@ -131,13 +131,12 @@ def pipeline_from_dict(data: dict[str, Any]) -> PipelineConfig:
             f"config has unknown table(s)/key(s) {', '.join(unknown)}; known: profile, {', '.join(TABLES)}"
         )
     tables: dict[str, Any] = {}
-    hints = {f.name: f for f in dataclasses.fields(PipelineConfig)}
+    defaults = PipelineConfig()  # the type of each table is the type of its default
     for table in TABLES:
         raw = data.get(table, {})
         if not isinstance(raw, dict):
             raise ConfigError(f"config key {table!r}: expected a table, got {raw!r}")
-        cls = type(hints[table].default_factory())  # type: ignore[misc]
-        tables[table] = from_dict(cls, raw, prefix=table)
+        tables[table] = from_dict(type(getattr(defaults, table)), raw, prefix=table)
     profile = data.get("profile", PipelineConfig.profile)
     if not isinstance(profile, str):
         raise ConfigError(f"config key 'profile': expected a profile name or path, got {profile!r}")

@@ -21,7 +21,7 @@ import numpy as np
 from interseg_cli.atomic import atomic_path
 from interseg_cli.errors import InterSegError
 from interseg_cli.io.errors import RecordingError
-from interseg_cli.io.types import Observation
+from interseg_cli.io.types import Episode, Observation
 from interseg_cli.jobs.pipeline import PipelineConfig
 from interseg_cli.perception.config import PerceptionConfig
 from interseg_cli.perception.graph import graph_stats, object_hypotheses
@@ -89,8 +89,8 @@ class FrameSource:
         verify: bool = True,
     ) -> None:
         self._pipeline = pipeline
-        self._read = {"recover": recover, "verify": verify}
-        self._episodes: dict[Path, Any] = {}
+        self._recover, self._verify = recover, verify
+        self._episodes: dict[Path, Episode] = {}
         self.refs: list[FrameRef] = []
         for path in paths:
             if is_rgbd_folder(path):
@@ -111,16 +111,20 @@ class FrameSource:
             else:
                 self.refs.append(FrameRef(path, frame % n))
 
-    def _episode(self, path: Path) -> Any:
+    def _episode(self, path: Path) -> Episode:
         if path not in self._episodes:
             from interseg_cli.io.episode import load_episode
             from interseg_cli.io.profile import load_profile
 
             if self._pipeline is None:
-                self._episodes[path] = load_episode(path, **self._read)
+                self._episodes[path] = load_episode(path, recover=self._recover, verify=self._verify)
             else:
                 self._episodes[path] = load_episode(
-                    path, profile=load_profile(self._pipeline.profile), sync=self._pipeline.sync, **self._read
+                    path,
+                    profile=load_profile(self._pipeline.profile),
+                    sync=self._pipeline.sync,
+                    recover=self._recover,
+                    verify=self._verify,
                 )
         return self._episodes[path]
 

@@ -300,7 +300,7 @@ def plan_jobs(
                     p,
                     k,
                     s,
-                    tuple(objects),
+                    (objects[0], objects[1]),
                     max_actions,
                     w,
                     noise,

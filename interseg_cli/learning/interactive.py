@@ -122,7 +122,7 @@ def pair_image(row: dict[str, Any], before: Observation, after: Observation) -> 
 
     imgs = []
     for obs, tag in ((before, "before"), (after, "after")):
-        img = np.ascontiguousarray(np.asarray(obs.rgb, dtype=np.uint8).copy())
+        img: np.ndarray = np.ascontiguousarray(np.asarray(obs.rgb, dtype=np.uint8).copy())
         px = _target_pixel(row, obs)
         if px is not None:
             cv2.circle(img, px, max(4, img.shape[0] // 40), (255, 0, 0), 2)

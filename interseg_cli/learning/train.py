@@ -125,7 +125,7 @@ def select_lambda(
     cfg: LearningConfig,
     rng: np.random.Generator,
     episodes: np.ndarray | None = None,
-) -> tuple[float, list[dict]]:
+) -> tuple[float, list[dict[str, float]]]:
     """lambda minimising the summed out-of-fold log-loss over trainable primitives; with
     ``episodes`` (N,) the folds keep every episode's rows together (rows of one episode share
     states, so row-level folds would leak)."""

@@ -159,7 +159,7 @@ class GraphQueue:
                 keys.append(entry.key)
         return keys
 
-    def snapshot(self) -> list[dict]:
+    def snapshot(self) -> list[dict[str, object]]:
         """JSON-able view for the per-step log: key, cluster, vertices, edges, norm, priority,
         actions, and the primitives that left it unchanged."""
         out = []

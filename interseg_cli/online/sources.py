@@ -38,7 +38,7 @@ def target_object(view: Observation | None, pixels: np.ndarray | None) -> int:
     return int(np.bincount(ids.astype(np.int64)).argmax()) if len(ids) else 0
 
 
-def event_summary(event: ActionEvent) -> dict:
+def event_summary(event: ActionEvent) -> dict[str, object]:
     """JSON-able summary of an ActionEvent for reports (the drive-robot report's ``actions``)."""
     return {
         "step": int(event.step),

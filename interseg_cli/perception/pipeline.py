@@ -29,12 +29,12 @@ from interseg_cli.perception.plane import (
 from interseg_cli.perception.superpixels import superpixels as compute_superpixels
 from interseg_cli.perception.table import merge_stacked, on_table_clusters, table_region
 from interseg_cli.perception.thin import TableColour, table_coloured, thin_objects
-from interseg_cli.perception.types import ColourCamera, PerceivedScene
+from interseg_cli.perception.types import ColourCamera, PerceivedScene, SceneGraph
 
 _blas = None  # threadpoolctl controller, made on first use (it scans the loaded libraries)
 
 
-def one_blas_thread() -> AbstractContextManager:
+def one_blas_thread() -> AbstractContextManager[object]:
     """Context limiting BLAS to one thread. Perception's products are tall and thin ((N, 3) @
     (3, k) over the 300k-point cloud), where OpenBLAS threads only contend: 68 ms -> 4 ms (same
     values) per 640x480 point transform on a loaded 2-core machine."""
@@ -187,7 +187,7 @@ def attach_artefacts(clusters: np.ndarray, pixels: np.ndarray, rings: int) -> np
     return out
 
 
-def link_stacks(graphs: list, parts: np.ndarray, links: list[tuple[int, int]]) -> None:
+def link_stacks(graphs: list[SceneGraph], parts: np.ndarray, links: list[tuple[int, int]]) -> None:
     """Join stacked parts in the graphs (in place): for every stacked pair (a, b) of clusters
     before the merge (``parts``: their labels per pixel), an edge between the two vertices of a
     and b whose 3-D centroids are nearest, unless they are already connected. The occlusion

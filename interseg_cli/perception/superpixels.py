@@ -10,10 +10,15 @@ flying pixels) inside a colour segment that lies mostly in one cluster join that
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import cv2
 import numpy as np
 
 from interseg_cli.perception.config import PerceptionConfig
+
+Felzenszwalb = Callable[[np.ndarray, float, float, int], np.ndarray]
+"""(rgb, sigma, k, min_size) -> (H, W) segment ids: :func:`felzenszwalb_cv` or the scikit-image one."""
 
 
 def felzenszwalb_cv(rgb: np.ndarray, sigma: float, k: float, min_size: int) -> np.ndarray:
@@ -296,11 +301,11 @@ def _fill_holes(
     return out
 
 
-def _segment(crop: np.ndarray, fn, config: PerceptionConfig) -> np.ndarray:
+def _segment(crop: np.ndarray, fn: Felzenszwalb, config: PerceptionConfig) -> np.ndarray:
     """Felzenszwalb segment ids of a (h, w, 3) crop at ``superpixel_scale``, back at (h, w)."""
     s = config.superpixel_scale
     min_size = max(1, round(config.felzenszwalb_min_size * s * s))
-    small = cv2.resize(crop, None, fx=s, fy=s, interpolation=cv2.INTER_AREA) if s < 1.0 else crop
+    small: np.ndarray = cv2.resize(crop, None, fx=s, fy=s, interpolation=cv2.INTER_AREA) if s < 1.0 else crop
     if min(small.shape[:2]) < 2:
         small = crop
     seg = fn(np.ascontiguousarray(small), config.felzenszwalb_sigma, config.felzenszwalb_k, min_size)

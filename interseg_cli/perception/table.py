@@ -104,9 +104,9 @@ def table_region(
     if size.prod() > 2e7:  # absurdly large plane (outliers): no crop
         return None
     cells = np.floor((q - lo.astype(np.float32)) / np.float32(cell)).astype(np.int64)
-    occ = np.zeros(int(size[1] * size[0]), dtype=np.uint8)
-    occ[cells[:, 1] * size[0] + cells[:, 0]] = 1
-    occ = occ.reshape(int(size[1]), int(size[0]))
+    flat = np.zeros(int(size[1] * size[0]), dtype=np.uint8)
+    flat[cells[:, 1] * size[0] + cells[:, 0]] = 1
+    occ: np.ndarray = flat.reshape(int(size[1]), int(size[0]))
     kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * close + 1, 2 * close + 1))
     occ = cv2.morphologyEx(occ, cv2.MORPH_CLOSE, kernel)
     n, comp, stats, _ = cv2.connectedComponentsWithStats(occ, connectivity=8)
@@ -123,7 +123,7 @@ def table_region(
             best, best_d = int(k), d
     ys, xs = np.nonzero(comp == best)
     hull = cv2.convexHull(np.stack((xs, ys), axis=1).astype(np.int32))
-    mask = np.zeros_like(occ)
+    mask: np.ndarray = np.zeros_like(occ)
     cv2.fillConvexPoly(mask, hull, 1)
     inset = round(config.table_inset / cell)
     inner = (

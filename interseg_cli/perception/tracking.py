@@ -17,7 +17,7 @@ import numpy as np
 from interseg_cli.io.geometry import transform_points
 from interseg_cli.perception.config import PerceptionConfig
 from interseg_cli.perception.errors import PerceptionError
-from interseg_cli.perception.types import PerceivedScene
+from interseg_cli.perception.types import PerceivedScene, Vertex
 
 
 @dataclass
@@ -235,7 +235,7 @@ def _points_at(
 
 def _predicted_centroids(
     scene: PerceivedScene,
-    verts: list,
+    verts: list[Vertex],
     disp: np.ndarray,
     pixels: list[np.ndarray],
     last_depth: np.ndarray | None,

@@ -8,7 +8,7 @@ byte-identical recordings.
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -27,8 +27,11 @@ from interseg_cli.sim.config import SimConfig
 from interseg_cli.sim.groundtruth import contacts_message
 from interseg_cli.sim.primitives import Hand, run_primitive
 from interseg_cli.sim.rollout import PhysicsRollout, Rollout
-from interseg_cli.sim.scene import build_scene, bumblebee_position, camera_axes
+from interseg_cli.sim.scene import Scene, build_scene, bumblebee_position, camera_axes
 from interseg_cli.sim.sensors import Cameras, bumblebee_info, skip_noise, xtion_info
+
+if TYPE_CHECKING:
+    import mujoco
 
 BASE = "base_link"
 HEAD = "head_link"
@@ -64,7 +67,7 @@ class SimRobot:
         bumblebee: bool = True,
     ) -> None:
         cfg = config if config is not None else SimConfig()
-        self.config = cfg.with_objects(tuple(objects)) if objects is not None else cfg
+        self.config = cfg.with_objects((objects[0], objects[1])) if objects is not None else cfg
         self.seed = int(seed)
         self.noise = bool(noise and self.config.noise)
         self.scene = build_scene(self.seed, self.config)
@@ -85,8 +88,10 @@ class SimRobot:
         self._closed = False
         self._views = 0  # Observation.index: views rendered so far, frames included
         self.bumblebee = bool(bumblebee)
-        self._view_data: Any = None  # MjData of a captured motion frame while it is being rendered
-        self._frame_pool: list[Any] = []  # reusable MjData copies for captured motion frames
+        self._view_data: mujoco.MjData | None = (
+            None  # MjData of a captured motion frame while it is being rendered
+        )
+        self._frame_pool: list[mujoco.MjData] = []  # reusable MjData copies for captured motion frames
         self._rollouts: PhysicsRollout | None = None
 
     # -- protocol ------------------------------------------------------------------------------
@@ -95,7 +100,7 @@ class SimRobot:
         """Objects generated for the scene (ids 1..n_objects), including removed ones."""
         return self.scene.n_objects
 
-    def _data(self):
+    def _data(self) -> mujoco.MjData:
         """The MjData views read: the live state, or a captured motion frame being rendered."""
         return self.scene.data if self._view_data is None else self._view_data
 
@@ -125,7 +130,9 @@ class SimRobot:
         self._mark_fallen()
         return self._render_view(self.scene, self.present, bumblebee=bumblebee, instances=instances)
 
-    def _render_view(self, scene, present: np.ndarray, *, bumblebee: bool, instances: bool) -> Observation:
+    def _render_view(
+        self, scene: Scene, present: np.ndarray, *, bumblebee: bool, instances: bool
+    ) -> Observation:
         """The Observation of ``scene`` (the live one, or a captured frame's copy of it)."""
         cams = self.cameras()
         stamp = self.stamp_ns()
@@ -179,7 +186,9 @@ class SimRobot:
         if max_frames is None and self.config.motion_frames_max > 0:
             max_frames = self.config.motion_frames_max
         frames: list[Observation] = []
-        captured: list[tuple] = []  # (MjData copy, present copy) of each frame, in time order
+        captured: list[
+            tuple[mujoco.MjData, np.ndarray]
+        ] = []  # (MjData copy, present copy) of each frame, in time order
 
         def tick() -> None:
             if not self.config.motion_frames:
@@ -215,7 +224,7 @@ class SimRobot:
             on_frame(final)
         return ExecutionResult(out.success, start, final.stamp_ns, frames, out.message, out.removed_object)
 
-    def _capture(self, i: int):
+    def _capture(self, i: int) -> mujoco.MjData:
         """Copy the live MjData into the ``i``-th reusable frame buffer."""
         import mujoco
 
@@ -227,7 +236,7 @@ class SimRobot:
 
     def _render_captured(
         self,
-        captured: list[tuple],
+        captured: list[tuple[mujoco.MjData, np.ndarray]],
         max_frames: int,
         bumblebee: bool,
         instances: bool,

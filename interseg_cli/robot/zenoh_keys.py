@@ -21,7 +21,7 @@ hashes (REP-2016) computed by rosbags from the type definitions of :data:`ROS_DI
 from __future__ import annotations
 
 import struct
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import cache
 
 from rosbags.typesys import Stores, get_typestore
@@ -51,7 +51,7 @@ INFINITE_NS = 854775807  # RMW_DURATION_INFINITE: nsec part
 def wire_store() -> Typestore:
     """Standard types of :data:`ROS_DISTRO` plus ``interseg_msgs`` (CDR and type hashes)."""
     ts = get_typestore(Stores.ROS2_JAZZY)
-    ts.register(our_types())  # type: ignore[arg-type]
+    ts.register(our_types())
     return ts
 
 
@@ -227,27 +227,21 @@ def parse_token(keyexpr: str) -> Entity | None:
     def demangle(s: str) -> str:
         return "" if s == "%" else s.replace("%", "/")
 
-    base = {
-        "domain": int(parts[1]),
-        "zid": parts[2],
-        "node_id": parts[3],
-        "entity_id": parts[4],
-        "kind": parts[5],
-        "enclave": demangle(parts[6]),
-        "namespace": demangle(parts[7]),
-        "node": demangle(parts[8]),
-    }
+    node = Entity(
+        domain=int(parts[1]),
+        zid=parts[2],
+        node_id=parts[3],
+        entity_id=parts[4],
+        kind=parts[5],
+        enclave=demangle(parts[6]),
+        namespace=demangle(parts[7]),
+        node=demangle(parts[8]),
+    )
     if parts[5] == NODE:
-        return Entity(**base)  # type: ignore[arg-type]
+        return node
     if len(parts) < 13:
         return None
-    return Entity(
-        **base,
-        topic=demangle(parts[9]),
-        dds_type=parts[10],  # type: ignore[arg-type]
-        type_hash=parts[11],
-        qos=parts[12],
-    )
+    return replace(node, topic=demangle(parts[9]), dds_type=parts[10], type_hash=parts[11], qos=parts[12])
 
 
 def gid(token: str) -> bytes:

@@ -34,7 +34,7 @@ class ObjectSpec:
     geoms: tuple[GeomSpec, ...]
     half_height: float
     extent: float  # longest side, metres
-    meta: dict = field(default_factory=dict)
+    meta: dict[str, object] = field(default_factory=dict)
 
 
 Generator = Callable[[np.random.Generator, float], ObjectSpec]

@@ -7,6 +7,7 @@ function of (seed, SimConfig). Object ``k`` (ids 1..N, the ground-truth instance
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import mujoco
@@ -42,7 +43,7 @@ class Scene:
         return len(self.objects)
 
 
-def _fmt(v: np.ndarray | tuple | list) -> str:
+def _fmt(v: np.ndarray | Sequence[float]) -> str:
     return " ".join(f"{float(x):.6g}" for x in v)
 
 

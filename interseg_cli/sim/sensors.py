@@ -13,7 +13,7 @@ import os
 import weakref
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -21,6 +21,9 @@ from interseg_cli.io.depth_noise import axial_sigma
 from interseg_cli.io.types import CameraInfo
 from interseg_cli.sim.config import SimConfig
 from interseg_cli.sim.errors import SimError
+
+if TYPE_CHECKING:
+    import mujoco
 
 
 def ensure_gl_backend() -> str:
@@ -167,7 +170,7 @@ def ideal_depth(depth: np.ndarray, cfg: SimConfig) -> np.ndarray:
     return np.where(ok, z, np.nan).astype(np.float32)
 
 
-def _close_all(renderers: list) -> None:
+def _close_all(renderers: list[mujoco.Renderer]) -> None:
     for r in renderers:
         r.close()
     renderers.clear()
@@ -176,17 +179,17 @@ def _close_all(renderers: list) -> None:
 @dataclass
 class XtionFrame:
     """One rendered Xtion view: rgb (H, W, 3) uint8, depth (H, W) float32 m (NaN = none),
-    instances (H, W) uint16 object ids (0 = none)."""
+    instances (H, W) uint16 object ids (0 = none; None when not rendered)."""
 
     rgb: np.ndarray
     depth: np.ndarray
-    instances: np.ndarray
+    instances: np.ndarray | None
 
 
 class Cameras:
     """Reusable renderers of the two head cameras of one compiled model."""
 
-    def __init__(self, model, cfg: SimConfig, geom_object: np.ndarray) -> None:
+    def __init__(self, model: mujoco.MjModel, cfg: SimConfig, geom_object: np.ndarray) -> None:
         ensure_gl_backend()
         import mujoco
 
@@ -195,11 +198,13 @@ class Cameras:
         self.cfg = cfg
         w, h = cfg.xtion_size
         bw, bh = cfg.bumblebee_size
-        self._renderers: list = []
+        self._renderers: list[mujoco.Renderer] = []
         # close the GL contexts at exit even if the owner forgets (OSMesa complains otherwise)
         self._finalizer = weakref.finalize(self, _close_all, self._renderers)
         self._xtion = self._renderer(model, h, w)
-        self._bb: Any = None  # created on the first Bumblebee2 render: many consumers never ask
+        self._bb: mujoco.Renderer | None = (
+            None  # created on the first Bumblebee2 render: many consumers never ask
+        )
         self._bb_size = (bh, bw)
         # segmentation id -> object id lookup (geoms only; everything else is 0)
         self._geom_object = np.concatenate([geom_object.astype(np.uint16), [0]])
@@ -207,7 +212,7 @@ class Cameras:
 
     def render_xtion(
         self,
-        data,
+        data: mujoco.MjData,
         rng: np.random.Generator | None,
         *,
         visible: np.ndarray | None = None,
@@ -227,9 +232,11 @@ class Cameras:
             if visible is not None:
                 inst = np.where(visible[inst], inst, 0).astype(np.uint16)
         depth = depth_noise(raw, self._K, self.cfg, rng) if rng is not None else ideal_depth(raw, self.cfg)
-        return XtionFrame(rgb, depth, inst)  # type: ignore[arg-type]
+        return XtionFrame(rgb, depth, inst)
 
-    def _render_passes(self, r, segmentation: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    def _render_passes(
+        self, r: mujoco.Renderer, segmentation: bool
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
         """(rgb (H, W, 3) uint8, metric depth (H, W) float32, [object id, object type] (H, W, 2)
         or None): colour and depth read back from ONE colour pass, the ids from one pass in
         segmentation mode (the public Renderer API needs three passes). Falls back to the public
@@ -287,7 +294,7 @@ class Cameras:
         # EGL/OSMesa read the framebuffer bottom-up
         return np.ascontiguousarray(np.flipud(rgb)), np.flipud(depth), seg
 
-    def _renderer(self, model, h: int, w: int):
+    def _renderer(self, model: mujoco.MjModel, h: int, w: int) -> mujoco.Renderer:
         """A reusable offscreen renderer (its GL context and buffers live as long as this)."""
         try:
             r = self._mj.Renderer(model, h, w)
@@ -298,7 +305,7 @@ class Cameras:
         self._renderers.append(r)
         return r
 
-    def render_bumblebee(self, data) -> np.ndarray:
+    def render_bumblebee(self, data: mujoco.MjData) -> np.ndarray:
         """(768, 1024, 3) uint8 rectified left image (rendered with the rectified P intrinsics)."""
         if self._bb is None:
             self._bb = self._renderer(self._model, *self._bb_size)
@@ -319,7 +326,9 @@ class Cameras:
         except Exception:  # noqa: BLE001 - informational only
             return f"{os.environ.get('MUJOCO_GL', '?')}: unknown"
 
-    def render_bumblebee_instances(self, data, *, visible: np.ndarray | None = None) -> np.ndarray:
+    def render_bumblebee_instances(
+        self, data: mujoco.MjData, *, visible: np.ndarray | None = None
+    ) -> np.ndarray:
         """(768, 1024) uint16 ground-truth object id per pixel of the Bumblebee image (0 = none;
         ``visible`` as in :meth:`render_xtion`). Not published by the robot: for measuring how
         well masks projected into that camera land."""
@@ -328,6 +337,7 @@ class Cameras:
         r = self._bb
         r.update_scene(data, "bumblebee")
         _, _, seg = self._render_passes(r, True)
+        assert seg is not None  # the segmentation pass was asked for
         geom = np.where(seg[..., 1] == int(self._mj.mjtObj.mjOBJ_GEOM), seg[..., 0], -1)
         inst = self._geom_object[geom]
         if visible is not None:

@@ -46,7 +46,7 @@ def _checks(rng: np.random.Generator, size: int) -> np.ndarray:
 @register("noise")
 def _noise(rng: np.random.Generator, size: int) -> np.ndarray:
     coarse = rng.random((size // 8, size // 8)).astype(np.float32)
-    fine = cv2.resize(coarse, (size, size), interpolation=cv2.INTER_CUBIC)
+    fine: np.ndarray = cv2.resize(coarse, (size, size), interpolation=cv2.INTER_CUBIC)
     fine += 0.35 * rng.random((size, size)).astype(np.float32)
     fine -= fine.min()
     return fine / max(float(fine.max()), 1e-6)

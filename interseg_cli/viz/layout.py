@@ -54,6 +54,7 @@ def dynamic_edge_masks(scene: PerceivedScene, dynamic_edges: DynamicEdges | None
     masks = [np.zeros(len(_edge_array(g, i)), dtype=bool) for i, g in enumerate(scene.graphs)]
     if dynamic_edges is None:
         return masks
+    items: list[tuple[int, np.ndarray | None]]
     if isinstance(dynamic_edges, Mapping):
         items = list(dynamic_edges.items())
     else:

@@ -43,8 +43,8 @@ def _save(fig: Figure, path: str | Path) -> None:
 
     target = _png_target(path)
     canvas = FigureCanvasAgg(fig)
-    canvas.draw()
-    rgba = np.asarray(canvas.buffer_rgba())
+    canvas.draw()  # type: ignore[no-untyped-call]  # matplotlib's stubs leave FigureCanvasAgg untyped
+    rgba = np.asarray(canvas.buffer_rgba())  # type: ignore[no-untyped-call]
     bgr = np.ascontiguousarray(rgba[:, :, 2::-1])
     try:
         with atomic_path(target, suffix=".png") as tmp:
@@ -107,7 +107,9 @@ def overlay_labels(
     col, mask = palette.colorize_labels(labels, none_label=none_label)
     out = base.astype(np.float32)
     out[mask] = (1 - alpha) * out[mask] + alpha * col[mask]
-    edges = find_boundaries(np.where(mask, labels, none_label), mode="inner", background=none_label) & mask
+    # scikit-image declares find_boundaries without annotations
+    inner = find_boundaries(np.where(mask, labels, none_label), mode="inner", background=none_label)  # type: ignore[no-untyped-call]
+    edges = inner & mask
     out[edges] = col[edges]
     return np.clip(np.round(out), 0, 255).astype(np.uint8)
 
@@ -140,7 +142,7 @@ def save_graph_overlay(
     sp = np.asarray(scene.superpixels)
     if sp.shape != (h, w):
         raise VizError(f"superpixels {sp.shape} and image {(h, w)} sizes differ")
-    sp_edges = find_boundaries(sp, mode="inner", background=-1) & (sp >= 0)
+    sp_edges = find_boundaries(sp, mode="inner", background=-1) & (sp >= 0)  # type: ignore[no-untyped-call]
     img[sp_edges] = (img[sp_edges] * 0.4).astype(np.uint8)
     d = graph_drawing(scene, dynamic_edges)
     if title is None:

@@ -241,7 +241,7 @@ class RerunLog:
         self._log_camera(XTION, T, obs.camera_info, hw)
         self._log(f"{XTION_IMAGE}/rgb", self._color_image(rgb, f"observation {obs.index} rgb"))
         if depth is not None:
-            mm = np.nan_to_num(depth * 1000.0, nan=0.0, posinf=0.0, neginf=0.0)
+            mm: np.ndarray = np.nan_to_num(depth * 1000.0, nan=0.0, posinf=0.0, neginf=0.0)
             self._log(
                 f"{XTION_IMAGE}/depth",
                 rr.DepthImage(np.clip(np.round(mm), 0, 65535).astype(np.uint16), meter=1000.0),
