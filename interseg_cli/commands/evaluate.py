@@ -6,7 +6,7 @@ from __future__ import annotations
 import shlex
 import sys
 from pathlib import Path
-from typing import Annotated, Any, Optional
+from typing import TYPE_CHECKING, Annotated, Optional
 
 import typer
 
@@ -22,6 +22,11 @@ from interseg_cli.commands._common import (
 from interseg_cli.errors import ConfigError
 from interseg_cli.outputs import check_outputs
 from interseg_cli.seeds import check_seed
+
+if TYPE_CHECKING:
+    from rich.console import Console
+
+    from interseg_cli.jobs.pipeline import PipelineConfig
 
 
 @user_errors
@@ -233,8 +238,8 @@ def _counterfactual(
     jobs: int,
     weights: Path | None,
     candidate_weights: Path | None,
-    pipeline: Any,
-    err: Any,
+    pipeline: PipelineConfig,
+    err: Console,
 ) -> None:
     """``evaluate --counterfactual``: the diagnostic on the study's evaluation scenes."""
     from interseg_cli.jobs import study as ex

@@ -5,13 +5,16 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Annotated, Any, Optional
+from typing import TYPE_CHECKING, Annotated, Any, Optional
 
 import typer
 
 from interseg_cli.commands._common import ConfigOption, SetOption, pipeline_config, table_console, user_errors
 from interseg_cli.outputs import check_outputs
 from interseg_cli.seeds import check_seed
+
+if TYPE_CHECKING:
+    from interseg_cli.learning.weights import Weights
 
 
 def _fmt(v: Any) -> str:
@@ -20,7 +23,7 @@ def _fmt(v: Any) -> str:
     return f"{v:.3f}" if isinstance(v, float) else str(v)
 
 
-def summary_rows(weights: Any) -> list[dict[str, Any]]:
+def summary_rows(weights: Weights) -> list[dict[str, Any]]:
     """One dict per primitive: examples, positives, nnz, status, held-out metrics."""
     rows = []
     for a in weights.primitives:

@@ -29,6 +29,7 @@ import pyarrow as pa
 from interseg_cli.io.types import PRIMITIVES
 from interseg_cli.learning.crossval import auc
 from interseg_cli.learning.gibbs import softmax
+from interseg_cli.learning.weights import Weights
 
 
 def _state_groups(table: pa.Table) -> list[np.ndarray]:
@@ -45,7 +46,7 @@ def _state_groups(table: pa.Table) -> list[np.ndarray]:
     return [np.array(v) for v in order.values()]
 
 
-def _scores(weights: Any, X: np.ndarray, prim: np.ndarray) -> np.ndarray:
+def _scores(weights: Weights, X: np.ndarray, prim: np.ndarray) -> np.ndarray:
     rows = np.array([PRIMITIVES.index(p) for p in prim])
     z = weights.standardize(X)
     return np.einsum("cd,cd->c", z, np.asarray(weights.W)[rows]) + np.asarray(weights.b)[rows]
@@ -82,7 +83,11 @@ def _onehot(n: int, i: int) -> np.ndarray:
 
 
 def judge(
-    table: pa.Table, *, candidate_weights: Any = None, paper_weights: Any = None, temperature: float = 1.0
+    table: pa.Table,
+    *,
+    candidate_weights: Weights | None = None,
+    paper_weights: Weights | None = None,
+    temperature: float = 1.0,
 ) -> dict[str, Any]:
     """Per-policy good share / touching share / within-state AUC over the states of ``table``
     (candidate rows of online.demonstrate)."""

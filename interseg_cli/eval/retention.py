@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -23,6 +23,9 @@ from interseg_cli.perception.matching import GraphMatch, match, update_scene
 from interseg_cli.perception.pipeline import perceive
 from interseg_cli.perception.tracking import Prediction, track
 from interseg_cli.perception.types import PerceivedScene
+
+if TYPE_CHECKING:
+    from interseg_cli.sim.config import SimConfig
 
 
 def vertex_instance(scene: PerceivedScene, key: tuple[int, int], instances: np.ndarray) -> int:
@@ -115,7 +118,7 @@ def sim_push_retention(
     *,
     actions: int = 3,
     config: PerceptionConfig | None = None,
-    sim_config: Any = None,
+    sim_config: SimConfig | None = None,
     on_case: Callable[[dict[str, Any]], None] | None = None,
     max_frames: int | None = None,
 ) -> list[dict[str, Any]]:

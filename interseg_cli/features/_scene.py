@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from interseg_cli.features.action import ObjectCloud
 from interseg_cli.features.colour_view import ColourView, projected_view, xtion_view
 from interseg_cli.features.config import ColourSource, FeatureConfig
 from interseg_cli.features.fpfh import fpfh_at, prepare_cloud
@@ -65,7 +66,7 @@ class SceneCache:
         self._second: ColourView | None = None
         self._cam_z: np.ndarray | None = None
         self._fpfh: FpfhCloud | None = None
-        self.object_cloud: Any = None  # features.action.ObjectCloud, built on first use
+        self.object_cloud: ObjectCloud | None = None  # built on first use
         self.vertex_features: dict[int, np.ndarray] = {}  # vertex id -> its feature vector
         # perception's ``valid`` may be looser than "finite point": keep only finite points
         self.valid = np.asarray(scene.valid, dtype=bool) & np.isfinite(np.asarray(scene.points)).all(axis=2)

@@ -51,7 +51,7 @@ def _default_loader(
     )
 
 
-def _default_perceiver(obs: Observation, config: Any = None) -> PerceivedScene:
+def _default_perceiver(obs: Observation, config: PerceptionConfig | None = None) -> PerceivedScene:
     from interseg_cli.perception.pipeline import perceive
 
     return perceive(obs, config)
@@ -63,7 +63,7 @@ class JobSettings:
 
     features: FeatureConfig
     codebook: TextonCodebook
-    perception: Any = None  # PerceptionConfig or None for its defaults
+    perception: PerceptionConfig | None = None  # None: its defaults
     recover: bool = False
     verify: bool = True  # check the recordings' CRCs (MCAP)
     profile: str | None = None  # topic profile (name or path); None = the default profile

@@ -7,9 +7,12 @@ leak out of ``interseg_cli.io``. Stamps are integer nanoseconds since the epoch.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from interseg_cli.io.tf import TfBuffer
 
 PRIMITIVES: tuple[str, ...] = ("grasp", "push_forward", "pull_backward", "push_left", "push_right")
 """The five movement primitives of the paper, in the order used for weight vectors."""
@@ -170,7 +173,7 @@ class Episode:
     path: str
     observations: list[Observation]
     actions: list[ActionEvent]
-    tf: Any = None  # interseg_cli.io.tf.TfBuffer
+    tf: TfBuffer | None = None
     contacts: list[ObjectContacts] = field(default_factory=list)
 
     def observation_before(self, action: ActionEvent) -> Observation | None:

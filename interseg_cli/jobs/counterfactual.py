@@ -75,7 +75,7 @@ def run_diagnostic(
                 for k, s in enumerate(scenes)
             ]
 
-            def done(j: Any, s: dict[str, Any], name: str = name) -> None:
+            def done(j: DemoJob, s: dict[str, Any], name: str = name) -> None:
                 log(f"{name}: scene {j.episode} {s['steps']} steps, chosen good {s['chosen_good']}")
 
             rows, _ = run_demo_jobs(plan, n_jobs=jobs, on_done=done)

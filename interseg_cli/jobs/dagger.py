@@ -72,7 +72,7 @@ def collect_round(
     t0 = time.perf_counter()
     done = [0]
 
-    def progress(job: Any, summary: dict[str, Any]) -> None:
+    def progress(job: DemoJob, summary: dict[str, Any]) -> None:
         done[0] += 1
         log(
             f"round {round_} ({driver}): episode {done[0]}/{episodes}, {summary['rows']} rows, "

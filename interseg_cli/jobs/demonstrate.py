@@ -8,6 +8,7 @@ policies, at the max-degree vertex.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -94,7 +95,7 @@ def run_demo_job(job: DemoJob) -> tuple[list[dict[str, Any]], dict[str, Any]]:
 
 
 def run_demo_jobs(
-    jobs: list[DemoJob], *, n_jobs: int = 1, on_done: Any = None
+    jobs: list[DemoJob], *, n_jobs: int = 1, on_done: Callable[[DemoJob, dict[str, Any]], None] | None = None
 ) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
     """Run the jobs (``n_jobs`` processes); rows and summaries in job order."""
     results: dict[int, tuple[list[dict[str, Any]], dict[str, Any]]] = {}

@@ -23,9 +23,14 @@ from interseg_cli.learning.weights import Weights, load_weights
 from interseg_cli.online.backend import PerceptionBackend
 from interseg_cli.online.choosers import Chooser, HeuristicChooser, MaxEntChooser, RandomChooser
 from interseg_cli.online.config import ActionSpace, OnlineConfig
-from interseg_cli.online.loop import LoopResult, OnlineLoop
+from interseg_cli.online.estimator import Estimator
+from interseg_cli.online.loop import ActionSource, LoopObserver, LoopResult, OnlineLoop, Oracle
+from interseg_cli.online.loop import PerceptionBackend as BackendProtocol
 from interseg_cli.online.report import build_report
+from interseg_cli.online.session import Session
 from interseg_cli.online.sources import RobotSource, event_summary
+from interseg_cli.robot.protocol import Robot
+from interseg_cli.robot.recording import RecordingRobot
 
 POLICIES = ("maxent", "svm", "heuristic", "random")
 WEIGHTED = ("maxent", "svm")  # policies that score features with a weights file
@@ -50,7 +55,7 @@ class RecordedView:
     its replay perceive bit-identical inputs, so parity does not rest on perception being
     insensitive to rounding."""
 
-    def __init__(self, robot: Any) -> None:
+    def __init__(self, robot: Robot | RecordingRobot) -> None:
         self.keep_bumblebee = bool(getattr(robot, "records_bumblebee", True))
         self._transforms = getattr(robot, "transforms", None)
         self.tf = None
@@ -124,7 +129,7 @@ def policy_label(policy: str, adapt: bool) -> str:
 
 
 def drive_online(
-    robot: Any,
+    robot: Robot,
     *,
     policy: str,
     weights: Path | None,
@@ -132,14 +137,14 @@ def drive_online(
     max_actions: int,
     seed: int,
     episode: int,
-    recorder: Any = None,
+    recorder: RecordingRobot | None = None,
     rrd: Path | None = None,
     pipeline: PipelineConfig | None = None,
-    backend: Any = None,
-    session: Any = None,
+    backend: BackendProtocol | None = None,
+    session: Session | None = None,
     allow_config_mismatch: bool = False,
-    oracle: Any = None,
-    observers: list[Any] | None = None,
+    oracle: Oracle | None = None,
+    observers: list[LoopObserver] | None = None,
     action_space: str | None = None,
     driver_space: str | None = None,
     chooser: Chooser | None = None,
@@ -200,7 +205,8 @@ def drive_online(
     if paper_driver:
         from interseg_cli.online.choosers import AtMaxDegreeVertex
 
-        base = backend.layout if getattr(backend, "layout", None) is not None else []
+        base = getattr(backend, "layout", None)
+        base = base if base is not None else []
         chooser = AtMaxDegreeVertex(chooser, sum(int(b["size"]) for b in base))
     adapt = bool(adapt and w is not None)
     label = policy_label(policy, adapt)
@@ -231,6 +237,7 @@ def drive_online(
         reference_weights=reference,
     )
     if session is not None:
+        assert result.weights is not None  # the loop started from the session's weights
         session.absorb(episode, result.steps, result.weights)
     actions = [event_summary(e) for e in source.events]
     extra = {
@@ -248,8 +255,8 @@ def drive_online(
 
 
 def run_online_loop(
-    source: Any,
-    backend: Any,
+    source: ActionSource,
+    backend: BackendProtocol,
     chooser: Chooser,
     weights: Weights | None,
     config: OnlineConfig,
@@ -258,9 +265,9 @@ def run_online_loop(
     seed: int,
     rrd: Path | None,
     recording_id: str,
-    observers: list[Any] | None = None,
-    oracle: Any = None,
-    estimator: Any = None,
+    observers: list[LoopObserver] | None = None,
+    oracle: Oracle | None = None,
+    estimator: Estimator | None = None,
     reference_weights: Weights | None = None,
 ) -> LoopResult:
     """The loop wiring shared by the live run and the replay: :class:`OnlineLoop` over

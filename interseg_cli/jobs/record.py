@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import contextlib
 import re
+from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -20,9 +21,18 @@ from interseg_cli.jobs.pipeline import PipelineConfig
 from interseg_cli.seeds import derive_seed, derived_rng
 
 if TYPE_CHECKING:
+    from rich.progress import Progress, TaskID
+
     from interseg_cli.io.writer import RecordingWriter
 
 POLICIES = ("expert", "random", "heuristic", "maxent", "svm")
+
+
+def _advancer(progress: Progress | None, task: TaskID | None) -> Callable[[int], None] | None:
+    """A step callback advancing ``task`` of ``progress`` (None without a progress display)."""
+    if progress is None or task is None:
+        return None
+    return lambda i: progress.advance(task)
 
 
 def parse_objects(text: str) -> tuple[int, int]:
@@ -88,7 +98,7 @@ def run_episodes(
     motion_frames: bool = True,
     pipeline: PipelineConfig | None = None,
     allow_config_mismatch: bool = False,
-    progress: Any = None,
+    progress: Progress | None = None,
     carry_weights: bool = False,
     weights_out: Path | None = None,
     compression: str | None = None,
@@ -184,7 +194,7 @@ def run_episodes(
                             episode=k,
                             recorder=recorder,
                             viz=viz,
-                            on_step=(lambda i: progress.advance(step_task)) if progress is not None else None,
+                            on_step=_advancer(progress, step_task),
                         )
                     if viz is not None:
                         rep["rrd"] = str(ep_rrd)
@@ -203,7 +213,7 @@ def run_episodes(
             if path is not None:
                 rep["recording"] = str(path)
             reports.append(rep)
-            if progress is not None:
+            if progress is not None and step_task is not None and task is not None:
                 progress.remove_task(step_task)
                 progress.advance(task)
     except BaseException:

@@ -23,6 +23,7 @@ from interseg_cli.jobs.drive import check_weights_config, perception_backend, po
 from interseg_cli.jobs.pipeline import PipelineConfig
 from interseg_cli.learning.weights import load_weights
 from interseg_cli.online.choosers import MaxEntChooser
+from interseg_cli.online.loop import PerceptionBackend
 from interseg_cli.online.report import build_report
 from interseg_cli.online.sources import RecordingSource, event_summary
 
@@ -57,7 +58,7 @@ def replay_episode(
     seed: int = 0,
     rrd: Path | None = None,
     pipeline: PipelineConfig | None = None,
-    backend: Any = None,
+    backend: PerceptionBackend | None = None,
     allow_config_mismatch: bool = False,
 ) -> dict[str, Any]:
     """Run the loop over ``episode`` (actions from the recording) and return the report dict

@@ -25,7 +25,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from interseg_cli.atomic import atomic_path
 from interseg_cli.errors import ConfigError
@@ -33,6 +33,11 @@ from interseg_cli.eval.errors import EvalError
 from interseg_cli.executor import Executor, run_tasks
 from interseg_cli.jobs.pipeline import PipelineConfig
 from interseg_cli.seeds import derive_seed
+
+if TYPE_CHECKING:
+    from interseg_cli.online.config import OnlineConfig
+    from interseg_cli.online.session import Session
+    from interseg_cli.sim.config import SimConfig
 
 POLICIES: tuple[str, ...] = (
     "static",
@@ -105,7 +110,7 @@ def session_path(out: Path, policy: str) -> Path:
     return out / "episodes" / policy / "session.json"
 
 
-def _online_config(job: EpisodeJob) -> Any:
+def _online_config(job: EpisodeJob) -> OnlineConfig:
     """The ``[online]`` table of the job: the candidate action space (greedy) for maxent-cand
     and maxent-cand-fg, else the pipeline's."""
     from interseg_cli.online.config import ActionSpace, PolicyMode
@@ -116,7 +121,7 @@ def _online_config(job: EpisodeJob) -> Any:
     return cfg
 
 
-def _sim_config(job: EpisodeJob) -> Any:
+def _sim_config(job: EpisodeJob) -> SimConfig:
     """The job's ``[sim]`` table under its shift."""
     from interseg_cli.sim.shifts import apply_shift
 
@@ -153,7 +158,7 @@ def _static_episode(job: EpisodeJob) -> dict[str, Any]:
     }
 
 
-def _online_episode(job: EpisodeJob, session: Any = None) -> dict[str, Any]:
+def _online_episode(job: EpisodeJob, session: Session | None = None) -> dict[str, Any]:
     from interseg_cli.jobs.drive import drive_online
     from interseg_cli.robot.sim_robot import SimRobot
 
@@ -186,7 +191,7 @@ def _rate(values: Sequence[Any]) -> float:
     return sum(v) / len(v) if v else float("nan")
 
 
-def run_episode(job: EpisodeJob, session: Any = None) -> dict[str, Any]:
+def run_episode(job: EpisodeJob, session: Session | None = None) -> dict[str, Any]:
     """Run one job (``session``: the carried weights of a maxent-fg session) and return its
     flat result row (plus per-step traces)."""
     os.environ.setdefault("MUJOCO_GL", "egl")
@@ -321,7 +326,7 @@ class SessionTask:
     out: str
 
 
-def run_task(task: EpisodeJob | SessionTask) -> Any:
+def run_task(task: EpisodeJob | SessionTask) -> dict[str, Any] | list[dict[str, Any]]:
     """An executor task: one episode's row, or a session's rows (saved as it goes)."""
     if isinstance(task, SessionTask):
         return _run_session(list(task.jobs), task.out)
@@ -411,7 +416,7 @@ def run_jobs(
         if on_done:
             on_done(job, result)
 
-    tasks: list[Any] = [SessionTask(tuple(j for _, j in m), str(out)) for m in members]
+    tasks: list[EpisodeJob | SessionTask] = [SessionTask(tuple(j for _, j in m), str(out)) for m in members]
     tasks += [job for _, job in todo]
     names = [f"{m[0][1].policy} session ({len(m)} episodes)" for m in members]
     names += [f"{job.policy} episode {job.episode} (scene {job.scene_seed})" for _, job in todo]

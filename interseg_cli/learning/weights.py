@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -17,6 +18,7 @@ import numpy as np
 
 from interseg_cli import __version__
 from interseg_cli.atomic import atomic_path
+from interseg_cli.features.layout import FeatureLayout
 from interseg_cli.io.types import PRIMITIVES
 from interseg_cli.jsonsafe import jsonable
 from interseg_cli.learning.errors import LearningError
@@ -29,20 +31,22 @@ MAX_ABS_WEIGHT = 1e100
 stays far from float64 overflow (1.8e308) for any feature within 1e100 standard deviations."""
 
 
-def layout_key(layout: Any) -> list[tuple[str, int, int]]:
-    """Comparable form of a feature layout (JSON list, or an object with ``to_list()`` such as
-    ``features.layout.FeatureLayout``): [(name, offset, size), ...]."""
-    if hasattr(layout, "to_list"):
-        layout = layout.to_list()
+Layout = FeatureLayout | Sequence[Mapping[str, Any]]
+"""A feature layout: the :class:`~interseg_cli.features.layout.FeatureLayout` or its JSON form."""
+
+
+def layout_key(layout: Layout) -> list[tuple[str, int, int]]:
+    """Comparable form of a feature layout: [(name, offset, size), ...]."""
+    blocks = layout.to_list() if isinstance(layout, FeatureLayout) else layout
     try:
-        return [(str(b["name"]), int(b["offset"]), int(b["size"])) for b in layout]
+        return [(str(b["name"]), int(b["offset"]), int(b["size"])) for b in blocks]
     except (KeyError, TypeError, ValueError) as err:
         raise LearningError(
             f"feature layout is malformed ({err!r}): expected a list of {{name, offset, size}}"
         ) from err
 
 
-def check_layout(expected: Any, actual: Any, where: str) -> None:
+def check_layout(expected: Layout, actual: Layout, where: str) -> None:
     """Raise LearningError naming the first differing block when two layouts differ."""
     a, b = layout_key(expected), layout_key(actual)
     if a == b:
@@ -183,7 +187,7 @@ class Weights:
         return path
 
 
-def load_weights(path: str | Path, *, layout: Any = None) -> Weights:
+def load_weights(path: str | Path, *, layout: Layout | None = None) -> Weights:
     """Read a weights JSON; with ``layout``, check it matches the features it will score."""
     path = Path(path)
     if not path.is_file():

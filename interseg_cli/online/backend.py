@@ -10,7 +10,7 @@ came from: the 3-D gate of matching is what restricts a new graph to the plausib
 from __future__ import annotations
 
 from dataclasses import replace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -19,6 +19,12 @@ from interseg_cli.online.errors import OnlineError
 from interseg_cli.online.loop import Association
 from interseg_cli.online.reward import spectral_norm
 from interseg_cli.perception.types import PerceivedScene, SceneGraph
+
+if TYPE_CHECKING:
+    from interseg_cli.features.action import HandGeometry
+    from interseg_cli.features.config import FeatureConfig
+    from interseg_cli.features.textons import TextonCodebook
+    from interseg_cli.perception.config import PerceptionConfig
 
 
 def adjacency_without(graph: SceneGraph, removed: np.ndarray) -> np.ndarray:
@@ -34,12 +40,12 @@ class PerceptionBackend:
 
     def __init__(
         self,
-        perception_config: Any = None,
-        feature_config: Any = None,
-        codebook: Any = None,
+        perception_config: PerceptionConfig | None = None,
+        feature_config: FeatureConfig | None = None,
+        codebook: TextonCodebook | None = None,
         *,
         with_features: bool = True,
-        hand: Any = None,
+        hand: HandGeometry | None = None,
     ) -> None:
         from interseg_cli.perception.config import PerceptionConfig
 

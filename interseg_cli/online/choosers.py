@@ -12,7 +12,7 @@ update).
 
 from __future__ import annotations
 
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
@@ -20,6 +20,10 @@ from interseg_cli.io.types import PRIMITIVES
 from interseg_cli.online.candidates import Candidate, eligible
 from interseg_cli.online.errors import OnlineError
 from interseg_cli.perception.types import SceneGraph
+
+if TYPE_CHECKING:
+    from interseg_cli.learning.weights import Weights
+    from interseg_cli.robot.counterfactual import Effect
 
 # Push directions in the base frame (+x forward, -x backward, +y left, -y right), per primitive.
 PUSH_DIRECTIONS: dict[str, np.ndarray] = {
@@ -41,7 +45,7 @@ class Chooser(Protocol):
         features: np.ndarray | None,
         rng: np.random.Generator,
         *,
-        weights: Any,
+        weights: Weights | None,
         graph: SceneGraph,
         vertex: int,
     ) -> tuple[int, np.ndarray]: ...
@@ -52,12 +56,12 @@ class Chooser(Protocol):
         candidates: list[Candidate],
         rng: np.random.Generator,
         *,
-        weights: Any,
-        effects: list[Any] | None = None,
+        weights: Weights | None,
+        effects: list[Effect] | None = None,
     ) -> tuple[int, np.ndarray]: ...
 
 
-def candidate_scores(weights: Any, features: np.ndarray, candidates: list[Candidate]) -> np.ndarray:
+def candidate_scores(weights: Weights, features: np.ndarray, candidates: list[Candidate]) -> np.ndarray:
     """(C,) ``w_a . z(phi(s, l, a)) + b_a`` of every candidate (a = its primitive)."""
     z = weights.standardize(np.asarray(features, dtype=np.float64))
     rows = np.array([c.action for c in candidates], dtype=np.int64)
@@ -95,7 +99,7 @@ class MaxEntChooser:
         features: np.ndarray | None,
         rng: np.random.Generator,
         *,
-        weights: Any,
+        weights: Weights | None,
         graph: SceneGraph,
         vertex: int,
     ) -> tuple[int, np.ndarray]:
@@ -103,6 +107,8 @@ class MaxEntChooser:
 
         if features is None:
             raise OnlineError("the max-ent policy needs the features of the vertex (a backend with features)")
+        if weights is None:
+            raise OnlineError("the max-ent policy needs weights")
         index, probs = GibbsPolicy(weights, self.temperature).choose(features, rng, self.mode)
         return int(index), np.asarray(probs, dtype=np.float64)
 
@@ -112,13 +118,15 @@ class MaxEntChooser:
         candidates: list[Candidate],
         rng: np.random.Generator,
         *,
-        weights: Any,
-        effects: list[Any] | None = None,
+        weights: Weights | None,
+        effects: list[Effect] | None = None,
     ) -> tuple[int, np.ndarray]:
         """Gibbs policy over the reachable candidates: ``pi(l, a | s) ~ exp(score / T)``;
         greedy takes the highest score (ties: the first candidate)."""
         if features is None:
             raise OnlineError("the max-ent policy needs the features of the candidates")
+        if weights is None:
+            raise OnlineError("the max-ent policy needs weights")
         scores = candidate_scores(weights, features, candidates)
         allowed = eligible(candidates)
         probs = gibbs_over(scores, allowed, self.temperature)
@@ -157,7 +165,7 @@ class HeuristicChooser:
         features: np.ndarray | None,
         rng: np.random.Generator,
         *,
-        weights: Any,
+        weights: Weights | None,
         graph: SceneGraph,
         vertex: int,
     ) -> tuple[int, np.ndarray]:
@@ -172,8 +180,8 @@ class HeuristicChooser:
         candidates: list[Candidate],
         rng: np.random.Generator,
         *,
-        weights: Any,
-        effects: list[Any] | None = None,
+        weights: Weights | None,
+        effects: list[Effect] | None = None,
     ) -> tuple[int, np.ndarray]:
         """The push-away primitive at the first location (the top graph's max-degree vertex)."""
         loc = candidates[0].location
@@ -195,7 +203,7 @@ class RandomChooser:
         features: np.ndarray | None,
         rng: np.random.Generator,
         *,
-        weights: Any,
+        weights: Weights | None,
         graph: SceneGraph,
         vertex: int,
     ) -> tuple[int, np.ndarray]:
@@ -208,8 +216,8 @@ class RandomChooser:
         candidates: list[Candidate],
         rng: np.random.Generator,
         *,
-        weights: Any,
-        effects: list[Any] | None = None,
+        weights: Weights | None,
+        effects: list[Effect] | None = None,
     ) -> tuple[int, np.ndarray]:
         """A reachable candidate drawn uniformly (seeded)."""
         allowed = eligible(candidates)
@@ -235,7 +243,7 @@ class OracleChooser:
         features: np.ndarray | None,
         rng: np.random.Generator,
         *,
-        weights: Any,
+        weights: Weights | None,
         graph: SceneGraph,
         vertex: int,
     ) -> tuple[int, np.ndarray]:
@@ -247,8 +255,8 @@ class OracleChooser:
         candidates: list[Candidate],
         rng: np.random.Generator,
         *,
-        weights: Any,
-        effects: list[Any] | None = None,
+        weights: Weights | None,
+        effects: list[Effect] | None = None,
     ) -> tuple[int, np.ndarray]:
         if effects is None:
             raise OnlineError("the counterfactual expert needs the candidates' simulated effects")
@@ -278,7 +286,7 @@ class AtMaxDegreeVertex:
         features: np.ndarray | None,
         rng: np.random.Generator,
         *,
-        weights: Any,
+        weights: Weights | None,
         graph: SceneGraph,
         vertex: int,
     ) -> tuple[int, np.ndarray]:
@@ -290,8 +298,8 @@ class AtMaxDegreeVertex:
         candidates: list[Candidate],
         rng: np.random.Generator,
         *,
-        weights: Any,
-        effects: list[Any] | None = None,
+        weights: Weights | None,
+        effects: list[Effect] | None = None,
     ) -> tuple[int, np.ndarray]:
         loc = candidates[0].location
         rows = [i for i, c in enumerate(candidates) if c.location is loc]

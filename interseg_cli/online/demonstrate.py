@@ -10,13 +10,19 @@ labelled-table format of ``interseg train-maxent``; the episodes themselves are 
 from __future__ import annotations
 
 import json
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pyarrow as pa
 
-from interseg_cli.online.loop import Decision, Outcome
+from interseg_cli.io.types import Observation
+from interseg_cli.online.candidates import Candidate
+from interseg_cli.online.loop import Decision, Oracle, Outcome
 from interseg_cli.perception.types import PerceivedScene
+
+if TYPE_CHECKING:
+    from interseg_cli.robot.counterfactual import Effect
+    from interseg_cli.robot.sim_robot import SimRobot
 
 LABEL_SOURCE = "counterfactual"
 EFFECT_COLUMNS = (
@@ -32,7 +38,7 @@ EFFECT_COLUMNS = (
 )
 
 
-def candidate_oracle(robot: Any) -> Any:
+def candidate_oracle(robot: SimRobot) -> Oracle:
     """The loop's oracle over a SimRobot: ``oracle(observation, candidates) -> [Effect]``; the
     target object of a location is the ground-truth instance under most of its vertex."""
     from interseg_cli.online.sources import target_object
@@ -40,7 +46,7 @@ def candidate_oracle(robot: Any) -> Any:
 
     labeller = CounterfactualLabeller(robot)
 
-    def oracle(obs: Any, candidates: list[Any]) -> list[Any]:
+    def oracle(obs: Observation, candidates: list[Candidate]) -> list[Effect]:
         objs: dict[int, int] = {}
         actions = []
         for c in candidates:
@@ -69,7 +75,7 @@ class CandidateRows:
         }
         self.rows: list[dict[str, Any]] = []
 
-    def on_view(self, step: int, obs: Any, scene: PerceivedScene) -> None:
+    def on_view(self, step: int, obs: Observation, scene: PerceivedScene) -> None:
         return None
 
     def on_step(

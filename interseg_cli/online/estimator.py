@@ -29,12 +29,15 @@ from __future__ import annotations
 from collections import deque
 from dataclasses import dataclass
 from enum import Enum
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from interseg_cli.online.errors import OnlineError
 from interseg_cli.online.feature_gradient import regression_gradient
+
+if TYPE_CHECKING:
+    from interseg_cli.learning.weights import Weights
 
 
 class EstimatorKind(str, Enum):
@@ -65,14 +68,14 @@ class RunningMean:
         )
 
 
-def get_theta(weights: Any) -> np.ndarray:
+def get_theta(weights: Weights) -> np.ndarray:
     """(A, D + 1) ``[W | b]`` of ``weights``."""
     return np.concatenate(
         [np.asarray(weights.W, dtype=np.float64), np.asarray(weights.b, dtype=np.float64)[:, None]], axis=1
     )
 
 
-def with_theta(weights: Any, theta: np.ndarray) -> Any:
+def with_theta(weights: Weights, theta: np.ndarray) -> Weights:
     """A copy of ``weights`` with ``[W | b]`` replaced by ``theta`` (A, D + 1)."""
     out = weights.copy()
     theta = np.asarray(theta, dtype=np.float64)
@@ -81,7 +84,7 @@ def with_theta(weights: Any, theta: np.ndarray) -> Any:
     return out
 
 
-def augmented(weights: Any, features: np.ndarray, bias_feature: float) -> np.ndarray:
+def augmented(weights: Weights, features: np.ndarray, bias_feature: float) -> np.ndarray:
     """Standardised features with the constant bias feature appended: (D,) -> (D + 1,), or one
     row per candidate (C, D) -> (C, D + 1)."""
     z = np.asarray(weights.standardize(features), dtype=np.float64)
@@ -145,7 +148,7 @@ class StepData:
 class Update:
     """One update: the new weights and what the log records."""
 
-    weights: Any
+    weights: Weights
     delta: np.ndarray  # (A, D + 1) change of [W | b]
     info: dict[str, Any]
 
@@ -184,7 +187,7 @@ class Estimator:
         self._pending: np.ndarray | None = None  # the perturbation of the step in progress
 
     # -- before / after the decision ---------------------------------------------------------
-    def acting_weights(self, weights: Any, rng: np.random.Generator) -> Any:
+    def acting_weights(self, weights: Weights | None, rng: np.random.Generator) -> Weights | None:
         """The weights the policy decides with: ``theta + dtheta`` (pgpe, drawn here), else
         ``weights`` itself."""
         if self.kind is not EstimatorKind.PGPE or weights is None:
@@ -224,7 +227,7 @@ class Estimator:
     def record(self, perturbation: np.ndarray, dj: float, buffer: int = 0) -> None:
         self._buffers[buffer].append((np.asarray(perturbation, dtype=np.float64).ravel().copy(), float(dj)))
 
-    def update(self, weights: Any, step: StepData) -> Update:
+    def update(self, weights: Weights, step: StepData) -> Update:
         """Add the step's row and move the weights by ``alpha * grad``."""
         theta = get_theta(weights)
         info: dict[str, Any] = {"estimator": self.kind.value}

@@ -13,11 +13,13 @@ bookkeeping and tests can drive it with small fakes.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
+from interseg_cli.features.action import Location
 from interseg_cli.io.types import PRIMITIVES, ActionEvent, Observation
 from interseg_cli.online.candidates import (
     Candidate,
@@ -38,6 +40,10 @@ from interseg_cli.online.progress import progress_readings
 from interseg_cli.online.queue import GraphQueue, QueueEntry
 from interseg_cli.online.reward import Reward, expected_reward, observed_reward
 from interseg_cli.perception.types import PerceivedScene, SceneGraph
+
+if TYPE_CHECKING:
+    from interseg_cli.learning.weights import Weights
+    from interseg_cli.robot.counterfactual import Effect
 
 
 @dataclass
@@ -81,14 +87,14 @@ class PerceptionBackend(Protocol):
     def candidates(
         self,
         scene: PerceivedScene,
-        locations: list[tuple[int, Any]],
+        locations: list[tuple[int, Location]],
         scene_queued: int,
         *,
         with_features: bool = True,
     ) -> tuple[list[Candidate], np.ndarray | None]: ...
 
 
-Oracle = Any
+Oracle = Callable[[Observation, list[Candidate]], "list[Effect]"]
 """callable(observation, candidates) -> list of effects (``.label`` 0/1), e.g. the simulator's
 counterfactual labeller: what each candidate would do, tried on a copy of the physics."""
 
@@ -113,7 +119,7 @@ class Decision:
     candidate_features: np.ndarray | None = None
     candidate_probabilities: np.ndarray | None = None
     chosen: int = -1
-    effects: list[Any] | None = None
+    effects: list[Effect] | None = None
 
     @property
     def primitive(self) -> str:
@@ -177,8 +183,8 @@ class LoopResult:
     first_scene: PerceivedScene
     first_observation: Observation
     last_observation: Observation
-    weights: Any
-    initial_weights: Any
+    weights: Weights | None
+    initial_weights: Weights | None
     hypotheses: int
     segmentation_before: dict[str, Any] | None = None
 
@@ -192,7 +198,7 @@ def subsample(frames: list[Observation], n: int) -> list[Observation]:
     return [frames[i] for i in evenly_spaced(len(frames), n)]
 
 
-def weight_vector(weights: Any, action: int) -> np.ndarray:
+def weight_vector(weights: Weights, action: int) -> np.ndarray:
     return np.asarray(weights.W[action], dtype=np.float64)
 
 
@@ -224,16 +230,16 @@ class OnlineLoop:
         self,
         backend: PerceptionBackend,
         chooser: Chooser,
-        weights: Any,
+        weights: Weights | None,
         config: OnlineConfig,
         *,
         adapt: bool = True,
         seed: int = 0,
         observers: list[LoopObserver] | None = None,
-        evaluate: Any = None,
-        oracle: Oracle = None,
+        evaluate: Callable[[PerceivedScene, Observation], dict[str, Any] | None] | None = None,
+        oracle: Oracle | None = None,
         estimator: Estimator | None = None,
-        reference_weights: Any = None,
+        reference_weights: Weights | None = None,
     ) -> None:
         self.backend = backend
         self.chooser = chooser
@@ -272,7 +278,9 @@ class OnlineLoop:
                 self.queue.push(g)
 
     # -- one step ----------------------------------------------------------------------------
-    def _decide_candidate(self, step: int, scene: PerceivedScene, obs: Observation, weights: Any) -> Decision:
+    def _decide_candidate(
+        self, step: int, scene: PerceivedScene, obs: Observation, weights: Weights | None
+    ) -> Decision:
         """Score every (location, primitive) candidate of the scene and choose one."""
         cfg = self.config
         locations = queue_locations(self.queue, cfg.locations_per_graph)
@@ -327,7 +335,7 @@ class OnlineLoop:
         step: int,
         scene: PerceivedScene,
         entry: QueueEntry,
-        weights: Any,
+        weights: Weights | None,
         obs: Observation | None = None,
     ) -> Decision:
         """Choose with ``weights`` (the estimator's acting weights)."""
@@ -430,8 +438,10 @@ class OnlineLoop:
     ) -> tuple[np.ndarray, np.ndarray, int, np.ndarray | None] | None:
         """(augmented features, probabilities, executed index, weight row per candidate) of
         the distribution the action was drawn from, in either action space; None when the
-        features are missing."""
+        features (or the weights) are missing."""
         cfg = self.config
+        if self.weights is None:
+            return None
         if decision.candidates is not None:
             if decision.candidate_features is None or decision.candidate_probabilities is None:
                 return None
@@ -473,6 +483,7 @@ class OnlineLoop:
             paper_difference=reward.return_difference,
             rows=rows,
         )
+        assert self.weights is not None  # _policy_inputs gave inputs
         up = self.estimator.update(self.weights, data)
         self.weights = up.weights
         info = {**up.info, "delta_norm": float(np.linalg.norm(up.delta))}
@@ -488,7 +499,9 @@ class OnlineLoop:
             info["label_source"] = "executed"
         return info
 
-    def _reference_choice(self, decision: Decision, state: Any, graph: SceneGraph) -> tuple[bool, float]:
+    def _reference_choice(
+        self, decision: Decision, state: Mapping[str, Any], graph: SceneGraph
+    ) -> tuple[bool, float]:
         """(would the reference weights have chosen another action with the same random draw,
         total variation between the two policies at this state)."""
         rng = np.random.Generator(type(self.rng.bit_generator)())

@@ -51,7 +51,7 @@ def build_report(
         "hypotheses": result.hypotheses,
         "steps": result.steps,
     }
-    if result.weights is not None:
+    if result.weights is not None and result.initial_weights is not None:
         W0 = np.asarray(result.initial_weights.W)
         W1 = np.asarray(result.weights.W)
         report["weights"] = {

@@ -19,13 +19,14 @@ import numpy as np
 
 from interseg_cli.io.types import PRIMITIVES
 from interseg_cli.jsonsafe import jsonable
+from interseg_cli.learning.weights import Layout, Weights
 from interseg_cli.online.config import OnlineConfig
 from interseg_cli.online.estimator import Estimator
 
 SESSION_KEY = "session"
 
 
-def _fresh_estimator(config: OnlineConfig, weights: Any) -> Estimator:
+def _fresh_estimator(config: OnlineConfig, weights: Weights) -> Estimator:
     from interseg_cli.online.loop import make_estimator
 
     return make_estimator(config, len(PRIMITIVES), int(np.asarray(weights.W).shape[1]))
@@ -37,8 +38,8 @@ class Session:
 
     ``carry`` False: :meth:`begin_episode` resets weights and estimator (each episode alone)."""
 
-    offline: Any
-    weights: Any
+    offline: Weights
+    weights: Weights
     estimator: Estimator
     config: OnlineConfig
     carry: bool = True
@@ -46,7 +47,7 @@ class Session:
     trajectory: list[dict[str, Any]] = field(default_factory=list)
 
     @classmethod
-    def start(cls, weights: Any, config: OnlineConfig, *, carry: bool = True) -> Session:
+    def start(cls, weights: Weights, config: OnlineConfig, *, carry: bool = True) -> Session:
         return cls(weights, weights, _fresh_estimator(config, weights), config, carry)
 
     def begin_episode(self) -> None:
@@ -55,7 +56,7 @@ class Session:
             self.weights = self.offline
             self.estimator = _fresh_estimator(self.config, self.offline)
 
-    def absorb(self, episode: int, steps: list[dict[str, Any]], weights: Any) -> None:
+    def absorb(self, episode: int, steps: list[dict[str, Any]], weights: Weights) -> None:
         """Take the episode's final weights and append its updates to the trajectory."""
         self.weights = weights
         self.episodes.append(int(episode))
@@ -106,7 +107,7 @@ class Session:
         return path
 
     @classmethod
-    def resume(cls, path: str | Path, config: OnlineConfig, *, layout: Any = None) -> Session:
+    def resume(cls, path: str | Path, config: OnlineConfig, *, layout: Layout | None = None) -> Session:
         """The session written by :meth:`save` (its weights, offline weights, estimator state,
         episodes and trajectory)."""
         from interseg_cli.learning.errors import LearningError

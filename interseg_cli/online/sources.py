@@ -9,6 +9,7 @@ record/replay parity hold.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -17,6 +18,8 @@ from interseg_cli.io.errors import RecordingError
 from interseg_cli.io.types import PRIMITIVES, ActionEvent, Episode, Observation
 from interseg_cli.online.loop import Decision, Outcome, SourceStopped
 from interseg_cli.robot.errors import RobotError
+from interseg_cli.robot.protocol import Robot
+from interseg_cli.robot.recording import RecordingRobot
 
 
 def split_frames(
@@ -52,7 +55,7 @@ def event_summary(event: ActionEvent) -> dict[str, object]:
     }
 
 
-def _accepts(fn: Any, name: str) -> bool:
+def _accepts(fn: Callable[..., object], name: str) -> bool:
     """Whether callable ``fn`` takes keyword argument ``name``."""
     import inspect
 
@@ -72,13 +75,13 @@ class RobotSource:
 
     def __init__(
         self,
-        robot: Any,
+        robot: Robot,
         *,
         policy: str,
         episode: int = 0,
         push_distance: float = 0.08,
-        recorder: Any = None,
-        prepare: Any = None,
+        recorder: RecordingRobot | None = None,
+        prepare: Callable[[Observation], Observation] | None = None,
         max_frames: int | None = None,
     ) -> None:
         self.robot = robot

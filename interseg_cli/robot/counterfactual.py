@@ -19,7 +19,8 @@ import numpy as np
 from interseg_cli.groundtruth.contacts import degree
 from interseg_cli.io.types import ObjectContacts
 from interseg_cli.robot.demonstrators import ground_truth_label
-from interseg_cli.sim.primitives import run_primitive
+from interseg_cli.robot.sim_robot import SimRobot
+from interseg_cli.sim.primitives import Outcome, run_primitive
 
 
 @dataclass(frozen=True)
@@ -45,7 +46,7 @@ class Effect:
 class SimState:
     """A full copy of a SimRobot's physical state (MjData, present objects, hand attachment)."""
 
-    def __init__(self, robot: Any) -> None:
+    def __init__(self, robot: SimRobot) -> None:
         self.robot = robot
         m = robot.scene.model
         self._data = mujoco.MjData(m)
@@ -69,7 +70,7 @@ def _pose(c: ObjectContacts, obj: int) -> np.ndarray | None:
 class CounterfactualLabeller:
     """Try actions on a :class:`~interseg_cli.robot.sim_robot.SimRobot` and put it back."""
 
-    def __init__(self, robot: Any) -> None:
+    def __init__(self, robot: SimRobot) -> None:
         self.robot = robot
         self.tried = 0
 
@@ -96,7 +97,7 @@ class CounterfactualLabeller:
         return out
 
     @staticmethod
-    def _effect(before: ObjectContacts, after: ObjectContacts, obj: int, res: Any) -> Effect:
+    def _effect(before: ObjectContacts, after: ObjectContacts, obj: int, res: Outcome) -> Effect:
         removed_now = set(np.asarray(after.removed).tolist()) - set(np.asarray(before.removed).tolist())
         grasped = int(res.removed_object)
         label = ground_truth_label(before, after, obj, grasped=grasped) if res.success else 0

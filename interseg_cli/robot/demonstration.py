@@ -9,12 +9,36 @@ touch, the scene is empty, or after ``max_actions``.
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
-from interseg_cli.io.types import ActionEvent
+from interseg_cli.io.types import ActionEvent, ObjectContacts, Observation
 from interseg_cli.robot.demonstrators import ExpertPolicy, RandomPolicy, ground_truth_label, no_object_touches
+from interseg_cli.robot.errors import RobotError
+from interseg_cli.robot.recording import RecordingRobot
+from interseg_cli.robot.sim_robot import SimRobot
+
+
+def ground_truth(obs: Observation) -> ObjectContacts:
+    """The ground-truth contacts of a simulated view (RobotError when it carries none)."""
+    if obs.contacts is None:
+        raise RobotError(
+            f"view {obs.index} carries no ground-truth contacts: demonstrations need a simulated robot"
+        )
+    return obs.contacts
+
+
+class EpisodeLog(Protocol):
+    """What a demonstration logs to (:class:`interseg_cli.viz.rerun_log.RerunLog` has these)."""
+
+    def log_observation(self, obs: Observation, *, frame: int | None = None) -> None: ...
+
+    def set_step(self, step: int) -> None: ...
+
+    def log_scalars(self, prefix: str, values: dict[str, float]) -> None: ...
+
+    def log_text(self, text: str, level: str = "INFO") -> None: ...
 
 
 def make_policy(name: str, table_z: float) -> ExpertPolicy | RandomPolicy:
@@ -23,15 +47,15 @@ def make_policy(name: str, table_z: float) -> ExpertPolicy | RandomPolicy:
 
 
 def run_demo_episode(
-    robot: Any,
+    robot: SimRobot,
     policy: ExpertPolicy | RandomPolicy,
     *,
     max_actions: int,
     rng: np.random.Generator,
     episode: int,
-    recorder: Any = None,
+    recorder: RecordingRobot | None = None,
     on_step: Callable[[int], None] | None = None,
-    viz: Any = None,
+    viz: EpisodeLog | None = None,
 ) -> dict[str, Any]:
     """Drive ``robot`` (a SimRobot, or a RecordingRobot around one) for one episode.
 
@@ -43,7 +67,7 @@ def run_demo_episode(
     actor = recorder if recorder is not None else robot
     push_distance = float(robot.config.push_distance)
     obs = actor.observe()
-    start_pairs = int(len(obs.contacts.pairs))
+    start_pairs = int(len(ground_truth(obs).pairs))
     frame = 0
     if viz is not None:
         viz.log_observation(obs, frame=frame)
@@ -51,7 +75,7 @@ def run_demo_episode(
     actions: list[dict[str, Any]] = []
     outcome = "max_actions"
     for step in range(max_actions):
-        before = obs.contacts
+        before = ground_truth(obs)
         if len(before.object_ids) == 0:
             outcome = "cleared"
             break
@@ -63,7 +87,7 @@ def run_demo_episode(
         if hasattr(policy, "feedback"):  # an empty grasp changed nothing: do not repeat it
             policy.feedback(prim, obj, bool(res.success) and (prim != "grasp" or bool(res.removed_object)))
         obs = res.frames[-1] if res.frames else actor.observe()
-        after = obs.contacts
+        after = ground_truth(obs)
         label = ground_truth_label(before, after, obj, grasped=int(res.removed_object)) if res.success else 0
         event = ActionEvent(
             stamp_ns=int(res.start_stamp_ns),
@@ -110,7 +134,7 @@ def run_demo_episode(
         if on_step is not None:
             on_step(step)
     else:
-        c = obs.contacts
+        c = ground_truth(obs)
         if len(c.object_ids) == 0:
             outcome = "cleared"
         elif no_object_touches(c):
@@ -121,8 +145,8 @@ def run_demo_episode(
         "policy": policy.name,
         "objects": int(robot.n_objects),
         "pairs_start": start_pairs,
-        "pairs_end": int(len(obs.contacts.pairs)),
-        "removed": [int(v) for v in obs.contacts.removed],
+        "pairs_end": int(len(ground_truth(obs).pairs)),
+        "removed": [int(v) for v in ground_truth(obs).removed],
         "actions": actions,
         "labels": [a["label"] for a in actions],
         "outcome": outcome,

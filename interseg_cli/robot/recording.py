@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 
 from interseg_cli.io.types import ActionEvent, Observation
+from interseg_cli.io.writer import RecordingWriter
 from interseg_cli.robot.protocol import ExecutionResult, Robot
 
 
@@ -26,7 +27,9 @@ class RecordingRobot:
     every observation and frame.
     """
 
-    def __init__(self, robot: Robot, writer: Any, *, cloud: bool = False, bumblebee: bool = True) -> None:
+    def __init__(
+        self, robot: Robot, writer: RecordingWriter, *, cloud: bool = False, bumblebee: bool = True
+    ) -> None:
         self.robot = robot
         self.writer = writer
         self.cloud = cloud

@@ -33,6 +33,7 @@ from interseg_cli.robot import zenoh_keys as zk
 from interseg_cli.robot.config import Ros2Config
 from interseg_cli.robot.ros2_node import ZenohNode
 from interseg_cli.robot.ros2_zenoh import REQUEST, RESULT, STREAMS, TF, TF_QOS
+from interseg_cli.robot.sim_robot import SimRobot
 
 SIM_SENSOR_QOS = zk.Qos(depth=5)
 """The simulator's sensor topics: reliable, volatile, keep last 5."""
@@ -43,7 +44,7 @@ class SimNode:
 
     def __init__(
         self,
-        robot: Any,
+        robot: SimRobot,
         node: ZenohNode,
         profile: TopicProfile,
         config: Ros2Config,
