@@ -7,13 +7,18 @@ import functools
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Annotated, Any, Optional, TypeVar
+from typing import TYPE_CHECKING, Annotated, Any, Optional, TypeVar
 
 import typer
 from rich.console import Console
 
 from interseg_cli.errors import InterSegError
 from interseg_cli.jobs.pipeline import PipelineConfig, load_pipeline
+
+if TYPE_CHECKING:
+    from rich.progress import Progress
+
+    from interseg_cli.executor import Executor
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -96,7 +101,7 @@ def print_warnings(lines: list[str] | None) -> None:
         typer.echo(f"warning: {line}", err=True)
 
 
-def task_progress(label: str, total: int) -> Any:
+def task_progress(label: str, total: int) -> Progress:
     """A rich progress bar on stderr for ``total`` tasks: done/total, elapsed and the ETA rich
     derives from the completion rate so far (``bar.advance(task)`` once per finished task)."""
     from rich.progress import (
@@ -123,7 +128,7 @@ def task_progress(label: str, total: int) -> Any:
     )
 
 
-def make_executor(kind: str, jobs: int, ray_address: str | None) -> Any:
+def make_executor(kind: str, jobs: int, ray_address: str | None) -> Executor:
     """The :class:`~interseg_cli.executor.Executor` of ``--executor/--jobs/--ray-address``
     (ConfigError, a one-line user error, for a bad combination or Ray missing)."""
     from interseg_cli.errors import ConfigError

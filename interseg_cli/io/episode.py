@@ -18,7 +18,7 @@ import numpy as np
 from interseg_cli.io.errors import MissingTopicError, RecordingError
 from interseg_cli.io.geometry import intrinsics_problem
 from interseg_cli.io.images import depth_to_metres
-from interseg_cli.io.profile import TopicProfile, load_profile
+from interseg_cli.io.profile import ROLES, TopicProfile, load_profile
 from interseg_cli.io.reader import Recording, open_recording
 from interseg_cli.io.sync import SyncConfig, intrinsics_from_organised_cloud, match_nearest
 from interseg_cli.io.tf import TfBuffer, TfError, normalize_frame
@@ -35,16 +35,9 @@ from interseg_cli.io.types import (
 
 _T = TypeVar("_T")
 
-STREAM_ROLES = (
-    "xtion_rgb",
-    "xtion_depth",
-    "xtion_cloud",
-    "xtion_info",
-    "bumblebee_image",
-    "bumblebee_info",
-    "gt_instances",
-    "gt_contacts",
-)
+STREAM_ROLES = tuple(r for r in ROLES if r not in ("tf", "tf_static", "actions"))
+"""The roles whose messages are matched to the observations by stamp (every role but TF and
+the ActionEvents)."""
 
 
 @dataclass

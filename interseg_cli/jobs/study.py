@@ -490,35 +490,6 @@ def train_weights(
     return maxent, svm
 
 
-def train_candidate_weights(
-    out: Path,
-    *,
-    rounds: int,
-    episodes: int,
-    seed: int,
-    objects: tuple[int, int],
-    max_actions: int,
-    jobs: int = 2,
-    pipeline: PipelineConfig | None = None,
-    log: Callable[[str], None] = print,
-) -> Path:
-    """Candidate-space max-ent weights from DAgger rounds of counterfactual demonstrations on
-    their own scene stream (disjoint from the evaluation scenes): ``out/train/dagger``."""
-    from interseg_cli.jobs.dagger import dagger
-
-    return dagger(
-        out / "train" / "dagger",
-        rounds=rounds,
-        episodes=episodes,
-        seed=seed,
-        objects=objects,
-        max_actions=max_actions,
-        jobs=jobs,
-        pipeline=pipeline,
-        log=log,
-    )
-
-
 @dataclass
 class StudyResult:
     """What :func:`run_study` wrote: the summary (see :func:`interseg_cli.eval.report.summarize`),
@@ -596,20 +567,25 @@ def run_study(
         variant["shift"] = shift
     if carry_weights:
         variant["carry_weights"] = True
-    asked = job_settings(
-        episodes=episodes,
-        policies=names,
-        objects=lo_hi,
-        seed=seed,
-        max_actions=max_actions,
-        weights=str(weights) if weights else None,
-        svm_weights=str(svm_weights) if svm_weights else None,
-        noise=not no_noise,
-        config=str(config_path) if config_path else None,
-        set=list(overrides),
-        train_episodes=train_episodes,
-        **variant,
-    )
+
+    def settings_of(weights: Path | None, svm_weights: Path | None, **more: Any) -> dict[str, Any]:
+        """The study's settings with these weights: what the manifest records as asked and
+        summary.json as run."""
+        return job_settings(
+            episodes=episodes,
+            policies=names,
+            objects=lo_hi,
+            seed=seed,
+            max_actions=max_actions,
+            weights=str(weights) if weights else None,
+            svm_weights=str(svm_weights) if svm_weights else None,
+            noise=not no_noise,
+            config=str(config_path) if config_path else None,
+            set=list(overrides),
+            **more,
+        )
+
+    asked = settings_of(weights, svm_weights, train_episodes=train_episodes, **variant)
     if candidate_weights is not None:
         asked["candidate_weights"] = str(candidate_weights)
     elif any(p in NEEDS_CANDIDATES for p in names):
@@ -621,8 +597,12 @@ def run_study(
             f"evaluate: DAgger, {dagger_rounds} rounds of {dagger_episodes} counterfactual "
             "episodes for the maxent-cand weights"
         )
-        candidate_weights = train_candidate_weights(
-            out,
+        from interseg_cli.jobs.dagger import dagger
+
+        # candidate-space max-ent weights from DAgger rounds of counterfactual demonstrations
+        # on their own scene stream (disjoint from the evaluation scenes)
+        candidate_weights = dagger(
+            out / "train" / "dagger",
             rounds=dagger_rounds,
             episodes=dagger_episodes,
             seed=seed,
@@ -667,20 +647,7 @@ def run_study(
     if on_plan is not None:
         on_plan(len(plan))
     rows = run_jobs(plan, out, executor=executor, n_jobs=jobs, on_done=on_done)
-    settings = job_settings(
-        episodes=episodes,
-        policies=names,
-        objects=lo_hi,
-        seed=seed,
-        max_actions=max_actions,
-        weights=str(weights) if weights else None,
-        svm_weights=str(svm_weights) if svm_weights else None,
-        noise=not no_noise,
-        config=str(config_path) if config_path else None,
-        set=list(overrides),
-        pipeline_hash=pipe.hash(),
-        **variant,
-    )
+    settings = settings_of(weights, svm_weights, pipeline_hash=pipe.hash(), **variant)
     rp.write_results(rows, out, settings)
     summary = rp.summarize(rows, names, max_actions=max_actions)
     rp.write_summary(out, summary, settings)
@@ -759,5 +726,4 @@ __all__ = [
     "parse_policies",
     "scene_seed",
     "job_settings",
-    "train_candidate_weights",
 ]

@@ -71,19 +71,7 @@ class Publisher:
         zenoh = _zenoh()
         self.topic = topic
         self.msgtype = msgtype
-        self.keyexpr = zk.topic_keyexpr(node.domain, topic, msgtype, namespace=node.namespace)
-        self.token_keyexpr = zk.entity_token(
-            node.domain,
-            node.zid,
-            node.node_id,
-            entity_id,
-            zk.PUBLISHER,
-            node.name,
-            topic,
-            msgtype,
-            qos,
-            namespace=node.namespace,
-        )
+        self.keyexpr, self.token_keyexpr = node.entity_keys(topic, msgtype, qos, entity_id, zk.PUBLISHER)
         self.gid = zk.gid(self.token_keyexpr)
         self._store = node.store
         self._seq = 1  # rmw_zenoh starts sequence numbers at 1
@@ -148,19 +136,7 @@ class Subscription:
     ) -> None:
         self.topic = topic
         self.msgtype = msgtype
-        self.keyexpr = zk.topic_keyexpr(node.domain, topic, msgtype, namespace=node.namespace)
-        self.token_keyexpr = zk.entity_token(
-            node.domain,
-            node.zid,
-            node.node_id,
-            entity_id,
-            zk.SUBSCRIPTION,
-            node.name,
-            topic,
-            msgtype,
-            qos,
-            namespace=node.namespace,
-        )
+        self.keyexpr, self.token_keyexpr = node.entity_keys(topic, msgtype, qos, entity_id, zk.SUBSCRIPTION)
         self.received = 0
         self.errors: list[str] = []
         store = node.store
@@ -243,6 +219,26 @@ class ZenohNode:
             f"{zk.ADMIN_SPACE}/{self.domain}/**", self._on_token, history=True
         )
         self._node_token = self.session.liveliness().declare_token(self.node_token_keyexpr)
+
+    def entity_keys(
+        self, topic: str, msgtype: str, qos: zk.Qos, entity_id: int, kind: str
+    ) -> tuple[str, str]:
+        """(data key expression, liveliness token) of this node's publisher or subscription
+        (``kind``) ``entity_id`` on ``topic``."""
+        keyexpr = zk.topic_keyexpr(self.domain, topic, msgtype, namespace=self.namespace)
+        token = zk.entity_token(
+            self.domain,
+            self.zid,
+            self.node_id,
+            entity_id,
+            kind,
+            self.name,
+            topic,
+            msgtype,
+            qos,
+            namespace=self.namespace,
+        )
+        return keyexpr, token
 
     def _entity_id(self) -> int:
         eid = self._next_id

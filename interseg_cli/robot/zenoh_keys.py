@@ -142,24 +142,30 @@ TF_STATIC = Qos(durability=TRANSIENT_LOCAL, depth=1)
 """tf2_ros static broadcaster: reliable, transient local, keep last 1."""
 
 
+def _token_head(
+    domain: int, zid: str, node_id: int, entity_id: int, kind: str, node: str, namespace: str, enclave: str
+) -> list[str]:
+    """The fields every liveliness token starts with: admin space, domain, zid, node and entity
+    ids, kind, then the enclave, namespace and node name (mangled)."""
+    ns = "/" + namespace.strip("/") if namespace.strip("/") else ""
+    return [
+        ADMIN_SPACE,
+        str(int(domain)),
+        zid,
+        str(node_id),
+        str(entity_id),
+        kind,
+        mangle(enclave),
+        mangle(ns),
+        mangle(node),
+    ]
+
+
 def node_token(
     domain: int, zid: str, node_id: int, name: str, *, namespace: str = "", enclave: str = ""
 ) -> str:
     """Liveliness key expression announcing a node."""
-    ns = "/" + namespace.strip("/") if namespace.strip("/") else ""
-    return "/".join(
-        [
-            ADMIN_SPACE,
-            str(int(domain)),
-            zid,
-            str(node_id),
-            str(node_id),
-            NODE,
-            mangle(enclave),
-            mangle(ns),
-            mangle(name),
-        ]
-    )
+    return "/".join(_token_head(domain, zid, node_id, node_id, NODE, name, namespace, enclave))
 
 
 def entity_token(
@@ -180,18 +186,9 @@ def entity_token(
     """Liveliness key expression announcing a publisher (``MP``) or subscription (``MS``)."""
     if kind not in (PUBLISHER, SUBSCRIPTION):
         raise RobotError(f"entity kind {kind!r}: expected {PUBLISHER} or {SUBSCRIPTION}")
-    ns = "/" + namespace.strip("/") if namespace.strip("/") else ""
     return "/".join(
         [
-            ADMIN_SPACE,
-            str(int(domain)),
-            zid,
-            str(node_id),
-            str(entity_id),
-            kind,
-            mangle(enclave),
-            mangle(ns),
-            mangle(node),
+            *_token_head(domain, zid, node_id, entity_id, kind, node, namespace, enclave),
             mangle(fully_qualified(topic, namespace)),
             dds_type_name(msgtype),
             type_hash(msgtype, store),
