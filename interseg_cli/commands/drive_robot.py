@@ -7,7 +7,7 @@ from __future__ import annotations
 import json
 import os
 from pathlib import Path
-from typing import Annotated, Any, Optional
+from typing import TYPE_CHECKING, Annotated, Any, Optional
 
 import typer
 
@@ -25,6 +25,9 @@ from interseg_cli.jsonsafe import jsonable
 from interseg_cli.outputs import check_outputs
 from interseg_cli.robot.errors import RobotError
 from interseg_cli.seeds import check_seed
+
+if TYPE_CHECKING:
+    from interseg_cli.robot.ros2_zenoh import Ros2Robot
 
 
 @user_errors
@@ -231,7 +234,7 @@ def _drive_ros2(*, episodes: int, record_dir: Path | None, seed: int, **kw: Any)
         raise ConfigError("--robot ros2 records with --record OUT.mcap (one episode), not --record-dir")
     previous = signal.getsignal(signal.SIGINT)
 
-    def on_robot(robot: Any) -> None:
+    def on_robot(robot: Ros2Robot) -> None:
         def stop(signum: int, frame: Any) -> None:
             if robot.stop_requested:  # a second Ctrl-C aborts at once
                 signal.signal(signal.SIGINT, previous)

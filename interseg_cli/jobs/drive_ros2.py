@@ -14,10 +14,13 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from interseg_cli.errors import ConfigError
 from interseg_cli.jobs.pipeline import PipelineConfig
+
+if TYPE_CHECKING:
+    from interseg_cli.robot.ros2_zenoh import Ros2Robot
 
 ONLINE_POLICIES = ("heuristic", "maxent", "svm")
 
@@ -38,7 +41,7 @@ def drive_ros2(
     compression: str | None = None,
     connect: str | None = None,
     domain: int | None = None,
-    on_robot: Callable[[Any], None] | None = None,
+    on_robot: Callable[[Ros2Robot], None] | None = None,
     loop_seed: int | None = None,
 ) -> dict[str, Any]:
     """Run one episode (see the module docstring). ``on_robot`` receives the connected robot

@@ -218,7 +218,7 @@ class RerunLog:
                 rr.Pinhole(image_from_camera=K, resolution=[hw[1], hw[0]], camera_xyz=rr.ViewCoordinates.RDF),
             )
 
-    def _color_image(self, rgb: np.ndarray, what: str) -> Any:
+    def _color_image(self, rgb: np.ndarray, what: str) -> rr.Image | rr.EncodedImage:
         rgb = np.asarray(rgb)
         if rgb.dtype != np.uint8 or not (rgb.ndim == 2 or (rgb.ndim == 3 and rgb.shape[2] == 3)):
             raise VizError(f"{what} must be (H, W, 3) or (H, W) uint8, got {rgb.dtype} {rgb.shape}")
