@@ -126,6 +126,45 @@ class Decision:
         return PRIMITIVES[self.action]
 
 
+def decision_at(
+    step: int,
+    scene: PerceivedScene,
+    key: int,
+    graph: SceneGraph,
+    vpos: int,
+    action: int,
+    probabilities: np.ndarray,
+    features: np.ndarray | None,
+    *,
+    candidates: list[Candidate] | None = None,
+    candidate_features: np.ndarray | None = None,
+    candidate_probabilities: np.ndarray | None = None,
+    chosen: int = -1,
+    effects: list[Effect] | None = None,
+) -> Decision:
+    """The Decision to run ``action`` at vertex position ``vpos`` of ``graph`` (queue key
+    ``key``): target the vertex centroid, its pixels, the graph's position in ``scene.graphs``
+    (0 when it is not there)."""
+    vertex = graph.vertices[vpos]
+    return Decision(
+        step,
+        key,
+        vpos,
+        int(vertex.id),
+        action,
+        probabilities,
+        np.asarray(vertex.centroid, dtype=np.float64).copy(),
+        features,
+        next((i for i, g in enumerate(scene.graphs) if g is graph), 0),
+        np.asarray(vertex.pixels),
+        candidates=candidates,
+        candidate_features=candidate_features,
+        candidate_probabilities=candidate_probabilities,
+        chosen=chosen,
+        effects=effects,
+    )
+
+
 @dataclass
 class Outcome:
     """What happened: the executed primitive (replay: the recorded one), tracking frames
@@ -298,20 +337,15 @@ class OnlineLoop:
         self._oracle_ms = (time.perf_counter() - t0) * 1e3
         index, probs = self.chooser.choose_candidate(phi, cands, self.rng, weights=weights, effects=effects)
         chosen = cands[index]
-        graph, vpos = chosen.location.graph, chosen.location.vertex
-        vertex = graph.vertices[vpos]
-        gindex = next((i for i, g in enumerate(scene.graphs) if g is graph), 0)
-        return Decision(
+        return decision_at(
             step,
+            scene,
             chosen.key,
-            vpos,
-            int(vertex.id),
+            chosen.location.graph,
+            chosen.location.vertex,
             chosen.action,
             primitive_marginals(cands, probs),
-            np.asarray(vertex.centroid, dtype=np.float64).copy(),
             None if phi is None else phi[index],
-            gindex,
-            np.asarray(vertex.pixels),
             candidates=cands,
             candidate_features=phi,
             candidate_probabilities=probs,
@@ -348,20 +382,7 @@ class OnlineLoop:
         if self.chooser.needs_features or self.adapt:
             feats = np.asarray(self.backend.features(scene, graph, vpos), dtype=np.float64)
         action, probs = self.chooser.choose(feats, self.rng, weights=weights, graph=graph, vertex=vpos)
-        vertex = graph.vertices[vpos]
-        index = next((i for i, g in enumerate(scene.graphs) if g is graph), 0)
-        return Decision(
-            step,
-            entry.key,
-            vpos,
-            int(vertex.id),
-            action,
-            probs,
-            np.asarray(vertex.centroid, dtype=np.float64).copy(),
-            feats,
-            index,
-            np.asarray(vertex.pixels),
-        )
+        return decision_at(step, scene, entry.key, graph, vpos, action, probs, feats)
 
     def _apply_children(self, assoc: Association, acted: int) -> list[QueueEntry]:
         """Replace the queue's graphs (and hypotheses) by their children in the new view;
