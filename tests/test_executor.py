@@ -142,3 +142,22 @@ def test_evaluate_on_ray_writes_the_same_results_as_the_process_pool(tmp_path: P
         rb = json.loads((tmp_path / "ray" / p.relative_to(tmp_path / "process")).read_text())
         ra.pop("wall_s"), rb.pop("wall_s")
         assert ra == rb, p.name
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not ray_available(), reason=NO_RAY)
+def test_demonstrate_on_ray_writes_the_same_rows_and_weights_as_the_process_pool(tmp_path: Path) -> None:
+    from interseg_cli.cli import app
+
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    demo = ["demonstrate", "--rounds", "1", "--episodes", "2", "--objects", "3-3", "--max-actions", "2"]
+    demo += ["--lambda", "1", "--seed", "3", "--jobs", "2"]
+    runner = CliRunner()
+    proc = runner.invoke(app, [*demo, "--out", str(tmp_path / "process")])
+    assert proc.exit_code == 0, proc.output
+    ray_run = runner.invoke(app, [*demo, "--executor", "ray", "--out", str(tmp_path / "ray")])
+    assert ray_run.exit_code == 0, ray_run.output
+    for name in ("round0.parquet", "weights_candidates.json"):
+        a = (tmp_path / "process" / name).read_bytes()
+        assert len(a) > 0
+        assert a == (tmp_path / "ray" / name).read_bytes(), name

@@ -12,6 +12,7 @@ import typer
 from interseg_cli.commands._common import (
     ConfigOption,
     SetOption,
+    make_executor,
     pipeline_config,
     user_errors,
 )
@@ -28,7 +29,21 @@ def demonstrate_cmd(
     seed: Annotated[int, typer.Option("--seed", help="Seed (scene seeds derive from it).")] = 0,
     objects: Annotated[str, typer.Option("--objects", help="Objects per scene, MIN-MAX.")] = "3-8",
     max_actions: Annotated[int, typer.Option("--max-actions", help="Actions per episode at most.")] = 8,
-    jobs: Annotated[int, typer.Option("--jobs", help="Worker processes over episodes.")] = 1,
+    jobs: Annotated[
+        int,
+        typer.Option(
+            "--jobs", help="Workers over episodes (process pool size, or CPUs of a local Ray runtime)."
+        ),
+    ] = 1,
+    executor: Annotated[
+        str, typer.Option("--executor", help="Where episodes run: process (local pool) or ray.")
+    ] = "process",
+    ray_address: Annotated[
+        str | None,
+        typer.Option(
+            "--ray-address", help="Ray cluster to join (auto, ray://HOST:10001); default: a local runtime."
+        ),
+    ] = None,
     explore: Annotated[
         float,
         typer.Option("--explore", help="Round 0: share of uniform reachable choices mixed into the expert."),
@@ -58,6 +73,7 @@ def demonstrate_cmd(
         raise ConfigError(f"--explore {explore}: must be in [0, 1]")
     if lam is not None and cv is not None:
         raise ConfigError("give either --lambda or --cv, not both")
+    runner = make_executor(executor, jobs, ray_address)
     pipe = pipeline_config(config, sets)
     err = Console(stderr=True)
     weights = dagger(
@@ -67,7 +83,7 @@ def demonstrate_cmd(
         seed=seed,
         objects=parse_objects(objects),
         max_actions=max_actions,
-        jobs=jobs,
+        executor=runner,
         lam=lam,
         cv=cv,
         pipeline=pipe,

@@ -7,12 +7,15 @@ from __future__ import annotations
 import json
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import pyarrow as pa
 
 from interseg_cli.eval.counterfactual import judge
 from interseg_cli.jobs.pipeline import PipelineConfig
+
+if TYPE_CHECKING:
+    from interseg_cli.executor import Executor
 
 
 def run_diagnostic(
@@ -24,12 +27,13 @@ def run_diagnostic(
     max_actions: int,
     candidate_weights: Path | None,
     paper_weights: Path | None,
-    jobs: int = 1,
+    executor: Executor | None = None,
     pipeline: PipelineConfig | None = None,
     log: Callable[[str], None] = print,
 ) -> dict[str, Any]:
     """Run every driver ``(name, policy, space, mode)`` on ``scenes`` with counterfactual labels,
-    write ``out/counterfactual.json`` (+ the rows per driver) and return the report."""
+    write ``out/counterfactual.json`` (+ the rows per driver) and return the report. The
+    episodes run on ``executor`` (default: this process)."""
     from interseg_cli.atomic import atomic_path
     from interseg_cli.features.vector import candidate_layout
     from interseg_cli.jobs.demonstrate import DemoJob, run_demo_jobs
@@ -78,7 +82,7 @@ def run_diagnostic(
             def done(j: Any, s: dict[str, Any], name: str = name) -> None:
                 log(f"{name}: scene {j.episode} {s['steps']} steps, chosen good {s['chosen_good']}")
 
-            rows, _ = run_demo_jobs(plan, n_jobs=jobs, on_done=done)
+            rows, _ = run_demo_jobs(plan, executor=executor, on_done=done)
             write_table(rows_table(rows, layout, {"driver": name}), path)
         table = read_table(path)
         tables.append(table)

@@ -16,7 +16,7 @@ import shutil
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pyarrow as pa
@@ -24,6 +24,9 @@ import pyarrow.parquet as pq
 
 from interseg_cli.jobs.pipeline import PipelineConfig
 from interseg_cli.learning.table import reachable_rows
+
+if TYPE_CHECKING:
+    from interseg_cli.executor import Executor
 
 DEMO_STREAM = 0xCF13
 
@@ -43,7 +46,7 @@ def collect_round(
     seed: int,
     objects: tuple[int, int],
     max_actions: int,
-    jobs: int,
+    executor: Executor | None,
     round_: int,
     pipeline: PipelineConfig,
     layout: list[dict[str, Any]],
@@ -79,7 +82,7 @@ def collect_round(
             f"chosen good {summary['chosen_good']}"
         )
 
-    rows, summaries = run_demo_jobs(plan, n_jobs=jobs, on_done=progress)
+    rows, summaries = run_demo_jobs(plan, executor=executor, on_done=progress)
     write_table(
         rows_table(
             rows,
@@ -108,14 +111,15 @@ def dagger(
     seed: int,
     objects: tuple[int, int],
     max_actions: int,
-    jobs: int = 1,
+    executor: Executor | None = None,
     lam: float | None = None,
     cv: int | None = None,
     pipeline: PipelineConfig | None = None,
     explore: float = 0.5,
     log: Callable[[str], None] = print,
 ) -> Path:
-    """Run the rounds (``episodes`` per round) and return the final weights path. Round 0's
+    """Run the rounds (``episodes`` per round, on ``executor``; default: this process) and
+    return the final weights path. Round 0's
     expert takes a uniform reachable candidate with probability ``explore``. Neither ``lam``
     nor ``cv``: lambda by 4-fold CV grouped by episode (the 151-d candidate models need more
     regularisation than the config lambda of the paper's 112-d ones)."""
@@ -144,7 +148,7 @@ def dagger(
                     seed=seed,
                     objects=objects,
                     max_actions=max_actions,
-                    jobs=jobs,
+                    executor=executor,
                     round_=r,
                     pipeline=pipeline,
                     layout=layout,

@@ -8,11 +8,15 @@ policies, at the max-degree vertex.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from interseg_cli.jobs.pipeline import PipelineConfig
+
+if TYPE_CHECKING:
+    from interseg_cli.executor import Executor
 
 
 @dataclass(frozen=True)
@@ -94,28 +98,35 @@ def run_demo_job(job: DemoJob) -> tuple[list[dict[str, Any]], dict[str, Any]]:
 
 
 def run_demo_jobs(
-    jobs: list[DemoJob], *, n_jobs: int = 1, on_done: Any = None
+    jobs: list[DemoJob],
+    *,
+    executor: Executor | None = None,
+    on_done: Callable[[DemoJob, dict[str, Any]], None] | None = None,
 ) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
-    """Run the jobs (``n_jobs`` processes); rows and summaries in job order."""
-    results: dict[int, tuple[list[dict[str, Any]], dict[str, Any]]] = {}
-    if n_jobs <= 1:
-        for i, job in enumerate(jobs):
-            results[i] = run_demo_job(job)
-            if on_done:
-                on_done(job, results[i][1])
-    else:
-        import multiprocessing as mp
-        from concurrent.futures import ProcessPoolExecutor, as_completed
+    """Run the jobs on ``executor`` (default: this process); rows and summaries in job order,
+    whichever executor ran them and in whatever order they finished. ``on_done(job, summary)``
+    runs here as each episode completes. An episode that fails on every attempt is an
+    :class:`~interseg_cli.eval.errors.EvalError` naming it (after the others have run)."""
+    from interseg_cli.eval.errors import EvalError
+    from interseg_cli.executor import Executor, run_tasks
 
-        with ProcessPoolExecutor(max_workers=n_jobs, mp_context=mp.get_context("spawn")) as ex:
-            futs = {ex.submit(run_demo_job, job): i for i, job in enumerate(jobs)}
-            for fut in as_completed(futs):
-                i = futs[fut]
-                results[i] = fut.result()
-                if on_done:
-                    on_done(jobs[i], results[i][1])
-    rows = [r for i in range(len(jobs)) for r in results[i][0]]
-    return rows, [results[i][1] for i in range(len(jobs))]
+    ex = executor if executor is not None else Executor()
+
+    def done(i: int, result: tuple[list[dict[str, Any]], dict[str, Any]]) -> None:
+        if on_done is not None:
+            on_done(jobs[i], result[1])
+
+    report = run_tasks(
+        run_demo_job,
+        jobs,
+        names=[f"{j.driver} episode {j.episode} (scene {j.scene_seed})" for j in jobs],
+        executor=ex,
+        on_done=done,
+    )
+    if report.failures:
+        raise EvalError(report.failure_summary("demonstration episode") + "; rerun to retry them")
+    results = [report.results[i] for i in range(len(jobs))]
+    return [r for rows, _ in results for r in rows], [summary for _, summary in results]
 
 
 __all__ = ["DemoJob", "run_demo_job", "run_demo_jobs"]

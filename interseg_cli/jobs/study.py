@@ -493,7 +493,7 @@ def train_candidate_weights(
     seed: int,
     objects: tuple[int, int],
     max_actions: int,
-    jobs: int = 2,
+    executor: Executor | None = None,
     pipeline: PipelineConfig | None = None,
     log: Callable[[str], None] = print,
 ) -> Path:
@@ -508,7 +508,7 @@ def train_candidate_weights(
         seed=seed,
         objects=objects,
         max_actions=max_actions,
-        jobs=jobs,
+        executor=executor,
         pipeline=pipeline,
         log=log,
     )
@@ -623,7 +623,7 @@ def run_study(
             seed=seed,
             objects=lo_hi,
             max_actions=max_actions,
-            jobs=jobs,
+            executor=executor if executor is not None else Executor(workers=jobs),
             pipeline=pipe,
             log=log,
         )
