@@ -26,6 +26,7 @@ from interseg_cli.seeds import check_seed
 if TYPE_CHECKING:
     from rich.console import Console
 
+    from interseg_cli.executor import Executor
     from interseg_cli.jobs.pipeline import PipelineConfig
 
 
@@ -158,7 +159,7 @@ def evaluate_cmd(
             seed=seed,
             objects=parse_objects(objects),
             max_actions=max_actions,
-            jobs=jobs,
+            executor=runner,
             weights=weights,
             candidate_weights=candidate_weights,
             pipeline=pipe,
@@ -235,7 +236,7 @@ def _counterfactual(
     seed: int,
     objects: tuple[int, int],
     max_actions: int,
-    jobs: int,
+    executor: Executor,
     weights: Path | None,
     candidate_weights: Path | None,
     pipeline: PipelineConfig,
@@ -264,7 +265,7 @@ def _counterfactual(
         max_actions=max_actions,
         candidate_weights=candidate_weights,
         paper_weights=weights,
-        jobs=jobs,
+        executor=executor,
         pipeline=pipeline,
         log=lambda s: err.print(s, style="dim"),
     )

@@ -608,7 +608,7 @@ def run_study(
             seed=seed,
             objects=lo_hi,
             max_actions=max_actions,
-            jobs=jobs,
+            executor=executor if executor is not None else Executor(workers=jobs),
             pipeline=pipe,
             log=log,
         )
