@@ -13,7 +13,7 @@ EXTRA=()
 if [[ -n "${CANDIDATE_WEIGHTS:-}" ]]; then
   EXTRA+=(--candidate-weights "$CANDIDATE_WEIGHTS")
 else
-  EXTRA+=(--dagger-rounds "${DAGGER_ROUNDS:-3}" --dagger-episodes "${DAGGER_EPISODES:-16}")
+  EXTRA+=(--dagger-rounds "${DAGGER_ROUNDS:-4}" --dagger-episodes "${DAGGER_EPISODES:-40}")
 fi
 for kv in ${STUDY_SET:-}; do EXTRA+=(--set "$kv"); done
 "$BIN" evaluate --episodes "$EPISODES" \

@@ -4,7 +4,7 @@
 # demonstrations -> the candidate-space weights ($OUT/dagger/weights_candidates.json).
 # Outputs under $1 (default out/train).
 # Env: INTERSEG (the CLI), FIXTURES (recordings folder), CV (K-fold CV for lambda; default 0 = config lambda),
-#      DAGGER_ROUNDS (3), DAGGER_EPISODES (16 per round), JOBS (2).
+#      DAGGER_ROUNDS (4), DAGGER_EPISODES (40 per round), JOBS (2).
 set -euo pipefail
 OUT=${1:-out/train}
 BIN=${INTERSEG:-.venv/bin/interseg}
@@ -30,7 +30,7 @@ if (( CV > 0 )); then
 else
   "$BIN" train-maxent "$OUT/labeled.parquet" --out "$OUT/weights.json" --seed 0
 fi
-echo "== 4/4 counterfactual demonstrations, ${DAGGER_ROUNDS:-3} DAgger rounds"
-"$BIN" demonstrate --out "$OUT/dagger" --rounds "${DAGGER_ROUNDS:-3}" \
-  --episodes "${DAGGER_EPISODES:-16}" --jobs "${JOBS:-2}" --seed 0
+echo "== 4/4 counterfactual demonstrations, ${DAGGER_ROUNDS:-4} DAgger rounds"
+"$BIN" demonstrate --out "$OUT/dagger" --rounds "${DAGGER_ROUNDS:-4}" \
+  --episodes "${DAGGER_EPISODES:-40}" --jobs "${JOBS:-2}" --seed 0
 echo "train: wrote $OUT/weights.json and $OUT/dagger/weights_candidates.json"
