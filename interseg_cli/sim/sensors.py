@@ -1,15 +1,19 @@
 """Headless cameras: the Xtion (rgb, registered depth with a structured-light noise model,
 ground-truth instance ids) and the Bumblebee2 left camera (rectified colour).
 
-Renderers are created once per resolution and reused across frames (shadows are off in the
-model: on llvmpipe they cost ~35 ms a frame). Depth noise (Nguyen et al. 2012 axial sigma,
+One offscreen GL context per thread is shared by every :class:`Cameras` (a fresh context costs
+~0.2 s on llvmpipe); each Cameras holds one MjrContext for both cameras, and each camera one
+MjvScene and reused readback buffers (shadows are off in the model: on llvmpipe they cost ~35 ms
+a frame). Depth noise (Nguyen et al. 2012 axial sigma,
 1/8 px disparity quantisation, dropouts at discontinuities and grazing angles) is drawn from a
 Generator owned by the caller, so a recording is reproducible from its seed.
 """
 
 from __future__ import annotations
 
+import atexit
 import os
+import threading
 import weakref
 from dataclasses import dataclass
 from functools import lru_cache
@@ -167,10 +171,73 @@ def ideal_depth(depth: np.ndarray, cfg: SimConfig) -> np.ndarray:
     return np.where(ok, z, np.nan).astype(np.float32)
 
 
-def _close_all(renderers: list) -> None:
-    for r in renderers:
-        r.close()
-    renderers.clear()
+_GL = threading.local()  # this thread's shared offscreen GL context (``.ctx``)
+_LIVE: list[list] = []  # [GL context, MjrContext] of every open Cameras, freed at exit
+
+
+def _shared_gl_context(width: int, height: int) -> Any:
+    """This thread's offscreen GL context, made current (None when MuJoCo has no headless GL
+    context class, e.g. MUJOCO_GL=glfw without a display). Created once per thread and shared by
+    every :class:`Cameras`: on a software renderer (llvmpipe) a fresh context costs ~0.2 s before
+    its first frame, a further MjrContext in a warm one ~25 ms. Every Cameras renders into its own
+    MjrContext's offscreen framebuffer, so the context's own surface size does not matter."""
+    ctx = getattr(_GL, "ctx", None)
+    if ctx is None:
+        from mujoco import gl_context
+
+        if gl_context.GLContext is None:
+            return None
+        ctx = gl_context.GLContext(max(int(width), 1), max(int(height), 1))
+        _GL.ctx = ctx
+    ctx.make_current()
+    return ctx
+
+
+def _free_mjr(holder: list) -> None:
+    """Free the MjrContext of ``holder`` ([GL context, MjrContext]) on its GL context, once."""
+    ctx, con = holder
+    if con is None:
+        return
+    holder[1] = None
+    if holder in _LIVE:
+        _LIVE.remove(holder)
+    if ctx is not None:
+        ctx.make_current()
+    con.free()
+
+
+@atexit.register
+def _free_all() -> None:
+    """At exit: every MjrContext still open, then the shared GL contexts they live on."""
+    for holder in list(_LIVE):
+        _free_mjr(holder)
+    ctx = getattr(_GL, "ctx", None)
+    if ctx is not None:
+        _GL.ctx = None
+        ctx.free()
+
+
+class _View:
+    """One camera's view of a model: its own MjvScene and rect, rendered with the shared
+    MjrContext of its :class:`Cameras` (what ``mujoco.Renderer`` holds, without a GL context and
+    MjrContext of its own)."""
+
+    def __init__(self, mj: Any, model: Any, camera: str, height: int, width: int) -> None:
+        self.height, self.width = int(height), int(width)
+        self.scene = mj.MjvScene(model=model, maxgeom=10000)
+        self.option = mj.MjvOption()
+        self.rect = mj.MjrRect(0, 0, self.width, self.height)
+        cam_id = mj.mj_name2id(model, mj.mjtObj.mjOBJ_CAMERA.value, camera)
+        if cam_id < 0:
+            raise SimError(f"the model has no camera {camera!r}")
+        self.camera = mj.MjvCamera()
+        self.camera.type = mj.mjtCamera.mjCAMERA_FIXED
+        self.camera.fixedcamid = cam_id
+        # per-frame buffers, reused (the images handed out are always fresh arrays)
+        self.rgb = np.empty((self.height, self.width, 3), np.uint8)
+        self.zbuf = np.empty((self.height, self.width), np.float32)
+        self.ids = np.zeros((self.height, self.width, 4), np.uint8)  # rgb ids + a zero byte
+        self.ids3 = np.empty((self.height, self.width, 3), np.uint8)
 
 
 @dataclass
@@ -184,7 +251,9 @@ class XtionFrame:
 
 
 class Cameras:
-    """Reusable renderers of the two head cameras of one compiled model."""
+    """Reusable renderers of the two head cameras of one compiled model: one MjrContext (made
+    on the thread's shared GL context, see :func:`_shared_gl_context`) and one MjvScene per
+    camera."""
 
     def __init__(self, model, cfg: SimConfig, geom_object: np.ndarray) -> None:
         ensure_gl_backend()
@@ -195,15 +264,54 @@ class Cameras:
         self.cfg = cfg
         w, h = cfg.xtion_size
         bw, bh = cfg.bumblebee_size
-        self._renderers: list = []
-        # close the GL contexts at exit even if the owner forgets (OSMesa complains otherwise)
-        self._finalizer = weakref.finalize(self, _close_all, self._renderers)
-        self._xtion = self._renderer(model, h, w)
-        self._bb: Any = None  # created on the first Bumblebee2 render: many consumers never ask
+        bufw, bufh = model.vis.global_.offwidth, model.vis.global_.offheight
+        if max(w, bw) > bufw or max(h, bh) > bufh:
+            raise SimError(f"camera images larger than the model's {bufw}x{bufh} offscreen framebuffer")
+        try:
+            ctx = _shared_gl_context(bufw, bufh)
+            con = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_150.value)
+        except Exception as err:  # noqa: BLE001 - GL failures surface as many exception types
+            raise SimError(
+                f"cannot create an offscreen renderer ({os.environ.get('MUJOCO_GL')}): {err}"
+            ) from err
+        con.readDepthMap = mujoco.mjtDepthMap.mjDEPTH_ZEROFAR
+        self._gl = [ctx, con]
+        _LIVE.append(self._gl)
+        # free the MjrContext at exit even if the owner forgets (OSMesa complains otherwise)
+        self._finalizer = weakref.finalize(self, _free_mjr, self._gl)
+        self._xtion = _View(mujoco, model, "xtion", h, w)
+        self._bb: _View | None = None  # created on the first Bumblebee2 render: many never ask
         self._bb_size = (bh, bw)
         # segmentation id -> object id lookup (geoms only; everything else is 0)
         self._geom_object = np.concatenate([geom_object.astype(np.uint16), [0]])
         self._K = xtion_info(cfg).K
+        m = model
+        near = np.float32(m.vis.map.znear * m.stat.extent)
+        far = np.float32(m.vis.map.zfar * m.stat.extent)
+        self._zc = np.float32(-0.5) * (-(far + near) / (far - near)) - np.float32(0.5)
+        self._zd = np.float32(-0.5) * (-(np.float32(2) * far * near) / (far - near))
+
+    def _bumblebee_view(self) -> _View:
+        if self._bb is None:
+            self._bb = _View(self._mj, self._model, "bumblebee", *self._bb_size)
+        return self._bb
+
+    def _update(self, view: _View, data) -> None:
+        """Geometry of ``data`` seen from ``view``'s camera (mjv_updateScene, as Renderer does)."""
+        mj = self._mj
+        mj.mjv_updateScene(
+            self._model, data, view.option, None, view.camera, mj.mjtCatBit.mjCAT_ALL.value, view.scene
+        )
+
+    def _context(self) -> Any:
+        """The MjrContext, with its GL context current and its offscreen framebuffer bound."""
+        ctx, con = self._gl
+        if con is None:
+            raise SimError("the cameras are closed")
+        if ctx is not None:
+            ctx.make_current()
+        self._mj.mjr_setBuffer(self._mj.mjtFramebuffer.mjFB_OFFSCREEN.value, con)
+        return con
 
     def render_xtion(
         self,
@@ -217,93 +325,65 @@ class Cameras:
         ``visible`` (N + 1,) bool masks ids that count as in the scene (removed objects -> 0).
         ``instances`` False skips the segmentation pass (one render instead of two) and returns
         ``instances`` None: colour and depth come from the same pass either way."""
-        r = self._xtion
-        r.update_scene(data, "xtion")
-        rgb, raw, seg = self._render_passes(r, instances)
-        inst = None
-        if seg is not None:
-            geom = np.where(seg[..., 1] == int(self._mj.mjtObj.mjOBJ_GEOM), seg[..., 0], -1)
-            inst = self._geom_object[geom]  # index -1 hits the trailing 0
-            if visible is not None:
-                inst = np.where(visible[inst], inst, 0).astype(np.uint16)
+        v = self._xtion
+        self._update(v, data)
+        rgb, raw = self._colour_pass(v, depth=True)
+        inst = self._instance_pass(v, visible) if instances else None
         depth = depth_noise(raw, self._K, self.cfg, rng) if rng is not None else ideal_depth(raw, self.cfg)
         return XtionFrame(rgb, depth, inst)  # type: ignore[arg-type]
 
-    def _render_passes(self, r, segmentation: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
-        """(rgb (H, W, 3) uint8, metric depth (H, W) float32, [object id, object type] (H, W, 2)
-        or None): colour and depth read back from ONE colour pass, the ids from one pass in
-        segmentation mode (the public Renderer API needs three passes). Falls back to the public
-        API if the Renderer internals this relies on change."""
+    def _colour_pass(self, v: _View, *, depth: bool) -> tuple[np.ndarray, np.ndarray | None]:
+        """(rgb (H, W, 3) uint8, metric depth (H, W) float32 or None) read back from ONE colour
+        pass of the scene last updated into ``v`` (the public Renderer API needs two passes)."""
         mj = self._mj
-        try:
-            scene, ctx, rect = r._scene, r._mjr_context, r._rect  # noqa: SLF001
-        except AttributeError:
-            rgb = r.render().copy()
-            r.enable_depth_rendering()
-            depth = r.render().copy()
-            r.disable_depth_rendering()
-            seg = None
-            if segmentation:
-                r.enable_segmentation_rendering()
-                seg = r.render().copy()
-                r.disable_segmentation_rendering()
-            return rgb, depth, seg
-        h, w = r.height, r.width
-        if getattr(r, "_gl_context", None):
-            r._gl_context.make_current()  # noqa: SLF001
-        rgb = np.empty((h, w, 3), np.uint8)
-        zbuf = np.empty((h, w), np.float32)
-        mj.mjr_render(rect, scene, ctx)
-        mj.mjr_readPixels(rgb, zbuf, rect, ctx)
-        seg = None
-        if segmentation:
-            flags = scene.flags.copy()
-            scene.flags[mj.mjtRndFlag.mjRND_SEGMENT] = True
-            scene.flags[mj.mjtRndFlag.mjRND_IDCOLOR] = True
-            ids = np.empty((h, w, 3), np.uint8)
-            try:
-                mj.mjr_render(rect, scene, ctx)
-                mj.mjr_readPixels(ids, None, rect, ctx)
-            finally:
-                np.copyto(scene.flags, flags)
-            segid = (
-                ids[..., 0].astype(np.int32)
-                + ids[..., 1].astype(np.int32) * 256
-                + ids[..., 2].astype(np.int32) * 65536
-            )
-            ngeom = scene.ngeom
-            lut = np.full((ngeom + 1, 2), -1, np.int32)
-            for g in scene.geoms[:ngeom]:
-                if g.segid != -1:
-                    lut[g.segid + 1] = (g.objid, g.objtype)
-            seg = np.flipud(lut[np.clip(segid, 0, ngeom)])
-        # reverse-Z buffer -> metric depth, as mujoco.Renderer does (float64 for precision)
-        m = self._model
-        near = np.float32(m.vis.map.znear * m.stat.extent)
-        far = np.float32(m.vis.map.zfar * m.stat.extent)
-        c = np.float32(-0.5) * (-(far + near) / (far - near)) - np.float32(0.5)
-        d = np.float32(-0.5) * (-(np.float32(2) * far * near) / (far - near))
-        depth = (d / (zbuf.astype(np.float64) + c)).astype(np.float32)
+        con = self._context()
+        mj.mjr_render(v.rect, v.scene, con)
+        mj.mjr_readPixels(v.rgb, v.zbuf if depth else None, v.rect, con)
         # EGL/OSMesa read the framebuffer bottom-up
-        return np.ascontiguousarray(np.flipud(rgb)), np.flipud(depth), seg
+        rgb = v.rgb[::-1].copy()
+        if not depth:
+            return rgb, None
+        # reverse-Z buffer -> metric depth, as mujoco.Renderer does (float64 for precision)
+        z = v.zbuf[::-1].astype(np.float64)
+        z += self._zc
+        np.divide(self._zd, z, out=z)
+        return rgb, z.astype(np.float32)
 
-    def _renderer(self, model, h: int, w: int):
-        """A reusable offscreen renderer (its GL context and buffers live as long as this)."""
+    def _instance_pass(self, v: _View, visible: np.ndarray | None) -> np.ndarray:
+        """(H, W) uint16 object id per pixel (0 = none; ``visible`` masks ids out) from one
+        segmentation pass of the scene last updated into ``v``: the id colours are decoded
+        straight to object ids through one per-frame lookup table."""
+        mj = self._mj
+        scene = v.scene
+        con = self._context()
+        flags = scene.flags.copy()
+        scene.flags[mj.mjtRndFlag.mjRND_SEGMENT] = True
+        scene.flags[mj.mjtRndFlag.mjRND_IDCOLOR] = True
         try:
-            r = self._mj.Renderer(model, h, w)
-        except Exception as err:  # noqa: BLE001 - GL failures surface as many exception types
-            raise SimError(
-                f"cannot create an offscreen renderer ({os.environ.get('MUJOCO_GL')}): {err}"
-            ) from err
-        self._renderers.append(r)
-        return r
+            mj.mjr_render(v.rect, scene, con)
+            mj.mjr_readPixels(v.ids3, None, v.rect, con)
+        finally:
+            np.copyto(scene.flags, flags)
+        ngeom = scene.ngeom
+        # segid + 1 -> object id: geoms of an object, 0 for background and anything else
+        lut = np.zeros(ngeom + 1, np.uint16)
+        geom_type = int(mj.mjtObj.mjOBJ_GEOM)
+        for g in scene.geoms[:ngeom]:
+            if g.segid != -1 and g.objtype == geom_type:
+                lut[g.segid + 1] = self._geom_object[g.objid]
+        if visible is not None:
+            lut = np.where(visible[lut], lut, 0).astype(np.uint16)
+        v.ids[..., :3] = v.ids3
+        segid = v.ids.view("<u4")[..., 0]  # r + 256 g + 65536 b
+        np.minimum(segid, ngeom, out=segid)
+        return lut[segid[::-1]]
 
     def render_bumblebee(self, data) -> np.ndarray:
         """(768, 1024, 3) uint8 rectified left image (rendered with the rectified P intrinsics)."""
-        if self._bb is None:
-            self._bb = self._renderer(self._model, *self._bb_size)
-        self._bb.update_scene(data, "bumblebee")
-        return self._bb.render().copy()
+        v = self._bumblebee_view()
+        self._update(v, data)
+        rgb, _ = self._colour_pass(v, depth=False)
+        return rgb
 
     def gl_renderer(self) -> str:
         """The OpenGL renderer and version the cameras render with (e.g. llvmpipe = software,
@@ -311,9 +391,7 @@ class Cameras:
         try:
             from OpenGL import GL
 
-            ctx = getattr(self._xtion, "_gl_context", None)
-            if ctx is not None:
-                ctx.make_current()
+            self._context()
             name, version = GL.glGetString(GL.GL_RENDERER), GL.glGetString(GL.GL_VERSION)
             return f"{os.environ.get('MUJOCO_GL', '?')}: {name.decode()} ({version.decode()})"
         except Exception:  # noqa: BLE001 - informational only
@@ -323,16 +401,9 @@ class Cameras:
         """(768, 1024) uint16 ground-truth object id per pixel of the Bumblebee image (0 = none;
         ``visible`` as in :meth:`render_xtion`). Not published by the robot: for measuring how
         well masks projected into that camera land."""
-        if self._bb is None:
-            self._bb = self._renderer(self._model, *self._bb_size)
-        r = self._bb
-        r.update_scene(data, "bumblebee")
-        _, _, seg = self._render_passes(r, True)
-        geom = np.where(seg[..., 1] == int(self._mj.mjtObj.mjOBJ_GEOM), seg[..., 0], -1)
-        inst = self._geom_object[geom]
-        if visible is not None:
-            inst = np.where(visible[inst], inst, 0).astype(np.uint16)
-        return inst
+        v = self._bumblebee_view()
+        self._update(v, data)
+        return self._instance_pass(v, visible)
 
     def close(self) -> None:
         self._finalizer()
