@@ -224,7 +224,8 @@ class _View:
 
     def __init__(self, mj: Any, model: Any, camera: str, height: int, width: int) -> None:
         self.height, self.width = int(height), int(width)
-        self.scene = mj.MjvScene(model=model, maxgeom=10000)
+        # room for every model geom plus decorations (Renderer's 10000 costs ~20 ms to allocate)
+        self.scene = mj.MjvScene(model=model, maxgeom=2 * int(model.ngeom) + 256)
         self.option = mj.MjvOption()
         self.rect = mj.MjrRect(0, 0, self.width, self.height)
         cam_id = mj.mj_name2id(model, mj.mjtObj.mjOBJ_CAMERA.value, camera)
