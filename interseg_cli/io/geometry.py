@@ -29,16 +29,43 @@ def unproject_depth(depth: np.ndarray, K: np.ndarray) -> np.ndarray:
     """(H, W, 3) float32 points in the camera optical frame from (H, W) metres depth (NaN kept)."""
     h, w = depth.shape
     fx, fy, cx, cy = K[0, 0], K[1, 1], K[0, 2], K[1, 2]
-    u = np.arange(w, dtype=np.float32)[None, :]
-    v = np.arange(h, dtype=np.float32)[:, None]
-    z = depth.astype(np.float32)
-    return np.stack(((u - cx) / fx * z, (v - cy) / fy * z, z), axis=-1)
+    a = (np.arange(w, dtype=np.float32)[None, :] - cx) / fx
+    b = (np.arange(h, dtype=np.float32)[:, None] - cy) / fy
+    z = np.asarray(depth, dtype=np.float32)
+    # written straight into the interleaved array (np.stack of three temporaries is ~3x slower)
+    out = np.empty((h, w, 3), dtype=np.result_type(a * z[:1, :1], b * z[:1, :1], z))
+    np.multiply(a, z, out=out[..., 0])
+    np.multiply(b, z, out=out[..., 1])
+    out[..., 2] = z
+    return out
+
+
+def add_to_rows(a: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """``a += v`` in place for a C-contiguous (N, k) ``a`` and a (k,) ``v``, element for element
+    the same sums. numpy broadcasts ``v`` with a k-element inner loop per row, ~10x slower for
+    k = 3 than adding a tiled copy of ``v`` to blocks of rows, which is what this does."""
+    n, k = a.shape
+    if not a.flags.c_contiguous:
+        a += v
+        return a
+    block = 1024
+    full = (n // block) * block
+    if full:
+        tile = np.tile(np.asarray(v).astype(a.dtype), block)
+        a[:full].reshape(-1, block * k)[...] += tile
+    if full < n:
+        a[full:] += v
+    return a
 
 
 def transform_points(T: np.ndarray, pts: np.ndarray) -> np.ndarray:
     """Apply (4, 4) ``T`` to points of shape (..., 3); returns float32 of the same shape."""
     flat = pts.reshape(-1, 3).astype(np.float64)
-    out = flat @ T[:3, :3].T + T[:3, 3]
+    out = flat @ T[:3, :3].T
+    if out.dtype == np.result_type(out, T):
+        add_to_rows(out, T[:3, 3])
+    else:
+        out = out + T[:3, 3]
     return out.reshape(pts.shape).astype(np.float32)
 
 

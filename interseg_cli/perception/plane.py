@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from interseg_cli.io.depth_noise import axial_sigma
-from interseg_cli.io.geometry import unproject_depth
+from interseg_cli.io.geometry import add_to_rows, unproject_depth
 from interseg_cli.io.types import Observation
 from interseg_cli.perception.config import PerceptionConfig
 from interseg_cli.perception.errors import PerceptionError
@@ -29,7 +29,12 @@ def transform_cloud(cam: np.ndarray, T: np.ndarray) -> np.ndarray:
     """(..., 3) float32 points ``T @ p`` (float32: the cloud is 300k points, precision is the
     sensor's anyway; run under ``pipeline.one_blas_thread``)."""
     T = np.asarray(T, dtype=np.float64)
-    flat = cam.reshape(-1, 3) @ T[:3, :3].T.astype(np.float32) + T[:3, 3].astype(np.float32)
+    flat = cam.reshape(-1, 3) @ T[:3, :3].T.astype(np.float32)
+    t = T[:3, 3].astype(np.float32)
+    if flat.dtype == np.result_type(flat, t):
+        add_to_rows(flat, t)  # the same sums as ``+ t``, without numpy's 3-wide broadcast loop
+    else:
+        flat = flat + t
     return flat.reshape(cam.shape)
 
 
