@@ -16,6 +16,7 @@ from interseg_cli.features.colour_view import ColourView, projected_view, xtion_
 from interseg_cli.features.config import ColourSource, FeatureConfig
 from interseg_cli.features.fpfh import fpfh_at, prepare_cloud
 from interseg_cli.features.textons import TextonCodebook
+from interseg_cli.io.geometry import finite_rows
 from interseg_cli.perception.types import PerceivedScene
 
 
@@ -68,7 +69,7 @@ class SceneCache:
         self.object_cloud: Any = None  # features.action.ObjectCloud, built on first use
         self.vertex_features: dict[int, np.ndarray] = {}  # vertex id -> its feature vector
         # perception's ``valid`` may be looser than "finite point": keep only finite points
-        self.valid = np.asarray(scene.valid, dtype=bool) & np.isfinite(np.asarray(scene.points)).all(axis=2)
+        self.valid = np.asarray(scene.valid, dtype=bool) & finite_rows(np.asarray(scene.points))
         self.cam_pos = np.asarray(scene.base_T_camera, dtype=np.float64)[:3, 3]
         self.camera_T_base = np.linalg.inv(np.asarray(scene.base_T_camera, dtype=np.float64))
 

@@ -40,6 +40,18 @@ def unproject_depth(depth: np.ndarray, K: np.ndarray) -> np.ndarray:
     return out
 
 
+def finite_rows(a: np.ndarray) -> np.ndarray:
+    """(...,) bool: every coordinate of the (..., 3) points ``a`` is finite (what
+    ``np.isfinite(a).all(axis=-1)`` gives, ~10x faster than that 3-wide reduction)."""
+    a = np.asarray(a)
+    if a.shape[-1] != 3:
+        return np.isfinite(a).all(axis=-1)
+    ok = np.isfinite(a[..., 0])
+    ok &= np.isfinite(a[..., 1])
+    ok &= np.isfinite(a[..., 2])
+    return ok
+
+
 def add_to_rows(a: np.ndarray, v: np.ndarray) -> np.ndarray:
     """``a += v`` in place for a C-contiguous (N, k) ``a`` and a (k,) ``v``, element for element
     the same sums. numpy broadcasts ``v`` with a k-element inner loop per row, ~10x slower for

@@ -189,6 +189,9 @@ def _shared_gl_context(width: int, height: int) -> Any:
             return None
         ctx = gl_context.GLContext(max(int(width), 1), max(int(height), 1))
         _GL.ctx = ctx
+        # registered after the context (and the EGL display MuJoCo terminates at exit), so
+        # it runs before that: exit handlers run last-registered first
+        atexit.register(_free_all)
     ctx.make_current()
     return ctx
 
@@ -201,20 +204,25 @@ def _free_mjr(holder: list) -> None:
     holder[1] = None
     if holder in _LIVE:
         _LIVE.remove(holder)
-    if ctx is not None:
-        ctx.make_current()
-    con.free()
+    try:
+        if ctx is not None:
+            ctx.make_current()
+        con.free()
+    except Exception:  # noqa: BLE001 - at exit the display may be gone: the process frees it all
+        pass
 
 
-@atexit.register
 def _free_all() -> None:
-    """At exit: every MjrContext still open, then the shared GL contexts they live on."""
+    """At exit: every MjrContext still open, then this thread's shared GL context."""
     for holder in list(_LIVE):
         _free_mjr(holder)
     ctx = getattr(_GL, "ctx", None)
     if ctx is not None:
         _GL.ctx = None
-        ctx.free()
+        try:
+            ctx.free()
+        except Exception:  # noqa: BLE001 - the process is ending either way
+            pass
 
 
 class _View:
