@@ -29,8 +29,39 @@ def adjacency_without(graph: SceneGraph, removed: np.ndarray) -> np.ndarray:
     return SceneGraph(graph.cluster, graph.vertices, keep.reshape(-1, 2)).adjacency()
 
 
+class PrefetchedTracking:
+    """Tracking started on a worker thread by :meth:`PerceptionBackend.prefetch_tracking`:
+    the queue keys it tracks, in order, and the pending Prediction. BLAS is held at one thread
+    (a process-wide limit, so one limit spans both threads) until :meth:`close`."""
+
+    def __init__(self, keys: list[int], future: Any, blas_limit: Any) -> None:
+        self.keys = keys
+        self._future = future
+        self._limit: Any = blas_limit
+
+    def result(self) -> Any:
+        """The Prediction (waits for the worker; its exception is raised here)."""
+        return self._future.result()
+
+    def close(self) -> None:
+        """Wait for the worker to finish (so nothing runs on after the step) and lift the BLAS
+        limit; idempotent."""
+        if self._limit is None:
+            return
+        try:
+            self._future.exception()  # waits; an error is the consumer's to raise
+        finally:
+            limit, self._limit = self._limit, None
+            limit.__exit__(None, None, None)
+
+
 class PerceptionBackend:
-    """``perceive`` / ``features`` / ``associate`` over interseg_cli.perception and features."""
+    """``perceive`` / ``features`` / ``associate`` over interseg_cli.perception and features.
+
+    :meth:`prefetch_tracking` runs the tracking of an association on a worker thread while the
+    loop perceives the new view (the two are independent; OpenCV and numpy release the GIL), so
+    a step uses both cores; :meth:`associate` takes that result when it tracks the same graphs,
+    so the association is the same either way."""
 
     def __init__(
         self,
@@ -54,6 +85,7 @@ class PerceptionBackend:
 
         self.hand = hand or HandGeometry()
         self.last_colour_source: str | None = None  # of the last ``features`` call
+        self._worker: Any = None  # one-thread ThreadPoolExecutor, made on first prefetch
 
     @property
     def layout(self) -> list[dict[str, Any]] | None:
@@ -121,6 +153,47 @@ class PerceptionBackend:
         phi = np.concatenate(rows).astype(np.float64) if rows else None
         return cands, phi
 
+    def _track(
+        self,
+        scene: PerceivedScene,
+        keyed: dict[int, SceneGraph],
+        frames: list[Observation],
+        after: Observation,
+    ) -> Any:
+        """The Prediction of ``keyed``'s graphs (in key order) through ``frames`` + ``after``."""
+        from interseg_cli.perception.tracking import track
+
+        old = replace(scene, graphs=[keyed[k] for k in keyed])
+        views = list(frames) + [after]
+        images = [np.asarray(f.rgb) for f in views]
+        # per-frame depth: the hand passing over a vertex does not drag it along
+        return track(old, images, self.pconfig, depths=[np.asarray(f.depth) for f in views])
+
+    def prefetch_tracking(
+        self,
+        scene: PerceivedScene,
+        keyed: dict[int, SceneGraph],
+        frames: list[Observation],
+        after: Observation,
+    ) -> PrefetchedTracking:
+        """Start tracking ``keyed`` through ``frames`` + ``after`` on the worker thread; pass
+        the handle to :meth:`associate` (which uses it when its ``keyed`` has the same keys in
+        the same order) and :meth:`PrefetchedTracking.close` it after."""
+        from concurrent.futures import ThreadPoolExecutor
+
+        from interseg_cli.perception.pipeline import one_blas_thread
+
+        if self._worker is None:
+            self._worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="interseg-track")
+        limit = one_blas_thread()
+        limit.__enter__()
+        try:
+            future = self._worker.submit(self._track, scene, dict(keyed), list(frames), after)
+        except BaseException:
+            limit.__exit__(None, None, None)
+            raise
+        return PrefetchedTracking(list(keyed), future, limit)
+
     def associate(
         self,
         scene: PerceivedScene,
@@ -128,19 +201,21 @@ class PerceptionBackend:
         frames: list[Observation],
         after: Observation,
         observed: PerceivedScene,
+        *,
+        prefetched: PrefetchedTracking | None = None,
     ) -> Association:
+        """Track (or take ``prefetched`` when it tracked the same graphs), match and update."""
         import time
 
         from interseg_cli.perception.matching import match, update_graphs
-        from interseg_cli.perception.tracking import track
 
         keys = list(keyed)
         old = replace(scene, graphs=[keyed[k] for k in keys])
         t0 = time.perf_counter()
-        views = list(frames) + [after]
-        images = [np.asarray(f.rgb) for f in views]
-        # per-frame depth: the hand passing over a vertex does not drag it along
-        pred = track(old, images, self.pconfig, depths=[np.asarray(f.depth) for f in views])
+        if prefetched is not None and prefetched.keys == keys:
+            pred = prefetched.result()
+        else:
+            pred = self._track(scene, keyed, frames, after)
         t1 = time.perf_counter()
         m = match(pred, observed, self.pconfig)
         updated = update_graphs(old, m, observed)
@@ -170,7 +245,7 @@ class PerceptionBackend:
         n_dyn = int(sum(int(d.sum()) for d in m.dynamic))
         stats = {
             "tracked_vertices": len(pred.keys),
-            "tracking_frames": len(images),
+            "tracking_frames": len(frames) + 1,
             "median_displacement_px": float(np.median(np.linalg.norm(pred.displacement, axis=1)))
             if len(pred.displacement)
             else 0.0,

@@ -582,12 +582,27 @@ class OnlineLoop:
             acted = self.queue.get(self._acted_key(decision, outcome))
             entry = acted if acted is not None else entry
             t = time.perf_counter()
-            observed = self.backend.perceive(outcome.after)
-            timings["perceive"] = (time.perf_counter() - t) * 1e3
-            t = time.perf_counter()
-            keyed = self._plausible(observed)
             track_frames = subsample(outcome.frames, cfg.max_track_frames)
-            assoc = self.backend.associate(scene, keyed, track_frames, outcome.after, observed)
+            # tracking does not need the new view's perception: a backend that can starts it
+            # now on every known graph, and association takes it when they are the plausible ones
+            prefetch = getattr(self.backend, "prefetch_tracking", None)
+            pending = (
+                prefetch(
+                    scene, {e.key: e.graph for e in self.queue.all_entries()}, track_frames, outcome.after
+                )
+                if prefetch is not None
+                else None
+            )
+            try:
+                observed = self.backend.perceive(outcome.after)
+                timings["perceive"] = (time.perf_counter() - t) * 1e3
+                t = time.perf_counter()
+                keyed = self._plausible(observed)
+                extra = {"prefetched": pending} if pending is not None else {}
+                assoc = self.backend.associate(scene, keyed, track_frames, outcome.after, observed, **extra)
+            finally:
+                if pending is not None:
+                    pending.close()
             assoc.stats = {
                 **assoc.stats,
                 "plausible_graphs": len(keyed),
