@@ -172,7 +172,7 @@ def ideal_depth(depth: np.ndarray, cfg: SimConfig) -> np.ndarray:
 
 
 _GL = threading.local()  # this thread's shared offscreen GL context (``.ctx``)
-_LIVE: list[list] = []  # [GL context, MjrContext] of every open Cameras, freed at exit
+_LIVE: list[list[Any]] = []  # [GL context, MjrContext] of every open Cameras, freed at exit
 
 
 def _shared_gl_context(width: int, height: int) -> Any:
@@ -196,7 +196,7 @@ def _shared_gl_context(width: int, height: int) -> Any:
     return ctx
 
 
-def _free_mjr(holder: list) -> None:
+def _free_mjr(holder: list[Any]) -> None:
     """Free the MjrContext of ``holder`` ([GL context, MjrContext]) on its GL context, once."""
     ctx, con = holder
     if con is None:
@@ -264,7 +264,7 @@ class Cameras:
     on the thread's shared GL context, see :func:`_shared_gl_context`) and one MjvScene per
     camera."""
 
-    def __init__(self, model, cfg: SimConfig, geom_object: np.ndarray) -> None:
+    def __init__(self, model: Any, cfg: SimConfig, geom_object: np.ndarray) -> None:
         ensure_gl_backend()
         import mujoco
 
@@ -305,7 +305,7 @@ class Cameras:
             self._bb = _View(self._mj, self._model, "bumblebee", *self._bb_size)
         return self._bb
 
-    def _update(self, view: _View, data) -> None:
+    def _update(self, view: _View, data: Any) -> None:
         """Geometry of ``data`` seen from ``view``'s camera (mjv_updateScene, as Renderer does)."""
         mj = self._mj
         mj.mjv_updateScene(
@@ -324,7 +324,7 @@ class Cameras:
 
     def render_xtion(
         self,
-        data,
+        data: Any,
         rng: np.random.Generator | None,
         *,
         visible: np.ndarray | None = None,
@@ -337,6 +337,7 @@ class Cameras:
         v = self._xtion
         self._update(v, data)
         rgb, raw = self._colour_pass(v, depth=True)
+        assert raw is not None
         inst = self._instance_pass(v, visible) if instances else None
         depth = depth_noise(raw, self._K, self.cfg, rng) if rng is not None else ideal_depth(raw, self.cfg)
         return XtionFrame(rgb, depth, inst)  # type: ignore[arg-type]
@@ -387,7 +388,7 @@ class Cameras:
         np.minimum(segid, ngeom, out=segid)
         return lut[segid[::-1]]
 
-    def render_bumblebee(self, data) -> np.ndarray:
+    def render_bumblebee(self, data: Any) -> np.ndarray:
         """(768, 1024, 3) uint8 rectified left image (rendered with the rectified P intrinsics)."""
         v = self._bumblebee_view()
         self._update(v, data)
@@ -406,7 +407,7 @@ class Cameras:
         except Exception:  # noqa: BLE001 - informational only
             return f"{os.environ.get('MUJOCO_GL', '?')}: unknown"
 
-    def render_bumblebee_instances(self, data, *, visible: np.ndarray | None = None) -> np.ndarray:
+    def render_bumblebee_instances(self, data: Any, *, visible: np.ndarray | None = None) -> np.ndarray:
         """(768, 1024) uint16 ground-truth object id per pixel of the Bumblebee image (0 = none;
         ``visible`` as in :meth:`render_xtion`). Not published by the robot: for measuring how
         well masks projected into that camera land."""
