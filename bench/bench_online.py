@@ -170,6 +170,67 @@ def _candidate_rows(n_steps: int, base_med: float) -> list[dict]:
     return rows
 
 
+def _overlap_rows(n_steps: int, rounds: int) -> list[dict]:
+    """The loop step with tracking started on a worker thread while the new view is perceived
+    (``PerceptionBackend.prefetch_tracking``, the default) against the same loop without it
+    (sequential, the baseline), alternately in this process; the step records must agree."""
+    from interseg_cli.jobs.drive import drive_online
+    from interseg_cli.jobs.pipeline import PipelineConfig
+    from interseg_cli.online.backend import PerceptionBackend
+    from interseg_cli.online.config import OnlineConfig
+    from interseg_cli.robot.sim_robot import SimRobot
+
+    class Sequential(PerceptionBackend):
+        prefetch_tracking = None  # type: ignore[assignment]
+
+    cfg = replace(OnlineConfig(), patience=n_steps + 1, max_actions_per_graph=n_steps + 1)
+    step_ms: dict[str, list[float]] = {"overlapped": [], "sequential": []}
+    assoc_ms: dict[str, list[float]] = {"overlapped": [], "sequential": []}
+    records: dict[str, list] = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        wpath = _weights(Path(tmp) / "w.json")
+        for _ in range(rounds):
+            for name, backend in (("sequential", Sequential()), ("overlapped", PerceptionBackend())):
+                with SimRobot(4242, objects=(5, 7)) as robot:
+                    rep = drive_online(
+                        robot,
+                        policy="maxent",
+                        weights=wpath,
+                        adapt=True,
+                        max_actions=n_steps,
+                        seed=1,
+                        episode=0,
+                        pipeline=PipelineConfig(online=cfg),
+                        backend=backend,
+                    )
+                steps = rep["steps"]
+                step_ms[name] += [sum(s["timings_ms"].values()) for s in steps]
+                assoc_ms[name] += [s["timings_ms"]["perceive"] + s["timings_ms"]["associate"] for s in steps]
+                records[name] = [(s["graph"], s["vertex"], s["executed"], s["reward"]) for s in steps]
+    same = records["sequential"] == records["overlapped"]
+    med = {k: statistics.median(v) for k, v in step_ms.items()}
+    pa = {k: statistics.median(v) for k, v in assoc_ms.items()}
+    return [
+        {
+            "metric": "loop step median, tracking overlapped with perceive",
+            "value": med["overlapped"],
+            "unit": "ms",
+            "baseline": med["sequential"],
+            "ratio": med["overlapped"] / med["sequential"],
+            "note": f"baseline: the same loop tracking after perceive, alternately, {rounds} rounds; "
+            f"steps {'identical' if same else 'DIFFER'}",
+        },
+        {
+            "metric": "step part: perceive + associate, overlapped",
+            "value": pa["overlapped"],
+            "unit": "ms",
+            "baseline": pa["sequential"],
+            "ratio": pa["overlapped"] / pa["sequential"],
+            "note": "perceive of the new view and Farneback tracking of the known graphs run at once",
+        },
+    ]
+
+
 def run(quick: bool = False) -> dict:
     os.environ.setdefault("MUJOCO_GL", "egl")
     from interseg_cli.jobs.drive import as_recorded, drive_online
@@ -258,6 +319,7 @@ def run(quick: bool = False) -> dict:
                 }[k],
             }
         )
+    rows += _overlap_rows(n_steps, 1 if quick else 2)
     rows += _candidate_rows(n_steps, base_med)
     return {
         "title": "Online loop step (sim pile, 640x480)",

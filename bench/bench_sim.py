@@ -128,6 +128,41 @@ def _rollouts(quick: bool) -> dict:
     return {k: statistics.median(v) for k, v in out.items()} | {"agree": agree, "total": total}
 
 
+def _camera_setup(quick: bool) -> dict:
+    """Median wall ms from a robot's model to its first Xtion and Bumblebee2 images, two ways
+    alternately in this process: :class:`~interseg_cli.sim.sensors.Cameras` (an MjrContext on
+    the thread's shared GL context) and a pair of ``mujoco.Renderer`` (a GL context each, how
+    the cameras were made before), which is the baseline."""
+    import mujoco
+
+    from interseg_cli.robot.sim_robot import SimRobot
+    from interseg_cli.sim.sensors import Cameras
+
+    robot = SimRobot(23, objects=(6, 6), noise=False)
+    m, d, cfg = robot.scene.model, robot.scene.data, robot.config
+    (w, h), (bw, bh) = cfg.xtion_size, cfg.bumblebee_size
+    Cameras(m, cfg, robot.scene.geom_object).close()  # the process's context exists from here on
+    shared: list[float] = []
+    own: list[float] = []
+    for _ in range(2 if quick else 4):
+        t0 = time.perf_counter()
+        cams = Cameras(m, cfg, robot.scene.geom_object)
+        cams.render_xtion(d, None)
+        cams.render_bumblebee(d)
+        shared.append((time.perf_counter() - t0) * 1e3)
+        cams.close()
+        t0 = time.perf_counter()
+        pair = [mujoco.Renderer(m, h, w), mujoco.Renderer(m, bh, bw)]
+        for r, cam in zip(pair, ("xtion", "bumblebee")):
+            r.update_scene(d, cam)
+            r.render()
+        own.append((time.perf_counter() - t0) * 1e3)
+        for r in pair:
+            r.close()
+    robot.close()
+    return {"shared": statistics.median(shared), "own": statistics.median(own), "n": len(shared)}
+
+
 def run(quick: bool = False) -> dict:
     import numpy as np
 
@@ -153,6 +188,7 @@ def run(quick: bool = False) -> dict:
     noise = _ms(lambda: depth_noise(raw, K, base_robot.config, rng), reps)
     bb = _ms(lambda: cams.render_bumblebee(d), reps)
     base_robot.close()
+    setup = _camera_setup(quick)
     track_frames = OnlineConfig().max_track_frames
     n_act = 2 if quick else 5
     full = _episode(22, record=True, motion_frames_max=0, max_actions=n_act)
@@ -224,6 +260,15 @@ def run(quick: bool = False) -> dict:
             "baseline": phys_frame_ms,
             "ratio": bb / phys_frame_ms,
             "note": "settled views only",
+        },
+        {
+            "metric": "cameras of a new robot to their first Xtion + Bumblebee2 images",
+            "value": setup["shared"],
+            "unit": "ms",
+            "baseline": setup["own"],
+            "ratio": setup["shared"] / setup["own"],
+            "note": f"one MjrContext on the thread's shared GL context; baseline: two mujoco.Renderer "
+            f"(a GL context each, the previous path), alternately, median of {setup['n']}",
         },
         {
             "metric": "recorded episode, every 10 Hz frame",
