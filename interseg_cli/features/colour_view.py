@@ -81,6 +81,17 @@ class ColourView:
             self._hsv = rgb_to_hsv(self.rgb).reshape(-1, 3)
         return self._hsv
 
+    def hsv_at(self, pixels: np.ndarray) -> np.ndarray:
+        """(M, 3) uint8 HSV of flat pixel indices ``pixels``: ``hsv_flat[pixels]``, converting
+        only those pixels until the whole image has been (OpenCV converts pixel by pixel, so the
+        values are the same)."""
+        if self._hsv is not None:
+            return self._hsv[pixels]
+        px = np.asarray(pixels, dtype=np.int64)
+        if len(px) == 0:
+            return np.zeros((0, 3), dtype=np.uint8)
+        return rgb_to_hsv(self.rgb_flat[px].reshape(-1, 1, 3)).reshape(-1, 3)
+
     @property
     def texton_labels(self) -> np.ndarray:
         """(H*W,) int16 nearest codeword per object pixel, -1 elsewhere."""

@@ -97,7 +97,7 @@ class FeatureExtractor:
         parts: dict[str, np.ndarray] = {}
         t = time.perf_counter()
         view, vpx = cache.colour_patch(px)
-        parts["color_hist"] = hs_histogram(view.hsv_flat[vpx], hue_bins=cfg.hue_bins, sat_bins=cfg.sat_bins)
+        parts["color_hist"] = hs_histogram(view.hsv_at(vpx), hue_bins=cfg.hue_bins, sat_bins=cfg.sat_bins)
         t = self._tick("color_hist", t)
         parts["textons"] = self.codebook.histogram_of_labels(view.texton_labels_at(vpx))
         t = self._tick("textons", t)

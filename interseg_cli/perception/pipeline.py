@@ -11,7 +11,7 @@ from contextlib import AbstractContextManager
 
 import numpy as np
 
-from interseg_cli.io.geometry import project_points, transform_points
+from interseg_cli.io.geometry import add_to_rows, project_points, transform_points
 from interseg_cli.io.types import CameraInfo, Observation
 from interseg_cli.perception.artefacts import flying_pixels
 from interseg_cli.perception.clusters import euclidean_clusters, relabel_by_size
@@ -273,8 +273,11 @@ def camera_pixels(pts_cam: np.ndarray, info: CameraInfo, *, rectified: bool = Tr
         R = np.asarray(info.R, dtype=np.float64).reshape(3, 3)
         if not np.any(R):
             R = np.eye(3)
-        h = (pts @ R.T) @ P[:, :3].T + P[:, 3]
-        return h[:, :2] / h[:, 2:3]
+        h = add_to_rows((pts @ R.T) @ P[:, :3].T, P[:, 3])  # the sums of ``+ P[:, 3]``
+        uv = np.empty((len(h), 2))
+        np.divide(h[:, 0], h[:, 2], out=uv[:, 0])
+        np.divide(h[:, 1], h[:, 2], out=uv[:, 1])
+        return uv
     D = np.asarray(info.D, dtype=np.float64).ravel()
     if rectified or not np.any(D) or len(pts) == 0:
         return project_points(pts, K)
