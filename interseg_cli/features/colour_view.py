@@ -66,7 +66,9 @@ class ColourView:
         self.objects = objects
         self.codebook = codebook
         self._hsv: np.ndarray | None = None
-        self._textons: np.ndarray | None = None
+        self._textons: np.ndarray | None = None  # labels so far (-1 = none yet) ...
+        self._labelled = np.zeros(0, dtype=bool)  # ... and which pixels have one
+        self._all_objects = False  # every object pixel labelled
         self._covered: np.ndarray | None = None  # this image's pixels that show an Xtion pixel
         self._shown = np.zeros(0, dtype=np.int64)  # ... and which one
         self._xtion_pixels = int(xtion_pixels)
@@ -94,21 +96,34 @@ class ColourView:
 
     @property
     def texton_labels(self) -> np.ndarray:
-        """(H*W,) int16 nearest codeword per object pixel, -1 elsewhere."""
-        if self._textons is None:
-            self._textons = texton_label_image(self.rgb, self.objects, self.codebook)
+        """(H*W,) int16 nearest codeword per object pixel, -1 elsewhere (with any pixel
+        :meth:`texton_labels_at` labelled outside the objects)."""
+        if not self._all_objects:
+            self.texton_labels_at(np.flatnonzero(np.asarray(self.objects).reshape(-1)))
+            self._all_objects = True
+        if self._textons is None:  # no object pixels
+            self._textons = np.full(self.h * self.w, -1, dtype=np.int16)
+            self._labelled = np.zeros(self.h * self.w, dtype=bool)
         return self._textons
 
     def texton_labels_at(self, pixels: np.ndarray) -> np.ndarray:
-        """Codeword indices at flat pixel indices (pixels outside the objects are assigned too)."""
-        lab = self.texton_labels[pixels]
-        missing = lab < 0
-        if missing.any():  # a patch pixel outside the object masks (bbox mode): assign it now
-            bank = self.codebook.bank
-            resp = bank.responses(self.rgb).reshape(-1, bank.dim)
-            self.texton_labels[pixels[missing]] = self.codebook.assign(resp[pixels[missing]])
-            lab = self.texton_labels[pixels]
-        return lab.astype(np.int64)
+        """Codeword indices at flat pixel indices (pixels outside the objects are assigned too).
+
+        Until the whole label image has been asked for, only the box of the pixels not labelled
+        yet is filtered (:func:`texton_label_image` on their mask): the same labels, since every
+        pixel sees the neighbourhood the full image gives it."""
+        px = np.asarray(pixels, dtype=np.int64)
+        if self._textons is None:
+            self._textons = np.full(self.h * self.w, -1, dtype=np.int16)
+            self._labelled = np.zeros(self.h * self.w, dtype=bool)
+        todo = px[~self._labelled[px]]
+        if len(todo):
+            mask = np.zeros(self.h * self.w, dtype=bool)
+            mask[todo] = True
+            lab = texton_label_image(self.rgb, mask.reshape(self.h, self.w), self.codebook)
+            self._textons[todo] = lab[todo]
+            self._labelled[todo] = True
+        return self._textons[px].astype(np.int64)
 
     def pixels_of(self, xtion_pixels: np.ndarray) -> np.ndarray:
         """(M',) flat indices of this image's pixels showing the Xtion pixels ``xtion_pixels``."""
