@@ -102,9 +102,12 @@ class PerceptionBackend:
     def features(self, scene: PerceivedScene, graph: SceneGraph, vertex: int) -> np.ndarray:
         """Features at a vertex; the colour source they used is kept in ``last_colour_source``
         (the Bumblebee2 image when the view has one, as in `extract-features`)."""
+        from interseg_cli.perception.pipeline import one_blas_thread
+
         if self.extractor is None:
             raise OnlineError("this perception backend was built without features (with_features=False)")
-        feats, self.last_colour_source = self.extractor.at_with_source(scene, graph, vertex)
+        with one_blas_thread():  # tall-thin products over the cloud: threads only contend (same values)
+            feats, self.last_colour_source = self.extractor.at_with_source(scene, graph, vertex)
         return feats
 
     @property
@@ -126,6 +129,20 @@ class PerceptionBackend:
     ) -> tuple[list[Any], np.ndarray | None]:
         """Every (location, primitive) candidate with its reachability and, with
         ``with_features``, the (C, D) candidate features ``phi(s, l, a)``."""
+        from interseg_cli.perception.pipeline import one_blas_thread
+
+        with one_blas_thread():  # as in :meth:`features`
+            return self._candidates(scene, locations, scene_queued, with_features=with_features)
+
+    def _candidates(
+        self,
+        scene: PerceivedScene,
+        locations: list[tuple[int, Any]],
+        scene_queued: int,
+        *,
+        with_features: bool,
+    ) -> tuple[list[Any], np.ndarray | None]:
+        """:meth:`candidates` without the BLAS thread limit."""
         from interseg_cli.features.action import ObjectCloud, reachable
         from interseg_cli.io.types import PRIMITIVES
         from interseg_cli.online.candidates import Candidate
