@@ -391,8 +391,13 @@ def stale_temp_files(target: Path, older_than: float) -> list[Path]:
 def depth_to_mm(depth: np.ndarray) -> np.ndarray:
     """(H, W) float metres (NaN = none) -> (H, W) uint16 millimetres, 0 = no reading."""
     d = np.asarray(depth, np.float64)
-    mm = np.where(np.isfinite(d) & (d > 0), np.round(d * 1000.0), 0.0)
-    return np.clip(mm, 0, 65535).astype(np.uint16)
+    ok = d > 0  # False for NaN and -inf
+    ok &= d < np.inf
+    mm = d * 1000.0
+    np.round(mm, out=mm)
+    np.copyto(mm, 0.0, where=~ok)
+    np.minimum(mm, 65535.0, out=mm)  # mm >= 0 here
+    return mm.astype(np.uint16)
 
 
 __all__ = [
