@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from interseg_cli.io.geometry import add_to_rows
 from interseg_cli.perception.config import PerceptionConfig
 from interseg_cli.perception.types import Plane
 
@@ -55,13 +56,21 @@ class TableRegion:
     hull: np.ndarray
     inner: np.ndarray  # the hull shrunk by ``table_inset``: where an object's footprint must be
 
+    def _grid_coords(self, points: np.ndarray) -> np.ndarray:
+        """(N, 2) float32 ``floor((plane_coords - origin) / cell)`` of (N, 3) points, in place
+        (the origin is added negated through ``add_to_rows``: the same float32 results)."""
+        q = plane_coords(points, self.basis)
+        if q.dtype != np.float32 or not q.flags.c_contiguous:
+            return np.floor((q - self.origin.astype(np.float32)) / np.float32(self.cell))
+        add_to_rows(q, -self.origin.astype(np.float32))
+        q /= np.float32(self.cell)
+        return np.floor(q, out=q)
+
     def contains(self, points: np.ndarray, *, inner: bool = False) -> np.ndarray:
         """(N,) bool: the foot of each (N, 3) point lies on the table (grown by the margin; or
         ``inner``: inside the hull shrunk by the inset). NaN points: False."""
         grid = self.inner if inner else self.mask
-        q = np.floor(
-            (plane_coords(points, self.basis) - self.origin.astype(np.float32)) / np.float32(self.cell)
-        )
+        q = self._grid_coords(points)
         rows, cols = grid.shape
         with np.errstate(invalid="ignore"):
             ok = (q[:, 0] >= 0) & (q[:, 0] < cols) & (q[:, 1] >= 0) & (q[:, 1] < rows)
@@ -72,9 +81,7 @@ class TableRegion:
 
     def cells_of(self, points: np.ndarray) -> np.ndarray:
         """(N,) flat grid cell of the foot of each (N, 3) finite point, clipped to the grid."""
-        q = np.floor(
-            (plane_coords(points, self.basis) - self.origin.astype(np.float32)) / np.float32(self.cell)
-        )
+        q = self._grid_coords(points)
         rows, cols = self.mask.shape
         c = np.clip(q[:, 0], 0, cols - 1).astype(np.int64)
         r = np.clip(q[:, 1], 0, rows - 1).astype(np.int64)
