@@ -28,7 +28,7 @@ from interseg_cli.sim.groundtruth import contacts_message
 from interseg_cli.sim.primitives import Hand, run_primitive
 from interseg_cli.sim.rollout import PhysicsRollout, Rollout
 from interseg_cli.sim.scene import build_scene, bumblebee_position, camera_axes
-from interseg_cli.sim.sensors import Cameras, bumblebee_info, skip_noise, xtion_info
+from interseg_cli.sim.sensors import Cameras, bumblebee_info, draw_noise, xtion_info
 
 BASE = "base_link"
 HEAD = "head_link"
@@ -88,6 +88,7 @@ class SimRobot:
         self._view_data: Any = None  # MjData of a captured motion frame while it is being rendered
         self._frame_pool: list[Any] = []  # reusable MjData copies for captured motion frames
         self._rollouts: PhysicsRollout | None = None
+        self._drawer: Any = None  # one-thread executor drawing captured frames' depth noise
 
     # -- protocol ------------------------------------------------------------------------------
     @property
@@ -125,12 +126,25 @@ class SimRobot:
         self._mark_fallen()
         return self._render_view(self.scene, self.present, bumblebee=bumblebee, instances=instances)
 
-    def _render_view(self, scene, present: np.ndarray, *, bumblebee: bool, instances: bool) -> Observation:
-        """The Observation of ``scene`` (the live one, or a captured frame's copy of it)."""
+    def _render_view(
+        self,
+        scene,
+        present: np.ndarray,
+        *,
+        bumblebee: bool,
+        instances: bool,
+        draws: tuple[np.ndarray, np.ndarray] | None = None,
+    ) -> Observation:
+        """The Observation of ``scene`` (the live one, or a captured frame's copy of it);
+        ``draws``: its depth noise, drawn ahead from the noise stream (:meth:`_draw_ahead`)."""
         cams = self.cameras()
         stamp = self.stamp_ns()
         frame = cams.render_xtion(
-            scene.data, self._noise_rng if self.noise else None, visible=present, instances=instances
+            scene.data,
+            self._noise_rng if self.noise else None,
+            visible=present,
+            instances=instances,
+            draws=draws,
         )
         info = xtion_info(self.config, stamp)
         obs = Observation(
@@ -179,14 +193,15 @@ class SimRobot:
         if max_frames is None and self.config.motion_frames_max > 0:
             max_frames = self.config.motion_frames_max
         frames: list[Observation] = []
-        captured: list[tuple] = []  # (MjData copy, present copy) of each frame, in time order
+        # (MjData copy, present copy, its pending noise draws or None) of each frame, in time order
+        captured: list[tuple] = []
 
         def tick() -> None:
             if not self.config.motion_frames:
                 return
             if max_frames is not None:
                 self._mark_fallen()
-                captured.append((self._capture(len(captured)), self.present.copy()))
+                captured.append((self._capture(len(captured)), self.present.copy(), self._draw_ahead()))
                 return
             obs = self.observe(bumblebee=bumblebee_frames, instances=frame_instances)
             frames.append(obs)
@@ -198,6 +213,11 @@ class SimRobot:
         self.hand.next_tick = self.scene.data.time + 1.0 / self.config.record_rate
         try:
             out = run_primitive(self.hand, primitive, np.asarray(target, float))
+        except BaseException:
+            for _, _, pending in captured:  # the noise stream stays in order for what follows
+                if pending is not None:
+                    pending.exception()
+            raise
         finally:
             self.hand.tick = lambda: None
         if not out.success and self.stamp_ns() == start:
@@ -214,6 +234,19 @@ class SimRobot:
         if on_frame is not None:
             on_frame(final)
         return ExecutionResult(out.success, start, final.stamp_ns, frames, out.message, out.removed_object)
+
+    def _draw_ahead(self) -> Any:
+        """With noise on: a future of the next frame's depth-noise draws (:func:`draw_noise`),
+        taken from the noise stream on a worker thread while physics runs (both release the
+        GIL), in capture order, so every frame's noise is what drawing it inline gives."""
+        if not self.noise:
+            return None
+        from concurrent.futures import ThreadPoolExecutor
+
+        if self._drawer is None:
+            self._drawer = ThreadPoolExecutor(max_workers=1, thread_name_prefix="interseg-noise")
+        shape = (self.config.xtion_size[1], self.config.xtion_size[0])
+        return self._drawer.submit(draw_noise, shape, self._noise_rng)
 
     def _capture(self, i: int):
         """Copy the live MjData into the ``i``-th reusable frame buffer."""
@@ -239,21 +272,23 @@ class SimRobot:
         from dataclasses import replace
 
         end = self.stamp_ns()
-        stamps = [self._stamp0 + int(round(d.time * 1e9)) for d, _ in captured]
+        stamps = [self._stamp0 + int(round(d.time * 1e9)) for d, *_ in captured]
         during = [i for i, st in enumerate(stamps) if st < end]
         chosen = {during[i] for i in evenly_spaced(len(during), max_frames)}
         chosen |= {i for i, st in enumerate(stamps) if st >= end}
-        shape = (self.config.xtion_size[1], self.config.xtion_size[0])
-        for i, (data, present) in enumerate(captured):
+        for i, (data, present, pending) in enumerate(captured):
+            draws = pending.result() if pending is not None else None  # drawn even if not rendered
             if i not in chosen:
-                if self.noise:
-                    skip_noise(shape, self._noise_rng)
                 self._views += 1
                 continue
             self._view_data = data
             try:
                 obs = self._render_view(
-                    replace(self.scene, data=data), present, bumblebee=bumblebee, instances=instances
+                    replace(self.scene, data=data),
+                    present,
+                    bumblebee=bumblebee,
+                    instances=instances,
+                    draws=draws,
                 )
                 frames.append(obs)
                 if on_frame is not None:
@@ -271,6 +306,9 @@ class SimRobot:
         return self._rollouts.run(self.scene.data, self.present, primitive, target, exact=exact)
 
     def close(self) -> None:
+        if self._drawer is not None:
+            self._drawer.shutdown(wait=True)
+            self._drawer = None
         if self._cameras is not None:
             self._cameras.close()
             self._cameras = None

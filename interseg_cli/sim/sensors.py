@@ -80,7 +80,20 @@ def _ray_geometry(
     return du, dv, rr
 
 
-def depth_noise(depth: np.ndarray, K: np.ndarray, cfg: SimConfig, rng: np.random.Generator) -> np.ndarray:
+def draw_noise(shape: tuple[int, int], rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """The random numbers :func:`depth_noise` takes from ``rng`` for one (H, W) frame, in its
+    order: a uniform and a standard normal float32 array. Drawn ahead (e.g. on a worker thread
+    while physics runs) and passed as ``draws``, they give the same depth as drawing inline."""
+    return rng.random(shape, dtype=np.float32), rng.standard_normal(shape, dtype=np.float32)
+
+
+def depth_noise(
+    depth: np.ndarray,
+    K: np.ndarray,
+    cfg: SimConfig,
+    rng: np.random.Generator | None,
+    draws: tuple[np.ndarray, np.ndarray] | None = None,
+) -> np.ndarray:
     """Structured-light depth from ideal ``depth`` (H, W) float32 metres; NaN = no reading.
 
     Axial Gaussian noise sigma_z = 0.0012 + 0.0019 (z - 0.4)^2 (``io.depth_noise.axial_sigma``), disparity d = f b / z quantised
@@ -90,8 +103,8 @@ def depth_noise(depth: np.ndarray, K: np.ndarray, cfg: SimConfig, rng: np.random
     cosine to the ray is z / (|n| |(x, y, 1)|): no cross products needed.
 
     Whole-image float32 array operations, in place where possible; every frame draws exactly one
-    uniform and one normal (H, W) float32 array from ``rng``, so the noise stream depends only on
-    how many frames were drawn.
+    uniform and one normal (H, W) float32 array from ``rng`` (or takes them from ``draws``, see
+    :func:`draw_noise`), so the noise stream depends only on how many frames were drawn.
     """
     z = np.asarray(depth, np.float32)
     h, w = z.shape
@@ -135,11 +148,17 @@ def depth_noise(depth: np.ndarray, K: np.ndarray, cfg: SimConfig, rng: np.random
     jump[:-1, :] |= jv
     # the neighbours of invalid pixels are gradients of garbage: their grazing test is skipped
     grazing &= ~jump
-    edge_drop = rng.random((h, w), dtype=np.float32) < cfg.edge_dropout
+    if draws is None:
+        if rng is None:
+            raise SimError("depth_noise needs a Generator or the frame's draws")
+        draws = draw_noise((h, w), rng)
+    uniform, normal = draws
+    if uniform.shape != (h, w) or normal.shape != (h, w):
+        raise SimError(f"noise draws of shape {uniform.shape} for a {(h, w)} depth image")
+    edge_drop = uniform < cfg.edge_dropout
     edge_drop &= jump
     sigma = axial_sigma(zv)
-    noisy = rng.standard_normal((h, w), dtype=np.float32)
-    noisy *= sigma
+    noisy = normal * sigma
     noisy += zv
     fb = np.float32(cfg.disparity_focal * cfg.disparity_baseline)
     step = np.float32(cfg.disparity_step)
@@ -160,8 +179,7 @@ def depth_noise(depth: np.ndarray, K: np.ndarray, cfg: SimConfig, rng: np.random
 def skip_noise(shape: tuple[int, int], rng: np.random.Generator) -> None:
     """Advance ``rng`` exactly as :func:`depth_noise` does for one (H, W) frame, without
     computing it: a frame that is not rendered leaves the noise of later frames unchanged."""
-    rng.random(shape, dtype=np.float32)
-    rng.standard_normal(shape, dtype=np.float32)
+    draw_noise(shape, rng)
 
 
 def ideal_depth(depth: np.ndarray, cfg: SimConfig) -> np.ndarray:
@@ -329,8 +347,10 @@ class Cameras:
         *,
         visible: np.ndarray | None = None,
         instances: bool = True,
+        draws: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> XtionFrame:
-        """Render rgb, depth and instances from the Xtion pose; ``rng`` None = no depth noise.
+        """Render rgb, depth and instances from the Xtion pose; ``rng`` None = no depth noise
+        (``draws``: the frame's noise drawn ahead from ``rng``, see :func:`draw_noise`).
         ``visible`` (N + 1,) bool masks ids that count as in the scene (removed objects -> 0).
         ``instances`` False skips the segmentation pass (one render instead of two) and returns
         ``instances`` None: colour and depth come from the same pass either way."""
@@ -339,7 +359,10 @@ class Cameras:
         rgb, raw = self._colour_pass(v, depth=True)
         assert raw is not None
         inst = self._instance_pass(v, visible) if instances else None
-        depth = depth_noise(raw, self._K, self.cfg, rng) if rng is not None else ideal_depth(raw, self.cfg)
+        if rng is None and draws is None:
+            depth = ideal_depth(raw, self.cfg)
+        else:
+            depth = depth_noise(raw, self._K, self.cfg, rng, draws)
         return XtionFrame(rgb, depth, inst)  # type: ignore[arg-type]
 
     def _colour_pass(self, v: _View, *, depth: bool) -> tuple[np.ndarray, np.ndarray | None]:
