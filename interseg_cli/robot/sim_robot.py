@@ -276,25 +276,30 @@ class SimRobot:
         during = [i for i, st in enumerate(stamps) if st < end]
         chosen = {during[i] for i in evenly_spaced(len(during), max_frames)}
         chosen |= {i for i, st in enumerate(stamps) if st >= end}
-        for i, (data, present, pending) in enumerate(captured):
-            draws = pending.result() if pending is not None else None  # drawn even if not rendered
-            if i not in chosen:
-                self._views += 1
-                continue
-            self._view_data = data
-            try:
-                obs = self._render_view(
-                    replace(self.scene, data=data),
-                    present,
-                    bumblebee=bumblebee,
-                    instances=instances,
-                    draws=draws,
-                )
-                frames.append(obs)
-                if on_frame is not None:
-                    on_frame(obs)
-            finally:
-                self._view_data = None
+        try:
+            for i, (data, present, pending) in enumerate(captured):
+                draws = pending.result() if pending is not None else None  # drawn even if skipped
+                if i not in chosen:
+                    self._views += 1
+                    continue
+                self._view_data = data
+                try:
+                    obs = self._render_view(
+                        replace(self.scene, data=data),
+                        present,
+                        bumblebee=bumblebee,
+                        instances=instances,
+                        draws=draws,
+                    )
+                    frames.append(obs)
+                    if on_frame is not None:
+                        on_frame(obs)
+                finally:
+                    self._view_data = None
+        finally:  # if a consumer raised: the worker is done with the noise stream before anyone else
+            for _, _, pending in captured:
+                if pending is not None:
+                    pending.exception()
 
     def rollout(self, primitive: str, target: np.ndarray, *, exact: bool = False) -> Rollout:
         """Physics-only outcome of ``primitive`` at ``target`` from the current state, on a
