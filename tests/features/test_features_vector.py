@@ -130,3 +130,19 @@ def test_texton_map_of_the_object_crop_equals_the_full_image(scene, book):
     full = book.assign(book.bank.responses(scene.rgb).reshape(-1, book.bank.dim)[objects])
     assert np.array_equal(labels[objects], full)
     assert (np.delete(labels, objects) == -1).all()
+
+
+def test_patch_hsv_and_textons_equal_the_whole_view(scene, book):
+    from interseg_cli.features.color import rgb_to_hsv
+
+    view = FeatureExtractor(codebook=book).cache_for(scene).xtion_view
+    h, w = scene.rgb.shape[:2]
+    full = book.assign(book.bank.responses(scene.rgb).reshape(-1, book.bank.dim))
+    hsv = rgb_to_hsv(scene.rgb).reshape(-1, 3)
+    for g in scene.graphs:
+        for v in g.vertices:
+            px = np.asarray(v.pixels, dtype=np.int64)
+            assert np.array_equal(view.hsv_at(px), hsv[px])
+            assert np.array_equal(view.texton_labels_at(px), full[px])
+    box = (np.arange(20, 60)[:, None] * w + np.arange(100, 140)[None, :]).ravel()  # not only objects
+    assert np.array_equal(view.texton_labels_at(box), full[box])

@@ -155,3 +155,37 @@ def test_gl_backend_choice(monkeypatch) -> None:
     monkeypatch.delenv("MUJOCO_GL")
     monkeypatch.setattr(ctypes.util, "find_library", lambda name: "libEGL.so.1")
     assert ensure_gl_backend() == "egl"
+
+
+def test_noise_drawn_ahead_equals_noise_drawn_inline() -> None:
+    from interseg_cli.sim.sensors import draw_noise
+
+    K = np.array([[570.3, 0, 320], [0, 570.3, 240], [0, 0, 1.0]])
+    z = np.full((480, 640), 1.2, np.float32)
+    z[:, 300:] = 1.6  # an edge: dropouts use the uniform draw, the rest the normal one
+    inline_rng = np.random.default_rng(5)
+    inline = depth_noise(z, K, CFG, inline_rng)
+    ahead_rng = np.random.default_rng(5)
+    ahead = depth_noise(z, K, CFG, None, draw_noise(z.shape, ahead_rng))
+    np.testing.assert_array_equal(inline, ahead)
+    assert inline_rng.random() == ahead_rng.random()  # the stream is left at the same place
+
+
+def test_cameras_on_the_shared_context_render_what_a_fresh_robot_renders() -> None:
+    a = robot(seed=6, n=(3, 3))
+    first = a.observe()
+    other = robot(seed=7, n=(4, 4))  # another model's MjrContext on the same GL context ...
+    other.observe()
+    other.close()  # ... freed while ``a`` keeps rendering
+    again = a.observe()
+    fresh = robot(seed=6, n=(3, 3))
+    new = fresh.observe()
+    for obs in (again, new):
+        np.testing.assert_array_equal(obs.rgb, first.rgb)
+        np.testing.assert_array_equal(obs.depth, first.depth)
+        np.testing.assert_array_equal(obs.instances, first.instances)
+        np.testing.assert_array_equal(obs.bumblebee.array, first.bumblebee.array)
+    bb = a.cameras().render_bumblebee_instances(a.scene.data, visible=a.present)
+    np.testing.assert_array_equal(bb, fresh.cameras().render_bumblebee_instances(fresh.scene.data))
+    a.close()
+    fresh.close()
