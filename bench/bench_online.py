@@ -172,16 +172,13 @@ def _candidate_rows(n_steps: int, base_med: float) -> list[dict]:
 
 def _overlap_rows(n_steps: int, rounds: int) -> list[dict]:
     """The loop step with tracking started on a worker thread while the new view is perceived
-    (``PerceptionBackend.prefetch_tracking``, the default) against the same loop without it
-    (sequential, the baseline), alternately in this process; the step records must agree."""
+    (``PerceptionBackend(overlap_tracking=True)``) against the default sequential loop (the
+    baseline), alternately in this process; the step records must agree."""
     from interseg_cli.jobs.drive import drive_online
     from interseg_cli.jobs.pipeline import PipelineConfig
     from interseg_cli.online.backend import PerceptionBackend
     from interseg_cli.online.config import OnlineConfig
     from interseg_cli.robot.sim_robot import SimRobot
-
-    class Sequential(PerceptionBackend):
-        prefetch_tracking = None  # type: ignore[assignment]
 
     cfg = replace(OnlineConfig(), patience=n_steps + 1, max_actions_per_graph=n_steps + 1)
     step_ms: dict[str, list[float]] = {"overlapped": [], "sequential": []}
@@ -190,7 +187,10 @@ def _overlap_rows(n_steps: int, rounds: int) -> list[dict]:
     with tempfile.TemporaryDirectory() as tmp:
         wpath = _weights(Path(tmp) / "w.json")
         for _ in range(rounds):
-            for name, backend in (("sequential", Sequential()), ("overlapped", PerceptionBackend())):
+            for name, backend in (
+                ("sequential", PerceptionBackend()),
+                ("overlapped", PerceptionBackend(overlap_tracking=True)),
+            ):
                 with SimRobot(4242, objects=(5, 7)) as robot:
                     rep = drive_online(
                         robot,

@@ -58,10 +58,12 @@ class PrefetchedTracking:
 class PerceptionBackend:
     """``perceive`` / ``features`` / ``associate`` over interseg_cli.perception and features.
 
-    :meth:`prefetch_tracking` runs the tracking of an association on a worker thread while the
-    loop perceives the new view (the two are independent; OpenCV and numpy release the GIL), so
-    a step uses both cores; :meth:`associate` takes that result when it tracks the same graphs,
-    so the association is the same either way."""
+    ``overlap_tracking`` True: :meth:`prefetch_tracking` runs the tracking of an association on
+    a worker thread while the loop perceives the new view (the two are independent; OpenCV and
+    numpy release the GIL) and :meth:`associate` takes that result when it tracks the same
+    graphs, so the association is the same either way. Off by default: on a loaded 2-core
+    machine the two threads only share the same CPU and contend for the GIL (``make bench``
+    compares both in one process)."""
 
     def __init__(
         self,
@@ -71,6 +73,7 @@ class PerceptionBackend:
         *,
         with_features: bool = True,
         hand: Any = None,
+        overlap_tracking: bool = False,
     ) -> None:
         from interseg_cli.perception.config import PerceptionConfig
 
@@ -85,6 +88,7 @@ class PerceptionBackend:
 
         self.hand = hand or HandGeometry()
         self.last_colour_source: str | None = None  # of the last ``features`` call
+        self.overlap_tracking = bool(overlap_tracking)
         self._worker: Any = None  # one-thread ThreadPoolExecutor, made on first prefetch
 
     @property
@@ -192,13 +196,17 @@ class PerceptionBackend:
         keyed: dict[int, SceneGraph],
         frames: list[Observation],
         after: Observation,
-    ) -> PrefetchedTracking:
+    ) -> PrefetchedTracking | None:
         """Start tracking ``keyed`` through ``frames`` + ``after`` on the worker thread; pass
         the handle to :meth:`associate` (which uses it when its ``keyed`` has the same keys in
-        the same order) and :meth:`PrefetchedTracking.close` it after."""
+        the same order) and :meth:`PrefetchedTracking.close` it after. None (nothing started)
+        unless ``overlap_tracking``."""
         from concurrent.futures import ThreadPoolExecutor
 
         from interseg_cli.perception.pipeline import one_blas_thread
+
+        if not self.overlap_tracking:
+            return None
 
         if self._worker is None:
             self._worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="interseg-track")

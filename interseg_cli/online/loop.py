@@ -583,8 +583,9 @@ class OnlineLoop:
             entry = acted if acted is not None else entry
             t = time.perf_counter()
             track_frames = subsample(outcome.frames, cfg.max_track_frames)
-            # tracking does not need the new view's perception: a backend that can starts it
-            # now on every known graph, and association takes it when they are the plausible ones
+            # tracking does not need the new view's perception: a backend that can (and is set
+            # to) starts it now on every known graph; association takes it when they are the
+            # plausible ones
             prefetch = getattr(self.backend, "prefetch_tracking", None)
             pending = (
                 prefetch(

@@ -11,7 +11,7 @@ from interseg_cli.perception.pipeline import perceive
 
 def test_prefetched_tracking_gives_the_same_association() -> None:
     obs0, frames = sy.push_sequence(4, index=3)  # the yellow box pushed 4 cm along +x
-    backend = PerceptionBackend(with_features=False)
+    backend = PerceptionBackend(with_features=False, overlap_tracking=True)
     scene = perceive(obs0)
     observed = perceive(frames[-1])
     keyed = dict(enumerate(scene.graphs))
