@@ -35,8 +35,41 @@ def adjacency_without(graph: SceneGraph, removed: np.ndarray) -> np.ndarray:
     return SceneGraph(graph.cluster, graph.vertices, keep.reshape(-1, 2)).adjacency()
 
 
+class PrefetchedTracking:
+    """Tracking started on a worker thread by :meth:`PerceptionBackend.prefetch_tracking`:
+    the queue keys it tracks, in order, and the pending Prediction. BLAS is held at one thread
+    (a process-wide limit, so one limit spans both threads) until :meth:`close`."""
+
+    def __init__(self, keys: list[int], future: Any, blas_limit: Any) -> None:
+        self.keys = keys
+        self._future = future
+        self._limit: Any = blas_limit
+
+    def result(self) -> Any:
+        """The Prediction (waits for the worker; its exception is raised here)."""
+        return self._future.result()
+
+    def close(self) -> None:
+        """Wait for the worker to finish (so nothing runs on after the step) and lift the BLAS
+        limit; idempotent."""
+        if self._limit is None:
+            return
+        try:
+            self._future.exception()  # waits; an error is the consumer's to raise
+        finally:
+            limit, self._limit = self._limit, None
+            limit.__exit__(None, None, None)
+
+
 class PerceptionBackend:
-    """``perceive`` / ``features`` / ``associate`` over interseg_cli.perception and features."""
+    """``perceive`` / ``features`` / ``associate`` over interseg_cli.perception and features.
+
+    ``overlap_tracking`` True: :meth:`prefetch_tracking` runs the tracking of an association on
+    a worker thread while the loop perceives the new view (the two are independent; OpenCV and
+    numpy release the GIL) and :meth:`associate` takes that result when it tracks the same
+    graphs, so the association is the same either way. Off by default: on a loaded 2-core
+    machine the two threads only share the same CPU and contend for the GIL (``make bench``
+    compares both in one process)."""
 
     def __init__(
         self,
@@ -46,6 +79,7 @@ class PerceptionBackend:
         *,
         with_features: bool = True,
         hand: HandGeometry | None = None,
+        overlap_tracking: bool = False,
     ) -> None:
         from interseg_cli.perception.config import PerceptionConfig
 
@@ -60,6 +94,8 @@ class PerceptionBackend:
 
         self.hand = hand or HandGeometry()
         self.last_colour_source: str | None = None  # of the last ``features`` call
+        self.overlap_tracking = bool(overlap_tracking)
+        self._worker: Any = None  # one-thread ThreadPoolExecutor, made on first prefetch
 
     @property
     def layout(self) -> list[dict[str, Any]] | None:
@@ -76,9 +112,12 @@ class PerceptionBackend:
     def features(self, scene: PerceivedScene, graph: SceneGraph, vertex: int) -> np.ndarray:
         """Features at a vertex; the colour source they used is kept in ``last_colour_source``
         (the Bumblebee2 image when the view has one, as in `extract-features`)."""
+        from interseg_cli.perception.pipeline import one_blas_thread
+
         if self.extractor is None:
             raise OnlineError("this perception backend was built without features (with_features=False)")
-        feats, self.last_colour_source = self.extractor.at_with_source(scene, graph, vertex)
+        with one_blas_thread():  # tall-thin products over the cloud: threads only contend (same values)
+            feats, self.last_colour_source = self.extractor.at_with_source(scene, graph, vertex)
         return feats
 
     @property
@@ -100,6 +139,20 @@ class PerceptionBackend:
     ) -> tuple[list[Any], np.ndarray | None]:
         """Every (location, primitive) candidate with its reachability and, with
         ``with_features``, the (C, D) candidate features ``phi(s, l, a)``."""
+        from interseg_cli.perception.pipeline import one_blas_thread
+
+        with one_blas_thread():  # as in :meth:`features`
+            return self._candidates(scene, locations, scene_queued, with_features=with_features)
+
+    def _candidates(
+        self,
+        scene: PerceivedScene,
+        locations: list[tuple[int, Any]],
+        scene_queued: int,
+        *,
+        with_features: bool,
+    ) -> tuple[list[Any], np.ndarray | None]:
+        """:meth:`candidates` without the BLAS thread limit."""
         from interseg_cli.features.action import ObjectCloud, reachable
         from interseg_cli.io.types import PRIMITIVES
         from interseg_cli.online.candidates import Candidate
@@ -127,6 +180,51 @@ class PerceptionBackend:
         phi = np.concatenate(rows).astype(np.float64) if rows else None
         return cands, phi
 
+    def _track(
+        self,
+        scene: PerceivedScene,
+        keyed: dict[int, SceneGraph],
+        frames: list[Observation],
+        after: Observation,
+    ) -> Any:
+        """The Prediction of ``keyed``'s graphs (in key order) through ``frames`` + ``after``."""
+        from interseg_cli.perception.tracking import track
+
+        old = replace(scene, graphs=[keyed[k] for k in keyed])
+        views = list(frames) + [after]
+        images = [np.asarray(f.rgb) for f in views]
+        # per-frame depth: the hand passing over a vertex does not drag it along
+        return track(old, images, self.pconfig, depths=[np.asarray(f.depth) for f in views])
+
+    def prefetch_tracking(
+        self,
+        scene: PerceivedScene,
+        keyed: dict[int, SceneGraph],
+        frames: list[Observation],
+        after: Observation,
+    ) -> PrefetchedTracking | None:
+        """Start tracking ``keyed`` through ``frames`` + ``after`` on the worker thread; pass
+        the handle to :meth:`associate` (which uses it when its ``keyed`` has the same keys in
+        the same order) and :meth:`PrefetchedTracking.close` it after. None (nothing started)
+        unless ``overlap_tracking``."""
+        from concurrent.futures import ThreadPoolExecutor
+
+        from interseg_cli.perception.pipeline import one_blas_thread
+
+        if not self.overlap_tracking:
+            return None
+
+        if self._worker is None:
+            self._worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="interseg-track")
+        limit = one_blas_thread()
+        limit.__enter__()
+        try:
+            future = self._worker.submit(self._track, scene, dict(keyed), list(frames), after)
+        except BaseException:
+            limit.__exit__(None, None, None)
+            raise
+        return PrefetchedTracking(list(keyed), future, limit)
+
     def associate(
         self,
         scene: PerceivedScene,
@@ -134,19 +232,21 @@ class PerceptionBackend:
         frames: list[Observation],
         after: Observation,
         observed: PerceivedScene,
+        *,
+        prefetched: PrefetchedTracking | None = None,
     ) -> Association:
+        """Track (or take ``prefetched`` when it tracked the same graphs), match and update."""
         import time
 
         from interseg_cli.perception.matching import match, update_graphs
-        from interseg_cli.perception.tracking import track
 
         keys = list(keyed)
         old = replace(scene, graphs=[keyed[k] for k in keys])
         t0 = time.perf_counter()
-        views = list(frames) + [after]
-        images = [np.asarray(f.rgb) for f in views]
-        # per-frame depth: the hand passing over a vertex does not drag it along
-        pred = track(old, images, self.pconfig, depths=[np.asarray(f.depth) for f in views])
+        if prefetched is not None and prefetched.keys == keys:
+            pred = prefetched.result()
+        else:
+            pred = self._track(scene, keyed, frames, after)
         t1 = time.perf_counter()
         m = match(pred, observed, self.pconfig)
         updated = update_graphs(old, m, observed)
@@ -176,7 +276,7 @@ class PerceptionBackend:
         n_dyn = int(sum(int(d.sum()) for d in m.dynamic))
         stats = {
             "tracked_vertices": len(pred.keys),
-            "tracking_frames": len(images),
+            "tracking_frames": len(frames) + 1,
             "median_displacement_px": float(np.median(np.linalg.norm(pred.displacement, axis=1)))
             if len(pred.displacement)
             else 0.0,
