@@ -33,23 +33,42 @@ def _half_offsets(reach: int, cell: float, eps: float) -> np.ndarray:
     return np.array(out, dtype=np.int64).reshape(-1, 3)
 
 
-def voxelize(pts: np.ndarray, voxel: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Voxel centroids (V, 3) of (N, 3) points, per point the index of its voxel (N,), and the
-    integer grid coordinates of every voxel (V, 3); voxels in order of their grid key."""
+def voxel_grid(pts: np.ndarray, voxel: float) -> tuple[np.ndarray, np.ndarray]:
+    """Per point of (N, 3) points the index of its voxel (N,), and the integer grid coordinates of
+    every occupied voxel (V, 3); voxels in order of their grid key. The occupied keys come from a
+    dense occupancy table when the grid's box is small (the usual case: objects on a table),
+    else from a sort."""
     keys = np.floor(pts / voxel).astype(np.int64)
     # per-column min / max: numpy's axis-0 reductions over (N, 3) are ~15x slower
     keys -= np.array([keys[:, k].min() for k in range(3)])
     dims = np.array([keys[:, k].max() for k in range(3)]) + 1
     flat = (keys[:, 0] * dims[1] + keys[:, 1]) * dims[2] + keys[:, 2]
-    if dims.prod() < 2**31:  # int32 keys sort twice as fast
-        flat = flat.astype(np.int32)
-    _, inverse = np.unique(flat, return_inverse=True)
-    inverse = inverse.ravel()
-    n_vox = int(inverse.max()) + 1 if len(inverse) else 0
+    n_cells = int(dims.prod())
+    if n_cells <= 64 * len(flat) + (1 << 22):  # sorted occupied keys without sorting the points
+        occ = np.zeros(n_cells, dtype=bool)
+        occ[flat] = True
+        occupied = np.flatnonzero(occ)
+        rank = np.empty(n_cells, dtype=np.int32 if len(occupied) < 2**31 else np.int64)
+        rank[occupied] = np.arange(len(occupied), dtype=rank.dtype)
+        inverse = rank[flat].astype(np.int64)
+    else:
+        if n_cells < 2**31:  # int32 keys sort twice as fast
+            flat = flat.astype(np.int32)
+        occupied, inverse = np.unique(flat, return_inverse=True)
+        inverse = inverse.ravel()
+    d12 = int(dims[1] * dims[2])
+    o = occupied.astype(np.int64)
+    coords = np.stack((o // d12, (o // int(dims[2])) % int(dims[1]), o % int(dims[2])), axis=1)
+    return inverse, coords
+
+
+def voxelize(pts: np.ndarray, voxel: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Voxel centroids (V, 3) of (N, 3) points, per point the index of its voxel (N,), and the
+    integer grid coordinates of every voxel (V, 3); voxels in order of their grid key."""
+    inverse, coords = voxel_grid(pts, voxel)
+    n_vox = len(coords)
     counts = np.bincount(inverse, minlength=n_vox).astype(np.float64)
     cent = np.stack([np.bincount(inverse, weights=pts[:, k], minlength=n_vox) for k in range(3)], 1)
-    coords = np.zeros((n_vox, 3), dtype=np.int64)
-    coords[inverse] = keys
     return cent / counts[:, None], inverse, coords
 
 
@@ -277,7 +296,7 @@ def euclidean_clusters(
         return out.reshape(candidates.shape)
     p = np.take(pts.reshape(-1, 3), idx, axis=0).astype(np.float64)
     if voxelized:
-        _, inverse, coords = voxelize(p, config.voxel_size)
+        inverse, coords = voxel_grid(p, config.voxel_size)
         if config.geometry_backend == "open3d":  # open3d on the voxel centres: the same neighbourhoods
             centres = (coords.astype(np.float64) + 0.5) * config.voxel_size
             vox = dbscan_open3d(centres, config.dbscan_eps, config.dbscan_min_points)

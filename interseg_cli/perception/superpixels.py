@@ -144,17 +144,18 @@ def compact(labels: np.ndarray) -> np.ndarray:
 def label_boxes(labels: np.ndarray, n: int) -> list[tuple[slice, slice] | None]:
     """Bounding box (row slice, column slice) of each label 0..n-1 of a (H, W) image (None when a
     label is absent)."""
-    ys, xs = np.nonzero(labels >= 0)
-    lab = labels[ys, xs].astype(np.int64)
-    big = np.iinfo(np.int64).max
-    y0, x0 = np.full(n, big), np.full(n, big)
-    y1, x1 = np.full(n, -1), np.full(n, -1)
-    np.minimum.at(y0, lab, ys)
-    np.minimum.at(x0, lab, xs)
-    np.maximum.at(y1, lab, ys)
-    np.maximum.at(x1, lab, xs)
+    h, w = labels.shape
+    on = labels >= 0
+    lab = labels[on].astype(np.int64)
+    ys, xs = np.nonzero(on)
+    # which rows / columns each label occupies: (n, H) and (n, W) occupancy tables
+    rows = np.bincount(lab * h + ys, minlength=n * h).reshape(n, h) > 0
+    cols = np.bincount(lab * w + xs, minlength=n * w).reshape(n, w) > 0
+    present = rows.any(axis=1)
+    y0, y1 = rows.argmax(axis=1), h - rows[:, ::-1].argmax(axis=1)
+    x0, x1 = cols.argmax(axis=1), w - cols[:, ::-1].argmax(axis=1)
     return [
-        None if y1[k] < 0 else (slice(int(y0[k]), int(y1[k]) + 1), slice(int(x0[k]), int(x1[k]) + 1))
+        (slice(int(y0[k]), int(y1[k])), slice(int(x0[k]), int(x1[k]))) if present[k] else None
         for k in range(n)
     ]
 
@@ -244,6 +245,8 @@ def _fill_holes(
     (3x3), each by the single piece around it (of its own segment, unless enclosed); a candidate
     between two pieces stays empty, so filling never joins two pieces (two objects of one
     colour stay apart)."""
+    if not holes.any():
+        return piece
     n_seg = int(seg.max()) + 1
     n_in = np.bincount(seg[inside], minlength=n_seg)
     n_out = np.bincount(seg[~inside & ~no_depth], minlength=n_seg)
@@ -276,23 +279,32 @@ def _fill_holes(
     # only the box of the candidates (and one pixel around) can change
     rows, cols = np.flatnonzero(todo.any(axis=1)), np.flatnonzero(todo.any(axis=0))
     win = (slice(max(rows[0] - 1, 0), rows[-1] + 2), slice(max(cols[0] - 1, 0), cols[-1] + 2))
-    sub, todo, seg = out[win], todo[win], seg[win]
+    sub, todo, seg = out[win].copy(), todo[win].copy(), np.ascontiguousarray(seg[win])
     k3 = np.ones((3, 3), np.uint8)
-    big = np.float32(2**24)
+    # the labels as float32 twice: -1 where empty (for the max) and 2**24 (for the min), kept
+    # up to date pixel by pixel instead of rebuilt every ring
+    hi_src = sub.astype(np.float32)
+    lo_src = np.where(sub >= 0, hi_src, np.float32(2**24))
+    todo_f, seg_f, sub_f = todo.ravel(), seg.ravel(), sub.reshape(-1)
+    hi_f, lo_f = hi_src.ravel(), lo_src.ravel()
     for _ in range(rounds):
-        lab = sub.astype(np.float32)
-        hi = cv2.dilate(lab, k3)  # -1 = none, so the max is a piece when any is near
-        lo = cv2.erode(np.where(sub >= 0, lab, big), k3)
-        take = todo & (sub < 0) & (hi >= 0) & (hi == lo)
-        if not take.any():
+        hi = cv2.dilate(hi_src, k3).ravel()  # -1 = none, so the max is a piece when any is near
+        lo = cv2.erode(lo_src, k3).ravel()
+        # todo pixels are empty (sub < 0) by construction
+        take = np.flatnonzero(todo_f & (hi >= 0) & (hi == lo))
+        if len(take) == 0:
             break
         cand = hi[take].astype(np.int64)
-        same = (piece_seg[cand] == seg[take]) | enclosed[seg[take]]
+        st = seg_f[take]
+        same = (piece_seg[cand] == st) | enclosed[st]
         if not same.any():
             break
-        ys, xs = np.nonzero(take)
-        sub[ys[same], xs[same]] = cand[same]
-        todo[ys[same], xs[same]] = False
+        idx, val = take[same], cand[same]
+        sub_f[idx] = val
+        hi_f[idx] = val
+        lo_f[idx] = val
+        todo_f[idx] = False
+    out[win] = sub
     return out
 
 
