@@ -27,7 +27,7 @@ from interseg_cli.perception.plane import (
     observation_points,
 )
 from interseg_cli.perception.superpixels import superpixels as compute_superpixels
-from interseg_cli.perception.table import merge_stacked, on_table_clusters, table_region
+from interseg_cli.perception.table import TableCells, merge_stacked, on_table_clusters, table_region
 from interseg_cli.perception.thin import TableColour, table_coloured, thin_objects
 from interseg_cli.perception.types import ColourCamera, PerceivedScene
 
@@ -86,7 +86,9 @@ def _perceive(obs: Observation, config: PerceptionConfig | None, baseline: bool)
     table = table_region(pts, on_plane, plane, np.zeros(3), cfg) if cfg.hull_crop else None
     scale = noise_scale(height, z, on_plane)
     threshold = height_threshold(z, scale, cfg)
-    cand = object_candidates(pts, height, threshold, table, cfg)
+    # the table cell under each point, shared by the rules below (computed once per point)
+    cells = TableCells(table, pts) if table is not None else None
+    cand = object_candidates(pts, height, threshold, table, cfg, cells)
     colour = None
     if table is not None and not baseline and (cfg.thin_objects or cfg.smear_color_distance > 0):
         colour = TableColour(obs.rgb, height, threshold, valid, cand, plane, table, K, T, cfg)
@@ -99,6 +101,8 @@ def _perceive(obs: Observation, config: PerceptionConfig | None, baseline: bool)
         # their depth is the sensor's guess between two surfaces: no geometry from it
         valid &= ~flying
         pts.reshape(-1, 3)[np.flatnonzero(flying)] = np.nan
+        if cells is not None:
+            cells.forget(np.flatnonzero(flying))
     t4 = time.perf_counter()
     t["clusters"] = (t4 - t3) * 1e3
     fillable = ~valid
@@ -111,15 +115,17 @@ def _perceive(obs: Observation, config: PerceptionConfig | None, baseline: bool)
             n_cl = int(clusters.max()) + 1 if (clusters >= 0).any() else 0
             clusters.ravel()[sel] = thin.ravel()[sel] + n_cl
             pts.reshape(-1, 3)[sel] = thin_pts.reshape(-1, 3)[sel]
+            if cells is not None:
+                cells.forget(sel)
             valid.ravel()[sel] = True
             fillable.ravel()[sel] = False
     links: list[tuple[int, int]] = []
     if table is not None and not baseline and (clusters >= 0).any():
-        keep = on_table_clusters(clusters, pts, table)
+        keep = on_table_clusters(clusters, pts, table, cells)
         clusters = np.where(clusters >= 0, np.where(keep[np.maximum(clusters, 0)], clusters, -1), -1).astype(
             np.int32
         )
-        merged, links = merge_stacked(clusters, pts, table, cfg.stack_overlap)
+        merged, links = merge_stacked(clusters, pts, table, cfg.stack_overlap, cells)
         parts = clusters
         clusters = relabel_by_size(merged, cfg.min_cluster_points)
     t5 = time.perf_counter()

@@ -16,7 +16,7 @@ from interseg_cli.io.geometry import unproject_depth
 from interseg_cli.io.types import Observation
 from interseg_cli.perception.config import PerceptionConfig
 from interseg_cli.perception.errors import PerceptionError
-from interseg_cli.perception.table import TableRegion
+from interseg_cli.perception.table import TableCells, TableRegion
 from interseg_cli.perception.types import Plane
 
 
@@ -250,16 +250,21 @@ def object_candidates(
     threshold: np.ndarray,
     table: TableRegion | None,
     config: PerceptionConfig,
+    cells: TableCells | None = None,
 ) -> np.ndarray:
     """(H, W) bool: points higher above the plane than ``threshold`` (and below ``max_height``)
-    whose foot lies on the table (``table``; every such point when it is None)."""
+    whose foot lies on the table (``table``; every such point when it is None). ``cells``: the
+    frame's shared table cells of ``pts`` (filled for these points)."""
     # invalid points are NaN: their height is NaN and every comparison below is False
     with np.errstate(invalid="ignore"):
         above = (height > threshold) & (height < np.float32(config.max_height))
     if table is None or not config.hull_crop or not above.any():
         return above
     idx = np.flatnonzero(above)
-    inside = table.contains(np.take(pts.reshape(-1, 3), idx, axis=0))
+    if cells is None:
+        inside = table.contains(np.take(pts.reshape(-1, 3), idx, axis=0))
+    else:
+        inside = table.contains_cells(cells.of(idx))
     out = np.zeros(above.size, dtype=bool)
     out[idx[inside]] = True
     return out.reshape(above.shape)

@@ -55,30 +55,78 @@ class TableRegion:
     hull: np.ndarray
     inner: np.ndarray  # the hull shrunk by ``table_inset``: where an object's footprint must be
 
+    def grid_coords(self, points: np.ndarray) -> np.ndarray:
+        """(N, 2) float32 grid coordinates (column, row; floored, NaN for NaN points) of the feet
+        of (N, 3) points."""
+        return np.floor(
+            (plane_coords(points, self.basis) - self.origin.astype(np.float32)) / np.float32(self.cell)
+        )
+
+    def flat_cells(self, points: np.ndarray) -> np.ndarray:
+        """(N,) int32 flat grid cell (row * cols + col) of the foot of each (N, 3) point, -1 when it
+        lies off the grid (or the point is NaN)."""
+        q = self.grid_coords(points)
+        rows, cols = self.mask.shape
+        with np.errstate(invalid="ignore"):
+            ok = (q[:, 0] >= 0) & (q[:, 0] < cols) & (q[:, 1] >= 0) & (q[:, 1] < rows)
+        out = np.full(len(points), -1, dtype=np.int32)
+        i = np.flatnonzero(ok)
+        out[i] = q[i, 1].astype(np.int32) * np.int32(cols) + q[i, 0].astype(np.int32)
+        return out
+
     def contains(self, points: np.ndarray, *, inner: bool = False) -> np.ndarray:
         """(N,) bool: the foot of each (N, 3) point lies on the table (grown by the margin; or
         ``inner``: inside the hull shrunk by the inset). NaN points: False."""
-        grid = self.inner if inner else self.mask
-        q = np.floor(
-            (plane_coords(points, self.basis) - self.origin.astype(np.float32)) / np.float32(self.cell)
-        )
-        rows, cols = grid.shape
-        with np.errstate(invalid="ignore"):
-            ok = (q[:, 0] >= 0) & (q[:, 0] < cols) & (q[:, 1] >= 0) & (q[:, 1] < rows)
-        out = np.zeros(len(points), dtype=bool)
-        i = np.flatnonzero(ok)
-        out[i] = grid[q[i, 1].astype(np.int64), q[i, 0].astype(np.int64)] > 0
+        return self.contains_cells(self.flat_cells(points), inner=inner)
+
+    def contains_cells(self, cells: np.ndarray, *, inner: bool = False) -> np.ndarray:
+        """``contains`` of feet given by their ``flat_cells``."""
+        grid = (self.inner if inner else self.mask).ravel()
+        out = cells >= 0
+        out[out] = grid[cells[out]] > 0
         return out
 
     def cells_of(self, points: np.ndarray) -> np.ndarray:
         """(N,) flat grid cell of the foot of each (N, 3) finite point, clipped to the grid."""
-        q = np.floor(
-            (plane_coords(points, self.basis) - self.origin.astype(np.float32)) / np.float32(self.cell)
-        )
+        q = self.grid_coords(points)
         rows, cols = self.mask.shape
         c = np.clip(q[:, 0], 0, cols - 1).astype(np.int64)
         r = np.clip(q[:, 1], 0, rows - 1).astype(np.int64)
         return r * cols + c
+
+
+class TableCells:
+    """The grid cell of the foot of each pixel's point of one (H, W, 3) cloud (``flat_cells``),
+    computed on first use and kept: the rules of one frame that ask about the same points (object
+    candidates, clusters on the table, stacked footprints) share one projection. ``forget`` the
+    pixels whose points change."""
+
+    def __init__(self, table: TableRegion, points: np.ndarray) -> None:
+        self.table = table
+        self.points = points.reshape(-1, 3)  # a view: later edits of the cloud are seen
+        self.cell = np.full(len(self.points), -2, dtype=np.int32)  # -2 = not computed yet
+
+    def of(self, pixels: np.ndarray) -> np.ndarray:
+        """(N,) int32 ``flat_cells`` of the flat ``pixels``."""
+        c = self.cell[pixels]
+        miss = np.flatnonzero(c == -2)
+        if len(miss):
+            idx = pixels[miss]
+            c[miss] = self.table.flat_cells(np.take(self.points, idx, axis=0))
+            self.cell[idx] = c[miss]
+        return c
+
+    def forget(self, pixels: np.ndarray) -> None:
+        """The points of the flat ``pixels`` changed: their cells are computed again when asked."""
+        self.cell[pixels] = -2
+
+    def cells_of(self, pixels: np.ndarray) -> np.ndarray:
+        """``TableRegion.cells_of`` (clipped to the grid) of the points of the flat ``pixels``."""
+        c = self.of(pixels).astype(np.int64)
+        off = np.flatnonzero(c < 0)
+        if len(off):
+            c[off] = self.table.cells_of(np.take(self.points, pixels[off], axis=0))
+        return c
 
 
 def table_region(
@@ -139,50 +187,71 @@ def table_region(
     return TableRegion(basis=basis, origin=lo, cell=cell, mask=mask, hull=hull_xy, inner=inner)
 
 
-def on_table_clusters(labels: np.ndarray, points: np.ndarray, table: TableRegion) -> np.ndarray:
+def on_table_clusters(
+    labels: np.ndarray, points: np.ndarray, table: TableRegion, cells: TableCells | None = None
+) -> np.ndarray:
     """(K,) bool per cluster 0..K-1 of ``labels``: at least half of its finite points' feet lie
-    inside the table's inner region."""
+    inside the table's inner region. ``cells``: the frame's shared cells of ``points``."""
     n = int(labels.max()) + 1 if (labels >= 0).any() else 0
     idx = np.flatnonzero(labels.ravel() >= 0)
-    p = np.take(points.reshape(-1, 3), idx, axis=0)
-    fin = np.isfinite(p[:, 0])
+    fin = np.isfinite(points.reshape(-1, 3)[idx, 0])
     lab = labels.ravel()[idx][fin]
-    inside = table.contains(p[fin], inner=True)
+    if cells is None:
+        inside = table.contains(np.take(points.reshape(-1, 3), idx[fin], axis=0), inner=True)
+    else:
+        inside = table.contains_cells(cells.of(idx[fin]), inner=True)
     total = np.bincount(lab, minlength=n)
     good = np.bincount(lab[inside], minlength=n)
     return good * 2 >= np.maximum(total, 1)
 
 
 def merge_stacked(
-    labels: np.ndarray, points: np.ndarray, table: TableRegion, overlap: float
+    labels: np.ndarray,
+    points: np.ndarray,
+    table: TableRegion,
+    overlap: float,
+    cells: TableCells | None = None,
 ) -> tuple[np.ndarray, list[tuple[int, int]]]:
     """Cluster labels with stacked clusters joined (labels of the merged clusters: the smaller
     id), and the joined pairs (a, b) of input labels. A footprint is the set of grid cells under
     a cluster's points; two clusters are joined when at least ``overlap`` of the smaller one's
     footprint lies inside the convex hull (grown one cell) of the larger one's: a bowl's floor
-    inside its rim, its foot under it."""
+    inside its rim, its foot under it. ``cells``: the frame's shared cells of ``points``."""
     n = int(labels.max()) + 1 if (labels >= 0).any() else 0
     if n < 2 or overlap <= 0:
         return labels, []
     idx = np.flatnonzero(labels.ravel() >= 0)
-    p = np.take(points.reshape(-1, 3), idx, axis=0)
-    fin = np.isfinite(p[:, 0])
-    lab = labels.ravel()[idx][fin]
-    cells = table.cells_of(p[fin])
+    fin = np.isfinite(points.reshape(-1, 3)[idx, 0])
+    lab = labels.ravel()[idx][fin].astype(np.int64)
+    if cells is None:
+        cell = table.cells_of(np.take(points.reshape(-1, 3), idx[fin], axis=0))
+    else:
+        cell = cells.cells_of(idx[fin])
     rows, cols = table.mask.shape
+    # each cluster's cells (labels as int16 when they fit: numpy sorts those by radix)
+    key = lab.astype(np.int16) if n < 2**15 else lab
+    order = np.argsort(key, kind="stable")
+    bounds = np.searchsorted(key[order], np.arange(n + 1))
     k3 = np.ones((3, 3), np.uint8)
-    prints, hulls = [], []
+    # footprint and hull (grown one cell) of each cluster on its box and one cell around it:
+    # (row, column of the box's corner, footprint, hull)
+    parts: list[tuple[int, int, np.ndarray, np.ndarray] | None] = []
+    area = np.zeros(n, dtype=np.int64)
     for c in range(n):
-        g = np.zeros(rows * cols, dtype=np.uint8)
-        g[cells[lab == c]] = 1
-        g = g.reshape(rows, cols)
-        prints.append(g)
+        cc = cell[order[bounds[c] : bounds[c + 1]]]
+        if len(cc) == 0:
+            parts.append(None)
+            continue
+        ys, xs = cc // cols, cc % cols
+        r0, c0 = max(int(ys.min()) - 1, 0), max(int(xs.min()) - 1, 0)
+        r1, c1 = min(int(ys.max()) + 2, rows), min(int(xs.max()) + 2, cols)
+        g = np.zeros((r1 - r0, c1 - c0), dtype=np.uint8)
+        g[ys - r0, xs - c0] = 1
+        area[c] = int(np.count_nonzero(g))
         hull = np.zeros_like(g)
-        ys, xs = np.nonzero(g)
-        if len(ys):
-            cv2.fillConvexPoly(hull, cv2.convexHull(np.stack((xs, ys), axis=1).astype(np.int32)), 1)
-        hulls.append(cv2.dilate(hull, k3))
-    area = np.array([int(g.sum()) for g in prints])
+        gy, gx = np.nonzero(g)
+        cv2.fillConvexPoly(hull, cv2.convexHull(np.stack((gx, gy), axis=1).astype(np.int32)), 1)
+        parts.append((r0, c0, g, cv2.dilate(hull, k3)))
     from interseg_cli.perception.clusters import connected_labels
 
     a, b = [], []
@@ -191,7 +260,15 @@ def merge_stacked(
             if min(area[i], area[j]) == 0:
                 continue
             big, small = (i, j) if area[i] >= area[j] else (j, i)
-            shared = int(np.count_nonzero(hulls[big] & prints[small]))
+            r0, c0, _, hull = parts[big]  # type: ignore[misc]
+            s0, t0, g, _ = parts[small]  # type: ignore[misc]
+            # where the two boxes overlap (elsewhere the big hull is empty)
+            ya, yb = max(s0, r0), min(s0 + g.shape[0], r0 + hull.shape[0])
+            xa, xb = max(t0, c0), min(t0 + g.shape[1], c0 + hull.shape[1])
+            if ya >= yb or xa >= xb:
+                continue  # no shared cell (0 < overlap x area)
+            win = hull[ya - r0 : yb - r0, xa - c0 : xb - c0] & g[ya - s0 : yb - s0, xa - t0 : xb - t0]
+            shared = int(np.count_nonzero(win))
             if shared >= overlap * area[small]:
                 a.append(i)
                 b.append(j)
