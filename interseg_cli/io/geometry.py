@@ -25,14 +25,22 @@ def matrix_to_quat(R: np.ndarray) -> np.ndarray:
     return q if q[3] >= 0 else -q
 
 
-def unproject_depth(depth: np.ndarray, K: np.ndarray) -> np.ndarray:
-    """(H, W, 3) float32 points in the camera optical frame from (H, W) metres depth (NaN kept)."""
+def unproject_depth(depth: np.ndarray, K: np.ndarray, dtype: type | None = None) -> np.ndarray:
+    """(H, W, 3) points in the camera optical frame from (H, W) metres depth (NaN kept), computed
+    in float64 (float32 depth times float64 intrinsics); ``dtype`` (e.g. ``np.float32``) writes
+    them rounded to that type without a float64 copy of the cloud."""
     h, w = depth.shape
     fx, fy, cx, cy = K[0, 0], K[1, 1], K[0, 2], K[1, 2]
     u = np.arange(w, dtype=np.float32)[None, :]
     v = np.arange(h, dtype=np.float32)[:, None]
     z = depth.astype(np.float32)
-    return np.stack(((u - cx) / fx * z, (v - cy) / fy * z, z), axis=-1)
+    if dtype is None:
+        return np.stack(((u - cx) / fx * z, (v - cy) / fy * z, z), axis=-1)
+    out = np.empty((h, w, 3), dtype=dtype)
+    np.multiply((u - cx) / fx, z, out=out[..., 0])
+    np.multiply((v - cy) / fy, z, out=out[..., 1])
+    out[..., 2] = z
+    return out
 
 
 def transform_points(T: np.ndarray, pts: np.ndarray) -> np.ndarray:

@@ -276,9 +276,9 @@ def relabel_by_size(labels: np.ndarray, min_size: int) -> np.ndarray:
     counts = np.bincount(labels[ok])
     keep = np.flatnonzero(counts >= min_size)
     keep = keep[np.argsort(-counts[keep], kind="stable")]
-    lut = np.full(len(counts), -1, dtype=np.int32)
+    lut = np.full(len(counts) + 1, -1, dtype=np.int32)  # lut[-1]: label -1 stays -1
     lut[keep] = np.arange(len(keep), dtype=np.int32)
-    out[ok] = lut[labels[ok]]
+    out[...] = lut[np.maximum(labels, -1)]
     return out
 
 

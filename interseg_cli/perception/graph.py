@@ -65,8 +65,11 @@ def touching_pairs(
             continue
         ia = start[sel]
         pa, pb = np.take(pts_flat, ia, axis=0), np.take(pts_flat, ia + (dy * w + dx), axis=0)
+        dp = pa - pb
+        # the norm's squares summed column by column: numpy's norm over axis 1, in the same order
+        sq = dp * dp
         with np.errstate(invalid="ignore"):
-            near = np.linalg.norm(pa - pb, axis=1) < config.adjacency_distance
+            near = np.sqrt(sq[:, 0] + sq[:, 1] + sq[:, 2]) < config.adjacency_distance
         la, lb = a_all[sel].astype(np.int64), b_all[sel].astype(np.int64)
         los.append(np.minimum(la, lb))
         his.append(np.maximum(la, lb))
@@ -132,7 +135,10 @@ def build_graphs(
     flat = superpixels.ravel()
     # pixels of every superpixel, grouped by id (stable: row-major within a superpixel)
     pix_valid = np.flatnonzero(flat >= 0)
-    order = pix_valid[np.argsort(flat[pix_valid], kind="stable")]
+    key = flat[pix_valid]
+    if int(key.max()) < 2**15:  # numpy sorts 16-bit keys by radix: same stable order, faster
+        key = key.astype(np.int16)
+    order = pix_valid[np.argsort(key, kind="stable")]
     sp_sorted = flat[order]
     n_sp = int(sp_sorted[-1]) + 1
     bounds = np.searchsorted(sp_sorted, np.arange(n_sp + 1))

@@ -122,9 +122,8 @@ def _perceive(obs: Observation, config: PerceptionConfig | None, baseline: bool)
     links: list[tuple[int, int]] = []
     if table is not None and not baseline and (clusters >= 0).any():
         keep = on_table_clusters(clusters, pts, table, cells)
-        clusters = np.where(clusters >= 0, np.where(keep[np.maximum(clusters, 0)], clusters, -1), -1).astype(
-            np.int32
-        )
+        lut = np.append(np.where(keep, np.arange(len(keep)), -1), -1).astype(np.int32)  # lut[-1] = -1
+        clusters = lut[clusters]
         merged, links = merge_stacked(clusters, pts, table, cfg.stack_overlap, cells)
         parts = clusters
         clusters = relabel_by_size(merged, cfg.min_cluster_points)
@@ -178,18 +177,25 @@ def attach_artefacts(clusters: np.ndarray, pixels: np.ndarray, rings: int) -> np
     # only the box of the artefact pixels (and one pixel around) can change
     rows, cols = np.flatnonzero(todo.any(axis=1)), np.flatnonzero(todo.any(axis=0))
     win = (slice(max(rows[0] - 1, 0), rows[-1] + 2), slice(max(cols[0] - 1, 0), cols[-1] + 2))
-    sub, todo = out[win], todo[win]
+    sub, todo = out[win].copy(), todo[win].copy()
     k3 = np.ones((3, 3), np.uint8)
-    big = np.float32(2**24)
+    # the labels as float32 twice, -1 (for the max) and 2**24 (for the min) where empty, kept up
+    # to date pixel by pixel instead of rebuilt every ring
+    hi_src = sub.astype(np.float32)
+    lo_src = np.where(sub >= 0, hi_src, np.float32(2**24))
+    sub_f, todo_f, hi_f, lo_f = sub.reshape(-1), todo.reshape(-1), hi_src.reshape(-1), lo_src.reshape(-1)
     for _ in range(rings):
-        lab = sub.astype(np.float32)
-        hi = cv2.dilate(lab, k3)
-        lo = cv2.erode(np.where(sub >= 0, lab, big), k3)
-        take = todo & (hi >= 0) & (hi == lo)
-        if not take.any():
+        hi = cv2.dilate(hi_src, k3).reshape(-1)
+        lo = cv2.erode(lo_src, k3).reshape(-1)
+        take = np.flatnonzero(todo_f & (hi >= 0) & (hi == lo))
+        if len(take) == 0:
             break
-        sub[take] = hi[take].astype(np.int32)
-        todo &= ~take
+        val = hi[take]
+        sub_f[take] = val.astype(np.int32)
+        hi_f[take] = val
+        lo_f[take] = val
+        todo_f[take] = False
+    out[win] = sub
     return out
 
 
@@ -201,10 +207,16 @@ def link_stacks(graphs: list, parts: np.ndarray, links: list[tuple[int, int]]) -
     from interseg_cli.perception.graph import graph_components
 
     flat = parts.ravel()
+    n_parts = max(int(flat.max()), 0) + 2  # bins of np.maximum(part, 0) + 1
     for g in graphs:
         if len(g.vertices) < 2:
             continue
-        part = np.array([np.bincount(np.maximum(flat[v.pixels], 0) + 1).argmax() - 1 for v in g.vertices])
+        # the most frequent part (+1) of each vertex's pixels, ties to the smaller: one table
+        sizes = [len(v.pixels) for v in g.vertices]
+        vid = np.repeat(np.arange(len(g.vertices)), sizes)
+        pix = np.concatenate([v.pixels for v in g.vertices])
+        votes = np.bincount(vid * n_parts + np.maximum(flat[pix], 0) + 1, minlength=len(sizes) * n_parts)
+        part = votes.reshape(len(sizes), n_parts).argmax(axis=1) - 1
         cent = np.array([v.centroid for v in g.vertices], dtype=np.float64)
         new = []
         for a, b in links:
@@ -238,11 +250,11 @@ def _clusters_of_superpixels(sp: np.ndarray, clusters: np.ndarray, valid: np.nda
         return out
     n = int(sp.max()) + 1
     both = on & (clusters >= 0)
-    sp_cluster = np.full(n, -1, dtype=np.int32)
+    sp_cluster = np.full(n + 1, -1, dtype=np.int32)  # sp_cluster[-1]: no superpixel, no cluster
     sp_cluster[sp[both]] = clusters[both]
     has_point = np.bincount(sp[on & valid], minlength=n) > 0
-    sp_cluster[~has_point] = -1
-    out[on] = sp_cluster[sp[on]]
+    sp_cluster[:n][~has_point] = -1
+    out[...] = sp_cluster[sp]
     return out
 
 

@@ -46,7 +46,7 @@ def observation_points(
     if obs.depth is not None and obs.depth.size:
         if obs.depth.shape != (h, w):
             raise PerceptionError(f"depth image is {obs.depth.shape}, colour image is {(h, w)}")
-        cam = unproject_depth(obs.depth, obs.camera_info.K)
+        cam = unproject_depth(obs.depth, obs.camera_info.K, np.float32)
         z = obs.depth.astype(np.float32, copy=False)  # cam's z, contiguous: faster to test
     elif obs.cloud is not None and obs.cloud.organized:
         cam = obs.cloud.xyz.astype(np.float32)

@@ -222,7 +222,8 @@ def superpixels(
     # touching only diagonally): dropped, it would only make a junk vertex
     valid = joint >= 0
     sizes = np.bincount(joint[valid], minlength=int(joint.max()) + 1 if valid.any() else 0)
-    joint = np.where(valid & (sizes[np.maximum(joint, 0)] >= config.min_superpixel_pixels), joint, -1)
+    lut = np.append(np.where(sizes >= config.min_superpixel_pixels, np.arange(len(sizes)), -1), -1)
+    joint = lut[joint]  # lut[-1] = -1: no superpixel stays none
     out = np.full(cluster_labels.shape, -1, dtype=np.int32)
     out[rs, cs] = compact(joint)
     return out

@@ -88,6 +88,13 @@ def table_color_model(lab: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
     return mean, inv
 
 
+def _mahalanobis2(d: np.ndarray, inv: np.ndarray) -> np.ndarray:
+    """(N,) ``((d @ inv) * d).sum(axis=1)`` of (N, 3) ``d``, summed column by column (the same
+    additions in the same order; numpy's reduction over a length-3 axis is several times slower)."""
+    p = (d @ inv) * d
+    return p[:, 0] + p[:, 1] + p[:, 2]
+
+
 class TableColour:
     """The table's colour model on the image resized by ``thin_scale``: per small pixel its RGB
     colour (``lab``), the full-resolution pixel it samples (``full``), its ray's foot on the plane
@@ -118,10 +125,9 @@ class TableColour:
         self.lab = small.reshape(-1, 3).astype(np.float32)
         us = (np.arange(ws, dtype=np.float64) + 0.5) * (w / ws) - 0.5  # small pixel centres, full res
         vs = (np.arange(hs, dtype=np.float64) + 0.5) * (h / hs) - 0.5
-        uu, vv = np.meshgrid(us, vs)
-        iu = np.clip(np.round(uu).astype(np.int64), 0, w - 1).ravel()
-        iv = np.clip(np.round(vv).astype(np.int64), 0, h - 1).ravel()
-        self.full = iv * w + iu
+        iu = np.clip(np.round(us).astype(np.int64), 0, w - 1)
+        iv = np.clip(np.round(vs).astype(np.int64), 0, h - 1)
+        self.full = (iv[:, None] * w + iu[None, :]).ravel()
         self.foot = grid_rays_on_plane(us, vs, K, base_T_camera, plane)
         self.on_table = table.contains(self.foot)
         with np.errstate(invalid="ignore"):
@@ -135,8 +141,7 @@ class TableColour:
         self.model = model
         if model is not None:
             mean, inv = model
-            dlt = self.lab - mean.astype(np.float32)
-            self.m2 = ((dlt @ inv.astype(np.float32)) * dlt).sum(axis=1)
+            self.m2 = _mahalanobis2(self.lab - mean.astype(np.float32), inv.astype(np.float32))
             self._m2_full = cv2.resize(
                 self.m2.reshape(hs, ws), (w, h), interpolation=cv2.INTER_NEAREST
             ).ravel()
@@ -154,8 +159,7 @@ class TableColour:
         if self.model is None:
             return np.full(len(colours), np.inf)
         mean, inv = self.model
-        d = colours.astype(np.float32) - mean.astype(np.float32)
-        return ((d @ inv.astype(np.float32)) * d).sum(axis=1)
+        return _mahalanobis2(colours.astype(np.float32) - mean.astype(np.float32), inv.astype(np.float32))
 
 
 def table_coloured(
