@@ -10,6 +10,11 @@ flying pixels) inside a colour segment that lies mostly in one cluster join that
 
 from __future__ import annotations
 
+import functools
+import os
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
+
 import cv2
 import numpy as np
 
@@ -194,12 +199,20 @@ def superpixels(
         offset = 0
         h, w = cl.shape
         fill = fillable[rs, cs] if fillable is not None else None
-        for c, box in enumerate(label_boxes(cl, int(cl.max()) + 1)):  # box of label c, None if absent
-            if box is None:
-                continue
-            r2 = slice(max(0, box[0].start - 4), min(h, box[0].stop + 4))
-            c2 = slice(max(0, box[1].start - 4), min(w, box[1].stop + 4))
-            seg = _segment(crop[r2, c2], fn, config)
+        boxes = [
+            (
+                c,
+                slice(max(0, b[0].start - 4), min(h, b[0].stop + 4)),
+                slice(max(0, b[1].start - 4), min(w, b[1].stop + 4)),
+            )
+            for c, b in enumerate(label_boxes(cl, int(cl.max()) + 1))  # box of label c, None if absent
+            if b is not None
+        ]
+        # the segmentations run on worker threads (OpenCV releases the GIL) while this thread
+        # cuts the finished ones by cluster, in cluster order
+        segs = _segment_boxes([crop[r2, c2] for _, r2, c2 in boxes], fn, config)
+        for (c, r2, c2), seg_of in zip(boxes, segs):
+            seg = seg_of()
             sub = cl[r2, c2] == c
             # the cluster cuts segments into pieces: each 4-connected piece is its own id
             piece = _split_components(np.where(sub, seg, -1))
@@ -307,6 +320,40 @@ def _fill_holes(
         todo_f[idx] = False
     out[win] = sub
     return out
+
+
+_pool: ThreadPoolExecutor | None = None
+
+
+def _drop_pool() -> None:
+    """A forked child has no worker threads: it makes its own pool."""
+    global _pool
+    _pool = None
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_drop_pool)
+
+
+def _segment_boxes(crops: list[np.ndarray], fn, config: PerceptionConfig) -> list[Callable[[], np.ndarray]]:
+    """``_segment`` of every crop, started at once on up to two worker threads (the machine's
+    cores, at most 2); each returned callable waits for its crop's segment ids. One crop runs
+    here."""
+    global _pool
+    if len(crops) < 2 or _workers() < 2:
+        return [functools.partial(_segment, c, fn, config) for c in crops]
+    if _pool is None:
+        _pool = ThreadPoolExecutor(max_workers=_workers(), thread_name_prefix="felzenszwalb")
+    return [_pool.submit(_segment, c, fn, config).result for c in crops]
+
+
+@functools.cache
+def _workers() -> int:
+    """Worker threads for the segmentations: the cores this process may run on, at most 2."""
+    try:
+        return max(1, min(2, len(os.sched_getaffinity(0))))
+    except AttributeError:  # no sched_getaffinity (macOS)
+        return max(1, min(2, os.cpu_count() or 1))
 
 
 def _segment(crop: np.ndarray, fn, config: PerceptionConfig) -> np.ndarray:
