@@ -9,11 +9,11 @@ completion is installable (``--install-completion``).
 from __future__ import annotations
 
 import importlib
+import os
 import sys
 from collections.abc import Sequence
 from typing import Any
 
-import rich.markup
 import typer
 from typer import _click
 from typer.core import TyperArgument, TyperGroup, TyperOption
@@ -34,6 +34,11 @@ COMMAND_MODULES: tuple[str, ...] = (
     "evaluate",
     "config",
 )
+
+
+# commands whose work runs BLAS on one thread anyway (static perception: see
+# perception.pipeline.one_blas_thread), so OpenBLAS need not start its threads (~30 ms)
+ONE_BLAS_THREAD: frozenset[str] = frozenset({"segment"})
 
 
 class _Argument(TyperArgument):
@@ -57,6 +62,10 @@ _VALUE_NAMES = {
 def _literal(text: str) -> str:
     """Help text shown as written: square brackets ("[sim] table", "label[,episode]") are
     escaped for rich's markup (an already escaped ``\\[`` is kept as one escape)."""
+    if "[" not in text:
+        return text  # nothing to escape: rich stays unimported
+    import rich.markup
+
     return rich.markup.escape(text.replace("\\[", "["))
 
 
@@ -141,14 +150,20 @@ class InterSegGroup(TyperGroup):
         sys.exit(rv if isinstance(rv, int) else 0)
 
 
-app = typer.Typer(
-    name="interseg",
-    cls=InterSegGroup,
-    help="Interactive segmentation of cluttered piles: recordings -> features -> weights -> robot.",
-    no_args_is_help=True,
-    context_settings={"help_option_names": ["-h", "--help"]},
-    pretty_exceptions_enable=False,
-)
+def make_app(commands: Sequence[str] = COMMAND_MODULES) -> typer.Typer:
+    """The interseg typer app with the given command modules registered (all by default)."""
+    app = typer.Typer(
+        name="interseg",
+        cls=InterSegGroup,
+        help="Interactive segmentation of cluttered piles: recordings -> features -> weights -> robot.",
+        no_args_is_help=True,
+        context_settings={"help_option_names": ["-h", "--help"]},
+        pretty_exceptions_enable=False,
+    )
+    app.callback()(_root)
+    for name in commands:
+        importlib.import_module(f"interseg_cli.commands.{name}").register(app)
+    return app
 
 
 def _version(value: bool) -> None:
@@ -157,7 +172,6 @@ def _version(value: bool) -> None:
         raise typer.Exit()
 
 
-@app.callback()
 def _root(
     version: bool = typer.Option(
         False, "--version", "-V", callback=_version, is_eager=True, help="Print the version and exit."
@@ -166,16 +180,39 @@ def _root(
     """interseg: segment a pile of unknown objects by interacting with it."""
 
 
-def _register_all() -> None:
-    for name in COMMAND_MODULES:
-        importlib.import_module(f"interseg_cli.commands.{name}").register(app)
+def _app_for(argv: Sequence[str]) -> typer.Typer:
+    """The app a command line needs: only the invoked command's module when the first argument
+    names one (so `interseg segment` does not import the learning, robot and ROS stacks of the
+    other commands), every command otherwise (help, version, completion, a typo)."""
+    name = argv[0].replace("-", "_") if argv else ""
+    if name in COMMAND_MODULES and "_INTERSEG_COMPLETE" not in os.environ:
+        if name in ONE_BLAS_THREAD:  # before numpy loads OpenBLAS: no thread pool to start
+            os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+        return make_app((name,))
+    return make_app()
 
 
-_register_all()
+_app: typer.Typer | None = None
+
+
+def __getattr__(name: str) -> Any:
+    """``app``: the app with every command, built on first use."""
+    global _app
+    if name == "app":
+        if _app is None:
+            _app = make_app()
+        return _app
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def main() -> None:
-    """Console entry point: run the app, mapping InterSegError to ``error: ...`` and exit 2."""
+    """Console entry point: run the app, mapping InterSegError to ``error: ...`` and exit 2.
+
+    typer coerces option values through pydantic, whose plugin discovery scans every installed
+    package's entry points (~30 ms of each start); interseg uses no pydantic plugin, so the scan
+    is off unless ``PYDANTIC_DISABLE_PLUGINS`` says otherwise."""
+    os.environ.setdefault("PYDANTIC_DISABLE_PLUGINS", "__all__")
+    app = _app_for(sys.argv[1:])
     try:
         app(standalone_mode=True)
     except InterSegError as err:

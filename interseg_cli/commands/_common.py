@@ -7,13 +7,15 @@ import functools
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Annotated, Any, Optional, TypeVar
+from typing import TYPE_CHECKING, Annotated, Any, Optional, TypeVar
 
 import typer
-from rich.console import Console
 
 from interseg_cli.errors import InterSegError
 from interseg_cli.jobs.pipeline import PipelineConfig, load_pipeline
+
+if TYPE_CHECKING:
+    from rich.console import Console
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -39,7 +41,7 @@ def warning_lines() -> Iterator[None]:
     line); other warnings show as Python shows them."""
     import warnings
 
-    from interseg_cli.io.reader import TruncationWarning
+    from interseg_cli.io.errors import TruncationWarning  # not the reader: rosbags costs ~50 ms
 
     shown = warnings.showwarning
 
@@ -84,6 +86,8 @@ def pipeline_config(config: Path | None, overrides: list[str] | None) -> Pipelin
 def table_console() -> Console:
     """Console for result tables: the terminal's width on a terminal; when stdout is piped or
     redirected, wide enough that no table wraps (rows stay one line each for grep/awk)."""
+    from rich.console import Console
+
     console = Console()
     if not console.is_terminal:
         console = Console(width=10_000, no_color=True)
@@ -99,6 +103,7 @@ def print_warnings(lines: list[str] | None) -> None:
 def task_progress(label: str, total: int) -> Any:
     """A rich progress bar on stderr for ``total`` tasks: done/total, elapsed and the ETA rich
     derives from the completion rate so far (``bar.advance(task)`` once per finished task)."""
+    from rich.console import Console
     from rich.progress import (
         BarColumn,
         MofNCompleteColumn,

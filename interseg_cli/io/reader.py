@@ -29,7 +29,7 @@ import numpy as np
 from interseg_cli.errors import InterSegError
 from interseg_cli.io import bag1, library_errors
 from interseg_cli.io.decode import decode
-from interseg_cli.io.errors import DecodeError, RecordingError, TruncatedRecordingError
+from interseg_cli.io.errors import DecodeError, RecordingError, TruncatedRecordingError, TruncationWarning
 from interseg_cli.io.types import Message
 from interseg_cli.io.typestore import ros2_name, ros2_store
 
@@ -44,10 +44,6 @@ def one_line(err: BaseException) -> str:
     if not lines:
         return type(err).__name__
     return lines[0] + (" ..." if len(lines) > 1 else "")
-
-
-class TruncationWarning(UserWarning):
-    """A truncated recording is being read in recovery mode: its cut tail is lost."""
 
 
 class Recording:

@@ -21,19 +21,7 @@ from interseg_cli.io.depth_noise import axial_sigma
 from interseg_cli.io.types import CameraInfo
 from interseg_cli.sim.config import SimConfig
 from interseg_cli.sim.errors import SimError
-
-
-def ensure_gl_backend() -> str:
-    """Pick MuJoCo's headless GL before mujoco is imported: $MUJOCO_GL if set, else EGL when
-    libEGL loads, else OSMesa. (MuJoCo reads the variable once, at import.)"""
-    backend = os.environ.get("MUJOCO_GL")
-    if not backend:
-        import ctypes.util
-
-        backend = "egl" if ctypes.util.find_library("EGL") else "osmesa"
-        os.environ["MUJOCO_GL"] = backend
-    os.environ.setdefault("PYOPENGL_PLATFORM", backend)
-    return backend
+from interseg_cli.sim.gl import ensure_gl_backend
 
 
 def xtion_info(cfg: SimConfig, stamp_ns: int = 0) -> CameraInfo:
