@@ -131,6 +131,30 @@ class FrameSource:
         return self._episode(ref.source).observations[ref.frame]
 
 
+def column_quantiles(p: np.ndarray, qs: tuple[float, ...]) -> list[np.ndarray]:
+    """Per quantile in ``qs`` (0..1) the (3,) column quantiles of (N, 3) finite float64 ``p``
+    with the values and arithmetic of ``np.quantile(p, q, axis=0)`` (linear method; q = 0.5:
+    ``np.median``, the mean of the two middle values): one partition for all of them, and no
+    ``numpy.ma`` import (``np.percentile`` and ``np.median`` load it on first use, ~15 ms of a
+    cold ``segment``)."""
+    n = len(p)
+    spots = []
+    for q in qs:
+        v = (n - 1) * q
+        i0 = min(int(np.floor(v)), n - 1)
+        spots.append((i0, min(i0 + 1, n - 1), v - i0))
+    part = np.partition(p, sorted({i for a, b, _ in spots for i in (a, b)}), axis=0)
+    out = []
+    for q, (i0, i1, g) in zip(qs, spots):
+        a, b = part[i0], part[i1]
+        if q == 0.5:
+            out.append((a + b) / 2 if n % 2 == 0 else a)
+            continue
+        d = b - a
+        out.append(a + d * g if g < 0.5 else b - d * (1 - g))
+    return out
+
+
 def object_table(scene: PerceivedScene, labels: np.ndarray) -> list[dict[str, Any]]:
     """Per object hypothesis (label >= 1 of ``labels``): its id, cluster, pixel count, 3-D
     centroid (median of its valid points, base frame, metres), pixel bounding box [x0, y0, x1,
@@ -159,8 +183,8 @@ def object_table(scene: PerceivedScene, labels: np.ndarray) -> list[dict[str, An
             "bbox_px": [int(xs.min()), int(ys.min()), int(xs.max()) + 1, int(ys.max()) + 1],
         }
         if len(p):
-            lo, hi = np.percentile(p, [2, 98], axis=0)
-            row["centroid"] = [round(float(v), 4) for v in np.median(p, axis=0)]
+            lo, med, hi = column_quantiles(p, (0.02, 0.5, 0.98))
+            row["centroid"] = [round(float(v), 4) for v in med]
             row["bbox_3d"] = {
                 "min": [round(float(v), 4) for v in lo],
                 "max": [round(float(v), 4) for v in hi],
