@@ -216,9 +216,9 @@ def voxel_pairs(coords: np.ndarray, reach: float) -> tuple[np.ndarray, np.ndarra
     lut = np.full(n_cells, -1, dtype=kt)
     lut[key] = np.arange(n, dtype=kt)
     off = ((offsets[:, 0] * dims[1] + offsets[:, 1]) * dims[2] + offsets[:, 2]).astype(kt)
-    pos = lut[key.astype(kt)[:, None] + off[None, :]]
-    rows, cols = np.nonzero(pos >= 0)
-    return rows.astype(np.int64), pos[rows, cols].astype(np.int64)
+    pos = lut[key.astype(kt)[:, None] + off[None, :]].ravel()
+    hit = np.flatnonzero(pos >= 0)  # row-major, like np.nonzero of the (V, offsets) table
+    return hit // len(off), pos[hit].astype(np.int64)
 
 
 def dbscan_from_pairs(n: int, i: np.ndarray, j: np.ndarray, min_points: int) -> np.ndarray:
@@ -273,12 +273,13 @@ def relabel_by_size(labels: np.ndarray, min_size: int) -> np.ndarray:
     ok = labels >= 0
     if not ok.any():
         return out
-    counts = np.bincount(labels[ok])
+    lab = labels[ok]
+    counts = np.bincount(lab)
     keep = np.flatnonzero(counts >= min_size)
     keep = keep[np.argsort(-counts[keep], kind="stable")]
-    lut = np.full(len(counts) + 1, -1, dtype=np.int32)  # lut[-1]: label -1 stays -1
+    lut = np.full(len(counts), -1, dtype=np.int32)
     lut[keep] = np.arange(len(keep), dtype=np.int32)
-    out[...] = lut[np.maximum(labels, -1)]
+    out[ok] = np.take(lut, lab)
     return out
 
 

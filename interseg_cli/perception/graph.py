@@ -12,8 +12,14 @@ from interseg_cli.perception.types import PerceivedScene, SceneGraph, Vertex
 
 
 def hue_sat_bins(rgb: np.ndarray, pixels: np.ndarray, config: PerceptionConfig) -> np.ndarray:
-    """(M,) int32 joint hue x saturation bin of the flat ``pixels`` of an (H, W, 3) uint8 RGB image."""
-    hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV).reshape(-1, 3)[pixels].astype(np.int32)  # H < 180
+    """(M,) int32 joint hue x saturation bin of the flat ``pixels`` of an (H, W, 3) uint8 RGB image
+    (converted to HSV on the rows the pixels span only: the conversion is per pixel)."""
+    if len(pixels) == 0:
+        return np.zeros(0, dtype=np.int32)
+    w = rgb.shape[1]
+    r0, r1 = int(pixels.min()) // w, int(pixels.max()) // w + 1
+    hsv = cv2.cvtColor(np.ascontiguousarray(rgb[r0:r1]), cv2.COLOR_RGB2HSV).reshape(-1, 3)
+    hsv = hsv[pixels - r0 * w].astype(np.int32)  # H < 180
     hb = (hsv[:, 0] * config.hist_hue_bins) // 180
     sb = (hsv[:, 1] * config.hist_sat_bins) // 256
     return hb * config.hist_sat_bins + sb
@@ -41,8 +47,11 @@ def touching_pairs(
     # the bounding box of the superpixels, padded with d pixels of -1 / NaN so that shifted
     # flat indices never wrap around a row
     r0, r1, c0, c1 = rows[0], rows[-1] + 1, cols[0], cols[-1] + 1
-    sp = np.pad(superpixels[r0:r1, c0:c1], d, constant_values=-1)
-    pts = np.pad(points[r0:r1, c0:c1], ((d, d), (d, d), (0, 0)), constant_values=np.nan)
+    sp = np.full((r1 - r0 + 2 * d, c1 - c0 + 2 * d), -1, dtype=superpixels.dtype)
+    inner = (slice(d, d + r1 - r0), slice(d, d + c1 - c0))
+    sp[inner] = superpixels[r0:r1, c0:c1]
+    pts = np.full((r1 - r0 + 2 * d, c1 - c0 + 2 * d, 3), np.nan, dtype=points.dtype)
+    pts[inner] = points[r0:r1, c0:c1]
     w = sp.shape[1]
     shifts = [(0, s) for s in range(1, d + 1)] + [(s, 0) for s in range(1, d + 1)]
     shifts += [(s, s) for s in range(1, d)] + [(s, -s) for s in range(1, d)]
@@ -182,8 +191,7 @@ def build_graphs(
     keep = close >= config.min_touching_pairs
     pairs = pairs[keep]
     sp_cluster = np.full(n_sp, -1, dtype=np.int64)
-    vflat = valid.ravel()
-    sp_cluster[flat[vflat]] = cl_flat[vflat]
+    sp_cluster[flat[pix_valid]] = cl_flat[pix_valid]
     same = sp_cluster[pairs[:, 0]] == sp_cluster[pairs[:, 1]]
     pairs = pairs[same]
     for g in graphs:

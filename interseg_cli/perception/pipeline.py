@@ -123,7 +123,7 @@ def _perceive(obs: Observation, config: PerceptionConfig | None, baseline: bool)
     if table is not None and not baseline and (clusters >= 0).any():
         keep = on_table_clusters(clusters, pts, table, cells)
         lut = np.append(np.where(keep, np.arange(len(keep)), -1), -1).astype(np.int32)  # lut[-1] = -1
-        clusters = lut[clusters]
+        clusters = np.take(lut, clusters)
         merged, links = merge_stacked(clusters, pts, table, cfg.stack_overlap, cells)
         parts = clusters
         clusters = relabel_by_size(merged, cfg.min_cluster_points)
@@ -254,7 +254,7 @@ def _clusters_of_superpixels(sp: np.ndarray, clusters: np.ndarray, valid: np.nda
     sp_cluster[sp[both]] = clusters[both]
     has_point = np.bincount(sp[on & valid], minlength=n) > 0
     sp_cluster[:n][~has_point] = -1
-    out[...] = sp_cluster[sp]
+    np.take(sp_cluster, sp, out=out)
     return out
 
 

@@ -151,8 +151,9 @@ def label_boxes(labels: np.ndarray, n: int) -> list[tuple[slice, slice] | None]:
     label is absent)."""
     h, w = labels.shape
     on = labels >= 0
-    lab = labels[on].astype(np.int64)
-    ys, xs = np.nonzero(on)
+    pix = np.flatnonzero(on)  # row-major, like np.nonzero
+    lab = labels.ravel()[pix].astype(np.int64)
+    ys, xs = pix // w, pix % w
     # which rows / columns each label occupies: (n, H) and (n, W) occupancy tables
     rows = np.bincount(lab * h + ys, minlength=n * h).reshape(n, h) > 0
     cols = np.bincount(lab * w + xs, minlength=n * w).reshape(n, w) > 0
@@ -236,7 +237,7 @@ def superpixels(
     valid = joint >= 0
     sizes = np.bincount(joint[valid], minlength=int(joint.max()) + 1 if valid.any() else 0)
     lut = np.append(np.where(sizes >= config.min_superpixel_pixels, np.arange(len(sizes)), -1), -1)
-    joint = lut[joint]  # lut[-1] = -1: no superpixel stays none
+    joint = np.take(lut, joint)  # lut[-1] = -1: no superpixel stays none
     out = np.full(cluster_labels.shape, -1, dtype=np.int32)
     out[rs, cs] = compact(joint)
     return out

@@ -73,15 +73,15 @@ def table_color_model(lab: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
         return None
     x = lab.astype(np.float64)
     med = np.array([_median(x[:, k]) for k in range(3)])
-    d = ((x - med) ** 2).sum(axis=1)
+    sq = (x - med) ** 2
+    d = sq[:, 0] + sq[:, 1] + sq[:, 2]  # .sum(axis=1), column by column
     cut = int(0.8 * (len(d) - 1))
     core = x[d <= np.partition(d, cut)[cut]]
     for _ in range(2):
         mean = core.mean(axis=0)
         cov = np.cov(core.T) + np.eye(3) * 4.0  # 2 grey levels of spread at least: flat-shaded tables
         inv = np.linalg.inv(cov)
-        dx = x - mean
-        m2 = ((dx @ inv) * dx).sum(axis=1)
+        m2 = _mahalanobis2(x - mean, inv)
         core = x[m2 < 9.35]
         if len(core) < 20:
             break
@@ -210,9 +210,12 @@ def thin_objects(
     band = int(np.ceil(config.thin_exclusion_px))
     near = cv2.dilate(taken.astype(np.uint8), np.ones((2 * band + 1, 2 * band + 1), np.uint8)) > 0
     free = ~near.ravel()[full]
-    empty = np.full((h, w), -1, dtype=np.int32), np.full((h, w, 3), np.nan, dtype=np.float32)
+
+    def empty() -> tuple[np.ndarray, np.ndarray]:
+        return np.full((h, w), -1, dtype=np.int32), np.full((h, w, 3), np.nan, dtype=np.float32)
+
     if colour.m2 is None:
-        return empty
+        return empty()
     off = (colour.m2 > config.thin_color_distance**2) & colour.on_table & low & free
     mask = off.reshape(hs, ws).astype(np.uint8)
     k3 = np.ones((3, 3), np.uint8)
@@ -243,7 +246,7 @@ def thin_objects(
         labels_small[sel] = n_out
         n_out += 1
     if n_out == 0:
-        return empty
+        return empty()
     # back to full resolution (nearest), then only pixels not taken and on the table
     labels = cv2.resize(labels_small.reshape(hs, ws), (w, h), interpolation=cv2.INTER_NEAREST)
     labels[taken] = -1
