@@ -1,8 +1,17 @@
-"""Perception speed at 640x480: plane + clusters + superpixels + graph, and per tracked frame.
+"""Perception speed at 640x480: every rule of static perception, a cold `interseg segment`, and
+per tracked frame.
 
-Baseline, measured in the same process: the plain composition (scikit-image Felzenszwalb at
-full resolution, DBSCAN on every above-plane point; full-resolution Farneback for tracking).
-Ratios are ours / baseline (< 1 = faster). Goals: <= 100 ms static, <= 33 ms per tracked frame.
+Static perception: the per-rule split (``pipeline.STAGES``) of a warm frame on a synthetic view,
+the five real RGB-D frames of ../shared/real-rgbd (mean over the frames of each one's median) and
+a simulator view. Baseline, measured in the same process: the plain composition (scikit-image
+Felzenszwalb at full resolution, DBSCAN on every above-plane point, none of the real-frame rules;
+full-resolution Farneback for tracking). Ratios are ours / baseline (< 1 = faster).
+
+Cold start: fresh processes; the first frame against the second, and a whole `interseg segment
+FRAME --json` (interpreter, imports, reading, perception, output) split into interpreter start,
+the imports of the segment path and the rest, against a warm `segment` of the frame in-process.
+Goals: <= 50 ms warm perception of a real frame, <= 2x warm for a process's first frame,
+<= 500 ms cold `segment`, <= 33 ms per tracked frame.
 """
 
 from __future__ import annotations
@@ -21,16 +30,21 @@ import numpy as np
 from interseg_cli.perception import synthetic as sy
 from interseg_cli.perception.config import PerceptionConfig
 from interseg_cli.perception.matching import match
-from interseg_cli.perception.pipeline import perceive
+from interseg_cli.perception.pipeline import STAGES, perceive
 from interseg_cli.perception.tracking import track
 
-REAL = Path(__file__).resolve().parent.parent.parent / "shared" / "real-rgbd" / "scene_00"
-STAGES = ("cloud", "plane", "clusters", "superpixels", "graph", "total")
+REAL_ROOT = Path(__file__).resolve().parent.parent.parent / "shared" / "real-rgbd"
+REAL = REAL_ROOT / "scene_00"
+GOAL_MS = {"real frames": 50.0}  # warm static total; others: the simulator-era 100 ms
 
 
-def _stage_medians(obs, cfg: PerceptionConfig, repeats: int, baseline: bool) -> dict[str, float]:
-    runs = [perceive(obs, cfg, baseline=baseline).timings_ms for _ in range(repeats)]
-    return {k: statistics.median(r[k] for r in runs) for k in STAGES}
+def _stage_medians(views: list, cfg: PerceptionConfig, repeats: int, baseline: bool) -> dict[str, float]:
+    """Per stage: the mean over ``views`` of each view's median over ``repeats`` warm runs."""
+    per_view = []
+    for obs in views:
+        runs = [perceive(obs, cfg, baseline=baseline).timings_ms for _ in range(repeats)]
+        per_view.append({k: statistics.median(r[k] for r in runs) for k in STAGES})
+    return {k: statistics.mean(v[k] for v in per_view) for k in STAGES}
 
 
 _COLD_FRAME = """
@@ -46,11 +60,40 @@ second = perceive(obs).timings_ms["total"]
 print(json.dumps({"import_ms": (t1 - t0) * 1e3, "first_ms": first, "second_ms": second}))
 """
 
+# the modules `interseg segment` imports before it reads a frame
+_SEGMENT_IMPORTS = "import interseg_cli.cli, interseg_cli.commands.segment, interseg_cli.jobs.segment"
+
+
+def _wall_ms(argv: list[str], env: dict[str, str], repeats: int) -> float:
+    """Median wall time of ``repeats`` runs of a command (ms)."""
+    walls = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        subprocess.run(argv, env=env, check=True, capture_output=True)
+        walls.append((time.perf_counter() - t0) * 1e3)
+    return statistics.median(walls)
+
+
+def warm_segment_ms(frame: Path, repeats: int) -> float:
+    """Median time of `segment` of one frame in a warm process (read, perceive, JSON summary)."""
+    from interseg_cli.jobs import segment as job
+    from interseg_cli.jobs.pipeline import load_pipeline
+
+    pipe = load_pipeline(None)
+    source = job.FrameSource([frame], pipeline=pipe)
+    list(job.segment_frames(source, pipe.perception))  # warm-up
+    t = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        list(job.segment_frames(source, pipe.perception))
+        t.append((time.perf_counter() - t0) * 1e3)
+    return statistics.median(t)
+
 
 def cold_start(frame: Path, repeats: int) -> list[dict]:
-    """Rows for a fresh process: the first frame against the second (perception only), and a
-    whole `interseg segment FRAME --json` call (interpreter start, imports, reading, perception,
-    output) against a warm frame."""
+    """Rows for fresh processes: the first frame against the second (perception only), and a
+    whole `interseg segment FRAME --json` call against a warm `segment` of the frame, with its
+    split (interpreter start, imports of the segment path, the rest)."""
     env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parent.parent))
     runs = [
         json.loads(
@@ -67,35 +110,55 @@ def cold_start(frame: Path, repeats: int) -> list[dict]:
     first = statistics.median(r["first_ms"] for r in runs)
     second = statistics.median(r["second_ms"] for r in runs)
     imports = statistics.median(r["import_ms"] for r in runs)
-    walls = []
     cli = "import sys; from interseg_cli.cli import main; sys.argv[0] = 'interseg'; sys.exit(main())"
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        subprocess.run(
-            [sys.executable, "-c", cli, "segment", str(frame), "--json"],
-            env=env,
-            check=True,
-            capture_output=True,
-        )
-        walls.append((time.perf_counter() - t0) * 1e3)
-    wall = statistics.median(walls)
+    wall = _wall_ms([sys.executable, "-c", cli, "segment", str(frame), "--json"], env, repeats)
+    start = _wall_ms([sys.executable, "-c", "pass"], env, repeats)
+    # as `segment` imports them: OpenBLAS without threads (interseg_cli.cli.ONE_BLAS_THREAD)
+    seg_env = dict(env, OPENBLAS_NUM_THREADS="1", PYDANTIC_DISABLE_PLUGINS="__all__")
+    imported = _wall_ms([sys.executable, "-c", _SEGMENT_IMPORTS], seg_env, repeats)
+    n_warm = max(3, repeats)
+    warm = warm_segment_ms(frame, n_warm)
+    note = f"median of {repeats}"
+    row = lambda metric, value, base, note: {  # noqa: E731
+        "metric": f"{frame.name}: {metric}",
+        "value": round(value, 1),
+        "unit": "ms",
+        "baseline": None if base is None else round(base, 2),
+        "ratio": None if not base else round(value / base, 3),
+        "note": note,
+    }
     return [
-        {
-            "metric": f"{frame.name}: first frame of a process (goal <= 2x warm)",
-            "value": round(first, 2),
-            "unit": "ms",
-            "baseline": round(second, 2),
-            "ratio": round(first / second, 3),
-            "note": f"fresh process, median of {repeats}; baseline = its second frame; perception imports {imports:.0f} ms",
-        },
-        {
-            "metric": f"{frame.name}: cold `interseg segment --json` (goal <= 500 ms)",
-            "value": round(wall, 1),
-            "unit": "ms",
-            "baseline": round(second, 2),
-            "ratio": round(wall / second, 3),
-            "note": f"process start to exit, median of {repeats}; baseline = a warm frame",
-        },
+        row(
+            "first frame of a process (goal <= 2x warm)",
+            first,
+            second,
+            f"fresh process, {note}; baseline = its second frame; perception imports {imports:.0f} ms",
+        ),
+        row(
+            "warm `segment` of the frame, in-process",
+            warm,
+            None,
+            f"read + perceive + summary, median of {n_warm}",
+        ),
+        row(
+            "cold `interseg segment --json` (goal <= 500 ms)",
+            wall,
+            warm,
+            f"process start to exit, {note}; baseline = warm",
+        ),
+        row("cold split: interpreter start", start, wall, "python -c pass; ratio = share of the cold call"),
+        row(
+            "cold split: imports of the segment path",
+            imported - start,
+            wall,
+            "cli, command, job, perception, numpy, OpenCV, typer",
+        ),
+        row(
+            "cold split: the rest",
+            max(wall - imported, 0.0),
+            wall,
+            "argument parsing (typer, pydantic), pipeline config, reading, first frame, JSON",
+        ),
     ]
 
 
@@ -103,34 +166,40 @@ def run(quick: bool = False) -> dict:
     cfg = PerceptionConfig()
     repeats = 3 if quick else 9
     rows: list[dict] = []
-    views = [("synthetic", sy.observation(sy.demo_boxes(), np.random.default_rng(0)))]
-    if REAL.is_dir():
-        from interseg_cli.perception.realrgbd import load_rgbd_folder
+    views: list[tuple[str, list]] = [
+        ("synthetic", [sy.observation(sy.demo_boxes(), np.random.default_rng(0))])
+    ]
+    if REAL_ROOT.is_dir():
+        from interseg_cli.perception.realrgbd import is_rgbd_folder, load_rgbd_folder
 
-        views.append(("real scene_00", load_rgbd_folder(REAL)))
+        frames = sorted(p for p in REAL_ROOT.iterdir() if is_rgbd_folder(p))
+        if frames:
+            views.append(("real frames", [load_rgbd_folder(p) for p in frames]))
     try:  # a simulator view (MuJoCo, headless EGL) when the sim package is there
         os.environ.setdefault("MUJOCO_GL", "egl")
         from interseg_cli.robot.sim_robot import SimRobot
 
         with SimRobot(0, objects=(6, 6), noise=True) as robot:
-            views.append(("sim 6 objects", robot.observe(bumblebee=False)))
+            views.append(("sim 6 objects", [robot.observe(bumblebee=False)]))
     except Exception as err:  # noqa: BLE001 - the benchmark still runs on the other views
         print(f"bench_perception: no simulator view ({err})")
-    for name, obs in views:
-        perceive(obs, cfg)  # warm-up: imports, open3d/scipy initialisation
-        perceive(obs, cfg, baseline=True)
-        ours = _stage_medians(obs, cfg, repeats, baseline=False)
-        base = _stage_medians(obs, cfg, max(2, repeats // 3), baseline=True)
+    for name, obs_list in views:
+        for obs in obs_list:
+            perceive(obs, cfg)  # warm-up: imports, first-use initialisation
+            perceive(obs, cfg, baseline=True)
+        ours = _stage_medians(obs_list, cfg, repeats, baseline=False)
+        base = _stage_medians(obs_list, cfg, max(2, repeats // 3), baseline=True)
+        what = f"median of {repeats}" + (f", mean over {len(obs_list)} frames" if len(obs_list) > 1 else "")
         for k in STAGES:
-            label = "static total (goal <= 100 ms)" if k == "total" else k
+            label = f"static total (goal <= {GOAL_MS.get(name, 100.0):.0f} ms)" if k == "total" else k
             rows.append(
                 {
                     "metric": f"{name}: {label}",
                     "value": round(ours[k], 2),
                     "unit": "ms",
                     "baseline": round(base[k], 2),
-                    "ratio": round(ours[k] / base[k], 3) if base[k] > 0 else None,
-                    "note": f"median of {repeats}",
+                    "ratio": round(ours[k] / base[k], 3) if base[k] > 0.05 else None,
+                    "note": what,
                 }
             )
     if REAL.is_dir():

@@ -1,7 +1,7 @@
 """Static perception of one observation: cloud -> plane -> clusters -> superpixels -> graphs.
 
 ``perceive`` is the single entry point used by features, the online loop, `interseg segment` and
-the evaluation; each stage's wall time is recorded in ``PerceivedScene.timings_ms``.
+the evaluation; each stage's wall time (``STAGES``) is recorded in ``PerceivedScene.timings_ms``.
 """
 
 from __future__ import annotations
@@ -46,6 +46,27 @@ def one_blas_thread() -> AbstractContextManager:
     return _blas.limit(limits=1, user_api="blas")
 
 
+# wall time of each rule, in ``PerceivedScene.timings_ms`` (they add up to "total"): the cloud, the
+# depth artefacts (found, then given back to their cluster), the support plane (RANSAC),
+# the noise-scaled height threshold, the table's extent and the object candidates on it, the
+# table's colour model (smear and hole tests), the Euclidean clusters, thin objects by colour,
+# clusters on the table and stacked ones joined, superpixels, graphs
+STAGES: tuple[str, ...] = (
+    "cloud",
+    "artefacts",
+    "plane",
+    "threshold",
+    "table",
+    "colour",
+    "clusters",
+    "thin",
+    "on_table",
+    "superpixels",
+    "graph",
+    "total",
+)
+
+
 def perceive(
     obs: Observation,
     config: PerceptionConfig | None = None,
@@ -69,33 +90,41 @@ def _perceive(obs: Observation, config: PerceptionConfig | None, baseline: bool)
     if obs.rgb is None or obs.rgb.ndim != 3 or obs.rgb.shape[2] != 3 or obs.rgb.dtype != np.uint8:
         shape = None if obs.rgb is None else (obs.rgb.shape, obs.rgb.dtype)
         raise PerceptionError(f"observation colour image must be (H, W, 3) uint8, got {shape}")
-    t: dict[str, float] = {}
-    t0 = time.perf_counter()
+    t = dict.fromkeys(STAGES, 0.0)
+    t0 = mark = time.perf_counter()
+
+    def lap(stage: str) -> None:  # the time since the last lap goes to ``stage``
+        nonlocal mark
+        now = time.perf_counter()
+        t[stage] += (now - mark) * 1e3
+        mark = now
+
     K = np.asarray(obs.camera_info.K, dtype=np.float64)
     T = np.asarray(obs.base_T_camera, dtype=np.float64)
     pts, valid, z = observation_points(obs, cfg)
-    t1 = time.perf_counter()
-    t["cloud"] = (t1 - t0) * 1e3
+    lap("cloud")
     flying = flying_pixels(z, float(K[0, 0]), cfg)
-    t2 = time.perf_counter()
-    t["artefacts"] = (t2 - t1) * 1e3
+    lap("artefacts")
     plane = fit_support_plane(pts, valid & ~flying, T, cfg)
     height = heights(pts, plane)
+    lap("plane")
     with np.errstate(invalid="ignore"):
         on_plane = np.abs(height) < np.float32(cfg.ransac_distance)
-    table = table_region(pts, on_plane, plane, np.zeros(3), cfg) if cfg.hull_crop else None
     scale = noise_scale(height, z, on_plane)
     threshold = height_threshold(z, scale, cfg)
+    lap("threshold")
+    table = table_region(pts, on_plane, plane, np.zeros(3), cfg) if cfg.hull_crop else None
     # the table cell under each point, shared by the rules below (computed once per point)
     cells = TableCells(table, pts) if table is not None else None
     cand = object_candidates(pts, height, threshold, table, cfg, cells)
+    lap("table")
     colour = None
     if table is not None and not baseline and (cfg.thin_objects or cfg.smear_color_distance > 0):
         colour = TableColour(obs.rgb, height, threshold, valid, cand, plane, table, K, T, cfg)
         cand &= ~table_coloured(colour, cand, cfg)
-    t3 = time.perf_counter()
-    t["plane"] = (t3 - t2) * 1e3
+    lap("colour")
     clusters = euclidean_clusters(pts, cand & ~flying, cfg, voxelized=not baseline)
+    lap("clusters")
     if flying.any():
         clusters = attach_artefacts(clusters, cand & flying, cfg.flying_radius + 1)
         # their depth is the sensor's guess between two surfaces: no geometry from it
@@ -103,11 +132,11 @@ def _perceive(obs: Observation, config: PerceptionConfig | None, baseline: bool)
         pts.reshape(-1, 3)[np.flatnonzero(flying)] = np.nan
         if cells is not None:
             cells.forget(np.flatnonzero(flying))
-    t4 = time.perf_counter()
-    t["clusters"] = (t4 - t3) * 1e3
+    lap("artefacts")
     fillable = ~valid
     if colour is not None:  # a hole with the table's colour is the table beside an edge, not the object
         fillable &= ~table_coloured(colour, fillable, cfg, obs.rgb)
+    lap("colour")
     if cfg.thin_objects and colour is not None and table is not None:
         thin, thin_pts = thin_objects(colour, height, valid, clusters >= 0, plane, table, K, T, cfg)
         sel = np.flatnonzero(thin.ravel() >= 0)
@@ -119,6 +148,7 @@ def _perceive(obs: Observation, config: PerceptionConfig | None, baseline: bool)
                 cells.forget(sel)
             valid.ravel()[sel] = True
             fillable.ravel()[sel] = False
+    lap("thin")
     links: list[tuple[int, int]] = []
     if table is not None and not baseline and (clusters >= 0).any():
         keep = on_table_clusters(clusters, pts, table, cells)
@@ -127,8 +157,7 @@ def _perceive(obs: Observation, config: PerceptionConfig | None, baseline: bool)
         merged, links = merge_stacked(clusters, pts, table, cfg.stack_overlap, cells)
         parts = clusters
         clusters = relabel_by_size(merged, cfg.min_cluster_points)
-    t5 = time.perf_counter()
-    t["thin"] = (t5 - t4) * 1e3
+    lap("on_table")
     if baseline:
         from dataclasses import replace
 
@@ -138,14 +167,12 @@ def _perceive(obs: Observation, config: PerceptionConfig | None, baseline: bool)
         sp = compute_superpixels(obs.rgb, clusters, cfg, fillable=fillable)
     clusters = _clusters_of_superpixels(sp, clusters, valid)
     sp = np.where(clusters >= 0, sp, -1).astype(np.int32)
-    t6 = time.perf_counter()
-    t["superpixels"] = (t6 - t5) * 1e3
+    lap("superpixels")
     graphs = build_graphs(obs.rgb, pts, clusters, sp, cfg)
     if links:
         link_stacks(graphs, parts, links)
-    t7 = time.perf_counter()
-    t["graph"] = (t7 - t6) * 1e3
-    t["total"] = (t7 - t0) * 1e3
+    lap("graph")
+    t["total"] = (mark - t0) * 1e3
     return PerceivedScene(
         rgb=obs.rgb,
         points=pts,
