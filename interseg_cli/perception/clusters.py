@@ -40,7 +40,8 @@ def voxel_grid(pts: np.ndarray, voxel: float) -> tuple[np.ndarray, np.ndarray]:
     else from a sort."""
     keys = np.floor(pts / voxel).astype(np.int64)
     # per-column min / max: numpy's axis-0 reductions over (N, 3) are ~15x slower
-    keys -= np.array([keys[:, k].min() for k in range(3)])
+    for k in range(3):  # column by column: a broadcast over the 3 columns is several times slower
+        keys[:, k] -= keys[:, k].min()
     dims = np.array([keys[:, k].max() for k in range(3)]) + 1
     flat = (keys[:, 0] * dims[1] + keys[:, 1]) * dims[2] + keys[:, 2]
     n_cells = int(dims.prod())

@@ -29,8 +29,18 @@ def transform_cloud(cam: np.ndarray, T: np.ndarray) -> np.ndarray:
     """(..., 3) float32 points ``T @ p`` (float32: the cloud is 300k points, precision is the
     sensor's anyway; run under ``pipeline.one_blas_thread``)."""
     T = np.asarray(T, dtype=np.float64)
-    flat = cam.reshape(-1, 3) @ T[:3, :3].T.astype(np.float32) + T[:3, 3].astype(np.float32)
+    flat = cam.reshape(-1, 3) @ T[:3, :3].T.astype(np.float32)
+    add_columns(flat, T[:3, 3].astype(np.float32))
     return flat.reshape(cam.shape)
+
+
+def add_columns(a: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """``a += v`` for an (N, K) array and a (K,) vector, column by column (in place; returns
+    ``a``). The same sums as numpy's broadcast, whose inner loop runs over the K columns: for
+    K = 2 or 3 that is ~15x slower than K passes over N."""
+    for k in range(a.shape[1]):
+        a[:, k] += v[k]
+    return a
 
 
 def observation_points(

@@ -42,6 +42,20 @@ def plane_coords(points: np.ndarray, basis: np.ndarray) -> np.ndarray:
     return points.astype(np.float32, copy=False) @ basis.astype(np.float32)
 
 
+def grid_cells(q: np.ndarray, origin: np.ndarray, cell: float) -> np.ndarray:
+    """(N, 2) float32 ``floor((q - origin) / cell)`` of (N, 2) float32 in-plane coordinates ``q``
+    (in place: ``q`` is overwritten), column by column: a broadcast over the two columns costs
+    ~15x more for the same values."""
+    o = origin.astype(np.float32)
+    c = np.float32(cell)
+    for k in range(2):
+        col = q[:, k]
+        np.subtract(col, o[k], out=col)
+        np.divide(col, c, out=col)
+        np.floor(col, out=col)
+    return q
+
+
 @dataclass(frozen=True)
 class TableRegion:
     """The table's extent: ``mask`` (rows, cols) uint8 on a grid of the plane with cell ``cell``
@@ -58,9 +72,7 @@ class TableRegion:
     def grid_coords(self, points: np.ndarray) -> np.ndarray:
         """(N, 2) float32 grid coordinates (column, row; floored, NaN for NaN points) of the feet
         of (N, 3) points."""
-        return np.floor(
-            (plane_coords(points, self.basis) - self.origin.astype(np.float32)) / np.float32(self.cell)
-        )
+        return grid_cells(plane_coords(points, self.basis), self.origin, self.cell)
 
     def flat_cells(self, points: np.ndarray) -> np.ndarray:
         """(N,) int32 flat grid cell (row * cols + col) of the foot of each (N, 3) point, -1 when it
@@ -105,9 +117,15 @@ class TableCells:
         self.table = table
         self.points = points.reshape(-1, 3)  # a view: later edits of the cloud are seen
         self.cell = np.full(len(self.points), -2, dtype=np.int32)  # -2 = not computed yet
+        self._empty = True  # nothing computed yet: no lookup needed
 
     def of(self, pixels: np.ndarray) -> np.ndarray:
         """(N,) int32 ``flat_cells`` of the flat ``pixels``."""
+        if self._empty:
+            c = self.table.flat_cells(np.take(self.points, pixels, axis=0))
+            self.cell[pixels] = c
+            self._empty = False
+            return c
         c = self.cell[pixels]
         miss = np.flatnonzero(c == -2)
         if len(miss):
@@ -151,7 +169,7 @@ def table_region(
     size = np.ceil((hi - lo) / cell).astype(np.int64) + 1
     if size.prod() > 2e7:  # absurdly large plane (outliers): no crop
         return None
-    cells = np.floor((q - lo.astype(np.float32)) / np.float32(cell)).astype(np.int64)
+    cells = grid_cells(q, lo, cell).astype(np.int64)
     occ = np.zeros(int(size[1] * size[0]), dtype=np.uint8)
     occ[cells[:, 1] * size[0] + cells[:, 0]] = 1
     occ = occ.reshape(int(size[1]), int(size[0]))

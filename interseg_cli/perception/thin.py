@@ -73,7 +73,7 @@ def table_color_model(lab: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
         return None
     x = lab.astype(np.float64)
     med = np.array([_median(x[:, k]) for k in range(3)])
-    sq = (x - med) ** 2
+    sq = _minus(x, med) ** 2
     d = sq[:, 0] + sq[:, 1] + sq[:, 2]  # .sum(axis=1), column by column
     cut = int(0.8 * (len(d) - 1))
     core = x[d <= np.partition(d, cut)[cut]]
@@ -81,11 +81,20 @@ def table_color_model(lab: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
         mean = core.mean(axis=0)
         cov = np.cov(core.T) + np.eye(3) * 4.0  # 2 grey levels of spread at least: flat-shaded tables
         inv = np.linalg.inv(cov)
-        m2 = _mahalanobis2(x - mean, inv)
+        m2 = _mahalanobis2(_minus(x, mean), inv)
         core = x[m2 < 9.35]
         if len(core) < 20:
             break
     return mean, inv
+
+
+def _minus(x: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """``x - v`` of (N, 3) ``x`` and a (3,) vector, column by column (a broadcast over the three
+    columns is ~5x slower for the same values)."""
+    out = np.empty(x.shape, dtype=np.result_type(x, v))
+    for k in range(x.shape[1]):
+        np.subtract(x[:, k], v[k], out=out[:, k])
+    return out
 
 
 def _mahalanobis2(d: np.ndarray, inv: np.ndarray) -> np.ndarray:
@@ -141,7 +150,7 @@ class TableColour:
         self.model = model
         if model is not None:
             mean, inv = model
-            self.m2 = _mahalanobis2(self.lab - mean.astype(np.float32), inv.astype(np.float32))
+            self.m2 = _mahalanobis2(_minus(self.lab, mean.astype(np.float32)), inv.astype(np.float32))
             self._m2_full = cv2.resize(
                 self.m2.reshape(hs, ws), (w, h), interpolation=cv2.INTER_NEAREST
             ).ravel()
@@ -159,7 +168,9 @@ class TableColour:
         if self.model is None:
             return np.full(len(colours), np.inf)
         mean, inv = self.model
-        return _mahalanobis2(colours.astype(np.float32) - mean.astype(np.float32), inv.astype(np.float32))
+        return _mahalanobis2(
+            _minus(colours.astype(np.float32), mean.astype(np.float32)), inv.astype(np.float32)
+        )
 
 
 def table_coloured(
