@@ -14,6 +14,7 @@ import functools
 import os
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
+from typing import Any
 
 import cv2
 import numpy as np
@@ -209,17 +210,20 @@ def superpixels(
             for c, b in enumerate(label_boxes(cl, int(cl.max()) + 1))  # box of label c, None if absent
             if b is not None
         ]
-        # the segmentations run on worker threads (OpenCV releases the GIL) while this thread
-        # cuts the finished ones by cluster, in cluster order
-        segs = _segment_boxes([crop[r2, c2] for _, r2, c2 in boxes], fn, config)
-        for (c, r2, c2), seg_of in zip(boxes, segs):
-            seg = seg_of()
-            sub = cl[r2, c2] == c
-            # the cluster cuts segments into pieces: each 4-connected piece is its own id
-            piece = _split_components(np.where(sub, seg, -1))
+        # each box is segmented and cut by its cluster on worker threads (OpenCV and numpy
+        # release the GIL); this thread fills holes and numbers the pieces, in cluster order
+        # (a hole taken by one cluster is not another's)
+        jobs = [
+            (crop[r2, c2], cl[r2, c2], c, None if fill is None else fill[r2, c2], fn, config)
+            for c, r2, c2 in boxes
+        ]
+        for (c, r2, c2), result in zip(boxes, _in_workers(_cut_box, jobs)):
+            seg, sub, piece, candidates = result()
             if fill is not None:
                 holes = fill[r2, c2] & (cl[r2, c2] < 0) & (joint[r2, c2] < 0)
-                piece = _fill_holes(piece, seg, sub, holes, fill[r2, c2], config.fill_share)
+                piece = _fill_holes(
+                    piece, seg, sub, holes, fill[r2, c2], config.fill_share, candidates=candidates
+                )
                 sub = piece >= 0
             joint[r2, c2][sub] = piece[sub] + offset
             group[r2, c2][sub] = c
@@ -251,39 +255,17 @@ def _fill_holes(
     no_depth: np.ndarray,
     share: float,
     rounds: int = 12,
+    candidates: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> np.ndarray:
     """Grow the superpixel pieces of one cluster box into pixels without depth (``holes``).
 
-    A hole pixel is a candidate when its colour segment has at least ``share`` of its pixels
-    with depth inside the cluster, or when its segment has no depth at all and is enclosed by the
-    cluster (>= 90 % of its border: a specular patch). Candidates are taken one ring at a time
-    (3x3), each by the single piece around it (of its own segment, unless enclosed); a candidate
-    between two pieces stays empty, so filling never joins two pieces (two objects of one
-    colour stay apart)."""
+    A hole pixel is a candidate when its colour segment may be filled (``_fill_candidates``, or
+    ``candidates`` computed before). Candidates are taken one ring at a time (3x3), each by the
+    single piece around it (of its own segment, unless enclosed); a candidate between two pieces
+    stays empty, so filling never joins two pieces (two objects of one colour stay apart)."""
     if not holes.any():
         return piece
-    n_seg = int(seg.max()) + 1
-    n_in = np.bincount(seg[inside], minlength=n_seg)
-    n_out = np.bincount(seg[~inside & ~no_depth], minlength=n_seg)
-    ok = (n_in > 0) & (n_in >= share * (n_in + n_out))
-    # a segment without any depth (a specular patch) enclosed by the cluster: its border
-    # pixels (4-neighbours in other segments) are >= 90 % in the cluster
-    blind = (n_in + n_out) == 0
-    if blind.any():
-        border_in = np.zeros(n_seg, np.int64)
-        border_all = np.zeros(n_seg, np.int64)
-        for a, b, ia, ib in (
-            (seg[:, :-1], seg[:, 1:], inside[:, :-1], inside[:, 1:]),
-            (seg[:-1, :], seg[1:, :], inside[:-1, :], inside[1:, :]),
-        ):
-            diff = a != b
-            for s_, other in ((a[diff], ib[diff]), (b[diff], ia[diff])):
-                border_all += np.bincount(s_, minlength=n_seg)
-                border_in += np.bincount(s_[other], minlength=n_seg)
-        enclosed = blind & (border_all > 0) & (border_in >= 0.9 * border_all)
-        ok |= enclosed
-    else:
-        enclosed = blind
+    ok, enclosed = candidates if candidates is not None else _fill_candidates(seg, inside, no_depth, share)
     todo = holes & ok[seg]
     if not todo.any() or not (piece >= 0).any():
         return piece
@@ -323,6 +305,37 @@ def _fill_holes(
     return out
 
 
+def _fill_candidates(
+    seg: np.ndarray, inside: np.ndarray, no_depth: np.ndarray, share: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Per segment id of ``seg``: may its holes be filled (``ok``: at least ``share`` of its
+    pixels with depth lie ``inside`` the cluster, or it has no depth at all and is enclosed by
+    the cluster, >= 90 % of its border: a specular patch), and is it such an ``enclosed`` one."""
+    n_seg = int(seg.max()) + 1
+    n_in = np.bincount(seg[inside], minlength=n_seg)
+    n_out = np.bincount(seg[~inside & ~no_depth], minlength=n_seg)
+    ok = (n_in > 0) & (n_in >= share * (n_in + n_out))
+    # a segment without any depth (a specular patch) enclosed by the cluster: its border
+    # pixels (4-neighbours in other segments) are >= 90 % in the cluster
+    blind = (n_in + n_out) == 0
+    if blind.any():
+        border_in = np.zeros(n_seg, np.int64)
+        border_all = np.zeros(n_seg, np.int64)
+        for a, b, ia, ib in (
+            (seg[:, :-1], seg[:, 1:], inside[:, :-1], inside[:, 1:]),
+            (seg[:-1, :], seg[1:, :], inside[:-1, :], inside[1:, :]),
+        ):
+            diff = a != b
+            for s_, other in ((a[diff], ib[diff]), (b[diff], ia[diff])):
+                border_all += np.bincount(s_, minlength=n_seg)
+                border_in += np.bincount(s_[other], minlength=n_seg)
+        enclosed = blind & (border_all > 0) & (border_in >= 0.9 * border_all)
+        ok |= enclosed
+    else:
+        enclosed = blind
+    return ok, enclosed
+
+
 _pool: ThreadPoolExecutor | None = None
 
 
@@ -336,16 +349,29 @@ if hasattr(os, "register_at_fork"):
     os.register_at_fork(after_in_child=_drop_pool)
 
 
-def _segment_boxes(crops: list[np.ndarray], fn, config: PerceptionConfig) -> list[Callable[[], np.ndarray]]:
-    """``_segment`` of every crop, started at once on up to two worker threads (the machine's
-    cores, at most 2); each returned callable waits for its crop's segment ids. One crop runs
-    here."""
+def _cut_box(
+    crop: np.ndarray, labels: np.ndarray, c: int, no_depth: np.ndarray | None, fn, config: PerceptionConfig
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray] | None]:
+    """One cluster's box: its segment ids (``_segment`` of ``crop``), the cluster's mask
+    (``labels == c``), the 4-connected pieces the cluster cuts the segments into (each its own
+    id) and, with ``no_depth``, the segments whose holes may be filled (``_fill_candidates``)."""
+    seg = _segment(crop, fn, config)
+    sub = labels == c
+    piece = _split_components(np.where(sub, seg, -1))
+    candidates = None if no_depth is None else _fill_candidates(seg, sub, no_depth, config.fill_share)
+    return seg, sub, piece, candidates
+
+
+def _in_workers(fn: Callable[..., Any], jobs: list[tuple]) -> list[Callable[[], Any]]:
+    """``fn(*job)`` of every job, started at once on up to two worker threads (the machine's
+    cores, at most 2); each returned callable waits for its job's result. A single job, or a
+    single core: run here when its result is asked for."""
     global _pool
-    if len(crops) < 2 or _workers() < 2:
-        return [functools.partial(_segment, c, fn, config) for c in crops]
+    if len(jobs) < 2 or _workers() < 2:
+        return [functools.partial(fn, *job) for job in jobs]
     if _pool is None:
-        _pool = ThreadPoolExecutor(max_workers=_workers(), thread_name_prefix="felzenszwalb")
-    return [_pool.submit(_segment, c, fn, config).result for c in crops]
+        _pool = ThreadPoolExecutor(max_workers=_workers(), thread_name_prefix="superpixels")
+    return [_pool.submit(fn, *job).result for job in jobs]
 
 
 @functools.cache

@@ -93,10 +93,8 @@ class TableRegion:
 
     def contains_cells(self, cells: np.ndarray, *, inner: bool = False) -> np.ndarray:
         """``contains`` of feet given by their ``flat_cells``."""
-        grid = (self.inner if inner else self.mask).ravel()
-        out = cells >= 0
-        out[out] = grid[cells[out]] > 0
-        return out
+        grid = np.append((self.inner if inner else self.mask).ravel(), 0)  # cell -1: off the grid
+        return np.take(grid, cells) > 0
 
     def cells_of(self, points: np.ndarray) -> np.ndarray:
         """(N,) flat grid cell of the foot of each (N, 3) finite point, clipped to the grid."""
