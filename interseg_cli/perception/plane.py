@@ -26,8 +26,9 @@ def has_tf(base_T_camera: np.ndarray) -> bool:
 
 
 def transform_cloud(cam: np.ndarray, T: np.ndarray) -> np.ndarray:
-    """(..., 3) float32 points ``T @ p`` (float32: the cloud is 300k points, precision is the
-    sensor's anyway; run under ``pipeline.one_blas_thread``)."""
+    """(..., 3) points ``T @ p`` with T in float32 (float32 points stay float32: the cloud is 300k
+    points, precision is the sensor's anyway; float64 points give float64; run under
+    ``pipeline.one_blas_thread``)."""
     T = np.asarray(T, dtype=np.float64)
     flat = cam.reshape(-1, 3) @ T[:3, :3].T.astype(np.float32)
     add_columns(flat, T[:3, 3].astype(np.float32))
@@ -46,17 +47,22 @@ def add_columns(a: np.ndarray, v: np.ndarray) -> np.ndarray:
 def observation_points(
     obs: Observation, config: PerceptionConfig
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(H, W, 3) float32 base-frame points, (H, W) bool validity and (H, W) float32 range along
-    the optical axis (NaN where invalid) of one observation.
+    """(H, W, 3) base-frame points, (H, W) bool validity and (H, W) float32 range along the
+    optical axis (NaN where invalid) of one observation. The points are float32, except those
+    of a depth image with a camera pose: its float64 unprojection moved by ``transform_cloud``
+    stays float64.
 
     Uses the depth image when present, else the organised PointCloud2 (camera frame). Depth
     beyond ``config.max_range`` is treated as missing.
     """
     h, w = obs.rgb.shape[:2]
+    T = np.asarray(obs.base_T_camera, dtype=np.float64)
+    identity = np.allclose(T, np.eye(4))
     if obs.depth is not None and obs.depth.size:
         if obs.depth.shape != (h, w):
             raise PerceptionError(f"depth image is {obs.depth.shape}, colour image is {(h, w)}")
-        cam = unproject_depth(obs.depth, obs.camera_info.K, np.float32)
+        # without a transform the points are the unprojection rounded to float32: written so
+        cam = unproject_depth(obs.depth, obs.camera_info.K, np.float32 if identity else None)
         z = obs.depth.astype(np.float32, copy=False)  # cam's z, contiguous: faster to test
     elif obs.cloud is not None and obs.cloud.organized:
         cam = obs.cloud.xyz.astype(np.float32)
@@ -67,10 +73,9 @@ def observation_points(
         raise PerceptionError("observation has neither a depth image nor an organised point cloud")
     with np.errstate(invalid="ignore"):
         valid = np.isfinite(z) & (z > 0) & (z < config.max_range)
-    T = np.asarray(obs.base_T_camera, dtype=np.float64)
-    if np.allclose(T, np.eye(4)):
+    if identity:
         pts = cam.astype(np.float32, copy=False)  # cam is a fresh array: no second copy
-    else:  # float32 throughout: the cloud is 300k points, precision is the sensor's anyway
+    else:
         pts = transform_cloud(cam, T)
     # flat row indices: much faster than a (H, W) boolean mask on the (H, W, 3) array
     bad = np.flatnonzero(~valid)
