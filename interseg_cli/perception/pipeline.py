@@ -26,6 +26,7 @@ from interseg_cli.perception.plane import (
     object_candidates,
     observation_points,
 )
+from interseg_cli.perception.superpixels import cluster_box
 from interseg_cli.perception.superpixels import superpixels as compute_superpixels
 from interseg_cli.perception.table import TableCells, merge_stacked, on_table_clusters, table_region
 from interseg_cli.perception.thin import TableColour, table_coloured, thin_objects
@@ -133,10 +134,7 @@ def _perceive(obs: Observation, config: PerceptionConfig | None, baseline: bool)
         if cells is not None:
             cells.forget(np.flatnonzero(flying))
     lap("artefacts")
-    fillable = ~valid
-    if colour is not None:  # a hole with the table's colour is the table beside an edge, not the object
-        fillable &= ~table_coloured(colour, fillable, cfg, obs.rgb)
-    lap("colour")
+    fillable = ~valid  # holes a superpixel may fill; table-coloured ones are dropped below
     if cfg.thin_objects and colour is not None and table is not None:
         thin, thin_pts = thin_objects(colour, height, valid, clusters >= 0, plane, table, K, T, cfg)
         sel = np.flatnonzero(thin.ravel() >= 0)
@@ -158,6 +156,13 @@ def _perceive(obs: Observation, config: PerceptionConfig | None, baseline: bool)
         parts = clusters
         clusters = relabel_by_size(merged, cfg.min_cluster_points)
     lap("on_table")
+    box = cluster_box(clusters)
+    if colour is not None and box is not None:
+        # a hole with the table's colour is the table beside an edge, not the object; only the
+        # superpixels' box is read
+        fill = fillable[box]
+        fill &= ~table_coloured(colour, fill, cfg, obs.rgb[box])
+    lap("colour")
     if baseline:
         from dataclasses import replace
 

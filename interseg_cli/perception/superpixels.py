@@ -45,6 +45,13 @@ def _bbox(mask: np.ndarray, pad: int) -> tuple[slice, slice]:
     )
 
 
+def cluster_box(cluster_labels: np.ndarray) -> tuple[slice, slice] | None:
+    """The box of the image ``superpixels`` works in: every cluster pixel and 4 pixels around
+    (None without clusters). Nothing outside it is read."""
+    mask = cluster_labels >= 0
+    return _bbox(mask, pad=4) if mask.any() else None
+
+
 def neighbour_pairs(labels: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Unique 4-connected label pairs (P, 2) (a < b, both >= 0) and their border lengths (P,)."""
     n = max(int(labels.max()) + 1 if labels.size else 1, 1)
@@ -187,10 +194,10 @@ def superpixels(
     the box of all clusters), resized by ``superpixel_scale``.
     ``use_skimage`` selects scikit-image's implementation (benchmark baseline).
     """
-    mask = cluster_labels >= 0
-    if not mask.any():
+    box = cluster_box(cluster_labels)
+    if box is None:
         return np.full(cluster_labels.shape, -1, dtype=np.int32)
-    rs, cs = _bbox(mask, pad=4)
+    rs, cs = box
     cl = cluster_labels[rs, cs].astype(np.int64)
     fn = felzenszwalb_skimage if use_skimage else felzenszwalb_cv
     crop = rgb[rs, cs]
