@@ -166,7 +166,9 @@ def connected_labels(n: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         diff = ra != rb
         if not diff.any():
             return parent
-        lo, hi = np.minimum(ra[diff], rb[diff]), np.maximum(ra[diff], rb[diff])
+        # an edge inside one tree stays inside it (trees only merge): not looked at again
+        a, b, ra, rb = a[diff], b[diff], ra[diff], rb[diff]
+        lo, hi = np.minimum(ra, rb), np.maximum(ra, rb)
         np.minimum.at(parent, hi, lo)
         while True:  # pointer jumping: every node points at its root
             nxt = parent[parent]
@@ -190,14 +192,11 @@ def dbscan_grid(points: np.ndarray, eps: float, min_points: int, cell: float | N
     return dbscan_from_pairs(n, i, j, min_points)
 
 
-def voxel_pairs(coords: np.ndarray, reach: float) -> tuple[np.ndarray, np.ndarray]:
-    """All unordered pairs of occupied voxels (integer grid coordinates (V, 3)) whose centres are
-    at most ``reach`` voxel sizes apart: one dense-table gather per voxel and offset."""
-    n = len(coords)
-    if n < 2:
-        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+@lru_cache(maxsize=8)
+def _ball_offsets(reach: float) -> np.ndarray:
+    """Voxel offsets (dx, dy, dz) > (0, 0, 0) lexicographically within ``reach`` voxel sizes."""
     r = int(np.floor(reach + 1e-9))
-    offsets = np.array(
+    return np.array(
         [
             (dx, dy, dz)
             for dx in range(-r, r + 1)
@@ -207,6 +206,47 @@ def voxel_pairs(coords: np.ndarray, reach: float) -> tuple[np.ndarray, np.ndarra
         ],
         dtype=np.int64,
     ).reshape(-1, 3)
+
+
+def voxel_grid_pairs(
+    pts: np.ndarray, voxel: float, reach: float
+) -> tuple[np.ndarray, int, np.ndarray, np.ndarray] | None:
+    """``voxel_grid`` and ``voxel_pairs`` of (N, 3) points in one dense occupancy table: per point
+    its voxel (N,), the number of voxels, and the voxel pairs (the same, in the same order).
+    The table is padded by the reach, so neighbour keys never wrap, and is looked up where it
+    is occupied (no table of -1 to fill). None when the grid's box is too large for a table."""
+    r = int(np.floor(reach + 1e-9))
+    keys = np.floor(pts / voxel).astype(np.int64)
+    for k in range(3):  # column by column: a broadcast over the 3 columns is several times slower
+        keys[:, k] -= keys[:, k].min() - r
+    dims = np.array([keys[:, k].max() for k in range(3)]) + r + 1
+    n_cells = int(dims.prod())
+    if n_cells > 64 * len(keys) + (1 << 22) or n_cells >= 2**31:
+        return None
+    flat = (keys[:, 0] * dims[1] + keys[:, 1]) * dims[2] + keys[:, 2]
+    occ = np.zeros(n_cells, dtype=bool)
+    occ[flat] = True
+    occupied = np.flatnonzero(occ)  # in key order: the voxels' order in voxel_grid
+    rank = np.empty(n_cells, dtype=np.int32)
+    rank[occupied] = np.arange(len(occupied), dtype=np.int32)
+    inverse = rank[flat].astype(np.int64)
+    if len(occupied) < 2:
+        return inverse, len(occupied), np.zeros(0, np.int64), np.zeros(0, np.int64)
+    offsets = _ball_offsets(reach)
+    off = (offsets[:, 0] * dims[1] + offsets[:, 1]) * dims[2] + offsets[:, 2]
+    nb = (occupied[:, None] + off[None, :]).ravel()
+    hit = np.flatnonzero(occ[nb])  # row-major: voxel by voxel, offset by offset
+    return inverse, len(occupied), hit // len(off), rank[nb[hit]].astype(np.int64)
+
+
+def voxel_pairs(coords: np.ndarray, reach: float) -> tuple[np.ndarray, np.ndarray]:
+    """All unordered pairs of occupied voxels (integer grid coordinates (V, 3)) whose centres are
+    at most ``reach`` voxel sizes apart: one dense-table gather per voxel and offset."""
+    n = len(coords)
+    if n < 2:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    r = int(np.floor(reach + 1e-9))
+    offsets = _ball_offsets(reach)
     c = coords - np.array([coords[:, k].min() for k in range(3)]) + r
     dims = np.array([c[:, k].max() for k in range(3)]) + r + 1
     key = (c[:, 0] * dims[1] + c[:, 1]) * dims[2] + c[:, 2]
@@ -297,13 +337,22 @@ def euclidean_clusters(
     if len(idx) == 0:
         return out.reshape(candidates.shape)
     p = np.take(pts.reshape(-1, 3), idx, axis=0).astype(np.float64)
-    if voxelized:
+    reach = config.dbscan_eps / config.voxel_size
+    table = (
+        voxel_grid_pairs(p, config.voxel_size, reach)
+        if voxelized and config.geometry_backend != "open3d"
+        else None
+    )
+    if table is not None:  # the numpy DBSCAN on a dense voxel table (the usual case)
+        inverse, n_vox, i, j = table
+        labels = dbscan_from_pairs(n_vox, i, j, config.dbscan_min_points)[inverse]
+    elif voxelized:
         inverse, coords = voxel_grid(p, config.voxel_size)
         if config.geometry_backend == "open3d":  # open3d on the voxel centres: the same neighbourhoods
             centres = (coords.astype(np.float64) + 0.5) * config.voxel_size
             vox = dbscan_open3d(centres, config.dbscan_eps, config.dbscan_min_points)
         else:
-            i, j = voxel_pairs(coords, config.dbscan_eps / config.voxel_size)
+            i, j = voxel_pairs(coords, reach)
             vox = dbscan_from_pairs(len(coords), i, j, config.dbscan_min_points)
         labels = vox[inverse]
     else:

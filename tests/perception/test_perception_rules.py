@@ -320,3 +320,33 @@ def test_hashed_integers_are_seeded_and_in_range():
     assert np.array_equal(a, hashed_integers(7, 0, 1000, 37))
     assert not np.array_equal(a, hashed_integers(8, 0, 1000, 37))
     assert a.min() >= 0 and a.max() < 37 and len(np.unique(a)) == 37
+
+
+def test_voxel_table_pairs_are_the_grid_and_its_pairs():
+    """The one-table voxelisation gives the voxels and neighbour pairs of ``voxel_grid`` and
+    ``voxel_pairs``, in the same order, and the clusters DBSCAN makes of them."""
+    from interseg_cli.perception.clusters import connected_labels, voxel_grid, voxel_grid_pairs
+
+    rng = np.random.default_rng(7)
+    sparse = rng.normal(0, 1.0, (500, 3))  # a box of ~10^9 voxels for 500 points: no table
+    assert voxel_grid_pairs(sparse, 0.006, 2.5) is None
+    for scale in (0.01, 0.03, 0.06):
+        pts = np.concatenate([rng.normal(c, scale, (3000, 3)) for c in ((0, 0, 1), (0.2, 0, 1))])
+        inverse, coords = voxel_grid(pts, 0.006)
+        i, j = voxel_pairs(coords, 2.5)
+        table = voxel_grid_pairs(pts, 0.006, 2.5)
+        assert table is not None
+        assert np.array_equal(table[0], inverse) and table[1] == len(coords)
+        assert np.array_equal(table[2], i) and np.array_equal(table[3], j)
+        # components: the smallest member of each, as a plain union-find says
+        parent = list(range(len(coords)))
+
+        def find(x: int) -> int:
+            while parent[x] != x:
+                x = parent[x]
+            return x
+
+        for a, b in zip(i.tolist(), j.tolist()):
+            ra, rb = find(a), find(b)
+            parent[max(ra, rb)] = min(ra, rb)
+        assert connected_labels(len(coords), i, j).tolist() == [find(x) for x in range(len(coords))]
