@@ -170,7 +170,10 @@ def _perceive(obs: Observation, config: PerceptionConfig | None, baseline: bool)
         sp = compute_superpixels(obs.rgb, clusters, plain, use_skimage=True)
     else:
         sp = compute_superpixels(obs.rgb, clusters, cfg, fillable=fillable)
-    clusters = _clusters_of_superpixels(sp, clusters, valid)
+    if box is not None:  # superpixels lie in the clusters' box: the rest is -1 anyway
+        clusters[box] = _clusters_of_superpixels(sp[box], clusters[box], valid[box])
+    else:
+        clusters = _clusters_of_superpixels(sp, clusters, valid)
     sp = np.where(clusters >= 0, sp, -1).astype(np.int32)
     lap("superpixels")
     graphs = build_graphs(obs.rgb, pts, clusters, sp, cfg)

@@ -243,10 +243,11 @@ def noise_scale(height: np.ndarray, z: np.ndarray, on_plane: np.ndarray) -> floa
 
     Uses the plane inliers *below* the plane (object bases and thin objects only add heights
     above it): for a zero-mean Gaussian, median(|h| / sigma(z)) = 0.6745 x the true ratio."""
-    sel = on_plane & (height < 0)
-    if sel.sum() < 200:
+    with np.errstate(invalid="ignore"):
+        sel = np.flatnonzero(on_plane & (height < 0))
+    if len(sel) < 200:
         return 1.0
-    r = -height[sel] / axial_sigma(z[sel])
+    r = -np.take(height, sel) / axial_sigma(np.take(z, sel))
     return float(max(1.0, median(r) / 0.6745))
 
 

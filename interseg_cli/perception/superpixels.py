@@ -198,13 +198,13 @@ def superpixels(
     if box is None:
         return np.full(cluster_labels.shape, -1, dtype=np.int32)
     rs, cs = box
-    cl = cluster_labels[rs, cs].astype(np.int64)
+    cl = cluster_labels[rs, cs].astype(np.int32)  # ids as int32: half the memory traffic
     fn = felzenszwalb_skimage if use_skimage else felzenszwalb_cv
     crop = rgb[rs, cs]
     if config.superpixel_per_cluster:
         # one segmentation per cluster box: fewer pixels than the union box of spread clusters
-        joint = np.full(cl.shape, -1, dtype=np.int64)
-        group = np.full(cl.shape, -1, dtype=np.int64)  # the cluster of each joint pixel (filled ones too)
+        joint = np.full(cl.shape, -1, dtype=np.int32)
+        group = np.full(cl.shape, -1, dtype=np.int32)  # the cluster of each joint pixel (filled ones too)
         offset = 0
         h, w = cl.shape
         fill = fillable[rs, cs] if fillable is not None else None
@@ -371,14 +371,23 @@ def _cut_box(
 
 def _in_workers(fn: Callable[..., Any], jobs: list[tuple]) -> list[Callable[[], Any]]:
     """``fn(*job)`` of every job, started at once on up to two worker threads (the machine's
-    cores, at most 2); each returned callable waits for its job's result. A single job, or a
-    single core: run here when its result is asked for."""
+    cores, at most 2); each returned callable waits for its job's result. A single job, a
+    single core, or cores kept busy by other work (1-minute load average >= the cores: extra
+    threads then only queue, measured ~10 % slower): run here when its result is asked for."""
     global _pool
-    if len(jobs) < 2 or _workers() < 2:
+    if len(jobs) < 2 or _workers() < 2 or _busy():
         return [functools.partial(fn, *job) for job in jobs]
     if _pool is None:
         _pool = ThreadPoolExecutor(max_workers=_workers(), thread_name_prefix="superpixels")
     return [_pool.submit(fn, *job).result for job in jobs]
+
+
+def _busy() -> bool:
+    """The machine's cores are taken by other work (1-minute load average >= the cores)."""
+    try:
+        return os.getloadavg()[0] >= _workers()
+    except OSError:  # no load average
+        return False
 
 
 @functools.cache
