@@ -198,8 +198,8 @@ def run(quick: bool = False) -> dict:
                     "value": round(ours[k], 2),
                     "unit": "ms",
                     "baseline": round(base[k], 2),
-                    "ratio": round(ours[k] / base[k], 3) if base[k] > 0.05 else None,
-                    "note": what,
+                    "ratio": round(ours[k] / base[k], 3) if base[k] >= 0.5 else None,
+                    "note": what if base[k] >= 0.5 else f"{what}; the baseline has no such rule",
                 }
             )
     if REAL.is_dir():
