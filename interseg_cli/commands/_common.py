@@ -41,7 +41,7 @@ def warning_lines() -> Iterator[None]:
     line); other warnings show as Python shows them."""
     import warnings
 
-    from interseg_cli.io.errors import TruncationWarning  # not the reader: rosbags costs ~50 ms
+    from interseg_cli.io.truncation import TruncationWarning  # not the reader: rosbags costs ~50 ms
 
     shown = warnings.showwarning
 

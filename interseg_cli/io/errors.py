@@ -5,10 +5,6 @@ from __future__ import annotations
 from interseg_cli.errors import InterSegError
 
 
-class TruncationWarning(UserWarning):
-    """A truncated recording is being read in recovery mode: its cut tail is lost."""
-
-
 class RecordingError(InterSegError):
     """A recording cannot be opened or decoded (the message names the file)."""
 

@@ -29,7 +29,8 @@ import numpy as np
 from interseg_cli.errors import InterSegError
 from interseg_cli.io import bag1, library_errors
 from interseg_cli.io.decode import decode
-from interseg_cli.io.errors import DecodeError, RecordingError, TruncatedRecordingError, TruncationWarning
+from interseg_cli.io.errors import DecodeError, RecordingError, TruncatedRecordingError
+from interseg_cli.io.truncation import TruncationWarning
 from interseg_cli.io.types import Message
 from interseg_cli.io.typestore import ros2_name, ros2_store
 
