@@ -45,8 +45,9 @@ def inspect_cmd(
     import warnings
 
     from interseg_cli.io.profile import load_profile
-    from interseg_cli.io.reader import TruncationWarning, open_recording
+    from interseg_cli.io.reader import open_recording
     from interseg_cli.io.summary import summarize
+    from interseg_cli.io.truncation import TruncationWarning
 
     pipe = pipeline_config(config, sets)
     prof = load_profile(profile or pipe.profile)

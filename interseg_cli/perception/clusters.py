@@ -33,23 +33,43 @@ def _half_offsets(reach: int, cell: float, eps: float) -> np.ndarray:
     return np.array(out, dtype=np.int64).reshape(-1, 3)
 
 
+def voxel_grid(pts: np.ndarray, voxel: float) -> tuple[np.ndarray, np.ndarray]:
+    """Per point of (N, 3) points the index of its voxel (N,), and the integer grid coordinates of
+    every occupied voxel (V, 3); voxels in order of their grid key. The occupied keys come from a
+    dense occupancy table when the grid's box is small (the usual case: objects on a table),
+    else from a sort."""
+    keys = np.floor(pts / voxel).astype(np.int64)
+    # per-column min / max: numpy's axis-0 reductions over (N, 3) are ~15x slower
+    for k in range(3):  # column by column: a broadcast over the 3 columns is several times slower
+        keys[:, k] -= keys[:, k].min()
+    dims = np.array([keys[:, k].max() for k in range(3)]) + 1
+    flat = (keys[:, 0] * dims[1] + keys[:, 1]) * dims[2] + keys[:, 2]
+    n_cells = int(dims.prod())
+    if n_cells <= 64 * len(flat) + (1 << 22):  # sorted occupied keys without sorting the points
+        occ = np.zeros(n_cells, dtype=bool)
+        occ[flat] = True
+        occupied = np.flatnonzero(occ)
+        rank = np.empty(n_cells, dtype=np.int32 if len(occupied) < 2**31 else np.int64)
+        rank[occupied] = np.arange(len(occupied), dtype=rank.dtype)
+        inverse = rank[flat].astype(np.int64)
+    else:
+        if n_cells < 2**31:  # int32 keys sort twice as fast
+            flat = flat.astype(np.int32)
+        occupied, inverse = np.unique(flat, return_inverse=True)
+        inverse = inverse.ravel()
+    d12 = int(dims[1] * dims[2])
+    o = occupied.astype(np.int64)
+    coords = np.stack((o // d12, (o // int(dims[2])) % int(dims[1]), o % int(dims[2])), axis=1)
+    return inverse, coords
+
+
 def voxelize(pts: np.ndarray, voxel: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Voxel centroids (V, 3) of (N, 3) points, per point the index of its voxel (N,), and the
     integer grid coordinates of every voxel (V, 3); voxels in order of their grid key."""
-    keys = np.floor(pts / voxel).astype(np.int64)
-    # per-column min / max: numpy's axis-0 reductions over (N, 3) are ~15x slower
-    keys -= np.array([keys[:, k].min() for k in range(3)])
-    dims = np.array([keys[:, k].max() for k in range(3)]) + 1
-    flat = (keys[:, 0] * dims[1] + keys[:, 1]) * dims[2] + keys[:, 2]
-    if dims.prod() < 2**31:  # int32 keys sort twice as fast
-        flat = flat.astype(np.int32)
-    _, inverse = np.unique(flat, return_inverse=True)
-    inverse = inverse.ravel()
-    n_vox = int(inverse.max()) + 1 if len(inverse) else 0
+    inverse, coords = voxel_grid(pts, voxel)
+    n_vox = len(coords)
     counts = np.bincount(inverse, minlength=n_vox).astype(np.float64)
     cent = np.stack([np.bincount(inverse, weights=pts[:, k], minlength=n_vox) for k in range(3)], 1)
-    coords = np.zeros((n_vox, 3), dtype=np.int64)
-    coords[inverse] = keys
     return cent / counts[:, None], inverse, coords
 
 
@@ -146,7 +166,9 @@ def connected_labels(n: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         diff = ra != rb
         if not diff.any():
             return parent
-        lo, hi = np.minimum(ra[diff], rb[diff]), np.maximum(ra[diff], rb[diff])
+        # an edge inside one tree stays inside it (trees only merge): not looked at again
+        a, b, ra, rb = a[diff], b[diff], ra[diff], rb[diff]
+        lo, hi = np.minimum(ra, rb), np.maximum(ra, rb)
         np.minimum.at(parent, hi, lo)
         while True:  # pointer jumping: every node points at its root
             nxt = parent[parent]
@@ -170,14 +192,11 @@ def dbscan_grid(points: np.ndarray, eps: float, min_points: int, cell: float | N
     return dbscan_from_pairs(n, i, j, min_points)
 
 
-def voxel_pairs(coords: np.ndarray, reach: float) -> tuple[np.ndarray, np.ndarray]:
-    """All unordered pairs of occupied voxels (integer grid coordinates (V, 3)) whose centres are
-    at most ``reach`` voxel sizes apart: one dense-table gather per voxel and offset."""
-    n = len(coords)
-    if n < 2:
-        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+@lru_cache(maxsize=8)
+def _ball_offsets(reach: float) -> np.ndarray:
+    """Voxel offsets (dx, dy, dz) > (0, 0, 0) lexicographically within ``reach`` voxel sizes."""
     r = int(np.floor(reach + 1e-9))
-    offsets = np.array(
+    return np.array(
         [
             (dx, dy, dz)
             for dx in range(-r, r + 1)
@@ -187,6 +206,47 @@ def voxel_pairs(coords: np.ndarray, reach: float) -> tuple[np.ndarray, np.ndarra
         ],
         dtype=np.int64,
     ).reshape(-1, 3)
+
+
+def voxel_grid_pairs(
+    pts: np.ndarray, voxel: float, reach: float
+) -> tuple[np.ndarray, int, np.ndarray, np.ndarray] | None:
+    """``voxel_grid`` and ``voxel_pairs`` of (N, 3) points in one dense occupancy table: per point
+    its voxel (N,), the number of voxels, and the voxel pairs (the same, in the same order).
+    The table is padded by the reach, so neighbour keys never wrap, and is looked up where it
+    is occupied (no table of -1 to fill). None when the grid's box is too large for a table."""
+    r = int(np.floor(reach + 1e-9))
+    keys = np.floor(pts / voxel).astype(np.int64)
+    for k in range(3):  # column by column: a broadcast over the 3 columns is several times slower
+        keys[:, k] -= keys[:, k].min() - r
+    dims = np.array([keys[:, k].max() for k in range(3)]) + r + 1
+    n_cells = int(dims.prod())
+    if n_cells > 64 * len(keys) + (1 << 22) or n_cells >= 2**31:
+        return None
+    flat = (keys[:, 0] * dims[1] + keys[:, 1]) * dims[2] + keys[:, 2]
+    occ = np.zeros(n_cells, dtype=bool)
+    occ[flat] = True
+    occupied = np.flatnonzero(occ)  # in key order: the voxels' order in voxel_grid
+    rank = np.empty(n_cells, dtype=np.int32)
+    rank[occupied] = np.arange(len(occupied), dtype=np.int32)
+    inverse = rank[flat].astype(np.int64)
+    if len(occupied) < 2:
+        return inverse, len(occupied), np.zeros(0, np.int64), np.zeros(0, np.int64)
+    offsets = _ball_offsets(reach)
+    off = (offsets[:, 0] * dims[1] + offsets[:, 1]) * dims[2] + offsets[:, 2]
+    nb = (occupied[:, None] + off[None, :]).ravel()
+    hit = np.flatnonzero(occ[nb])  # row-major: voxel by voxel, offset by offset
+    return inverse, len(occupied), hit // len(off), rank[nb[hit]].astype(np.int64)
+
+
+def voxel_pairs(coords: np.ndarray, reach: float) -> tuple[np.ndarray, np.ndarray]:
+    """All unordered pairs of occupied voxels (integer grid coordinates (V, 3)) whose centres are
+    at most ``reach`` voxel sizes apart: one dense-table gather per voxel and offset."""
+    n = len(coords)
+    if n < 2:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    r = int(np.floor(reach + 1e-9))
+    offsets = _ball_offsets(reach)
     c = coords - np.array([coords[:, k].min() for k in range(3)]) + r
     dims = np.array([c[:, k].max() for k in range(3)]) + r + 1
     key = (c[:, 0] * dims[1] + c[:, 1]) * dims[2] + c[:, 2]
@@ -197,9 +257,9 @@ def voxel_pairs(coords: np.ndarray, reach: float) -> tuple[np.ndarray, np.ndarra
     lut = np.full(n_cells, -1, dtype=kt)
     lut[key] = np.arange(n, dtype=kt)
     off = ((offsets[:, 0] * dims[1] + offsets[:, 1]) * dims[2] + offsets[:, 2]).astype(kt)
-    pos = lut[key.astype(kt)[:, None] + off[None, :]]
-    rows, cols = np.nonzero(pos >= 0)
-    return rows.astype(np.int64), pos[rows, cols].astype(np.int64)
+    pos = lut[key.astype(kt)[:, None] + off[None, :]].ravel()
+    hit = np.flatnonzero(pos >= 0)  # row-major, like np.nonzero of the (V, offsets) table
+    return hit // len(off), pos[hit].astype(np.int64)
 
 
 def dbscan_from_pairs(n: int, i: np.ndarray, j: np.ndarray, min_points: int) -> np.ndarray:
@@ -254,12 +314,13 @@ def relabel_by_size(labels: np.ndarray, min_size: int) -> np.ndarray:
     ok = labels >= 0
     if not ok.any():
         return out
-    counts = np.bincount(labels[ok])
+    lab = labels[ok]
+    counts = np.bincount(lab)
     keep = np.flatnonzero(counts >= min_size)
     keep = keep[np.argsort(-counts[keep], kind="stable")]
     lut = np.full(len(counts), -1, dtype=np.int32)
     lut[keep] = np.arange(len(keep), dtype=np.int32)
-    out[ok] = lut[labels[ok]]
+    out[ok] = np.take(lut, lab)
     return out
 
 
@@ -276,13 +337,22 @@ def euclidean_clusters(
     if len(idx) == 0:
         return out.reshape(candidates.shape)
     p = np.take(pts.reshape(-1, 3), idx, axis=0).astype(np.float64)
-    if voxelized:
-        _, inverse, coords = voxelize(p, config.voxel_size)
+    reach = config.dbscan_eps / config.voxel_size
+    table = (
+        voxel_grid_pairs(p, config.voxel_size, reach)
+        if voxelized and config.geometry_backend != "open3d"
+        else None
+    )
+    if table is not None:  # the numpy DBSCAN on a dense voxel table (the usual case)
+        inverse, n_vox, i, j = table
+        labels = dbscan_from_pairs(n_vox, i, j, config.dbscan_min_points)[inverse]
+    elif voxelized:
+        inverse, coords = voxel_grid(p, config.voxel_size)
         if config.geometry_backend == "open3d":  # open3d on the voxel centres: the same neighbourhoods
             centres = (coords.astype(np.float64) + 0.5) * config.voxel_size
             vox = dbscan_open3d(centres, config.dbscan_eps, config.dbscan_min_points)
         else:
-            i, j = voxel_pairs(coords, config.dbscan_eps / config.voxel_size)
+            i, j = voxel_pairs(coords, reach)
             vox = dbscan_from_pairs(len(coords), i, j, config.dbscan_min_points)
         labels = vox[inverse]
     else:

@@ -12,8 +12,14 @@ from interseg_cli.perception.types import PerceivedScene, SceneGraph, Vertex
 
 
 def hue_sat_bins(rgb: np.ndarray, pixels: np.ndarray, config: PerceptionConfig) -> np.ndarray:
-    """(M,) int32 joint hue x saturation bin of the flat ``pixels`` of an (H, W, 3) uint8 RGB image."""
-    hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV).reshape(-1, 3)[pixels].astype(np.int32)  # H < 180
+    """(M,) int32 joint hue x saturation bin of the flat ``pixels`` of an (H, W, 3) uint8 RGB image
+    (converted to HSV on the rows the pixels span only: the conversion is per pixel)."""
+    if len(pixels) == 0:
+        return np.zeros(0, dtype=np.int32)
+    w = rgb.shape[1]
+    r0, r1 = int(pixels.min()) // w, int(pixels.max()) // w + 1
+    hsv = cv2.cvtColor(np.ascontiguousarray(rgb[r0:r1]), cv2.COLOR_RGB2HSV).reshape(-1, 3)
+    hsv = hsv[pixels - r0 * w].astype(np.int32)  # H < 180
     hb = (hsv[:, 0] * config.hist_hue_bins) // 180
     sb = (hsv[:, 1] * config.hist_sat_bins) // 256
     return hb * config.hist_sat_bins + sb
@@ -41,8 +47,11 @@ def touching_pairs(
     # the bounding box of the superpixels, padded with d pixels of -1 / NaN so that shifted
     # flat indices never wrap around a row
     r0, r1, c0, c1 = rows[0], rows[-1] + 1, cols[0], cols[-1] + 1
-    sp = np.pad(superpixels[r0:r1, c0:c1], d, constant_values=-1)
-    pts = np.pad(points[r0:r1, c0:c1], ((d, d), (d, d), (0, 0)), constant_values=np.nan)
+    sp = np.full((r1 - r0 + 2 * d, c1 - c0 + 2 * d), -1, dtype=superpixels.dtype)
+    inner = (slice(d, d + r1 - r0), slice(d, d + c1 - c0))
+    sp[inner] = superpixels[r0:r1, c0:c1]
+    pts = np.full((r1 - r0 + 2 * d, c1 - c0 + 2 * d, 3), np.nan, dtype=points.dtype)
+    pts[inner] = points[r0:r1, c0:c1]
     w = sp.shape[1]
     shifts = [(0, s) for s in range(1, d + 1)] + [(s, 0) for s in range(1, d + 1)]
     shifts += [(s, s) for s in range(1, d)] + [(s, -s) for s in range(1, d)]
@@ -65,8 +74,11 @@ def touching_pairs(
             continue
         ia = start[sel]
         pa, pb = np.take(pts_flat, ia, axis=0), np.take(pts_flat, ia + (dy * w + dx), axis=0)
+        dp = pa - pb
+        # the norm's squares summed column by column: numpy's norm over axis 1, in the same order
+        sq = dp * dp
         with np.errstate(invalid="ignore"):
-            near = np.linalg.norm(pa - pb, axis=1) < config.adjacency_distance
+            near = np.sqrt(sq[:, 0] + sq[:, 1] + sq[:, 2]) < config.adjacency_distance
         la, lb = a_all[sel].astype(np.int64), b_all[sel].astype(np.int64)
         los.append(np.minimum(la, lb))
         his.append(np.maximum(la, lb))
@@ -132,7 +144,10 @@ def build_graphs(
     flat = superpixels.ravel()
     # pixels of every superpixel, grouped by id (stable: row-major within a superpixel)
     pix_valid = np.flatnonzero(flat >= 0)
-    order = pix_valid[np.argsort(flat[pix_valid], kind="stable")]
+    key = flat[pix_valid]
+    if int(key.max()) < 2**15:  # numpy sorts 16-bit keys by radix: same stable order, faster
+        key = key.astype(np.int16)
+    order = pix_valid[np.argsort(key, kind="stable")]
     sp_sorted = flat[order]
     n_sp = int(sp_sorted[-1]) + 1
     bounds = np.searchsorted(sp_sorted, np.arange(n_sp + 1))
@@ -176,8 +191,7 @@ def build_graphs(
     keep = close >= config.min_touching_pairs
     pairs = pairs[keep]
     sp_cluster = np.full(n_sp, -1, dtype=np.int64)
-    vflat = valid.ravel()
-    sp_cluster[flat[vflat]] = cl_flat[vflat]
+    sp_cluster[flat[pix_valid]] = cl_flat[pix_valid]
     same = sp_cluster[pairs[:, 0]] == sp_cluster[pairs[:, 1]]
     pairs = pairs[same]
     for g in graphs:

@@ -1,7 +1,7 @@
 """Static perception of one observation: cloud -> plane -> clusters -> superpixels -> graphs.
 
 ``perceive`` is the single entry point used by features, the online loop, `interseg segment` and
-the evaluation; each stage's wall time is recorded in ``PerceivedScene.timings_ms``.
+the evaluation; each stage's wall time (``STAGES``) is recorded in ``PerceivedScene.timings_ms``.
 """
 
 from __future__ import annotations
@@ -26,8 +26,9 @@ from interseg_cli.perception.plane import (
     object_candidates,
     observation_points,
 )
+from interseg_cli.perception.superpixels import cluster_box
 from interseg_cli.perception.superpixels import superpixels as compute_superpixels
-from interseg_cli.perception.table import merge_stacked, on_table_clusters, table_region
+from interseg_cli.perception.table import TableCells, merge_stacked, on_table_clusters, table_region
 from interseg_cli.perception.thin import TableColour, table_coloured, thin_objects
 from interseg_cli.perception.types import ColourCamera, PerceivedScene, SceneGraph
 
@@ -44,6 +45,27 @@ def one_blas_thread() -> AbstractContextManager[object]:
 
         _blas = ThreadpoolController()
     return _blas.limit(limits=1, user_api="blas")
+
+
+# wall time of each rule, in ``PerceivedScene.timings_ms`` (they add up to "total"): the cloud, the
+# depth artefacts (found, then given back to their cluster), the support plane (RANSAC),
+# the noise-scaled height threshold, the table's extent and the object candidates on it, the
+# table's colour model (smear and hole tests), the Euclidean clusters, thin objects by colour,
+# clusters on the table and stacked ones joined, superpixels, graphs
+STAGES: tuple[str, ...] = (
+    "cloud",
+    "artefacts",
+    "plane",
+    "threshold",
+    "table",
+    "colour",
+    "clusters",
+    "thin",
+    "on_table",
+    "superpixels",
+    "graph",
+    "total",
+)
 
 
 def perceive(
@@ -69,41 +91,50 @@ def _perceive(obs: Observation, config: PerceptionConfig | None, baseline: bool)
     if obs.rgb is None or obs.rgb.ndim != 3 or obs.rgb.shape[2] != 3 or obs.rgb.dtype != np.uint8:
         shape = None if obs.rgb is None else (obs.rgb.shape, obs.rgb.dtype)
         raise PerceptionError(f"observation colour image must be (H, W, 3) uint8, got {shape}")
-    t: dict[str, float] = {}
-    t0 = time.perf_counter()
+    t = dict.fromkeys(STAGES, 0.0)
+    t0 = mark = time.perf_counter()
+
+    def lap(stage: str) -> None:  # the time since the last lap goes to ``stage``
+        nonlocal mark
+        now = time.perf_counter()
+        t[stage] += (now - mark) * 1e3
+        mark = now
+
     K = np.asarray(obs.camera_info.K, dtype=np.float64)
     T = np.asarray(obs.base_T_camera, dtype=np.float64)
     pts, valid, z = observation_points(obs, cfg)
-    t1 = time.perf_counter()
-    t["cloud"] = (t1 - t0) * 1e3
+    lap("cloud")
     flying = flying_pixels(z, float(K[0, 0]), cfg)
-    t2 = time.perf_counter()
-    t["artefacts"] = (t2 - t1) * 1e3
+    lap("artefacts")
     plane = fit_support_plane(pts, valid & ~flying, T, cfg)
     height = heights(pts, plane)
+    lap("plane")
     with np.errstate(invalid="ignore"):
         on_plane = np.abs(height) < np.float32(cfg.ransac_distance)
-    table = table_region(pts, on_plane, plane, np.zeros(3), cfg) if cfg.hull_crop else None
     scale = noise_scale(height, z, on_plane)
     threshold = height_threshold(z, scale, cfg)
-    cand = object_candidates(pts, height, threshold, table, cfg)
+    lap("threshold")
+    table = table_region(pts, on_plane, plane, np.zeros(3), cfg) if cfg.hull_crop else None
+    # the table cell under each point, shared by the rules below (computed once per point)
+    cells = TableCells(table, pts) if table is not None else None
+    cand = object_candidates(pts, height, threshold, table, cfg, cells)
+    lap("table")
     colour = None
     if table is not None and not baseline and (cfg.thin_objects or cfg.smear_color_distance > 0):
         colour = TableColour(obs.rgb, height, threshold, valid, cand, plane, table, K, T, cfg)
         cand &= ~table_coloured(colour, cand, cfg)
-    t3 = time.perf_counter()
-    t["plane"] = (t3 - t2) * 1e3
+    lap("colour")
     clusters = euclidean_clusters(pts, cand & ~flying, cfg, voxelized=not baseline)
+    lap("clusters")
     if flying.any():
         clusters = attach_artefacts(clusters, cand & flying, cfg.flying_radius + 1)
         # their depth is the sensor's guess between two surfaces: no geometry from it
         valid &= ~flying
         pts.reshape(-1, 3)[np.flatnonzero(flying)] = np.nan
-    t4 = time.perf_counter()
-    t["clusters"] = (t4 - t3) * 1e3
-    fillable = ~valid
-    if colour is not None:  # a hole with the table's colour is the table beside an edge, not the object
-        fillable &= ~table_coloured(colour, fillable, cfg, obs.rgb)
+        if cells is not None:
+            cells.forget(np.flatnonzero(flying))
+    lap("artefacts")
+    fillable = ~valid  # holes a superpixel may fill; table-coloured ones are dropped below
     if cfg.thin_objects and colour is not None and table is not None:
         thin, thin_pts = thin_objects(colour, height, valid, clusters >= 0, plane, table, K, T, cfg)
         sel = np.flatnonzero(thin.ravel() >= 0)
@@ -111,19 +142,27 @@ def _perceive(obs: Observation, config: PerceptionConfig | None, baseline: bool)
             n_cl = int(clusters.max()) + 1 if (clusters >= 0).any() else 0
             clusters.ravel()[sel] = thin.ravel()[sel] + n_cl
             pts.reshape(-1, 3)[sel] = thin_pts.reshape(-1, 3)[sel]
+            if cells is not None:
+                cells.forget(sel)
             valid.ravel()[sel] = True
             fillable.ravel()[sel] = False
+    lap("thin")
     links: list[tuple[int, int]] = []
     if table is not None and not baseline and (clusters >= 0).any():
-        keep = on_table_clusters(clusters, pts, table)
-        clusters = np.where(clusters >= 0, np.where(keep[np.maximum(clusters, 0)], clusters, -1), -1).astype(
-            np.int32
-        )
-        merged, links = merge_stacked(clusters, pts, table, cfg.stack_overlap)
+        keep = on_table_clusters(clusters, pts, table, cells)
+        lut = np.append(np.where(keep, np.arange(len(keep)), -1), -1).astype(np.int32)  # lut[-1] = -1
+        clusters = np.take(lut, clusters)
+        merged, links = merge_stacked(clusters, pts, table, cfg.stack_overlap, cells)
         parts = clusters
         clusters = relabel_by_size(merged, cfg.min_cluster_points)
-    t5 = time.perf_counter()
-    t["thin"] = (t5 - t4) * 1e3
+    lap("on_table")
+    box = cluster_box(clusters)
+    if colour is not None and box is not None:
+        # a hole with the table's colour is the table beside an edge, not the object; only the
+        # superpixels' box is read
+        fill = fillable[box]
+        fill &= ~table_coloured(colour, fill, cfg, obs.rgb[box])
+    lap("colour")
     if baseline:
         from dataclasses import replace
 
@@ -131,16 +170,17 @@ def _perceive(obs: Observation, config: PerceptionConfig | None, baseline: bool)
         sp = compute_superpixels(obs.rgb, clusters, plain, use_skimage=True)
     else:
         sp = compute_superpixels(obs.rgb, clusters, cfg, fillable=fillable)
-    clusters = _clusters_of_superpixels(sp, clusters, valid)
+    if box is not None:  # superpixels lie in the clusters' box: the rest is -1 anyway
+        clusters[box] = _clusters_of_superpixels(sp[box], clusters[box], valid[box])
+    else:
+        clusters = _clusters_of_superpixels(sp, clusters, valid)
     sp = np.where(clusters >= 0, sp, -1).astype(np.int32)
-    t6 = time.perf_counter()
-    t["superpixels"] = (t6 - t5) * 1e3
+    lap("superpixels")
     graphs = build_graphs(obs.rgb, pts, clusters, sp, cfg)
     if links:
         link_stacks(graphs, parts, links)
-    t7 = time.perf_counter()
-    t["graph"] = (t7 - t6) * 1e3
-    t["total"] = (t7 - t0) * 1e3
+    lap("graph")
+    t["total"] = (mark - t0) * 1e3
     return PerceivedScene(
         rgb=obs.rgb,
         points=pts,
@@ -172,18 +212,25 @@ def attach_artefacts(clusters: np.ndarray, pixels: np.ndarray, rings: int) -> np
     # only the box of the artefact pixels (and one pixel around) can change
     rows, cols = np.flatnonzero(todo.any(axis=1)), np.flatnonzero(todo.any(axis=0))
     win = (slice(max(rows[0] - 1, 0), rows[-1] + 2), slice(max(cols[0] - 1, 0), cols[-1] + 2))
-    sub, todo = out[win], todo[win]
+    sub, todo = out[win].copy(), todo[win].copy()
     k3 = np.ones((3, 3), np.uint8)
-    big = np.float32(2**24)
+    # the labels as float32 twice, -1 (for the max) and 2**24 (for the min) where empty, kept up
+    # to date pixel by pixel instead of rebuilt every ring
+    hi_src = sub.astype(np.float32)
+    lo_src = np.where(sub >= 0, hi_src, np.float32(2**24))
+    sub_f, todo_f, hi_f, lo_f = sub.reshape(-1), todo.reshape(-1), hi_src.reshape(-1), lo_src.reshape(-1)
     for _ in range(rings):
-        lab = sub.astype(np.float32)
-        hi = cv2.dilate(lab, k3)
-        lo = cv2.erode(np.where(sub >= 0, lab, big), k3)
-        take = todo & (hi >= 0) & (hi == lo)
-        if not take.any():
+        hi = cv2.dilate(hi_src, k3).reshape(-1)
+        lo = cv2.erode(lo_src, k3).reshape(-1)
+        take = np.flatnonzero(todo_f & (hi >= 0) & (hi == lo))
+        if len(take) == 0:
             break
-        sub[take] = hi[take].astype(np.int32)
-        todo &= ~take
+        val = hi[take]
+        sub_f[take] = val.astype(np.int32)
+        hi_f[take] = val
+        lo_f[take] = val
+        todo_f[take] = False
+    out[win] = sub
     return out
 
 
@@ -195,10 +242,16 @@ def link_stacks(graphs: list[SceneGraph], parts: np.ndarray, links: list[tuple[i
     from interseg_cli.perception.graph import graph_components
 
     flat = parts.ravel()
+    n_parts = max(int(flat.max()), 0) + 2  # bins of np.maximum(part, 0) + 1
     for g in graphs:
         if len(g.vertices) < 2:
             continue
-        part = np.array([np.bincount(np.maximum(flat[v.pixels], 0) + 1).argmax() - 1 for v in g.vertices])
+        # the most frequent part (+1) of each vertex's pixels, ties to the smaller: one table
+        sizes = [len(v.pixels) for v in g.vertices]
+        vid = np.repeat(np.arange(len(g.vertices)), sizes)
+        pix = np.concatenate([v.pixels for v in g.vertices])
+        votes = np.bincount(vid * n_parts + np.maximum(flat[pix], 0) + 1, minlength=len(sizes) * n_parts)
+        part = votes.reshape(len(sizes), n_parts).argmax(axis=1) - 1
         cent = np.array([v.centroid for v in g.vertices], dtype=np.float64)
         new = []
         for a, b in links:
@@ -232,11 +285,11 @@ def _clusters_of_superpixels(sp: np.ndarray, clusters: np.ndarray, valid: np.nda
         return out
     n = int(sp.max()) + 1
     both = on & (clusters >= 0)
-    sp_cluster = np.full(n, -1, dtype=np.int32)
+    sp_cluster = np.full(n + 1, -1, dtype=np.int32)  # sp_cluster[-1]: no superpixel, no cluster
     sp_cluster[sp[both]] = clusters[both]
     has_point = np.bincount(sp[on & valid], minlength=n) > 0
-    sp_cluster[~has_point] = -1
-    out[on] = sp_cluster[sp[on]]
+    sp_cluster[:n][~has_point] = -1
+    np.take(sp_cluster, sp, out=out)
     return out
 
 

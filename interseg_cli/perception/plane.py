@@ -12,11 +12,11 @@ from __future__ import annotations
 import numpy as np
 
 from interseg_cli.io.depth_noise import axial_sigma
-from interseg_cli.io.geometry import add_to_rows, unproject_depth
+from interseg_cli.io.geometry import unproject_depth
 from interseg_cli.io.types import Observation
 from interseg_cli.perception.config import PerceptionConfig
 from interseg_cli.perception.errors import PerceptionError
-from interseg_cli.perception.table import TableRegion
+from interseg_cli.perception.table import TableCells, TableRegion
 from interseg_cli.perception.types import Plane
 
 
@@ -26,32 +26,43 @@ def has_tf(base_T_camera: np.ndarray) -> bool:
 
 
 def transform_cloud(cam: np.ndarray, T: np.ndarray) -> np.ndarray:
-    """(..., 3) float32 points ``T @ p`` (float32: the cloud is 300k points, precision is the
-    sensor's anyway; run under ``pipeline.one_blas_thread``)."""
+    """(..., 3) points ``T @ p`` with T in float32 (float32 points stay float32: the cloud is 300k
+    points, precision is the sensor's anyway; float64 points give float64; run under
+    ``pipeline.one_blas_thread``)."""
     T = np.asarray(T, dtype=np.float64)
     flat = cam.reshape(-1, 3) @ T[:3, :3].T.astype(np.float32)
-    t = T[:3, 3].astype(np.float32)
-    if flat.dtype == np.result_type(flat, t):
-        add_to_rows(flat, t)  # the same sums as ``+ t``, without numpy's 3-wide broadcast loop
-    else:
-        flat = flat + t
+    add_columns(flat, T[:3, 3].astype(np.float32))
     return flat.reshape(cam.shape)
+
+
+def add_columns(a: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """``a += v`` for an (N, K) array and a (K,) vector, column by column (in place; returns
+    ``a``). The same sums as numpy's broadcast, whose inner loop runs over the K columns: for
+    K = 2 or 3 that is ~15x slower than K passes over N."""
+    for k in range(a.shape[1]):
+        a[:, k] += v[k]
+    return a
 
 
 def observation_points(
     obs: Observation, config: PerceptionConfig
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(H, W, 3) float32 base-frame points, (H, W) bool validity and (H, W) float32 range along
-    the optical axis (NaN where invalid) of one observation.
+    """(H, W, 3) base-frame points, (H, W) bool validity and (H, W) float32 range along the
+    optical axis (NaN where invalid) of one observation. The points are float32, except those
+    of a depth image with a camera pose: its float64 unprojection moved by ``transform_cloud``
+    stays float64.
 
     Uses the depth image when present, else the organised PointCloud2 (camera frame). Depth
     beyond ``config.max_range`` is treated as missing.
     """
     h, w = obs.rgb.shape[:2]
+    T = np.asarray(obs.base_T_camera, dtype=np.float64)
+    identity = np.allclose(T, np.eye(4))
     if obs.depth is not None and obs.depth.size:
         if obs.depth.shape != (h, w):
             raise PerceptionError(f"depth image is {obs.depth.shape}, colour image is {(h, w)}")
-        cam = unproject_depth(obs.depth, obs.camera_info.K)
+        # without a transform the points are the unprojection rounded to float32: written so
+        cam = unproject_depth(obs.depth, obs.camera_info.K, np.float32 if identity else None)
         z = obs.depth.astype(np.float32, copy=False)  # cam's z, contiguous: faster to test
     elif obs.cloud is not None and obs.cloud.organized:
         cam = obs.cloud.xyz.astype(np.float32)
@@ -62,10 +73,9 @@ def observation_points(
         raise PerceptionError("observation has neither a depth image nor an organised point cloud")
     with np.errstate(invalid="ignore"):
         valid = np.isfinite(z) & (z > 0) & (z < config.max_range)
-    T = np.asarray(obs.base_T_camera, dtype=np.float64)
-    if np.allclose(T, np.eye(4)):
+    if identity:
         pts = cam.astype(np.float32, copy=False)  # cam is a fresh array: no second copy
-    else:  # float32 throughout: the cloud is 300k points, precision is the sensor's anyway
+    else:
         pts = transform_cloud(cam, T)
     # flat row indices: much faster than a (H, W) boolean mask on the (H, W, 3) array
     bad = np.flatnonzero(~valid)
@@ -233,10 +243,11 @@ def noise_scale(height: np.ndarray, z: np.ndarray, on_plane: np.ndarray) -> floa
 
     Uses the plane inliers *below* the plane (object bases and thin objects only add heights
     above it): for a zero-mean Gaussian, median(|h| / sigma(z)) = 0.6745 x the true ratio."""
-    sel = on_plane & (height < 0)
-    if sel.sum() < 200:
+    with np.errstate(invalid="ignore"):
+        sel = np.flatnonzero(on_plane & (height < 0))
+    if len(sel) < 200:
         return 1.0
-    r = -height[sel] / axial_sigma(z[sel])
+    r = -np.take(height, sel) / axial_sigma(np.take(z, sel))
     return float(max(1.0, median(r) / 0.6745))
 
 
@@ -255,16 +266,21 @@ def object_candidates(
     threshold: np.ndarray,
     table: TableRegion | None,
     config: PerceptionConfig,
+    cells: TableCells | None = None,
 ) -> np.ndarray:
     """(H, W) bool: points higher above the plane than ``threshold`` (and below ``max_height``)
-    whose foot lies on the table (``table``; every such point when it is None)."""
+    whose foot lies on the table (``table``; every such point when it is None). ``cells``: the
+    frame's shared table cells of ``pts`` (filled for these points)."""
     # invalid points are NaN: their height is NaN and every comparison below is False
     with np.errstate(invalid="ignore"):
         above = (height > threshold) & (height < np.float32(config.max_height))
     if table is None or not config.hull_crop or not above.any():
         return above
     idx = np.flatnonzero(above)
-    inside = table.contains(np.take(pts.reshape(-1, 3), idx, axis=0))
+    if cells is None:
+        inside = table.contains(np.take(pts.reshape(-1, 3), idx, axis=0))
+    else:
+        inside = table.contains_cells(cells.of(idx))
     out = np.zeros(above.size, dtype=bool)
     out[idx[inside]] = True
     return out.reshape(above.shape)

@@ -10,7 +10,11 @@ flying pixels) inside a colour segment that lies mostly in one cluster join that
 
 from __future__ import annotations
 
+import functools
+import os
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
+from typing import Any
 
 import cv2
 import numpy as np
@@ -42,6 +46,13 @@ def _bbox(mask: np.ndarray, pad: int) -> tuple[slice, slice]:
         slice(max(0, rows[0] - pad), min(h, rows[-1] + 1 + pad)),
         slice(max(0, cols[0] - pad), min(w, cols[-1] + 1 + pad)),
     )
+
+
+def cluster_box(cluster_labels: np.ndarray) -> tuple[slice, slice] | None:
+    """The box of the image ``superpixels`` works in: every cluster pixel and 4 pixels around
+    (None without clusters). Nothing outside it is read."""
+    mask = cluster_labels >= 0
+    return _bbox(mask, pad=4) if mask.any() else None
 
 
 def neighbour_pairs(labels: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -149,17 +160,19 @@ def compact(labels: np.ndarray) -> np.ndarray:
 def label_boxes(labels: np.ndarray, n: int) -> list[tuple[slice, slice] | None]:
     """Bounding box (row slice, column slice) of each label 0..n-1 of a (H, W) image (None when a
     label is absent)."""
-    ys, xs = np.nonzero(labels >= 0)
-    lab = labels[ys, xs].astype(np.int64)
-    big = np.iinfo(np.int64).max
-    y0, x0 = np.full(n, big), np.full(n, big)
-    y1, x1 = np.full(n, -1), np.full(n, -1)
-    np.minimum.at(y0, lab, ys)
-    np.minimum.at(x0, lab, xs)
-    np.maximum.at(y1, lab, ys)
-    np.maximum.at(x1, lab, xs)
+    h, w = labels.shape
+    on = labels >= 0
+    pix = np.flatnonzero(on)  # row-major, like np.nonzero
+    lab = labels.ravel()[pix].astype(np.int64)
+    ys, xs = pix // w, pix % w
+    # which rows / columns each label occupies: (n, H) and (n, W) occupancy tables
+    rows: np.ndarray = np.bincount(lab * h + ys, minlength=n * h).reshape(n, h) > 0
+    cols: np.ndarray = np.bincount(lab * w + xs, minlength=n * w).reshape(n, w) > 0
+    present = np.asarray(rows.any(axis=1))
+    y0, y1 = rows.argmax(axis=1), h - rows[:, ::-1].argmax(axis=1)
+    x0, x1 = cols.argmax(axis=1), w - cols[:, ::-1].argmax(axis=1)
     return [
-        None if y1[k] < 0 else (slice(int(y0[k]), int(y1[k]) + 1), slice(int(x0[k]), int(x1[k]) + 1))
+        (slice(int(y0[k]), int(y1[k])), slice(int(x0[k]), int(x1[k]))) if present[k] else None
         for k in range(n)
     ]
 
@@ -184,32 +197,43 @@ def superpixels(
     the box of all clusters), resized by ``superpixel_scale``.
     ``use_skimage`` selects scikit-image's implementation (benchmark baseline).
     """
-    mask = cluster_labels >= 0
-    if not mask.any():
+    box = cluster_box(cluster_labels)
+    if box is None:
         return np.full(cluster_labels.shape, -1, dtype=np.int32)
-    rs, cs = _bbox(mask, pad=4)
-    cl = cluster_labels[rs, cs].astype(np.int64)
+    rs, cs = box
+    cl = cluster_labels[rs, cs].astype(np.int32)  # ids as int32: half the memory traffic
     fn = felzenszwalb_skimage if use_skimage else felzenszwalb_cv
     crop = rgb[rs, cs]
     if config.superpixel_per_cluster:
         # one segmentation per cluster box: fewer pixels than the union box of spread clusters
-        joint = np.full(cl.shape, -1, dtype=np.int64)
-        group = np.full(cl.shape, -1, dtype=np.int64)  # the cluster of each joint pixel (filled ones too)
+        joint = np.full(cl.shape, -1, dtype=np.int32)
+        group = np.full(cl.shape, -1, dtype=np.int32)  # the cluster of each joint pixel (filled ones too)
         offset = 0
         h, w = cl.shape
         fill = fillable[rs, cs] if fillable is not None else None
-        for c, box in enumerate(label_boxes(cl, int(cl.max()) + 1)):  # box of label c, None if absent
-            if box is None:
-                continue
-            r2 = slice(max(0, box[0].start - 4), min(h, box[0].stop + 4))
-            c2 = slice(max(0, box[1].start - 4), min(w, box[1].stop + 4))
-            seg = _segment(crop[r2, c2], fn, config)
-            sub = cl[r2, c2] == c
-            # the cluster cuts segments into pieces: each 4-connected piece is its own id
-            piece = _split_components(np.where(sub, seg, -1))
+        boxes = [
+            (
+                c,
+                slice(max(0, b[0].start - 4), min(h, b[0].stop + 4)),
+                slice(max(0, b[1].start - 4), min(w, b[1].stop + 4)),
+            )
+            for c, b in enumerate(label_boxes(cl, int(cl.max()) + 1))  # box of label c, None if absent
+            if b is not None
+        ]
+        # each box is segmented and cut by its cluster on worker threads (OpenCV and numpy
+        # release the GIL); this thread fills holes and numbers the pieces, in cluster order
+        # (a hole taken by one cluster is not another's)
+        jobs = [
+            (crop[r2, c2], cl[r2, c2], c, None if fill is None else fill[r2, c2], fn, config)
+            for c, r2, c2 in boxes
+        ]
+        for (c, r2, c2), result in zip(boxes, _in_workers(_cut_box, jobs)):
+            seg, sub, piece, candidates = result()
             if fill is not None:
                 holes = fill[r2, c2] & (cl[r2, c2] < 0) & (joint[r2, c2] < 0)
-                piece = _fill_holes(piece, seg, sub, holes, fill[r2, c2], config.fill_share)
+                piece = _fill_holes(
+                    piece, seg, sub, holes, fill[r2, c2], config.fill_share, candidates=candidates
+                )
                 sub = piece >= 0
             joint[r2, c2][sub] = piece[sub] + offset
             group[r2, c2][sub] = c
@@ -226,7 +250,8 @@ def superpixels(
     # touching only diagonally): dropped, it would only make a junk vertex
     valid = joint >= 0
     sizes = np.bincount(joint[valid], minlength=int(joint.max()) + 1 if valid.any() else 0)
-    joint = np.where(valid & (sizes[np.maximum(joint, 0)] >= config.min_superpixel_pixels), joint, -1)
+    lut = np.append(np.where(sizes >= config.min_superpixel_pixels, np.arange(len(sizes)), -1), -1)
+    joint = np.take(lut, joint)  # lut[-1] = -1: no superpixel stays none
     out = np.full(cluster_labels.shape, -1, dtype=np.int32)
     out[rs, cs] = compact(joint)
     return out
@@ -240,15 +265,62 @@ def _fill_holes(
     no_depth: np.ndarray,
     share: float,
     rounds: int = 12,
+    candidates: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> np.ndarray:
     """Grow the superpixel pieces of one cluster box into pixels without depth (``holes``).
 
-    A hole pixel is a candidate when its colour segment has at least ``share`` of its pixels
-    with depth inside the cluster, or when its segment has no depth at all and is enclosed by the
-    cluster (>= 90 % of its border: a specular patch). Candidates are taken one ring at a time
-    (3x3), each by the single piece around it (of its own segment, unless enclosed); a candidate
-    between two pieces stays empty, so filling never joins two pieces (two objects of one
-    colour stay apart)."""
+    A hole pixel is a candidate when its colour segment may be filled (``_fill_candidates``, or
+    ``candidates`` computed before). Candidates are taken one ring at a time (3x3), each by the
+    single piece around it (of its own segment, unless enclosed); a candidate between two pieces
+    stays empty, so filling never joins two pieces (two objects of one colour stay apart)."""
+    if not holes.any():
+        return piece
+    ok, enclosed = candidates if candidates is not None else _fill_candidates(seg, inside, no_depth, share)
+    todo = holes & ok[seg]
+    if not todo.any() or not (piece >= 0).any():
+        return piece
+    out = piece.astype(np.int64).copy()
+    piece_seg = np.full(int(out.max()) + 1, -1, dtype=np.int64)
+    on = out >= 0
+    piece_seg[out[on]] = seg[on]
+    # only the box of the candidates (and one pixel around) can change
+    rows, cols = np.flatnonzero(todo.any(axis=1)), np.flatnonzero(todo.any(axis=0))
+    win = (slice(max(rows[0] - 1, 0), rows[-1] + 2), slice(max(cols[0] - 1, 0), cols[-1] + 2))
+    sub, todo, seg = out[win].copy(), todo[win].copy(), np.ascontiguousarray(seg[win])
+    k3 = np.ones((3, 3), np.uint8)
+    # the labels as float32 twice: -1 where empty (for the max) and 2**24 (for the min), kept
+    # up to date pixel by pixel instead of rebuilt every ring
+    hi_src = sub.astype(np.float32)
+    lo_src = np.where(sub >= 0, hi_src, np.float32(2**24))
+    todo_f, seg_f, sub_f = todo.ravel(), seg.ravel(), sub.reshape(-1)
+    hi_f, lo_f = hi_src.ravel(), lo_src.ravel()
+    for _ in range(rounds):
+        hi = cv2.dilate(hi_src, k3).ravel()  # -1 = none, so the max is a piece when any is near
+        lo = cv2.erode(lo_src, k3).ravel()
+        # todo pixels are empty (sub < 0) by construction
+        take = np.flatnonzero(todo_f & (hi >= 0) & (hi == lo))
+        if len(take) == 0:
+            break
+        cand = hi[take].astype(np.int64)
+        st = seg_f[take]
+        same = (piece_seg[cand] == st) | enclosed[st]
+        if not same.any():
+            break
+        idx, val = take[same], cand[same]
+        sub_f[idx] = val
+        hi_f[idx] = val
+        lo_f[idx] = val
+        todo_f[idx] = False
+    out[win] = sub
+    return out
+
+
+def _fill_candidates(
+    seg: np.ndarray, inside: np.ndarray, no_depth: np.ndarray, share: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Per segment id of ``seg``: may its holes be filled (``ok``: at least ``share`` of its
+    pixels with depth lie ``inside`` the cluster, or it has no depth at all and is enclosed by
+    the cluster, >= 90 % of its border: a specular patch), and is it such an ``enclosed`` one."""
     n_seg = int(seg.max()) + 1
     n_in = np.bincount(seg[inside], minlength=n_seg)
     n_out = np.bincount(seg[~inside & ~no_depth], minlength=n_seg)
@@ -271,34 +343,68 @@ def _fill_holes(
         ok |= enclosed
     else:
         enclosed = blind
-    todo = holes & ok[seg]
-    if not todo.any() or not (piece >= 0).any():
-        return piece
-    out = piece.astype(np.int64).copy()
-    piece_seg = np.full(int(out.max()) + 1, -1, dtype=np.int64)
-    on = out >= 0
-    piece_seg[out[on]] = seg[on]
-    # only the box of the candidates (and one pixel around) can change
-    rows, cols = np.flatnonzero(todo.any(axis=1)), np.flatnonzero(todo.any(axis=0))
-    win = (slice(max(rows[0] - 1, 0), rows[-1] + 2), slice(max(cols[0] - 1, 0), cols[-1] + 2))
-    sub, todo, seg = out[win], todo[win], seg[win]
-    k3 = np.ones((3, 3), np.uint8)
-    big = np.float32(2**24)
-    for _ in range(rounds):
-        lab = sub.astype(np.float32)
-        hi = cv2.dilate(lab, k3)  # -1 = none, so the max is a piece when any is near
-        lo = cv2.erode(np.where(sub >= 0, lab, big), k3)
-        take = todo & (sub < 0) & (hi >= 0) & (hi == lo)
-        if not take.any():
-            break
-        cand = hi[take].astype(np.int64)
-        same = (piece_seg[cand] == seg[take]) | enclosed[seg[take]]
-        if not same.any():
-            break
-        ys, xs = np.nonzero(take)
-        sub[ys[same], xs[same]] = cand[same]
-        todo[ys[same], xs[same]] = False
-    return out
+    return ok, enclosed
+
+
+_pool: ThreadPoolExecutor | None = None
+
+
+def _drop_pool() -> None:
+    """A forked child has no worker threads: it makes its own pool."""
+    global _pool
+    _pool = None
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_drop_pool)
+
+
+def _cut_box(
+    crop: np.ndarray,
+    labels: np.ndarray,
+    c: int,
+    no_depth: np.ndarray | None,
+    fn: Callable[..., np.ndarray],
+    config: PerceptionConfig,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray] | None]:
+    """One cluster's box: its segment ids (``_segment`` of ``crop``), the cluster's mask
+    (``labels == c``), the 4-connected pieces the cluster cuts the segments into (each its own
+    id) and, with ``no_depth``, the segments whose holes may be filled (``_fill_candidates``)."""
+    seg = _segment(crop, fn, config)
+    sub = labels == c
+    piece = _split_components(np.where(sub, seg, -1))
+    candidates = None if no_depth is None else _fill_candidates(seg, sub, no_depth, config.fill_share)
+    return seg, sub, piece, candidates
+
+
+def _in_workers(fn: Callable[..., Any], jobs: list[tuple[Any, ...]]) -> list[Callable[[], Any]]:
+    """``fn(*job)`` of every job, started at once on up to two worker threads (the machine's
+    cores, at most 2); each returned callable waits for its job's result. A single job, a
+    single core, or cores kept busy by other work (1-minute load average >= the cores: extra
+    threads then only queue, measured ~10 % slower): run here when its result is asked for."""
+    global _pool
+    if len(jobs) < 2 or _workers() < 2 or _busy():
+        return [functools.partial(fn, *job) for job in jobs]
+    if _pool is None:
+        _pool = ThreadPoolExecutor(max_workers=_workers(), thread_name_prefix="superpixels")
+    return [_pool.submit(fn, *job).result for job in jobs]
+
+
+def _busy() -> bool:
+    """The machine's cores are taken by other work (1-minute load average >= the cores)."""
+    try:
+        return os.getloadavg()[0] >= _workers()
+    except OSError:  # no load average
+        return False
+
+
+@functools.cache
+def _workers() -> int:
+    """Worker threads for the segmentations: the cores this process may run on, at most 2."""
+    try:
+        return max(1, min(2, len(os.sched_getaffinity(0))))
+    except AttributeError:  # no sched_getaffinity (macOS)
+        return max(1, min(2, os.cpu_count() or 1))
 
 
 def _segment(crop: np.ndarray, fn: Felzenszwalb, config: PerceptionConfig) -> np.ndarray:

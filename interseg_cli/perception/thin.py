@@ -73,19 +73,35 @@ def table_color_model(lab: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
         return None
     x = lab.astype(np.float64)
     med = np.array([_median(x[:, k]) for k in range(3)])
-    d = ((x - med) ** 2).sum(axis=1)
+    sq = _minus(x, med) ** 2
+    d = sq[:, 0] + sq[:, 1] + sq[:, 2]  # .sum(axis=1), column by column
     cut = int(0.8 * (len(d) - 1))
     core = x[d <= np.partition(d, cut)[cut]]
     for _ in range(2):
         mean = core.mean(axis=0)
         cov = np.cov(core.T) + np.eye(3) * 4.0  # 2 grey levels of spread at least: flat-shaded tables
         inv = np.linalg.inv(cov)
-        dx = x - mean
-        m2 = ((dx @ inv) * dx).sum(axis=1)
+        m2 = _mahalanobis2(_minus(x, mean), inv)
         core = x[m2 < 9.35]
         if len(core) < 20:
             break
     return mean, inv
+
+
+def _minus(x: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """``x - v`` of (N, 3) ``x`` and a (3,) vector, column by column (a broadcast over the three
+    columns is ~5x slower for the same values)."""
+    out = np.empty(x.shape, dtype=np.result_type(x, v))
+    for k in range(x.shape[1]):
+        np.subtract(x[:, k], v[k], out=out[:, k])
+    return out
+
+
+def _mahalanobis2(d: np.ndarray, inv: np.ndarray) -> np.ndarray:
+    """(N,) ``((d @ inv) * d).sum(axis=1)`` of (N, 3) ``d``, summed column by column (the same
+    additions in the same order; numpy's reduction over a length-3 axis is several times slower)."""
+    p = (d @ inv) * d
+    return p[:, 0] + p[:, 1] + p[:, 2]
 
 
 class TableColour:
@@ -118,10 +134,9 @@ class TableColour:
         self.lab = small.reshape(-1, 3).astype(np.float32)
         us = (np.arange(ws, dtype=np.float64) + 0.5) * (w / ws) - 0.5  # small pixel centres, full res
         vs = (np.arange(hs, dtype=np.float64) + 0.5) * (h / hs) - 0.5
-        uu, vv = np.meshgrid(us, vs)
-        iu = np.clip(np.round(uu).astype(np.int64), 0, w - 1).ravel()
-        iv = np.clip(np.round(vv).astype(np.int64), 0, h - 1).ravel()
-        self.full = iv * w + iu
+        iu = np.clip(np.round(us).astype(np.int64), 0, w - 1)
+        iv = np.clip(np.round(vs).astype(np.int64), 0, h - 1)
+        self.full = (iv[:, None] * w + iu[None, :]).ravel()
         self.foot = grid_rays_on_plane(us, vs, K, base_T_camera, plane)
         self.on_table = table.contains(self.foot)
         with np.errstate(invalid="ignore"):
@@ -135,8 +150,7 @@ class TableColour:
         self.model = model
         if model is not None:
             mean, inv = model
-            dlt = self.lab - mean.astype(np.float32)
-            self.m2 = ((dlt @ inv.astype(np.float32)) * dlt).sum(axis=1)
+            self.m2 = _mahalanobis2(_minus(self.lab, mean.astype(np.float32)), inv.astype(np.float32))
             self._m2_full = cv2.resize(
                 self.m2.reshape(hs, ws), (w, h), interpolation=cv2.INTER_NEAREST
             ).ravel()
@@ -154,8 +168,9 @@ class TableColour:
         if self.model is None:
             return np.full(len(colours), np.inf)
         mean, inv = self.model
-        d = colours.astype(np.float32) - mean.astype(np.float32)
-        return ((d @ inv.astype(np.float32)) * d).sum(axis=1)
+        return _mahalanobis2(
+            _minus(colours.astype(np.float32), mean.astype(np.float32)), inv.astype(np.float32)
+        )
 
 
 def table_coloured(
@@ -206,9 +221,12 @@ def thin_objects(
     band = int(np.ceil(config.thin_exclusion_px))
     near = cv2.dilate(taken.astype(np.uint8), np.ones((2 * band + 1, 2 * band + 1), np.uint8)) > 0
     free = ~near.ravel()[full]
-    empty = np.full((h, w), -1, dtype=np.int32), np.full((h, w, 3), np.nan, dtype=np.float32)
+
+    def empty() -> tuple[np.ndarray, np.ndarray]:
+        return np.full((h, w), -1, dtype=np.int32), np.full((h, w, 3), np.nan, dtype=np.float32)
+
     if colour.m2 is None:
-        return empty
+        return empty()
     off = (colour.m2 > config.thin_color_distance**2) & colour.on_table & low & free
     mask = off.reshape(hs, ws).astype(np.uint8)
     k3 = np.ones((3, 3), np.uint8)
@@ -239,7 +257,7 @@ def thin_objects(
         labels_small[sel] = n_out
         n_out += 1
     if n_out == 0:
-        return empty
+        return empty()
     # back to full resolution (nearest), then only pixels not taken and on the table
     labels = cv2.resize(labels_small.reshape(hs, ws), (w, h), interpolation=cv2.INTER_NEAREST)
     labels[taken] = -1
