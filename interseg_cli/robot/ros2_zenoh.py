@@ -65,6 +65,8 @@ REQUIRED = ("xtion_rgb", "xtion_depth", "xtion_info")
 PER_FRAME_OPTIONAL = ("gt_instances", "gt_contacts")
 """Optional streams published with every frame when published at all: a view waits for them."""
 TF_QOS = zk.Qos(depth=100)  # tf2_ros listener: reliable, volatile, keep last 100
+# longest wait of transforms() for TF to catch up with the last delivered view, seconds
+TF_CATCH_UP_S = 0.2
 KEEP = 64  # unmatched messages kept per stream
 
 
@@ -491,10 +493,18 @@ class Ros2Robot:
 
     def transforms(self, static: bool) -> list[Transform]:
         """TF as received: the static transforms, or the latest dynamic transform of each edge
-        stamped at or before the last view delivered."""
+        stamped at or before the last view delivered. TF travels on its own topic, so an edge
+        may still lag behind that view: the call waits (at most ``TF_CATCH_UP_S``) until every
+        edge has a sample at or after it, then answers with what it has."""
         with self._cv:
             if static:
                 return list(self._tf_static)
+            deadline = time.monotonic() + TF_CATCH_UP_S
+            while any(h and h[-1].stamp_ns < self._last_stamp for h in self._tf_latest.values()):
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    break
+                self._cv.wait(left)
             out = []
             for hist in self._tf_latest.values():
                 upto = [t for t in hist if t.stamp_ns <= self._last_stamp]
