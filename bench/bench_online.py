@@ -86,12 +86,29 @@ def _candidate_weights(path: Path) -> Path:
     return w.save(path)
 
 
+def _bench_episode(robot: Any, weights: Path, online: Any, n_steps: int, **kw: Any) -> dict:
+    """One maxent episode of ``n_steps`` on the bench scene's ``robot`` (seed 1, the given
+    ``[online]`` table); ``kw``: further drive_online arguments (adapt, backend, oracle, ...)."""
+    from interseg_cli.jobs.drive import drive_online
+    from interseg_cli.jobs.pipeline import PipelineConfig
+
+    kw.setdefault("adapt", True)
+    return drive_online(
+        robot,
+        policy="maxent",
+        weights=weights,
+        max_actions=n_steps,
+        seed=1,
+        episode=0,
+        pipeline=PipelineConfig(online=online),
+        **kw,
+    )
+
+
 def _candidate_rows(n_steps: int, base_med: float) -> list[dict]:
     """The loop in the candidate action space (greedy max-ent over every (location, primitive)
     candidate), once without and once with the counterfactual oracle (the simulator trying
     every candidate): per-step and per-candidate costs."""
-    from interseg_cli.jobs.drive import drive_online
-    from interseg_cli.jobs.pipeline import PipelineConfig
     from interseg_cli.online.backend import PerceptionBackend
     from interseg_cli.online.config import ActionSpace, OnlineConfig, PolicyMode
     from interseg_cli.online.demonstrate import candidate_oracle
@@ -109,15 +126,12 @@ def _candidate_rows(n_steps: int, base_med: float) -> list[dict]:
         wpath = _candidate_weights(Path(tmp) / "wc.json")
         for oracle in (False, True):
             with SimRobot(4242, objects=(5, 7)) as robot:
-                rep = drive_online(
+                rep = _bench_episode(
                     robot,
-                    policy="maxent",
-                    weights=wpath,
+                    wpath,
+                    cfg,
+                    n_steps,
                     adapt=False,
-                    max_actions=n_steps,
-                    seed=1,
-                    episode=0,
-                    pipeline=PipelineConfig(online=cfg),
                     backend=PerceptionBackend(),
                     oracle=candidate_oracle(robot) if oracle else None,
                 )
@@ -174,8 +188,6 @@ def _overlap_rows(n_steps: int, rounds: int) -> list[dict]:
     """The loop step with tracking started on a worker thread while the new view is perceived
     (``PerceptionBackend(overlap_tracking=True)``) against the default sequential loop (the
     baseline), alternately in this process; the step records must agree."""
-    from interseg_cli.jobs.drive import drive_online
-    from interseg_cli.jobs.pipeline import PipelineConfig
     from interseg_cli.online.backend import PerceptionBackend
     from interseg_cli.online.config import OnlineConfig
     from interseg_cli.robot.sim_robot import SimRobot
@@ -192,17 +204,7 @@ def _overlap_rows(n_steps: int, rounds: int) -> list[dict]:
                 ("overlapped", PerceptionBackend(overlap_tracking=True)),
             ):
                 with SimRobot(4242, objects=(5, 7)) as robot:
-                    rep = drive_online(
-                        robot,
-                        policy="maxent",
-                        weights=wpath,
-                        adapt=True,
-                        max_actions=n_steps,
-                        seed=1,
-                        episode=0,
-                        pipeline=PipelineConfig(online=cfg),
-                        backend=backend,
-                    )
+                    rep = _bench_episode(robot, wpath, cfg, n_steps, backend=backend)
                 steps = rep["steps"]
                 step_ms[name] += [sum(s["timings_ms"].values()) for s in steps]
                 assoc_ms[name] += [s["timings_ms"]["perceive"] + s["timings_ms"]["associate"] for s in steps]
@@ -233,8 +235,7 @@ def _overlap_rows(n_steps: int, rounds: int) -> list[dict]:
 
 def run(quick: bool = False) -> dict:
     os.environ.setdefault("MUJOCO_GL", "egl")
-    from interseg_cli.jobs.drive import as_recorded, drive_online
-    from interseg_cli.jobs.pipeline import PipelineConfig
+    from interseg_cli.jobs.drive import as_recorded
     from interseg_cli.online.backend import PerceptionBackend
     from interseg_cli.online.config import OnlineConfig
     from interseg_cli.perception.pipeline import perceive
@@ -247,18 +248,7 @@ def run(quick: bool = False) -> dict:
         wpath = _weights(Path(tmp) / "w.json")
         robot = _Keep(SimRobot(4242, objects=(5, 7)))
         try:
-            rep = drive_online(
-                robot.robot,
-                policy="maxent",
-                weights=wpath,
-                adapt=True,
-                max_actions=n_steps,
-                seed=1,
-                episode=0,
-                recorder=robot,
-                pipeline=PipelineConfig(online=cfg),
-                backend=backend,
-            )
+            rep = _bench_episode(robot.robot, wpath, cfg, n_steps, recorder=robot, backend=backend)
         finally:
             robot.close()
     steps = rep["steps"]

@@ -64,6 +64,19 @@ def warning_lines() -> Iterator[None]:
 ConfigOption = Annotated[
     Optional[Path], typer.Option("--config", help="Pipeline TOML (default: pipelines/default.toml).")
 ]
+EpisodeJobsOption = Annotated[
+    int,
+    typer.Option("--jobs", help="Workers over episodes (process pool size, or CPUs of a local Ray runtime)."),
+]
+ExecutorOption = Annotated[
+    str, typer.Option("--executor", help="Where the tasks run: process (a local pool) or ray.")
+]
+RayAddressOption = Annotated[
+    Optional[str],
+    typer.Option(
+        "--ray-address", help="Ray cluster to join (auto, ray://HOST:10001); default: a local runtime."
+    ),
+]
 SetOption = Annotated[
     Optional[list[str]],
     typer.Option(

@@ -11,6 +11,9 @@ import typer
 
 from interseg_cli.commands._common import (
     ConfigOption,
+    EpisodeJobsOption,
+    ExecutorOption,
+    RayAddressOption,
     SetOption,
     make_executor,
     pipeline_config,
@@ -29,21 +32,9 @@ def demonstrate_cmd(
     seed: Annotated[int, typer.Option("--seed", help="Seed (scene seeds derive from it).")] = 0,
     objects: Annotated[str, typer.Option("--objects", help="Objects per scene, MIN-MAX.")] = "3-8",
     max_actions: Annotated[int, typer.Option("--max-actions", help="Actions per episode at most.")] = 8,
-    jobs: Annotated[
-        int,
-        typer.Option(
-            "--jobs", help="Workers over episodes (process pool size, or CPUs of a local Ray runtime)."
-        ),
-    ] = 1,
-    executor: Annotated[
-        str, typer.Option("--executor", help="Where episodes run: process (local pool) or ray.")
-    ] = "process",
-    ray_address: Annotated[
-        str | None,
-        typer.Option(
-            "--ray-address", help="Ray cluster to join (auto, ray://HOST:10001); default: a local runtime."
-        ),
-    ] = None,
+    jobs: EpisodeJobsOption = 1,
+    executor: ExecutorOption = "process",
+    ray_address: RayAddressOption = None,
     explore: Annotated[
         float,
         typer.Option("--explore", help="Round 0: share of uniform reachable choices mixed into the expert."),

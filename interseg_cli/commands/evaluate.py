@@ -13,6 +13,9 @@ import typer
 from interseg_cli.commands._common import (
     AllowMismatchOption,
     ConfigOption,
+    EpisodeJobsOption,
+    ExecutorOption,
+    RayAddressOption,
     SetOption,
     make_executor,
     pipeline_config,
@@ -43,21 +46,9 @@ def evaluate_cmd(
     out: Annotated[Path, typer.Option("--out", help="Output folder (resumable).")] = Path("out/evaluate"),
     objects: Annotated[str, typer.Option("--objects", help="Objects per scene, MIN-MAX.")] = "3-8",
     seed: Annotated[int, typer.Option("--seed", help="Seed of the study (scene seeds derive from it).")] = 0,
-    jobs: Annotated[
-        int,
-        typer.Option(
-            "--jobs", help="Workers over episodes (process pool size, or CPUs of a local Ray runtime)."
-        ),
-    ] = 1,
-    executor: Annotated[
-        str, typer.Option("--executor", help="Where episodes run: process (local pool) or ray.")
-    ] = "process",
-    ray_address: Annotated[
-        Optional[str],
-        typer.Option(
-            "--ray-address", help="Ray cluster to join (auto, ray://HOST:10001); default: a local runtime."
-        ),
-    ] = None,
+    jobs: EpisodeJobsOption = 1,
+    executor: ExecutorOption = "process",
+    ray_address: RayAddressOption = None,
     max_actions: Annotated[int, typer.Option("--max-actions", help="Actions per episode at most.")] = 10,
     weights: Annotated[
         Optional[Path],
