@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from interseg_cli.io.depth_noise import axial_sigma
-from interseg_cli.io.geometry import unproject_depth
+from interseg_cli.io.geometry import add_to_rows, unproject_depth
 from interseg_cli.io.types import Observation
 from interseg_cli.perception.config import PerceptionConfig
 from interseg_cli.perception.errors import PerceptionError
@@ -31,17 +31,8 @@ def transform_cloud(cam: np.ndarray, T: np.ndarray) -> np.ndarray:
     ``pipeline.one_blas_thread``)."""
     T = np.asarray(T, dtype=np.float64)
     flat = cam.reshape(-1, 3) @ T[:3, :3].T.astype(np.float32)
-    add_columns(flat, T[:3, 3].astype(np.float32))
+    add_to_rows(flat, T[:3, 3].astype(np.float32))  # the sums of ``+ t``, without numpy's 3-wide loop
     return flat.reshape(cam.shape)
-
-
-def add_columns(a: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """``a += v`` for an (N, K) array and a (K,) vector, column by column (in place; returns
-    ``a``). The same sums as numpy's broadcast, whose inner loop runs over the K columns: for
-    K = 2 or 3 that is ~15x slower than K passes over N."""
-    for k in range(a.shape[1]):
-        a[:, k] += v[k]
-    return a
 
 
 def observation_points(

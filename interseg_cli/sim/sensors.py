@@ -164,12 +164,6 @@ def depth_noise(
     return out
 
 
-def skip_noise(shape: tuple[int, int], rng: np.random.Generator) -> None:
-    """Advance ``rng`` exactly as :func:`depth_noise` does for one (H, W) frame, without
-    computing it: a frame that is not rendered leaves the noise of later frames unchanged."""
-    draw_noise(shape, rng)
-
-
 def ideal_depth(depth: np.ndarray, cfg: SimConfig) -> np.ndarray:
     """Noise-free depth with only the range limits applied (NaN outside), float32 metres."""
     z = depth.astype(np.float32)
