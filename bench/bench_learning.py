@@ -1,5 +1,6 @@
 """Learning benchmark: our L-BFGS-B L1 logistic fit vs scikit-learn's liblinear on the same
-standardised data (time ratio, objective gap, support agreement), and train() costs."""
+standardised data (time ratio, objective gap, support agreement), train() costs, and the cost of
+scoring a state's candidates with the committed candidate ranker against the linear weights."""
 
 from __future__ import annotations
 
@@ -123,4 +124,51 @@ def run(quick: bool = False) -> dict:
                 "note": "pi(executed action given s) vs its label, out-of-fold; baseline = chance",
             }
         )
+    rows += _ranker_rows(repeats)
     return {"title": "learning: max-ent by L-BFGS-B vs liblinear", "rows": rows}
+
+
+def _ranker_rows(repeats: int) -> list[dict]:
+    """Scoring 30 candidates with the committed ranker (docs/results/ranker_candidates.json)
+    against the committed candidate weights on the same features (the baseline)."""
+    from pathlib import Path
+
+    from interseg_cli.io.types import PRIMITIVES
+    from interseg_cli.learning.ranker import load_ranker
+    from interseg_cli.learning.weights import load_weights
+
+    results = Path(__file__).resolve().parent.parent / "docs" / "results"
+    rk_path, w_path = results / "ranker_candidates.json", results / "weights_candidates.json"
+    if not (rk_path.exists() and w_path.exists()):
+        return []
+    import lightgbm  # noqa: F401  (imported once per process; not part of loading a file)
+
+    t0 = time.perf_counter()
+    ranker = load_ranker(rk_path)
+    ranker.boosters()
+    t_load = time.perf_counter() - t0
+    weights = load_weights(w_path)
+    rng = np.random.default_rng(2)
+    C = 30
+    X = weights.mean + weights.std * rng.normal(size=(C, weights.dim))
+    acts = np.arange(C) % len(PRIMITIVES)
+
+    def linear() -> np.ndarray:
+        z = weights.standardize(X)
+        return np.einsum("cd,cd->c", z, weights.W[acts]) + weights.b[acts]
+
+    n = 20
+    t_rank, _ = _best_of(lambda: [ranker.scores(X, acts) for _ in range(n)], repeats)
+    t_lin, _ = _best_of(lambda: [linear() for _ in range(n)], repeats)
+    return [
+        {
+            "metric": f"candidate ranker: score {C} candidates",
+            "value": t_rank / n * 1e3,
+            "unit": "ms",
+            "baseline": t_lin / n * 1e3,
+            "ratio": t_rank / t_lin,
+            "note": f"{len(ranker.models)} LightGBM models x {ranker.params.get('trees')} trees; "
+            f"baseline: the linear candidate weights on the same features; {t_rank / n / C * 1e3:.3f} ms per "
+            f"candidate; loading the file {t_load * 1e3:.0f} ms",
+        }
+    ]

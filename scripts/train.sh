@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # `make train`: fixtures -> extract-features -> label --from-ground-truth -> train-maxent (the
 # paper's max-degree-vertex weights, $OUT/weights.json), then DAgger rounds of counterfactual
-# demonstrations -> the candidate-space weights ($OUT/dagger/weights_candidates.json).
+# demonstrations -> the candidate-space weights ($OUT/dagger/weights_candidates.json) and the
+# candidate ranker ($OUT/dagger/ranker_candidates.json).
 # Outputs under $1 (default out/train).
 # Env: INTERSEG (the CLI), FIXTURES (recordings folder), CV (K-fold CV for lambda; default 0 = config lambda),
 #      DAGGER_ROUNDS (4), DAGGER_EPISODES (40 per round), JOBS (2).
@@ -33,4 +34,4 @@ fi
 echo "== 4/4 counterfactual demonstrations, ${DAGGER_ROUNDS:-4} DAgger rounds"
 "$BIN" demonstrate --out "$OUT/dagger" --rounds "${DAGGER_ROUNDS:-4}" \
   --episodes "${DAGGER_EPISODES:-40}" --jobs "${JOBS:-2}" --seed 0
-echo "train: wrote $OUT/weights.json and $OUT/dagger/weights_candidates.json"
+echo "train: wrote $OUT/weights.json, $OUT/dagger/weights_candidates.json and $OUT/dagger/ranker_candidates.json"

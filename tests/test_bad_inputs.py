@@ -520,7 +520,7 @@ def _cases() -> list[Case]:
         "evaluate",
         "policies-bad",
         "evaluate --episodes 1 --policies nope --out {ws}/study",
-        "--policies 'nope': choose from static, random, heuristic, svm, maxent, maxent-fg, maxent-cand, maxent-cand-fg",
+        "--policies 'nope': choose from static, random, heuristic, svm, maxent, maxent-fg, maxent-cand, maxent-cand-fg, ranker-cand",
     )
 
     # -- inspect -----------------------------------------------------------------------------------
@@ -578,7 +578,31 @@ def _cases() -> list[Case]:
         "drive-robot",
         "policy-unknown",
         "drive-robot --policy nope",
-        "--policy 'nope' is not one of expert, random, heuristic, maxent, svm",
+        "--policy 'nope' is not one of expert, random, heuristic, maxent, svm, ranker",
+    )
+    add(
+        "drive-robot",
+        "ranker-without-weights",
+        "drive-robot --policy ranker",
+        "--policy ranker needs --weights R.json (a ranker from `interseg demonstrate`)",
+    )
+    add(
+        "drive-robot",
+        "ranker-given-weights",
+        "drive-robot --max-actions 1 --policy ranker --weights {ws}/W.json",
+        '{ws}/W.json: not an interseg ranker file (no "format": "interseg.ranker")',
+    )
+    add(
+        "demonstrate",
+        "learner-unknown",
+        "demonstrate --out {ws}/dagger --learner tree",
+        "--learner 'tree': choose maxent or ranker",
+    )
+    add(
+        "evaluate",
+        "counterfactual-ranker-missing",
+        "evaluate --counterfactual --episodes 1 --drivers ranker-cand --out {ws}/cf",
+        "--drivers ranker-cand needs --candidate-ranker R.json (from `interseg demonstrate`)",
     )
     add(
         "drive-robot",

@@ -1,5 +1,6 @@
 """``interseg demonstrate --out DIR``: counterfactual demonstrations in DAgger rounds, then the
-candidate-space max-ent weights (DIR/weights_candidates.json)."""
+candidate-space max-ent weights (DIR/weights_candidates.json) and the candidate ranker
+(DIR/ranker_candidates.json)."""
 
 from __future__ import annotations
 
@@ -48,6 +49,12 @@ def demonstrate_cmd(
             "--cv", help="Choose lambda by K-fold CV, folds grouped by episode (default: 4 unless --lambda)."
         ),
     ] = None,
+    learner: Annotated[
+        str,
+        typer.Option(
+            "--learner", help="Policy that drives rounds 1..: maxent (the L1 max-ent weights) | ranker."
+        ),
+    ] = "maxent",
     config: ConfigOption = None,
     sets: SetOption = None,
 ) -> None:
@@ -55,13 +62,15 @@ def demonstrate_cmd(
     physics, label it, retrain after each round; print a summary per round."""
     from rich.console import Console
 
-    from interseg_cli.jobs.dagger import dagger
+    from interseg_cli.jobs.dagger import LEARNERS, RANKER_FILE, dagger
     from interseg_cli.jobs.record import parse_objects
 
     if episodes < 1 or rounds < 1 or jobs < 1 or max_actions < 1:
         raise ConfigError("--episodes, --rounds, --jobs and --max-actions must be >= 1")
     if not 0.0 <= explore <= 1.0:
         raise ConfigError(f"--explore {explore}: must be in [0, 1]")
+    if learner not in LEARNERS:
+        raise ConfigError(f"--learner {learner!r}: choose {' or '.join(LEARNERS)}")
     if lam is not None and cv is not None:
         raise ConfigError("give either --lambda or --cv, not both")
     runner = make_executor(executor, jobs, ray_address)
@@ -79,6 +88,7 @@ def demonstrate_cmd(
         cv=cv,
         pipeline=pipe,
         explore=explore,
+        learner=learner,
         log=lambda s: err.print(s, style="dim"),
     )
     hist = out / "dagger.json"
@@ -89,7 +99,7 @@ def demonstrate_cmd(
                 f"{r['states']} states, {r['rows']} rows, chosen good "
                 f"{r['chosen_good_share']:.3f}, {r['wall_s']:.0f} s"
             )
-    typer.echo(f"demonstrate: weights -> {weights}")
+    typer.echo(f"demonstrate: weights -> {weights}, ranker -> {weights.parent / RANKER_FILE}")
 
 
 def register(app: typer.Typer) -> None:

@@ -43,7 +43,8 @@ def drive_robot_cmd(
         str,
         typer.Option(
             "--policy",
-            help="expert | random (ground-truth demonstrators) | heuristic | maxent | svm (online loop)",
+            help="expert | random (ground-truth demonstrators) | heuristic | maxent | svm | ranker (online loop; "
+            "ranker: the candidate ranker of `interseg demonstrate`, in the candidate action space)",
         ),
     ] = "expert",
     episodes: Annotated[int, typer.Option("--episodes", help="Number of episodes.")] = 1,
@@ -62,7 +63,9 @@ def drive_robot_cmd(
     ] = None,
     rrd: Annotated[Optional[Path], typer.Option("--rrd", help="Rerun .rrd log of the episode(s).")] = None,
     report: Annotated[Optional[Path], typer.Option("--report", help="JSON report to write.")] = None,
-    weights: Annotated[Optional[Path], typer.Option("--weights", help="Weights JSON (maxent).")] = None,
+    weights: Annotated[
+        Optional[Path], typer.Option("--weights", help="Weights JSON (maxent, svm) or ranker JSON (ranker).")
+    ] = None,
     no_adapt: Annotated[bool, typer.Option("--no-adapt", help="maxent: no feature-gradient update.")] = False,
     no_noise: Annotated[bool, typer.Option("--no-noise", help="Ideal depth (no sensor noise).")] = False,
     cloud: Annotated[bool, typer.Option("--cloud", help="Also record PointCloud2.")] = False,

@@ -40,7 +40,8 @@ def evaluate_cmd(
         str,
         typer.Option(
             "--policies",
-            help="Comma-separated: static,random,heuristic,svm,maxent,maxent-fg,maxent-cand,maxent-cand-fg",
+            help="Comma-separated: static,random,heuristic,svm,maxent,maxent-fg,maxent-cand,maxent-cand-fg,"
+            "ranker-cand",
         ),
     ] = "static,random,heuristic,svm,maxent,maxent-fg",
     out: Annotated[Path, typer.Option("--out", help="Output folder (resumable).")] = Path("out/evaluate"),
@@ -88,8 +89,18 @@ def evaluate_cmd(
         Optional[Path],
         typer.Option("--candidate-weights", help="maxent-cand weights (default: DAgger rounds here first)."),
     ] = None,
+    candidate_ranker: Annotated[
+        Optional[Path],
+        typer.Option(
+            "--candidate-ranker",
+            help="ranker-cand ranker (default: DAgger rounds here first, beside the weights).",
+        ),
+    ] = None,
     dagger_rounds: Annotated[
-        int, typer.Option("--dagger-rounds", help="DAgger rounds when training the maxent-cand weights here.")
+        int,
+        typer.Option(
+            "--dagger-rounds", help="DAgger rounds when training the maxent-cand weights / ranker here."
+        ),
     ] = 3,
     dagger_episodes: Annotated[
         int, typer.Option("--dagger-episodes", help="Counterfactual episodes per DAgger round.")
@@ -107,7 +118,7 @@ def evaluate_cmd(
         typer.Option(
             "--drivers",
             help="--counterfactual: policies that drive the episodes: maxent-cand, "
-            "maxent, random, random-cand, heuristic, expert.",
+            "ranker-cand, maxent, random, random-cand, heuristic, expert.",
         ),
     ] = "maxent-cand,maxent,random",
 ) -> None:
@@ -132,6 +143,7 @@ def evaluate_cmd(
             "--svm-weights": svm_weights,
             "--config": config,
             "--candidate-weights": candidate_weights,
+            "--candidate-ranker": candidate_ranker,
         },
         dirs={"--out": out},
     )
@@ -153,6 +165,7 @@ def evaluate_cmd(
             executor=runner,
             weights=weights,
             candidate_weights=candidate_weights,
+            candidate_ranker=candidate_ranker,
             pipeline=pipe,
             err=err,
         )
@@ -194,6 +207,7 @@ def evaluate_cmd(
             dagger_episodes=dagger_episodes,
             shift=shift,
             carry_weights=carry_weights,
+            candidate_ranker=candidate_ranker,
         )
     print_warnings(result.warnings)
     summary, names, wall = result.summary, result.policies, result.wall_s
@@ -211,6 +225,7 @@ def evaluate_cmd(
 
 DRIVERS = {  # name -> (policy, action space of its choice, Gibbs mode override)
     "maxent-cand": ("maxent", "candidates", "greedy"),
+    "ranker-cand": ("ranker", "candidates", "greedy"),
     "maxent": ("maxent", "max_degree_vertex", None),
     "random": ("random", "max_degree_vertex", None),
     "random-cand": ("random", "candidates", None),
@@ -232,6 +247,7 @@ def _counterfactual(
     candidate_weights: Path | None,
     pipeline: PipelineConfig,
     err: Console,
+    candidate_ranker: Path | None = None,
 ) -> None:
     """``evaluate --counterfactual``: the diagnostic on the study's evaluation scenes."""
     from interseg_cli.jobs import study as ex
@@ -245,6 +261,10 @@ def _counterfactual(
         raise ConfigError(
             "--drivers maxent-cand needs --candidate-weights W.json (from `interseg demonstrate`)"
         )
+    if "ranker-cand" in names and candidate_ranker is None:
+        raise ConfigError(
+            "--drivers ranker-cand needs --candidate-ranker R.json (from `interseg demonstrate`)"
+        )
     if "maxent" in names and weights is None:
         raise ConfigError("--drivers maxent needs --weights W.json (the paper-mode weights)")
     scenes = [ex.scene_seed(ex.EVAL_STREAM, seed, k) for k in range(episodes)]
@@ -255,6 +275,7 @@ def _counterfactual(
         objects=objects,
         max_actions=max_actions,
         candidate_weights=candidate_weights,
+        candidate_ranker=candidate_ranker,
         paper_weights=weights,
         executor=executor,
         pipeline=pipeline,

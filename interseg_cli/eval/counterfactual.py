@@ -6,6 +6,7 @@ every policy's choice (or, for a stochastic policy, its expected choice) is read
 labelled candidates, so the policies are compared at identical states:
 
 - ``candidates-greedy`` / ``candidates-sampled``: the candidate-space max-ent policy (its weights);
+- ``ranker-greedy`` / ``ranker-sampled``: the Gibbs policy over the candidate ranker's scores;
 - ``paper-greedy`` / ``paper-sampled``: the paper's max-ent policy at the top graph's max-degree
   vertex (vertex features only, the five primitives whether reachable or not);
 - ``random-candidates``: uniform over the reachable candidates; ``random-paper``: uniform over
@@ -21,7 +22,7 @@ Per policy: the share of good actions, the share of actions on an object that to
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pyarrow as pa
@@ -30,6 +31,9 @@ from interseg_cli.io.types import PRIMITIVES
 from interseg_cli.learning.crossval import auc
 from interseg_cli.learning.gibbs import softmax
 from interseg_cli.learning.weights import Weights
+
+if TYPE_CHECKING:
+    from interseg_cli.learning.ranker import Ranker
 
 
 def _state_groups(table: pa.Table) -> list[np.ndarray]:
@@ -88,6 +92,7 @@ def judge(
     candidate_weights: Weights | None = None,
     paper_weights: Weights | None = None,
     temperature: float = 1.0,
+    ranker: Ranker | None = None,
 ) -> dict[str, Any]:
     """Per-policy good share / touching share / within-state AUC over the states of ``table``
     (candidate rows of online.demonstrate)."""
@@ -106,6 +111,9 @@ def judge(
         else np.zeros(len(prim), bool)
     )
     cand_s = _scores(candidate_weights, X, prim) if candidate_weights is not None else None
+    rank_s = None
+    if ranker is not None:
+        rank_s = ranker.scores(X, np.array([PRIMITIVES.index(p) for p in prim], dtype=np.int64))
     paper_s = None
     if paper_weights is not None:
         paper_s = _scores(paper_weights, X[:, : paper_weights.dim], prim)
@@ -150,6 +158,15 @@ def judge(
             t = tally("candidates-all-auc")
             if 0 < lab.sum() < n:
                 t.auc.append(auc(lab, s))
+        if rank_s is not None:
+            s = rank_s[idx]
+            g = allowed[int(np.argmax(s[allowed]))]
+            tally("ranker-greedy").add(_onehot(n, int(g)), lab, tch)
+            if 0 < lab[allowed].sum() < len(allowed):
+                tally("ranker-greedy").auc.append(auc(lab[allowed], s[allowed]))
+            p = np.zeros(n)
+            p[allowed] = softmax(s[allowed], temperature)
+            tally("ranker-sampled").add(p, lab, tch)
         if paper_s is not None:
             s = paper_s[idx][top]
             g = top[int(np.argmax(s))]

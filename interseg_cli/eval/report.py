@@ -115,8 +115,9 @@ def with_censored(rows: Sequence[dict[str, Any]], max_actions: int) -> list[dict
     return out
 
 
-REFERENCES = ("maxent-cand", "maxent-fg")
-"""Policies compared (paired) with every other one: the candidate-space policy, the paper's."""
+REFERENCES = ("ranker-cand", "maxent-cand", "maxent-fg")
+"""Policies compared (paired) with every other one: the candidate-space policies (the ranker's,
+the linear max-ent one), the paper's."""
 
 
 def summarize(
@@ -259,6 +260,10 @@ def write_report(
             f"{c['wins']}/{c['losses']}/{c['ties']} |"
         )
     lines += ["", "## Reading", "", "The paper's claims, checked against these numbers:", ""]
+    for other in ("random", "heuristic", "maxent", "maxent-cand"):
+        if "ranker-cand" in pols and other in pols:
+            lines.append(_claim(summary, "ranker-cand", other, "actions_to_singulate_censored", True))
+            lines.append(_claim(summary, "ranker-cand", other, "overlap_f_after", False))
     for other in ("random", "heuristic", "maxent"):
         if "maxent-cand" in pols and other in pols:
             lines.append(_claim(summary, "maxent-cand", other, "actions_to_singulate_censored", True))

@@ -30,13 +30,16 @@ def run_diagnostic(
     executor: Executor | None = None,
     pipeline: PipelineConfig | None = None,
     log: Callable[[str], None] = print,
+    candidate_ranker: Path | None = None,
 ) -> dict[str, Any]:
     """Run every driver ``(name, policy, space, mode)`` on ``scenes`` with counterfactual labels,
     write ``out/counterfactual.json`` (+ the rows per driver) and return the report. The
-    episodes run on ``executor`` (default: this process)."""
+    episodes run on ``executor`` (default: this process); ``candidate_ranker``: the ranker that
+    the ``ranker`` driver acts with and that is judged next to the weights."""
     from interseg_cli.atomic import atomic_path
     from interseg_cli.features.vector import candidate_layout
     from interseg_cli.jobs.demonstrate import DemoJob, run_demo_jobs
+    from interseg_cli.learning.ranker import load_ranker
     from interseg_cli.learning.table import read_table, write_table
     from interseg_cli.learning.weights import load_weights
     from interseg_cli.online.demonstrate import rows_table
@@ -46,6 +49,7 @@ def run_diagnostic(
     layout = candidate_layout(pipeline.features).to_list()
     cw = load_weights(candidate_weights, layout=layout) if candidate_weights else None
     pw = load_weights(paper_weights) if paper_weights else None
+    rk = load_ranker(candidate_ranker, layout=layout) if candidate_ranker else None
     temperature = pipeline.online.temperature
     report: dict[str, Any] = {
         "scenes": len(scenes),
@@ -53,6 +57,7 @@ def run_diagnostic(
         "max_actions": max_actions,
         "candidate_weights": str(candidate_weights) if candidate_weights else None,
         "paper_weights": str(paper_weights) if paper_weights else None,
+        "candidate_ranker": str(candidate_ranker) if candidate_ranker else None,
         "drivers": {},
     }
     tables = []
@@ -62,6 +67,8 @@ def run_diagnostic(
             w = (
                 (candidate_weights if space == "candidates" else paper_weights)
                 if policy in ("maxent", "svm")
+                else candidate_ranker
+                if policy == "ranker"
                 else None
             )
             plan = [
@@ -90,11 +97,15 @@ def run_diagnostic(
             "policy": policy,
             "space": space,
             "mode": mode,
-            "policies": judge(table, candidate_weights=cw, paper_weights=pw, temperature=temperature),
+            "policies": judge(
+                table, candidate_weights=cw, paper_weights=pw, temperature=temperature, ranker=rk
+            ),
         }
     if tables:
         allt = pa.concat_tables(tables, promote_options="default")
-        report["pooled"] = judge(allt, candidate_weights=cw, paper_weights=pw, temperature=temperature)
+        report["pooled"] = judge(
+            allt, candidate_weights=cw, paper_weights=pw, temperature=temperature, ranker=rk
+        )
     with atomic_path(out / "counterfactual.json", suffix=".json") as tmp:
         tmp.write_text(json.dumps(report, indent=1, default=float) + "\n")
     return report

@@ -1,12 +1,17 @@
-"""DAgger rounds of counterfactual demonstrations -> candidate-space max-ent weights.
+"""DAgger rounds of counterfactual demonstrations -> candidate-space max-ent weights and the
+candidate ranker.
 
-Round 0 is driven by the counterfactual expert mixed with uniform reachable choices; round r > 0 by the max-ent policy trained on
-rounds 0..r-1 (sampled, so it visits the states it would visit itself, mistakes included). After
-every round the per-primitive L1 max-ent models are refitted on all rows collected so far
-(reachable candidates only: the policies never choose the others). Each round's rows are kept in
-``DIR/round<r>.parquet`` and its weights in ``DIR/weights_round<r>.json``, so an interrupted run
-resumes at the first missing file; the last weights are copied to ``DIR/weights_candidates.json``.
-Scene seeds come from their own stream, disjoint from the study's training and evaluation scenes.
+Round 0 is driven by the counterfactual expert mixed with uniform reachable choices; round r > 0
+by the learned policy trained on rounds 0..r-1 (``learner``: the max-ent policy, sampled, or the
+candidate ranker, sampled; so it visits the states it would visit itself, mistakes included).
+After every round the per-primitive L1 max-ent models are refitted on all rows collected so far
+(reachable candidates only: the policies never choose the others), and the ranker too when it
+drives the next round. Each round's rows are kept in ``DIR/round<r>.parquet``, its weights in
+``DIR/weights_round<r>.json`` and its ranker in ``DIR/ranker_round<r>.json``, so an interrupted
+run resumes at the first missing file; the last weights are copied to
+``DIR/weights_candidates.json`` and the ranker fitted on every round to
+``DIR/ranker_candidates.json``. Scene seeds come from their own stream, disjoint from the study's
+training and evaluation scenes.
 """
 
 from __future__ import annotations
@@ -22,13 +27,19 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from interseg_cli.errors import ConfigError
 from interseg_cli.jobs.pipeline import PipelineConfig
+from interseg_cli.learning.errors import LearningError
+from interseg_cli.learning.ranker import RankerParams
 from interseg_cli.learning.table import reachable_rows
 
 if TYPE_CHECKING:
     from interseg_cli.executor import Executor
 
 DEMO_STREAM = 0xCF13
+LEARNERS = ("maxent", "ranker")
+WEIGHTS_FILE = "weights_candidates.json"
+RANKER_FILE = "ranker_candidates.json"
 
 
 def demo_seed(seed: int, k: int) -> int:
@@ -116,33 +127,47 @@ def dagger(
     cv: int | None = None,
     pipeline: PipelineConfig | None = None,
     explore: float = 0.5,
+    learner: str = "maxent",
+    ranker: RankerParams | None = None,
     log: Callable[[str], None] = print,
 ) -> Path:
     """Run the rounds (``episodes`` per round, on ``executor``; default: this process) and
-    return the final weights path. Round 0's
-    expert takes a uniform reachable candidate with probability ``explore``. Neither ``lam``
-    nor ``cv``: lambda by 4-fold CV grouped by episode (the 151-d candidate models need more
-    regularisation than the config lambda of the paper's 112-d ones)."""
+    return the final weights path (the ranker is beside it, :data:`RANKER_FILE`). Round 0's
+    expert takes a uniform reachable candidate with probability ``explore``; ``learner`` drives
+    the later rounds; ``ranker``: the ranker's hyper-parameters (default :class:`RankerParams`
+    with the run's seed). Neither ``lam`` nor ``cv``: lambda by 4-fold CV grouped by episode
+    (the 151-d candidate models need more regularisation than the config lambda of the paper's
+    112-d ones)."""
     from interseg_cli.features.vector import candidate_layout
     from interseg_cli.learning.table import read_table
     from interseg_cli.learning.train import train
 
+    if learner not in LEARNERS:
+        raise ConfigError(f"DAgger learner {learner!r}: choose {' or '.join(LEARNERS)}")
     if lam is None and cv is None:
         cv = 4
+    ranker = ranker if ranker is not None else RankerParams(seed=seed)
     out.mkdir(parents=True, exist_ok=True)
     pipeline = pipeline if pipeline is not None else PipelineConfig()
     layout = candidate_layout(pipeline.features).to_list()
     cfg = pipeline.learning
     history: list[dict[str, Any]] = []
     weights: Path | None = None
+    driving: Path | None = None  # the model file of the learned driver
+    provenance = {"pipeline_hash": pipeline.hash(), "feature_config_hash": pipeline.feature_hash()}
+
+    def all_rows(r: int) -> pa.Table:
+        tables = [read_table(out / f"round{i}.parquet") for i in range(r + 1)]
+        return reachable_rows(pa.concat_tables(tables, promote_options="default"))
+
     for r in range(rounds):
         rows_path = out / f"round{r}.parquet"
         if not rows_path.exists():
             history.append(
                 collect_round(
                     rows_path,
-                    driver="expert" if r == 0 else "maxent",
-                    weights=weights,
+                    driver="expert" if r == 0 else learner,
+                    weights=driving,
                     episodes=episodes,
                     first=r * episodes,
                     seed=seed,
@@ -158,8 +183,7 @@ def dagger(
             )
         w_path = out / f"weights_round{r}.json"
         if not w_path.exists():
-            tables = [read_table(out / f"round{i}.parquet") for i in range(r + 1)]
-            table = reachable_rows(pa.concat_tables(tables, promote_options="default"))
+            table = all_rows(r)
             w = train(
                 table,
                 lam=lam,
@@ -167,18 +191,49 @@ def dagger(
                 seed=seed,
                 config=cfg,
                 groups="episode",
-                provenance={"pipeline_hash": pipeline.hash(), "feature_config_hash": pipeline.feature_hash()},
+                provenance=provenance,
             )
             w.training["dagger_round"] = r
             w.save(w_path)
             log(f"round {r}: trained on {table.num_rows} reachable candidates -> {w_path}")
-        weights = w_path
+        weights = driving = w_path
+        if learner == "ranker":
+            driving = fit_round_ranker(out, r, all_rows, ranker, provenance, log)
     assert weights is not None
-    final = out / "weights_candidates.json"
+    final = out / WEIGHTS_FILE
     shutil.copyfile(weights, final)
+    last = rounds - 1
+    ranked = out / RANKER_FILE
+    ranked.unlink(missing_ok=True)
+    try:
+        shutil.copyfile(fit_round_ranker(out, last, all_rows, ranker, provenance, log), ranked)
+    except LearningError as err:
+        # too few states with an order to rank (tiny runs): the weights still stand
+        log(f"round {last}: no ranker ({err})")
     if history:
         (out / "dagger.json").write_text(json.dumps(history, indent=1) + "\n")
     return final
+
+
+def fit_round_ranker(
+    out: Path,
+    r: int,
+    rows: Callable[[int], pa.Table],
+    params: RankerParams,
+    provenance: dict[str, Any],
+    log: Callable[[str], None],
+) -> Path:
+    """``DIR/ranker_round<r>.json``: the ranker fitted on rounds 0..r (kept when it exists)."""
+    from interseg_cli.learning.ranker import fit_ranker
+
+    path = out / f"ranker_round{r}.json"
+    if not path.exists():
+        table = rows(r)
+        model = fit_ranker(table, params, provenance=provenance)
+        model.training["dagger_round"] = r
+        model.save(path)
+        log(f"round {r}: ranker on {model.training['states']} ordered states -> {path}")
+    return path
 
 
 def read_rows(paths: list[Path]) -> pa.Table:

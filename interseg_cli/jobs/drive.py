@@ -1,4 +1,4 @@
-"""``drive-robot --policy maxent|heuristic``: the online loop live on a robot.
+"""``drive-robot --policy maxent|ranker|heuristic|...``: the online loop live on a robot.
 
 :func:`drive_online` is what the drive-robot command (and the evaluation) calls: one episode on
 one robot through the :class:`~interseg_cli.robot.protocol.Robot` protocol, optionally recorded
@@ -32,8 +32,9 @@ from interseg_cli.online.sources import RobotSource, event_summary
 from interseg_cli.robot.protocol import Robot
 from interseg_cli.robot.recording import RecordingRobot
 
-POLICIES = ("maxent", "svm", "heuristic", "random")
+POLICIES = ("maxent", "svm", "ranker", "heuristic", "random")
 WEIGHTED = ("maxent", "svm")  # policies that score features with a weights file
+RANKED = ("ranker",)  # policies that score candidates with a ranker file (candidate action space)
 
 
 def as_recorded(obs: Observation) -> Observation:
@@ -116,6 +117,10 @@ def make_chooser(policy: str, config: OnlineConfig) -> Chooser:
     if policy in WEIGHTED:
         # svm: the same Gibbs policy over the linear SVM's margins (Katz et al. style learner)
         return MaxEntChooser(config.temperature, config.mode.value, name=policy)
+    if policy in RANKED:
+        raise ConfigError(
+            f"--policy {policy}: the ranker policy is built from its ranker file (drive_online)"
+        )
     if policy == "heuristic":
         return HeuristicChooser()
     if policy == "random":
@@ -177,11 +182,16 @@ def drive_online(
             raise ConfigError(
                 f"action space {action_space!r}: choose {' or '.join(a.value for a in ActionSpace)}"
             ) from None
+    if policy in RANKED:
+        cfg = replace(cfg, action_space=ActionSpace.CANDIDATES)  # the ranker scores candidates only
     candidates = cfg.action_space is ActionSpace.CANDIDATES
     robot_push = getattr(getattr(robot, "config", None), "push_distance", None)
     if isinstance(robot_push, (int, float)) and robot_push > 0:
         cfg = replace(cfg, push_distance=float(robot_push))  # what the robot really pushes
-    chooser = chooser if chooser is not None else make_chooser(policy, cfg)
+    if policy in RANKED and weights is None:
+        raise ConfigError(f"--policy {policy} needs --weights R.json (a ranker from `interseg demonstrate`)")
+    if chooser is None and policy not in RANKED:
+        chooser = make_chooser(policy, cfg)
     if policy == "expert" and oracle is None:
         raise ConfigError("--policy expert needs the simulator's counterfactual oracle")
     paper_driver = candidates and driver_space == ActionSpace.MAX_DEGREE_VERTEX.value
@@ -189,7 +199,8 @@ def drive_online(
         raise ConfigError(f"--policy {policy} needs --weights W.json (from `interseg train-maxent`)")
     if backend is None:
         backend = perception_backend(
-            pipeline, with_features=policy in WEIGHTED or (candidates and observers is not None)
+            pipeline,
+            with_features=policy in WEIGHTED or policy in RANKED or (candidates and observers is not None),
         )
     w = None
     estimator = reference = None
@@ -202,6 +213,15 @@ def drive_online(
         assert weights is not None
         w = load_weights(weights, layout=layout)
         warnings += check_weights_config(w, pipeline, str(weights), allow_config_mismatch)
+    if policy in RANKED and chooser is None:
+        from interseg_cli.learning.ranker import load_ranker
+        from interseg_cli.online.choosers import RankerChooser
+
+        assert weights is not None
+        ranker = load_ranker(weights, layout=layout)
+        warnings += check_model_config(ranker.config, pipeline, str(weights), allow_config_mismatch)
+        chooser = RankerChooser(ranker, cfg.temperature, cfg.mode.value, name=policy)
+    assert chooser is not None
     if paper_driver:
         from interseg_cli.online.choosers import AtMaxDegreeVertex
 
@@ -310,7 +330,14 @@ def check_weights_config(
     """[] when ``weights`` were trained on features of ``pipeline``'s perception/features
     config (or record no sha256 of it); a warning line when they were not and
     ``allow_mismatch``; ConfigError otherwise."""
-    recorded = weights.config.get("feature_config_hash")
+    return check_model_config(weights.config, pipeline, what, allow_mismatch)
+
+
+def check_model_config(
+    config: dict[str, Any], pipeline: PipelineConfig, what: str, allow_mismatch: bool
+) -> list[str]:
+    """:func:`check_weights_config` of a model's recorded ``config`` (weights or ranker)."""
+    recorded = config.get("feature_config_hash")
     if not (isinstance(recorded, str) and len(recorded) == 64):
         return []
     line = check_feature_config(recorded, pipeline, what=f"weights {what}", allow_mismatch=allow_mismatch)

@@ -22,7 +22,7 @@ from interseg_cli.jobs.pipeline import PipelineConfig
 if TYPE_CHECKING:
     from interseg_cli.robot.ros2_zenoh import Ros2Robot
 
-ONLINE_POLICIES = ("heuristic", "maxent", "svm")
+ONLINE_POLICIES = ("heuristic", "maxent", "svm", "ranker")
 
 
 def drive_ros2(

@@ -25,7 +25,7 @@ if TYPE_CHECKING:
 
     from interseg_cli.io.writer import RecordingWriter
 
-POLICIES = ("expert", "random", "heuristic", "maxent", "svm")
+POLICIES = ("expert", "random", "heuristic", "maxent", "svm", "ranker")
 
 
 def _advancer(progress: Progress | None, task: TaskID | None) -> Callable[[int], None] | None:
@@ -120,9 +120,11 @@ def run_episodes(
         raise ConfigError("--episodes must be >= 1 and --max-actions >= 0")
     check_record_target(record, compression)
     pipeline = pipeline if pipeline is not None else PipelineConfig()
-    online = policy in ("heuristic", "maxent", "svm")
+    online = policy in ("heuristic", "maxent", "svm", "ranker")
     if policy in ("maxent", "svm") and weights is None:
         raise ConfigError(f"--policy {policy} needs --weights W.json (from `interseg train-maxent`)")
+    if policy == "ranker" and weights is None:
+        raise ConfigError("--policy ranker needs --weights R.json (a ranker from `interseg demonstrate`)")
     if weights is not None and not weights.exists():
         raise ConfigError(f"--weights {weights}: file does not exist")
     if (carry_weights or weights_out is not None) and not (policy in ("maxent", "svm") and adapt):

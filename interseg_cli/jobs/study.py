@@ -48,13 +48,21 @@ POLICIES: tuple[str, ...] = (
     "maxent-fg",
     "maxent-cand",
     "maxent-cand-fg",
+    "ranker-cand",
 )
 NEEDS_MAXENT = {"maxent", "maxent-fg"}
 NEEDS_SVM = {"svm"}
-NEEDS_CANDIDATES = {"maxent-cand", "maxent-cand-fg"}
+NEEDS_CANDIDATE_WEIGHTS = {"maxent-cand", "maxent-cand-fg"}
+NEEDS_RANKER = {"ranker-cand"}
+NEEDS_CANDIDATES = NEEDS_CANDIDATE_WEIGHTS | NEEDS_RANKER  # the candidate action space
 ADAPTING = {"maxent-fg", "maxent-cand-fg"}  # the online update on; sessions with --carry-weights
-ADAPTED = {"maxent-fg": "maxent", "maxent-cand": "maxent", "maxent-cand-fg": "maxent"}
-CANDIDATE_MODE = "greedy"  # maxent-cand: the highest-scoring reachable candidate (paper: argmax)
+ADAPTED = {
+    "maxent-fg": "maxent",
+    "maxent-cand": "maxent",
+    "maxent-cand-fg": "maxent",
+    "ranker-cand": "ranker",
+}
+CANDIDATE_MODE = "greedy"  # maxent-cand, ranker-cand: the highest-scoring reachable candidate (paper: argmax)
 # Scene seeds of training and evaluation come from disjoint SeedSequence streams.
 TRAIN_STREAM = 0x7EA1
 EVAL_STREAM = 0xE7A1
@@ -111,8 +119,8 @@ def session_path(out: Path, policy: str) -> Path:
 
 
 def _online_config(job: EpisodeJob) -> OnlineConfig:
-    """The ``[online]`` table of the job: the candidate action space (greedy) for maxent-cand
-    and maxent-cand-fg, else the pipeline's."""
+    """The ``[online]`` table of the job: the candidate action space (greedy) for maxent-cand,
+    maxent-cand-fg and ranker-cand, else the pipeline's."""
     from interseg_cli.online.config import ActionSpace, PolicyMode
 
     cfg = job.pipeline.online
@@ -283,6 +291,7 @@ def plan_jobs(
     candidate_weights: str | None = None,
     shift: str = "none",
     carry: bool = False,
+    candidate_ranker: str | None = None,
 ) -> list[EpisodeJob]:
     """Every (policy, scene) job, scenes shared by all policies; ``carry``: the adapting
     policies' (maxent-fg, maxent-cand-fg) episodes form one session each (weights carried in
@@ -297,7 +306,9 @@ def plan_jobs(
                 else svm_weights
                 if p in NEEDS_SVM
                 else candidate_weights
-                if p in NEEDS_CANDIDATES
+                if p in NEEDS_CANDIDATE_WEIGHTS
+                else candidate_ranker
+                if p in NEEDS_RANKER
                 else None
             )
             jobs.append(
@@ -529,6 +540,7 @@ def run_study(
     dagger_episodes: int = 16,
     shift: str = "none",
     carry_weights: bool = False,
+    candidate_ranker: Path | None = None,
 ) -> StudyResult:
     """Every policy on the same simulated scenes under ``pipe``: claim ``out`` (resume or
     refuse another study), train the weights when none are given, run the episodes (``jobs``
@@ -536,8 +548,9 @@ def run_study(
     ``config_path``/``overrides`` are recorded with the settings; ``command`` in the report.
     ``shift``: the test scenes' distribution (:mod:`interseg_cli.sim.shifts`; the weights are
     trained on its training families); ``carry_weights``: the adapting policies run as one
-    session each; ``candidate_weights``: the maxent-cand weights (default: ``dagger_rounds``
-    DAgger rounds of ``dagger_episodes`` counterfactual episodes, trained here first)."""
+    session each; ``candidate_weights``: the maxent-cand weights and ``candidate_ranker`` the
+    ranker-cand ranker (default: from ``dagger_rounds`` DAgger rounds of ``dagger_episodes``
+    counterfactual episodes, run here first)."""
     from interseg_cli.eval import report as rp
     from interseg_cli.jobs.drive import check_weights_config
     from interseg_cli.jobs.record import parse_objects
@@ -554,6 +567,7 @@ def run_study(
         ("--svm-weights", svm_weights),
         ("--config", config_path),
         ("--candidate-weights", candidate_weights),
+        ("--candidate-ranker", candidate_ranker),
     ):
         if p is not None and not p.exists():
             raise ConfigError(f"{flag} {p}: file does not exist")
@@ -586,22 +600,26 @@ def run_study(
         )
 
     asked = settings_of(weights, svm_weights, train_episodes=train_episodes, **variant)
+    need_cw = any(p in NEEDS_CANDIDATE_WEIGHTS for p in names) and candidate_weights is None
+    need_rk = any(p in NEEDS_RANKER for p in names) and candidate_ranker is None
     if candidate_weights is not None:
         asked["candidate_weights"] = str(candidate_weights)
-    elif any(p in NEEDS_CANDIDATES for p in names):
+    if candidate_ranker is not None:
+        asked["candidate_ranker"] = str(candidate_ranker)
+    if need_cw or need_rk:
         asked["dagger"] = {"rounds": dagger_rounds, "episodes": dagger_episodes}
     claim_study_dir(out, study_manifest(asked, pipe), fresh=fresh)
     t0 = time.perf_counter()
-    if any(p in NEEDS_CANDIDATES for p in names) and candidate_weights is None:
+    if need_cw or need_rk:
         log(
             f"evaluate: DAgger, {dagger_rounds} rounds of {dagger_episodes} counterfactual "
-            "episodes for the maxent-cand weights"
+            "episodes for the candidate-space weights and ranker"
         )
-        from interseg_cli.jobs.dagger import dagger
+        from interseg_cli.jobs.dagger import RANKER_FILE, dagger
 
-        # candidate-space max-ent weights from DAgger rounds of counterfactual demonstrations
-        # on their own scene stream (disjoint from the evaluation scenes)
-        candidate_weights = dagger(
+        # candidate-space max-ent weights and ranker from DAgger rounds of counterfactual
+        # demonstrations on their own scene stream (disjoint from the evaluation scenes)
+        dagger_weights = dagger(
             out / "train" / "dagger",
             rounds=dagger_rounds,
             episodes=dagger_episodes,
@@ -612,6 +630,14 @@ def run_study(
             pipeline=pipe,
             log=log,
         )
+        candidate_weights = candidate_weights if candidate_weights is not None else dagger_weights
+        if candidate_ranker is None:
+            candidate_ranker = dagger_weights.parent / RANKER_FILE
+            if need_rk and not candidate_ranker.exists():
+                raise EvalError(
+                    f"{candidate_ranker.parent}: the DAgger rows hold too few states with both a good "
+                    "and a bad candidate to fit the ranker of ranker-cand; raise --dagger-episodes"
+                )
     need_me = any(p in NEEDS_MAXENT for p in names) and weights is None
     need_svm = any(p in NEEDS_SVM for p in names) and svm_weights is None
     if need_me or need_svm:
@@ -643,6 +669,7 @@ def run_study(
         shift=shift,
         carry=carry_weights,
         candidate_weights=str(candidate_weights) if candidate_weights else None,
+        candidate_ranker=str(candidate_ranker) if candidate_ranker else None,
     )
     if on_plan is not None:
         on_plan(len(plan))

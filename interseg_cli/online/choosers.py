@@ -1,5 +1,5 @@
 """Action choosers of the online loop: the max-ent Gibbs policy, the push-away heuristic, random
-and (candidates only) the counterfactual oracle.
+and (candidates only) the candidate ranker's Gibbs policy and the counterfactual oracle.
 
 In the paper's action space every chooser answers ``choose(features, rng, *, graph, vertex) ->
 (action index, (5,) probabilities)`` in :data:`~interseg_cli.io.types.PRIMITIVES` order. In the
@@ -22,6 +22,7 @@ from interseg_cli.online.errors import OnlineError
 from interseg_cli.perception.types import SceneGraph
 
 if TYPE_CHECKING:
+    from interseg_cli.learning.ranker import Ranker
     from interseg_cli.learning.weights import Weights
     from interseg_cli.robot.counterfactual import Effect
 
@@ -128,6 +129,53 @@ class MaxEntChooser:
         if weights is None:
             raise OnlineError("the max-ent policy needs weights")
         scores = candidate_scores(weights, features, candidates)
+        allowed = eligible(candidates)
+        probs = gibbs_over(scores, allowed, self.temperature)
+        if self.mode == "greedy":
+            return int(allowed[int(np.argmax(scores[allowed]))]), probs
+        return int(rng.choice(len(candidates), p=probs)), probs
+
+
+class RankerChooser:
+    """Gibbs policy over the candidate ranker's scores, ``pi(l, a | s) ~ exp(f(phi, a) / T)``
+    (candidates only; the ranker is the policy's own, so the loop's linear weights are unused)."""
+
+    needs_features = True
+
+    def __init__(
+        self, ranker: Ranker, temperature: float = 1.0, mode: str = "greedy", name: str = "ranker"
+    ) -> None:
+        self.ranker = ranker
+        self.temperature = temperature
+        self.mode = mode
+        self.name = name
+
+    def choose(
+        self,
+        features: np.ndarray | None,
+        rng: np.random.Generator,
+        *,
+        weights: Weights | None,
+        graph: SceneGraph,
+        vertex: int,
+    ) -> tuple[int, np.ndarray]:
+        raise OnlineError('the ranker policy scores candidates: set online.action_space = "candidates"')
+
+    def choose_candidate(
+        self,
+        features: np.ndarray | None,
+        candidates: list[Candidate],
+        rng: np.random.Generator,
+        *,
+        weights: Weights | None,
+        effects: list[Effect] | None = None,
+    ) -> tuple[int, np.ndarray]:
+        """Greedy: the highest-scoring reachable candidate (ties: the first); sampled: a draw from
+        the Gibbs distribution over the reachable ones."""
+        if features is None:
+            raise OnlineError("the ranker policy needs the features of the candidates")
+        actions = np.array([c.action for c in candidates], dtype=np.int64)
+        scores = self.ranker.scores(np.asarray(features, dtype=np.float64), actions)
         allowed = eligible(candidates)
         probs = gibbs_over(scores, allowed, self.temperature)
         if self.mode == "greedy":

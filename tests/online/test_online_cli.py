@@ -113,6 +113,19 @@ def test_drive_online_user_errors(tmp_path) -> None:
             backend=object(),
             action_space="everywhere",
         )
+    with pytest.raises(
+        ConfigError, match=r"--policy ranker needs --weights R\.json \(a ranker from `interseg demonstrate`\)"
+    ):
+        drive_online(
+            BoxRobot(),
+            policy="ranker",
+            weights=None,
+            adapt=False,
+            max_actions=1,
+            seed=0,
+            episode=0,
+            backend=object(),
+        )
     with pytest.raises(ConfigError, match="'oracle': the online loop runs one of"):
         drive_online(
             BoxRobot(),
