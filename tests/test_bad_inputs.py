@@ -600,6 +600,12 @@ def _cases() -> list[Case]:
     )
     add(
         "evaluate",
+        "dagger-learner-unknown",
+        "evaluate --episodes 1 --policies ranker-cand --dagger-learner tree --out {ws}/study",
+        "--dagger-learner 'tree': choose maxent or ranker",
+    )
+    add(
+        "evaluate",
         "counterfactual-ranker-missing",
         "evaluate --counterfactual --episodes 1 --drivers ranker-cand --out {ws}/cf",
         "--drivers ranker-cand needs --candidate-ranker R.json (from `interseg demonstrate`)",

@@ -102,6 +102,10 @@ def evaluate_cmd(
             "--dagger-rounds", help="DAgger rounds when training the maxent-cand weights / ranker here."
         ),
     ] = 3,
+    dagger_learner: Annotated[
+        str,
+        typer.Option("--dagger-learner", help="Policy that drives DAgger rounds 1.. here: maxent | ranker."),
+    ] = "maxent",
     dagger_episodes: Annotated[
         int, typer.Option("--dagger-episodes", help="Counterfactual episodes per DAgger round.")
     ] = 16,
@@ -205,6 +209,7 @@ def evaluate_cmd(
             candidate_weights=candidate_weights,
             dagger_rounds=dagger_rounds,
             dagger_episodes=dagger_episodes,
+            dagger_learner=dagger_learner,
             shift=shift,
             carry_weights=carry_weights,
             candidate_ranker=candidate_ranker,

@@ -541,6 +541,7 @@ def run_study(
     shift: str = "none",
     carry_weights: bool = False,
     candidate_ranker: Path | None = None,
+    dagger_learner: str = "maxent",
 ) -> StudyResult:
     """Every policy on the same simulated scenes under ``pipe``: claim ``out`` (resume or
     refuse another study), train the weights when none are given, run the episodes (``jobs``
@@ -550,7 +551,7 @@ def run_study(
     trained on its training families); ``carry_weights``: the adapting policies run as one
     session each; ``candidate_weights``: the maxent-cand weights and ``candidate_ranker`` the
     ranker-cand ranker (default: from ``dagger_rounds`` DAgger rounds of ``dagger_episodes``
-    counterfactual episodes, run here first)."""
+    counterfactual episodes, run here first; ``dagger_learner`` drives their rounds 1..)."""
     from interseg_cli.eval import report as rp
     from interseg_cli.jobs.drive import check_weights_config
     from interseg_cli.jobs.record import parse_objects
@@ -560,6 +561,10 @@ def run_study(
     if episodes < 1 or jobs < 1 or max_actions < 1:
         raise ConfigError("--episodes, --jobs and --max-actions must be >= 1")
     names = parse_policies(policies)
+    from interseg_cli.jobs.dagger import LEARNERS
+
+    if dagger_learner not in LEARNERS:
+        raise ConfigError(f"--dagger-learner {dagger_learner!r}: choose {' or '.join(LEARNERS)}")
     shifted = get_shift(shift)
     lo_hi = parse_objects(objects)
     for flag, p in (
@@ -608,6 +613,8 @@ def run_study(
         asked["candidate_ranker"] = str(candidate_ranker)
     if need_cw or need_rk:
         asked["dagger"] = {"rounds": dagger_rounds, "episodes": dagger_episodes}
+        if dagger_learner != "maxent":  # recorded only when not the default (same manifests)
+            asked["dagger"]["learner"] = dagger_learner
     claim_study_dir(out, study_manifest(asked, pipe), fresh=fresh)
     t0 = time.perf_counter()
     if need_cw or need_rk:
@@ -628,6 +635,7 @@ def run_study(
             max_actions=max_actions,
             executor=executor if executor is not None else Executor(workers=jobs),
             pipeline=pipe,
+            learner=dagger_learner,
             log=log,
         )
         candidate_weights = candidate_weights if candidate_weights is not None else dagger_weights

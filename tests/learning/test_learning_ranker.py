@@ -3,6 +3,7 @@ through its JSON exactly, is deterministic, and refuses bad files and layouts wi
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -91,11 +92,13 @@ def test_ranker_round_trips_and_is_deterministic(tmp_path: Path) -> None:
     t = table(120, seed=2)
     a, b = fit_ranker(t, SMALL), fit_ranker(t, SMALL)
     assert a.models == b.models  # same data, same seed: the same trees
+    two = fit_ranker(t, dataclasses.replace(SMALL, threads=2))  # thread count: same scores
     path = a.save(tmp_path / "ranker.json")
     back = load_ranker(path, layout=LAYOUT)
     X = np.random.default_rng(3).uniform(-1, 1, (40, 2))
     acts = np.arange(40) % len(PRIMITIVES)
     assert np.array_equal(back.scores(X, acts), a.scores(X, acts))
+    assert np.array_equal(two.scores(X, acts), a.scores(X, acts))
     assert back.training["states"] == a.training["states"] > 0
     other = fit_ranker(t, RankerParams(models=2, trees=60, leaves=7, min_leaf=5, threads=1, seed=5))
     assert len(other.models) == 2
