@@ -7,7 +7,6 @@ Every artifact the package writes (tables, weights, reports, recordings, plots) 
 from __future__ import annotations
 
 import os
-import tempfile
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -19,6 +18,8 @@ from interseg_cli.errors import OutputError
 def atomic_path(target: str | Path, suffix: str | None = None) -> Iterator[Path]:
     """Yield a temporary path next to ``target``; rename it onto ``target`` only on success,
     so a failed job never leaves a half-written output."""
+    import tempfile  # only when something is written: ~2 ms to import
+
     target = Path(target)
     try:
         target.parent.mkdir(parents=True, exist_ok=True)

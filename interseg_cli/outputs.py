@@ -11,7 +11,6 @@ do). Nothing is created: missing parent folders are only checked to be creatable
 from __future__ import annotations
 
 import os
-import tempfile
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
@@ -42,6 +41,8 @@ def _check_creatable(flag: str, path: Path, folder: Path) -> None:
     anchor = _nearest_existing(folder.absolute())
     if not anchor.is_dir():
         raise OutputError(f"{flag} {path}: {anchor} is not a directory")
+    import tempfile  # only when an output is checked: ~2 ms to import
+
     try:
         fd, probe = tempfile.mkstemp(prefix=".interseg-write-probe.", dir=anchor)
     except OSError as err:

@@ -13,13 +13,15 @@ from __future__ import annotations
 import functools
 import os
 from collections.abc import Callable
-from concurrent.futures import ThreadPoolExecutor
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import cv2
 import numpy as np
 
 from interseg_cli.perception.config import PerceptionConfig
+
+if TYPE_CHECKING:
+    from concurrent.futures import ThreadPoolExecutor
 
 Felzenszwalb = Callable[[np.ndarray, float, float, int], np.ndarray]
 """(rgb, sigma, k, min_size) -> (H, W) segment ids: :func:`felzenszwalb_cv` or the scikit-image one."""
@@ -386,6 +388,8 @@ def _in_workers(fn: Callable[..., Any], jobs: list[tuple[Any, ...]]) -> list[Cal
     if len(jobs) < 2 or _workers() < 2 or _busy():
         return [functools.partial(fn, *job) for job in jobs]
     if _pool is None:
+        from concurrent.futures import ThreadPoolExecutor  # only when threads run: ~4 ms to import
+
         _pool = ThreadPoolExecutor(max_workers=_workers(), thread_name_prefix="superpixels")
     return [_pool.submit(fn, *job).result for job in jobs]
 

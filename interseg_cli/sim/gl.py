@@ -7,7 +7,6 @@ looking up libEGL (``ctypes.util.find_library`` runs ``ldconfig``: tens of milli
 
 from __future__ import annotations
 
-import importlib.abc
 import os
 import sys
 
@@ -25,9 +24,11 @@ def ensure_gl_backend() -> str:
     return backend
 
 
-class _GlBeforeMujoco(importlib.abc.MetaPathFinder):
-    """Import hook: runs ``ensure_gl_backend`` when ``mujoco`` is about to be imported, then
-    lets the usual finders load it."""
+class _GlBeforeMujoco:
+    """Import hook (a meta path finder: ``find_spec`` is all the import system asks of one; no
+    ``importlib.abc`` base, which would import ``importlib.resources`` and ``tempfile``): runs
+    ``ensure_gl_backend`` when ``mujoco`` is about to be imported, then lets the usual finders
+    load it."""
 
     def find_spec(self, fullname: str, path: object = None, target: object = None) -> None:
         if fullname == "mujoco":

@@ -37,7 +37,7 @@ class ObjectSpec:
     meta: dict[str, object] = field(default_factory=dict)
 
 
-Generator = Callable[[np.random.Generator, float], ObjectSpec]
+Generator = Callable[["np.random.Generator", float], ObjectSpec]  # a string: no numpy.random at import
 FAMILIES: dict[str, Generator] = {}
 
 
