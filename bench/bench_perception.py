@@ -7,9 +7,10 @@ a simulator view. Baseline, measured in the same process: the plain composition 
 Felzenszwalb at full resolution, DBSCAN on every above-plane point, none of the real-frame rules;
 full-resolution Farneback for tracking). Ratios are ours / baseline (< 1 = faster).
 
-Cold start: fresh processes; the first frame against the second, and a whole `interseg segment
-FRAME --json` (interpreter, imports, reading, perception, output) split into interpreter start,
-the imports of the segment path and the rest, against a warm `segment` of the frame in-process.
+Cold start: fresh processes with byte code cached; the first frame against the second, and a
+whole `interseg segment FRAME --json` (interpreter, imports, reading, perception, output) split
+into interpreter start, the imports of the segment path, pydantic (loaded by typer to coerce the
+options) and the rest, against a warm `segment` of the frame in-process.
 Goals: <= 50 ms warm perception of a real frame, <= 2x warm for a process's first frame,
 <= 500 ms cold `segment`, <= 33 ms per tracked frame.
 """
@@ -22,6 +23,7 @@ import os
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -95,27 +97,41 @@ def cold_start(frame: Path, repeats: int) -> list[dict]:
     whole `interseg segment FRAME --json` call against a warm `segment` of the frame, with its
     split (interpreter start, imports of the segment path, the rest)."""
     env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parent.parent))
-    runs = [
-        json.loads(
-            subprocess.run(
-                [sys.executable, "-c", _COLD_FRAME, str(frame)],
-                env=env,
-                check=True,
-                capture_output=True,
-                text=True,
-            ).stdout
+    # as an installed package starts: byte code cached (in a scratch prefix, filled by the first,
+    # untimed call), even where PYTHONDONTWRITEBYTECODE is set (then every start compiles the
+    # package's ~50 modules: ~50 ms more)
+    env.pop("PYTHONDONTWRITEBYTECODE", None)
+    with tempfile.TemporaryDirectory(prefix="interseg-bench-pycache-") as cache:
+        env["PYTHONPYCACHEPREFIX"] = cache
+        cli = "import sys; from interseg_cli.cli import main; sys.argv[0] = 'interseg'; sys.exit(main())"
+        subprocess.run(
+            [sys.executable, "-c", cli, "segment", str(frame), "--json"],
+            env=env,
+            check=True,
+            capture_output=True,
         )
-        for _ in range(repeats)
-    ]
-    first = statistics.median(r["first_ms"] for r in runs)
-    second = statistics.median(r["second_ms"] for r in runs)
-    imports = statistics.median(r["import_ms"] for r in runs)
-    cli = "import sys; from interseg_cli.cli import main; sys.argv[0] = 'interseg'; sys.exit(main())"
-    wall = _wall_ms([sys.executable, "-c", cli, "segment", str(frame), "--json"], env, repeats)
-    start = _wall_ms([sys.executable, "-c", "pass"], env, repeats)
-    # as `segment` imports them: OpenBLAS without threads (interseg_cli.cli.ONE_BLAS_THREAD)
-    seg_env = dict(env, OPENBLAS_NUM_THREADS="1", PYDANTIC_DISABLE_PLUGINS="__all__")
-    imported = _wall_ms([sys.executable, "-c", _SEGMENT_IMPORTS], seg_env, repeats)
+        runs = [
+            json.loads(
+                subprocess.run(
+                    [sys.executable, "-c", _COLD_FRAME, str(frame)],
+                    env=env,
+                    check=True,
+                    capture_output=True,
+                    text=True,
+                ).stdout
+            )
+            for _ in range(repeats)
+        ]
+        first = statistics.median(r["first_ms"] for r in runs)
+        second = statistics.median(r["second_ms"] for r in runs)
+        imports = statistics.median(r["import_ms"] for r in runs)
+        wall = _wall_ms([sys.executable, "-c", cli, "segment", str(frame), "--json"], env, repeats)
+        start = _wall_ms([sys.executable, "-c", "pass"], env, repeats)
+        # as `segment` imports them: OpenBLAS without threads (interseg_cli.cli.ONE_BLAS_THREAD)
+        seg_env = dict(env, OPENBLAS_NUM_THREADS="1", PYDANTIC_DISABLE_PLUGINS="__all__")
+        imported = _wall_ms([sys.executable, "-c", _SEGMENT_IMPORTS], seg_env, repeats)
+        # typer coerces every option through a pydantic TypeAdapter: pydantic loads on parsing
+        coercion = _wall_ms([sys.executable, "-c", _SEGMENT_IMPORTS + ", typer._adapters"], seg_env, repeats)
     n_warm = max(3, repeats)
     warm = warm_segment_ms(frame, n_warm)
     note = f"median of {repeats}"
@@ -144,7 +160,7 @@ def cold_start(frame: Path, repeats: int) -> list[dict]:
             "cold `interseg segment --json` (goal <= 500 ms)",
             wall,
             warm,
-            f"process start to exit, {note}; baseline = warm",
+            f"process start to exit, byte code cached, {note}; baseline = warm",
         ),
         row("cold split: interpreter start", start, wall, "python -c pass; ratio = share of the cold call"),
         row(
@@ -154,10 +170,16 @@ def cold_start(frame: Path, repeats: int) -> list[dict]:
             "cli, command, job, perception, numpy, OpenCV, typer",
         ),
         row(
-            "cold split: the rest",
-            max(wall - imported, 0.0),
+            "cold split: pydantic (typer's option coercion)",
+            max(coercion - imported, 0.0),
             wall,
-            "argument parsing (typer, pydantic), pipeline config, reading, first frame, JSON",
+            "import typer._adapters after the segment path; a dependency's cost",
+        ),
+        row(
+            "cold split: the rest",
+            max(wall - max(coercion, imported), 0.0),
+            wall,
+            "argument parsing, pipeline config, reading, first frame, JSON",
         ),
     ]
 
