@@ -187,7 +187,12 @@ def _app_for(argv: Sequence[str]) -> typer.Typer:
     name = argv[0].replace("-", "_") if argv else ""
     if name in COMMAND_MODULES and "_INTERSEG_COMPLETE" not in os.environ:
         if name in ONE_BLAS_THREAD:  # before numpy loads OpenBLAS: no thread pool to start
-            os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+            fresh = "numpy" not in sys.modules
+            if os.environ.setdefault("OPENBLAS_NUM_THREADS", "1") == "1" and fresh:
+                # numpy's OpenBLAS loads with one thread: perception has nothing to limit
+                from interseg_cli.perception.pipeline import blas_loaded_single_threaded
+
+                blas_loaded_single_threaded()
         return make_app((name,))
     return make_app()
 

@@ -7,7 +7,7 @@ the evaluation; each stage's wall time (``STAGES``) is recorded in ``PerceivedSc
 from __future__ import annotations
 
 import time
-from contextlib import AbstractContextManager
+from contextlib import AbstractContextManager, nullcontext
 
 import numpy as np
 
@@ -33,18 +33,34 @@ from interseg_cli.perception.thin import TableColour, table_coloured, thin_objec
 from interseg_cli.perception.types import ColourCamera, PerceivedScene, SceneGraph
 
 _blas = None  # threadpoolctl controller, made on first use (it scans the loaded libraries)
+_blas_single = False  # numpy's OpenBLAS was loaded with one thread: nothing to limit
 
 
 def one_blas_thread() -> AbstractContextManager[object]:
     """Context limiting BLAS to one thread. Perception's products are tall and thin ((N, 3) @
     (3, k) over the 300k-point cloud), where OpenBLAS threads only contend: 68 ms -> 4 ms (same
-    values) per 640x480 point transform on a loaded 2-core machine."""
+    values) per 640x480 point transform on a loaded 2-core machine. Nothing to do after
+    ``blas_loaded_single_threaded``."""
     global _blas
+    if _blas_single:
+        return nullcontext()
     if _blas is None:
         from threadpoolctl import ThreadpoolController
 
         _blas = ThreadpoolController()
     return _blas.limit(limits=1, user_api="blas")
+
+
+def blas_loaded_single_threaded() -> bool:
+    """Record that numpy's BLAS runs on one thread for the whole process, when it does: called
+    by whoever set ``OPENBLAS_NUM_THREADS=1`` before numpy was first imported (the ``interseg``
+    command for static perception), and numpy's BLAS is OpenBLAS (which reads the variable
+    when it loads). ``one_blas_thread`` then skips threadpoolctl's scan of the loaded libraries
+    (~6 ms at start-up). True when recorded."""
+    global _blas_single
+    blas = np.__config__.CONFIG.get("Build Dependencies", {}).get("blas", {})
+    _blas_single = "openblas" in str(blas.get("name", "")).lower()
+    return _blas_single
 
 
 # wall time of each rule, in ``PerceivedScene.timings_ms`` (they add up to "total"): the cloud, the

@@ -38,8 +38,12 @@ _RUN = """
 import atexit, json, sys
 out = sys.argv.pop(1)
 def dump():
+    loaded = sorted(sys.modules)
+    from threadpoolctl import threadpool_info  # after the listing: the check loads it
+
+    blas = [i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"]
     with open(out, "w") as f:
-        json.dump(sorted(sys.modules), f)
+        json.dump({"modules": loaded, "blas_threads": blas}, f)
 atexit.register(dump)
 from interseg_cli.cli import main
 sys.argv[0] = "interseg"
@@ -64,6 +68,7 @@ def test_segment_of_a_frame_loads_no_heavy_library(tmp_path):
     frame = _frame_folder(tmp_path / "frame")
     modules = tmp_path / "modules.json"
     env = dict(os.environ, PYTHONPATH=str(ROOT))
+    env.pop("OPENBLAS_NUM_THREADS", None)  # the command chooses
     res = subprocess.run(
         [sys.executable, "-c", _RUN, str(modules), "segment", str(frame), "--json"],
         env=env,
@@ -73,7 +78,13 @@ def test_segment_of_a_frame_loads_no_heavy_library(tmp_path):
     )
     assert res.returncode == 0, res.stderr
     assert json.loads(res.stdout)["objects"] >= 1  # the frame was perceived
-    loaded = set(json.loads(modules.read_text()))
+    seen = json.loads(modules.read_text())
+    loaded = set(seen["modules"])
     assert {"numpy", "cv2", "interseg_cli.perception.pipeline"} <= loaded
     heavy = sorted(m for m in loaded if m in NOT_LOADED or m.split(".")[0] in NOT_LOADED[:-1])
     assert heavy == []
+    # BLAS ran on one thread all along; with numpy on OpenBLAS (which read OPENBLAS_NUM_THREADS
+    # when it loaded) no threadpoolctl was needed to make it so
+    assert seen["blas_threads"] and set(seen["blas_threads"]) == {1}
+    if "openblas" in str(np.__config__.CONFIG["Build Dependencies"]["blas"]["name"]).lower():
+        assert "threadpoolctl" not in loaded
