@@ -163,13 +163,20 @@ def label_boxes(labels: np.ndarray, n: int) -> list[tuple[slice, slice] | None]:
     """Bounding box (row slice, column slice) of each label 0..n-1 of a (H, W) image (None when a
     label is absent)."""
     h, w = labels.shape
-    on = labels >= 0
-    pix = np.flatnonzero(on)  # row-major, like np.nonzero
-    lab = labels.ravel()[pix].astype(np.int64)
-    ys, xs = pix // w, pix % w
     # which rows / columns each label occupies: (n, H) and (n, W) occupancy tables
-    rows: np.ndarray = np.bincount(lab * h + ys, minlength=n * h).reshape(n, h) > 0
-    cols: np.ndarray = np.bincount(lab * w + xs, minlength=n * w).reshape(n, w) > 0
+    if n <= 16:  # a few labels (clusters): one mask each, ~3x faster than the tables' bincounts
+        rows = np.zeros((n, h), dtype=bool)
+        cols = np.zeros((n, w), dtype=bool)
+        for k in range(n):
+            m = labels == k
+            m.any(axis=1, out=rows[k])
+            m.any(axis=0, out=cols[k])
+    else:
+        pix = np.flatnonzero(labels >= 0)  # row-major, like np.nonzero
+        lab = labels.ravel()[pix].astype(np.int64)
+        ys, xs = pix // w, pix % w
+        rows = np.bincount(lab * h + ys, minlength=n * h).reshape(n, h) > 0
+        cols = np.bincount(lab * w + xs, minlength=n * w).reshape(n, w) > 0
     present = np.asarray(rows.any(axis=1))
     y0, y1 = rows.argmax(axis=1), h - rows[:, ::-1].argmax(axis=1)
     x0, x1 = cols.argmax(axis=1), w - cols[:, ::-1].argmax(axis=1)
@@ -243,7 +250,7 @@ def superpixels(
     else:
         seg = _segment(crop, fn, config)
         n_seg = int(seg.max()) + 1
-        joint = np.where(cl >= 0, cl * n_seg + seg, -1)
+        joint = np.where(cl >= 0, cl.astype(np.int64) * n_seg + seg, -1)
         # a cut-out piece of one segment can fall apart into pieces: split it into components
         joint = _split_components(joint)
         group = np.where(cl >= 0, cl, -1)
@@ -281,7 +288,7 @@ def _fill_holes(
     todo = holes & ok[seg]
     if not todo.any() or not (piece >= 0).any():
         return piece
-    out = piece.astype(np.int64).copy()
+    out = piece.astype(np.int64)  # a copy
     piece_seg = np.full(int(out.max()) + 1, -1, dtype=np.int64)
     on = out >= 0
     piece_seg[out[on]] = seg[on]
@@ -412,7 +419,8 @@ def _workers() -> int:
 
 
 def _segment(crop: np.ndarray, fn: Felzenszwalb, config: PerceptionConfig) -> np.ndarray:
-    """Felzenszwalb segment ids of a (h, w, 3) crop at ``superpixel_scale``, back at (h, w)."""
+    """(h, w) int32 Felzenszwalb segment ids of a (h, w, 3) crop at ``superpixel_scale``, back at
+    (h, w)."""
     s = config.superpixel_scale
     min_size = max(1, round(config.felzenszwalb_min_size * s * s))
     small: np.ndarray = cv2.resize(crop, None, fx=s, fy=s, interpolation=cv2.INTER_AREA) if s < 1.0 else crop
@@ -421,7 +429,7 @@ def _segment(crop: np.ndarray, fn: Felzenszwalb, config: PerceptionConfig) -> np
     seg = fn(np.ascontiguousarray(small), config.felzenszwalb_sigma, config.felzenszwalb_k, min_size)
     if seg.shape != crop.shape[:2]:
         seg = cv2.resize(seg, (crop.shape[1], crop.shape[0]), interpolation=cv2.INTER_NEAREST)
-    return seg.astype(np.int64)
+    return seg.astype(np.int32, copy=False)  # ids < H x W: int32 halves the traffic of the cuts
 
 
 def _split_components(labels: np.ndarray) -> np.ndarray:

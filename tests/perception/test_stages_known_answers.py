@@ -9,7 +9,7 @@ from interseg_cli.perception.clusters import euclidean_clusters
 from interseg_cli.perception.config import PerceptionConfig
 from interseg_cli.perception.graph import graph_components
 from interseg_cli.perception.plane import fit_support_plane
-from interseg_cli.perception.superpixels import merge_small, neighbour_pairs
+from interseg_cli.perception.superpixels import label_boxes, merge_small, neighbour_pairs
 from interseg_cli.perception.types import SceneGraph, Vertex
 
 CFG = PerceptionConfig()
@@ -59,6 +59,23 @@ def test_neighbour_pairs_and_merging_of_small_segments():
     merged = merge_small(lab, group=np.zeros(lab.shape, int), min_pixels=2)
     assert merged[2, 3] in (1, 2) and (merged == 3).sum() == 0
     assert (merged[:2, :2] == 0).all()
+
+
+def test_label_boxes_are_the_bounding_boxes_of_each_label():
+    lab = np.full((5, 6), -1)
+    lab[1:3, 2:5] = 0
+    lab[4, 0] = 2
+    assert label_boxes(lab, 3) == [(slice(1, 3), slice(2, 5)), None, (slice(4, 5), slice(0, 1))]
+    # few labels (a mask each) and many (occupancy tables) against np.nonzero, absent ones too
+    rng = np.random.default_rng(0)
+    for n in (3, 16, 17, 40):
+        lab = np.where(rng.random((30, 40)) < 0.7, -1, rng.integers(0, n, (30, 40)))
+        want = []
+        for k in range(n):
+            ys, xs = np.nonzero(lab == k)
+            box = (slice(ys.min(), ys.max() + 1), slice(xs.min(), xs.max() + 1)) if len(ys) else None
+            want.append(box)
+        assert label_boxes(lab, n + 2) == want + [None, None]
 
 
 def test_graph_components_follow_the_edges():
