@@ -34,6 +34,19 @@ def appearance_histograms(bins: np.ndarray, ids: np.ndarray, n: int, n_bins: int
     return hist
 
 
+def _padded(a: np.ndarray, d: int, fill: float) -> np.ndarray:
+    """``a`` (H, W, ...) inside a border of ``d`` pixels of ``fill`` (``np.pad`` with a constant,
+    writing each value once)."""
+    out = np.empty((a.shape[0] + 2 * d, a.shape[1] + 2 * d, *a.shape[2:]), dtype=a.dtype)
+    if d > 0:
+        out[:d] = fill
+        out[-d:] = fill
+        out[d:-d, :d] = fill
+        out[d:-d, -d:] = fill
+    out[d : d + a.shape[0], d : d + a.shape[1]] = a
+    return out
+
+
 def touching_pairs(
     superpixels: np.ndarray, points: np.ndarray, config: PerceptionConfig
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -45,13 +58,10 @@ def touching_pairs(
     if len(rows) == 0:
         return np.zeros((0, 2), dtype=np.int64), np.zeros(0, dtype=np.int64)
     # the bounding box of the superpixels, padded with d pixels of -1 / NaN so that shifted
-    # flat indices never wrap around a row
+    # flat indices never wrap around a row (only the padding is filled: the box is copied in)
     r0, r1, c0, c1 = rows[0], rows[-1] + 1, cols[0], cols[-1] + 1
-    sp = np.full((r1 - r0 + 2 * d, c1 - c0 + 2 * d), -1, dtype=superpixels.dtype)
-    inner = (slice(d, d + r1 - r0), slice(d, d + c1 - c0))
-    sp[inner] = superpixels[r0:r1, c0:c1]
-    pts = np.full((r1 - r0 + 2 * d, c1 - c0 + 2 * d, 3), np.nan, dtype=points.dtype)
-    pts[inner] = points[r0:r1, c0:c1]
+    sp = _padded(superpixels[r0:r1, c0:c1], d, -1)
+    pts = _padded(points[r0:r1, c0:c1], d, np.nan)
     w = sp.shape[1]
     shifts = [(0, s) for s in range(1, d + 1)] + [(s, 0) for s in range(1, d + 1)]
     shifts += [(s, s) for s in range(1, d)] + [(s, -s) for s in range(1, d)]
@@ -143,7 +153,7 @@ def build_graphs(
     h, w = superpixels.shape
     flat = superpixels.ravel()
     # pixels of every superpixel, grouped by id (stable: row-major within a superpixel)
-    pix_valid = np.flatnonzero(flat >= 0)
+    pix_valid = np.flatnonzero(valid)
     key = flat[pix_valid]
     if int(key.max()) < 2**15:  # numpy sorts 16-bit keys by radix: same stable order, faster
         key = key.astype(np.int16)

@@ -190,7 +190,7 @@ def _perceive(obs: Observation, config: PerceptionConfig | None, baseline: bool)
         clusters[box] = _clusters_of_superpixels(sp[box], clusters[box], valid[box])
     else:
         clusters = _clusters_of_superpixels(sp, clusters, valid)
-    sp = np.where(clusters >= 0, sp, -1).astype(np.int32)
+    sp = np.where(clusters >= 0, sp, -1).astype(np.int32, copy=False)
     lap("superpixels")
     graphs = build_graphs(obs.rgb, pts, clusters, sp, cfg)
     if links:
