@@ -87,9 +87,10 @@ def merge_small(labels: np.ndarray, group: np.ndarray, min_pixels: int, max_roun
         return out
     n = int(out.max()) + 1
     ids = np.arange(n)
-    sizes = np.bincount(out[valid], minlength=n)
+    on = out[valid]
+    sizes = np.bincount(on, minlength=n)
     seg_group = np.full(n, -1, dtype=np.int64)
-    seg_group[out[valid]] = group[valid]
+    seg_group[on] = group[valid]
     pairs, border = neighbour_pairs(out)
     same = seg_group[pairs[:, 0]] == seg_group[pairs[:, 1]]
     pairs, border = pairs[same], border[same]
@@ -131,7 +132,7 @@ def merge_small(labels: np.ndarray, group: np.ndarray, min_pixels: int, max_roun
         codes, inv = np.unique(code, return_inverse=True)
         border = np.bincount(inv.ravel(), weights=border[keep], minlength=len(codes)).astype(np.int64)
         pairs = np.stack((codes // n, codes % n), axis=1)
-    out[valid] = total[out[valid]]
+    out[valid] = total[on]
     return out
 
 
