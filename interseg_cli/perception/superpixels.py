@@ -13,13 +13,15 @@ from __future__ import annotations
 import functools
 import os
 from collections.abc import Callable
-from concurrent.futures import ThreadPoolExecutor
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import cv2
 import numpy as np
 
 from interseg_cli.perception.config import PerceptionConfig
+
+if TYPE_CHECKING:
+    from concurrent.futures import ThreadPoolExecutor
 
 Felzenszwalb = Callable[[np.ndarray, float, float, int], np.ndarray]
 """(rgb, sigma, k, min_size) -> (H, W) segment ids: :func:`felzenszwalb_cv` or the scikit-image one."""
@@ -85,9 +87,10 @@ def merge_small(labels: np.ndarray, group: np.ndarray, min_pixels: int, max_roun
         return out
     n = int(out.max()) + 1
     ids = np.arange(n)
-    sizes = np.bincount(out[valid], minlength=n)
+    on = out[valid]
+    sizes = np.bincount(on, minlength=n)
     seg_group = np.full(n, -1, dtype=np.int64)
-    seg_group[out[valid]] = group[valid]
+    seg_group[on] = group[valid]
     pairs, border = neighbour_pairs(out)
     same = seg_group[pairs[:, 0]] == seg_group[pairs[:, 1]]
     pairs, border = pairs[same], border[same]
@@ -129,7 +132,7 @@ def merge_small(labels: np.ndarray, group: np.ndarray, min_pixels: int, max_roun
         codes, inv = np.unique(code, return_inverse=True)
         border = np.bincount(inv.ravel(), weights=border[keep], minlength=len(codes)).astype(np.int64)
         pairs = np.stack((codes // n, codes % n), axis=1)
-    out[valid] = total[out[valid]]
+    out[valid] = total[on]
     return out
 
 
@@ -161,13 +164,20 @@ def label_boxes(labels: np.ndarray, n: int) -> list[tuple[slice, slice] | None]:
     """Bounding box (row slice, column slice) of each label 0..n-1 of a (H, W) image (None when a
     label is absent)."""
     h, w = labels.shape
-    on = labels >= 0
-    pix = np.flatnonzero(on)  # row-major, like np.nonzero
-    lab = labels.ravel()[pix].astype(np.int64)
-    ys, xs = pix // w, pix % w
     # which rows / columns each label occupies: (n, H) and (n, W) occupancy tables
-    rows: np.ndarray = np.bincount(lab * h + ys, minlength=n * h).reshape(n, h) > 0
-    cols: np.ndarray = np.bincount(lab * w + xs, minlength=n * w).reshape(n, w) > 0
+    if n <= 16:  # a few labels (clusters): one mask each, ~3x faster than the tables' bincounts
+        rows = np.zeros((n, h), dtype=bool)
+        cols = np.zeros((n, w), dtype=bool)
+        for k in range(n):
+            m = labels == k
+            m.any(axis=1, out=rows[k])
+            m.any(axis=0, out=cols[k])
+    else:
+        pix = np.flatnonzero(labels >= 0)  # row-major, like np.nonzero
+        lab = labels.ravel()[pix].astype(np.int64)
+        ys, xs = pix // w, pix % w
+        rows = np.bincount(lab * h + ys, minlength=n * h).reshape(n, h) > 0
+        cols = np.bincount(lab * w + xs, minlength=n * w).reshape(n, w) > 0
     present = np.asarray(rows.any(axis=1))
     y0, y1 = rows.argmax(axis=1), h - rows[:, ::-1].argmax(axis=1)
     x0, x1 = cols.argmax(axis=1), w - cols[:, ::-1].argmax(axis=1)
@@ -241,7 +251,7 @@ def superpixels(
     else:
         seg = _segment(crop, fn, config)
         n_seg = int(seg.max()) + 1
-        joint = np.where(cl >= 0, cl * n_seg + seg, -1)
+        joint = np.where(cl >= 0, cl.astype(np.int64) * n_seg + seg, -1)
         # a cut-out piece of one segment can fall apart into pieces: split it into components
         joint = _split_components(joint)
         group = np.where(cl >= 0, cl, -1)
@@ -279,7 +289,7 @@ def _fill_holes(
     todo = holes & ok[seg]
     if not todo.any() or not (piece >= 0).any():
         return piece
-    out = piece.astype(np.int64).copy()
+    out = piece.astype(np.int64)  # a copy
     piece_seg = np.full(int(out.max()) + 1, -1, dtype=np.int64)
     on = out >= 0
     piece_seg[out[on]] = seg[on]
@@ -386,6 +396,8 @@ def _in_workers(fn: Callable[..., Any], jobs: list[tuple[Any, ...]]) -> list[Cal
     if len(jobs) < 2 or _workers() < 2 or _busy():
         return [functools.partial(fn, *job) for job in jobs]
     if _pool is None:
+        from concurrent.futures import ThreadPoolExecutor  # only when threads run: ~4 ms to import
+
         _pool = ThreadPoolExecutor(max_workers=_workers(), thread_name_prefix="superpixels")
     return [_pool.submit(fn, *job).result for job in jobs]
 
@@ -408,7 +420,8 @@ def _workers() -> int:
 
 
 def _segment(crop: np.ndarray, fn: Felzenszwalb, config: PerceptionConfig) -> np.ndarray:
-    """Felzenszwalb segment ids of a (h, w, 3) crop at ``superpixel_scale``, back at (h, w)."""
+    """(h, w) int32 Felzenszwalb segment ids of a (h, w, 3) crop at ``superpixel_scale``, back at
+    (h, w)."""
     s = config.superpixel_scale
     min_size = max(1, round(config.felzenszwalb_min_size * s * s))
     small: np.ndarray = cv2.resize(crop, None, fx=s, fy=s, interpolation=cv2.INTER_AREA) if s < 1.0 else crop
@@ -417,7 +430,7 @@ def _segment(crop: np.ndarray, fn: Felzenszwalb, config: PerceptionConfig) -> np
     seg = fn(np.ascontiguousarray(small), config.felzenszwalb_sigma, config.felzenszwalb_k, min_size)
     if seg.shape != crop.shape[:2]:
         seg = cv2.resize(seg, (crop.shape[1], crop.shape[0]), interpolation=cv2.INTER_NEAREST)
-    return seg.astype(np.int64)
+    return seg.astype(np.int32, copy=False)  # ids < H x W: int32 halves the traffic of the cuts
 
 
 def _split_components(labels: np.ndarray) -> np.ndarray:
