@@ -3,7 +3,7 @@
 # report, summary, table and plots to docs/results/ (the per-episode files stay in $OUT).
 # Env: EPISODES (75), TRAIN_EPISODES (30), CANDIDATE_WEIGHTS and CANDIDATE_RANKER (maxent-cand
 # weights and ranker-cand ranker from `interseg demonstrate`; default: DAgger rounds inside the
-# study, DAGGER_ROUNDS x DAGGER_EPISODES driven by DAGGER_LEARNER: maxent or ranker),
+# study, DAGGER_ROUNDS x DAGGER_EPISODES driven by DAGGER_LEARNER: ranker, default, or maxent),
 # STUDY_SET (space-separated TABLE.KEY=VALUE overrides, e.g. features.colour_camera=xtion).
 set -euo pipefail
 OUT=${1:-out/experiment}
@@ -14,7 +14,7 @@ EXTRA=()
 if [[ -n "${CANDIDATE_WEIGHTS:-}" ]]; then
   EXTRA+=(--candidate-weights "$CANDIDATE_WEIGHTS" --candidate-ranker "${CANDIDATE_RANKER:?CANDIDATE_RANKER too}")
 else
-  EXTRA+=(--dagger-rounds "${DAGGER_ROUNDS:-4}" --dagger-episodes "${DAGGER_EPISODES:-40}" --dagger-learner "${DAGGER_LEARNER:-maxent}")
+  EXTRA+=(--dagger-rounds "${DAGGER_ROUNDS:-4}" --dagger-episodes "${DAGGER_EPISODES:-40}" --dagger-learner "${DAGGER_LEARNER:-ranker}")
 fi
 for kv in ${STUDY_SET:-}; do EXTRA+=(--set "$kv"); done
 "$BIN" evaluate --episodes "$EPISODES" \

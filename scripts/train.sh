@@ -5,8 +5,8 @@
 # candidate ranker ($OUT/dagger/ranker_candidates.json).
 # Outputs under $1 (default out/train).
 # Env: INTERSEG (the CLI), FIXTURES (recordings folder), CV (K-fold CV for lambda; default 0 = config lambda),
-#      DAGGER_ROUNDS (4), DAGGER_EPISODES (40 per round), DAGGER_LEARNER (maxent: the policy that
-#      drives rounds 1..; or ranker), JOBS (2).
+#      DAGGER_ROUNDS (4), DAGGER_EPISODES (40 per round), DAGGER_LEARNER (ranker: the policy that
+#      drives rounds 1..; or maxent), JOBS (2).
 set -euo pipefail
 OUT=${1:-out/train}
 BIN=${INTERSEG:-.venv/bin/interseg}
@@ -34,5 +34,5 @@ else
 fi
 echo "== 4/4 counterfactual demonstrations, ${DAGGER_ROUNDS:-4} DAgger rounds"
 "$BIN" demonstrate --out "$OUT/dagger" --rounds "${DAGGER_ROUNDS:-4}" \
-  --episodes "${DAGGER_EPISODES:-40}" --learner "${DAGGER_LEARNER:-maxent}" --jobs "${JOBS:-2}" --seed 0
+  --episodes "${DAGGER_EPISODES:-40}" --learner "${DAGGER_LEARNER:-ranker}" --jobs "${JOBS:-2}" --seed 0
 echo "train: wrote $OUT/weights.json, $OUT/dagger/weights_candidates.json and $OUT/dagger/ranker_candidates.json"

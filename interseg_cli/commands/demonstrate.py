@@ -52,9 +52,9 @@ def demonstrate_cmd(
     learner: Annotated[
         str,
         typer.Option(
-            "--learner", help="Policy that drives rounds 1..: maxent (the L1 max-ent weights) | ranker."
+            "--learner", help="Policy that drives rounds 1..: ranker (the candidate ranker) | maxent."
         ),
-    ] = "maxent",
+    ] = "ranker",
     config: ConfigOption = None,
     sets: SetOption = None,
 ) -> None:

@@ -104,8 +104,8 @@ def evaluate_cmd(
     ] = 3,
     dagger_learner: Annotated[
         str,
-        typer.Option("--dagger-learner", help="Policy that drives DAgger rounds 1.. here: maxent | ranker."),
-    ] = "maxent",
+        typer.Option("--dagger-learner", help="Policy that drives DAgger rounds 1.. here: ranker | maxent."),
+    ] = "ranker",
     dagger_episodes: Annotated[
         int, typer.Option("--dagger-episodes", help="Counterfactual episodes per DAgger round.")
     ] = 16,

@@ -2,8 +2,8 @@
 candidate ranker.
 
 Round 0 is driven by the counterfactual expert mixed with uniform reachable choices; round r > 0
-by the learned policy trained on rounds 0..r-1 (``learner``: the max-ent policy, sampled, or the
-candidate ranker, sampled; so it visits the states it would visit itself, mistakes included).
+by the learned policy trained on rounds 0..r-1 (``learner``: the candidate ranker, default, or the
+max-ent policy; sampled, so it visits the states it would visit itself, mistakes included).
 After every round the per-primitive L1 max-ent models are refitted on all rows collected so far
 (reachable candidates only: the policies never choose the others), and the ranker too when it
 drives the next round. Each round's rows are kept in ``DIR/round<r>.parquet``, its weights in
@@ -127,7 +127,7 @@ def dagger(
     cv: int | None = None,
     pipeline: PipelineConfig | None = None,
     explore: float = 0.5,
-    learner: str = "maxent",
+    learner: str = "ranker",
     ranker: RankerParams | None = None,
     log: Callable[[str], None] = print,
 ) -> Path:
@@ -197,7 +197,7 @@ def dagger(
             w.save(w_path)
             log(f"round {r}: trained on {table.num_rows} reachable candidates -> {w_path}")
         weights = driving = w_path
-        if learner == "ranker":
+        if learner == "ranker" and r < rounds - 1:  # it drives the next round
             driving = fit_round_ranker(out, r, all_rows, ranker, provenance, log)
     assert weights is not None
     final = out / WEIGHTS_FILE

@@ -541,7 +541,7 @@ def run_study(
     shift: str = "none",
     carry_weights: bool = False,
     candidate_ranker: Path | None = None,
-    dagger_learner: str = "maxent",
+    dagger_learner: str = "ranker",
 ) -> StudyResult:
     """Every policy on the same simulated scenes under ``pipe``: claim ``out`` (resume or
     refuse another study), train the weights when none are given, run the episodes (``jobs``
@@ -613,8 +613,7 @@ def run_study(
         asked["candidate_ranker"] = str(candidate_ranker)
     if need_cw or need_rk:
         asked["dagger"] = {"rounds": dagger_rounds, "episodes": dagger_episodes}
-        if dagger_learner != "maxent":  # recorded only when not the default (same manifests)
-            asked["dagger"]["learner"] = dagger_learner
+        asked["dagger"]["learner"] = dagger_learner
     claim_study_dir(out, study_manifest(asked, pipe), fresh=fresh)
     t0 = time.perf_counter()
     if need_cw or need_rk:
