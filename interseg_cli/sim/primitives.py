@@ -67,14 +67,44 @@ class Hand:
         return self.scene.data.mocap_pos[self.scene.hand_mocap].copy()
 
     def _step(self, n: int = 1) -> None:
+        """``n`` physics steps, carrying an attached object after each and calling ``tick``
+        after the step that reaches the next recording time. Without an attached object the
+        steps up to the next tick run as one ``mj_step(nstep=k)`` call (the same steps: MuJoCo
+        advances ``time`` by ``timestep`` per step, which is how ``k`` is counted here)."""
         m, d = self.scene.model, self.scene.data
-        for _ in range(n):
-            mujoco.mj_step(m, d)
+        h = m.opt.timestep
+        while n > 0:
             if self.attached:
+                mujoco.mj_step(m, d)
                 self._carry()
+                n -= 1
+            else:
+                k, t = 0, d.time
+                while k < n:
+                    k += 1
+                    t += h
+                    if t + 1e-9 >= self.next_tick:
+                        break
+                mujoco.mj_step(m, d, nstep=k)
+                n -= k
             if d.time + 1e-9 >= self.next_tick:
                 self.next_tick += 1.0 / self.cfg.record_rate
                 self.tick()
+
+    def _touching(self) -> bool:
+        """Whether the hand touches anything (not of the hand) now: ``bool(hand_contacts())``,
+        checked once per guarded step, so in plain Python over the few contacts."""
+        d = self.scene.data
+        if d.ncon == 0:
+            return False
+        hand, dist = self.hand_geoms, None
+        for i, (g1, g2) in enumerate(d.contact.geom.tolist()):
+            if (g1 in hand) != (g2 in hand):
+                if dist is None:
+                    dist = d.contact.dist
+                if dist[i] <= 0:
+                    return True
+        return False
 
     def hand_contacts(self) -> set[int]:
         """Geom ids (not of the hand) the hand touches now."""
@@ -89,17 +119,25 @@ class Hand:
         return {int(g) for g in geom[first, 1]} | {int(g) for g in geom[second, 0]}
 
     def move(self, goal: np.ndarray, speed: float, *, guard: bool = False) -> None:
-        """Straight-line move of the hand to ``goal`` (3,) at ``speed`` m/s; with ``guard``
-        raise ApproachBlocked on the first contact with anything."""
-        d = self.scene.data
+        """Straight-line move of the hand to ``goal`` (3,) at ``speed`` m/s, one mocap waypoint
+        per physics step; with ``guard`` raise ApproachBlocked on the first contact with anything."""
+        m, d = self.scene.model, self.scene.data
         start = self.pos
         dist = float(np.linalg.norm(goal - start))
-        n = max(1, int(np.ceil(dist / speed / self.scene.model.opt.timestep)))
-        for i in range(1, n + 1):
-            d.mocap_pos[self.scene.hand_mocap] = start + (goal - start) * (i / n)
-            self._step()
-            if guard and self.hand_contacts():
-                m = self.scene.model
+        n = max(1, int(np.ceil(dist / speed / m.opt.timestep)))
+        # waypoint i is start + (goal - start) * (i / n), all of them at once
+        path = start + (np.asarray(goal) - start) * (np.arange(1, n + 1) / n)[:, None]
+        mocap = d.mocap_pos[self.scene.hand_mocap]  # a view into the MjData
+        step, period = mujoco.mj_step, 1.0 / self.cfg.record_rate
+        for p in path:
+            mocap[:] = p
+            step(m, d)
+            if self.attached:
+                self._carry()
+            if d.time + 1e-9 >= self.next_tick:
+                self.next_tick += period
+                self.tick()
+            if guard and self._touching():
                 hit = sorted(
                     mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g) or str(g) for g in self.hand_contacts()
                 )

@@ -89,8 +89,10 @@ class PhysicsRollout:
         self.cfg = cfg
         self.model = scene.model
         self._data = mujoco.MjData(scene.model)
-        self._start = mujoco.MjData(scene.model)
         self.scene = replace(scene, data=self._data)
+        # touching pairs of the last start state, keyed by what they are computed from (geom
+        # poses, present objects): candidates tried from one state share them
+        self._before: tuple[bytes, np.ndarray] | None = None
 
     def run(
         self,
@@ -106,18 +108,20 @@ class PhysicsRollout:
         if primitive not in DIRECTIONS and primitive != "grasp":
             raise SimError(f"unknown primitive {primitive!r}; expected one of grasp, {', '.join(DIRECTIONS)}")
         m, d = self.model, self._data
-        mujoco.mj_copyData(self._start, m, state)
-        mujoco.mj_copyData(d, m, state)
+        mujoco.mj_copyData(d, m, state)  # the one copy; a blocked approach copies ``state`` again
         present = np.asarray(present, bool).copy()
         hand = Hand(self.scene, self.cfg, present)
-        pairs_before = touching_pairs(self.scene, present)
+        key = d.geom_xpos.tobytes() + d.geom_xmat.tobytes() + present.tobytes()
+        if self._before is None or self._before[0] != key:
+            self._before = (key, touching_pairs(self.scene, present))
+        pairs_before = self._before[1].copy()
         poses_before = _poses(self.scene)
         t0 = d.time
         target = np.asarray(target, float).reshape(3)
         if exact:
             out = run_primitive(hand, primitive, target)
         else:
-            out = _fast_primitive(hand, primitive, target, self._start)
+            out = _fast_primitive(hand, primitive, target, state)
         _fell(self.scene, present, self.cfg.table_center[2])
         poses = _poses(self.scene)
         moved = np.linalg.norm(poses[:, :3] - poses_before[:, :3], axis=1)
