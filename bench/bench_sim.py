@@ -98,7 +98,9 @@ def _episode(
 
 def _rollouts(quick: bool) -> dict:
     """Median wall ms of one physics-only primitive (fast and exact) over candidate actions at
-    the vertices' objects of a few scenes, and the simulated seconds they cover."""
+    the vertices' objects of a few scenes, the simulated seconds they cover, and (a second pass
+    over the fast ones, ``mj_step`` timed) the share of a rollout spent inside ``mj_step``."""
+    import mujoco
     import numpy as np
 
     from interseg_cli.io.types import PRIMITIVES
@@ -106,26 +108,51 @@ def _rollouts(quick: bool) -> dict:
 
     out: dict[str, list[float]] = {"fast": [], "exact": [], "fast_sim": [], "exact_sim": []}
     agree = total = 0
+    stepping = wall = 0.0
     for seed in range(2 if quick else 4):
         robot = SimRobot(300 + seed, objects=(5, 7), bumblebee=False)
         ids = robot.object_ids()
-        for k in ids[: 2 if quick else 3]:
-            target = robot.scene.data.xpos[robot.scene.body_ids[k]].copy()
-            for p in PRIMITIVES:
-                res = {}
-                for mode in ("fast", "exact"):
-                    t0 = time.perf_counter()
-                    r = robot.rollout(p, target, exact=mode == "exact")
-                    out[mode].append((time.perf_counter() - t0) * 1e3)
-                    out[f"{mode}_sim"].append(r.sim_seconds)
-                    res[mode] = r
-                total += 1
-                agree += int(
-                    res["fast"].success == res["exact"].success
-                    and np.array_equal(res["fast"].pairs_after, res["exact"].pairs_after)
-                )
+        candidates = [
+            (p, robot.scene.data.xpos[robot.scene.body_ids[k]].copy())
+            for k in ids[: 2 if quick else 3]
+            for p in PRIMITIVES
+        ]
+        for p, target in candidates:
+            res = {}
+            for mode in ("fast", "exact"):
+                t0 = time.perf_counter()
+                r = robot.rollout(p, target, exact=mode == "exact")
+                out[mode].append((time.perf_counter() - t0) * 1e3)
+                out[f"{mode}_sim"].append(r.sim_seconds)
+                res[mode] = r
+            total += 1
+            agree += int(
+                res["fast"].success == res["exact"].success
+                and np.array_equal(res["fast"].pairs_after, res["exact"].pairs_after)
+            )
+        step = mujoco.mj_step
+        timer = [0.0]
+
+        def timed(m, d, nstep=1, _step=step, _t=timer):  # noqa: ANN001, ANN202
+            t = time.perf_counter()
+            _step(m, d, nstep)
+            _t[0] += time.perf_counter() - t
+
+        mujoco.mj_step = timed
+        try:
+            t0 = time.perf_counter()
+            for p, target in candidates:
+                robot.rollout(p, target)
+            wall += time.perf_counter() - t0
+        finally:
+            mujoco.mj_step = step
+        stepping += timer[0]
         robot.close()
-    return {k: statistics.median(v) for k, v in out.items()} | {"agree": agree, "total": total}
+    return (
+        {k: statistics.median(v) for k, v in out.items()}
+        | {"agree": agree, "total": total}
+        | {"step_share": stepping / wall}
+    )
 
 
 def _camera_setup(quick: bool) -> dict:
@@ -312,6 +339,15 @@ def run(quick: bool = False) -> dict:
             "ratio": roll["fast"] / (1000 * roll["fast_sim"] / phys),
             "note": f"median over {roll['total']} candidates, {roll['fast_sim']:.2f} sim s each; "
             f"baseline: bare physics of that sim time; goal <= 50 ms",
+        },
+        {
+            "metric": "physics-only rollout (fast): share of its wall time inside mj_step",
+            "value": roll["step_share"],
+            "unit": "fraction",
+            "baseline": None,
+            "ratio": None,
+            "note": "the rest is the Python around it (hand moves, guard, ground truth); above the "
+            "bare-physics baseline, the rollout's own contacts (pushes, grasps) cost the difference",
         },
         {
             "metric": "physics-only rollout of one primitive (exact)",
