@@ -17,7 +17,6 @@ hyper-parameters. Never pickle.
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -25,11 +24,10 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from interseg_cli import __version__
-from interseg_cli.atomic import atomic_path
 from interseg_cli.io.types import PRIMITIVES
 from interseg_cli.jsonsafe import jsonable
 from interseg_cli.learning.errors import LearningError
-from interseg_cli.learning.weights import Layout, check_layout, layout_key
+from interseg_cli.learning.weights import Layout, check_layout, layout_key, read_model_json, write_model_json
 
 if TYPE_CHECKING:
     import lightgbm
@@ -167,23 +165,13 @@ class Ranker:
 
     def save(self, path: str | Path) -> Path:
         """Write the JSON atomically (temp file + rename)."""
-        path = Path(path)
-        with atomic_path(path, suffix=".json") as tmp:
-            tmp.write_text(json.dumps(self.to_json(), indent=1) + "\n")
-        return path
+        return write_model_json(path, self.to_json())
 
 
 def load_ranker(path: str | Path, *, layout: Layout | None = None) -> Ranker:
     """Read a ranker JSON; with ``layout``, check it matches the candidates it will score."""
     path = Path(path)
-    if not path.is_file():
-        raise LearningError(f"{path}: ranker file does not exist")
-    try:
-        doc = json.loads(path.read_text())
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
-        raise LearningError(f"{path}: not a readable ranker JSON ({err})") from err
-    if not isinstance(doc, dict) or doc.get("format") != FORMAT:
-        raise LearningError(f'{path}: not an interseg ranker file (no "format": "{FORMAT}")')
+    doc = read_model_json(path, FORMAT, "ranker")
     missing = [k for k in ("models", "feature_layout", "primitives") if k not in doc]
     if missing:
         raise LearningError(f"{path}: ranker file lacks key(s) {', '.join(missing)}")

@@ -181,23 +181,36 @@ class Weights:
 
     def save(self, path: str | Path) -> Path:
         """Write the JSON atomically (temp file + rename)."""
-        path = Path(path)
-        with atomic_path(path, suffix=".json") as tmp:
-            tmp.write_text(json.dumps(self.to_json(), indent=1) + "\n")
-        return path
+        return write_model_json(path, self.to_json())
+
+
+def write_model_json(path: str | Path, doc: dict[str, Any]) -> Path:
+    """Write a model document (weights, ranker) as indented JSON, atomically."""
+    path = Path(path)
+    with atomic_path(path, suffix=".json") as tmp:
+        tmp.write_text(json.dumps(doc, indent=1) + "\n")
+    return path
+
+
+def read_model_json(path: Path, fmt: str, what: str) -> dict[str, Any]:
+    """The JSON object of a model file whose ``format`` is ``fmt``; LearningError naming the file
+    and ``what`` it should be (``weights``, ``ranker``) when it is missing, unreadable or another
+    document."""
+    if not path.is_file():
+        raise LearningError(f"{path}: {what} file does not exist")
+    try:
+        doc = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+        raise LearningError(f"{path}: not a readable {what} JSON ({err})") from err
+    if not isinstance(doc, dict) or doc.get("format") != fmt:
+        raise LearningError(f'{path}: not an interseg {what} file (no "format": "{fmt}")')
+    return doc
 
 
 def load_weights(path: str | Path, *, layout: Layout | None = None) -> Weights:
     """Read a weights JSON; with ``layout``, check it matches the features it will score."""
     path = Path(path)
-    if not path.is_file():
-        raise LearningError(f"{path}: weights file does not exist")
-    try:
-        doc = json.loads(path.read_text())
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
-        raise LearningError(f"{path}: not a readable weights JSON ({err})") from err
-    if not isinstance(doc, dict) or doc.get("format") != FORMAT:
-        raise LearningError(f'{path}: not an interseg weights file (no "format": "{FORMAT}")')
+    doc = read_model_json(path, FORMAT, "weights")
     missing = [
         k for k in ("primitives", "W", "b", "mean", "std", "feature_layout", "learner") if k not in doc
     ]

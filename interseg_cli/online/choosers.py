@@ -79,6 +79,18 @@ def gibbs_over(scores: np.ndarray, allowed: np.ndarray, temperature: float) -> n
     return probs
 
 
+def gibbs_choice(
+    scores: np.ndarray, candidates: list[Candidate], rng: np.random.Generator, temperature: float, mode: str
+) -> tuple[int, np.ndarray]:
+    """(chosen index, (C,) Gibbs probabilities over the reachable candidates): ``greedy`` takes the
+    highest score among them (ties: the first), otherwise a seeded draw from the probabilities."""
+    allowed = eligible(candidates)
+    probs = gibbs_over(scores, allowed, temperature)
+    if mode == "greedy":
+        return int(allowed[int(np.argmax(np.asarray(scores)[allowed]))]), probs
+    return int(rng.choice(len(candidates), p=probs)), probs
+
+
 def uniform_over(n: int, allowed: np.ndarray) -> np.ndarray:
     probs = np.zeros(n)
     probs[allowed] = 1.0 / len(allowed)
@@ -128,12 +140,9 @@ class MaxEntChooser:
             raise OnlineError("the max-ent policy needs the features of the candidates")
         if weights is None:
             raise OnlineError("the max-ent policy needs weights")
-        scores = candidate_scores(weights, features, candidates)
-        allowed = eligible(candidates)
-        probs = gibbs_over(scores, allowed, self.temperature)
-        if self.mode == "greedy":
-            return int(allowed[int(np.argmax(scores[allowed]))]), probs
-        return int(rng.choice(len(candidates), p=probs)), probs
+        return gibbs_choice(
+            candidate_scores(weights, features, candidates), candidates, rng, self.temperature, self.mode
+        )
 
 
 class RankerChooser:
@@ -176,11 +185,7 @@ class RankerChooser:
             raise OnlineError("the ranker policy needs the features of the candidates")
         actions = np.array([c.action for c in candidates], dtype=np.int64)
         scores = self.ranker.scores(np.asarray(features, dtype=np.float64), actions)
-        allowed = eligible(candidates)
-        probs = gibbs_over(scores, allowed, self.temperature)
-        if self.mode == "greedy":
-            return int(allowed[int(np.argmax(scores[allowed]))]), probs
-        return int(rng.choice(len(candidates), p=probs)), probs
+        return gibbs_choice(scores, candidates, rng, self.temperature, self.mode)
 
 
 def cluster_centroid(graph: SceneGraph) -> np.ndarray:
