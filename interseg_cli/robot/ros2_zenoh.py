@@ -67,6 +67,10 @@ PER_FRAME_OPTIONAL = ("gt_instances", "gt_contacts")
 TF_QOS = zk.Qos(depth=100)  # tf2_ros listener: reliable, volatile, keep last 100
 # longest wait of transforms() for TF to catch up with the last delivered view, seconds
 TF_CATCH_UP_S = 0.2
+# once a Bumblebee2 image has been received, how long a view waits for one at its stamp, seconds:
+# it travels on its own topic, so it can arrive after the Xtion colour image that completes the
+# view; views without one (motion frames, an unsynchronised camera) are delivered after the wait
+BUMBLEBEE_GRACE_S = 0.05
 KEEP = 64  # unmatched messages kept per stream
 
 
@@ -247,6 +251,9 @@ class Ros2Robot:
             waiting = [r for r in PER_FRAME_OPTIONAL if r in self._seen and opt[r] < 0]
             if waiting and now - p.arrived < wait_s:
                 return
+            if "bumblebee_image" in self._seen and opt.get("bumblebee_image", -1) < 0:
+                if now - p.arrived < min(BUMBLEBEE_GRACE_S, wait_s):
+                    return
             if not self._camera_pose_known(p.image, k) and now - p.arrived < wait_s:
                 return
             self._rgb.pop(0)
@@ -368,6 +375,7 @@ class Ros2Robot:
                     self._cv.wait(min(left, 0.05))
         with self._cv:
             self._accepting = True
+        bumblebee_until: float | None = None
         while True:
             with self._cv:
                 while not self._ready:
@@ -380,9 +388,19 @@ class Ros2Robot:
                 # the camera's data flows, so its companions' tokens are known by now: per-frame
                 # optional streams with a publisher are waited for; the first view has them all
                 self._seen |= {r for r in PER_FRAME_OPTIONAL if r in fq and self.node.publishes(fq[r])}
+                # a Bumblebee2 with a publisher: views wait briefly for its image (the robot at
+                # rest publishes one with each view), and the first view waits for one at most
+                # optional_wait_ms
+                bumblebee = "bumblebee_image" in fq and self.node.publishes(fq["bumblebee_image"])
+                if bumblebee:
+                    self._seen.add("bumblebee_image")
                 last = self._ready[-1][1]
                 if all(r not in self._seen or _has(last, r) for r in PER_FRAME_OPTIONAL):
-                    break
+                    now = time.monotonic()
+                    if bumblebee and last.bumblebee is None and bumblebee_until is None:
+                        bumblebee_until = now + self.config.optional_wait_ms / 1000.0
+                    if not bumblebee or last.bumblebee is not None or now >= (bumblebee_until or now):
+                        break
                 self._ready.clear()
         while self.requests.matched() is False:
             if time.monotonic() > deadline:
