@@ -30,24 +30,11 @@ import pyarrow as pa
 from interseg_cli.io.types import PRIMITIVES
 from interseg_cli.learning.crossval import auc
 from interseg_cli.learning.gibbs import softmax
+from interseg_cli.learning.table import state_groups
 from interseg_cli.learning.weights import Weights
 
 if TYPE_CHECKING:
     from interseg_cli.learning.ranker import Ranker
-
-
-def _state_groups(table: pa.Table) -> list[np.ndarray]:
-    keys = list(
-        zip(
-            table.column("recording").to_pylist(),
-            table.column("episode").to_pylist(),
-            table.column("step").to_pylist(),
-        )
-    )
-    order: dict[tuple[Any, ...], list[int]] = {}
-    for i, k in enumerate(keys):
-        order.setdefault(k, []).append(i)
-    return [np.array(v) for v in order.values()]
 
 
 def _scores(weights: Weights, X: np.ndarray, prim: np.ndarray) -> np.ndarray:
@@ -122,7 +109,21 @@ def judge(
     def tally(name: str) -> _Tally:
         return tallies.setdefault(name, _Tally())
 
-    for idx in _state_groups(table):
+    def scoring_policy(
+        name: str, s: np.ndarray, allowed: np.ndarray, lab: np.ndarray, tch: np.ndarray
+    ) -> None:
+        """``<name>-greedy`` (with its within-state AUC among the reachable candidates) and
+        ``<name>-sampled`` of scores ``s`` at one state."""
+        n = len(s)
+        greedy = tally(f"{name}-greedy")
+        greedy.add(_onehot(n, int(allowed[int(np.argmax(s[allowed]))])), lab, tch)
+        if 0 < lab[allowed].sum() < len(allowed):
+            greedy.auc.append(auc(lab[allowed], s[allowed]))
+        p = np.zeros(n)
+        p[allowed] = softmax(s[allowed], temperature)
+        tally(f"{name}-sampled").add(p, lab, tch)
+
+    for idx in state_groups(table):
         lab, tch = label[idx], touching[idx]
         ok = reach[idx]
         allowed = np.flatnonzero(ok) if ok.any() else np.arange(len(idx))
@@ -147,26 +148,13 @@ def judge(
             tally("heuristic").add(_onehot(n, int(h[0])), lab, tch)
         if cand_s is not None:
             s = cand_s[idx]
-            g = allowed[int(np.argmax(s[allowed]))]
-            tally("candidates-greedy").add(_onehot(n, int(g)), lab, tch)
-            if 0 < lab[allowed].sum() < len(allowed):  # within-state AUC among the reachable
-                tally("candidates-greedy").auc.append(auc(lab[allowed], s[allowed]))
-            p = np.zeros(n)
-            p[allowed] = softmax(s[allowed], temperature)
-            tally("candidates-sampled").add(p, lab, tch)
+            scoring_policy("candidates", s, allowed, lab, tch)
             # the within-state AUC of the scores, all candidates (also the unreachable)
             t = tally("candidates-all-auc")
             if 0 < lab.sum() < n:
                 t.auc.append(auc(lab, s))
         if rank_s is not None:
-            s = rank_s[idx]
-            g = allowed[int(np.argmax(s[allowed]))]
-            tally("ranker-greedy").add(_onehot(n, int(g)), lab, tch)
-            if 0 < lab[allowed].sum() < len(allowed):
-                tally("ranker-greedy").auc.append(auc(lab[allowed], s[allowed]))
-            p = np.zeros(n)
-            p[allowed] = softmax(s[allowed], temperature)
-            tally("ranker-sampled").add(p, lab, tch)
+            scoring_policy("ranker", rank_s[idx], allowed, lab, tch)
         if paper_s is not None:
             s = paper_s[idx][top]
             g = top[int(np.argmax(s))]

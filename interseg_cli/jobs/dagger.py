@@ -16,6 +16,7 @@ training and evaluation scenes.
 
 from __future__ import annotations
 
+import functools
 import json
 import shutil
 import time
@@ -156,6 +157,7 @@ def dagger(
     driving: Path | None = None  # the model file of the learned driver
     provenance = {"pipeline_hash": pipeline.hash(), "feature_config_hash": pipeline.feature_hash()}
 
+    @functools.lru_cache(maxsize=1)  # the weights and the ranker of a round read the same rows
     def all_rows(r: int) -> pa.Table:
         tables = [read_table(out / f"round{i}.parquet") for i in range(r + 1)]
         return reachable_rows(pa.concat_tables(tables, promote_options="default"))

@@ -219,7 +219,7 @@ def drive_online(
 
         assert weights is not None
         ranker = load_ranker(weights, layout=layout)
-        warnings += check_model_config(ranker.config, pipeline, str(weights), allow_config_mismatch)
+        warnings += check_model_config(ranker.config, pipeline, str(weights), allow_config_mismatch, "ranker")
         chooser = RankerChooser(ranker, cfg.temperature, cfg.mode.value, name=policy)
     assert chooser is not None
     if paper_driver:
@@ -334,11 +334,12 @@ def check_weights_config(
 
 
 def check_model_config(
-    config: dict[str, Any], pipeline: PipelineConfig, what: str, allow_mismatch: bool
+    config: dict[str, Any], pipeline: PipelineConfig, what: str, allow_mismatch: bool, kind: str = "weights"
 ) -> list[str]:
-    """:func:`check_weights_config` of a model's recorded ``config`` (weights or ranker)."""
+    """:func:`check_weights_config` of a model's recorded ``config``; ``kind`` names the model
+    in the message (``weights``, ``ranker``)."""
     recorded = config.get("feature_config_hash")
     if not (isinstance(recorded, str) and len(recorded) == 64):
         return []
-    line = check_feature_config(recorded, pipeline, what=f"weights {what}", allow_mismatch=allow_mismatch)
+    line = check_feature_config(recorded, pipeline, what=f"{kind} {what}", allow_mismatch=allow_mismatch)
     return [line] if line else []

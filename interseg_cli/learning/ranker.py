@@ -204,19 +204,6 @@ def load_ranker(path: str | Path, *, layout: Layout | None = None) -> Ranker:
     return r
 
 
-def state_queries(table: pa.Table) -> list[np.ndarray]:
-    """Row indices of each visited state (same recording, episode and step), in first-seen order."""
-    keys = zip(
-        table.column("recording").to_pylist(),
-        table.column("episode").to_pylist(),
-        table.column("step").to_pylist(),
-    )
-    order: dict[tuple[Any, ...], list[int]] = {}
-    for i, k in enumerate(keys):
-        order.setdefault(tuple(k), []).append(i)
-    return [np.array(v, dtype=np.int64) for v in order.values()]
-
-
 def fit_ranker(
     table: pa.Table,
     params: RankerParams | None = None,
@@ -228,7 +215,7 @@ def fit_ranker(
     bad carry no order and are left out (they would add nothing to the LambdaRank gradients)."""
     import lightgbm as lgb
 
-    from interseg_cli.learning.table import feature_layout, features_matrix, reachable_rows
+    from interseg_cli.learning.table import feature_layout, features_matrix, reachable_rows, state_groups
 
     params = params if params is not None else RankerParams()
     layout = feature_layout(table)
@@ -240,9 +227,8 @@ def fit_ranker(
     unknown = sorted(set(prim) - set(PRIMITIVES))
     if unknown:
         raise LearningError(f"ranker: unknown primitive(s) {', '.join(unknown)}")
-    queries = [
-        q for q in state_queries(table) if 0 < int((y_all[q] == 1).sum()) < len(q) and (y_all[q] >= 0).all()
-    ]
+    states = state_groups(table)
+    queries = [q for q in states if 0 < int((y_all[q] == 1).sum()) < len(q) and (y_all[q] >= 0).all()]
     if len(queries) < 2:
         raise LearningError(
             f"ranker: {len(queries)} state(s) with both a good and a bad candidate; at least 2 are needed"
@@ -267,7 +253,7 @@ def fit_ranker(
         "states": len(queries),
         "rows": int(len(rows)),
         "good_rows": int(y.sum()),
-        "states_without_order": len(state_queries(table)) - len(queries),
+        "states_without_order": len(states) - len(queries),
         "lightgbm": lgb.__version__,
     }
     return Ranker(

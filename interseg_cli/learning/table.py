@@ -49,6 +49,20 @@ def read_table(path: str | Path) -> pa.Table:
     return table
 
 
+def state_groups(table: pa.Table) -> list[np.ndarray]:
+    """Row indices of each visited state (same recording, episode and step) of a candidate table,
+    in first-seen order."""
+    keys = zip(
+        table.column("recording").to_pylist(),
+        table.column("episode").to_pylist(),
+        table.column("step").to_pylist(),
+    )
+    order: dict[tuple[Any, ...], list[int]] = {}
+    for i, k in enumerate(keys):
+        order.setdefault(tuple(k), []).append(i)
+    return [np.array(v, dtype=np.int64) for v in order.values()]
+
+
 def reachable_rows(table: pa.Table) -> pa.Table:
     """The rows a candidate-space policy can choose (``reachable`` True); a table without that
     column (demonstrations of executed actions) unchanged."""

@@ -396,11 +396,13 @@ class Ros2Robot:
                     self._seen.add("bumblebee_image")
                 last = self._ready[-1][1]
                 if all(r not in self._seen or _has(last, r) for r in PER_FRAME_OPTIONAL):
-                    now = time.monotonic()
-                    if bumblebee and last.bumblebee is None and bumblebee_until is None:
-                        bumblebee_until = now + self.config.optional_wait_ms / 1000.0
-                    if not bumblebee or last.bumblebee is not None or now >= (bumblebee_until or now):
+                    if not bumblebee or last.bumblebee is not None:
                         break
+                    now = time.monotonic()
+                    if bumblebee_until is None:
+                        bumblebee_until = now + self.config.optional_wait_ms / 1000.0
+                    elif now >= bumblebee_until:
+                        break  # the Bumblebee2 publishes nothing with the rest views: go without
                 self._ready.clear()
         while self.requests.matched() is False:
             if time.monotonic() > deadline:

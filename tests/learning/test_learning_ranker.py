@@ -14,7 +14,8 @@ import pytest
 from interseg_cli.eval.counterfactual import judge
 from interseg_cli.io.types import PRIMITIVES
 from interseg_cli.learning.errors import LearningError
-from interseg_cli.learning.ranker import Ranker, RankerParams, fit_ranker, load_ranker, state_queries
+from interseg_cli.learning.ranker import Ranker, RankerParams, fit_ranker, load_ranker
+from interseg_cli.learning.table import state_groups
 from interseg_cli.online.demonstrate import rows_table
 
 LAYOUT = [{"name": "a", "offset": 0, "size": 1}, {"name": "b", "offset": 1, "size": 1}]
@@ -59,7 +60,7 @@ def good_share(model: Ranker, t: pa.Table) -> float:
     acts = np.array([PRIMITIVES.index(p) for p in t.column("primitive").to_pylist()])
     y = np.array(t.column("label").to_pylist())
     s = model.scores(X, acts)
-    return float(np.mean([y[q][np.argmax(s[q])] for q in state_queries(t)]))
+    return float(np.mean([y[q][np.argmax(s[q])] for q in state_groups(t)]))
 
 
 def test_ranker_learns_an_order_a_linear_score_cannot() -> None:
@@ -81,7 +82,7 @@ def test_ranker_learns_an_order_a_linear_score_cannot() -> None:
     for p in ("push_left", "push_right"):
         fit = LogisticRegression().fit(X[prim == p], y[prim == p])
         lin[pt == p] = fit.decision_function(Xt[pt == p])
-    assert np.mean([yt[q][np.argmax(lin[q])] for q in state_queries(test)]) < 0.8
+    assert np.mean([yt[q][np.argmax(lin[q])] for q in state_groups(test)]) < 0.8
     # the judge reads the same scores: its ranker-greedy share is the share computed here
     report = judge(test, ranker=model)
     assert report["ranker-greedy"]["good_share"] == pytest.approx(good_share(model, test))
