@@ -616,6 +616,12 @@ def run_study(
         asked["dagger"]["learner"] = dagger_learner
     claim_study_dir(out, study_manifest(asked, pipe), fresh=fresh)
     t0 = time.perf_counter()
+    # the training scenes of every learner leave out the shift's held-out families
+    train_pipe = (
+        replace(pipe, sim=replace(pipe.sim, families=tuple(shifted.train_families)))
+        if shifted.train_families
+        else pipe
+    )
     if need_cw or need_rk:
         log(
             f"evaluate: DAgger, {dagger_rounds} rounds of {dagger_episodes} counterfactual "
@@ -633,7 +639,7 @@ def run_study(
             objects=lo_hi,
             max_actions=max_actions,
             executor=executor if executor is not None else Executor(workers=jobs),
-            pipeline=pipe,
+            pipeline=train_pipe,
             learner=dagger_learner,
             log=log,
         )
