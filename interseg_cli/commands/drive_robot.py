@@ -67,6 +67,12 @@ def drive_robot_cmd(
         Optional[Path], typer.Option("--weights", help="Weights JSON (maxent, svm) or ranker JSON (ranker).")
     ] = None,
     no_adapt: Annotated[bool, typer.Option("--no-adapt", help="maxent: no feature-gradient update.")] = False,
+    adapt_ranker: Annotated[
+        bool,
+        typer.Option(
+            "--adapt", help="ranker: adapt a linear residual on the ranker's score online (off by default)."
+        ),
+    ] = False,
     no_noise: Annotated[bool, typer.Option("--no-noise", help="Ideal depth (no sensor noise).")] = False,
     cloud: Annotated[bool, typer.Option("--cloud", help="Also record PointCloud2.")] = False,
     no_bumblebee: Annotated[
@@ -128,6 +134,9 @@ def drive_robot_cmd(
     if record_dir is not None and record is not None:
         raise ConfigError("give either --record-dir DIR or --record OUT.mcap, not both")
     check_seed(seed)
+    if adapt_ranker and policy != "ranker":
+        raise ConfigError("--adapt applies to --policy ranker (maxent and svm adapt unless --no-adapt)")
+    adapt = adapt_ranker if policy == "ranker" else not no_adapt
     if rrd is not None and rrd.suffix != ".rrd":
         raise ConfigError(f"--rrd {rrd}: the file name must end in .rrd")
     rrds = None
@@ -154,7 +163,7 @@ def drive_robot_cmd(
             record=record,
             rrd=rrd,
             weights=weights,
-            adapt=not no_adapt,
+            adapt=adapt,
             cloud=cloud,
             bumblebee=not no_bumblebee,
             pipeline=pipeline_config(config, sets),
@@ -189,7 +198,7 @@ def drive_robot_cmd(
             record=record,
             rrd=rrd,
             weights=weights,
-            adapt=not no_adapt,
+            adapt=adapt,
             noise=not no_noise,
             cloud=cloud,
             bumblebee=not no_bumblebee,

@@ -115,9 +115,13 @@ def with_censored(rows: Sequence[dict[str, Any]], max_actions: int) -> list[dict
     return out
 
 
-REFERENCES = ("ranker-cand", "maxent-cand", "maxent-fg")
-"""Policies compared (paired) with every other one: the candidate-space policies (the ranker's,
-the linear max-ent one), the paper's."""
+REFERENCES = ("ranker-cand-fg", "ranker-cand", "maxent-cand-fg", "maxent-cand", "maxent-fg")
+"""Policies compared (paired) with every other one: the candidate-space policies (the ranker's
+with and without its online residual, the linear max-ent one with and without the update),
+the paper's."""
+
+ADAPTED_PAIRS = (("ranker-cand-fg", "ranker-cand"), ("maxent-cand-fg", "maxent-cand"))
+"""(adapting policy, the offline policy it starts from) in the candidate action space."""
 
 
 def summarize(
@@ -220,7 +224,7 @@ def write_report(
         f"- Settings: `{json.dumps(settings, sort_keys=True, default=str)}`",
         f"- Test scenes: shift **{settings.get('shift', 'none')}** "
         f"({_shift_text(settings.get('shift', 'none'))}); the weights were trained on the default "
-        f"distribution. maxent-fg weights carried across episodes (one session): "
+        f"distribution. Adapting policies' weights carried across episodes (one session each): "
         f"**{'yes' if settings.get('carry_weights') else 'no'}**.",
         "- Every policy runs on the same scenes (same seeds); training scenes of the learned "
         "weights come from a disjoint seed stream. Segmentation is the object-hypothesis image "
@@ -275,6 +279,10 @@ def write_report(
     if "maxent-fg" in pols and "maxent" in pols:
         lines.append(_claim(summary, "maxent-fg", "maxent", "overlap_f_after", False))
         lines.append(_claim(summary, "maxent-fg", "maxent", "actions_to_singulate_censored", True))
+    for adapting, offline in ADAPTED_PAIRS:
+        if adapting in pols and offline in pols:
+            lines.append(_claim(summary, adapting, offline, "actions_to_singulate_censored", True))
+            lines.append(_claim(summary, adapting, offline, "overlap_f_after", False))
     n_claims = sum(1 for line in lines if line.startswith("- ") and " vs " in line and "the claim" in line)
     if n_claims:
         lines += [

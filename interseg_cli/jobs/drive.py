@@ -129,8 +129,9 @@ def make_chooser(policy: str, config: OnlineConfig) -> Chooser:
 
 
 def policy_label(policy: str, adapt: bool) -> str:
-    """Name written into ActionEvents and reports: maxent-fg when the weights adapt online."""
-    return "maxent-fg" if policy == "maxent" and adapt else policy
+    """Name written into ActionEvents and reports: maxent-fg (ranker-fg) when the weights (the
+    ranker's residual) adapt online."""
+    return f"{policy}-fg" if policy in ("maxent", "ranker") and adapt else policy
 
 
 def drive_online(
@@ -221,6 +222,9 @@ def drive_online(
         ranker = load_ranker(weights, layout=layout)
         warnings += check_model_config(ranker.config, pipeline, str(weights), allow_config_mismatch, "ranker")
         chooser = RankerChooser(ranker, cfg.temperature, cfg.mode.value, name=policy)
+        if adapt and w is None:
+            # the online update adapts a linear residual on top of the ranker's score
+            w = ranker.residual_weights(str(weights))
     assert chooser is not None
     if paper_driver:
         from interseg_cli.online.choosers import AtMaxDegreeVertex

@@ -127,18 +127,24 @@ def run_episodes(
         raise ConfigError("--policy ranker needs --weights R.json (a ranker from `interseg demonstrate`)")
     if weights is not None and not weights.exists():
         raise ConfigError(f"--weights {weights}: file does not exist")
-    if (carry_weights or weights_out is not None) and not (policy in ("maxent", "svm") and adapt):
+    if (carry_weights or weights_out is not None) and not (policy in ("maxent", "svm", "ranker") and adapt):
         raise ConfigError(
-            "--carry-weights / --weights-out need --policy maxent or svm with the "
-            "online update (no --no-adapt)"
+            "--carry-weights / --weights-out need the online update: --policy maxent or svm "
+            "(no --no-adapt), or --policy ranker --adapt"
         )
     session = None
-    if policy in ("maxent", "svm") and adapt:
+    if policy in ("maxent", "svm", "ranker") and adapt:
+        from interseg_cli.learning.ranker import load_ranker
         from interseg_cli.learning.weights import load_weights
         from interseg_cli.online.session import Session
 
         assert weights is not None
-        session = Session.start(load_weights(weights), pipeline.online, carry=carry_weights)
+        start = (
+            load_ranker(weights).residual_weights(str(weights))
+            if policy == "ranker"
+            else load_weights(weights)
+        )
+        session = Session.start(start, pipeline.online, carry=carry_weights)
     cfg = pipeline.sim
     if not motion_frames:
         from dataclasses import replace

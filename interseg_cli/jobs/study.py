@@ -35,6 +35,7 @@ from interseg_cli.jobs.pipeline import PipelineConfig
 from interseg_cli.seeds import derive_seed
 
 if TYPE_CHECKING:
+    from interseg_cli.learning.weights import Weights
     from interseg_cli.online.config import OnlineConfig
     from interseg_cli.online.session import Session
     from interseg_cli.sim.config import SimConfig
@@ -49,18 +50,22 @@ POLICIES: tuple[str, ...] = (
     "maxent-cand",
     "maxent-cand-fg",
     "ranker-cand",
+    "ranker-cand-fg",
 )
 NEEDS_MAXENT = {"maxent", "maxent-fg"}
 NEEDS_SVM = {"svm"}
 NEEDS_CANDIDATE_WEIGHTS = {"maxent-cand", "maxent-cand-fg"}
-NEEDS_RANKER = {"ranker-cand"}
+NEEDS_RANKER = {"ranker-cand", "ranker-cand-fg"}
 NEEDS_CANDIDATES = NEEDS_CANDIDATE_WEIGHTS | NEEDS_RANKER  # the candidate action space
-ADAPTING = {"maxent-fg", "maxent-cand-fg"}  # the online update on; sessions with --carry-weights
+# the online update on (ranker-cand-fg: a linear residual on the ranker's score); sessions with
+# --carry-weights
+ADAPTING = {"maxent-fg", "maxent-cand-fg", "ranker-cand-fg"}
 ADAPTED = {
     "maxent-fg": "maxent",
     "maxent-cand": "maxent",
     "maxent-cand-fg": "maxent",
     "ranker-cand": "ranker",
+    "ranker-cand-fg": "ranker",
 }
 CANDIDATE_MODE = "greedy"  # maxent-cand, ranker-cand: the highest-scoring reachable candidate (paper: argmax)
 # Scene seeds of training and evaluation come from disjoint SeedSequence streams.
@@ -344,10 +349,21 @@ def run_task(task: EpisodeJob | SessionTask) -> dict[str, Any] | list[dict[str, 
     return run_episode(task)
 
 
+def adapted_weights(job: EpisodeJob) -> Weights:
+    """The offline weights an adapting job starts from: its weights file, or for the ranker's
+    policies the ranker's zero residual (:meth:`~interseg_cli.learning.ranker.Ranker.residual_weights`)."""
+    from interseg_cli.learning.ranker import load_ranker
+    from interseg_cli.learning.weights import load_weights
+
+    assert job.weights is not None
+    if job.policy in NEEDS_RANKER:
+        return load_ranker(job.weights).residual_weights(job.weights)
+    return load_weights(job.weights)
+
+
 def _run_session(jobs: Sequence[EpisodeJob], out: str) -> list[dict[str, Any]]:
     """Run one session's jobs in episode order, carrying the weights; resumes from the session
     state of the last finished episode. Returns the rows in the order of ``jobs``."""
-    from interseg_cli.learning.weights import load_weights
     from interseg_cli.online.session import Session
 
     outp = Path(out)
@@ -358,7 +374,7 @@ def _run_session(jobs: Sequence[EpisodeJob], out: str) -> list[dict[str, Any]]:
         session = Session.resume(state, cfg)
     else:
         assert first.weights is not None
-        session = Session.start(load_weights(first.weights), cfg, carry=True)
+        session = Session.start(adapted_weights(first), cfg, carry=True)
     done = set(session.episodes)
     rows = []
     for job in sorted(jobs, key=lambda j: j.episode):

@@ -33,6 +33,8 @@ if TYPE_CHECKING:
     import lightgbm
     import pyarrow as pa
 
+    from interseg_cli.learning.weights import Weights
+
 FORMAT = "interseg.ranker"
 FORMAT_VERSION = 1
 
@@ -107,6 +109,9 @@ class Ranker:
     training: dict[str, Any] = field(default_factory=dict)
     config: dict[str, Any] = field(default_factory=dict)
     version: str = __version__
+    # mean/std (D,) of the training candidates' features: the standardisation of the online
+    # residual (:meth:`residual_weights`); None in files written before it was saved
+    standardization: dict[str, list[float]] | None = None
     _boosters: list[lightgbm.Booster] | None = field(default=None, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -146,6 +151,39 @@ class Ranker:
             out += np.asarray(b.predict(X, raw_score=True, num_threads=1), dtype=np.float64)
         return out / len(self.models)
 
+    def residual_weights(self, where: str = "ranker") -> Weights:
+        """Zero linear weights over the ranker's candidate features, standardised like its
+        training rows: the residual ``theta_a . z(phi) + b_a`` the online update adapts on top of
+        the ranker's score (:class:`~interseg_cli.online.choosers.RankerChooser`).
+        LearningError naming ``where`` for a file without the standardisation."""
+        from interseg_cli.learning.weights import Weights
+
+        st = self.standardization
+        if not st or "mean" not in st or "std" not in st:
+            raise LearningError(
+                f"{where}: the ranker holds no feature standardisation, which the online update "
+                "needs; refit it with `interseg demonstrate`"
+            )
+        mean = np.asarray(st["mean"], dtype=np.float64)
+        std = np.asarray(st["std"], dtype=np.float64)
+        if mean.shape != (self.dim,) or std.shape != (self.dim,):
+            raise LearningError(
+                f"{where}: ranker standardisation has {mean.shape[0]} values, the layout {self.dim}"
+            )
+        A = len(PRIMITIVES)
+        return Weights(
+            primitives=PRIMITIVES,
+            W=np.zeros((A, self.dim)),
+            b=np.zeros(A),
+            mean=mean,
+            std=std,
+            lam=0.0,
+            learner="residual",
+            layout=list(self.layout),
+            training={"residual_of": "ranker", "ranker_training": self.training},
+            config=dict(self.config),
+        )
+
     def to_json(self) -> dict[str, Any]:
         """The JSON document written by :meth:`save`."""
         return jsonable(
@@ -159,6 +197,7 @@ class Ranker:
                 "params": self.params,
                 "training": self.training,
                 "config": self.config,
+                "standardization": self.standardization,
                 "models": self.models,
             }
         )
@@ -189,6 +228,7 @@ def load_ranker(path: str | Path, *, layout: Layout | None = None) -> Ranker:
             training=dict(doc.get("training") or {}),
             config=dict(doc.get("config") or {}),
             version=str(doc.get("version", "?")),
+            standardization=doc.get("standardization"),
         )
         boosters = r.boosters()
     except LearningError as err:
@@ -215,6 +255,7 @@ def fit_ranker(
     bad carry no order and are left out (they would add nothing to the LambdaRank gradients)."""
     import lightgbm as lgb
 
+    from interseg_cli.learning.standardize import fit_standardizer
     from interseg_cli.learning.table import feature_layout, features_matrix, reachable_rows, state_groups
 
     params = params if params is not None else RankerParams()
@@ -256,10 +297,12 @@ def fit_ranker(
         "states_without_order": len(states) - len(queries),
         "lightgbm": lgb.__version__,
     }
+    mean, std = fit_standardizer(features_matrix(table))
     return Ranker(
         models=models,
         layout=layout,
         params=jsonable(params.__dict__),
         training=training,
         config=dict(provenance or {}),
+        standardization={"mean": mean.tolist(), "std": std.tolist()},
     )

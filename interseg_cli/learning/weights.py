@@ -25,7 +25,8 @@ from interseg_cli.learning.errors import LearningError
 
 FORMAT = "interseg.weights"
 FORMAT_VERSION = 1
-LEARNERS = ("maxent", "svm")
+LEARNERS = ("maxent", "svm")  # what train-maxent fits
+FILE_LEARNERS = (*LEARNERS, "residual")  # residual: the online residual of a ranker (no offline fit)
 MAX_ABS_WEIGHT = 1e100
 """Largest |W|, |b| accepted: a score sums D = 112 products with standardised features, which
 stays far from float64 overflow (1.8e308) for any feature within 1e100 standard deviations."""
@@ -94,8 +95,8 @@ class Weights:
                 f"weights: inconsistent shapes W {self.W.shape}, b {self.b.shape}, mean "
                 f"{self.mean.shape}, std {self.std.shape} for {A} primitives"
             )
-        if self.learner not in LEARNERS:
-            raise LearningError(f"weights: learner {self.learner!r} is not one of {LEARNERS}")
+        if self.learner not in FILE_LEARNERS:
+            raise LearningError(f"weights: learner {self.learner!r} is not one of {FILE_LEARNERS}")
         for name in ("W", "b", "mean", "std"):
             if not np.all(np.isfinite(getattr(self, name))):
                 raise LearningError(f"weights {name} must be finite")

@@ -146,8 +146,10 @@ class MaxEntChooser:
 
 
 class RankerChooser:
-    """Gibbs policy over the candidate ranker's scores, ``pi(l, a | s) ~ exp(f(phi, a) / T)``
-    (candidates only; the ranker is the policy's own, so the loop's linear weights are unused)."""
+    """Gibbs policy over the candidate ranker's scores, ``pi(l, a | s) ~ exp(s(l, a) / T)``
+    (candidates only) with ``s = f(phi, a) + theta_a . z(phi) + b_a``: the ranker's score plus
+    the loop's linear weights as a residual (:meth:`~interseg_cli.learning.ranker.Ranker.residual_weights`,
+    zero offline; the online update adapts them). Without weights ``s = f``."""
 
     needs_features = True
 
@@ -185,6 +187,8 @@ class RankerChooser:
             raise OnlineError("the ranker policy needs the features of the candidates")
         actions = np.array([c.action for c in candidates], dtype=np.int64)
         scores = self.ranker.scores(np.asarray(features, dtype=np.float64), actions)
+        if weights is not None:
+            scores = scores + candidate_scores(weights, features, candidates)
         return gibbs_choice(scores, candidates, rng, self.temperature, self.mode)
 
 

@@ -39,6 +39,7 @@ class Estimator(str, Enum):
     PAPER = "paper"  # perturbation drawn after the decision, never acted on (the paper, literally)
     PGPE = "pgpe"  # the policy acts with perturbed [W | b]; regression on the acted perturbations
     NATURAL = "natural"  # likelihood ratio: regression on the score of the executed action
+    OUTCOME = "outcome"  # a ridge critic of the return on the executed action's features
 
 
 class Priority(str, Enum):
@@ -79,6 +80,9 @@ class OnlineConfig:
     ridge: float = 1.0  # ridge added to dW^T dW
     explore_sigma: float = 0.1  # std of the perturbation of the chosen action's weights
     buffer_size: int = 16  # regression rows kept (paper: per primitive)
+    critic_ridge: float = 20.0  # outcome: ridge of the critic's per-primitive regression
+    critic_gain: float = 5.0  # outcome: acting weights = offline + critic_gain * critic
+    critic_rows: int = 2000  # outcome: steps the critic keeps (a session's worth)
     patience: int = 3  # stop after this many consecutive actions that changed no graph
     max_actions: int = 10
     max_actions_per_graph: int = 4  # a graph that resists this many actions is popped as one object
@@ -97,6 +101,7 @@ class OnlineConfig:
         positive = {
             "temperature": self.temperature,
             "ridge": self.ridge,
+            "critic_ridge": self.critic_ridge,
             "gate_m": self.gate_m,
         }
         for key, value in positive.items():
@@ -104,6 +109,7 @@ class OnlineConfig:
                 raise ConfigError(f"config key 'online.{key}': must be > 0, got {value!r}")
         non_negative = {
             "alpha": self.alpha,
+            "critic_gain": self.critic_gain,
             "explore_sigma": self.explore_sigma,
             "eps": self.eps,
             "bias_feature": self.bias_feature,
@@ -134,6 +140,7 @@ class OnlineConfig:
             )
         for key, ivalue in {
             "buffer_size": self.buffer_size,
+            "critic_rows": self.critic_rows,
             "patience": self.patience,
             "max_actions": self.max_actions,
             "locations_per_graph": self.locations_per_graph,

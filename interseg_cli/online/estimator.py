@@ -20,6 +20,14 @@ perturbation is and whether the robot acted with it:
   and ``dJ = R - baseline``. With one-step returns the least-squares solution is the natural
   gradient ``F^-1 grad J`` (``F = E[psi psi^T]``, the Fisher information of the Gibbs policy).
 
+- ``outcome`` (outcome regression: a linear critic of the observed return): the row is the
+  executed candidate's augmented features in its primitive's block and ``dJ = R - baseline``;
+  the ridge solution ``theta_hat`` (per primitive, ``critic_ridge``) over every step of the
+  buffer (``critic_rows``, a session's worth) predicts the return's advantage of an action, and
+  the acting weights are the offline ones plus ``critic_gain * theta_hat``. Nothing is
+  differentiated through the policy, so it holds for a greedy policy too (the likelihood ratio
+  of ``natural`` assumes the action was drawn from the Gibbs distribution).
+
 ``theta`` is the standardised weights with the bias as one more column (the weight of a constant
 feature ``bias_feature``); ``paper`` moves ``W`` only, as the paper writes.
 """
@@ -46,6 +54,7 @@ class EstimatorKind(str, Enum):
     PAPER = "paper"
     PGPE = "pgpe"
     NATURAL = "natural"
+    OUTCOME = "outcome"
 
 
 @dataclass
@@ -170,6 +179,9 @@ class Estimator:
         baseline_rate: float,
         temperature: float,
         bias_feature: float = 1.0,
+        critic_ridge: float = 20.0,
+        critic_gain: float = 5.0,
+        critic_rows: int = 2000,
     ) -> None:
         self.kind = EstimatorKind(kind)
         self.n_actions = n_actions
@@ -185,6 +197,11 @@ class Estimator:
             deque(maxlen=buffer_size) for _ in range(n_actions if per_row else 1)
         ]
         self._pending: np.ndarray | None = None  # the perturbation of the step in progress
+        self.critic_ridge = float(critic_ridge)
+        self.critic_gain = float(critic_gain)
+        # outcome: (primitive, augmented features of the executed candidate, dJ) per step
+        self._critic: deque[tuple[int, np.ndarray, float]] = deque(maxlen=int(critic_rows))
+        self._fitted = np.zeros((n_actions, dim + 1))  # outcome: critic_gain * theta_hat so far
 
     # -- before / after the decision ---------------------------------------------------------
     def acting_weights(self, weights: Weights | None, rng: np.random.Generator) -> Weights | None:
@@ -242,6 +259,26 @@ class Estimator:
             g = self.gradient(step.row)
             delta[step.row, :-1] = self.alpha * g
             info.update(return_difference=float(dj), rows=self.rows(step.row))
+        elif self.kind is EstimatorKind.OUTCOME:
+            R = float(step.observed_return)
+            dj = self.baseline.difference(R)
+            self.baseline.add(R)
+            z = np.asarray(step.z, dtype=np.float64)
+            x = z[step.executed] if z.ndim == 2 else z
+            row = int(step.rows[step.executed]) if step.rows is not None else int(step.row)
+            predicted = float(x @ self._fitted[row]) / self.critic_gain if self.critic_gain else 0.0
+            self._critic.append((row, x.copy(), float(dj)))
+            target = self._fitted.copy()
+            target[row] = self.critic_gain * self.critic(row)
+            delta = target - self._fitted
+            self._fitted = target
+            info.update(
+                observed_return=R,
+                baseline=self.baseline.value,
+                return_difference=dj,
+                predicted_difference=predicted,
+                rows=len(self._critic),
+            )
         else:
             R = float(step.observed_return)
             dj = self.baseline.difference(R)
@@ -269,6 +306,19 @@ class Estimator:
         info["skipped"] = False
         return Update(with_theta(weights, theta + delta), delta, info)
 
+    def critic(self, row: int) -> np.ndarray:
+        """(D + 1,) ridge regression of the return differences on the augmented features of the
+        steps that executed primitive ``row`` (outcome): ``(X^T X + critic_ridge I)^-1 X^T dJ``;
+        zeros when it never executed."""
+        rows = [(x, dj) for a, x, dj in self._critic if a == row]
+        if not rows:
+            return np.zeros(self.dim + 1)
+        X = np.stack([x for x, _ in rows])
+        y = np.array([dj for _, dj in rows])
+        # the dual form: at most a few hundred steps of one primitive against D + 1 parameters
+        K = X @ X.T + self.critic_ridge * np.eye(len(X))
+        return np.asarray(X.T @ np.linalg.solve(K, y), dtype=np.float64)
+
     # -- a session's state -------------------------------------------------------------------
     def state(self) -> dict[str, Any]:
         """JSON-able buffers and baseline (to resume a session)."""
@@ -277,6 +327,8 @@ class Estimator:
             "baseline": self.baseline.value,
             "baseline_count": self.baseline.count,
             "buffers": [[[r[0].tolist(), r[1]] for r in b] for b in self._buffers],
+            "critic": [[a, x.tolist(), dj] for a, x, dj in self._critic],
+            "fitted": self._fitted.tolist(),
         }
 
     def load_state(self, state: dict[str, Any]) -> None:
@@ -291,6 +343,11 @@ class Estimator:
             buf.clear()
             for p, dj in rows:
                 buf.append((np.asarray(p, dtype=np.float64), float(dj)))
+        self._critic.clear()
+        for a, x, dj in state.get("critic", []):
+            self._critic.append((int(a), np.asarray(x, dtype=np.float64), float(dj)))
+        if "fitted" in state:
+            self._fitted = np.asarray(state["fitted"], dtype=np.float64).reshape(self._fitted.shape)
 
 
 def label_direction(

@@ -255,6 +255,9 @@ def make_estimator(config: OnlineConfig, n_actions: int, dim: int) -> Estimator:
         baseline_rate=config.baseline_rate,
         temperature=config.temperature,
         bias_feature=config.bias_feature,
+        critic_ridge=config.critic_ridge,
+        critic_gain=config.critic_gain,
+        critic_rows=config.critic_rows,
     )
 
 

@@ -194,3 +194,40 @@ def test_expected_label_direction_is_the_gradient_of_the_expected_label() -> Non
             e[i, j] = 1e-6
             num[i, j] = (expected(theta + e) - expected(theta - e)) / 2e-6
     np.testing.assert_allclose(d, num, atol=1e-6)
+
+
+def test_outcome_critic_recovers_a_linear_return_under_a_greedy_policy() -> None:
+    """R(s, c) = u_{a(c)} . z_c + noise with the action chosen greedily (no sampling at all):
+    the critic's per-primitive ridge regression recovers u, and the acting weights are the
+    offline ones plus critic_gain times it."""
+    rng = np.random.default_rng(11)
+    U = rng.normal(size=(A, D + 1))
+    theta0 = rng.normal(size=(A, D + 1))
+    w = FakeWeights(theta0[:, :-1], theta0[:, -1])
+    est = make("outcome", critic_ridge=1e-2, critic_gain=2.0, baseline_rate=1e-9)
+    for _ in range(400):
+        z = np.concatenate([rng.normal(size=(6, D)), np.ones((6, 1))], axis=1)
+        rows = rng.integers(A, size=6)
+        k = int(np.argmax(np.einsum("cd,cd->c", z, get_theta(w)[rows])))  # greedy
+        R = float(U[rows[k]] @ z[k] + 0.05 * rng.normal())
+        w = est.update(w, StepData(z, np.full(6, 1 / 6), k, int(rows[k]), R, rows=rows)).weights
+    for a in range(A):
+        if any(r == a for r, _, _ in est._critic):
+            assert cosine(est.critic(a)[:-1], U[a, :-1]) > 0.99
+    np.testing.assert_allclose(get_theta(w), theta0 + 2.0 * np.stack([est.critic(a) for a in range(A)]))
+
+
+def test_outcome_state_round_trip_resumes_the_same_critic() -> None:
+    rng = np.random.default_rng(12)
+    w = FakeWeights(np.zeros((A, D)), np.zeros(A))
+    est = make("outcome")
+    for k in range(12):
+        z = np.append(rng.normal(size=D), 1.0)
+        w = est.update(w, StepData(z, np.full(A, 0.2), k % A, k % A, float(rng.random()))).weights
+    other = make("outcome")
+    other.load_state(est.state())
+    z = np.append(rng.normal(size=D), 1.0)
+    a = est.update(w, StepData(z, np.full(A, 0.2), 1, 1, 0.7))
+    b = other.update(w, StepData(z, np.full(A, 0.2), 1, 1, 0.7))
+    np.testing.assert_array_equal(a.delta, b.delta)
+    assert a.info["rows"] == b.info["rows"] == 13
