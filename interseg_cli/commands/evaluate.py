@@ -172,6 +172,7 @@ def evaluate_cmd(
             candidate_ranker=candidate_ranker,
             pipeline=pipe,
             err=err,
+            shift=shift,
         )
         return
     command = "interseg evaluate " + " ".join(shlex.quote(a) for a in sys.argv[2:])
@@ -253,10 +254,17 @@ def _counterfactual(
     pipeline: PipelineConfig,
     err: Console,
     candidate_ranker: Path | None = None,
+    shift: str = "none",
 ) -> None:
-    """``evaluate --counterfactual``: the diagnostic on the study's evaluation scenes."""
+    """``evaluate --counterfactual``: the diagnostic on the study's evaluation scenes (drawn
+    under ``shift``)."""
+    from dataclasses import replace
+
     from interseg_cli.jobs import study as ex
     from interseg_cli.jobs.counterfactual import run_diagnostic
+    from interseg_cli.sim.shifts import apply_shift
+
+    pipeline = replace(pipeline, sim=apply_shift(shift, pipeline.sim))
 
     names = [d.strip() for d in drivers.split(",") if d.strip()]
     bad = [d for d in names if d not in DRIVERS]
@@ -285,6 +293,7 @@ def _counterfactual(
         executor=executor,
         pipeline=pipeline,
         log=lambda s: err.print(s, style="dim"),
+        shift=shift,
     )
     typer.echo(f"evaluate --counterfactual: {out / 'counterfactual.json'}")
     pooled = rep.get("pooled", {})

@@ -31,11 +31,13 @@ def run_diagnostic(
     pipeline: PipelineConfig | None = None,
     log: Callable[[str], None] = print,
     candidate_ranker: Path | None = None,
+    shift: str = "none",
 ) -> dict[str, Any]:
     """Run every driver ``(name, policy, space, mode)`` on ``scenes`` with counterfactual labels,
     write ``out/counterfactual.json`` (+ the rows per driver) and return the report. The
     episodes run on ``executor`` (default: this process); ``candidate_ranker``: the ranker that
-    the ``ranker`` driver acts with and that is judged next to the weights."""
+    the ``ranker`` driver acts with and that is judged next to the weights; ``shift``: the name
+    of the distribution shift ``pipeline``'s ``[sim]`` table is under (recorded in the report)."""
     from interseg_cli.atomic import atomic_path
     from interseg_cli.features.vector import candidate_layout
     from interseg_cli.jobs.demonstrate import DemoJob, run_demo_jobs
@@ -53,6 +55,7 @@ def run_diagnostic(
     temperature = pipeline.online.temperature
     report: dict[str, Any] = {
         "scenes": len(scenes),
+        "shift": shift,
         "objects": list(objects),
         "max_actions": max_actions,
         "candidate_weights": str(candidate_weights) if candidate_weights else None,
