@@ -520,7 +520,7 @@ def _cases() -> list[Case]:
         "evaluate",
         "policies-bad",
         "evaluate --episodes 1 --policies nope --out {ws}/study",
-        "--policies 'nope': choose from static, random, heuristic, svm, maxent, maxent-fg, maxent-cand, maxent-cand-fg, ranker-cand",
+        "--policies 'nope': choose from static, random, heuristic, svm, maxent, maxent-fg, maxent-cand, maxent-cand-fg, ranker-cand, ranker-cand-fg",
     )
 
     # -- inspect -----------------------------------------------------------------------------------
@@ -609,6 +609,19 @@ def _cases() -> list[Case]:
         "counterfactual-ranker-missing",
         "evaluate --counterfactual --episodes 1 --drivers ranker-cand --out {ws}/cf",
         "--drivers ranker-cand needs --candidate-ranker R.json (from `interseg demonstrate`)",
+    )
+    add(
+        "drive-robot",
+        "adapt-not-ranker",
+        "drive-robot --policy maxent --adapt",
+        "--adapt applies to --policy ranker (maxent and svm adapt unless --no-adapt)",
+    )
+    add(
+        "drive-robot",
+        "carry-ranker-without-adapt",
+        "drive-robot --policy ranker --weights {ws}/W.json --carry-weights",
+        "--carry-weights / --weights-out need the online update: --policy maxent or svm "
+        "(no --no-adapt), or --policy ranker --adapt",
     )
     add(
         "drive-robot",

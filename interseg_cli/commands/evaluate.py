@@ -41,7 +41,7 @@ def evaluate_cmd(
         typer.Option(
             "--policies",
             help="Comma-separated: static,random,heuristic,svm,maxent,maxent-fg,maxent-cand,maxent-cand-fg,"
-            "ranker-cand",
+            "ranker-cand,ranker-cand-fg",
         ),
     ] = "static,random,heuristic,svm,maxent,maxent-fg",
     out: Annotated[Path, typer.Option("--out", help="Output folder (resumable).")] = Path("out/evaluate"),

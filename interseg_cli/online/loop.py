@@ -36,7 +36,7 @@ from interseg_cli.online.estimator import (
     expected_label_direction,
     label_direction,
 )
-from interseg_cli.online.progress import progress_readings
+from interseg_cli.online.progress import cluster_count, progress_readings
 from interseg_cli.online.queue import GraphQueue, QueueEntry
 from interseg_cli.online.reward import Reward, expected_reward, observed_reward
 from interseg_cli.perception.types import PerceivedScene, SceneGraph
@@ -575,6 +575,7 @@ class OnlineLoop:
         first_obs = source.initial()
         scene = self.backend.perceive(first_obs)
         first_scene = scene
+        clusters = cluster_count(scene.cluster_labels)
         self._seed_queue(scene)
         scene = self._current(scene)
         for ob in self.observers:
@@ -660,6 +661,7 @@ class OnlineLoop:
             executed = outcome.action
             reward = self._reward(decision, executed, dw, norm_before, norm_after)
             separated = sum(1 for c in children if not self.queue.in_queue(c.key))
+            clusters_after = cluster_count(observed.cluster_labels)
             readings = progress_readings(
                 entry.graph,
                 decision.vertex,
@@ -673,7 +675,10 @@ class OnlineLoop:
                 observed_cluster=assoc.observed_cluster.get(entry.key),
                 motion_scale_px=cfg.motion_scale_px,
                 eps=cfg.eps,
+                clusters_before=clusters,
+                clusters_after=clusters_after,
             )
+            clusters = clusters_after
             label = int(outcome.event.label) if outcome.event is not None else None
             diag: dict[str, Any] = {}
             has_features = decision.features is not None or decision.candidate_features is not None

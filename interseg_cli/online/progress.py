@@ -16,7 +16,10 @@ adjacency shrank. These readings look at the same step from the graph update and
   image, ``m / (m + motion_scale_px)`` with ``m = || d_v - median_{u in N(v)} d_u ||`` (pixels;
   a rigid object moves as one, so a separating push moves the pushed segment alone);
 - ``progress``: the mean of ``broken_edges``, ``split``, ``separated``, ``cluster_split``,
-  ``removed`` and ``relative_motion``, in [0, 1].
+  ``removed`` and ``relative_motion``, in [0, 1];
+- ``clusters_gained``: 1 when the view after the action has more Euclidean clusters (separate
+  piles in 3-D) than the view before, else 0: objects that touch fall in one cluster, so a push
+  that parts two piles adds one (not part of ``progress``).
 
 ``norm_drop`` is the spectral-norm change normalised by the norm before, without the expected
 reward factor: ``(||A_t|| - ||A_t+1||) / ||A_t||`` (0 for an edgeless graph).
@@ -37,7 +40,14 @@ READINGS: tuple[str, ...] = (
     "removed",
     "relative_motion",
     "progress",
+    "clusters_gained",
 )
+
+
+def cluster_count(cluster_labels: np.ndarray) -> int:
+    """Number of distinct Euclidean clusters in a (H, W) label image (-1 = no cluster)."""
+    labels = np.asarray(cluster_labels)
+    return int(len(np.unique(labels[labels >= 0])))
 
 
 def cluster_split(vertex: int, observed_cluster: np.ndarray | None) -> float:
@@ -87,13 +97,17 @@ def progress_readings(
     observed_cluster: np.ndarray | None = None,
     motion_scale_px: float = 10.0,
     eps: float = 1e-6,
+    clusters_before: int | None = None,
+    clusters_after: int | None = None,
 ) -> dict[str, float]:
     """Every reading of :data:`READINGS` for one executed action on ``graph`` at ``vertex``.
 
     ``dynamic`` (E,) bool: the edges the action broke (None: compare nothing, 0);
     ``children``: graphs the acted graph became; ``separated``: those popped as hypotheses of
     their own when it split; ``child_vertices``: vertices of those graphs together (None: as
-    many as before); ``observed_cluster``: (V,) observed cluster each vertex matched (-1 none)."""
+    many as before); ``observed_cluster``: (V,) observed cluster each vertex matched (-1 none);
+    ``clusters_before`` / ``clusters_after``: Euclidean clusters of the views around the action
+    (None: unknown, ``clusters_gained`` 0)."""
     n_edges = len(graph.edges)
     broken = (
         float(np.asarray(dynamic, dtype=bool).sum()) / n_edges if dynamic is not None and n_edges > 0 else 0.0
@@ -111,6 +125,11 @@ def progress_readings(
         ),
         "relative_motion": relative_motion(graph, vertex, displacement, motion_scale_px),
     }
+    out["clusters_gained"] = (
+        1.0
+        if clusters_before is not None and clusters_after is not None and clusters_after > clusters_before
+        else 0.0
+    )
     out["progress"] = float(
         np.mean(
             [

@@ -143,3 +143,41 @@ def test_ranker_scores_check_the_feature_width() -> None:
     model = fit_ranker(table(60, seed=6), SMALL)
     with pytest.raises(LearningError, match=r"shape \(3, 5\), the ranker expects \(C, 2\)"):
         model.scores(np.zeros((3, 5)), np.zeros(3, dtype=int))
+
+
+def test_ranker_keeps_its_standardisation_as_the_zero_residual_of_the_online_update(tmp_path: Path) -> None:
+    from interseg_cli.learning.standardize import fit_standardizer
+    from interseg_cli.features.action import Location
+    from interseg_cli.online.candidates import Candidate
+    from interseg_cli.online.choosers import RankerChooser
+
+    t = table(60, seed=6)
+    X = np.stack([np.asarray(v) for v in t.column("features").to_pylist()])
+    model = fit_ranker(t, SMALL)
+    mean, std = fit_standardizer(X)
+    back = load_ranker(model.save(tmp_path / "r.json"))
+    residual = back.residual_weights("r.json")
+    np.testing.assert_allclose(residual.mean, mean)
+    np.testing.assert_allclose(residual.std, std)
+    assert not residual.W.any() and not residual.b.any() and residual.learner == "residual"
+    # the residual adds to the ranker's scores: zero leaves the choice alone, a bias moves it
+    loc = Location(None, 0, True)  # type: ignore[arg-type]
+    cands = [Candidate(0, loc, PRIMITIVES.index(p)) for p in ("push_left", "push_right")]
+    feats = X[:2]
+    chooser = RankerChooser(back)
+    rng = np.random.default_rng(0)
+    plain, _ = chooser.choose_candidate(feats, cands, rng, weights=None)
+    assert chooser.choose_candidate(feats, cands, rng, weights=residual)[0] == plain
+    pushed = residual.copy()
+    pushed.b[cands[1 - plain].action] = 100.0
+    assert chooser.choose_candidate(feats, cands, rng, weights=pushed)[0] == 1 - plain
+    doc = json.loads((tmp_path / "r.json").read_text())
+    del doc["standardization"]
+    old = tmp_path / "old.json"
+    old.write_text(json.dumps(doc))
+    with pytest.raises(
+        LearningError,
+        match=r"old\.json: the ranker holds no feature standardisation, which the online update needs; "
+        r"refit it with `interseg demonstrate`",
+    ):
+        load_ranker(old).residual_weights(str(old))

@@ -57,6 +57,27 @@ def test_ranker_from_demonstrations_drives_and_is_judged_at_its_own_states(tmp_p
     # the ranker acts in the candidate space (drive-robot's default space is the paper's)
     assert steps and all(s["candidates"]["count"] > s["candidates"]["locations"] >= 1 for s in steps)
 
+    # the online update adapts a linear residual on the ranker's score, carried across episodes
+    adapted, report2 = tmp_path / "adapted.json", tmp_path / "drive2.json"
+    res = runner.invoke(
+        app,
+        ["drive-robot", "--policy", "ranker", "--weights", str(ranker_path), "--adapt", "--episodes", "2"]
+        + ["--max-actions", "2", "--seed", "4", "--objects", "4-4", "--no-bumblebee", "--carry-weights"]
+        + ["--weights-out", str(adapted), "--report", str(report2), "--set", "online.estimator=outcome"],
+    )
+    assert res.exit_code == 0, res.output
+    episodes = json.loads(report2.read_text())["episodes"]
+    assert [e["policy"] for e in episodes] == ["ranker-fg", "ranker-fg"]
+    # same scene and seed as above: the first decision is the offline ranker's own
+    assert episodes[0]["steps"][0]["executed"] == steps[0]["executed"]
+    session = json.loads(adapted.read_text())
+    n_updates = sum(len(e["steps"]) for e in episodes)
+    assert session["learner"] == "residual" and session["session"]["episodes"] == [0, 1]
+    assert len(session["session"]["trajectory"]) == n_updates > 0
+    assert session["session"]["estimator"] == "outcome"
+    assert len(session["session"]["estimator_state"]["critic"]) == n_updates
+    assert not any(any(r) for r in session["session"]["offline"]["W"])  # the residual starts at 0
+
     cf = tmp_path / "cf"
     res = runner.invoke(
         app,
