@@ -146,8 +146,8 @@ def test_ranker_scores_check_the_feature_width() -> None:
 
 
 def test_ranker_keeps_its_standardisation_as_the_zero_residual_of_the_online_update(tmp_path: Path) -> None:
-    from interseg_cli.learning.standardize import fit_standardizer
     from interseg_cli.features.action import Location
+    from interseg_cli.learning.standardize import fit_standardizer
     from interseg_cli.online.candidates import Candidate
     from interseg_cli.online.choosers import RankerChooser
 
