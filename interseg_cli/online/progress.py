@@ -19,7 +19,9 @@ adjacency shrank. These readings look at the same step from the graph update and
   ``removed`` and ``relative_motion``, in [0, 1];
 - ``clusters_gained``: 1 when the view after the action has more Euclidean clusters (separate
   piles in 3-D) than the view before, else 0: objects that touch fall in one cluster, so a push
-  that parts two piles adds one (not part of ``progress``).
+  that parts two piles adds one (not part of ``progress``);
+- ``separation``: the mean of ``clusters_gained`` and ``removed``: the pile came apart in 3-D
+  or the acted graph lost part of itself (grasped away, pushed off).
 
 ``norm_drop`` is the spectral-norm change normalised by the norm before, without the expected
 reward factor: ``(||A_t|| - ||A_t+1||) / ||A_t||`` (0 for an edgeless graph).
@@ -41,6 +43,7 @@ READINGS: tuple[str, ...] = (
     "relative_motion",
     "progress",
     "clusters_gained",
+    "separation",
 )
 
 
@@ -130,6 +133,7 @@ def progress_readings(
         if clusters_before is not None and clusters_after is not None and clusters_after > clusters_before
         else 0.0
     )
+    out["separation"] = 0.5 * (out["clusters_gained"] + out["removed"])
     out["progress"] = float(
         np.mean(
             [

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from online_fakes import make_world, pile_graph
 
-from interseg_cli.online.progress import READINGS, progress_readings, relative_motion
+from interseg_cli.online.progress import READINGS, cluster_count, progress_readings, relative_motion
 
 
 def chain() -> object:
@@ -42,8 +42,12 @@ def test_readings_of_a_split_and_of_nothing() -> None:
         child_vertices=3,
         observed_cluster=np.array([0, 0, 1, -1]),
         motion_scale_px=10.0,
+        clusters_before=1,
+        clusters_after=2,
     )
     assert set(r) == set(READINGS)
+    assert r["clusters_gained"] == 1.0  # one pile became two in 3-D
+    assert r["separation"] == pytest.approx(0.5 * (1.0 + 0.25))
     assert r["norm_drop"] == pytest.approx(0.5)
     assert r["broken_edges"] == pytest.approx(1 / 3)
     assert r["split"] == 1.0 and r["separated"] == 1.0
@@ -63,8 +67,22 @@ def test_readings_of_a_split_and_of_nothing() -> None:
         displacement=np.zeros((4, 2)),
         child_vertices=4,
         observed_cluster=np.zeros(4, dtype=int),
+        clusters_before=2,
+        clusters_after=2,
     )
     assert all(v == 0.0 for v in none.values())
+
+
+def test_cluster_count_counts_distinct_labels_and_a_lost_cluster_is_no_gain() -> None:
+    labels = np.full((4, 5), -1, dtype=np.int32)
+    labels[0, :2], labels[2, 3:], labels[3, 0] = 0, 4, 7  # ids need not be contiguous
+    assert cluster_count(labels) == 3 and cluster_count(np.full((2, 2), -1)) == 0
+    g = chain()
+    r = progress_readings(
+        g, 2, norm_before=2.0, norm_after=2.0, dynamic=None, children=1, separated=0,
+        displacement=None, clusters_before=3, clusters_after=2,
+    )  # fmt: skip
+    assert r["clusters_gained"] == 0.0 and r["separation"] == 0.0
 
 
 def test_cluster_split_counts_matched_vertices_in_other_clusters() -> None:
