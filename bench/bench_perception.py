@@ -9,8 +9,8 @@ full-resolution Farneback for tracking). Ratios are ours / baseline (< 1 = faste
 
 Cold start: fresh processes with byte code cached; the first frame against the second, and a
 whole `interseg segment FRAME --json` (interpreter, imports, reading, perception, output) split
-into interpreter start, the imports of the segment path, pydantic (loaded by typer to coerce the
-options) and the rest, against a warm `segment` of the frame in-process.
+into interpreter start, the imports of the segment path, pydantic (when typer loads it to coerce
+the options; not where every value converts without it) and the rest, against a warm `segment` of the frame in-process.
 Goals: <= 50 ms warm perception of a real frame, <= 2x warm for a process's first frame,
 <= 500 ms cold `segment`, <= 33 ms per tracked frame.
 """
@@ -61,6 +61,9 @@ first = perceive(obs).timings_ms["total"]
 second = perceive(obs).timings_ms["total"]
 print(json.dumps({"import_ms": (t1 - t0) * 1e3, "first_ms": first, "second_ms": second}))
 """
+
+# prefix of a command line: reports on stderr at exit whether pydantic was imported
+_LOADS_PYDANTIC = "import atexit, sys; atexit.register(lambda: print('pydantic loaded:', 'pydantic' in sys.modules, file=sys.stderr)); "
 
 # the modules `interseg segment` imports before it reads a frame
 _SEGMENT_IMPORTS = "import interseg_cli.cli, interseg_cli.commands.segment, interseg_cli.jobs.segment"
@@ -130,8 +133,20 @@ def cold_start(frame: Path, repeats: int) -> list[dict]:
         # as `segment` imports them: OpenBLAS without threads (interseg_cli.cli.ONE_BLAS_THREAD)
         seg_env = dict(env, OPENBLAS_NUM_THREADS="1", PYDANTIC_DISABLE_PLUGINS="__all__")
         imported = _wall_ms([sys.executable, "-c", _SEGMENT_IMPORTS], seg_env, repeats)
-        # typer coerces every option through a pydantic TypeAdapter: pydantic loads on parsing
-        coercion = _wall_ms([sys.executable, "-c", _SEGMENT_IMPORTS + ", typer._adapters"], seg_env, repeats)
+        # typer coerces options through pydantic TypeAdapters, unless every value converts
+        # without (cli._plain_coercion): what the call loaded decides whether pydantic is a part
+        loaded = subprocess.run(
+            [sys.executable, "-c", _LOADS_PYDANTIC + cli, "segment", str(frame), "--json"],
+            env=env,
+            capture_output=True,
+            text=True,
+        ).stderr
+        pydantic_loaded = "pydantic loaded: True" in loaded
+        coercion = imported
+        if pydantic_loaded:
+            coercion = _wall_ms(
+                [sys.executable, "-c", _SEGMENT_IMPORTS + ", typer._adapters"], seg_env, repeats
+            )
     n_warm = max(3, repeats)
     warm = warm_segment_ms(frame, n_warm)
     note = f"median of {repeats}"
@@ -173,7 +188,9 @@ def cold_start(frame: Path, repeats: int) -> list[dict]:
             "cold split: pydantic (typer's option coercion)",
             max(coercion - imported, 0.0),
             wall,
-            "import typer._adapters after the segment path; a dependency's cost",
+            "import typer._adapters after the segment path; a dependency's cost"
+            if pydantic_loaded
+            else "not loaded: the options' values convert without it (cli._plain_coercion)",
         ),
         row(
             "cold split: the rest",

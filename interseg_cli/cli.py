@@ -8,10 +8,13 @@ completion is installable (``--install-completion``).
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
 import os
+import re
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 import typer
@@ -69,12 +72,107 @@ def _literal(text: str) -> str:
     return rich.markup.escape(text.replace("\\[", "["))
 
 
+# values whose conversion pydantic (typer's coercion) gives as int(text) / float(text)
+_INT_TEXT = re.compile(r"-?(?:0|[1-9][0-9]{0,17})")
+_FLOAT_TEXT = re.compile(r"-?(?:0|[1-9][0-9]{0,17})(?:\.[0-9]{1,17})?")
+
+
+def _plain_value(kind: Any, value: Any) -> tuple[bool, Any]:
+    """``(True, converted)`` when ``value`` is one whose conversion to ``kind`` (str, bool, int,
+    float, Path) is certain and equal to typer's through pydantic; ``(False, None)`` otherwise."""
+    if kind is str or kind is bool:
+        return type(value) is kind, value
+    if kind is int:
+        if type(value) is int:
+            return True, value
+        if type(value) is str and _INT_TEXT.fullmatch(value):
+            return True, int(value)
+    elif kind is float:
+        if type(value) is float:
+            return True, value
+        if type(value) is str and _FLOAT_TEXT.fullmatch(value):
+            return True, float(value)
+    elif kind is Path:
+        if isinstance(value, Path):
+            return True, value
+        # a path written as Path prints it (the checks' messages quote the text as typed)
+        if type(value) is str and value and "\x00" not in value and os.fspath(Path(value)) == value:
+            return True, Path(value)
+    return False, None
+
+
+try:  # typer's coercion layer (0.2x): every value through a pydantic TypeAdapter
+    from typer._coercion import RuntimeParam, build_runtime_param
+    from typer._param_types import coerce_cli_path
+
+    _TYPER_COERCION = True
+except ImportError:  # another typer: its own coercion
+    RuntimeParam = object  # type: ignore[assignment, misc]
+    _TYPER_COERCION = False
+
+
+@dataclasses.dataclass(frozen=True)
+class _PlainRuntimeParam(RuntimeParam):
+    """typer's coercion of a str/bool/int/float/Path value (or a list of them) without pydantic
+    where the result is certain (:func:`_plain_value`), typer's adapter otherwise."""
+
+    descriptor: Any
+    kind: Any
+    is_list: bool
+
+    def _coerce_value(self, value: Any, param: Any, ctx: _click.Context) -> Any:
+        many = isinstance(value, (list, tuple))
+        items = list(value) if self.is_list and many else [value]
+        out = []
+        for item in items:
+            ok, item = _plain_value(self.kind, item)
+            if not ok:  # typer's adapter: its value, or its error message
+                return build_runtime_param(self.descriptor)._coerce_value(value, param=param, ctx=ctx)
+            if self.kind is Path:  # typer's existence and access checks, messages and all
+                item = coerce_cli_path(item, self.parameter_info, path_type=Path, param=param, ctx=ctx)
+            out.append(item)
+        return out if self.is_list else out[0]
+
+
+def _plain_coercion(param: _click.Parameter) -> None:
+    """Give ``param`` a coercion of its values that needs no pydantic (~100 ms to import) when
+    its type is str, bool, int, float or Path, or a list of one, with no parser, range or path type.
+
+    typer 0.29 converts every value through a pydantic TypeAdapter (pydantic loads with the
+    first value). Values whose conversion is certain (decimal text to int/float, path text to
+    Path, a str as it is; a Path then takes typer's own existence and access checks) are
+    converted directly; any other value, so every rejected one, goes through typer's adapter as
+    before: same values, same error messages."""
+    if not _TYPER_COERCION or getattr(param, "_runtime_param", False) is not None:
+        return
+    desc = getattr(param, "type_descriptor", None)
+    if desc is None:
+        return
+    info = desc.parameter_info
+    kind, is_list = desc.annotation, False
+    if getattr(kind, "__origin__", None) is list and len(kind.__args__) == 1:
+        kind, is_list = kind.__args__[0], True
+    if (
+        kind in (str, bool, int, float, Path)
+        and desc.validation_annotation == desc.annotation
+        and desc.file_annotation is None
+        and getattr(info, "parser", None) is None
+        and getattr(info, "min", None) is None
+        and getattr(info, "max", None) is None
+        and getattr(info, "path_type", None) in (None, Path)
+    ):
+        param._runtime_param = _PlainRuntimeParam(  # type: ignore[attr-defined]
+            parameter_info=info, annotation=desc.annotation, descriptor=desc, kind=kind, is_list=is_list
+        )
+
+
 def _tidy(command: _click.Command) -> None:
     """Help conventions of every command: help text literal (no rich markup), flags show no value placeholder, valued options show
     an upper-case value name (PATH, INTEGER...), arguments their upper-case name."""
     if command.help:
         command.help = _literal(command.help)
     for param in command.params:
+        _plain_coercion(param)
         if getattr(param, "help", None):
             param.help = _literal(param.help)  # type: ignore[attr-defined]
         if isinstance(param, TyperArgument) and param.metavar is None:
@@ -103,6 +201,7 @@ class InterSegGroup(TyperGroup):
             help_option = command.get_help_option(ctx)
             if help_option is not None:
                 help_option.metavar = ""
+                _plain_coercion(help_option)
             if isinstance(command, TyperGroup) and not isinstance(command, InterSegGroup):
                 command.__class__ = InterSegGroup
             command._interseg_tidy = True  # type: ignore[attr-defined]
@@ -118,6 +217,7 @@ class InterSegGroup(TyperGroup):
         option = super().get_help_option(ctx)
         if option is not None:
             option.metavar = ""
+            _plain_coercion(option)
         return option
 
     def main(
@@ -213,9 +313,10 @@ def __getattr__(name: str) -> Any:
 def main() -> None:
     """Console entry point: run the app, mapping InterSegError to ``error: ...`` and exit 2.
 
-    typer coerces option values through pydantic, whose plugin discovery scans every installed
-    package's entry points (~30 ms of each start); interseg uses no pydantic plugin, so the scan
-    is off unless ``PYDANTIC_DISABLE_PLUGINS`` says otherwise."""
+    Where typer converts a value through pydantic (one :func:`_plain_coercion` leaves to it),
+    pydantic's plugin discovery would scan every installed package's entry points (~30 ms);
+    interseg uses no pydantic plugin, so the scan is off unless ``PYDANTIC_DISABLE_PLUGINS`` says
+    otherwise."""
     os.environ.setdefault("PYDANTIC_DISABLE_PLUGINS", "__all__")
     app = _app_for(sys.argv[1:])
     try:

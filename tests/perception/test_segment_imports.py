@@ -17,7 +17,8 @@ from interseg_cli.perception import synthetic as sy
 ROOT = Path(__file__).resolve().parents[2]
 
 # heavy libraries of other commands and options (open3d: geometry_backend = "open3d"; rerun:
-# --rrd; matplotlib: --png; scikit-image: the benchmark's baseline), and numpy.random (the
+# --rrd; matplotlib: --png; scikit-image: the benchmark's baseline; pydantic: typer's adapters,
+# which the options' values do not need, cli._plain_coercion), and numpy.random (the
 # perception's randomness is hashed_integers)
 NOT_LOADED = (
     "open3d",
@@ -31,6 +32,7 @@ NOT_LOADED = (
     "mcap",
     "mujoco",
     "rich",
+    "pydantic",
     "numpy.random",
 )
 
