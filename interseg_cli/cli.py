@@ -90,6 +90,8 @@ def _plain_value(kind: Any, value: Any) -> tuple[bool, Any]:
     elif kind is float:
         if type(value) is float:
             return True, value
+        if type(value) is int and abs(value) < 2**53:  # an int default: exactly a float
+            return True, float(value)
         if type(value) is str and _FLOAT_TEXT.fullmatch(value):
             return True, float(value)
     elif kind is Path:

@@ -15,6 +15,8 @@ typer_coercion = pytest.importorskip("typer._coercion")
 
 TEXTS = [
     "0",
+    "-0",
+    "-0.0",
     "7",
     "-3",
     "12345678901234567",
@@ -59,14 +61,14 @@ def _typer_value(kind: type, value: object) -> tuple[bool, object]:
 @pytest.mark.parametrize("kind", [str, int, float, Path, bool])
 def test_direct_conversions_equal_typers(kind: type) -> None:
     taken = 0
-    for text in [*TEXTS, 3, 2.5, True, Path("a/b")]:
+    for text in [*TEXTS, 3, -7, 2.5, True, Path("a/b")]:
         ok, value = cli._plain_value(kind, text)
         if not ok:
             continue
         taken += 1
         accepted, expected = _typer_value(kind, text)
         assert accepted, (kind, text)
-        assert value == expected and type(value) is type(expected), (kind, text, value, expected)
+        assert repr(value) == repr(expected) and type(value) is type(expected), (kind, text, value, expected)
     assert taken >= (1 if kind is bool else 3)  # the usual values take the direct way
 
 
