@@ -18,10 +18,13 @@ def hue_sat_bins(rgb: np.ndarray, pixels: np.ndarray, config: PerceptionConfig) 
         return np.zeros(0, dtype=np.int32)
     w = rgb.shape[1]
     r0, r1 = int(pixels.min()) // w, int(pixels.max()) // w + 1
-    hsv = cv2.cvtColor(np.ascontiguousarray(rgb[r0:r1]), cv2.COLOR_RGB2HSV).reshape(-1, 3)
-    hsv = hsv[pixels - r0 * w].astype(np.int32)  # H < 180
-    hb = (hsv[:, 0] * config.hist_hue_bins) // 180
-    sb = (hsv[:, 1] * config.hist_sat_bins) // 256
+    hsv = cv2.cvtColor(np.ascontiguousarray(rgb[r0:r1]), cv2.COLOR_RGB2HSV)
+    idx = pixels - r0 * w
+    # hue and saturation gathered one plane at a time (value is not used)
+    hue = hsv[..., 0].ravel()[idx].astype(np.int32)  # H < 180
+    sat = hsv[..., 1].ravel()[idx].astype(np.int32)
+    hb = (hue * config.hist_hue_bins) // 180
+    sb = (sat * config.hist_sat_bins) // 256
     return hb * config.hist_sat_bins + sb
 
 
