@@ -136,9 +136,10 @@ class FrameSource:
 
 
 def column_quantiles(p: np.ndarray, qs: tuple[float, ...]) -> list[np.ndarray]:
-    """Per quantile in ``qs`` (0..1) the (3,) column quantiles of (N, 3) finite float64 ``p``
-    with the values and arithmetic of ``np.quantile(p, q, axis=0)`` (linear method; q = 0.5:
-    ``np.median``, the mean of the two middle values): one partition for all of them, and no
+    """Per quantile in ``qs`` (0..1) the (3,) float64 column quantiles of (N, 3) finite float
+    ``p`` with the values and arithmetic of ``np.quantile`` of ``p`` as float64, axis 0 (linear
+    method; q = 0.5: ``np.median``, the mean of the two middle values): one partition for all of
+    them, in ``p``'s own type (float32 order statistics are those of the float64 values), and no
     ``numpy.ma`` import (``np.percentile`` and ``np.median`` load it on first use, ~15 ms of a
     cold ``segment``)."""
     n = len(p)
@@ -150,7 +151,7 @@ def column_quantiles(p: np.ndarray, qs: tuple[float, ...]) -> list[np.ndarray]:
     part = np.partition(p, sorted({i for a, b, _ in spots for i in (a, b)}), axis=0)
     out = []
     for q, (i0, i1, g) in zip(qs, spots):
-        a, b = part[i0], part[i1]
+        a, b = part[i0].astype(np.float64), part[i1].astype(np.float64)
         if q == 0.5:
             out.append((a + b) / 2 if n % 2 == 0 else a)
             continue
@@ -179,7 +180,8 @@ def object_table(scene: PerceivedScene, labels: np.ndarray) -> list[dict[str, An
         pix = order[s:e]
         ys, xs = pix // w, pix % w
         p = pts[pix]
-        p = p[np.isfinite(p).all(axis=1)].astype(np.float64)
+        # finite rows, column by column (numpy's reduction over a length-3 axis is slower)
+        p = p[np.isfinite(p[:, 0]) & np.isfinite(p[:, 1]) & np.isfinite(p[:, 2])]
         row: dict[str, Any] = {
             "id": int(lab[s]),
             "cluster": int(np.bincount(np.maximum(clusters[pix], 0)).argmax()),
