@@ -163,9 +163,13 @@ def _plain_coercion(param: _click.Parameter) -> None:
         and getattr(info, "max", None) is None
         and getattr(info, "path_type", None) in (None, Path)
     ):
-        param._runtime_param = _PlainRuntimeParam(  # type: ignore[attr-defined]
-            parameter_info=info, annotation=desc.annotation, descriptor=desc, kind=kind, is_list=is_list
-        )
+        try:
+            plain = _PlainRuntimeParam(
+                parameter_info=info, annotation=desc.annotation, descriptor=desc, kind=kind, is_list=is_list
+            )
+        except TypeError:  # a typer whose coercion layer has other fields: leave it its own
+            return
+        param._runtime_param = plain  # type: ignore[attr-defined]
 
 
 def _tidy(command: _click.Command) -> None:
