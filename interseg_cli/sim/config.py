@@ -77,6 +77,7 @@ class SimConfig:
     push_speed: float = 0.3  # m/s while pushing
     push_distance: float = 0.08
     density: float = 350.0  # kg/m^3 of every object (MJCF default class)
+    payload_kg: float = 5.0  # the gripper lifts objects up to this mass; a heavier one slips out
     push_standoffs: tuple[float, ...] = (0.04, 0.06, 0.08, 0.10, 0.12)  # tried in order for a free approach
     approach_height: float = 0.18  # fingertips above the table for moves between primitives
     workspace_margin: float = 0.05  # targets this far inside the table edge are reachable
@@ -114,7 +115,15 @@ class SimConfig:
             )
         if len(self.bumblebee_K) != 9 or len(self.bumblebee_P) != 12:
             raise ConfigError("config keys 'sim.bumblebee_K'/'sim.bumblebee_P': need 9 and 12 numbers")
-        for name in ("hand_speed", "push_speed", "settle_time", "gripper_opening", "friction", "density"):
+        for name in (
+            "hand_speed",
+            "push_speed",
+            "settle_time",
+            "gripper_opening",
+            "friction",
+            "density",
+            "payload_kg",
+        ):
             if getattr(self, name) <= 0:
                 raise ConfigError(f"config key 'sim.{name}': must be > 0, got {getattr(self, name)}")
 

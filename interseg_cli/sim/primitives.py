@@ -289,6 +289,12 @@ def _grasp(hand: Hand, target: np.ndarray) -> Outcome:
     hand.fingers_to(0.0, 0.3)
     obj = hand._finger_object()
     removed = 0
+    if obj and float(hand.scene.model.body_mass[hand.scene.body_ids[obj]]) > cfg.payload_kg:
+        # beyond the gripper's payload the object slips out as the hand lifts: it stays put
+        hand.fingers_to(cfg.gripper_opening / 2, 0.2)
+        hand.move(above, cfg.hand_speed / 2)
+        _finish(hand)
+        return Outcome(True, "object too heavy to lift: it slipped out")
     if obj:
         hand.attach(obj)
     hand.move(above, cfg.hand_speed / 2)

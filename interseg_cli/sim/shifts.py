@@ -42,6 +42,11 @@ SHIFTS: dict[str, Shift] = {
         ),
         Shift("heavy", "objects 4x denser (heavier)", lambda c: replace(c, density=4.0 * c.density)),
         Shift(
+            "weak_gripper",
+            "the gripper lifts at most 25 g (about half the objects); heavier ones slip out",
+            lambda c: replace(c, payload_kg=0.025),
+        ),
+        Shift(
             "camera_high", "the head (both cameras) 0.30 m higher, still looking at the pile", _camera_high
         ),
         Shift(

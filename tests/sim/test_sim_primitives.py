@@ -78,3 +78,22 @@ def test_unknown_primitive_is_a_robot_error() -> None:
     with pytest.raises(RobotError, match="unknown primitive 'wave'"):
         r.execute("wave", np.zeros(3))
     r.close()
+
+
+def test_an_object_beyond_the_grippers_payload_slips_out_and_stays() -> None:
+    from dataclasses import replace
+
+    from sim_helpers import CFG
+
+    from interseg_cli.robot.sim_robot import SimRobot
+
+    r = robot(seed=11, n=(1, 1))
+    mass = float(r.scene.model.body_mass[r.scene.body_ids[1]])
+    r.close()
+    weak = SimRobot(11, objects=(1, 1), config=replace(CFG, payload_kg=0.5 * mass), noise=False)
+    before = _pos(weak, 1)
+    res = weak.execute("grasp", before)
+    assert res.success and res.removed_object == 0 and "too heavy" in res.message
+    assert list(weak.object_ids()) == [1]
+    assert np.linalg.norm((_pos(weak, 1) - before)[:2]) < 0.02  # it stayed where it was
+    weak.close()
