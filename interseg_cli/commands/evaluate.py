@@ -74,7 +74,7 @@ def evaluate_cmd(
         typer.Option(
             "--shift",
             help="Test scenes from a shifted distribution (weights trained on the default): "
-            "none, friction3x, heavy, camera_high, held_out_family.",
+            "none, friction3x, heavy, weak_gripper, camera_high, held_out_family.",
         ),
     ] = "none",
     carry_weights: Annotated[
