@@ -14,7 +14,8 @@ def test_shifts_change_what_they_name() -> None:
     assert apply_shift("none", c) == c
     assert apply_shift("friction3x", c).friction == pytest.approx(3.0 * c.friction)
     assert apply_shift("heavy", c).density == pytest.approx(4.0 * c.density)
-    assert apply_shift("weak_gripper", c).payload_kg == pytest.approx(0.025) < c.payload_kg
+    assert apply_shift("weak_gripper", c).payload_kg == pytest.approx(0.025)
+    assert c.payload_kg > 1.0  # the default gripper lifts every object
     hi = apply_shift("camera_high", c)
     assert hi.head_position[2] == pytest.approx(c.head_position[2] + 0.30)
     assert hi.look_at == c.look_at
