@@ -147,14 +147,17 @@ class GraphQueue:
         """Keys of all graphs (queue and hypotheses) with a vertex within ``gate_m`` metres of
         one of ``points`` (M, 3): the only candidates a new graph is matched against."""
         pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        pts = pts[np.isfinite(pts).all(axis=1)]  # a vertex without depth has no place to match
         if len(pts) == 0:
             return []
         tree = cKDTree(pts)
         keys = []
         for entry in self.all_entries():
-            if len(entry.locations) == 0:
+            locations = np.asarray(entry.locations, dtype=np.float64).reshape(-1, 3)
+            locations = locations[np.isfinite(locations).all(axis=1)]
+            if len(locations) == 0:
                 continue
-            d, _ = tree.query(entry.locations, k=1, distance_upper_bound=gate_m)
+            d, _ = tree.query(locations, k=1, distance_upper_bound=gate_m)
             if np.any(np.isfinite(d)):
                 keys.append(entry.key)
         return keys

@@ -177,6 +177,11 @@ def build_graphs(
     )
     P = np.take(pts_flat, order[np.minimum(samp, len(order) - 1)], axis=0).astype(np.float64)  # (S, 96, 3)
     centroids, lo, hi = _row_quantiles(P)
+    # a superpixel whose samples all fell on pixels without depth (holes filled for the mask
+    # only) takes its statistics from all its pixels; one with no depth at all stays NaN
+    for s in np.flatnonzero(~np.isfinite(centroids).all(axis=1) & (counts > 0)).tolist():
+        every = np.take(pts_flat, order[bounds[s] : bounds[s + 1]], axis=0).astype(np.float64)[None]
+        centroids[s], lo[s], hi[s] = (q[0] for q in _row_quantiles(every))
     extents = np.nan_to_num(hi - lo)
     # bounding boxes of all superpixels at once: min / max over each id's run of pixels
     nonempty = np.flatnonzero(counts > 0)

@@ -120,6 +120,12 @@ def test_queue_plausible_graphs_by_3d_location() -> None:
     assert q.plausible(np.array([[0.015, 0.0, 0.0]]), gate_m=0.05) == [a.key]
     assert q.plausible(np.array([[1.0, 0.04, 0.0]]), gate_m=0.05) == [b.key]
     assert q.plausible(np.array([[0.5, 0.0, 0.0]]), gate_m=0.05) == []
+    # a vertex without depth (NaN centroid), observed or known, matches nothing and breaks nothing
+    nan = np.array([[np.nan, np.nan, np.nan], [0.015, 0.0, 0.0]])
+    assert q.plausible(nan, gate_m=0.05) == [a.key]
+    assert q.plausible(nan[:1], gate_m=0.05) == []
+    q.push(SceneGraph(2, [vertex(7, (np.nan, np.nan, np.nan)), vertex(8, (3.0, 0, 0))], np.array([[0, 1]])))
+    assert q.plausible(np.array([[3.0, 0.01, 0.0]]), gate_m=0.05) == [2]
 
 
 def test_heuristic_pushes_away_from_cluster_centroid() -> None:

@@ -93,3 +93,29 @@ def test_graph_components_follow_the_edges():
     comp = graph_components(g)
     assert comp[0] == comp[1] == comp[2] and comp[3] == comp[4] and comp[0] != comp[3]
     assert sorted(set(comp.tolist())) == [0, 1]
+
+
+def test_a_vertex_whose_sampled_pixels_lack_depth_still_gets_a_centroid() -> None:
+    """Holes are filled for the mask, not the geometry: a superpixel may have depth on only a
+    few pixels, which the evenly spaced samples can all miss; its centroid comes from those."""
+    from interseg_cli.perception.config import PerceptionConfig
+    from interseg_cli.perception.graph import build_graphs
+
+    h, w = 20, 30
+    rgb = np.full((h, w, 3), 128, dtype=np.uint8)
+    points = np.full((h, w, 3), np.nan, dtype=np.float32)
+    labels = np.full((h, w), -1, dtype=np.int32)
+    sp = np.full((h, w), -1, dtype=np.int32)
+    labels[2:18, 2:28] = 0
+    sp[2:18, 2:15], sp[2:18, 15:28] = 0, 1
+    ys, xs = np.mgrid[0:h, 0:w]
+    points[2:18, 2:15] = np.dstack([xs, ys, np.zeros_like(xs)])[2:18, 2:15] * 0.01  # all with depth
+    points[9, 20] = (0.5, 0.25, 0.1)  # superpixel 1: one pixel of depth among 208
+    (g,) = build_graphs(rgb, points, labels, sp, PerceptionConfig())
+    by_id = {v.id: v for v in g.vertices}
+    np.testing.assert_allclose(by_id[1].centroid, (0.5, 0.25, 0.1), atol=1e-6)
+    assert np.isfinite(by_id[0].centroid).all()
+    sp2, pts2 = sp.copy(), points.copy()
+    pts2[9, 20] = np.nan  # no depth at all: the centroid stays NaN
+    (g2,) = build_graphs(rgb, pts2, labels, sp2, PerceptionConfig())
+    assert np.isnan({v.id: v for v in g2.vertices}[1].centroid).all()
