@@ -146,7 +146,10 @@ def test_session_and_shift_options_user_errors(tmp_path) -> None:
     runner = CliRunner()
     res = runner.invoke(app, ["drive-robot", "--policy", "heuristic", "--carry-weights"])
     assert res.exit_code == 2
-    assert "--carry-weights / --weights-out need --policy maxent or svm" in res.output
+    assert res.output == (
+        "error: --carry-weights / --weights-out need the online update: --policy maxent or svm "
+        "(no --no-adapt), or --policy ranker --adapt\n"
+    )
     res = runner.invoke(
         app,
         [
