@@ -315,21 +315,21 @@ class Estimator:
             return np.zeros(self.dim + 1)
         X = np.stack([x for x, _ in rows])
         y = np.array([dj for _, dj in rows])
-        # the dual form: at most a few hundred steps of one primitive against D + 1 parameters
-        K = X @ X.T + self.critic_ridge * np.eye(len(X))
-        return np.asarray(X.T @ np.linalg.solve(K, y), dtype=np.float64)
+        return regression_gradient(X, y, self.critic_ridge)
 
     # -- a session's state -------------------------------------------------------------------
     def state(self) -> dict[str, Any]:
         """JSON-able buffers and baseline (to resume a session)."""
-        return {
+        out: dict[str, Any] = {
             "kind": self.kind.value,
             "baseline": self.baseline.value,
             "baseline_count": self.baseline.count,
             "buffers": [[[r[0].tolist(), r[1]] for r in b] for b in self._buffers],
-            "critic": [[a, x.tolist(), dj] for a, x, dj in self._critic],
-            "fitted": self._fitted.tolist(),
         }
+        if self.kind is EstimatorKind.OUTCOME:
+            out["critic"] = [[a, x.tolist(), dj] for a, x, dj in self._critic]
+            out["fitted"] = self._fitted.tolist()
+        return out
 
     def load_state(self, state: dict[str, Any]) -> None:
         """Restore :meth:`state` (same kind and sizes; OnlineError otherwise)."""
