@@ -24,11 +24,13 @@ from typing import Any
 import numpy as np
 
 from interseg_cli.io.types import PRIMITIVES
+from interseg_cli.jobs.pipeline import PipelineConfig
 from interseg_cli.learning.ranker import load_ranker
 from interseg_cli.learning.standardize import standardize
 from interseg_cli.learning.table import features_matrix, read_table, state_groups
+from interseg_cli.online.feature_gradient import regression_gradient
 
-BIAS_FEATURE = 5.0  # pipelines/default.toml [online] bias_feature
+BIAS_FEATURE = PipelineConfig().online.bias_feature  # the constant feature the residual's bias weighs
 RIDGES = (1.0, 20.0, 100.0, 1000.0)
 GAINS = (0.5, 1.0, 5.0, 20.0)
 
@@ -36,14 +38,15 @@ GAINS = (0.5, 1.0, 5.0, 20.0)
 def fit_residual(
     Z: np.ndarray, a: np.ndarray, target: np.ndarray, rows: np.ndarray, ridge: float, bias_only: bool
 ) -> np.ndarray:
-    """(A, D + 1) ridge regression of ``target`` on ``Z`` per primitive over ``rows`` (dual form)."""
+    """(A, D + 1) ridge regression of ``target`` on ``Z`` per primitive over ``rows``, the online
+    critic's solve (:func:`~interseg_cli.online.feature_gradient.regression_gradient`)."""
     theta = np.zeros((len(PRIMITIVES), Z.shape[1]))
     for p in range(len(PRIMITIVES)):
         r = rows[a[rows] == p]
         if not len(r):
             continue
         X = Z[r][:, -1:] if bias_only else Z[r]
-        w = X.T @ np.linalg.solve(X @ X.T + ridge * np.eye(len(r)), target[r])
+        w = regression_gradient(X, target[r], ridge)
         if bias_only:
             theta[p, -1] = w[0]
         else:
