@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import pytest
 from online_boxes import BoxRobot, box_weights
@@ -55,88 +57,38 @@ def test_bad_rrd_name(no_action_recording, tmp_path) -> None:
     assert res.exit_code == 2 and ".rrd" in res.output
 
 
+def _drive_without_weights(policy: str, *, adapt: bool = True, **kw: Any) -> None:
+    """``drive_online`` on a box robot with no weights file (every case below is refused)."""
+    drive_online(
+        BoxRobot(),
+        policy=policy,
+        weights=None,
+        adapt=adapt,
+        max_actions=1,
+        seed=0,
+        episode=0,
+        backend=object(),
+        **kw,
+    )
+
+
 def test_drive_online_user_errors(tmp_path) -> None:
     with pytest.raises(ConfigError, match="--weights"):
-        drive_online(
-            BoxRobot(),
-            policy="maxent",
-            weights=None,
-            adapt=True,
-            max_actions=1,
-            seed=0,
-            episode=0,
-            backend=object(),
-        )
+        _drive_without_weights("maxent")
     with pytest.raises(ConfigError, match="--policy svm needs --weights"):
-        drive_online(
-            BoxRobot(),
-            policy="svm",
-            weights=None,
-            adapt=True,
-            max_actions=1,
-            seed=0,
-            episode=0,
-            backend=object(),
-        )
+        _drive_without_weights("svm")
     with pytest.raises(ConfigError, match="--policy expert in the online loop needs online.action_space"):
-        drive_online(
-            BoxRobot(),
-            policy="expert",
-            weights=None,
-            adapt=True,
-            max_actions=1,
-            seed=0,
-            episode=0,
-            backend=object(),
-        )
+        _drive_without_weights("expert")
     with pytest.raises(ConfigError, match="counterfactual oracle"):
-        drive_online(
-            BoxRobot(),
-            policy="expert",
-            weights=None,
-            adapt=True,
-            max_actions=1,
-            seed=0,
-            episode=0,
-            backend=object(),
-            action_space="candidates",
-        )
+        _drive_without_weights("expert", action_space="candidates")
     with pytest.raises(ConfigError, match="action space 'everywhere': choose"):
-        drive_online(
-            BoxRobot(),
-            policy="random",
-            weights=None,
-            adapt=True,
-            max_actions=1,
-            seed=0,
-            episode=0,
-            backend=object(),
-            action_space="everywhere",
-        )
+        _drive_without_weights("random", action_space="everywhere")
     with pytest.raises(
         ConfigError, match=r"--policy ranker needs --weights R\.json \(a ranker from `interseg demonstrate`\)"
     ):
-        drive_online(
-            BoxRobot(),
-            policy="ranker",
-            weights=None,
-            adapt=False,
-            max_actions=1,
-            seed=0,
-            episode=0,
-            backend=object(),
-        )
+        _drive_without_weights("ranker", adapt=False)
     with pytest.raises(ConfigError, match="'oracle': the online loop runs one of"):
-        drive_online(
-            BoxRobot(),
-            policy="oracle",
-            weights=None,
-            adapt=True,
-            max_actions=1,
-            seed=0,
-            episode=0,
-            backend=object(),
-        )
+        _drive_without_weights("oracle")
     assert np.isfinite(box_weights().W).all()
 
 
