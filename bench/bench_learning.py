@@ -1,6 +1,7 @@
 """Learning benchmark: our L-BFGS-B L1 logistic fit vs scikit-learn's liblinear on the same
 standardised data (time ratio, objective gap, support agreement), train() costs, and the cost of
-scoring a state's candidates with the committed candidate ranker against the linear weights."""
+scoring a state's candidates with the committed candidate ranker against the linear weights, and
+one online update of the outcome critic late in a session against the natural estimator's."""
 
 from __future__ import annotations
 
@@ -125,6 +126,7 @@ def run(quick: bool = False) -> dict:
             }
         )
     rows += _ranker_rows(repeats)
+    rows += _update_rows(repeats)
     return {"title": "learning: max-ent by L-BFGS-B vs liblinear", "rows": rows}
 
 
@@ -170,5 +172,51 @@ def _ranker_rows(repeats: int) -> list[dict]:
             "note": f"{len(ranker.models)} LightGBM models x {ranker.params.get('trees')} trees; "
             f"baseline: the linear candidate weights on the same features; {t_rank / n / C * 1e3:.3f} ms per "
             f"candidate; loading the file {t_load * 1e3:.0f} ms",
+        }
+    ]
+
+
+def _update_rows(repeats: int) -> list[dict]:
+    """One online update of the committed ranker's residual on 30 candidates: the outcome critic
+    with a session's 400 steps already in its buffer (every step re-solves the executed
+    primitive's ridge regression) against the natural estimator with its 16-row buffer (the
+    baseline)."""
+    from pathlib import Path
+
+    from interseg_cli.io.types import PRIMITIVES
+    from interseg_cli.learning.ranker import load_ranker
+    from interseg_cli.online.config import Estimator, OnlineConfig
+    from interseg_cli.online.estimator import StepData
+    from interseg_cli.online.loop import make_estimator
+
+    path = Path(__file__).resolve().parent.parent / "docs" / "results" / "ranker_candidates.json"
+    if not path.exists():
+        return []
+    residual = load_ranker(path).residual_weights(str(path))
+    A, D, C, history = len(PRIMITIVES), residual.dim, 30, 400
+    rng = np.random.default_rng(3)
+
+    def step() -> StepData:
+        z = np.hstack([rng.normal(size=(C, D)), np.full((C, 1), 5.0)])
+        rows = np.arange(C) % A
+        k = int(rng.integers(C))
+        return StepData(z, np.full(C, 1.0 / C), k, int(rows[k]), float(rng.random()), rows=rows)
+
+    seconds = {}
+    for kind, before in ((Estimator.OUTCOME, history), (Estimator.NATURAL, 16)):
+        est = make_estimator(OnlineConfig(estimator=kind), A, D)
+        for _ in range(before):
+            est.update(residual, step())
+        data = [step() for _ in range(20)]
+        seconds[kind], _ = _best_of(lambda: [est.update(residual, d) for d in data], repeats)
+    t_out, t_nat = seconds[Estimator.OUTCOME] / 20, seconds[Estimator.NATURAL] / 20
+    return [
+        {
+            "metric": f"online update: outcome critic after {history} steps, {C} candidates",
+            "value": t_out * 1e3,
+            "unit": "ms",
+            "baseline": t_nat * 1e3,
+            "ratio": t_out / t_nat,
+            "note": "baseline: the natural estimator's update (16-row buffer) on steps of the same shape",
         }
     ]
